@@ -1,0 +1,324 @@
+"""The ``mocapdb`` command.
+
+Exit status: 0 on success, 2 on bad input (one line on stderr naming the file and the
+problem), 1 on an internal error (set ``MOCAPDB_DEBUG=1`` for the traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import traceback
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from .errors import InputError
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors exit 2 with a single line."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"mocapdb: error: {self.prog}: {message}\n")
+
+
+def _formatter(prog: str) -> argparse.HelpFormatter:
+    return argparse.RawDescriptionHelpFormatter(prog, max_help_position=32)
+
+
+def _scale_arg(text: str) -> float | str:
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+# ---------------------------------------------------------------------------- commands
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    from .bvh import UNITS, detect_scale, read_bvh, resolve_profile, to_motion
+    from .skeleton import BONES
+
+    bvh = read_bvh(args.file)
+    profile = resolve_profile(args.rig, bvh)
+    if args.scale == "auto":
+        scale, unit = detect_scale(bvh, profile)
+    elif isinstance(args.scale, str):
+        if args.scale not in UNITS:
+            raise InputError(f"unknown unit {args.scale!r}; use one of {', '.join(UNITS)}", args.file)
+        scale, unit = UNITS[args.scale], args.scale
+    else:
+        scale, unit = float(args.scale), "given"
+    motion = to_motion(bvh, profile, scale)
+    info = {
+        "file": str(args.file),
+        "rig": profile.name,
+        "rig_chosen_by": "auto" if args.rig == "auto" else "user",
+        "joints": len(bvh.names),
+        "frames": motion.n_frames,
+        "fps": round(motion.fps, 6),
+        "duration_s": round(motion.duration, 6),
+        "unit": unit,
+        "metres_per_unit": scale,
+        "height_m": round(motion.skeleton.height, 4),
+        "bone_lengths_m": {
+            b: round(float(x), 4) for b, x in zip(BONES, motion.skeleton.lengths, strict=True)
+        },
+        "unmapped_joints": list(motion.unmapped),
+    }
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    print(f"{info['file']}")
+    print(f"  rig        {profile.name} ({'chosen automatically' if args.rig == 'auto' else 'as given'})")
+    print(f"  frames     {motion.n_frames} at {motion.fps:.3f} fps, {motion.duration:.3f} s")
+    print(f"  unit       {unit} ({scale:.6g} m per unit), height proxy {motion.skeleton.height:.3f} m")
+    print("  bones (m)")
+    for b, x in info["bone_lengths_m"].items():
+        print(f"    {b:<12} {x:.4f}")
+    print(f"  unmapped   {', '.join(motion.unmapped) or '(none)'}")
+    return 0
+
+
+def _csv_list(text: str) -> tuple[str, ...]:
+    return tuple(x.strip() for x in text.split(",") if x.strip())
+
+
+def _progress(total: int, desc: str):
+    """A tqdm bar on a terminal, nothing when piped; returns a callback (done, total, name)."""
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="clip", leave=False)
+
+    def update(done: int, _total: int, name: str) -> None:
+        bar.set_postfix_str(name)
+        bar.update(done - bar.n)
+        if done >= _total:
+            bar.close()
+
+    return update
+
+
+def _cmd_synth(args: argparse.Namespace) -> int:
+    from .synth import CONDITIONS, STYLES, write_library
+
+    styles, conditions = _csv_list(args.styles), _csv_list(args.conditions)
+    for value, allowed, what in ((styles, STYLES, "style"), (conditions, CONDITIONS, "condition")):
+        bad = [v for v in value if v not in allowed]
+        if bad or not value:
+            raise InputError(f"unknown {what} {', '.join(bad) or '(none)'}; choose from {', '.join(allowed)}")
+    if args.subjects < 1:
+        raise InputError(f"--subjects must be at least 1, got {args.subjects}")
+    if not 1 <= args.seconds <= 3600:
+        raise InputError(f"--seconds must be 1–3600, got {args.seconds}")
+    if not 10 <= args.fps <= 1000:
+        raise InputError(f"--fps must be 10–1000, got {args.fps}")
+    n = args.subjects * len(styles) * len(conditions)
+    entries = write_library(
+        args.out,
+        subjects=args.subjects,
+        styles=styles,
+        conditions=conditions,
+        seconds=args.seconds,
+        fps=args.fps,
+        seed=args.seed,
+        progress=_progress(n, "synth"),
+    )
+    if args.json:
+        print(json.dumps({"out": str(args.out), "clips": entries}, indent=2))
+    else:
+        for e in entries:
+            what = f"{e['subject']} {e['style']} {e['condition']}"
+            print(f"{Path(args.out) / e['bvh']}  {e['frames']} frames  {what}")
+        print(f"{len(entries)} clips, manifest {Path(args.out) / 'manifest.json'}")
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from .bvh import read_motion
+    from .imu import SENSORS, write_recording
+    from .simulate import DEVICES, simulate
+
+    if args.device not in DEVICES:
+        raise InputError(f"unknown device {args.device!r}; devices are {', '.join(DEVICES)}")
+    out = Path(args.out)
+    if out.suffix not in (".parquet", ".csv"):
+        raise InputError("output must end in .parquet or .csv", out)
+    sensors = _csv_list(args.sensors) if args.sensors else SENSORS
+    bad = [s for s in sensors if s not in SENSORS]
+    if bad:
+        raise InputError(f"unknown sensors {', '.join(bad)}; sensors are {', '.join(SENSORS)}")
+    if not 1 <= args.rate <= 10_000:
+        raise InputError(f"--rate must be 1–10000 Hz, got {args.rate}")
+    device = DEVICES[args.device]
+    switches = {
+        "acc_noise": 0.0 if args.no_noise else device.acc_noise,
+        "gyro_noise": 0.0 if args.no_noise else device.gyro_noise,
+        "acc_bias": 0.0 if args.no_bias else device.acc_bias,
+        "gyro_bias": 0.0 if args.no_bias else device.gyro_bias,
+        "gyro_drift": 0.0 if args.no_bias else device.gyro_drift,
+        "misalignment_deg": 0.0 if args.no_misalignment else device.misalignment_deg,
+        "drop_rate": args.drop,
+    }
+    if not 0 <= args.drop < 0.5:
+        raise InputError(f"--drop must be in [0, 0.5), got {args.drop}")
+    device = replace(device, **switches)
+    motion = read_motion(args.motion, rig=args.rig)
+    rec = simulate(motion, device, sensors=tuple(sensors), rate=args.rate, seed=args.seed)
+    write_recording(rec, out)
+    info = {
+        "motion": str(args.motion),
+        "out": str(out),
+        "device": device.name,
+        "rate": rec.rate,
+        "samples": rec.n_samples,
+        "sensors": list(rec.sensors),
+        "seconds": round(float(rec.t[-1] - rec.t[0]), 4),
+    }
+    if args.json:
+        print(json.dumps(info, indent=2))
+    else:
+        print(
+            f"{out}: {rec.n_samples} samples at {rec.rate:g} Hz of {', '.join(rec.sensors)} "
+            f"({device.name}) from {args.motion}"
+        )
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
+    result = run_demo(Path(args.out), seed=args.seed, log=print if not args.json else None)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    return 0
+
+
+# ------------------------------------------------------------------------------ parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``mocapdb`` command."""
+    parser = _Parser(
+        prog="mocapdb",
+        description="Motion-matching database for swimming.",
+        formatter_class=_formatter,
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    p = sub.add_parser(
+        "info",
+        help="summarise a BVH file: rig, frames, fps, unit, bone lengths",
+        description="Read a BVH file onto the canonical skeleton and summarise it.",
+        epilog="examples:\n  mocapdb info 131_01.bvh\n"
+        "  mocapdb info take.bvh --rig my_rig.toml --scale cm --json",
+        formatter_class=_formatter,
+    )
+    p.add_argument("file", help="BVH file")
+    p.add_argument(
+        "--rig",
+        default="auto",
+        help="rig profile: auto, cmu-mb, cmu-3dsmax, mocapdb or a .toml file",
+    )
+    p.add_argument(
+        "--scale",
+        default="auto",
+        type=_scale_arg,
+        help="metres per file unit, a unit (m, cm, mm, in, ft, cmu) or auto (default)",
+    )
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.set_defaults(func=_cmd_info)
+
+    p = sub.add_parser(
+        "synth",
+        help="synthesise swimmers: BVH + true labels + manifest",
+        description="Synthesise subjects × styles × conditions with the parametric swimmer.",
+        epilog="example:\n  mocapdb synth --out lib --subjects 3 --styles crawl "
+        "--conditions lying,hanging,standing --seconds 20 --seed 1",
+        formatter_class=_formatter,
+    )
+    p.add_argument("--out", required=True, type=Path, help="output directory")
+    p.add_argument("--subjects", type=int, default=3, help="number of subjects (default 3)")
+    p.add_argument(
+        "--styles", default="crawl", help="comma list of crawl, backstroke, breaststroke, butterfly"
+    )
+    p.add_argument(
+        "--conditions",
+        default="lying,hanging,standing",
+        help="comma list of underwater, lying, hanging, standing (default: the three ground ones)",
+    )
+    p.add_argument("--seconds", type=float, default=20.0, help="clip length (default 20)")
+    p.add_argument("--fps", type=float, default=120.0, help="frame rate (default 120)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.set_defaults(func=_cmd_synth)
+
+    p = sub.add_parser(
+        "simulate",
+        help="simulate the six inertial sensors on a BVH motion",
+        description="Simulate virtual sensors (gyro, accelerometer) on a BVH file and write an "
+        "IMU recording in the contract layout.",
+        epilog="example:\n  mocapdb simulate swim.bvh --out swim.parquet --rate 333 --device waa006 --seed 1",
+        formatter_class=_formatter,
+    )
+    p.add_argument("motion", help="BVH file")
+    p.add_argument("--out", required=True, help="output recording, .parquet or .csv")
+    p.add_argument("--rate", type=float, default=333.0, help="output rate in Hz (default 333)")
+    p.add_argument("--device", default="waa006", help="waa006 (default) or ideal")
+    p.add_argument("--sensors", default="", help="comma list of sensors (default: all six)")
+    p.add_argument("--rig", default="auto", help="rig profile of the BVH (default auto)")
+    p.add_argument("--no-noise", action="store_true", help="switch off white noise")
+    p.add_argument("--no-bias", action="store_true", help="switch off bias and bias drift")
+    p.add_argument("--no-misalignment", action="store_true", help="switch off mounting misalignment")
+    p.add_argument("--drop", type=float, default=0.0, help="fraction of samples to drop (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser(
+        "demo",
+        help="run the main job on built-in synthetic data",
+        description="The built-in demo: synthesise a small ground library and an underwater "
+        "swim, simulate its sensors, read everything back and draw it.",
+        epilog="example:\n  mocapdb demo --out demo-out",
+        formatter_class=_formatter,
+    )
+    p.add_argument("--out", default="demo-out", help="output directory (default: demo-out)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except InputError as exc:
+        print(f"mocapdb: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("mocapdb: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # internal error: one line, traceback on request
+        if os.environ.get("MOCAPDB_DEBUG"):
+            traceback.print_exc()
+        print(f"mocapdb: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,244 @@
+"""Vectorised rotation maths.
+
+Convention (stated once, obeyed everywhere in mocapdb)
+------------------------------------------------------
+* A quaternion is an array ``(..., 4)`` ordered **(w, x, y, z)**, scalar first.
+* Rotations are **active**: ``quat_apply(q, v) = q ⊗ (0, v) ⊗ q*``; the matching matrix
+  ``R = quat_to_matrix(q)`` acts on column vectors, ``v' = R @ v``.
+* A bone's global rotation rotates **bone-local vectors into the swim frame**.
+* Composition: ``quat_mul(a, b)`` applies ``b`` first, then ``a`` (same as ``Ra @ Rb``).
+  A child's global rotation is ``quat_mul(parent_global, child_local)``.
+* Rotation vectors (axis × angle, radians) are the exponential-map coordinates:
+  ``quat_exp(v)`` is the rotation by ``|v|`` radians about ``v / |v|``.
+* Euler angles follow BVH: a channel order such as ``"ZYX"`` means **intrinsic** rotations
+  applied in that order, i.e. ``R = Rz(a0) @ Ry(a1) @ Rx(a2)``. Angles are radians unless
+  ``degrees=True``.
+* Every function broadcasts over leading axes; none loops over them in Python.
+
+scipy.spatial.transform does the matrix, rotation-vector and Euler conversions. The
+quaternion product, slerp and geodesic angle are written here because scipy composes
+only equal-length stacks and interpolates only along one key-frame axis, whereas mocapdb
+needs numpy broadcasting (e.g. one parent rotation against many frames).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
+
+__all__ = [
+    "matrix_to_quat",
+    "quat_angle",
+    "quat_apply",
+    "quat_between",
+    "quat_canonical",
+    "quat_conj",
+    "quat_exp",
+    "quat_from_euler",
+    "quat_identity",
+    "quat_inv",
+    "quat_log",
+    "quat_mul",
+    "quat_normalize",
+    "quat_slerp",
+    "quat_to_euler",
+    "quat_to_matrix",
+]
+
+Array = NDArray[np.float64]
+_EPS = 1e-12
+
+
+def _as_quat(q: ArrayLike) -> Array:
+    q = np.asarray(q, dtype=np.float64)
+    if q.shape[-1:] != (4,):
+        raise ValueError(f"quaternions must have a last axis of length 4 (w, x, y, z), got {q.shape}")
+    return q
+
+
+def _as_vec3(v: ArrayLike, what: str = "vectors") -> Array:
+    v = np.asarray(v, dtype=np.float64)
+    if v.shape[-1:] != (3,):
+        raise ValueError(f"{what} must have a last axis of length 3, got {v.shape}")
+    return v
+
+
+def _scipy(q: Array) -> Rotation:
+    """A flat scipy Rotation of the quaternions ``q`` (..., 4), scalar first."""
+    return Rotation.from_quat(q.reshape(-1, 4), scalar_first=True)
+
+
+def quat_identity(shape: tuple[int, ...] = ()) -> Array:
+    """Identity rotations of the given leading shape, ``shape + (4,)``."""
+    q = np.zeros((*shape, 4))
+    q[..., 0] = 1.0
+    return q
+
+
+def quat_normalize(q: ArrayLike) -> Array:
+    """Unit quaternions in the direction of ``q``; raises ``ValueError`` on a zero norm."""
+    q = _as_quat(q)
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(n < _EPS):
+        raise ValueError("cannot normalise a quaternion of zero norm")
+    return q / n
+
+
+def quat_canonical(q: ArrayLike) -> Array:
+    """The same rotations with ``w >= 0`` (q and -q are one rotation)."""
+    q = _as_quat(q)
+    return np.where(q[..., :1] < 0.0, -q, q)
+
+
+def quat_conj(q: ArrayLike) -> Array:
+    """Conjugate ``(w, -x, -y, -z)``: the inverse rotation of a unit quaternion."""
+    q = _as_quat(q)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_inv(q: ArrayLike) -> Array:
+    """Multiplicative inverse ``q* / |q|²`` (equals the conjugate for unit quaternions)."""
+    q = _as_quat(q)
+    return quat_conj(q) / np.sum(q * q, axis=-1, keepdims=True)
+
+
+def quat_mul(a: ArrayLike, b: ArrayLike) -> Array:
+    """Hamilton product ``a ⊗ b`` (rotation ``b`` first, then ``a``), broadcasting."""
+    a = _as_quat(a)
+    b = _as_quat(b)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_apply(q: ArrayLike, v: ArrayLike) -> Array:
+    """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4), broadcasting."""
+    q = _as_quat(q)
+    v = _as_vec3(v)
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def quat_to_matrix(q: ArrayLike) -> Array:
+    """Rotation matrices ``(..., 3, 3)`` of unit quaternions ``(..., 4)``."""
+    q = _as_quat(q)
+    return _scipy(q).as_matrix().reshape((*q.shape[:-1], 3, 3))
+
+
+def matrix_to_quat(m: ArrayLike) -> Array:
+    """Unit quaternions ``(..., 4)`` with ``w >= 0`` of rotation matrices ``(..., 3, 3)``."""
+    m = np.asarray(m, dtype=np.float64)
+    if m.shape[-2:] != (3, 3):
+        raise ValueError(f"rotation matrices must end in (3, 3), got {m.shape}")
+    q = Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat(scalar_first=True)
+    return quat_canonical(q.reshape((*m.shape[:-2], 4)))
+
+
+def quat_exp(v: ArrayLike) -> Array:
+    """Exponential map: rotation vectors ``(..., 3)`` (radians) to unit quaternions."""
+    v = _as_vec3(v, "rotation vectors")
+    q = Rotation.from_rotvec(v.reshape(-1, 3)).as_quat(scalar_first=True)
+    return q.reshape((*v.shape[:-1], 4))
+
+
+def quat_log(q: ArrayLike) -> Array:
+    """Logarithm map: unit quaternions to rotation vectors ``(..., 3)`` with angle in [0, π]."""
+    q = _as_quat(q)
+    return _scipy(q).as_rotvec().reshape((*q.shape[:-1], 3))
+
+
+def _check_order(order: str) -> str:
+    if len(order) != 3 or set(order.upper()) - set("XYZ") or order != order.upper():
+        raise ValueError(f"Euler order must be three of 'X', 'Y', 'Z' such as 'ZYX', got {order!r}")
+    if order[0] == order[1] or order[1] == order[2]:
+        raise ValueError(f"Euler order {order!r} repeats an axis on consecutive rotations")
+    return order
+
+
+def quat_from_euler(angles: ArrayLike, order: str, degrees: bool = False) -> Array:
+    """Unit quaternions of intrinsic Euler angles ``(..., 3)`` in channel ``order``.
+
+    ``order="ZYX"`` gives ``Rz(angles[..., 0]) @ Ry(angles[..., 1]) @ Rx(angles[..., 2])``.
+    """
+    _check_order(order)
+    a = _as_vec3(angles, "Euler angles")
+    q = Rotation.from_euler(order, a.reshape(-1, 3), degrees=degrees).as_quat(scalar_first=True)
+    return q.reshape((*a.shape[:-1], 4))
+
+
+def quat_to_euler(q: ArrayLike, order: str, degrees: bool = False) -> Array:
+    """Intrinsic Euler angles ``(..., 3)`` in channel ``order`` of unit quaternions.
+
+    At gimbal lock the decomposition is not unique; the returned angles still compose
+    back to the same rotation.
+    """
+    _check_order(order)
+    q = _as_quat(q)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Gimbal lock detected")
+        e = _scipy(q).as_euler(order, degrees=degrees)
+    return e.reshape((*q.shape[:-1], 3))
+
+
+def quat_angle(a: ArrayLike, b: ArrayLike | None = None) -> Array:
+    """Geodesic angle in radians, in [0, π]: of ``a`` alone, or between ``a`` and ``b``."""
+    a = _as_quat(a)
+    d = a if b is None else quat_mul(quat_conj(a), _as_quat(b))
+    return 2.0 * np.arctan2(np.linalg.norm(d[..., 1:], axis=-1), np.abs(d[..., 0]))
+
+
+def quat_slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> Array:
+    """Spherical linear interpolation from ``a`` (t=0) to ``b`` (t=1) on the short arc.
+
+    ``t`` broadcasts against the leading axes of ``a`` and ``b``.
+    """
+    a = _as_quat(a)
+    b = _as_quat(b)
+    t = np.asarray(t, dtype=np.float64)[..., None]
+    dot = np.sum(a * b, axis=-1, keepdims=True)
+    b = np.where(dot < 0.0, -b, b)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    sin_theta = np.sin(theta)
+    small = sin_theta < 1e-9
+    safe = np.where(small, 1.0, sin_theta)
+    wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
+    wb = np.where(small, t, np.sin(t * theta) / safe)
+    return quat_normalize(wa * a + wb * b)
+
+
+def quat_between(u: ArrayLike, v: ArrayLike) -> Array:
+    """The shortest-arc unit quaternions rotating directions ``u`` onto ``v`` (..., 3).
+
+    For opposite directions the rotation is by π about an axis perpendicular to ``u``.
+    """
+    u = _as_vec3(u)
+    v = _as_vec3(v)
+    nu = np.linalg.norm(u, axis=-1, keepdims=True)
+    nv = np.linalg.norm(v, axis=-1, keepdims=True)
+    if np.any(nu < _EPS) or np.any(nv < _EPS):
+        raise ValueError("quat_between needs non-zero directions")
+    u, v = np.broadcast_arrays(u / nu, v / nv)
+    cross = np.cross(u, v)
+    sin = np.linalg.norm(cross, axis=-1, keepdims=True)
+    angle = np.arctan2(sin, np.sum(u * v, axis=-1, keepdims=True))
+    # axis from the cross product (accurate even near ±180°); where the directions are
+    # (anti)parallel any axis perpendicular to u: cross u with its least-aligned basis vector
+    basis = np.eye(3)[np.argmin(np.abs(u), axis=-1)]
+    perp = np.cross(u, basis)
+    perp /= np.linalg.norm(perp, axis=-1, keepdims=True)
+    axis = np.where(sin > 1e-15, cross / np.where(sin > 1e-15, sin, 1.0), perp)
+    return np.concatenate([np.cos(angle / 2), np.sin(angle / 2) * axis], axis=-1)

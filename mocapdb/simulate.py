@@ -1,0 +1,248 @@
+"""Virtual inertial sensors on a :class:`~mocapdb.skeleton.Motion`.
+
+Each sensor of :data:`~mocapdb.imu.SENSORS` is attached to a bone (:data:`MOUNTS`) at a
+fraction of the bone's length from its proximal joint, with a mounting rotation
+(sensor frame ← bone frame; identity by default, so the sensor's axes are the bone's).
+With ``R`` rotating sensor vectors into the motion's frame:
+
+* gyro: body-frame angular velocity ``ω`` (rad/s) with ``dR/dt = R [ω]×``;
+* accelerometer: specific force ``Rᵀ (p̈ + g·up)`` (m/s²), ``g`` = 9.81 and ``up`` the
+  motion's direction against gravity; motionless in the rest pose it reads +9.81 on Y.
+
+Rotations are resampled to the output rate with a C² rotation spline (scipy's
+``RotationSpline``, which also gives the angular rate analytically) and sensor positions
+with a cubic spline, so no frame is repeated. A :class:`Device` adds range limits with
+saturation, white noise, bias and bias drift, mounting misalignment and dropped
+samples, each switchable, all seeded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation, RotationSpline
+
+from .imu import SENSORS, Recording
+from .rotations import quat_apply, quat_conj, quat_exp, quat_identity, quat_mul
+from .skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS, Motion
+
+__all__ = ["DEVICES", "MOUNTS", "Device", "Mount", "bone_angular_velocity", "simulate"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Mount:
+    """Where a sensor sits: on ``bone``, ``along`` its length from the proximal joint
+    (0..1), with ``rotation`` (w, x, y, z) taking bone-frame vectors to sensor-frame ones."""
+
+    bone: str
+    along: float
+    rotation: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+
+
+#: Default mounts: wrists and ankles near the distal end of forearm and calf, the head
+#: sensor on the back of the head, the waist sensor low on the trunk.
+MOUNTS: dict[str, Mount] = {
+    "l_wrist": Mount("l_forearm", 0.9),
+    "r_wrist": Mount("r_forearm", 0.9),
+    "l_ankle": Mount("l_calf", 0.9),
+    "r_ankle": Mount("r_calf", 0.9),
+    "head": Mount("head", 0.5),
+    "waist": Mount("trunk", 0.1),
+}
+
+
+@dataclass(frozen=True)
+class Device:
+    """An inertial sensor model. Ranges per axis; noise and bias as standard deviations.
+
+    Attributes:
+        name: device name, recorded in the output metadata.
+        rate: output sampling rate, Hz.
+        acc_range: accelerometer full scale per axis, m/s² (``inf``: no saturation).
+        gyro_range: gyro full scale on X, Y, Z, rad/s.
+        acc_noise, gyro_noise: white noise per sample, m/s² and rad/s.
+        acc_bias, gyro_bias: constant bias per axis, drawn once per sensor.
+        gyro_drift: bias random walk, rad/s per √s.
+        misalignment_deg: mounting misalignment, random rotation of this size (deg).
+        drop_rate: fraction of samples dropped at random (the rows are removed).
+    """
+
+    name: str = "waa006"
+    rate: float = 333.0
+    acc_range: float = 4 * GRAVITY
+    gyro_range: tuple[float, float, float] = tuple(np.radians([500.0, 500.0, 300.0]))
+    acc_noise: float = 0.03
+    gyro_noise: float = 0.01
+    acc_bias: float = 0.05
+    gyro_bias: float = 0.01
+    gyro_drift: float = 0.002
+    misalignment_deg: float = 2.0
+    drop_rate: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.rate) and self.rate > 0):
+            raise ValueError(f"device rate must be positive, got {self.rate}")
+        if not 0.0 <= self.drop_rate < 0.5:
+            raise ValueError(f"drop_rate must be in [0, 0.5), got {self.drop_rate}")
+        for f in (
+            "acc_noise",
+            "gyro_noise",
+            "acc_bias",
+            "gyro_bias",
+            "gyro_drift",
+            "misalignment_deg",
+        ):
+            if getattr(self, f) < 0:
+                raise ValueError(f"{f} must be non-negative")
+
+    def ideal(self) -> Device:
+        """The same rate with no noise, bias, misalignment, saturation or drops."""
+        return Device(
+            name="ideal",
+            rate=self.rate,
+            acc_range=np.inf,
+            gyro_range=(np.inf,) * 3,
+            acc_noise=0.0,
+            gyro_noise=0.0,
+            acc_bias=0.0,
+            gyro_bias=0.0,
+            gyro_drift=0.0,
+            misalignment_deg=0.0,
+        )
+
+    def with_rate(self, rate: float) -> Device:
+        """The same device sampling at ``rate`` Hz."""
+        return replace(self, rate=float(rate))
+
+
+#: Built-in devices: the seed's WAA-006 (333 Hz, ±4 G, ±500/500/300 dps) and an ideal one.
+DEVICES: dict[str, Device] = {"waa006": Device(), "ideal": Device().ideal()}
+
+
+def _uniform_times(motion: Motion, rate: float) -> Array:
+    t0, t1 = float(motion.t[0]), float(motion.t[-1])
+    n = int(np.floor((t1 - t0) * rate + 1e-9)) + 1
+    return t0 + np.arange(n) / rate
+
+
+def bone_angular_velocity(motion: Motion, bone: str, t: Array | None = None) -> Array:
+    """Body-frame angular velocity (N, 3), rad/s, of ``bone`` at times ``t`` (default:
+    the motion's frames), from a C² rotation spline through the frames."""
+    if motion.n_frames < 2:
+        raise ValueError("angular velocity needs at least two frames")
+    q = motion.bone(bone)
+    spline = RotationSpline(motion.t, Rotation.from_quat(q, scalar_first=True))
+    return spline(motion.t if t is None else t, 1)
+
+
+def _sensor_positions(motion: Motion, mount: Mount) -> Array:
+    """Sensor positions (T, 3) at the motion's frames, metres, motion frame (root included)."""
+    b = BONE_INDEX[mount.bone]
+    along = mount.along * motion.skeleton.lengths[b] * REST_DIRECTIONS[b]
+    return motion.root + motion.positions[:, b, 0] + quat_apply(motion.rotations[:, b], along)
+
+
+def simulate(
+    motion: Motion,
+    device: Device | str = "waa006",
+    sensors: tuple[str, ...] = SENSORS,
+    mounts: dict[str, Mount] | None = None,
+    rate: float | None = None,
+    seed: int = 0,
+) -> Recording:
+    """The readings of virtual sensors on ``motion`` (see the module doc).
+
+    Args:
+        motion: the motion; its ``up`` gives the direction of gravity.
+        device: a :class:`Device` or a name from :data:`DEVICES`.
+        sensors: which sensors to simulate.
+        mounts: per-sensor :class:`Mount` overrides (default :data:`MOUNTS`).
+        rate: output rate in Hz (default: the device's).
+        seed: seed of every random effect.
+    """
+    if isinstance(device, str):
+        if device not in DEVICES:
+            raise ValueError(f"unknown device {device!r}; devices are {', '.join(DEVICES)}")
+        device = DEVICES[device]
+    if rate is not None:
+        device = device.with_rate(rate)
+    if motion.n_frames < 4:
+        raise ValueError("simulating sensors needs a motion of at least 4 frames")
+    mounts = {**MOUNTS, **(mounts or {})}
+    rng = np.random.default_rng(seed)
+    t = _uniform_times(motion, device.rate)
+    n, s = t.shape[0], len(sensors)
+    acc = np.empty((n, s, 3))
+    gyro = np.empty((n, s, 3))
+    gravity_up = GRAVITY * motion.up
+    for i, name in enumerate(sensors):  # six sensors; each step is vectorised over samples
+        mount = mounts[name]
+        b = BONE_INDEX[mount.bone]
+        spline = RotationSpline(motion.t, Rotation.from_quat(motion.rotations[:, b], scalar_first=True))
+        q_bone = spline(t).as_quat(scalar_first=True)
+        w_bone = spline(t, 1)
+        mount_q = np.asarray(mount.rotation, dtype=np.float64)
+        if device.misalignment_deg > 0:
+            axis = rng.normal(size=3)
+            axis /= np.linalg.norm(axis)
+            mount_q = quat_mul(quat_exp(np.radians(device.misalignment_deg) * axis), mount_q)
+        q_sensor = quat_mul(q_bone, quat_conj(mount_q))  # sensor → motion frame
+        pos = CubicSpline(motion.t, _sensor_positions(motion, mount), axis=0)
+        specific = pos(t, 2) + gravity_up
+        acc[:, i] = quat_apply(quat_conj(q_sensor), specific)
+        gyro[:, i] = quat_apply(mount_q, w_bone)
+    acc, gyro = _device_effects(acc, gyro, t, device, rng)
+    keep = np.ones(n, dtype=bool)
+    if device.drop_rate > 0:
+        keep = rng.random(n) >= device.drop_rate
+        keep[[0, -1]] = True
+    meta = {
+        "device": device.name,
+        "source": motion.source,
+        "seed": seed,
+        "mounting": {k: {"bone": mounts[k].bone, "along": mounts[k].along} for k in sensors},
+    }
+    return Recording(t[keep], tuple(sensors), acc[keep], gyro[keep], device.rate, meta)
+
+
+def _device_effects(
+    acc: Array, gyro: Array, t: Array, device: Device, rng: np.random.Generator
+) -> tuple[Array, Array]:
+    """Bias, drift, white noise and saturation on (N, S, 3) readings."""
+    n, s, _ = acc.shape
+    dt = 1.0 / device.rate
+    if device.acc_bias > 0:
+        acc = acc + rng.normal(scale=device.acc_bias, size=(1, s, 3))
+    if device.gyro_bias > 0:
+        gyro = gyro + rng.normal(scale=device.gyro_bias, size=(1, s, 3))
+    if device.gyro_drift > 0:
+        walk = np.cumsum(rng.normal(scale=device.gyro_drift * np.sqrt(dt), size=(n, s, 3)), axis=0)
+        gyro = gyro + walk
+    if device.acc_noise > 0:
+        acc = acc + rng.normal(scale=device.acc_noise, size=acc.shape)
+    if device.gyro_noise > 0:
+        gyro = gyro + rng.normal(scale=device.gyro_noise, size=gyro.shape)
+    acc = np.clip(acc, -device.acc_range, device.acc_range)
+    limit = np.asarray(device.gyro_range, dtype=np.float64)
+    gyro = np.clip(gyro, -limit, limit)
+    return acc, gyro
+
+
+def rest_motion(seconds: float = 1.0, fps: float = 100.0) -> Motion:
+    """A motionless canonical rest pose (prone T-pose), for calibration and tests."""
+    from .skeleton import Skeleton
+
+    n = max(int(round(seconds * fps)), 4)
+    return Motion(
+        t=np.arange(n) / fps,
+        rotations=quat_identity((n, len(BONE_INDEX))),
+        skeleton=Skeleton.from_height(),
+        root=np.zeros((n, 3)),
+        fps=fps,
+        source="rest",
+    )

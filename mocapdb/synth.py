@@ -1,0 +1,629 @@
+"""A parametric swimmer: strokes × conditions × subjects → motion with true labels.
+
+Kinematics on the canonical skeleton (see :mod:`mocapdb.skeleton`), at any frame rate:
+
+* **Arms** follow a cycle phase ``u`` in [0, 1) that starts at the glide (arm stretched
+  forward, the slowest moment, where the seed segments). Per style, periodic splines
+  through key poses give the shoulder sweep ``ψ`` (degrees, in a sweep plane through the
+  body's long axis, tilted outwards by ``tilt``), humeral twist ``τ``, elbow flexion
+  ``κ`` and wrist flexion ``η``. Crawl and backstroke arms alternate half a cycle apart;
+  breaststroke and butterfly arms move together.
+* **Trunk**: body roll about the long axis following the arm cycle (crawl and
+  backstroke), pitch undulation (breaststroke, butterfly). Supine for backstroke.
+* **Head**: breathing turns every ``breath_every`` strokes (crawl), lifts (breaststroke,
+  butterfly).
+* **Legs**: hinge angles about the hip axis (:data:`~mocapdb.skeleton.HINGE_AXIS`):
+  flutter kick with ``kick_beats`` beats per arm cycle (crawl, backstroke), dolphin
+  kick (butterfly), whip kick with hip abduction (breaststroke).
+* **Variability**: per-cycle jitter in period and amplitude, left/right asymmetry,
+  subject anthropometrics.
+
+Conditions (DESIGN.md) are expressed as the motion capture records them, in a Y-up
+world with an arbitrary heading: ``underwater`` (the true swim in the swim frame, moving
+forward), ``lying`` (prone on a table: roll suppressed, arm pull truncated by the
+table), ``hanging`` (prone in a harness: roll damped, yaw swing as a reaction to the
+arms), ``standing`` (vertical, free trunk roll, legs still).
+
+Truth labels come from the noise-free kinematics: per arm, the time of the forearm's
+angular-speed minimum in each glide; per leg, the time the calf's hinge angular velocity
+crosses from negative to positive (start of the kick up) in each kick cycle.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import CubicSpline, PchipInterpolator
+
+from .bvh import write_bvh
+from .rotations import quat_apply, quat_between, quat_conj, quat_exp, quat_identity, quat_mul
+from .simulate import bone_angular_velocity
+from .skeleton import BONE_INDEX, BONES, HINGE_AXIS, Motion, Skeleton
+
+__all__ = [
+    "CONDITIONS",
+    "STYLES",
+    "Labels",
+    "SwimParams",
+    "SynthClip",
+    "random_subject",
+    "synthesize",
+    "write_clip",
+    "write_library",
+]
+
+Array = NDArray[np.float64]
+
+STYLES: tuple[str, ...] = ("crawl", "backstroke", "breaststroke", "butterfly")
+CONDITIONS: tuple[str, ...] = ("underwater", "lying", "hanging", "standing")
+_ALTERNATING = {"crawl": True, "backstroke": True, "breaststroke": False, "butterfly": False}
+
+# Key poses of the arm cycle per style: phase u → (sweep ψ, plane tilt, humeral twist τ,
+# elbow flexion κ, wrist flexion η), degrees. ψ runs negative through the front of the
+# body (crawl, butterfly, breaststroke) and positive through the back (backstroke);
+# "wrap" is ψ's change over one cycle (−360 for a full windmill). The tilt turns the
+# sweep plane about the long axis; its sign flips between the pull and the recovery
+# half so that both swing outwards (at ψ = 0 or ±180° the tilt changes nothing).
+_ARM_KEYS: dict[str, tuple[float, list[tuple[float, float, float, float, float, float]]]] = {
+    "crawl": (
+        -360.0,
+        [  # u,     ψ,   tilt, τ,   κ,   η
+            (0.00, -8, 5, 0, 10, 10),  # glide: arm stretched forward
+            (0.12, -16, 5, 10, 25, 15),
+            (0.27, -45, 10, 30, 60, 25),  # catch: high elbow
+            (0.42, -95, 12, 35, 90, 20),  # pull: arm under the shoulder
+            (0.56, -150, 12, 25, 40, -10),  # push
+            (0.66, -190, -30, 40, 40, -5),  # exit
+            (0.80, -262, -55, 55, 80, 0),  # recovery: elbow high, arm out to the side
+            (0.92, -330, -25, 20, 35, 5),  # entry
+        ],
+    ),
+    "backstroke": (
+        360.0,
+        [
+            (0.00, 8, 5, 0, 5, 0),  # glide: arm overhead in the water
+            (0.10, 14, 8, 30, 20, 10),
+            (0.25, 45, 10, 80, 80, 20),  # catch
+            (0.40, 95, 10, 90, 90, 20),  # pull, elbow bent
+            (0.55, 160, 10, 50, 30, -10),  # push
+            (0.65, 190, 10, 0, 5, 0),  # exit at the hip
+            (0.80, 270, 5, -60, 5, 0),  # straight-arm recovery over the face
+            (0.92, 335, 5, -20, 5, 0),
+        ],
+    ),
+    "breaststroke": (
+        0.0,
+        [
+            (0.00, 0, 60, 0, 5, 0),  # glide: arms forward together
+            (0.30, -3, 60, 5, 5, 0),
+            (0.45, -35, 75, 30, 30, 20),  # out-sweep
+            (0.60, -75, 45, 50, 110, 30),  # in-sweep: hands under the chest
+            (0.70, -60, 30, 40, 120, 10),
+            (0.85, -15, 45, 10, 40, -10),  # recovery: hands shoot forward
+        ],
+    ),
+    "butterfly": (
+        -360.0,
+        [
+            (0.00, -8, 10, 0, 10, 10),
+            (0.10, -15, 15, 15, 25, 15),
+            (0.25, -45, 25, 40, 70, 25),  # catch, hands wide
+            (0.40, -95, 15, 40, 90, 20),  # keyhole pull
+            (0.55, -155, 10, 15, 30, -15),  # push
+            (0.65, -195, -60, 30, 20, -5),  # exit
+            (0.80, -270, -75, 40, 20, 0),  # low, wide straight-arm recovery
+            (0.92, -335, -40, 10, 15, 5),
+        ],
+    ),
+}
+
+# Whip kick key poses (breaststroke): phase u → (hip hinge β, knee κ, foot β, abduction).
+_WHIP_KEYS = [
+    (0.00, -2, 5, 80, 0),
+    (0.60, -2, 5, 80, 0),
+    (0.72, -20, 70, 60, 10),
+    (0.82, -35, 120, 15, 25),  # heels to the buttocks, feet turned out
+    (0.92, -12, 40, 10, 20),  # drive back and round
+    (0.97, -4, 10, 60, 5),
+]
+
+
+@dataclass(frozen=True)
+class SwimParams:
+    """Parameters of one synthetic swimmer and stroke (angles in degrees).
+
+    Attributes:
+        style: one of :data:`STYLES`.
+        stroke_rate: arm cycles per minute (one cycle = one stroke of each arm).
+        roll_deg: peak trunk roll each side (crawl, backstroke).
+        elbow_bend_deg: peak elbow flexion in the pull.
+        kick_beats: leg beats (down-kicks of either leg) per arm cycle.
+        kick_amp_deg: peak thigh swing about the hip axis.
+        knee_bend_deg: peak knee flexion in a flutter or dolphin kick.
+        breath_every: strokes between breaths (crawl; 0 = no breathing turns).
+        asymmetry: left arm amplitudes × (1 + asymmetry), right × (1 − asymmetry).
+        period_jitter: relative standard deviation of each cycle's period.
+        amp_jitter: relative standard deviation of each cycle's amplitudes.
+        speed: mean forward speed underwater, m/s.
+        height: standing height, m.
+        proportions: segment proportions of height (see :meth:`Skeleton.from_height`).
+    """
+
+    style: str = "crawl"
+    stroke_rate: float = 45.0
+    roll_deg: float = 40.0
+    elbow_bend_deg: float = 95.0
+    kick_beats: int = 6
+    kick_amp_deg: float = 8.0
+    knee_bend_deg: float = 30.0
+    breath_every: int = 3
+    asymmetry: float = 0.0
+    period_jitter: float = 0.03
+    amp_jitter: float = 0.05
+    speed: float = 1.5
+    height: float = 1.75
+    proportions: tuple[tuple[str, float], ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        checks = [
+            (self.style in STYLES, f"style must be one of {', '.join(STYLES)}, got {self.style!r}"),
+            (
+                10 <= self.stroke_rate <= 80,
+                f"stroke_rate must be 10–80 cycles/min, got {self.stroke_rate}",
+            ),
+            (0 <= self.roll_deg <= 70, f"roll_deg must be 0–70, got {self.roll_deg}"),
+            (
+                0 <= self.elbow_bend_deg <= 140,
+                f"elbow_bend_deg must be 0–140, got {self.elbow_bend_deg}",
+            ),
+            (
+                self.kick_beats in (0, 2, 4, 6, 8),
+                f"kick_beats must be 0, 2, 4, 6 or 8, got {self.kick_beats}",
+            ),
+            (0 <= self.kick_amp_deg <= 45, f"kick_amp_deg must be 0–45, got {self.kick_amp_deg}"),
+            (
+                0 <= self.knee_bend_deg <= 90,
+                f"knee_bend_deg must be 0–90, got {self.knee_bend_deg}",
+            ),
+            (
+                self.breath_every in (0, 2, 3, 4, 5),
+                f"breath_every must be 0, 2, 3, 4 or 5, got {self.breath_every}",
+            ),
+            (
+                -0.3 <= self.asymmetry <= 0.3,
+                f"asymmetry must be in [-0.3, 0.3], got {self.asymmetry}",
+            ),
+            (
+                0 <= self.period_jitter <= 0.15,
+                f"period_jitter must be 0–0.15, got {self.period_jitter}",
+            ),
+            (0 <= self.amp_jitter <= 0.2, f"amp_jitter must be 0–0.2, got {self.amp_jitter}"),
+            (0 <= self.speed <= 3, f"speed must be 0–3 m/s, got {self.speed}"),
+            (1.2 <= self.height <= 2.3, f"height must be 1.2–2.3 m, got {self.height}"),
+        ]
+        for ok, msg in checks:
+            if not ok:
+                raise ValueError(msg)
+
+    @classmethod
+    def for_style(cls, style: str, **overrides) -> SwimParams:
+        """Realistic defaults for ``style``, with ``overrides``."""
+        defaults = {
+            "crawl": {},
+            "backstroke": {"stroke_rate": 42.0, "roll_deg": 40.0, "breath_every": 0, "speed": 1.3},
+            "breaststroke": {"stroke_rate": 32.0, "roll_deg": 0.0, "breath_every": 0, "speed": 1.1},
+            "butterfly": {
+                "stroke_rate": 48.0,
+                "roll_deg": 0.0,
+                "breath_every": 0,
+                "kick_beats": 4,
+                "kick_amp_deg": 12.0,
+                "knee_bend_deg": 40.0,
+            },
+        }
+        if style not in defaults:
+            raise ValueError(f"style must be one of {', '.join(STYLES)}, got {style!r}")
+        return cls(style=style, **{**defaults[style], **overrides})
+
+    def skeleton(self) -> Skeleton:
+        """The subject's skeleton."""
+        return Skeleton.from_height(self.height, **dict(self.proportions))
+
+
+@dataclass(frozen=True)
+class Labels:
+    """True segment boundaries of a synthetic clip, seconds.
+
+    ``arms`` and ``legs`` map a body part (``l_arm``, ``r_arm``, ``l_leg``, ``r_leg``) to
+    boundary times: glide minima for arms, starts of the kick up for legs.
+    """
+
+    arms: dict[str, list[float]]
+    legs: dict[str, list[float]]
+    stroke_rate: float
+    kick_rate: float
+
+    def to_json(self) -> dict:
+        """A JSON-serialisable dict."""
+        return {
+            "arms": self.arms,
+            "legs": self.legs,
+            "stroke_rate_cpm": self.stroke_rate,
+            "kick_rate_cpm": self.kick_rate,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class SynthClip:
+    """A synthetic clip: motion, true labels, and what made it."""
+
+    motion: Motion
+    labels: Labels
+    params: SwimParams
+    condition: str
+    subject: str
+    seed: int
+
+
+# ---------------------------------------------------------------------------- helpers
+
+
+def _periodic(u: Array, keys: list[tuple], column: int, wrap: float = 0.0) -> Array:
+    """Periodic C² spline through key poses at phases ``u`` (any real numbers)."""
+    knots = np.array([k[0] for k in keys] + [1.0])
+    vals = np.array([k[column] for k in keys], dtype=np.float64)
+    vals = vals - wrap * knots[:-1]  # remove the per-cycle trend so the spline is periodic
+    vals = np.append(vals, vals[0])
+    spline = CubicSpline(knots, vals, bc_type="periodic")
+    frac = np.mod(u, 1.0)
+    return spline(frac) + wrap * u
+
+
+def _rot(axis: Array, degrees: Array) -> Array:
+    """Quaternions (T, 4) rotating by ``degrees`` (T,) about unit ``axis`` ((3,) or (T, 3))."""
+    return quat_exp(np.radians(degrees)[:, None] * axis)
+
+
+def _bump(x: Array, centre: Array, half_width: float) -> Array:
+    """Raised cosine of unit height centred at each of ``centre`` (phases)."""
+    out = np.zeros_like(x)
+    for c in centre:
+        d = np.abs(x - c)
+        out = np.maximum(out, np.where(d < half_width, 0.5 * (1 + np.cos(np.pi * d / half_width)), 0.0))
+    return out
+
+
+def _plateau(x: Array, start: float, stop: float, ramp: float) -> Array:
+    """1 on [start, stop], 0 outside [start − ramp, stop + ramp], raised-cosine ramps."""
+    up = np.clip((x - start + ramp) / ramp, 0.0, 1.0)
+    down = np.clip((stop + ramp - x) / ramp, 0.0, 1.0)
+    return 0.5 * (1 - np.cos(np.pi * np.minimum(up, down)))
+
+
+def _cycle_phase(t: Array, period: float, jitter: float, rng: np.random.Generator) -> tuple[Array, Array]:
+    """Arm-cycle phase θ(t) (monotone, C¹) with jittered cycle periods, and the per-cycle
+    knot times."""
+    n_cycles = int(np.ceil((t[-1] - t[0]) / period)) + 3
+    periods = period * np.clip(1 + jitter * rng.standard_normal(n_cycles), 0.7, 1.3)
+    start = t[0] - rng.uniform(0.2, 0.8) * period
+    knots = start + np.concatenate([[0.0], np.cumsum(periods)])
+    theta = PchipInterpolator(knots, np.arange(knots.size, dtype=np.float64))(t)
+    return theta, knots
+
+
+def _per_cycle(theta: Array, jitter: float, rng: np.random.Generator) -> Array:
+    """A smooth amplitude factor ~1 ± jitter, changing cycle to cycle."""
+    n = int(np.ceil(theta.max())) + 3
+    vals = 1 + jitter * rng.standard_normal(n)
+    return PchipInterpolator(np.arange(n) - 1.0, vals)(theta)
+
+
+# ------------------------------------------------------------------------- synthesis
+
+
+def synthesize(
+    params: SwimParams | None = None,
+    condition: str = "underwater",
+    seconds: float = 20.0,
+    fps: float = 120.0,
+    seed: int = 0,
+    subject: str = "S01",
+    heading_deg: float | None = None,
+) -> SynthClip:
+    """One synthetic clip of ``seconds`` at ``fps`` (see the module doc).
+
+    ``heading_deg`` is the capture's yaw about the vertical for the ground conditions
+    (default: drawn from the seed); the underwater swim is in the swim frame.
+    """
+    params = params or SwimParams()
+    if condition not in CONDITIONS:
+        raise ValueError(f"condition must be one of {', '.join(CONDITIONS)}, got {condition!r}")
+    if not (1.0 <= seconds <= 3600):
+        raise ValueError(f"seconds must be 1–3600, got {seconds}")
+    if not (10 <= fps <= 1000):
+        raise ValueError(f"fps must be 10–1000, got {fps}")
+    rng = np.random.default_rng(seed)
+    n = int(round(seconds * fps))
+    t = np.arange(n) / fps
+    period = 60.0 / params.stroke_rate
+    theta, _ = _cycle_phase(t, period, params.period_jitter, rng)
+    amp = _per_cycle(theta, params.amp_jitter, rng)
+    style = params.style
+    prone = style != "backstroke"
+    skeleton = params.skeleton()
+    q = np.empty((n, len(BONES), 4))
+    b = BONE_INDEX
+    X, Y, Z = np.eye(3)
+
+    # --- trunk: base orientation, roll, pitch
+    roll_scale = {"underwater": 1.0, "lying": 0.1, "hanging": 0.3, "standing": 1.0}[condition]
+    roll = -params.roll_deg * amp * roll_scale * np.cos(2 * np.pi * (theta - 0.45))
+    if style == "breaststroke":
+        pitch = 14.0 * amp * _bump(np.mod(theta, 1.0), np.array([0.62, -0.38, 1.62]), 0.2) - 3.0
+    elif style == "butterfly":
+        pitch = 9.0 * amp * np.sin(2 * np.pi * (2 * theta + 0.1))
+    else:
+        pitch = 2.0 * np.sin(4 * np.pi * theta)
+    if condition in ("lying", "standing"):
+        pitch = 0.1 * pitch
+    base = quat_identity((n,)) if prone else np.tile(quat_exp(np.pi * X), (n, 1))
+    trunk = quat_mul(base, quat_mul(_rot(Z, pitch), _rot(X, roll)))
+    q[:, b["trunk"]] = trunk
+
+    # --- head: breathing
+    head_turn = np.zeros(n)
+    head_lift = np.zeros(n)
+    if style == "crawl" and params.breath_every:
+        strokes = np.arange(0, 2 * (theta.max() + 2), params.breath_every)
+        side = np.where(strokes % 2 == 0, 1.0, -1.0)  # even strokes: left arm, turn left
+        centres = strokes / 2 + 0.8
+        for s in (1.0, -1.0):
+            head_turn += s * 50.0 * _bump(theta, centres[side == s], 0.3)
+    elif style in ("breaststroke", "butterfly"):
+        head_lift = 20.0 * _bump(np.mod(theta, 1.0), np.array([0.6, -0.4, 1.6]), 0.2)
+    elif style == "backstroke":
+        head_lift = np.full(n, -15.0)  # chin slightly tucked, looking up
+    q[:, b["head"]] = quat_mul(trunk, quat_mul(_rot(X, head_turn), _rot(Z, head_lift)))
+
+    # --- arms
+    wrap, keys = _ARM_KEYS[style]
+    for side, sign in (("l", -1.0), ("r", 1.0)):
+        u = theta + (0.5 if (_ALTERNATING[style] and side == "r") else 0.0)
+        asym = 1.0 + (params.asymmetry if side == "l" else -params.asymmetry)
+        sweep = _periodic(u, keys, 1, wrap)
+        tilt = _periodic(u, keys, 2)
+        twist = _periodic(u, keys, 3) * asym
+        elbow = np.clip(_periodic(u, keys, 4) * (params.elbow_bend_deg / 95.0) * amp * asym, 0.0, 150.0)
+        wrist = _periodic(u, keys, 5) * amp
+        if condition == "lying":  # the table stops the arm going below the body
+            table = _plateau(np.mod(u, 1.0), 0.1, 0.65, 0.1)  # smooth, over the pull
+            tilt = tilt + table * np.maximum(78.0 - tilt, 0.0)
+            elbow = elbow * (1.0 - 0.4 * table)
+            twist = twist * (1.0 - table)  # no high-elbow internal rotation against a table
+        # the sweep plane holds the long axis (+X) and is tilted outwards about it
+        forward = quat_between(np.array([0.0, 0.0, sign]), X)  # T-pose arm → forward
+        plane = quat_mul(_rot(X, -sign * tilt), _rot(Z, sweep))
+        upper_local = quat_mul(plane, quat_mul(np.broadcast_to(forward, (n, 4)), _rot(Z, twist)))
+        upper = quat_mul(trunk, upper_local)
+        fore = quat_mul(upper, _rot(X, sign * elbow))
+        hand = quat_mul(fore, _rot(X, sign * wrist))
+        q[:, b[f"{side}_upper_arm"]] = upper
+        q[:, b[f"{side}_forearm"]] = fore
+        q[:, b[f"{side}_hand"]] = hand
+
+    # --- legs (hinge angles: positive lifts the feet towards the back)
+    kick_cycles = _kick_cycles(params)
+    for side, lat in (("l", -1.0), ("r", 1.0)):
+        if condition == "standing":
+            hip = knee = abduct = np.zeros(n)
+            foot = np.zeros(n)
+        elif style == "breaststroke":
+            u = np.mod(theta, 1.0)
+            hip = _periodic(u, _WHIP_KEYS, 1) * amp
+            knee = np.clip(_periodic(u, _WHIP_KEYS, 2) * amp, 0, 150)
+            foot = _periodic(u, _WHIP_KEYS, 3)
+            abduct = _periodic(u, _WHIP_KEYS, 4)
+        else:
+            together = style == "butterfly"
+            xi = kick_cycles * theta + (0.0 if together or side == "l" else 0.5) + 0.1
+            kamp = (
+                params.kick_amp_deg
+                * amp
+                * (1.0 + (params.asymmetry if side == "l" else -params.asymmetry) / 2)
+            )
+            hip = kamp * np.sin(2 * np.pi * xi) - 4.0
+            knee = params.knee_bend_deg * amp * 0.5 * (1 + np.cos(2 * np.pi * (xi - 0.3)))
+            foot = 75.0 + 10.0 * np.sin(2 * np.pi * (xi - 0.4))
+            abduct = np.zeros(n)
+        frame = base if condition == "standing" else trunk
+        thigh = quat_mul(frame, quat_mul(_rot(Y, -lat * abduct), _rot(HINGE_AXIS, hip)))
+        calf = quat_mul(thigh, _rot(HINGE_AXIS, knee))
+        q[:, b[f"{side}_thigh"]] = thigh
+        q[:, b[f"{side}_calf"]] = calf
+        q[:, b[f"{side}_foot"]] = quat_mul(calf, _rot(HINGE_AXIS, foot))
+
+    # --- root and the capture's world
+    root = np.zeros((n, 3))
+    if condition == "underwater":
+        surge = {"breaststroke": 0.35, "butterfly": 0.25}.get(style, 0.1)
+        velocity = params.speed * (1 + surge * np.sin(2 * np.pi * 2 * theta))
+        root[:, 0] = np.concatenate([[0.0], np.cumsum(0.5 * (velocity[1:] + velocity[:-1]) / fps)])
+        root[:, 1] = 0.02 * np.sin(2 * np.pi * 2 * theta)
+        world = quat_identity((n,))
+    else:
+        heading = rng.uniform(-180, 180) if heading_deg is None else heading_deg
+        world = np.tile(quat_exp(np.radians(heading) * Y), (n, 1))
+        if condition == "standing":
+            world = quat_mul(world, quat_exp(np.pi / 2 * Z))  # head up: +X → +Y
+            root[:, 1] = 1.0
+        elif condition == "hanging":
+            sway = 6.0 * amp * np.sin(2 * np.pi * (theta + 0.2))  # reaction to the arms
+            world = quat_mul(world, _rot(Y, sway))
+            root[:, 1] = 1.2
+        else:
+            root[:, 1] = 0.9
+    q = quat_mul(world[:, None], q)
+    root = quat_apply(world, root) if condition != "underwater" else root
+    motion = Motion(
+        t=t,
+        rotations=q,
+        skeleton=skeleton,
+        root=root,
+        fps=fps,
+        source=f"synth:{style}:{condition}:{subject}:seed{seed}",
+        rig="mocapdb",
+    )
+    labels = _labels(motion, theta, params, condition, kick_cycles)
+    return SynthClip(motion, labels, params, condition, subject, seed)
+
+
+def _kick_cycles(params: SwimParams) -> float:
+    """Kick cycles of each leg per arm cycle."""
+    if params.style == "breaststroke":
+        return 1.0
+    if params.style == "butterfly":
+        return max(params.kick_beats / 2, 1.0)
+    return params.kick_beats / 2
+
+
+def _labels(motion: Motion, theta: Array, params: SwimParams, condition: str, kick_cycles: float) -> Labels:
+    """True boundaries from the noise-free kinematics (see the module doc)."""
+    t = motion.t
+    arms: dict[str, list[float]] = {}
+    for side in ("l", "r"):
+        u = theta + (0.5 if (_ALTERNATING[params.style] and side == "r") else 0.0)
+        speed = np.linalg.norm(bone_angular_velocity(motion, f"{side}_forearm"), axis=-1)
+        times = []
+        for k in range(int(np.floor(u.min())), int(np.ceil(u.max())) + 1):
+            win = np.flatnonzero((u > k - 0.2) & (u < k + 0.25))
+            # a glide is labelled only if its whole window lies inside the clip
+            if win.size == 0 or win[0] == 0 or win[-1] == t.size - 1:
+                continue
+            times.append(float(t[win[np.argmin(speed[win])]]))
+        arms[f"{side}_arm"] = times
+    legs: dict[str, list[float]] = {}
+    for side in ("l", "r"):
+        if condition == "standing" or kick_cycles == 0:
+            legs[f"{side}_leg"] = []
+            continue
+        w = bone_angular_velocity(motion, f"{side}_calf")
+        # hinge axis in the calf frame: the trunk's hinge axis seen from the calf
+        rel = quat_mul(quat_conj(motion.bone(f"{side}_calf")), motion.bone("trunk"))
+        hinge = np.sum(w * quat_apply(rel, HINGE_AXIS), axis=-1)
+        up = np.flatnonzero((hinge[:-1] < 0) & (hinge[1:] >= 0))
+        # keep one crossing per kick cycle: the one where the hinge velocity rises fastest
+        cycle = np.floor(kick_cycles * theta[up] + 0.5)
+        times = []
+        for c in np.unique(cycle):
+            cand = up[cycle == c]
+            best = cand[np.argmax(hinge[np.minimum(cand + 3, t.size - 1)] - hinge[np.maximum(cand - 3, 0)])]
+            # interpolate the zero crossing between frames
+            h0, h1 = hinge[best], hinge[best + 1]
+            frac = -h0 / (h1 - h0) if h1 != h0 else 0.0
+            times.append(float(t[best] + frac / motion.fps))
+        legs[f"{side}_leg"] = times
+    return Labels(arms, legs, params.stroke_rate, params.stroke_rate * kick_cycles)
+
+
+# ---------------------------------------------------------------------------- subjects
+
+
+def random_subject(style: str = "crawl", seed: int = 0, **overrides) -> SwimParams:
+    """A plausible swimmer for ``style``: height, proportions, stroke rate, roll, elbow
+    bend, kick and asymmetry drawn around the style's defaults."""
+    rng = np.random.default_rng(seed)
+    base = SwimParams.for_style(style)
+    props = {
+        k: float(v * rng.uniform(0.95, 1.05))
+        for k, v in {
+            "trunk": 0.285,
+            "upper_arm": 0.186,
+            "forearm": 0.146,
+            "thigh": 0.245,
+            "calf": 0.246,
+        }.items()
+    }
+    drawn = {
+        "height": float(np.clip(rng.normal(1.78, 0.07), 1.55, 2.05)),
+        "proportions": tuple(sorted(props.items())),
+        "stroke_rate": float(np.clip(base.stroke_rate * rng.uniform(0.88, 1.12), 10, 80)),
+        "roll_deg": float(base.roll_deg and np.clip(rng.normal(base.roll_deg, 4), 25, 55)),
+        "elbow_bend_deg": float(np.clip(rng.normal(95, 8), 70, 120)),
+        "kick_amp_deg": float(np.clip(rng.normal(base.kick_amp_deg, 3), 8, 40)),
+        "asymmetry": float(np.clip(rng.normal(0, 0.06), -0.15, 0.15)),
+        "breath_every": int(rng.choice([2, 3])) if style == "crawl" else 0,
+    }
+    return replace(base, **{**drawn, **overrides})
+
+
+# ------------------------------------------------------------------------------ output
+
+
+def clip_name(clip: SynthClip) -> str:
+    """File stem of a clip: ``<subject>_<style>_<condition>``."""
+    return f"{clip.subject}_{clip.params.style}_{clip.condition}"
+
+
+def write_clip(clip: SynthClip, directory: str | Path) -> dict:
+    """Write ``<name>.bvh`` and ``<name>.labels.json``; return the manifest entry."""
+    directory = Path(directory)
+    name = clip_name(clip)
+    bvh = write_bvh(clip.motion, directory / f"{name}.bvh")
+    entry = {
+        "name": name,
+        "bvh": bvh.name,
+        "labels": f"{name}.labels.json",
+        "subject": clip.subject,
+        "style": clip.params.style,
+        "condition": clip.condition,
+        "seed": clip.seed,
+        "fps": clip.motion.fps,
+        "frames": clip.motion.n_frames,
+        "params": {**asdict(clip.params), "proportions": dict(clip.params.proportions)},
+    }
+    payload = {
+        **clip.labels.to_json(),
+        **{k: entry[k] for k in ("subject", "style", "condition", "seed")},
+    }
+    (directory / entry["labels"]).write_text(json.dumps(payload, indent=1))
+    return entry
+
+
+def write_library(
+    directory: str | Path,
+    subjects: int = 3,
+    styles: tuple[str, ...] = ("crawl",),
+    conditions: tuple[str, ...] = ("lying", "hanging", "standing"),
+    seconds: float = 20.0,
+    fps: float = 120.0,
+    seed: int = 0,
+    first_subject: int = 1,
+    progress=None,
+) -> list[dict]:
+    """Synthesise subjects × styles × conditions into ``directory`` with a
+    ``manifest.json``; return the manifest entries."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    entries = []
+    jobs = [
+        (k, style, cond)
+        for k in range(first_subject, first_subject + subjects)
+        for style in styles
+        for cond in conditions
+    ]
+    for i, (k, style, cond) in enumerate(jobs):
+        params = random_subject(style, seed=seed * 1000 + k)
+        clip = synthesize(params, cond, seconds, fps, seed=seed * 1000 + k * 10 + i, subject=f"S{k:02d}")
+        entries.append(write_clip(clip, directory))
+        if progress is not None:
+            progress(i + 1, len(jobs), entries[-1]["name"])
+    manifest = directory / "manifest.json"
+    old = json.loads(manifest.read_text())["clips"] if manifest.is_file() else []
+    names = {e["name"] for e in entries}
+    merged = [e for e in old if e["name"] not in names] + entries
+    manifest.write_text(json.dumps({"clips": merged}, indent=1))
+    return entries

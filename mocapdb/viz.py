@@ -1,0 +1,104 @@
+"""Pictures of motions (matplotlib, imported only here and only when drawing)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .rotations import quat_apply
+from .skeleton import BONE_INDEX, BONES, Motion
+
+__all__ = ["stick_strip", "view_axes"]
+
+Array = NDArray[np.float64]
+
+_LEGS = ("thigh", "calf", "foot")
+
+
+def _colour(bone: str) -> str:
+    """Left blue, right red (legs lighter), trunk and head black."""
+    if bone[0] not in "lr":
+        return "black"
+    leg = bone.endswith(_LEGS)
+    return {
+        ("l", False): "tab:blue",
+        ("r", False): "tab:red",
+        ("l", True): "lightskyblue",
+        ("r", True): "salmon",
+    }[(bone[0], leg)]
+
+
+def view_axes(motion: Motion) -> tuple[Array, Array, Array]:
+    """(horizontal, up, lateral) unit axes of a side view of ``motion``.
+
+    ``up`` is the motion's up; ``horizontal`` the mean trunk direction flattened to the
+    ground when the body is horizontal, otherwise the mean facing direction (standing).
+    """
+    up = motion.up
+    trunk = quat_apply(motion.bone("trunk"), np.array([1.0, 0.0, 0.0])).mean(axis=0)
+    face = quat_apply(motion.bone("trunk"), np.array([0.0, -1.0, 0.0])).mean(axis=0)
+    flat = trunk - np.dot(trunk, up) * up
+    if np.linalg.norm(flat) < 0.5 * np.linalg.norm(trunk):
+        flat = face - np.dot(face, up) * up
+    h = flat / np.linalg.norm(flat)
+    return h, up, np.cross(h, up)
+
+
+def _draw(ax, pos: Array, a: Array, b: Array) -> None:
+    for i, bone in enumerate(BONES):
+        p = pos[i] @ np.stack([a, b], axis=1)
+        ax.plot(p[:, 0], p[:, 1], color=_colour(bone), lw=2.2 if bone[0] in "lr" else 3.0)
+    # shoulder and hip girdles
+    for left, right in (("l_upper_arm", "r_upper_arm"), ("l_thigh", "r_thigh")):
+        seg = np.stack([pos[BONE_INDEX[left], 0], pos[BONE_INDEX[right], 0]]) @ np.stack([a, b], axis=1)
+        ax.plot(seg[:, 0], seg[:, 1], color="grey", lw=1.5)
+    head = pos[BONE_INDEX["head"], 1] @ np.stack([a, b], axis=1)
+    ax.plot(*head, "o", color="black", ms=5)
+
+
+def stick_strip(
+    motions: Sequence[tuple[str, Motion]],
+    times: Sequence[float] | None = None,
+    path: str | Path = "strip.png",
+    phases: int = 6,
+    title: str = "",
+) -> Path:
+    """A PNG grid of stick figures: one row per (label, motion), side and front view at
+    each of ``times`` (default: ``phases`` instants over the first second)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    n_t = len(times) if times is not None else phases
+    fig, axes = plt.subplots(2 * len(motions), n_t, figsize=(1.9 * n_t, 3.6 * len(motions)), squeeze=False)
+    for r, (label, m) in enumerate(motions):
+        ts = np.asarray(times if times is not None else np.linspace(0, 1.0, phases, endpoint=False)) + m.t[0]
+        frames = np.clip(np.searchsorted(m.t, ts), 0, m.n_frames - 1)
+        h, up, lat = view_axes(m)
+        reach = 1.1 * float(m.skeleton.lengths[[0, 2, 3, 4]].sum())
+        for c, f in enumerate(frames):
+            for k, (a, b, name) in enumerate(((h, up, "side"), (lat, up, "front"))):
+                ax = axes[2 * r + k, c]
+                _draw(ax, m.positions[f], a, b)
+                ax.set_xlim(-reach, reach)
+                ax.set_ylim(-reach, reach)
+                ax.set_aspect("equal")
+                ax.set_xticks([])
+                ax.set_yticks([])
+                ax.axhline(0, color="lightgrey", lw=0.5, zorder=0)
+                if c == 0:
+                    ax.set_ylabel(f"{label}\n{name}", fontsize=8)
+                if r == 0 and k == 0:
+                    ax.set_title(f"t={m.t[f] - m.t[0]:.2f}s", fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

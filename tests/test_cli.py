@@ -1,0 +1,122 @@
+"""The ``mocapdb`` command: exit codes, one-line errors, --json, --help examples."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mocapdb.bvh import write_bvh
+from mocapdb.cli import main
+
+from .conftest import CMU131, need_data, random_motion
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_info_json_on_a_written_file(tmp_path: Path, capsys):
+    path = write_bvh(random_motion(30, fps=50.0), tmp_path / "m.bvh")
+    code, out, _ = run(capsys, "info", str(path), "--json")
+    assert code == 0
+    info = json.loads(out)
+    assert info["rig"] == "mocapdb" and info["rig_chosen_by"] == "auto"
+    assert info["frames"] == 30 and info["fps"] == pytest.approx(50.0)
+    assert set(info["bone_lengths_m"]) >= {"trunk", "l_forearm", "r_foot"}
+    assert info["unmapped_joints"] == []
+
+
+def test_info_text_on_real_cmu(capsys):
+    code, out, _ = run(capsys, "info", str(need_data(CMU131) / "131_02.bvh"))
+    assert code == 0
+    assert "cmu-3dsmax (chosen automatically)" in out
+    assert "1247 at 120.000 fps" in out
+    assert "LeftCollar" in out
+
+
+def test_bad_bvh_exits_2_with_one_line_naming_the_file(tmp_path: Path, capsys):
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("HIERARCHY\nROOT a\n{\n")
+    code, out, err = run(capsys, "info", str(bad))
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1 and str(bad) in err and "no MOTION section" in err
+
+
+def test_unknown_rig_exits_2(tiny_rig: Path, capsys):
+    code, _, err = run(capsys, "info", str(tiny_rig))
+    assert code == 2
+    assert "unknown rig" in err and str(tiny_rig) in err
+
+
+def test_usage_errors_exit_2(capsys):
+    code = None
+    with pytest.raises(SystemExit) as exc:
+        main(["info"])
+    code = exc.value.code
+    assert code == 2
+
+
+def test_synth_then_simulate(tmp_path: Path, capsys):
+    code, out, _ = run(
+        capsys,
+        "synth",
+        "--out",
+        str(tmp_path / "lib"),
+        "--subjects",
+        "1",
+        "--conditions",
+        "lying",
+        "--seconds",
+        "3",
+    )
+    assert code == 0 and "S01_crawl_lying.bvh" in out
+    bvh = tmp_path / "lib" / "S01_crawl_lying.bvh"
+    code, out, _ = run(
+        capsys, "simulate", str(bvh), "--out", str(tmp_path / "r.csv"), "--rate", "100", "--json"
+    )
+    assert code == 0
+    info = json.loads(out)
+    assert info["samples"] == 300 and info["rate"] == 100
+    assert (tmp_path / "r.csv.json").is_file()
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["synth", "--out", "x", "--styles", "doggy"], "unknown style doggy"),
+        (["synth", "--out", "x", "--conditions", "space"], "unknown condition space"),
+        (["simulate", "nope.bvh", "--out", "r.txt"], "must end in .parquet or .csv"),
+        (["simulate", "nope.bvh", "--out", "r.csv"], "file not found"),
+        (["simulate", "nope.bvh", "--out", "r.csv", "--device", "magic"], "unknown device"),
+    ],
+)
+def test_bad_arguments_exit_2(tmp_path: Path, capsys, monkeypatch, argv, message):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(capsys, *argv)
+    assert code == 2
+    assert message in err
+
+
+@pytest.mark.parametrize("command", ["info", "synth", "simulate", "demo"])
+def test_every_command_has_help_with_an_example(command: str):
+    out = subprocess.run(
+        [sys.executable, "-m", "mocapdb", command, "--help"], capture_output=True, text=True, check=True
+    ).stdout
+    assert "example" in out and f"mocapdb {command}" in out
+
+
+def test_demo_runs_end_to_end(tmp_path: Path, capsys):
+    code, out, _ = run(capsys, "demo", "--out", str(tmp_path / "demo"), "--json")
+    assert code == 0
+    summary = json.loads(out)
+    assert summary["ground_clips"] == 9
+    assert Path(summary["recording"]).is_file()
+    assert Path(summary["picture"]).stat().st_size > 10_000
+    assert summary["round_trip_max_deg"] < 1e-3

@@ -1,0 +1,175 @@
+"""Rotation maths against known answers and as properties (hypothesis)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from mocapdb import rotations as R
+
+finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def unit_quats(draw, n: int = 1):
+    v = draw(arrays(np.float64, (n, 4), elements=st.floats(-1, 1, allow_nan=False)))
+    norms = np.linalg.norm(v, axis=-1, keepdims=True)
+    v = np.where(norms < 1e-3, np.array([1.0, 0, 0, 0]), v)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def rot_x(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def rot_y(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def rot_z(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+ELEMENTARY = {"X": rot_x, "Y": rot_y, "Z": rot_z}
+ORDERS = ["".join(p) for p in itertools.permutations("XYZ")] + [
+    "ZXZ",
+    "XYX",
+    "YZY",
+    "ZYZ",
+    "XZX",
+    "YXY",
+]
+
+
+def test_quarter_turn_about_z_takes_x_to_y():
+    q = R.quat_exp([0.0, 0.0, np.pi / 2])
+    np.testing.assert_allclose(R.quat_apply(q, [1.0, 0, 0]), [0, 1, 0], atol=1e-12)
+    np.testing.assert_allclose(q, [np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)], atol=1e-12)
+
+
+def test_product_order_applies_right_factor_first():
+    a = R.quat_exp([0, 0, np.pi / 2])  # about Z
+    b = R.quat_exp([np.pi / 2, 0, 0])  # about X
+    # b first: Y -> Z; then a leaves Z alone
+    np.testing.assert_allclose(R.quat_apply(R.quat_mul(a, b), [0, 1.0, 0]), [0, 0, 1], atol=1e-12)
+
+
+@given(unit_quats(8), unit_quats(8))
+def test_product_matches_matrix_product(a, b):
+    ab = R.quat_to_matrix(R.quat_mul(a, b))
+    np.testing.assert_allclose(ab, R.quat_to_matrix(a) @ R.quat_to_matrix(b), atol=1e-9)
+
+
+@given(unit_quats(8), arrays(np.float64, (8, 3), elements=finite))
+def test_apply_matches_matrix(q, v):
+    np.testing.assert_allclose(R.quat_apply(q, v), np.einsum("nij,nj->ni", R.quat_to_matrix(q), v), atol=1e-7)
+
+
+@given(unit_quats(8))
+def test_matrix_round_trip_and_inverse(q):
+    back = R.matrix_to_quat(R.quat_to_matrix(q))
+    assert np.all(R.quat_angle(q, back) < 1e-7)
+    ident = R.quat_mul(q, R.quat_inv(q))
+    np.testing.assert_allclose(R.quat_canonical(ident), R.quat_identity((8,)), atol=1e-12)
+    np.testing.assert_allclose(R.quat_inv(q), R.quat_conj(q), atol=1e-12)
+
+
+@given(arrays(np.float64, (8, 3), elements=st.floats(-3.0, 3.0)))
+def test_exp_log_round_trip(v):
+    v = v[np.linalg.norm(v, axis=-1) < np.pi - 1e-3]
+    q = R.quat_exp(v)
+    np.testing.assert_allclose(R.quat_log(q), v, atol=1e-9)
+    np.testing.assert_allclose(R.quat_angle(q), np.linalg.norm(v, axis=-1), atol=1e-9)
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_euler_is_intrinsic_in_channel_order(order):
+    angles = np.array([0.3, -0.7, 1.1])
+    expected = (
+        ELEMENTARY[order[0]](angles[0]) @ ELEMENTARY[order[1]](angles[1]) @ ELEMENTARY[order[2]](angles[2])
+    )
+    got = R.quat_to_matrix(R.quat_from_euler(angles, order))
+    np.testing.assert_allclose(got, expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("order", ORDERS)
+@settings(max_examples=25)
+@given(q=unit_quats(6))
+def test_euler_round_trip_any_order(order, q):
+    e = R.quat_to_euler(q, order, degrees=True)
+    back = R.quat_from_euler(e, order, degrees=True)
+    assert np.all(R.quat_angle(q, back) < 1e-6)
+
+
+def test_euler_round_trip_at_gimbal_lock():
+    q = R.quat_from_euler([[0.4, np.pi / 2, -0.2], [1.0, -np.pi / 2, 0.5]], "ZYX")
+    back = R.quat_from_euler(R.quat_to_euler(q, "ZYX"), "ZYX")
+    assert np.all(R.quat_angle(q, back) < 1e-6)
+
+
+@given(unit_quats(6), unit_quats(6), st.floats(0, 1))
+def test_slerp_moves_at_constant_rate_on_the_short_arc(a, b, t):
+    total = R.quat_angle(a, b)
+    mid = R.quat_slerp(a, b, t)
+    np.testing.assert_allclose(R.quat_angle(a, mid), t * total, atol=1e-6)
+    np.testing.assert_allclose(R.quat_angle(mid, b), (1 - t) * total, atol=1e-6)
+    assert np.all(total <= np.pi + 1e-9)
+
+
+def test_slerp_endpoints_and_broadcasting():
+    a = R.quat_exp(np.zeros((5, 1, 3)))
+    b = R.quat_exp(np.tile([0, 0, 1.0], (3, 1)))
+    out = R.quat_slerp(a, b, np.linspace(0, 1, 3))
+    assert out.shape == (5, 3, 4)
+    np.testing.assert_allclose(R.quat_angle(out[0, 0]), 0.0, atol=1e-12)
+    np.testing.assert_allclose(R.quat_angle(out[0, 2]), 1.0, atol=1e-12)
+
+
+@given(unit_quats(6), unit_quats(6))
+def test_geodesic_angle_is_symmetric_and_sign_blind(a, b):
+    np.testing.assert_allclose(R.quat_angle(a, b), R.quat_angle(b, a), atol=1e-9)
+    np.testing.assert_allclose(R.quat_angle(a, -b), R.quat_angle(a, b), atol=1e-9)
+    rel = R.quat_mul(R.quat_conj(a), b)
+    np.testing.assert_allclose(R.quat_angle(a, b), np.linalg.norm(R.quat_log(rel), axis=-1), atol=1e-6)
+
+
+@given(
+    arrays(np.float64, (6, 3), elements=st.floats(-1, 1)),
+    arrays(np.float64, (6, 3), elements=st.floats(-1, 1)),
+)
+def test_between_takes_u_onto_v(u, v):
+    keep = (np.linalg.norm(u, axis=-1) > 1e-2) & (np.linalg.norm(v, axis=-1) > 1e-2)
+    u, v = u[keep], v[keep]
+    q = R.quat_between(u, v)
+    uu = u / np.linalg.norm(u, axis=-1, keepdims=True)
+    vv = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    np.testing.assert_allclose(R.quat_apply(q, uu), vv, atol=1e-7)
+    # shortest arc: the angle is the angle between the directions
+    cos = np.clip(np.sum(uu * vv, axis=-1), -1, 1)
+    np.testing.assert_allclose(R.quat_angle(q), np.arccos(cos), atol=1e-6)
+
+
+def test_between_opposite_directions():
+    q = R.quat_between([[1.0, 0, 0], [0, 0, 2.0]], [[-1.0, 0, 0], [0, 0, -1.0]])
+    np.testing.assert_allclose(
+        R.quat_apply(q, [[1.0, 0, 0], [0, 0, 1.0]]), [[-1, 0, 0], [0, 0, -1]], atol=1e-12
+    )
+
+
+def test_bad_shapes_and_zero_norm_raise():
+    with pytest.raises(ValueError, match="length 4"):
+        R.quat_mul(np.zeros(3), np.zeros(4))
+    with pytest.raises(ValueError, match="zero norm"):
+        R.quat_normalize(np.zeros(4))
+    with pytest.raises(ValueError, match="Euler order"):
+        R.quat_from_euler([0, 0, 0], "ZZY")
+    with pytest.raises(ValueError, match="Euler order"):
+        R.quat_from_euler([0, 0, 0], "zyx")
