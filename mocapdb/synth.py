@@ -37,10 +37,11 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline, PchipInterpolator
+from scipy.interpolate import PchipInterpolator
 
 from .bvh import write_bvh
 from .rotations import quat_apply, quat_between, quat_conj, quat_exp, quat_identity, quat_mul
+from .segment import kick_up_starts
 from .simulate import bone_angular_velocity
 from .skeleton import BONE_INDEX, BONES, HINGE_AXIS, Motion, Skeleton
 
@@ -72,8 +73,8 @@ _ARM_KEYS: dict[str, tuple[float, list[tuple[float, float, float, float, float, 
     "crawl": (
         -360.0,
         [  # u,     ψ,   tilt, τ,   κ,   η
-            (0.00, -8, 5, 0, 10, 10),  # glide: arm stretched forward
-            (0.12, -16, 5, 10, 25, 15),
+            (0.00, -8, 5, 0, 10, 10),  # glide: arm stretched forward, held still
+            (0.12, -11, 5, 4, 14, 12),
             (0.27, -45, 10, 30, 60, 25),  # catch: high elbow
             (0.42, -95, 12, 35, 90, 20),  # pull: arm under the shoulder
             (0.56, -150, 12, 25, 40, -10),  # push
@@ -86,7 +87,7 @@ _ARM_KEYS: dict[str, tuple[float, list[tuple[float, float, float, float, float, 
         360.0,
         [
             (0.00, 8, 5, 0, 5, 0),  # glide: arm overhead in the water
-            (0.10, 14, 8, 30, 20, 10),
+            (0.10, 11, 6, 8, 8, 3),
             (0.25, 45, 10, 80, 80, 20),  # catch
             (0.40, 95, 10, 90, 90, 20),  # pull, elbow bent
             (0.55, 160, 10, 50, 30, -10),  # push
@@ -109,8 +110,8 @@ _ARM_KEYS: dict[str, tuple[float, list[tuple[float, float, float, float, float, 
     "butterfly": (
         -360.0,
         [
-            (0.00, -8, 10, 0, 10, 10),
-            (0.10, -15, 15, 15, 25, 15),
+            (0.00, -8, 10, 0, 10, 10),  # glide
+            (0.10, -11, 12, 4, 14, 12),
             (0.25, -45, 25, 40, 70, 25),  # catch, hands wide
             (0.40, -95, 15, 40, 90, 20),  # keyhole pull
             (0.55, -155, 10, 15, 30, -15),  # push
@@ -273,14 +274,18 @@ class SynthClip:
 
 
 def _periodic(u: Array, keys: list[tuple], column: int, wrap: float = 0.0) -> Array:
-    """Periodic C² spline through key poses at phases ``u`` (any real numbers)."""
-    knots = np.array([k[0] for k in keys] + [1.0])
+    """Periodic shape-preserving (PCHIP, C¹) curve through key poses, at phases ``u``.
+
+    PCHIP rather than a C² spline: it holds the slow glide slow instead of ringing
+    through it."""
+    knots = np.array([k[0] for k in keys])
     vals = np.array([k[column] for k in keys], dtype=np.float64)
-    vals = vals - wrap * knots[:-1]  # remove the per-cycle trend so the spline is periodic
-    vals = np.append(vals, vals[0])
-    spline = CubicSpline(knots, vals, bc_type="periodic")
-    frac = np.mod(u, 1.0)
-    return spline(frac) + wrap * u
+    # three periods of knots so the middle one is periodic, trend ``wrap`` per cycle
+    x = np.concatenate([knots - 1.0, knots, knots + 1.0, [2.0]])
+    y = np.concatenate([vals - wrap, vals, vals + wrap, [vals[0] + 2 * wrap]])
+    curve = PchipInterpolator(x, y)
+    whole = np.floor(u)
+    return curve(u - whole) + wrap * whole
 
 
 def _rot(axis: Array, degrees: Array) -> Array:
@@ -295,13 +300,6 @@ def _bump(x: Array, centre: Array, half_width: float) -> Array:
         d = np.abs(x - c)
         out = np.maximum(out, np.where(d < half_width, 0.5 * (1 + np.cos(np.pi * d / half_width)), 0.0))
     return out
-
-
-def _plateau(x: Array, start: float, stop: float, ramp: float) -> Array:
-    """1 on [start, stop], 0 outside [start − ramp, stop + ramp], raised-cosine ramps."""
-    up = np.clip((x - start + ramp) / ramp, 0.0, 1.0)
-    down = np.clip((stop + ramp - x) / ramp, 0.0, 1.0)
-    return 0.5 * (1 - np.cos(np.pi * np.minimum(up, down)))
 
 
 def _cycle_phase(t: Array, period: float, jitter: float, rng: np.random.Generator) -> tuple[Array, Array]:
@@ -361,7 +359,9 @@ def synthesize(
 
     # --- trunk: base orientation, roll, pitch
     roll_scale = {"underwater": 1.0, "lying": 0.1, "hanging": 0.3, "standing": 1.0}[condition]
-    roll = -params.roll_deg * amp * roll_scale * np.cos(2 * np.pi * (theta - 0.45))
+    # the body lies on the side of the gliding arm (the left shoulder lowest in the left
+    # glide) and rolls back as that arm pulls, so the glide forearm is nearly still
+    roll = -params.roll_deg * amp * roll_scale * np.cos(2 * np.pi * (theta - 0.05))
     if style == "breaststroke":
         pitch = 14.0 * amp * _bump(np.mod(theta, 1.0), np.array([0.62, -0.38, 1.62]), 0.2) - 3.0
     elif style == "butterfly":
@@ -380,7 +380,7 @@ def synthesize(
     if style == "crawl" and params.breath_every:
         strokes = np.arange(0, 2 * (theta.max() + 2), params.breath_every)
         side = np.where(strokes % 2 == 0, 1.0, -1.0)  # even strokes: left arm, turn left
-        centres = strokes / 2 + 0.8
+        centres = strokes / 2 + 0.6  # as the breathing-side arm ends its push
         for s in (1.0, -1.0):
             head_turn += s * 50.0 * _bump(theta, centres[side == s], 0.3)
     elif style in ("breaststroke", "butterfly"):
@@ -400,7 +400,13 @@ def synthesize(
         elbow = np.clip(_periodic(u, keys, 4) * (params.elbow_bend_deg / 95.0) * amp * asym, 0.0, 150.0)
         wrist = _periodic(u, keys, 5) * amp
         if condition == "lying":  # the table stops the arm going below the body
-            table = _plateau(np.mod(u, 1.0), 0.1, 0.65, 0.1)  # smooth, over the pull
+            # strongest with the arm across the body's long axis, nil along it (where a
+            # tilt would only spin the arm about itself), and only on the pulling side; the
+            # bent forearm counts too (elbow flexion turns it towards the front, −ψ)
+            way = 1.0 if wrap > 0 else -1.0
+            upper_side = np.clip(way * np.sin(np.radians(sweep)), 0.0, 1.0)
+            fore_side = np.clip(way * np.sin(np.radians(sweep - elbow)), 0.0, 1.0)
+            table = np.maximum(upper_side, fore_side) ** 2
             tilt = tilt + table * np.maximum(78.0 - tilt, 0.0)
             elbow = elbow * (1.0 - 0.4 * table)
             twist = twist * (1.0 - table)  # no high-elbow internal rotation against a table
@@ -514,18 +520,15 @@ def _labels(motion: Motion, theta: Array, params: SwimParams, condition: str, ki
         # hinge axis in the calf frame: the trunk's hinge axis seen from the calf
         rel = quat_mul(quat_conj(motion.bone(f"{side}_calf")), motion.bone("trunk"))
         hinge = np.sum(w * quat_apply(rel, HINGE_AXIS), axis=-1)
-        up = np.flatnonzero((hinge[:-1] < 0) & (hinge[1:] >= 0))
-        # keep one crossing per kick cycle: the one where the hinge velocity rises fastest
-        cycle = np.floor(kick_cycles * theta[up] + 0.5)
-        times = []
-        for c in np.unique(cycle):
-            cand = up[cycle == c]
-            best = cand[np.argmax(hinge[np.minimum(cand + 3, t.size - 1)] - hinge[np.maximum(cand - 3, 0)])]
-            # interpolate the zero crossing between frames
-            h0, h1 = hinge[best], hinge[best + 1]
-            frac = -h0 / (h1 - h0) if h1 != h0 else 0.0
-            times.append(float(t[best] + frac / motion.fps))
-        legs[f"{side}_leg"] = times
+        period = 60.0 / (params.stroke_rate * kick_cycles)
+        starts = kick_up_starts(
+            hinge, 0.25 * np.percentile(np.abs(hinge), 90), int(0.5 * period * motion.fps)
+        )
+        # interpolate each zero crossing between frames; drop one at the very first frame
+        starts = starts[starts > 0]
+        h0, h1 = hinge[starts - 1], hinge[starts]
+        frac = np.where(h1 != h0, -h0 / np.where(h1 != h0, h1 - h0, 1.0), 0.0)
+        legs[f"{side}_leg"] = [float(x) for x in t[starts - 1] + frac / motion.fps]
     return Labels(arms, legs, params.stroke_rate, params.stroke_rate * kick_cycles)
 
 

@@ -105,7 +105,7 @@ def test_conditions_as_the_capture_sees_them():
         return np.percentile(rel @ m.up, 2)
 
     under = synthesize(p, "underwater", seconds=8, seed=1).motion
-    assert depth(lying) > 0.6 * depth(under)
+    assert depth(lying) > 0.7 * depth(under)
 
 
 def trunk_roll_deg_vertical(motion) -> np.ndarray:

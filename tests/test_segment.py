@@ -1,0 +1,129 @@
+"""Segmentation against known answers and against the synthetic swimmer's true labels."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mocapdb.segment import (
+    arm_boundaries,
+    boundary_accuracy,
+    estimate_period,
+    kick_up_starts,
+    leg_boundaries,
+    segments_from_boundaries,
+)
+from mocapdb.simulate import Device, simulate
+from mocapdb.skeleton import HINGE_AXIS
+from mocapdb.synth import SwimParams, random_subject, synthesize
+
+RATE = 200.0
+
+
+def glide_signal(period: float, seconds: float, phase0: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+    """A wrist gyro whose norm has one broad, slow glide per cycle at known times."""
+    t = np.arange(int(seconds * RATE)) / RATE
+    u = np.mod(t / period + phase0, 1.0)
+    # slow glide around u = 0 (broad trough), a brief dip at u = 0.5, fast elsewhere
+    speed = (
+        6.0 - 5.5 * np.exp(-((np.minimum(u, 1 - u) / 0.08) ** 2)) - 3.0 * np.exp(-(((u - 0.5) / 0.02) ** 2))
+    )
+    gyro = np.stack([speed * np.cos(3 * t), speed * np.sin(3 * t), np.zeros_like(t)], axis=-1)
+    truth = (np.arange(-1, seconds / period + 1) - phase0) * period
+    return gyro, truth[(truth > 0) & (truth < seconds)]
+
+
+@pytest.mark.parametrize("period", [1.0, 1.4, 2.2])
+def test_period_of_a_known_signal(period: float):
+    gyro, _ = glide_signal(period, 20.0)
+    est = estimate_period(np.linalg.norm(gyro, axis=-1), RATE, (0.5, 5.0))
+    assert est == pytest.approx(period, rel=0.01)
+
+
+@pytest.mark.parametrize("period", [1.0, 1.6])
+def test_arm_boundaries_at_the_broad_glide_minimum_not_the_sharp_dip(period: float):
+    gyro, truth = glide_signal(period, 20.0)
+    b, _, _ = arm_boundaries(gyro, RATE)
+    found = b / RATE
+    acc = boundary_accuracy(found, truth, period, tol=0.01)
+    assert acc["recall"] == 1.0 and acc["precision"] == 1.0
+    # partial cycles at the ends are dropped: every boundary has a full glide around it
+    assert found.min() > 0.1 * period and found.max() < 20.0 - 0.1 * period
+
+
+def test_kick_up_starts_from_negative_to_positive_with_hysteresis():
+    t = np.arange(0, 10, 1 / RATE)
+    f = 2.0
+    v = np.sin(2 * np.pi * f * t)
+    v = v + 0.05 * np.sin(2 * np.pi * 40 * t)  # ripple that crosses zero near each crossing
+    starts = kick_up_starts(v, 0.25, int(0.5 * RATE / f))
+    np.testing.assert_allclose(t[starts], np.arange(1, 20) / f, atol=0.01)
+    # a wiggle about zero that never reaches the threshold starts nothing
+    quiet = 0.1 * np.sin(2 * np.pi * 5 * t)
+    assert kick_up_starts(quiet, 0.25, 10).size == 0
+
+
+def test_leg_boundaries_on_a_hinge_rotation():
+    t = np.arange(0, 12, 1 / RATE)
+    f = 2.5
+    hinge = 4.0 * np.sin(2 * np.pi * f * t)  # rad/s about the hinge axis
+    gyro = hinge[:, None] * HINGE_AXIS + 0.3 * np.array([1.0, 0.0, 0.0]) * np.cos(7 * t)[:, None]
+    b, period, _ = leg_boundaries(gyro, RATE)
+    assert period == pytest.approx(1 / f, rel=0.01)
+    np.testing.assert_allclose(t[b], np.arange(1, 30) / f, atol=0.01)
+
+
+def test_segments_between_boundaries_with_confidence():
+    t = np.arange(1000) / 100.0
+    segs = segments_from_boundaries("l_arm", [100, 220, 340, 700], t, period=1.2)
+    assert [(s.start, s.stop) for s in segs] == [(100, 220), (220, 340), (340, 700)]
+    assert segs[0].duration == pytest.approx(1.2)
+    assert segs[0].confidence == pytest.approx(1.0)
+    assert segs[2].confidence < 0.01  # three times the period: an implausible cycle
+
+
+CASES = [
+    # style, stroke rate, device noise scale
+    ("crawl", 38.0, 1.0),
+    ("crawl", 55.0, 2.0),
+    ("backstroke", 45.0, 1.0),
+    ("butterfly", 50.0, 1.0),
+]
+
+
+@pytest.mark.parametrize(("style", "rate", "noise"), CASES)
+def test_boundaries_match_truth_on_synthetic_swimmers(style: str, rate: float, noise: float):
+    """≥ 95 % of arm and kick boundaries within ±3 % of the cycle period, over subjects."""
+    hits = total = found = 0
+    for subject in range(3):
+        params = random_subject(style, seed=10 + subject, stroke_rate=rate)
+        for cond in ("underwater", "standing", "lying"):
+            clip = synthesize(params, cond, seconds=25, seed=subject)
+            dev = Device(gyro_noise=0.01 * noise, acc_noise=0.03 * noise)
+            rec = simulate(clip.motion, dev, seed=subject)
+            for part, sensor in (("l_arm", "l_wrist"), ("r_arm", "r_wrist"), ("l_leg", "l_ankle")):
+                _, g = rec.sensor(sensor)
+                if part.endswith("arm"):
+                    b, _, _ = arm_boundaries(g, rec.rate)
+                    truth, period = clip.labels.arms[part], 60 / rate
+                else:
+                    if cond == "standing":
+                        continue
+                    b, _, _ = leg_boundaries(g, rec.rate)
+                    truth, period = clip.labels.legs[part], 60 / clip.labels.kick_rate
+                acc = boundary_accuracy(rec.t[b], truth, period, tol=0.03)
+                hits += round(acc["recall"] * acc["truth"])
+                total += acc["truth"]
+                found += acc["found"]
+    assert hits / total >= 0.95
+    assert hits / found >= 0.95
+
+
+def test_breaststroke_finds_one_boundary_per_cycle():
+    clip = synthesize(SwimParams.for_style("breaststroke"), "underwater", seconds=30, seed=1)
+    rec = simulate(clip.motion, "waa006", seed=1)
+    for sensor, truth in (("l_wrist", clip.labels.arms["l_arm"]), ("l_ankle", clip.labels.legs["l_leg"])):
+        _, g = rec.sensor(sensor)
+        b, _, _ = arm_boundaries(g, rec.rate) if sensor == "l_wrist" else leg_boundaries(g, rec.rate)
+        acc = boundary_accuracy(rec.t[b], truth, 60 / clip.params.stroke_rate, tol=0.05)
+        assert acc["recall"] >= 0.9 and acc["precision"] >= 0.9
