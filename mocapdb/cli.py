@@ -194,6 +194,97 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _version_arg(text: str | None) -> int | str | None:
+    if text is None:
+        return None
+    return int(text) if text.lstrip("-").isdigit() else text
+
+
+def _cmd_ingest(args: argparse.Namespace) -> int:
+    from .ingest import ingest
+
+    report = ingest(
+        args.library,
+        args.files,
+        condition=args.condition,
+        subject=args.subject,
+        stroke=args.stroke,
+        rig=args.rig,
+        jobs=args.jobs,
+        force=args.force,
+        strict=args.strict,
+        scale=args.scale,
+        progress=_progress(len(args.files), "ingest"),
+    )
+    if args.json:
+        print(json.dumps(report.to_json(), indent=2))
+    else:
+        segs = ", ".join(f"{p} {n}" for p, n in sorted(report.segments.items())) or "none"
+        print(f"{args.library}: version {report.version}")
+        print(f"  added {len(report.added)} clip(s), {report.frames} frames; segments: {segs}")
+        if report.skipped:
+            print(f"  skipped {len(report.skipped)} unchanged file(s) (use --force to re-ingest)")
+        for f, why in report.rejected:
+            print(f"  rejected {f}: {why}")
+        for w in report.warnings:
+            print(f"  warning: {w}")
+    return 2 if report.rejected and not report.added and not report.skipped else 0
+
+
+def _cmd_versions(args: argparse.Namespace) -> int:
+    from .store import Store
+
+    store = Store.open(args.library)
+    tags: dict[int, list[str]] = {}
+    for name, v in store.tags().items():
+        tags.setdefault(v, []).append(name)
+    rows = []
+    for r in store.versions():
+        rows.append({**r.to_json(), "tags": sorted(tags.get(r.version, []))})
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    for r in rows:
+        a = r["added"]
+        what = (
+            f"+{a.get('clips', 0)} clips ({a.get('subject', '?')}, {a.get('condition', '?')}, "
+            f"{a.get('stroke', '?')}), +{sum(a.get('segments', {}).values())} segments"
+            if a
+            else r["note"]
+        )
+        tag = f"  [{', '.join(r['tags'])}]" if r["tags"] else ""
+        print(f"v{r['version']:<4} {r['time']}  {what}{tag}")
+    return 0
+
+
+def _cmd_tag(args: argparse.Namespace) -> int:
+    from .store import Store
+
+    v = Store.open(args.library).tag(args.name, _version_arg(args.version))
+    print(f"{args.library}: tagged version {v} as {args.name!r}")
+    return 0
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from .store import Store
+
+    store = Store.open(args.library)
+    problems = store.verify()
+    if args.json:
+        print(json.dumps({"library": str(args.library), "ok": not problems, "problems": problems}, indent=2))
+    if problems:
+        if not args.json:
+            more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+            print(f"mocapdb: error: {args.library}: {problems[0]}{more}", file=sys.stderr)
+            for p in problems[1:]:
+                print(f"  {p}", file=sys.stderr)
+        return 2
+    if not args.json:
+        rec = store.latest()
+        print(f"{args.library}: ok (version {rec.version}, tables {rec.tables})")
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
@@ -284,6 +375,64 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser(
+        "ingest",
+        help="ingest BVH files of one subject and condition into a library",
+        description="Read, align, simulate, segment and featurise BVH files, and commit them as "
+        "one new library version (created if absent); indexes are rebuilt.",
+        epilog="example:\n  mocapdb ingest lib S01_lying.bvh --condition lying --subject S01 --stroke crawl",
+        formatter_class=_formatter,
+    )
+    p.add_argument("library", help="library directory")
+    p.add_argument("files", nargs="+", help="BVH files")
+    p.add_argument("--condition", required=True, help="lying, hanging or standing")
+    p.add_argument("--subject", required=True, help="subject id")
+    p.add_argument(
+        "--stroke", default="crawl", help="crawl (default), backstroke, breaststroke, butterfly, other"
+    )
+    p.add_argument("--rig", default="auto", help="rig profile (default auto)")
+    p.add_argument("--scale", default="auto", type=_scale_arg, help="metres per unit, a unit, or auto")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--force", action="store_true", help="re-ingest files already in the library")
+    p.add_argument("--strict", action="store_true", help="fail the whole ingest on any bad file")
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.set_defaults(func=_cmd_ingest)
+
+    p = sub.add_parser(
+        "versions",
+        help="list library versions and what each added",
+        description="List the versions of a library, with what each added and its tags.",
+        epilog="example:\n  mocapdb versions lib --json",
+        formatter_class=_formatter,
+    )
+    p.add_argument("library", help="library directory")
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.set_defaults(func=_cmd_versions)
+
+    p = sub.add_parser(
+        "tag",
+        help="name a library version",
+        description="Name a library version (default: the latest) so reads can pin it by name.",
+        epilog="example:\n  mocapdb tag lib paper-v1 --version 3",
+        formatter_class=_formatter,
+    )
+    p.add_argument("library", help="library directory")
+    p.add_argument("name", help="tag name")
+    p.add_argument("--version", default=None, help="version number or existing tag (default latest)")
+    p.set_defaults(func=_cmd_tag)
+
+    p = sub.add_parser(
+        "verify",
+        help="check that tables, versions and indexes agree",
+        description="Check the library: version records against the tables, referential integrity "
+        "of the latest version, and the index files. Exit 2 naming the problem if any.",
+        epilog="example:\n  mocapdb verify lib",
+        formatter_class=_formatter,
+    )
+    p.add_argument("library", help="library directory")
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.set_defaults(func=_cmd_verify)
 
     p = sub.add_parser(
         "demo",

@@ -1,0 +1,124 @@
+"""Segment → feature vector, with a versioned, hashable feature spec.
+
+A segment's raw feature vector (the same for ground and underwater segments) is:
+
+* group ``gyro``: the driving sensor's gyro (wrist for arms, ankle for legs), body frame,
+  rad/s, resampled linearly to ``n_samples`` points over the segment, axis-major
+  (all x, then all y, then all z);
+* group ``duration``: the segment's duration in seconds.
+
+A :class:`FeatureScaler` fitted on a library standardises every dimension (z-score) and
+weights each group so that it contributes ``weight`` to the squared distance whatever its
+size (each dimension is multiplied by ``weight / sqrt(group size)``), as in
+motion-matching practice. The scaler is stored with the index it was fitted for.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["FeatureScaler", "FeatureSpec", "segment_features"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FeatureSpec:
+    """What a feature vector holds (see the module doc). Its :attr:`hash` names indexes."""
+
+    n_samples: int = 32
+    gyro_weight: float = 1.0
+    duration_weight: float = 0.35
+    version: int = 1
+
+    def __post_init__(self) -> None:
+        if not 4 <= self.n_samples <= 512:
+            raise ValueError(f"n_samples must be 4–512, got {self.n_samples}")
+        if self.gyro_weight < 0 or self.duration_weight < 0:
+            raise ValueError("feature weights must be non-negative")
+
+    @property
+    def dim(self) -> int:
+        """Length of a raw feature vector."""
+        return 3 * self.n_samples + 1
+
+    @property
+    def groups(self) -> dict[str, slice]:
+        """Columns of each feature group."""
+        return {"gyro": slice(0, 3 * self.n_samples), "duration": slice(3 * self.n_samples, self.dim)}
+
+    @property
+    def weights(self) -> dict[str, float]:
+        """Weight of each feature group."""
+        return {"gyro": self.gyro_weight, "duration": self.duration_weight}
+
+    def to_json(self) -> dict:
+        """The spec as a JSON-serialisable dict."""
+        return asdict(self)
+
+    @property
+    def hash(self) -> str:
+        """A stable 12-hex-digit hash of the spec."""
+        text = json.dumps(self.to_json(), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+    @classmethod
+    def from_json(cls, data: dict) -> FeatureSpec:
+        """The spec stored by :meth:`to_json`."""
+        return cls(**data)
+
+
+def segment_features(gyro: ArrayLike, duration: float, spec: FeatureSpec) -> Array:
+    """Raw feature vector (spec.dim,) of one segment's gyro samples (m, 3), rad/s."""
+    g = np.asarray(gyro, dtype=np.float64)
+    if g.ndim != 2 or g.shape[1] != 3 or g.shape[0] < 2:
+        raise ValueError(f"segment gyro must have shape (m >= 2, 3), got {g.shape}")
+    src = np.linspace(0.0, 1.0, g.shape[0])
+    dst = np.linspace(0.0, 1.0, spec.n_samples)
+    resampled = np.stack([np.interp(dst, src, g[:, k]) for k in range(3)])  # (3, n)
+    return np.concatenate([resampled.ravel(), [float(duration)]])
+
+
+@dataclass(frozen=True, eq=False)
+class FeatureScaler:
+    """Per-dimension mean and std fitted on a library, and per-dimension group weights."""
+
+    mean: Array
+    std: Array
+    scale: Array
+
+    @classmethod
+    def fit(cls, features: ArrayLike, spec: FeatureSpec) -> FeatureScaler:
+        """Fit on raw library features (n, spec.dim)."""
+        x = np.asarray(features, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != spec.dim or x.shape[0] < 1:
+            raise ValueError(f"features must have shape (n >= 1, {spec.dim}), got {x.shape}")
+        mean = x.mean(axis=0)
+        std = x.std(axis=0)
+        # dimensions that do not vary across the library: do not blow their noise up
+        floor = max(float(np.median(std)) * 1e-3, 1e-9)
+        std = np.maximum(std, floor)
+        scale = np.empty(spec.dim)
+        for name, cols in spec.groups.items():
+            size = cols.stop - cols.start
+            scale[cols] = spec.weights[name] / np.sqrt(size)
+        return cls(mean, std, scale)
+
+    def transform(self, features: ArrayLike) -> NDArray[np.float32]:
+        """Standardised, weighted features (n, dim) as float32 for faiss."""
+        x = np.atleast_2d(np.asarray(features, dtype=np.float64))
+        return ((x - self.mean) / self.std * self.scale).astype(np.float32)
+
+    def to_json(self) -> dict:
+        """JSON-serialisable arrays."""
+        return {"mean": self.mean.tolist(), "std": self.std.tolist(), "scale": self.scale.tolist()}
+
+    @classmethod
+    def from_json(cls, data: dict) -> FeatureScaler:
+        """The scaler stored by :meth:`to_json`."""
+        return cls(np.asarray(data["mean"]), np.asarray(data["std"]), np.asarray(data["scale"]))

@@ -1,0 +1,292 @@
+"""The versioned library: ingest, versions, tags, time travel, crashes, concurrency, verify."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mocapdb.cli import main
+from mocapdb.errors import InputError
+from mocapdb.features import FeatureScaler, FeatureSpec, segment_features
+from mocapdb.index import load_index
+from mocapdb.ingest import ingest
+from mocapdb.ingest.align import align
+from mocapdb.rotations import quat_apply
+from mocapdb.store import LibraryError, Store, list_column
+from mocapdb.synth import SwimParams, synthesize, write_library
+
+from .conftest import CMU131, need_data
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def ground(tmp_path_factory) -> Path:
+    """Synthetic ground clips: 4 subjects × lying, hanging, standing × crawl, 12 s at 60 fps."""
+    d = tmp_path_factory.mktemp("ground")
+    write_library(d, subjects=4, conditions=("lying", "hanging", "standing"), seconds=12, fps=60, seed=3)
+    return d
+
+
+def files(ground: Path, subject: int, condition: str) -> list[Path]:
+    return [ground / f"S{subject:02d}_crawl_{condition}.bvh"]
+
+
+def build(lib: Path, ground: Path, subjects=(1, 2, 3)) -> None:
+    for s in subjects:
+        for cond in ("lying", "hanging", "standing"):
+            ingest(lib, files(ground, s, cond), cond, f"S{s:02d}")
+
+
+def query_all(lib: Path, version, probe: np.ndarray) -> dict:
+    store = Store.open(lib)
+    out = {}
+    for part, cond in (("l_arm", "standing"), ("r_leg", "lying"), ("r_arm", "hanging")):
+        idx = load_index(store, part, cond, version)
+        d, i = idx.search(probe, k=5)
+        out[(part, cond)] = ([idx.ids[j] for j in i[0]], d[0].tolist())
+    return out
+
+
+@pytest.fixture
+def library(tmp_path: Path, ground: Path) -> Path:
+    lib = tmp_path / "lib"
+    build(lib, ground)
+    return lib
+
+
+def test_round_trip_new_subject_is_a_new_version_and_old_versions_answer_as_before(
+    library: Path, ground: Path
+):
+    store = Store.open(library)
+    v9 = store.latest().version
+    assert v9 == 9
+    assert len(store.table("clips")) == 9
+    spec = store.spec
+    segs = store.table("segments")
+    probe = list_column(segs, "features", spec.dim)[:1]
+    before = query_all(library, v9, probe)
+    store.tag("three-subjects")
+    ingest(library, files(ground, 4, "standing"), "standing", "S04")
+    ingest(library, files(ground, 4, "lying"), "lying", "S04")
+    assert Store.open(library).latest().version == 11
+    assert query_all(library, v9, probe) == before  # pinned by number
+    assert query_all(library, "three-subjects", probe) == before  # pinned by tag
+    latest = query_all(library, None, probe)
+    assert latest[("l_arm", "standing")] != before[("l_arm", "standing")] or len(
+        store.table("segments")
+    ) > len(segs)
+    assert len(store.table("clips", "three-subjects")) == 9
+    assert len(store.table("clips")) == 11
+    assert store.verify() == []
+
+
+def test_tables_are_plain_delta_and_partitioned(library: Path):
+    from deltalake import DeltaTable
+
+    dt = DeltaTable(library / "segments")
+    assert dt.metadata().partition_columns == ["condition"]
+    parts = {p["condition"] for p in dt.partitions()}
+    assert parts == {"lying", "hanging", "standing"}
+    frames = Store.open(library).table("frames")
+    rot = list_column(frames, "rotations", 56)
+    np.testing.assert_allclose(np.linalg.norm(rot.reshape(-1, 14, 4), axis=-1), 1.0, atol=1e-9)
+
+
+def test_reingest_is_a_no_op_and_force_replaces(library: Path, ground: Path):
+    f = files(ground, 1, "lying")
+    before = Store.open(library).latest().version
+    r = ingest(library, f, "lying", "S01")
+    assert r.skipped == [str(f[0])] and r.added == [] and r.version == before
+    assert Store.open(library).latest().version == before
+    r = ingest(library, f, "lying", "S01", force=True)
+    assert r.version == before + 1
+    store = Store.open(library)
+    assert len(store.table("clips")) == 9  # replaced, not duplicated
+    assert store.verify() == []
+
+
+def test_bad_file_is_skipped_unless_strict(library: Path, ground: Path, tmp_path: Path):
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("HIERARCHY\n")
+    good = files(ground, 4, "hanging")
+    before = Store.open(library).latest().version
+    with pytest.raises(InputError, match="strict ingest: 1 file"):
+        ingest(library, [bad, *good], "hanging", "S04", strict=True)
+    assert Store.open(library).latest().version == before
+    r = ingest(library, [bad, *good], "hanging", "S04")
+    assert r.version == before + 1 and len(r.added) == 1
+    assert r.rejected[0][0] == str(bad) and "no MOTION section" in r.rejected[0][1]
+
+
+def test_alignment_estimated_from_data():
+    for cond, heading in (("lying", 70.0), ("hanging", -120.0), ("standing", 35.0)):
+        m = synthesize(SwimParams(), cond, seconds=6, seed=1, heading_deg=heading).motion
+        aligned, a = align(m, cond)
+        trunk = quat_apply(aligned.bone("trunk"), [1.0, 0, 0]).mean(axis=0)
+        face = quat_apply(aligned.bone("trunk"), [0, -1.0, 0]).mean(axis=0)
+        assert np.degrees(np.arccos(trunk[0] / np.linalg.norm(trunk))) < 8  # trunk → +X
+        assert face[1] < -0.5  # face → −Y
+        assert a.warning == ""
+    # a standing clip declared lying is flagged
+    m = synthesize(SwimParams(), "standing", seconds=4, seed=1).motion
+    assert "really lying" in align(m, "lying")[1].warning
+
+
+def test_killed_ingest_leaves_the_previous_version_and_the_next_ingest_works(library: Path, ground: Path):
+    before = Store.open(library).latest()
+    code = textwrap.dedent(
+        f"""
+        from mocapdb.ingest import ingest
+        ingest({str(library)!r}, [{str(files(ground, 4, "lying")[0])!r}], "lying", "S04", fault="segments")
+        """
+    )
+    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, timeout=120)
+    assert proc.returncode == -9  # SIGKILL after frames and segments were written
+    store = Store.open(library)
+    assert store.latest() == before
+    assert len(store.table("segments")) == len(store.table("segments", before.version))
+    problems = store.verify()
+    assert any("ahead of version" in p for p in problems)
+    r = ingest(library, files(ground, 4, "lying"), "lying", "S04")
+    assert r.version == before.version + 1
+    store = Store.open(library)
+    assert store.verify() == []
+    assert len(store.table("clips")) == 10
+    # the killed ingest's rows did not survive: one copy of the new clip's frames
+    frames = store.table("frames", columns=["clip_id"])
+    cid = store.table("clips").column("clip_id").to_pylist()[-1]
+    assert frames.column("clip_id").to_pylist().count(cid) == 12 * 60
+
+
+def test_two_ingests_at_once_both_land(library: Path, ground: Path):
+    before = Store.open(library).latest().version
+    procs = []
+    for cond in ("lying", "standing"):
+        code = (
+            "from mocapdb.ingest import ingest; "
+            f"ingest({str(library)!r}, [{str(files(ground, 4, cond)[0])!r}], {cond!r}, 'S04')"
+        )
+        procs.append(subprocess.Popen([sys.executable, "-c", code], cwd=REPO, stderr=subprocess.PIPE))
+    for p in procs:
+        assert p.wait(timeout=180) == 0, p.stderr.read().decode()
+    store = Store.open(library)
+    assert store.latest().version == before + 2
+    assert len(store.table("clips")) == 11
+    assert store.verify() == []
+
+
+def test_verify_names_the_problem(library: Path, capsys):
+    store = Store.open(library)
+    index_file = next((library / "indexes").glob("*.faiss"))
+    index_file.unlink()
+    assert main(["verify", str(library)]) == 2
+    err = capsys.readouterr().err
+    assert "file missing" in err and str(library) in err
+    # a version record that names a table version beyond the table
+    rec = store.latest()
+    path = library / "_mocapdb" / "versions" / f"{rec.version:06d}.json"
+    data = json.loads(path.read_text())
+    data["tables"]["segments"] += 5
+    path.write_text(json.dumps(data))
+    problems = Store.open(library).verify()
+    assert any("names segments" in p for p in problems)
+
+
+def test_missing_library_and_unknown_version_are_clear(tmp_path: Path, library: Path):
+    with pytest.raises(LibraryError, match="not a mocapdb library"):
+        Store.open(tmp_path / "nothing")
+    with pytest.raises(LibraryError, match="no version 99; versions are 0–9"):
+        Store.open(library).resolve(99)
+    with pytest.raises(LibraryError, match="unknown tag 'nope'"):
+        Store.open(library).resolve("nope")
+    other = tmp_path / "notalib"
+    other.mkdir()
+    (other / "x.txt").write_text("x")
+    with pytest.raises(LibraryError, match="not a mocapdb library"):
+        Store.create(other)
+
+
+def test_cli_ingest_versions_tag(tmp_path: Path, ground: Path, capsys):
+    lib = tmp_path / "cli-lib"
+    argv = [
+        "ingest",
+        str(lib),
+        *map(str, files(ground, 1, "lying")),
+        "--condition",
+        "lying",
+        "--subject",
+        "S01",
+    ]
+    assert main([*argv, "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["version"] == 1 and report["segments"]["l_leg"] > 5
+    assert main(["tag", str(lib), "base"]) == 0
+    assert main(["versions", str(lib), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out.split("\n", 1)[1])
+    assert rows[1]["tags"] == ["base"] and rows[1]["added"]["condition"] == "lying"
+    assert (
+        main(["ingest", str(lib), str(tmp_path / "none.bvh"), "--condition", "lying", "--subject", "S"]) == 2
+    )
+    assert (
+        main(
+            ["ingest", str(lib), *map(str, files(ground, 1, "lying")), "--condition", "wet", "--subject", "S"]
+        )
+        == 2
+    )
+
+
+def test_parallel_ingest_gives_the_same_library(tmp_path: Path, ground: Path):
+    fs = [ground / f"S0{k}_crawl_lying.bvh" for k in (1, 2, 3)]
+    ingest(tmp_path / "a", fs, "lying", "S")
+    ingest(tmp_path / "b", fs, "lying", "S", jobs=2)
+    a = Store.open(tmp_path / "a").table("segments").sort_by("segment_id")
+    b = Store.open(tmp_path / "b").table("segments").sort_by("segment_id")
+    assert a.equals(b)
+
+
+def test_real_cmu_files_ingest(tmp_path: Path):
+    data = need_data(CMU131)
+    r = ingest(
+        tmp_path / "cmu", [data / "131_01.bvh", data / "131_02.bvh"], "standing", "C131", stroke="other"
+    )
+    assert r.rejected == [] and len(r.added) == 2
+    store = Store.open(tmp_path / "cmu")
+    assert store.verify() == []
+    clips = store.table("clips")
+    assert set(clips.column("rig").to_pylist()) == {"cmu-3dsmax"}
+
+
+def test_feature_spec_hash_and_scaler():
+    a, b = FeatureSpec(), FeatureSpec(n_samples=16)
+    assert a.hash == FeatureSpec().hash and a.hash != b.hash and len(a.hash) == 12
+    rng = np.random.default_rng(0)
+    g = rng.normal(size=(50, 3))
+    f = segment_features(g, 1.3, a)
+    assert f.shape == (a.dim,) and f[-1] == 1.3
+    np.testing.assert_allclose(f[: a.n_samples][[0, -1]], g[[0, -1], 0])  # endpoints kept
+    x = rng.normal(loc=5, scale=[3.0] * (a.dim - 1) + [0.2], size=(400, a.dim))
+    s = FeatureScaler.fit(x, a)
+    z = s.transform(x)
+    # each group contributes its weight² to the mean squared distance from the mean
+    gyro = (z[:, : 3 * a.n_samples] ** 2).sum(axis=1).mean()
+    dur = (z[:, -1] ** 2).mean()
+    assert gyro == pytest.approx(a.gyro_weight**2, rel=0.05)
+    assert dur == pytest.approx(a.duration_weight**2, rel=0.05)
+    back = FeatureScaler.from_json(json.loads(json.dumps(s.to_json())))
+    np.testing.assert_array_equal(back.transform(x[:3]), z[:3])
+
+
+def test_library_copy_is_self_contained(library: Path, tmp_path: Path):
+    copy = tmp_path / "copy"
+    shutil.copytree(library, copy)
+    assert Store.open(copy).verify() == []
+    assert os.path.isdir(copy / "indexes")
