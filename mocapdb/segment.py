@@ -75,7 +75,9 @@ def _lowpass(x: Array, cutoff: float, rate: float) -> Array:
     """Zero-phase 4th-order Butterworth low-pass (no-op when the cutoff is near Nyquist)."""
     if cutoff >= 0.45 * rate or x.size < 30:
         return x
-    return sosfiltfilt(butter(4, cutoff, fs=rate, output="sos"), x, axis=0)
+    # even padding over a second keeps the ends from bending towards zero
+    pad = min(x.shape[0] - 1, int(rate))
+    return sosfiltfilt(butter(4, cutoff, fs=rate, output="sos"), x, axis=0, padtype="even", padlen=pad)
 
 
 def estimate_period(signal: ArrayLike, rate: float, period_range: tuple[float, float]) -> float:
@@ -126,7 +128,7 @@ def arm_boundaries(
     if not np.isfinite(period):
         return np.zeros(0, dtype=np.int64), float("nan"), norm
     smooth = _lowpass(norm, max(2.0, 3.5 / period), rate)
-    fine = _lowpass(norm, max(10.0, 20.0 / period), rate)
+    fine = _lowpass(norm, 25.0, rate)
     # the glide is the broadest slow stretch of the cycle: minima of a moving average over
     # 0.15 period, one per cycle, then the exact minimum of the finely filtered norm
     broad = uniform_filter1d(smooth, max(int(0.15 * period * rate), 1), mode="nearest")
@@ -200,7 +202,7 @@ def leg_boundaries(
         period = estimate_period(_lowpass(w, 8.0, rate), rate, KICK_PERIOD_RANGE)
     if not np.isfinite(period):
         return np.zeros(0, dtype=np.int64), float("nan"), w
-    v = _lowpass(w, max(3.0, 4.0 / period), rate)
+    v = _lowpass(w, max(6.0, 8.0 / period), rate)
     h = hysteresis * float(np.percentile(np.abs(v), 90))
     return kick_up_starts(v, h, int(0.5 * period * rate)), float(period), v
 

@@ -25,8 +25,9 @@ table), ``hanging`` (prone in a harness: roll damped, yaw swing as a reaction to
 arms), ``standing`` (vertical, free trunk roll, legs still).
 
 Truth labels come from the noise-free kinematics: per arm, the time of the forearm's
-angular-speed minimum in each glide; per leg, the time the calf's hinge angular velocity
-crosses from negative to positive (start of the kick up) in each kick cycle.
+angular-speed minimum (speed averaged over 40 ms) in each glide; per leg, the time the
+calf's hinge angular velocity crosses from negative to positive (start of the kick up)
+in each kick cycle.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import PchipInterpolator
+from scipy.ndimage import uniform_filter1d
 
 from .bvh import write_bvh
 from .rotations import quat_apply, quat_between, quat_conj, quat_exp, quat_identity, quat_mul
@@ -503,6 +505,9 @@ def _labels(motion: Motion, theta: Array, params: SwimParams, condition: str, ki
     for side in ("l", "r"):
         u = theta + (0.5 if (_ALTERNATING[params.style] and side == "r") else 0.0)
         speed = np.linalg.norm(bone_angular_velocity(motion, f"{side}_forearm"), axis=-1)
+        # "stretched out for a short while": the minimum of the speed averaged over 40 ms,
+        # so a momentary notch at the end of the entry does not count as the glide
+        speed = uniform_filter1d(speed, max(int(round(0.04 * motion.fps)), 1), mode="nearest")
         times = []
         for k in range(int(np.floor(u.min())), int(np.ceil(u.max())) + 1):
             win = np.flatnonzero((u > k - 0.2) & (u < k + 0.25))

@@ -55,6 +55,7 @@ def test_arm_labels_sit_at_glide_minima_and_alternate():
     clip = synthesize(SwimParams(), "underwater", seconds=15, seed=2)
     m = clip.motion
     speed = np.linalg.norm(bone_angular_velocity(m, "l_forearm"), axis=-1)
+    speed = np.convolve(speed, np.ones(5) / 5, mode="same")  # the 40 ms average at 120 fps
     period = 60 / clip.params.stroke_rate
     for t in clip.labels.arms["l_arm"]:
         i = int(round(t * m.fps))
