@@ -41,7 +41,7 @@ def main() -> None:
                     dev = Device(gyro_noise=0.01 * noise, acc_noise=0.03 * noise, gyro_bias=0.01 * noise)
                     rec = simulate(clip.motion, dev, seed=s)
                     for part, (sensor, _) in BODY_PARTS.items():
-                        _, g = rec.sensor(sensor)
+                        g = rec.bone_gyro(sensor)
                         kind = part[2:]
                         if kind == "arm":
                             b, _, _ = arm_boundaries(g, rec.rate)

@@ -285,6 +285,103 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _read_rec(args: argparse.Namespace):
+    from .imu import read_recording
+
+    return read_recording(args.recording, format=args.format, wrist=args.wrist)
+
+
+def _policy(args: argparse.Namespace) -> dict:
+    policy = {}
+    for item in _csv_list(getattr(args, "policy", "") or ""):
+        if "=" not in item:
+            raise InputError(f"--policy items look like l_arm=standing, got {item!r}")
+        part, cond = item.split("=", 1)
+        policy[part.strip()] = cond.strip()
+    return policy
+
+
+def _cmd_query(args: argparse.Namespace) -> int:
+    from .query import Library
+
+    lib = Library(args.library, version=_version_arg(args.version))
+    rec = _read_rec(args)
+    matches = lib.query(rec, part=args.part, k=args.k, policy=_policy(args))
+    out = {
+        "library": str(args.library),
+        "version": lib.version,
+        "recording": str(args.recording),
+        "parts": {p: [[m.to_json() for m in row] for row in rows] for p, rows in matches.items()},
+    }
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    for part, rows in matches.items():
+        print(f"{part}: {len(rows)} segments")
+        for row in rows:
+            if not row:
+                continue
+            q = row[0].query
+            best = ", ".join(f"{m.subject}/{m.condition} d={m.distance:.3f}" for m in row)
+            print(f"  {q.t0:7.2f}–{q.t1:7.2f} s  {best}")
+    return 0
+
+
+def _cmd_reconstruct(args: argparse.Namespace) -> int:
+    from .query import Library, ReconstructOptions
+
+    lib = Library(args.library, version=_version_arg(args.version))
+    rec = _read_rec(args)
+    opts = ReconstructOptions(
+        method=args.method,
+        trunk=args.trunk,
+        integrator=args.integrator,
+        warp=args.warp,
+        arm_frame=args.arm_frame,
+        k=args.k,
+        blend=0.0 if args.no_blend else args.blend,
+        policy=_policy(args),
+        fps=None if args.fps == 0 else args.fps,
+        height=args.height,
+    )
+    res = lib.reconstruct(rec, opts)
+    wrote = [str(res.to_bvh(args.out))]
+    if args.parquet:
+        wrote.append(str(res.to_parquet(args.parquet)))
+    if args.report:
+        Path(args.report).write_text(json.dumps(res.report, indent=2))
+        wrote.append(str(args.report))
+    if args.json:
+        print(json.dumps({"wrote": wrote, "report": res.report}, indent=2))
+        return 0
+    r = res.report
+    print(f"{args.recording} → {', '.join(wrote)}")
+    print(f"  library {args.library} v{r['library_version']}, method {opts.method}, {len(res.t)} frames")
+    for part, info in r["parts"].items():
+        print(f"  {part:<6} {info['source']}, {info['segments']} segments")
+    print(
+        f"  stroke rate {r['stroke_rate_cpm']} cycles/min, kick rate {r['kick_rate_cpm']} cycles/min, "
+        f"body roll mean {r['body_roll_deg']['mean_abs']}° max {r['body_roll_deg']['max_abs']}°"
+    )
+    for w in r["warnings"]:
+        print(f"  warning: {w}")
+    return 0
+
+
+def _add_recording_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("library", help="library directory")
+    p.add_argument("recording", help="IMU recording (.parquet or .csv)")
+    p.add_argument("--format", default="contract", help="contract (default) or brunner2019")
+    p.add_argument("--wrist", default="left", help="wrist of a one-watch format: left (default) or right")
+    p.add_argument("--version", default=None, help="library version number or tag (default latest)")
+    p.add_argument(
+        "--policy",
+        default="",
+        help="conditions per part, e.g. l_arm=standing,l_leg=lying (default as the seed)",
+    )
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
@@ -435,6 +532,46 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_verify)
 
     p = sub.add_parser(
+        "query",
+        help="segment a recording and list the best library matches",
+        description="Segment an IMU recording per stroke and kick and list the k best library "
+        "segments of each, under the condition policy.",
+        epilog="example:\n  mocapdb query lib swim.parquet --part l_arm --k 5 --json",
+        formatter_class=_formatter,
+    )
+    _add_recording_args(p)
+    p.add_argument("--part", default=None, help="l_arm, r_arm, l_leg or r_leg (default: all with a sensor)")
+    p.add_argument("--k", type=int, default=5, help="matches per segment (default 5)")
+    p.set_defaults(func=_cmd_query)
+
+    p = sub.add_parser(
+        "reconstruct",
+        help="reconstruct the whole body from a recording",
+        description="Reconstruct all 14 bones from a recording and the library; write BVH, "
+        "optionally the Parquet contract and a JSON report.",
+        epilog="example:\n  mocapdb reconstruct lib swim.parquet --out swim.bvh --parquet swim.parquet "
+        "--report report.json",
+        formatter_class=_formatter,
+    )
+    _add_recording_args(p)
+    p.add_argument("--out", required=True, help="output BVH")
+    p.add_argument("--parquet", default=None, help="also write the reconstruction contract here")
+    p.add_argument("--report", default=None, help="also write the JSON report here")
+    p.add_argument("--method", default="hybrid", help="hybrid (default) or action-capture")
+    p.add_argument("--trunk", default="fusion", help="paper (eqs 1–2), tilt or fusion (default)")
+    p.add_argument("--integrator", default="exact", help="exact (default) or paper (eqs 3–5)")
+    p.add_argument("--warp", default="linear", help="linear (default) or dtw")
+    p.add_argument("--arm-frame", default="trunk", help="trunk (default) or global (as the seed)")
+    p.add_argument("--k", type=int, default=1, help="blend the k best matches (default 1)")
+    p.add_argument("--blend", type=float, default=0.15, help="cross-fade after boundaries, s (default 0.15)")
+    p.add_argument("--no-blend", action="store_true", help="the seed's raw per-segment result")
+    p.add_argument(
+        "--fps", type=float, default=100.0, help="output frame rate, 0 = the recording's (default 100)"
+    )
+    p.add_argument("--height", type=float, default=1.75, help="output skeleton height, m (default 1.75)")
+    p.set_defaults(func=_cmd_reconstruct)
+
+    p = sub.add_parser(
         "demo",
         help="run the main job on built-in synthetic data",
         description="The built-in demo: synthesise a small ground library and an underwater "
@@ -462,6 +599,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("mocapdb: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into head or less, which closed early
+        sys.stderr.close()
+        return 0
     except Exception as exc:  # internal error: one line, traceback on request
         if os.environ.get("MOCAPDB_DEBUG"):
             traceback.print_exc()

@@ -4,10 +4,12 @@
    true labels, manifest).
 2. Synthesise an underwater crawl of a fourth subject and simulate its six sensors with
    the seed's WAA-006 device (a Parquet recording in the IMU contract).
-3. Read every BVH back onto the canonical skeleton and check it, and draw the swim and
-   one ground clip as stick figures.
-
-Ingest and reconstruction join the demo as those stages land.
+3. Ingest the ground library into ``DIR/library`` (one version per subject and
+   condition; the first subject's is tagged ``first``).
+4. Reconstruct the swim from its six sensors with the hybrid method and the
+   action-capture baseline; write BVH, Parquet and a report, and print the per-bone
+   error against the true swim.
+5. Draw truth, hybrid and action capture as stick figures.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from .bvh import read_motion
 from .imu import write_recording
 from .rotations import quat_angle
 from .simulate import simulate
+from .skeleton import BONES
 from .synth import SwimParams, random_subject, synthesize, write_clip, write_library
 
 __all__ = ["run_demo"]
@@ -50,37 +53,79 @@ def run_demo(out: Path, seed: int = 0, log: Callable[[str], None] | None = print
     )
     say(f"  six sensors simulated (waa006, {rec.rate:.0f} Hz, {rec.n_samples} samples) → {rec_path}")
 
-    # read everything back through the BVH reader, as a user's files would be
-    worst = 0.0
+    # ingest the ground library, one version per subject and condition
+    from .ingest import ingest
+
+    lib_path = out / "library"
+    if lib_path.exists():
+        import shutil
+
+        shutil.rmtree(lib_path)
+    versions = 0
     for e in entries:
-        m = read_motion(ground / e["bvh"])
-        assert m.rig == "mocapdb" and m.n_frames == e["frames"]
-    back = read_motion(out / "swim" / swim_entry["bvh"])
-    worst = float(np.degrees(quat_angle(back.rotations, swim.motion.rotations).max()))
-    say(f"  read back {len(entries) + 1} BVH files; swim round trip within {worst:.2e}°")
+        r = ingest(lib_path, [ground / e["bvh"]], e["condition"], e["subject"], stroke=e["style"])
+        versions = r.version
+    from .store import Store
+
+    Store.open(lib_path).tag("first", 3)
+    say(
+        f"  library: {len(entries)} clips ingested as versions 1–{versions} in {lib_path} (v3 tagged 'first')"
+    )
+
+    from .imu import read_recording
+    from .query import Library
+
+    lib = Library(lib_path)
+    rec = read_recording(rec_path)
+    results = {}
+    errors = {}
+    for method in ("hybrid", "action-capture"):
+        res = lib.reconstruct(rec, method=method)
+        stem = out / "swim" / f"S04_{method}"
+        res.to_bvh(stem.with_suffix(".bvh"))
+        res.to_parquet(stem.with_suffix(".parquet"))
+        (stem.with_suffix(".report.json")).write_text(__import__("json").dumps(res.report, indent=2))
+        results[method] = res
+        back = read_motion(stem.with_suffix(".bvh"))
+        frames = np.clip(np.searchsorted(back.t, swim.motion.t - swim.motion.t[0]), 0, back.n_frames - 1)
+        err = np.degrees(quat_angle(back.rotations[frames], swim.motion.rotations)).mean(axis=0)
+        errors[method] = {b: round(float(x), 2) for b, x in zip(BONES, err, strict=True)}
+    say(f"  reconstructed S04 from six sensors → {out / 'swim'}/S04_hybrid.bvh (+ .parquet, .report.json)")
+    say("  mean angle error per bone vs the true swim (degrees):")
+    say(f"    {'bone':<12}{'hybrid':>8}{'action capture':>16}")
+    for b in BONES:
+        say(f"    {b:<12}{errors['hybrid'][b]:>8.1f}{errors['action-capture'][b]:>16.1f}")
+    report = results["hybrid"].report
+    say(
+        f"  report: {report['stroke_rate_cpm']} strokes/min (true {params.stroke_rate:.1f}), "
+        f"kick {report['kick_rate_cpm']} /min, body roll max {report['body_roll_deg']['max_abs']}°"
+    )
 
     from .viz import stick_strip
 
     period = 60.0 / params.stroke_rate
-    lying = read_motion(ground / entries[0]["bvh"])
+    hybrid = results["hybrid"].motion
+    ac = results["action-capture"].motion
     picture = stick_strip(
-        [("underwater S04", back), ("lying S01", lying)],
-        times=np.linspace(2.0, 2.0 + period, 6, endpoint=False),
+        [("truth S04", swim.motion), ("hybrid", hybrid), ("action capture", ac)],
+        times=np.linspace(4.0, 4.0 + period, 6, endpoint=False),
         path=out / "demo_strip.png",
-        title="synthetic crawl: one arm cycle",
+        title="synthetic crawl, one arm cycle: truth, hybrid, action capture",
     )
     say(f"  picture → {picture}")
-    labels = swim.labels
     summary = {
         "out": str(out),
         "ground_clips": len(entries),
+        "library": str(lib_path),
+        "library_version": versions,
         "swim_bvh": str(out / "swim" / swim_entry["bvh"]),
         "recording": str(rec_path),
-        "stroke_rate_cpm": round(60.0 / float(np.diff(labels.arms["l_arm"]).mean()), 2),
-        "strokes_left_arm": len(labels.arms["l_arm"]),
-        "round_trip_max_deg": worst,
+        "reconstruction": str(out / "swim" / "S04_hybrid.bvh"),
+        "true_stroke_rate_cpm": round(params.stroke_rate, 2),
+        "stroke_rate_cpm": report["stroke_rate_cpm"],
+        "errors_deg": errors,
         "picture": str(picture),
         "seconds": round(time.perf_counter() - start, 2),
     }
-    say(f"  true stroke rate {summary['stroke_rate_cpm']} cycles/min; done in {summary['seconds']} s")
+    say(f"  done in {summary['seconds']} s")
     return summary

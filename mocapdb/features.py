@@ -2,9 +2,9 @@
 
 A segment's raw feature vector (the same for ground and underwater segments) is:
 
-* group ``gyro``: the driving sensor's gyro (wrist for arms, ankle for legs), body frame,
-  rad/s, resampled linearly to ``n_samples`` points over the segment, axis-major
-  (all x, then all y, then all z);
+* group ``gyro``: the driving sensor's gyro (wrist for arms, ankle for legs) turned into
+  its bone's frame through the mounting rotation, rad/s, resampled linearly to
+  ``n_samples`` points over the segment, axis-major (all x, then all y, then all z);
 * group ``duration``: the segment's duration in seconds.
 
 A :class:`FeatureScaler` fitted on a library standardises every dimension (z-score) and
@@ -34,7 +34,7 @@ class FeatureSpec:
     n_samples: int = 32
     gyro_weight: float = 1.0
     duration_weight: float = 0.35
-    version: int = 1
+    version: int = 2
 
     def __post_init__(self) -> None:
         if not 4 <= self.n_samples <= 512:

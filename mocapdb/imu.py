@@ -5,6 +5,15 @@ Contract (DESIGN.md): column ``t`` (s), then for each sensor present
 (body-frame angular velocity, rad/s). Any subset of :data:`SENSORS` is allowed. Parquet
 keeps the metadata (rate, device, mounting) in its schema; a CSV may carry it in a
 sidecar ``<file>.json``.
+
+Other layouts go through a :class:`ColumnMap` (columns, units, an axis map onto the
+sensor frame); :data:`FORMATS` has the built-in ``brunner2019`` map for the smartwatch
+files of Brunner et al. (one wrist, 30 Hz, Android axes). :func:`read_recording`
+validates what it reads and repairs what can be repaired, saying so in
+``recording.meta["repairs"]``: duplicated timestamps are dropped, short NaN runs and
+small gaps are interpolated onto a uniform time base; timestamps that go backwards,
+long NaN runs, missing columns and a rate that contradicts the metadata are errors.
+:func:`calibrate` finds the neutral pose ``g`` of the seed and the gyro bias.
 """
 
 from __future__ import annotations
@@ -20,7 +29,17 @@ from numpy.typing import NDArray
 
 from .errors import InputError
 
-__all__ = ["AXES", "SENSORS", "Recording", "read_recording", "write_recording"]
+__all__ = [
+    "AXES",
+    "FORMATS",
+    "SENSORS",
+    "Calibration",
+    "ColumnMap",
+    "Recording",
+    "calibrate",
+    "read_recording",
+    "write_recording",
+]
 
 Array = NDArray[np.float64]
 
@@ -41,7 +60,8 @@ class Recording:
         acc: specific force (N, S, 3), m/s², each sensor's own frame.
         gyro: angular velocity (N, S, 3), rad/s, each sensor's own frame.
         rate: nominal sampling rate, Hz.
-        meta: flat metadata (device, mounting, source, ...), JSON-serialisable.
+        meta: flat metadata (device, mounting, source, repairs, ...), JSON-serialisable.
+        labels: optional per-sample integer labels (e.g. the smartwatch style labels).
     """
 
     t: Array
@@ -50,6 +70,7 @@ class Recording:
     gyro: Array
     rate: float
     meta: dict = field(default_factory=dict)
+    labels: NDArray[np.int64] | None = None
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t, dtype=np.float64)
@@ -72,6 +93,11 @@ class Recording:
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "sensors", sensors)
         object.__setattr__(self, "rate", float(self.rate))
+        if self.labels is not None:
+            labels = np.asarray(self.labels, dtype=np.int64)
+            if labels.shape != (n,):
+                raise ValueError(f"labels must have shape ({n},), got {labels.shape}")
+            object.__setattr__(self, "labels", labels)
 
     @property
     def n_samples(self) -> int:
@@ -84,6 +110,25 @@ class Recording:
             raise KeyError(f"sensor {name!r} not in this recording ({', '.join(self.sensors)})")
         i = self.sensors.index(name)
         return self.acc[:, i], self.gyro[:, i]
+
+    def mount(self, name: str) -> Array:
+        """Mounting rotation (4,) of sensor ``name`` (sensor ← bone): from the metadata,
+        else the default of :data:`mocapdb.simulate.MOUNTS`."""
+        info = self.meta.get("mounting", {}).get(name, {})
+        if "rotation" in info:
+            return np.asarray(info["rotation"], dtype=np.float64)
+        from .simulate import MOUNTS
+
+        return np.asarray(MOUNTS[name].rotation, dtype=np.float64)
+
+    def bone_gyro(self, name: str, gyro: Array | None = None) -> Array:
+        """Angular velocity (N, 3) of sensor ``name``'s bone in the bone frame, rad/s:
+        the gyro turned back through the mounting rotation (``gyro`` overrides the
+        recording's own samples of that sensor, e.g. bias-corrected ones)."""
+        from .rotations import quat_apply, quat_conj
+
+        g = self.sensor(name)[1] if gyro is None else gyro
+        return quat_apply(quat_conj(self.mount(name)), g)
 
     def columns(self) -> dict[str, Array]:
         """The contract's columns, in order."""
@@ -129,13 +174,66 @@ def write_recording(rec: Recording, path: str | Path) -> Path:
     return path
 
 
-def read_recording(path: str | Path) -> Recording:
-    """Read a recording in the contract layout (CSV or Parquet)."""
+@dataclass(frozen=True)
+class ColumnMap:
+    """How to read a layout other than the contract's.
+
+    Attributes:
+        name: the format's name.
+        time: the time column; ``time_unit`` its unit (``s``, ``ms``, ``us`` or ``ns``).
+        sensors: our sensor name → (acc columns x, y, z; gyro columns x, y, z).
+        acc_unit: ``m/s2`` or ``g``; gyro_unit: ``rad/s`` or ``dps``.
+        axes: rows of the 3×3 matrix taking the file's axes to the axes of the sensor's
+            bone (ours = axes @ theirs), per sensor (default identity); the recording's
+            mounting is then identity.
+        label: an optional per-sample label column.
+    """
+
+    name: str
+    time: str
+    sensors: dict[str, tuple[tuple[str, str, str], tuple[str, str, str]]]
+    time_unit: str = "s"
+    acc_unit: str = "m/s2"
+    gyro_unit: str = "rad/s"
+    axes: dict[str, tuple[tuple[float, ...], ...]] = field(default_factory=dict)
+    label: str | None = None
+
+
+_TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+_ACC_UNITS = {"m/s2": 1.0, "g": 9.81}
+_GYRO_UNITS = {"rad/s": 1.0, "dps": np.pi / 180.0}
+
+# Android watch axes on the wrist: x towards 3 o'clock (towards the hand along the
+# forearm), y towards 12 o'clock (across the wrist), z out of the face (the back of the
+# wrist). Our forearm frame (left arm, rest pose): -z along the forearm to the hand, +x the
+# back of the wrist. So ours = (z_w, y_w, -x_w) on the left wrist; on the right wrist the
+# forearm points along +z and the watch is mirrored: ours = (z_w, -y_w, x_w).
+_WATCH_LEFT = ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0), (-1.0, 0.0, 0.0))
+_WATCH_RIGHT = ((0.0, 0.0, 1.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
+
+
+def _brunner(wrist: str) -> ColumnMap:
+    sensor = {"left": "l_wrist", "right": "r_wrist"}[wrist]
+    return ColumnMap(
+        name="brunner2019",
+        time="timestamp",
+        time_unit="ns",
+        sensors={sensor: (("ACC_0", "ACC_1", "ACC_2"), ("GYRO_0", "GYRO_1", "GYRO_2"))},
+        axes={sensor: _WATCH_LEFT if wrist == "left" else _WATCH_RIGHT},
+        label="label",
+    )
+
+
+#: Built-in column maps by name; each takes the wrist side (``left`` or ``right``).
+FORMATS = {"brunner2019": _brunner}
+
+#: Style labels of the brunner2019 files.
+BRUNNER_LABELS = {0: "null", 1: "freestyle", 2: "breaststroke", 3: "backstroke", 4: "butterfly", 5: "turn"}
+
+
+def _read_table(path: Path):
     import pyarrow as pa
 
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("recording file not found", path)
     meta: dict = {}
     try:
         if path.suffix == ".parquet":
@@ -153,30 +251,197 @@ def read_recording(path: str | Path) -> Recording:
                 meta = json.loads(sidecar.read_text())
     except (pa.ArrowInvalid, OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read recording ({exc})", path) from None
-    names = table.column_names
-    if "t" not in names:
-        raise InputError("no 't' column (seconds)", path)
-    sensors = [s for s in SENSORS if any(c.startswith(f"{s}.") for c in names)]
-    if not sensors:
-        raise InputError(f"no sensor columns such as 'l_wrist.ax'; sensors are {', '.join(SENSORS)}", path)
-    missing = [f"{s}.{a}" for s in sensors for a in AXES if f"{s}.{a}" not in names]
-    if missing:
-        raise InputError(f"missing columns: {', '.join(missing)}", path)
+    return table, meta
+
+
+def _numeric(table, name: str, path: Path) -> Array:
+    import pyarrow as pa
+
     try:
-        t = table.column("t").to_numpy().astype(np.float64)
+        return table.column(name).to_numpy().astype(np.float64)
+    except (pa.ArrowInvalid, ValueError, TypeError):
+        raise InputError(f"column {name!r} is not numeric", path) from None
+
+
+def read_recording(
+    path: str | Path, format: str | ColumnMap = "contract", wrist: str = "left", rate: float | None = None
+) -> Recording:
+    """Read an IMU recording: the contract layout (CSV or Parquet), a built-in format
+    (``brunner2019``, whose one watch is on the ``wrist`` side), or a :class:`ColumnMap`.
+
+    ``rate`` overrides the nominal rate. The result is validated and repaired (see the
+    module doc); repairs are listed in ``meta["repairs"]``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("recording file not found", path)
+    if wrist not in ("left", "right"):
+        raise InputError(f"wrist must be left or right, got {wrist!r}", path)
+    if isinstance(format, str) and format not in ("contract", *FORMATS):
+        raise InputError(f"unknown format {format!r}; formats are contract, {', '.join(FORMATS)}", path)
+    table, meta = _read_table(path)
+    names = table.column_names
+    labels = None
+    if format == "contract":
+        if "t" not in names:
+            raise InputError("no 't' column (seconds)", path)
+        sensors = [s for s in SENSORS if any(c.startswith(f"{s}.") for c in names)]
+        if not sensors:
+            raise InputError(
+                f"no sensor columns such as 'l_wrist.ax'; sensors are {', '.join(SENSORS)}", path
+            )
+        missing = [f"{s}.{a}" for s in sensors for a in AXES if f"{s}.{a}" not in names]
+        if missing:
+            raise InputError(f"missing columns: {', '.join(missing)}", path)
+        t = _numeric(table, "t", path)
         data = np.stack(
-            [
-                np.stack([table.column(f"{s}.{a}").to_numpy().astype(np.float64) for a in AXES], -1)
-                for s in sensors
-            ],
-            axis=1,
+            [np.stack([_numeric(table, f"{s}.{a}", path) for a in AXES], -1) for s in sensors], axis=1
         )
-    except (pa.ArrowInvalid, ValueError, TypeError) as exc:
-        raise InputError(f"non-numeric recording columns ({exc})", path) from None
+        meta_rate = meta.get("rate")
+        meta = {k: v for k, v in meta.items() if k not in ("rate", "sensors")}
+    else:
+        cmap = FORMATS[format](wrist) if isinstance(format, str) else format
+        need = [cmap.time, *(c for acc, gyr in cmap.sensors.values() for c in (*acc, *gyr))]
+        missing = [c for c in need if c not in names]
+        if missing:
+            raise InputError(f"missing columns for format {cmap.name}: {', '.join(missing)}", path)
+        t = _numeric(table, cmap.time, path) * _TIME_UNITS[cmap.time_unit]
+        sensors = list(cmap.sensors)
+        blocks = []
+        for s, (acc_cols, gyro_cols) in cmap.sensors.items():
+            axes = np.asarray(cmap.axes.get(s, np.eye(3)), dtype=np.float64)
+            acc = np.stack([_numeric(table, c, path) for c in acc_cols], -1) * _ACC_UNITS[cmap.acc_unit]
+            gyr = np.stack([_numeric(table, c, path) for c in gyro_cols], -1) * _GYRO_UNITS[cmap.gyro_unit]
+            blocks.append(np.concatenate([acc @ axes.T, gyr @ axes.T], axis=-1))
+        data = np.stack(blocks, axis=1)
+        if cmap.label and cmap.label in names:
+            labels = np.nan_to_num(_numeric(table, cmap.label, path), nan=-1).astype(np.int64)
+        meta_rate = None
+        identity = {"rotation": [1.0, 0.0, 0.0, 0.0]}  # the axis map already gives bone axes
+        meta = {
+            "format": cmap.name,
+            "wrist": wrist,
+            "source": str(path),
+            "mounting": dict.fromkeys(sensors, identity),
+        }
+        t = t - t[0] if t.size else t
+    return _validate(path, t, sensors, data, rate or meta_rate, meta, labels)
+
+
+def _validate(path, t, sensors, data, rate, meta, labels) -> Recording:
+    """Check and repair samples; see the module doc."""
+    repairs = []
     if t.size < 2:
         raise InputError("a recording needs at least two samples", path)
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise InputError("timestamps 't' must be finite and strictly increasing", path)
-    rate = float(meta.get("rate", 1.0 / np.median(np.diff(t))))
-    meta = {k: v for k, v in meta.items() if k not in ("rate", "sensors")}
-    return Recording(t, tuple(sensors), data[..., :3], data[..., 3:], rate, meta)
+    if not np.all(np.isfinite(t)):
+        raise InputError("timestamps 't' hold NaN or infinite values", path)
+    dt = np.diff(t)
+    back = np.flatnonzero(dt < 0)
+    if back.size:
+        raise InputError(
+            f"timestamps go backwards at row {int(back[0]) + 1} ({t[back[0]]:.6g} → {t[back[0] + 1]:.6g})",
+            path,
+        )
+    dup = np.flatnonzero(dt == 0)
+    if dup.size:
+        keep = np.ones(t.size, dtype=bool)
+        keep[dup + 1] = False
+        t, data = t[keep], data[keep]
+        labels = labels[keep] if labels is not None else None
+        repairs.append(f"dropped {dup.size} samples with duplicated timestamps")
+    measured = 1.0 / float(np.median(np.diff(t)))
+    if rate is not None and abs(measured - float(rate)) > 0.05 * float(rate):
+        raise InputError(
+            f"rate in the metadata is {float(rate):g} Hz but the timestamps say {measured:.4g} Hz", path
+        )
+    rate = float(rate) if rate is not None else measured
+    # NaN runs: short ones interpolated, long ones are an error
+    bad = ~np.all(np.isfinite(data), axis=(1, 2))
+    if bad.any():
+        edges = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
+        starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        longest = int((stops - starts).max())
+        if longest > max(int(0.1 * rate), 3) or bad[0] or bad[-1]:
+            i = int(starts[np.argmax(stops - starts)])
+            raise InputError(
+                f"{longest} consecutive samples with NaN from t={t[i]:.3f} s (more than 0.1 s, or at an end)",
+                path,
+            )
+        good = ~bad
+        for s in range(data.shape[1]):
+            for k in range(6):
+                data[bad, s, k] = np.interp(t[bad], t[good], data[good, s, k])
+        repairs.append(f"interpolated {int(bad.sum())} samples with NaN in {starts.size} runs")
+    # gaps: resample onto a uniform grid
+    step = 1.0 / rate
+    gaps = np.flatnonzero(np.diff(t) > 1.5 * step)
+    if gaps.size:
+        longest = float(np.diff(t)[gaps].max())
+        grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate + 1e-6)) + 1) * step
+        flat = data.reshape(t.size, -1)
+        data = np.stack([np.interp(grid, t, flat[:, c]) for c in range(flat.shape[1])], axis=1).reshape(
+            grid.size, *data.shape[1:]
+        )
+        if labels is not None:
+            labels = labels[np.clip(np.searchsorted(t, grid, side="right") - 1, 0, t.size - 1)]
+        t = grid
+        repairs.append(f"resampled across {gaps.size} gaps onto {rate:g} Hz (longest gap {longest:.3f} s)")
+    # saturation: spans pinned at the largest magnitude
+    for s, name in enumerate(sensors):
+        g = np.abs(data[:, s, 3:])
+        top = g.max(axis=0)
+        pinned = np.any((g >= 0.999 * top) & (top > 0), axis=1)
+        run = np.convolve(pinned, np.ones(3), mode="same") >= 3
+        if run.mean() > 0.001:
+            repairs.append(
+                f"{name}: gyro saturated (pinned at its maximum) in {100 * run.mean():.1f}% of samples"
+            )
+    meta = {**meta, "repairs": repairs}
+    return Recording(t, tuple(sensors), data[..., :3].copy(), data[..., 3:].copy(), rate, meta, labels)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """The seed's neutral-pose reading ``g`` (m/s², sensor frame) and the gyro bias
+    (rad/s) per sensor, and where they came from."""
+
+    g: dict[str, tuple[float, float, float]]
+    gyro_bias: dict[str, tuple[float, float, float]]
+    still: tuple[float, float] | None
+    notes: tuple[str, ...] = ()
+
+
+def calibrate(
+    rec: Recording,
+    g: dict[str, tuple[float, float, float]] | None = None,
+    still_seconds: float = 0.5,
+    gyro_still: float = 0.15,
+) -> Calibration:
+    """Neutral pose ``g`` and gyro bias from the first still period (all sensors' gyro
+    norm below ``gyro_still`` rad/s for ``still_seconds``), or given ``g``; nominal
+    (+9.81 on Y, zero bias) when the recording has no still period."""
+    from .skeleton import GRAVITY
+
+    n = max(int(still_seconds * rec.rate), 2)
+    norm = np.linalg.norm(rec.gyro, axis=-1).max(axis=1)
+    quiet = norm < gyro_still
+    run = np.convolve(quiet.astype(float), np.ones(n), mode="valid") >= n - 0.5
+    notes = []
+    still = None
+    if run.any():
+        i = int(np.argmax(run))
+        still = (float(rec.t[i]), float(rec.t[i + n - 1]))
+        mean_acc = rec.acc[i : i + n].mean(axis=0)
+        bias = rec.gyro[i : i + n].mean(axis=0)
+        notes.append(f"neutral pose and gyro bias from the still period {still[0]:.2f}–{still[1]:.2f} s")
+    else:
+        mean_acc = np.tile([0.0, GRAVITY, 0.0], (len(rec.sensors), 1))
+        bias = np.zeros((len(rec.sensors), 3))
+        notes.append("no still period: nominal neutral pose (+9.81 on Y) and zero gyro bias")
+    g_out = {s: tuple(float(x) for x in mean_acc[k]) for k, s in enumerate(rec.sensors)}
+    if g:
+        g_out.update({s: tuple(float(x) for x in v) for s, v in g.items()})
+        notes.append(f"neutral pose given for {', '.join(g)}")
+    return Calibration(
+        g_out, {s: tuple(float(x) for x in bias[k]) for k, s in enumerate(rec.sensors)}, still, tuple(notes)
+    )

@@ -36,16 +36,19 @@ __all__ = [
     "quat_between",
     "quat_canonical",
     "quat_conj",
+    "quat_cumprod",
     "quat_exp",
     "quat_from_euler",
     "quat_identity",
     "quat_inv",
     "quat_log",
+    "quat_mean",
     "quat_mul",
     "quat_normalize",
     "quat_slerp",
     "quat_to_euler",
     "quat_to_matrix",
+    "quat_twist_angle",
 ]
 
 Array = NDArray[np.float64]
@@ -242,3 +245,40 @@ def quat_between(u: ArrayLike, v: ArrayLike) -> Array:
     perp /= np.linalg.norm(perp, axis=-1, keepdims=True)
     axis = np.where(sin > 1e-15, cross / np.where(sin > 1e-15, sin, 1.0), perp)
     return np.concatenate([np.cos(angle / 2), np.sin(angle / 2) * axis], axis=-1)
+
+
+def quat_cumprod(q: ArrayLike) -> Array:
+    """Running products along the first axis: ``out[k] = q[0] ⊗ q[1] ⊗ … ⊗ q[k]``.
+
+    A log-depth (Hillis–Steele) scan of vectorised products, so integrating N gyro steps
+    costs ⌈log₂ N⌉ array operations rather than N Python iterations; the result is
+    renormalised.
+    """
+    out = np.array(_as_quat(q), dtype=np.float64, copy=True)
+    n = out.shape[0]
+    step = 1
+    while step < n:
+        out[step:] = quat_mul(out[:-step], out[step:])
+        step *= 2
+    return quat_normalize(out)
+
+
+def quat_mean(q: ArrayLike, weights: ArrayLike | None = None, axis: int = 0) -> Array:
+    """Weighted mean rotation along ``axis``: signs aligned to the first, then the
+    normalised weighted sum (accurate for rotations within a few tens of degrees)."""
+    q = np.moveaxis(_as_quat(q), axis, 0)
+    w = np.ones(q.shape[0]) if weights is None else np.asarray(weights, dtype=np.float64)
+    w = w.reshape((q.shape[0],) + (1,) * (q.ndim - 1))
+    sign = np.where(np.sum(q * q[:1], axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    return quat_normalize(np.sum(w * sign * q, axis=0))
+
+
+def quat_twist_angle(q: ArrayLike, axis: ArrayLike) -> Array:
+    """Signed angle (rad) of the twist of ``q`` about unit ``axis`` (swing-twist
+    decomposition): for a pure rotation about ``axis`` it is that rotation's angle."""
+    q = _as_quat(q)
+    a = np.asarray(axis, dtype=np.float64)
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    proj = np.sum(q[..., 1:] * a, axis=-1)
+    angle = 2.0 * np.arctan2(proj, q[..., 0])
+    return (angle + np.pi) % (2 * np.pi) - np.pi

@@ -2,7 +2,10 @@
 
 Each sensor of :data:`~mocapdb.imu.SENSORS` is attached to a bone (:data:`MOUNTS`) at a
 fraction of the bone's length from its proximal joint, with a mounting rotation
-(sensor frame ← bone frame; identity by default, so the sensor's axes are the bone's).
+(sensor frame ← bone frame). DESIGN.md makes it identity by default; the default wrist
+and ankle mounts here turn the board so that its low-range Z gyro axis is normal to the
+skin (see :data:`MOUNTS`: identity put the forearm twist and the knee hinge on the
+±300 dps axis, saturated 22 % and 36 % of a synthetic crawl).
 With ``R`` rotating sensor vectors into the motion's frame:
 
 * gyro: body-frame angular velocity ``ω`` (rad/s) with ``dR/dt = R [ω]×``;
@@ -44,13 +47,27 @@ class Mount:
     rotation: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
 
-#: Default mounts: wrists and ankles near the distal end of forearm and calf, the head
-#: sensor on the back of the head, the waist sensor low on the trunk.
+def _mount_rotation(x_axis: tuple, z_axis: tuple) -> tuple[float, float, float, float]:
+    """The rotation (sensor ← bone) whose sensor X and Z axes lie along bone-frame
+    ``x_axis`` and ``z_axis``."""
+    from .rotations import matrix_to_quat
+
+    x, z = np.asarray(x_axis, dtype=np.float64), np.asarray(z_axis, dtype=np.float64)
+    rows = np.stack([x, np.cross(z, x), z])  # sensor axes in bone coordinates
+    return tuple(float(v) for v in matrix_to_quat(rows))
+
+
+#: Default mounts. Wrists and ankles sit near the distal end of forearm and calf, strapped
+#: flat as the seed's WAA-006 would be: the board's Z axis (its ±300 dps gyro axis) normal
+#: to the skin — the back of the wrist, the front of the shin — and X along the bone
+#: towards the hand or foot, so the forearm's twist and the knee hinge fall on ±500 dps
+#: axes. The head and waist sensors lie flat on the back of the head and the lower back,
+#: identity mounted (sensor axes = bone axes). Rotations are sensor ← bone.
 MOUNTS: dict[str, Mount] = {
-    "l_wrist": Mount("l_forearm", 0.9),
-    "r_wrist": Mount("r_forearm", 0.9),
-    "l_ankle": Mount("l_calf", 0.9),
-    "r_ankle": Mount("r_calf", 0.9),
+    "l_wrist": Mount("l_forearm", 0.9, _mount_rotation((0, 0, -1), (0, 1, 0))),
+    "r_wrist": Mount("r_forearm", 0.9, _mount_rotation((0, 0, 1), (0, 1, 0))),
+    "l_ankle": Mount("l_calf", 0.9, _mount_rotation((-1, 0, 0), (0, -1, 0))),
+    "r_ankle": Mount("r_calf", 0.9, _mount_rotation((-1, 0, 0), (0, -1, 0))),
     "head": Mount("head", 0.5),
     "waist": Mount("trunk", 0.1),
 }
@@ -205,7 +222,10 @@ def simulate(
         "device": device.name,
         "source": motion.source,
         "seed": seed,
-        "mounting": {k: {"bone": mounts[k].bone, "along": mounts[k].along} for k in sensors},
+        "mounting": {
+            k: {"bone": mounts[k].bone, "along": mounts[k].along, "rotation": list(mounts[k].rotation)}
+            for k in sensors
+        },
     }
     return Recording(t[keep], tuple(sensors), acc[keep], gyro[keep], device.rate, meta)
 

@@ -18,6 +18,10 @@ Kinematics on the canonical skeleton (see :mod:`mocapdb.skeleton`), at any frame
 * **Variability**: per-cycle jitter in period and amplitude, left/right asymmetry,
   subject anthropometrics.
 
+On the ground the arm cycle is mimed, not swum: its timing within the cycle is warped and
+its elbow bends less (:data:`MIME_PHASE_SHIFT`, :data:`MIME_ELBOW`), the differences the
+seed gives for the action-capture baseline's errors.
+
 Conditions (DESIGN.md) are expressed as the motion capture records them, in a Y-up
 world with an arbitrary heading: ``underwater`` (the true swim in the swim frame, moving
 forward), ``lying`` (prone on a table: roll suppressed, arm pull truncated by the
@@ -64,6 +68,11 @@ Array = NDArray[np.float64]
 STYLES: tuple[str, ...] = ("crawl", "backstroke", "breaststroke", "butterfly")
 CONDITIONS: tuple[str, ...] = ("underwater", "lying", "hanging", "standing")
 _ALTERNATING = {"crawl": True, "backstroke": True, "breaststroke": False, "butterfly": False}
+#: How a mimed (ground) arm cycle differs from the swum one: a phase warp
+#: u → u + s·(sin 2π(u − ¼) + 1)/2π, which leaves the glide's pace alone, hurries the
+#: catch and pull and slows the recovery, and elbow, twist and wrist amplitudes scaled down.
+MIME_PHASE_SHIFT = 0.2
+MIME_ELBOW = 0.8
 
 # Key poses of the arm cycle per style: phase u → (sweep ψ, plane tilt, humeral twist τ,
 # elbow flexion κ, wrist flexion η), degrees. ψ runs negative through the front of the
@@ -81,7 +90,7 @@ _ARM_KEYS: dict[str, tuple[float, list[tuple[float, float, float, float, float, 
             (0.42, -95, 12, 35, 90, 20),  # pull: arm under the shoulder
             (0.56, -150, 12, 25, 40, -10),  # push
             (0.66, -190, -30, 40, 40, -5),  # exit
-            (0.80, -262, -55, 55, 80, 0),  # recovery: elbow high, arm out to the side
+            (0.80, -262, -55, 35, 70, 0),  # recovery: elbow high, arm out to the side
             (0.92, -330, -25, 20, 35, 5),  # entry
         ],
     ),
@@ -157,7 +166,7 @@ class SwimParams:
     """
 
     style: str = "crawl"
-    stroke_rate: float = 45.0
+    stroke_rate: float = 40.0
     roll_deg: float = 40.0
     elbow_bend_deg: float = 95.0
     kick_beats: int = 6
@@ -396,11 +405,19 @@ def synthesize(
     for side, sign in (("l", -1.0), ("r", 1.0)):
         u = theta + (0.5 if (_ALTERNATING[style] and side == "r") else 0.0)
         asym = 1.0 + (params.asymmetry if side == "l" else -params.asymmetry)
+        mime = 1.0
+        if condition != "underwater":
+            # a stroke mimed on land is not the stroke in the water (seed, Fig. 10): with no
+            # water to hold, the pull comes early and fast and the elbow bends less
+            u = u + MIME_PHASE_SHIFT * (np.sin(2 * np.pi * (u - 0.25)) + 1.0) / (2 * np.pi)
+            mime = MIME_ELBOW
         sweep = _periodic(u, keys, 1, wrap)
         tilt = _periodic(u, keys, 2)
-        twist = _periodic(u, keys, 3) * asym
-        elbow = np.clip(_periodic(u, keys, 4) * (params.elbow_bend_deg / 95.0) * amp * asym, 0.0, 150.0)
-        wrist = _periodic(u, keys, 5) * amp
+        twist = _periodic(u, keys, 3) * asym * mime
+        elbow = np.clip(
+            _periodic(u, keys, 4) * (params.elbow_bend_deg / 95.0) * amp * asym * mime, 0.0, 150.0
+        )
+        wrist = _periodic(u, keys, 5) * amp * mime
         if condition == "lying":  # the table stops the arm going below the body
             # strongest with the arm across the body's long axis, nil along it (where a
             # tilt would only spin the arm about itself), and only on the pulling side; the

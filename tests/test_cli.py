@@ -119,4 +119,10 @@ def test_demo_runs_end_to_end(tmp_path: Path, capsys):
     assert summary["ground_clips"] == 9
     assert Path(summary["recording"]).is_file()
     assert Path(summary["picture"]).stat().st_size > 10_000
-    assert summary["round_trip_max_deg"] < 1e-3
+    assert summary["library_version"] == 9
+    assert Path(summary["reconstruction"]).is_file()
+    assert summary["stroke_rate_cpm"] == pytest.approx(summary["true_stroke_rate_cpm"], rel=0.05)
+    err = summary["errors_deg"]
+    # the seed's claim on the built-in data: hybrid forearms beat action capture
+    for side in ("l", "r"):
+        assert err["hybrid"][f"{side}_forearm"] < err["action-capture"][f"{side}_forearm"]

@@ -11,7 +11,7 @@ import pytest
 from mocapdb.bvh import read_motion
 from mocapdb.imu import SENSORS, read_recording, write_recording
 from mocapdb.rotations import quat_angle, quat_apply, quat_exp, quat_identity, quat_mul
-from mocapdb.simulate import DEVICES, Device, Mount, simulate
+from mocapdb.simulate import DEVICES, MOUNTS, Device, Mount, simulate
 from mocapdb.skeleton import BONE_INDEX, BONES, GRAVITY, Motion, Skeleton
 
 from .conftest import CMU131, need_data
@@ -43,8 +43,13 @@ def test_constant_spin_reads_that_rate_on_the_gyro():
     rate = np.array([0.3, -1.2, 2.0])
     start = quat_exp([0.4, 0.1, -0.7])
     rec = simulate(spinning(rate, start=start), "ideal", rate=250.0)
-    _, gyro = rec.sensor("l_wrist")
+    gyro = rec.bone_gyro("l_wrist")  # the bone's rate, back through the mounting rotation
     np.testing.assert_allclose(gyro[5:-5], np.broadcast_to(rate, gyro[5:-5].shape), atol=1e-6)
+    # in the sensor's own frame it is the same rate turned by the mount
+    _, raw = rec.sensor("l_wrist")
+    np.testing.assert_allclose(
+        raw[5:-5], quat_apply(MOUNTS["l_wrist"].rotation, rate)[None].repeat(raw.shape[0] - 10, 0), atol=1e-6
+    )
     _, still = rec.sensor("r_wrist")
     np.testing.assert_allclose(still, 0.0, atol=1e-9)
 
@@ -87,7 +92,7 @@ def test_integrating_the_simulated_gyro_reproduces_the_orientation():
 
     clip = synthesize(SwimParams(), "underwater", seconds=6.0, fps=120.0, seed=4)
     rec = simulate(clip.motion, "ideal")
-    _, gyro = rec.sensor("l_wrist")
+    gyro = rec.bone_gyro("l_wrist")
     dt = 1.0 / rec.rate
     q = clip.motion.bone("l_forearm")
     from scipy.spatial.transform import Rotation, RotationSpline
@@ -115,13 +120,14 @@ def test_device_effects_are_seeded_and_switchable():
     np.testing.assert_array_equal(a.gyro, b.gyro)
     assert not np.allclose(a.gyro, c.gyro)
     quiet = replace(DEVICES["waa006"], gyro_noise=0.0, gyro_bias=0.0, gyro_drift=0.0, misalignment_deg=0.0)
-    _, g = simulate(m, quiet).sensor("l_wrist")
+    g = simulate(m, quiet).bone_gyro("l_wrist")
     np.testing.assert_allclose(g[5:-5, 2], 1.0, atol=1e-6)
 
 
 def test_saturation_clips_at_the_device_range():
     fast = spinning(np.array([12.0, 0.0, 8.0]))
-    _, g = simulate(fast, "waa006", seed=0).sensor("l_wrist")
+    identity = {"l_wrist": Mount("l_forearm", 0.9)}  # sensor axes = bone axes
+    _, g = simulate(fast, "waa006", seed=0, mounts=identity).sensor("l_wrist")
     assert np.abs(g[:, 0]).max() == pytest.approx(np.radians(500))
     assert np.abs(g[:, 2]).max() == pytest.approx(np.radians(300))
 

@@ -49,13 +49,15 @@ STROKES: tuple[str, ...] = ("crawl", "backstroke", "breaststroke", "butterfly", 
 def _library_device():
     from ..simulate import DEVICES
 
-    real = DEVICES["waa006"]
-    return replace(real.ideal(), name="library", acc_range=real.acc_range, gyro_range=real.gyro_range)
+    return replace(DEVICES["waa006"].ideal(), name="library")
 
 
-#: The device simulated on ground clips: WAA-006 ranges (so saturation matches the
-#: water), 333 Hz, no noise, bias or misalignment.
+#: The device simulated on ground clips: 333 Hz, no noise, bias, misalignment or range
+#: limit. Segmentation and features see the gyro clipped at the WAA-006 ranges
+#: (:data:`FEATURE_RANGE`), as a query's gyro is; the stored segment gyro is unclipped,
+#: so reconstruction can fill a query's saturated spans from its match.
 LIBRARY_DEVICE = _library_device()
+FEATURE_RANGE = np.radians([500.0, 500.0, 300.0])
 
 
 @dataclass
@@ -85,7 +87,7 @@ class IngestReport:
         }
 
 
-def hinge_axis_in_sensor(motion: Motion, calf: str) -> np.ndarray:
+def hinge_axis_in_bone(motion: Motion, calf: str) -> np.ndarray:
     """The legs' hinge axis (line through the hips, :data:`HINGE_AXIS` in the trunk frame)
     in the frame of the ``calf`` bone, averaged over the clip: the seed's fixed axis."""
     rel = quat_mul(quat_conj(motion.bone(calf)), motion.bone("trunk"))
@@ -134,18 +136,20 @@ def process_clip(
     t = time.perf_counter()
     segments = []
     for part, (sensor, bone) in BODY_PARTS.items():
-        _, gyro = rec.sensor(sensor)
+        _, raw = rec.sensor(sensor)
+        full = rec.bone_gyro(sensor)  # features and segmentation work in the bone frame
+        gyro = rec.bone_gyro(sensor, np.clip(raw, -FEATURE_RANGE, FEATURE_RANGE))
         if part.endswith("arm"):
             b, period, signal = arm_boundaries(gyro, rec.rate)
         else:
-            b, period, signal = leg_boundaries(gyro, rec.rate, axis=hinge_axis_in_sensor(aligned, bone))
+            b, period, signal = leg_boundaries(gyro, rec.rate, axis=hinge_axis_in_bone(aligned, bone))
         for k, s in enumerate(segments_from_boundaries(part, b, rec.t, period, signal)):
-            segments.append((part, k, s, gyro[s.start : s.stop], bone))
+            segments.append((part, k, s, gyro[s.start : s.stop], full[s.start : s.stop], bone))
     timings["segment"] = time.perf_counter() - t
     t = time.perf_counter()
     seg_rows: dict[str, list] = {k: [] for k in _SEGMENT_COLUMNS}
     t0 = float(aligned.t[0])
-    for part, k, s, g, bone in segments:
+    for part, k, s, g, g_full, bone in segments:
         f0 = int(np.clip(round((s.t0 - t0) * aligned.fps), 0, aligned.n_frames - 1))
         f1 = int(np.clip(round((s.t1 - t0) * aligned.fps), f0 + 1, aligned.n_frames))
         seg_rows["segment_id"].append(f"{clip_id}:{part}:{k:03d}")
@@ -157,7 +161,7 @@ def process_clip(
         seg_rows["duration"].append(s.duration)
         seg_rows["confidence"].append(s.confidence)
         seg_rows["features"].append(segment_features(g, s.duration, spec).astype(np.float32))
-        seg_rows["gyro"].append(g.astype(np.float32).ravel())
+        seg_rows["gyro"].append(g_full.astype(np.float32).ravel())
         seg_rows["init_rotation"].append(aligned.rotations[f0, BONE_INDEX[bone]])
         seg_rows["init_trunk"].append(aligned.rotations[f0, 0])
     timings["features"] = time.perf_counter() - t

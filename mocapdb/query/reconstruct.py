@@ -1,0 +1,420 @@
+"""Full-body reconstruction from six sensors and matched ground segments (seed §III.D).
+
+Every equation of the seed lives here under its name:
+
+* :func:`roll_pitch_paper` — eqs (1)–(2), roll γ and pitch β of the trunk (or head) from
+  the accelerometer ``a`` and the neutral-pose reading ``g``; the rotation is
+  ``Rz(β) · Rx(γ)`` (yaw 0), which eqs (1)–(2) invert exactly when ``g = (0, G, 0)``.
+  :func:`roll_pitch_full` solves the same tilt over the full range (a supine backstroker
+  rolls past ±90°); :func:`tilt_fusion` fuses gyro and accelerometer (a complementary,
+  Mahony-style filter whose accelerometer gain falls when ``|a|`` is far from ``G``).
+* :func:`integrate_paper` — eqs (3)–(5): ``w' = w A / Freq``, ``R = I + [w']×`` (first
+  order), ``A ← A R``; :func:`integrate_exact` — the exponential map
+  ``q ← q ⊗ exp(ω̄ Δt)`` with the mean rate of consecutive samples, renormalised,
+  evaluated for all segments at once from running products.
+* forearms: the matched ground segment's first-frame forearm rotation, then the wrist
+  gyro integrated over the underwater segment;
+* upper arms and hands: the matched ground segment, time-warped onto the underwater
+  segment (linear in phase, or dynamic time warping on the gyro);
+* legs: thigh and foot angles about the hinge axis from the matched ground segment; the
+  calf from the matched initial angle plus the integrated ankle gyro about the hinge
+  axis (minus the trunk's own rate about it);
+* blending: each segment's result runs on past its end; a cross-fade (slerp) over
+  ``blend`` seconds after each boundary removes the jumps the seed names as future work.
+
+Rotations are global bone rotations in the swim frame (:mod:`mocapdb.rotations`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..rotations import (
+    quat_apply,
+    quat_conj,
+    quat_cumprod,
+    quat_exp,
+    quat_identity,
+    quat_mean,
+    quat_mul,
+    quat_normalize,
+    quat_slerp,
+    quat_twist_angle,
+)
+from ..skeleton import BONE_INDEX, BONES, GRAVITY, HINGE_AXIS
+
+__all__ = [
+    "ARM_BONES",
+    "LEG_BONES",
+    "integrate_exact",
+    "integrate_paper",
+    "roll_pitch_full",
+    "roll_pitch_paper",
+    "roll_pitch_rotation",
+    "tilt_fusion",
+]
+
+Array = NDArray[np.float64]
+_X, _Y, _Z = np.eye(3)
+ARM_BONES = {"l_arm": ("l_upper_arm", "l_forearm", "l_hand"), "r_arm": ("r_upper_arm", "r_forearm", "r_hand")}
+LEG_BONES = {"l_leg": ("l_thigh", "l_calf", "l_foot"), "r_leg": ("r_thigh", "r_calf", "r_foot")}
+
+
+# --------------------------------------------------------------------- trunk and head
+
+
+def roll_pitch_paper(acc: Array, g: Array) -> tuple[Array, Array]:
+    """Eqs (1)–(2): roll γ and pitch β (rad) from accelerometer samples (N, 3) and the
+    neutral-pose reading ``g`` (3,), both m/s² in the sensor frame.
+
+    γ = asin(g_z / √(a_y² + a_z²)) − atan(a_z / a_y),  β = asin(a_x / √(g_x² + g_y²)) −
+    atan(g_x / g_y). Arguments of asin are clipped to [−1, 1]; the range is the paper's
+    (|γ|, |β| < 90°).
+    """
+    a = np.asarray(acc, dtype=np.float64)
+    gx, gy, gz = (float(v) for v in g)
+    ax, ay, az = a[:, 0], a[:, 1], a[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gamma = np.arcsin(np.clip(gz / np.sqrt(ay**2 + az**2), -1, 1)) - np.arctan(az / ay)
+        beta = np.arcsin(np.clip(ax / math.sqrt(gx**2 + gy**2), -1, 1)) - math.atan(gx / gy)
+    return np.nan_to_num(gamma), np.nan_to_num(beta)
+
+
+def _mount_fix(g: Array) -> Array:
+    """Rotation (4,) taking the neutral reading's direction onto +Y (mounting tilt)."""
+    from ..rotations import quat_between
+
+    return quat_between(np.asarray(g, dtype=np.float64), _Y)
+
+
+def roll_pitch_full(acc: Array, g: Array) -> tuple[Array, Array]:
+    """Roll γ ∈ (−π, π] and pitch β ∈ [−π/2, π/2] (rad) of ``Rz(β)·Rx(γ)`` whose gravity
+    reading matches ``acc`` (N, 3), after the mounting tilt that ``g`` shows."""
+    a = quat_apply(_mount_fix(g), np.asarray(acc, dtype=np.float64))
+    gamma = np.arctan2(-a[:, 2], a[:, 1])
+    beta = np.arctan2(a[:, 0], np.hypot(a[:, 1], a[:, 2]))
+    return gamma, beta
+
+
+def roll_pitch_rotation(gamma: Array, beta: Array) -> Array:
+    """Quaternions (N, 4) of ``Rz(β) · Rx(γ)``: pitch about the lateral axis, roll about
+    the long axis, yaw 0."""
+    return quat_mul(quat_exp(np.asarray(beta)[:, None] * _Z), quat_exp(np.asarray(gamma)[:, None] * _X))
+
+
+def tilt_fusion(acc: Array, gyro: Array, rate: float, g: Array, gain: float = 2.0) -> tuple[Array, Array]:
+    """Roll and pitch (rad) from a complementary filter: the gyro integrated, pulled
+    towards the accelerometer's gravity direction with a gain that falls when ``|a|``
+    departs from ``G`` (swimming's own accelerations). Yaw is dropped."""
+    a = quat_apply(_mount_fix(g), np.asarray(acc, dtype=np.float64))
+    w = quat_apply(_mount_fix(g), np.asarray(gyro, dtype=np.float64))
+    dt = 1.0 / rate
+    n = a.shape[0]
+    gam0, bet0 = roll_pitch_full(a[:1], _Y * GRAVITY)
+    q = roll_pitch_rotation(gam0, bet0)[0].tolist()
+    out = np.empty((n, 3))
+    norm = np.linalg.norm(a, axis=1)
+    trust = gain * np.exp(-(((norm - GRAVITY) / (0.15 * GRAVITY)) ** 2))
+    unit = a / np.where(norm > 1e-9, norm, 1.0)[:, None]
+    # a sequential filter: one small loop over samples on plain floats (measured in
+    # benchmarks/reconstruct.py)
+    qw, qx, qy, qz = q
+    for i in range(n):
+        # predicted up (gravity's opposite) in the sensor frame: R^T Y
+        vx = 2 * (qx * qy + qw * qz)
+        vy = qw * qw - qx * qx + qy * qy - qz * qz
+        vz = 2 * (qy * qz - qw * qx)
+        ux, uy, uz = unit[i]
+        k = trust[i]
+        ex, ey, ez = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        wx, wy, wz = w[i, 0] + k * ex, w[i, 1] + k * ey, w[i, 2] + k * ez
+        # q ← q ⊗ exp(ω dt)
+        th = math.sqrt(wx * wx + wy * wy + wz * wz) * dt
+        if th > 1e-12:
+            s = math.sin(th / 2) / (th / dt)
+            c = math.cos(th / 2)
+            dx, dy, dz = wx * s, wy * s, wz * s
+        else:
+            c, dx, dy, dz = 1.0, wx * dt / 2, wy * dt / 2, wz * dt / 2
+        qw, qx, qy, qz = (
+            qw * c - qx * dx - qy * dy - qz * dz,
+            qw * dx + qx * c + qy * dz - qz * dy,
+            qw * dy - qx * dz + qy * c + qz * dx,
+            qw * dz + qx * dy - qy * dx + qz * c,
+        )
+        inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        qw, qx, qy, qz = qw * inv, qx * inv, qy * inv, qz * inv
+        out[i] = (2 * (qx * qy + qw * qz), qw * qw - qx * qx + qy * qy - qz * qz, 2 * (qy * qz - qw * qx))
+    return roll_pitch_full(out, _Y)
+
+
+# ------------------------------------------------------------------------ integration
+
+
+def integrate_exact(gyro: Array, rate: float) -> Array:
+    """Running orientation products (N, 4): ``Q[0] = I``, ``Q[j] = Q[j−1] ⊗ exp(ω̄ Δt)``
+    with ω̄ the mean body rate of samples j−1 and j. The orientation of a segment that
+    starts at sample i with rotation q0 is ``q0 ⊗ Q[i]* ⊗ Q[j]`` (also for j < i)."""
+    w = np.asarray(gyro, dtype=np.float64)
+    steps = quat_exp(0.5 * (w[1:] + w[:-1]) / rate)
+    q = np.empty((w.shape[0], 4))
+    q[0] = (1.0, 0.0, 0.0, 0.0)
+    if len(steps):
+        q[1:] = quat_cumprod(steps)
+    return q
+
+
+def segment_orientation(products: Array, start: int, q0: Array, samples: NDArray[np.int64]) -> Array:
+    """Orientation (len(samples), 4) of a segment from running ``products``: rotation
+    ``q0`` at sample ``start``."""
+    rel = quat_mul(quat_conj(products[start]), products[samples])
+    return quat_normalize(quat_mul(q0, rel))
+
+
+def integrate_paper(gyro: Array, rate: float, a0: Array) -> Array:
+    """Eqs (3)–(5) from rotation matrix ``a0`` (3, 3) over gyro samples (N, 3): returns
+    the matrices A_1..A_N (N, 3, 3), first order and not re-orthonormalised, as the seed.
+
+    Column-vector form of the seed's row-vector equations: with ``A`` taking forearm
+    vectors into the swim frame, ``w' = A ω / Freq`` (eq 3), ``R = I + [w']×`` (eq 4 is
+    its transpose for row vectors) and ``A ← R A`` (eq 5, ``A_{i+1} = A_i R_i`` for rows).
+    """
+    w = np.asarray(gyro, dtype=np.float64) / rate
+    out = np.empty((w.shape[0], 3, 3))
+    a = [list(map(float, row)) for row in np.asarray(a0, dtype=np.float64)]
+    for i in range(w.shape[0]):  # sequential by definition; plain floats, measured
+        out[i] = a
+        x, y, z = w[i]
+        # w' = A w (eq 3)
+        px = a[0][0] * x + a[0][1] * y + a[0][2] * z
+        py = a[1][0] * x + a[1][1] * y + a[1][2] * z
+        pz = a[2][0] * x + a[2][1] * y + a[2][2] * z
+        # A ← (I + [w']×) A (eqs 4–5)
+        a = [
+            [a[0][k] - pz * a[1][k] + py * a[2][k] for k in range(3)],
+            [a[1][k] + pz * a[0][k] - px * a[2][k] for k in range(3)],
+            [a[2][k] - py * a[0][k] + px * a[1][k] for k in range(3)],
+        ]
+    return out
+
+
+# ---------------------------------------------------------------------- time warping
+
+
+def warp_linear(t_query: Array, t0: float, t1: float, f0: float, f1: float) -> Array:
+    """Fractional ground frames for query times: linear in phase, extrapolated."""
+    return f0 + (np.asarray(t_query) - t0) / (t1 - t0) * (f1 - f0)
+
+
+def dtw_path(a: Array, b: Array) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Dynamic-time-warping path between sequences ``a`` (n, d) and ``b`` (m, d).
+
+    Row by row, each row's recurrence ``D[i, j] = c + min(D[i−1, j], D[i−1, j−1], D[i, j−1])``
+    is solved with a running minimum (vectorised over j)."""
+    cost = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
+    n, m = cost.shape
+    d = np.full((n, m), np.inf)
+    d[0] = np.cumsum(cost[0])
+    for i in range(1, n):
+        up = d[i - 1]
+        diag = np.concatenate([[np.inf], d[i - 1, :-1]])
+        best = np.minimum(up, diag)
+        s = np.cumsum(cost[i])
+        # D[i, j] = min over k ≤ j of (best[k] + s[j] − s[k−1])
+        d[i] = s + np.minimum.accumulate(best - np.concatenate([[0.0], s[:-1]]))
+    i, j = n - 1, m - 1
+    path = [(i, j)]
+    while i > 0 or j > 0:
+        options = []
+        if i > 0 and j > 0:
+            options.append((d[i - 1, j - 1], i - 1, j - 1))
+        if i > 0:
+            options.append((d[i - 1, j], i - 1, j))
+        if j > 0:
+            options.append((d[i, j - 1], i, j - 1))
+        _, i, j = min(options)
+        path.append((i, j))
+    p = np.array(path[::-1])
+    return p[:, 0], p[:, 1]
+
+
+def warp_dtw(
+    query_gyro: Array,
+    ground_gyro: Array,
+    t_query: Array,
+    t0: float,
+    t1: float,
+    f0: float,
+    f1: float,
+    n: int = 48,
+) -> Array:
+    """Fractional ground frames for query times from a DTW of the two segments' gyro
+    (resampled to ``n`` points); linear outside the segment."""
+
+    def resample(g: Array) -> Array:
+        src = np.linspace(0, 1, g.shape[0])
+        dst = np.linspace(0, 1, n)
+        return np.stack([np.interp(dst, src, g[:, k]) for k in range(3)], axis=1)
+
+    qi, gi = dtw_path(resample(query_gyro), resample(ground_gyro))
+    phase_q = qi / (n - 1)
+    phase_g = gi / (n - 1)
+    # a monotone map: average the ground phase over repeated query phases
+    uq, inv = np.unique(phase_q, return_inverse=True)
+    ug = np.bincount(inv, weights=phase_g) / np.bincount(inv)
+    ug = np.maximum.accumulate(ug)
+    phase = (np.asarray(t_query) - t0) / (t1 - t0)
+    inside = (phase >= 0) & (phase <= 1)
+    mapped = np.where(inside, np.interp(phase, uq, ug), phase)
+    return f0 + mapped * (f1 - f0)
+
+
+def sample_frames(frames: Array, f: Array) -> Array:
+    """Rotations (len(f), B, 4) at fractional frame numbers ``f`` (clamped), by slerp."""
+    n = frames.shape[0]
+    f = np.clip(np.asarray(f, dtype=np.float64), 0, n - 1)
+    lo = np.floor(f).astype(np.int64)
+    hi = np.minimum(lo + 1, n - 1)
+    frac = (f - lo)[:, None]
+    return quat_slerp(frames[lo], frames[hi], np.broadcast_to(frac, frames[lo].shape[:-1]))
+
+
+def hinge_rotation(angle: Array) -> Array:
+    """Quaternions (N, 4) rotating by ``angle`` (rad) about the hinge axis."""
+    return quat_exp(np.asarray(angle)[:, None] * HINGE_AXIS)
+
+
+def hinge_angle(q_parent: Array, q_child: Array) -> Array:
+    """Angle (rad) of ``q_child`` relative to ``q_parent`` about the hinge axis."""
+    return quat_twist_angle(quat_mul(quat_conj(q_parent), q_child), HINGE_AXIS)
+
+
+def smoothstep(x: Array) -> Array:
+    """3x² − 2x³ on [0, 1]."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3 - 2 * x)
+
+
+@dataclass
+class Track:
+    """Per-segment rotations of a body part's three bones over samples ``[a, b)``."""
+
+    a: int
+    b: int
+    start: int
+    rotations: Array  # (b − a, 3, 4)
+    distance: float
+    segment_id: str
+
+
+def stitch(tracks: list[Track], n: int, rate: float, blend: float) -> tuple[Array, Array, Array]:
+    """Combine segment tracks into (n, 3, 4) rotations, the owning segment per sample and
+    its match distance; cross-fade for ``blend`` seconds after each boundary."""
+    out = np.empty((n, 3, 4))
+    owner = np.full(n, -1, dtype=np.int64)
+    dist = np.full(n, np.nan)
+    for k, tr in enumerate(tracks):
+        lo = 0 if k == 0 else tr.start
+        hi = n if k == len(tracks) - 1 else tracks[k + 1].start
+        out[lo:hi] = tr.rotations[lo - tr.a : hi - tr.a]
+        owner[lo:hi] = k
+        dist[lo:hi] = tr.distance
+    width = int(round(blend * rate))
+    if width > 1:
+        for k in range(1, len(tracks)):
+            prev, cur = tracks[k - 1], tracks[k]
+            lo = cur.start
+            hi = min(cur.start + width, prev.b, n, cur.b)
+            if hi <= lo:
+                continue
+            ramp = smoothstep((np.arange(lo, hi) - lo + 1) / width)
+            a = prev.rotations[lo - prev.a : hi - prev.a]
+            b = cur.rotations[lo - cur.a : hi - cur.a]
+            out[lo:hi] = quat_slerp(a, b, ramp[:, None])
+    return out, owner, dist
+
+
+@dataclass
+class PartResult:
+    """How one body part was reconstructed."""
+
+    rotations: Array  # (n, 3, 4)
+    owner: NDArray[np.int64]
+    distance: Array
+    source: str
+    segment_ids: list[str] = field(default_factory=list)
+
+
+def neutral_part(trunk: Array, bones: tuple[str, ...]) -> Array:
+    """The rest pose relative to the trunk for a part's bones: (n, 3, 4)."""
+    return np.repeat(trunk[:, None, :], len(bones), axis=1)
+
+
+def bone_indices(bones: tuple[str, ...]) -> list[int]:
+    """Canonical indices of ``bones``."""
+    return [BONE_INDEX[b] for b in bones]
+
+
+def assemble(trunk: Array, head: Array, parts: dict[str, PartResult]) -> Array:
+    """Global rotations (n, 14, 4) from the trunk, head and each part's three bones."""
+    n = trunk.shape[0]
+    q = quat_identity((n, len(BONES)))
+    q[:, BONE_INDEX["trunk"]] = trunk
+    q[:, BONE_INDEX["head"]] = head
+    for part, res in parts.items():
+        bones = ARM_BONES.get(part) or LEG_BONES[part]
+        q[:, bone_indices(bones)] = res.rotations
+    return q
+
+
+def weighted_ground(tracks_per_match: list[Array], distances: list[float]) -> Array:
+    """Distance-weighted blend (inverse distance) of the k best matches' rotations."""
+    if len(tracks_per_match) == 1:
+        return tracks_per_match[0]
+    w = 1.0 / (np.asarray(distances) + 1e-6)
+    return quat_mean(np.stack(tracks_per_match), w / w.sum(), axis=0)
+
+
+def saturated(gyro: Array) -> NDArray[np.bool_]:
+    """Per axis (N, 3): samples of a sensor-frame gyro (N, 3) pinned at that axis's
+    largest magnitude (its range limit), on axes pinned at least three times."""
+    g = np.abs(np.asarray(gyro, dtype=np.float64))
+    top = g.max(axis=0)
+    pinned = (g >= 0.995 * top) & (top > 0)
+    pinned[:, pinned.sum(axis=0) < 3] = False
+    return pinned
+
+
+def fill_saturated(
+    gyro: Array,
+    pinned: NDArray[np.bool_],
+    t: Array,
+    t0: float,
+    t1: float,
+    ground: Array,
+    ground_duration: float,
+) -> Array:
+    """A sensor-frame ``gyro`` (n, 3) whose pinned samples (n, 3) are replaced, axis by
+    axis, by the larger of the range limit and the matched ground segment's unclipped
+    rate ``ground`` (m, 3, same sensor frame) time-warped linearly onto [t0, t1] and
+    rescaled by the ratio of durations, keeping the measured sign. Samples outside the
+    segment stay as measured."""
+    out = np.array(gyro, dtype=np.float64, copy=True)
+    phase = (np.asarray(t) - t0) / (t1 - t0)
+    inside = (phase >= 0) & (phase <= 1)
+    use = pinned & inside[:, None]
+    if not use.any() or ground.shape[0] < 2:
+        return out
+    pos = np.clip(phase, 0, 1) * (ground.shape[0] - 1)
+    src = np.arange(ground.shape[0])
+    scale = ground_duration / (t1 - t0)
+    for k in range(3):
+        rows = use[:, k]
+        if rows.any():
+            g = np.interp(pos[rows], src, ground[:, k]) * scale
+            out[rows, k] = np.sign(out[rows, k]) * np.maximum(np.abs(out[rows, k]), np.abs(g))
+    return out
