@@ -338,10 +338,8 @@ def _validate(path, t, sensors, data, rate, meta, labels) -> Recording:
     dt = np.diff(t)
     back = np.flatnonzero(dt < 0)
     if back.size:
-        raise InputError(
-            f"timestamps go backwards at row {int(back[0]) + 1} ({t[back[0]]:.6g} → {t[back[0] + 1]:.6g})",
-            path,
-        )
+        i = int(back[0])
+        raise InputError(f"timestamps go backwards at data row {i + 2} ({t[i]:.6g} → {t[i + 1]:.6g})", path)
     dup = np.flatnonzero(dt == 0)
     if dup.size:
         keep = np.ones(t.size, dtype=bool)

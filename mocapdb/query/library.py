@@ -64,6 +64,8 @@ class ReconstructOptions:
         height: height of the output skeleton, m.
         fill_saturated: fill saturated wrist-gyro samples from the matched ground
             segment's unclipped gyro before integrating (hybrid only).
+        calf_offset: the integrated calf angle starts from the match's ``initial``
+            angle (the seed), or is offset to fit the match's ``mean`` over the segment.
     """
 
     method: str = "hybrid"
@@ -77,6 +79,7 @@ class ReconstructOptions:
     fps: float | None = 100.0
     height: float = 1.75
     fill_saturated: bool = True
+    calf_offset: str = "mean"
 
     def __post_init__(self) -> None:
         for name, allowed in (
@@ -85,6 +88,7 @@ class ReconstructOptions:
             ("integrator", INTEGRATORS),
             ("warp", WARPS),
             ("arm_frame", ARM_FRAMES),
+            ("calf_offset", ("initial", "mean")),
         ):
             if getattr(self, name) not in allowed:
                 raise InputError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
@@ -112,6 +116,7 @@ class ReconstructOptions:
             "fps": self.fps,
             "height_m": self.height,
             "fill_saturated": self.fill_saturated,
+            "calf_offset": self.calf_offset,
         }
 
 
@@ -441,6 +446,11 @@ def _leg_part(lib, rec, gyro, part, ps, matches, trunk, opts) -> R.PartResult:
             w = 1.0 / (np.asarray(dists) + 1e-6)
             theta0 = float(np.sum(w * np.asarray(starts)) / w.sum())
             calf_angle = theta0 + cum[samples] - cum[seg.start]
+            if opts.calf_offset == "mean":
+                # the offset that best fits the whole matched segment, not just its first frame
+                inside = (samples >= seg.start) & (samples < seg.stop)
+                ground_calf = R.hinge_angle(g[:, 0], g[:, 2])
+                calf_angle = calf_angle + float(np.mean((ground_calf - calf_angle)[inside]))
         else:
             calf_angle = R.hinge_angle(g[:, 0], g[:, 2])
         base = trunk[samples]

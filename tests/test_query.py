@@ -1,0 +1,286 @@
+"""Query and reconstruction: the seed's equations against hand-computed values, the
+integrators against known answers, the whole pipeline against known truth."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mocapdb.cli import main
+from mocapdb.errors import InputError
+from mocapdb.imu import Recording, read_recording, write_recording
+from mocapdb.ingest import ingest
+from mocapdb.query import Library, ReconstructOptions
+from mocapdb.query import reconstruct as R
+from mocapdb.rotations import matrix_to_quat, quat_angle, quat_apply, quat_conj, quat_exp
+from mocapdb.simulate import simulate
+from mocapdb.skeleton import BONE_INDEX, BONES, GRAVITY
+from mocapdb.synth import SwimParams, random_subject, synthesize, write_library
+
+from .conftest import BRUNNER, need_data
+
+G = GRAVITY
+
+
+# --------------------------------------------------------------- the seed's equations
+
+
+def test_eq1_eq2_hand_computed():
+    # neutral pose g with a small mounting offset; one sample a
+    g = np.array([1.0, 9.81, 1.0])
+    a = np.array([[2.0, 9.0, -3.0]])
+    gamma, beta = R.roll_pitch_paper(a, g)
+    # eq (1): asin(g_z / sqrt(a_y² + a_z²)) − atan(a_z / a_y)
+    assert gamma[0] == pytest.approx(np.arcsin(1.0 / np.sqrt(81 + 9)) - np.arctan(-3.0 / 9.0))
+    assert gamma[0] == pytest.approx(0.105604 + 0.321751, abs=1e-5)
+    # eq (2): asin(a_x / sqrt(g_x² + g_y²)) − atan(g_x / g_y)
+    assert beta[0] == pytest.approx(np.arcsin(2.0 / np.sqrt(1 + 9.81**2)) - np.arctan(1.0 / 9.81))
+    assert beta[0] == pytest.approx(0.204244 - 0.101589, abs=1e-5)
+
+
+@settings(max_examples=50)
+@given(st.floats(-1.4, 1.4), st.floats(-1.4, 1.4))
+def test_eq1_eq2_invert_roll_then_pitch(gamma, beta):
+    """With g = (0, G, 0) eqs (1)–(2) return the roll and pitch of Rz(β)·Rx(γ)."""
+    q = R.roll_pitch_rotation(np.array([gamma]), np.array([beta]))
+    a = quat_apply(quat_conj(q), [0.0, G, 0.0])  # what a motionless sensor reads
+    g_hat, b_hat = R.roll_pitch_paper(a, np.array([0.0, G, 0.0]))
+    assert g_hat[0] == pytest.approx(gamma, abs=1e-9)
+    assert b_hat[0] == pytest.approx(beta, abs=1e-9)
+
+
+@settings(max_examples=50)
+@given(st.floats(-3.1, 3.1), st.floats(-1.5, 1.5))
+def test_full_tilt_covers_a_supine_roll(gamma, beta):
+    q = R.roll_pitch_rotation(np.array([gamma]), np.array([beta]))
+    a = quat_apply(quat_conj(q), [0.0, G, 0.0])
+    g_hat, b_hat = R.roll_pitch_full(a, np.array([0.0, G, 0.0]))
+    back = R.roll_pitch_rotation(g_hat, b_hat)
+    assert quat_angle(back, q)[0] < 1e-9
+
+
+def test_eq3_to_eq5_one_step_hand_computed():
+    a0 = np.eye(3)
+    out = R.integrate_paper(np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]), 100.0, a0)
+    np.testing.assert_allclose(out[0], np.eye(3))
+    # w' = (0, 0, 0.01); A1 = (I + [w']×) A0, the column form of eq (4)'s matrix
+    expected = np.array([[1.0, -0.01, 0.0], [0.01, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(out[1], expected, atol=1e-15)
+    # first order: the columns grow by √(1 + (ωΔt)²) per step, as the seed's scheme does
+    assert np.linalg.norm(out[1][:, 0]) == pytest.approx(np.sqrt(1 + 1e-4))
+
+
+def test_eq3_to_eq5_world_frame_rate_from_a_rotated_start():
+    """Eq (3) turns the body rate into the swim frame through A: a rate about the
+    forearm's own x axis, with the forearm turned 90° about z, moves A about swim y."""
+    a0 = R.quat_exp(np.array([0.0, 0.0, np.pi / 2]))
+    from mocapdb.rotations import quat_to_matrix
+
+    out = R.integrate_paper(np.array([[1.0, 0.0, 0.0]] * 2), 1000.0, quat_to_matrix(a0))
+    step = out[1] @ np.linalg.inv(out[0])
+    np.testing.assert_allclose(
+        step, np.eye(3) + np.array([[0, 0, 1e-3], [0, 0, 0], [-1e-3, 0, 0]]), atol=1e-12
+    )
+
+
+@pytest.mark.parametrize("rate", [100.0, 333.0])
+def test_constant_rate_integrates_to_the_known_angle(rate: float):
+    n = int(rate) + 1  # one second
+    gyro = np.tile([0.0, 0.0, 2.0], (n, 1))
+    q = R.integrate_exact(gyro, rate)
+    np.testing.assert_allclose(quat_angle(q[-1], quat_exp([0.0, 0.0, 2.0])), 0.0, atol=1e-9)
+    paper = matrix_to_quat(R.integrate_paper(gyro, rate, np.eye(3)))
+    assert np.degrees(quat_angle(paper[-1], quat_exp([0.0, 0.0, 2.0]))) < 0.5  # first-order error
+
+
+def test_segment_orientation_runs_backwards_too():
+    rate = 100.0
+    gyro = np.tile([0.5, 0.0, 0.0], (201, 1))
+    q = R.integrate_exact(gyro, rate)
+    q0 = quat_exp([0.0, 1.0, 0.0])
+    out = R.segment_orientation(q, 100, q0, np.array([0, 100, 200]))
+    np.testing.assert_allclose(quat_angle(out[1], q0), 0, atol=1e-12)
+    np.testing.assert_allclose(quat_angle(out[0], q0), 0.5, atol=1e-9)  # one second before
+    np.testing.assert_allclose(quat_angle(out[2], q0), 0.5, atol=1e-9)
+
+
+def test_dtw_recovers_a_known_warp():
+    x = np.linspace(0, 1, 60)
+    a = np.stack([np.sin(2 * np.pi * x), np.cos(2 * np.pi * x), x], axis=1)
+    warped = x**1.5
+    b = np.stack([np.sin(2 * np.pi * warped), np.cos(2 * np.pi * warped), warped], axis=1)
+    i, j = R.dtw_path(a, b)
+    assert i[0] == j[0] == 0 and i[-1] == j[-1] == 59
+    assert np.all(np.diff(i) >= 0) and np.all(np.diff(j) >= 0)
+    # b[j] ≈ a[i] along the path: warped[j] ≈ x[i]
+    assert np.abs(warped[j] - x[i]).max() < 0.05
+
+
+def test_blending_removes_the_jump_at_a_boundary():
+    n, rate = 200, 100.0
+    a = R.Track(0, 130, 0, np.repeat(quat_exp(np.zeros((130, 3)))[:, None], 3, axis=1), 1.0, "a")
+    b_rot = np.repeat(quat_exp(np.tile([0.0, 0.0, 0.4], (100, 1)))[:, None], 3, axis=1)
+    b = R.Track(100, 200, 100, b_rot, 1.0, "b")
+    raw, _, _ = R.stitch([a, b], n, rate, 0.0)
+    smooth, owner, _ = R.stitch([a, b], n, rate, 0.2)
+    jump_raw = quat_angle(raw[100, 0], raw[99, 0])
+    jump_smooth = np.max(quat_angle(smooth[1:, 0], smooth[:-1, 0]))
+    assert jump_raw == pytest.approx(0.4) and jump_smooth < 0.05
+    assert owner[99] == 0 and owner[100] == 1
+
+
+# ------------------------------------------------------------------- the pipeline
+
+
+@pytest.fixture(scope="session")
+def library(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("qlib")
+    entries = write_library(
+        d / "ground", subjects=3, conditions=("lying", "hanging", "standing"), seconds=16, seed=7
+    )
+    for e in entries:
+        ingest(d / "lib", [d / "ground" / e["bvh"]], e["condition"], e["subject"])
+    return d / "lib"
+
+
+@pytest.fixture(scope="session")
+def swim():
+    return synthesize(random_subject("crawl", seed=4044), "underwater", seconds=20, seed=44, subject="S09")
+
+
+def errors(res, truth) -> dict[str, float]:
+    t = res.t
+    frames = np.clip(np.searchsorted(t, truth.t - 1e-9), 0, t.size - 1)
+    err = np.degrees(quat_angle(res.rotations[frames], truth.rotations)).mean(axis=0)
+    return dict(zip(BONES, err, strict=True))
+
+
+def test_hybrid_beats_action_capture_on_forearms_and_calves(library: Path, swim):
+    rec = simulate(swim.motion, "waa006", seed=3)
+    lib = Library(library)
+    hy = errors(lib.reconstruct(rec, method="hybrid", fps=None), swim.motion)
+    ac = errors(lib.reconstruct(rec, method="action-capture", fps=None), swim.motion)
+    for side in ("l", "r"):
+        assert hy[f"{side}_forearm"] < ac[f"{side}_forearm"]
+        assert hy[f"{side}_calf"] < ac[f"{side}_calf"]
+    assert hy["trunk"] < 3.0  # the fusion filter rejects the swim's accelerations
+
+
+def test_same_motion_in_library_noise_off_reproduces_it(tmp_path: Path):
+    """No convention errors: a swim ingested as the library, queried with its own ideal
+    sensors, comes back within a stated bound."""
+    params = SwimParams(speed=0.0, period_jitter=0.0, amp_jitter=0.0)  # no root accelerations
+    clip = synthesize(params, "underwater", seconds=16, seed=2)
+    from mocapdb.bvh import write_bvh
+
+    path = write_bvh(clip.motion, tmp_path / "swim.bvh")
+    ingest(tmp_path / "self", [path], "lying", "S00")
+    rec = simulate(clip.motion, "ideal")
+    opts = ReconstructOptions(policy={"l_arm": "lying", "r_arm": "lying"}, trunk="tilt", fps=None, blend=0.0)
+    res = Library(tmp_path / "self").reconstruct(rec, opts)
+    err = errors(res, clip.motion)
+    # trunk and head from the accelerometer of a still-rooted swimmer: centripetal terms only
+    assert err["trunk"] < 1.0 and err["head"] < 2.0
+    for b in ("l_upper_arm", "l_forearm", "l_hand", "r_forearm", "l_thigh", "l_calf", "r_foot"):
+        assert err[b] < 1.5, (b, err[b])
+
+
+def test_missing_sensors_fall_back_and_say_so(library: Path, swim):
+    full = simulate(swim.motion, "waa006", seed=1)
+    keep = ("l_wrist", "waist")
+    idx = [full.sensors.index(s) for s in keep]
+    rec = Recording(full.t, keep, full.acc[:, idx], full.gyro[:, idx], full.rate, full.meta)
+    res = Library(library).reconstruct(rec)
+    parts = res.report["parts"]
+    assert parts["l_arm"]["segments"] > 5
+    assert parts["r_arm"]["source"].startswith("neutral (no r_wrist sensor")
+    assert "no head sensor: head follows the trunk" in res.report["warnings"]
+    np.testing.assert_allclose(res.rotations[:, BONE_INDEX["head"]], res.rotations[:, BONE_INDEX["trunk"]])
+
+
+def test_pinned_version_answers_as_before(library: Path, swim, tmp_path: Path):
+    import shutil
+
+    lib_copy = tmp_path / "copy"
+    shutil.copytree(library, lib_copy)
+    rec = simulate(swim.motion, "waa006", seed=5)
+    before = Library(lib_copy).query(rec, part="l_arm", k=3)
+    v = Library(lib_copy).version
+    extra = synthesize(random_subject("crawl", seed=99), "standing", seconds=12, seed=9)
+    from mocapdb.bvh import write_bvh
+
+    ingest(lib_copy, [write_bvh(extra.motion, tmp_path / "x.bvh")], "standing", "S99")
+    again = Library(lib_copy, version=v).query(rec, part="l_arm", k=3)
+    assert [[m.segment_id for m in row] for row in again["l_arm"]] == [
+        [m.segment_id for m in row] for row in before["l_arm"]
+    ]
+
+
+def test_cli_query_and_reconstruct(library: Path, swim, tmp_path: Path, capsys):
+    rec_path = write_recording(simulate(swim.motion, "waa006", seed=2), tmp_path / "swim.parquet")
+    assert main(["query", str(library), str(rec_path), "--part", "l_arm", "--k", "5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    rows = out["parts"]["l_arm"]
+    assert len(rows) > 5 and all(len(r) == 5 for r in rows)
+    assert rows[0][0]["condition"] == "standing" and rows[0][0]["rank"] == 0
+    assert rows[0][0]["distance"] <= rows[0][1]["distance"]
+    args = ["reconstruct", str(library), str(rec_path), "--out", str(tmp_path / "r.bvh")]
+    args += ["--parquet", str(tmp_path / "r.parquet"), "--report", str(tmp_path / "r.json")]
+    assert main(args) == 0
+    capsys.readouterr()
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["stroke_rate_cpm"] == pytest.approx(swim.params.stroke_rate, rel=0.05)
+    assert report["kick_rate_cpm"] == pytest.approx(swim.labels.kick_rate, rel=0.05)
+    assert 30 < report["body_roll_deg"]["max_abs"] < 60
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(tmp_path / "r.parquet")
+    assert {"t", "l_forearm.qw", "r_calf.p1z", "l_arm.segment_id", "r_leg.distance"} <= set(
+        table.column_names
+    )
+    from mocapdb.bvh import read_motion
+
+    assert read_motion(tmp_path / "r.bvh").rig == "mocapdb"
+
+
+def test_cli_reconstruct_bad_inputs_exit_2(library: Path, tmp_path: Path, capsys):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,foo\n0,1\n")
+    assert main(["reconstruct", str(library), str(bad), "--out", str(tmp_path / "x.bvh")]) == 2
+    assert "no sensor columns" in capsys.readouterr().err
+    good = write_recording(simulate(synthesize(seconds=4).motion, "ideal"), tmp_path / "g.parquet")
+    assert (
+        main(["reconstruct", str(library), str(good), "--out", str(tmp_path / "x.bvh"), "--method", "magic"])
+        == 2
+    )
+    assert "method must be one of" in capsys.readouterr().err
+    assert main(["query", str(tmp_path), str(good)]) == 2
+    assert "not a mocapdb library" in capsys.readouterr().err
+
+
+def test_options_are_validated():
+    with pytest.raises(InputError, match="integrator must be one of"):
+        ReconstructOptions(integrator="rk4")
+    with pytest.raises(InputError, match="unknown condition 'wet' for l_arm"):
+        ReconstructOptions(policy={"l_arm": "wet"})
+
+
+def test_smartwatch_recordings_reconstruct_with_plausible_stroke_rates(library: Path):
+    files = sorted(need_data(BRUNNER).glob("*/Freestyle*.csv"))[:4]
+    lib = Library(library)
+    rates = []
+    for f in files:
+        rec = read_recording(f, format="brunner2019")
+        res = lib.reconstruct(rec)
+        assert res.report["parts"]["l_arm"]["segments"] > 0
+        for bout in res.report["bouts"]:
+            r = bout.get("l_arm", {}).get("stroke_rate_cpm")
+            if bout.get("label") == "freestyle" and r:
+                rates.append(r)
+    assert len(rates) >= 4
+    assert 15 < np.median(rates) < 70
