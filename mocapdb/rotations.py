@@ -112,17 +112,14 @@ def quat_mul(a: ArrayLike, b: ArrayLike) -> Array:
     """Hamilton product ``a ⊗ b`` (rotation ``b`` first, then ``a``), broadcasting."""
     a = _as_quat(a)
     b = _as_quat(b)
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = aw * bw - ax * bx - ay * by - az * bz
+    out[..., 1] = aw * bx + ax * bw + ay * bz - az * by
+    out[..., 2] = aw * by - ax * bz + ay * bw + az * bx
+    out[..., 3] = aw * bz + ax * by - ay * bx + az * bw
+    return out
 
 
 def quat_apply(q: ArrayLike, v: ArrayLike) -> Array:
@@ -152,9 +149,17 @@ def matrix_to_quat(m: ArrayLike) -> Array:
 
 def quat_exp(v: ArrayLike) -> Array:
     """Exponential map: rotation vectors ``(..., 3)`` (radians) to unit quaternions."""
+    # written out rather than through scipy: it runs once per segment in reconstruction,
+    # where scipy's per-call overhead dominated; the small-angle branch keeps it exact
     v = _as_vec3(v, "rotation vectors")
-    q = Rotation.from_rotvec(v.reshape(-1, 3)).as_quat(scalar_first=True)
-    return q.reshape((*v.shape[:-1], 4))
+    theta = np.linalg.norm(v, axis=-1, keepdims=True)
+    half = 0.5 * theta
+    small = theta < 1e-6
+    k = np.where(small, 0.5 - theta**2 / 48.0, np.sin(half) / np.where(small, 1.0, theta))
+    out = np.empty((*v.shape[:-1], 4))
+    out[..., :1] = np.cos(half)
+    out[..., 1:] = k * v
+    return out
 
 
 def quat_log(q: ArrayLike) -> Array:

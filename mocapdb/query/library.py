@@ -244,6 +244,25 @@ class Library:
             self._frames[clip_id] = list_column(t, "rotations", 56).reshape(-1, len(BONES), 4)
         return self._frames[clip_id]
 
+    def clip_hinge_angles(self, clip_id: str, part: str) -> np.ndarray:
+        """Hinge angles (F, 3) of a library clip's leg, rad, unwrapped: thigh and calf
+        relative to the trunk, foot relative to the calf."""
+        key = f"{clip_id}:{part}"
+        if key not in self._frames:
+            q = self.clip_rotations(clip_id)
+            th, ca, ft = (BONE_INDEX[b] for b in R.LEG_BONES[part])
+            tr = BONE_INDEX["trunk"]
+            angles = np.stack(
+                [
+                    R.hinge_angle(q[:, tr], q[:, th]),
+                    R.hinge_angle(q[:, tr], q[:, ca]),
+                    R.hinge_angle(q[:, ca], q[:, ft]),
+                ],
+                axis=1,
+            )
+            self._frames[key] = np.unwrap(angles, axis=0)
+        return self._frames[key]
+
     def index(self, part: str, condition: str) -> PartIndex:
         """The faiss index of ``part`` from ``condition`` at this version."""
         key = (part, condition)
@@ -357,6 +376,23 @@ def _ground(
     return R.sample_frames(frames[:, bones], f)
 
 
+def _ground_angles(lib, m: Match, samples, rec, sensor_gyro, opts, part: str) -> np.ndarray:
+    """Hinge angles (len(samples), 3) of match ``m``'s leg — thigh and calf to the trunk,
+    foot to the calf — time-warped onto the query segment (linear in angle)."""
+    table = lib.clip_hinge_angles(m.clip_id, part)
+    q = m.query
+    t = rec.t[samples]
+    f0, f1 = float(m.start_frame), float(m.stop_frame)
+    if opts.warp == "dtw":
+        ground_gyro = lib._segments[m.segment_id]["gyro"]
+        f = R.warp_dtw(sensor_gyro[q.start : q.stop], ground_gyro, t, q.t0, q.t1, f0, f1)
+    else:
+        f = R.warp_linear(t, q.t0, q.t1, f0, f1)
+    f = np.clip(f, 0, table.shape[0] - 1)
+    frames = np.arange(table.shape[0])
+    return np.stack([np.interp(f, frames, table[:, k]) for k in range(3)], axis=1)
+
+
 def _arm_part(lib, rec, gyro, part, ps, matches, trunk, opts, sat) -> R.PartResult:
     ua, fa, hd = (BONE_INDEX[b] for b in R.ARM_BONES[part])
     tr = BONE_INDEX["trunk"]
@@ -415,8 +451,6 @@ def _arm_part(lib, rec, gyro, part, ps, matches, trunk, opts, sat) -> R.PartResu
 
 
 def _leg_part(lib, rec, gyro, part, ps, matches, trunk, opts) -> R.PartResult:
-    th, ca, ft = (BONE_INDEX[b] for b in R.LEG_BONES[part])
-    tr = BONE_INDEX["trunk"]
     n = rec.n_samples
     width = int(round(opts.blend * rec.rate))
     segs = ps.segments
@@ -430,11 +464,14 @@ def _leg_part(lib, rec, gyro, part, ps, matches, trunk, opts) -> R.PartResult:
         a, b = _track_span(k, segs, n, width)
         samples = np.arange(a, b)
         best = matches[k][: opts.k]
-        grounds = [_ground(lib, m, samples, rec, sensor_gyro, opts, [tr, th, ca, ft]) for m in best]
         dists = [m.distance for m in best]
-        g = R.weighted_ground(grounds, dists)
-        thigh_angle = R.hinge_angle(g[:, 0], g[:, 1])
-        foot_angle = R.hinge_angle(g[:, 2], g[:, 3])
+        w = 1.0 / (np.asarray(dists) + 1e-6)
+        w = w / w.sum()
+        # hinge angles (thigh, calf to the trunk; foot to the calf) of the matches, warped
+        angles = sum(
+            wi * _ground_angles(lib, m, samples, rec, sensor_gyro, opts, part)
+            for wi, m in zip(w, best, strict=True)
+        )
         if opts.method == "hybrid":
             starts = [
                 R.hinge_angle(
@@ -443,24 +480,18 @@ def _leg_part(lib, rec, gyro, part, ps, matches, trunk, opts) -> R.PartResult:
                 )[0]
                 for m in best
             ]
-            w = 1.0 / (np.asarray(dists) + 1e-6)
-            theta0 = float(np.sum(w * np.asarray(starts)) / w.sum())
-            calf_angle = theta0 + cum[samples] - cum[seg.start]
+            calf = float(np.sum(w * np.asarray(starts))) + cum[samples] - cum[seg.start]
             if opts.calf_offset == "mean":
                 # the offset that best fits the whole matched segment, not just its first frame
                 inside = (samples >= seg.start) & (samples < seg.stop)
-                ground_calf = R.hinge_angle(g[:, 0], g[:, 2])
-                calf_angle = calf_angle + float(np.mean((ground_calf - calf_angle)[inside]))
-        else:
-            calf_angle = R.hinge_angle(g[:, 0], g[:, 2])
-        base = trunk[samples]
-        thigh = quat_mul(base, R.hinge_rotation(thigh_angle))
-        calf = quat_mul(base, R.hinge_rotation(calf_angle))
-        foot = quat_mul(calf, R.hinge_rotation(foot_angle))
-        tracks.append(
-            R.Track(a, b, seg.start, np.stack([thigh, calf, foot], axis=1), dists[0], best[0].segment_id)
-        )
-    rot, owner, dist = R.stitch(tracks, n, rec.rate, opts.blend)
+                calf = calf + float(np.mean((angles[:, 1] - calf)[inside]))
+            angles[:, 1] = calf
+        tracks.append(R.Track(a, b, seg.start, angles, dists[0], best[0].segment_id))
+    angles, owner, dist = R.stitch(tracks, n, rec.rate, opts.blend)
+    thigh = quat_mul(trunk, R.hinge_rotation(angles[:, 0]))
+    calf = quat_mul(trunk, R.hinge_rotation(angles[:, 1]))
+    foot = quat_mul(calf, R.hinge_rotation(angles[:, 2]))
+    rot = np.stack([thigh, calf, foot], axis=1)
     return R.PartResult(
         rot, owner, dist, f"{opts.method} from {opts.policy[part]}", [t.segment_id for t in tracks]
     )

@@ -106,50 +106,71 @@ def roll_pitch_rotation(gamma: Array, beta: Array) -> Array:
     return quat_mul(quat_exp(np.asarray(beta)[:, None] * _Z), quat_exp(np.asarray(gamma)[:, None] * _X))
 
 
-def tilt_fusion(acc: Array, gyro: Array, rate: float, g: Array, gain: float = 2.0) -> tuple[Array, Array]:
+def tilt_fusion(
+    acc: Array, gyro: Array, rate: float, g: Array, gain: float = 2.0, correct_hz: float = 50.0
+) -> tuple[Array, Array]:
     """Roll and pitch (rad) from a complementary filter: the gyro integrated, pulled
-    towards the accelerometer's gravity direction with a gain that falls when ``|a|``
-    departs from ``G`` (swimming's own accelerations). Yaw is dropped."""
-    a = quat_apply(_mount_fix(g), np.asarray(acc, dtype=np.float64))
-    w = quat_apply(_mount_fix(g), np.asarray(gyro, dtype=np.float64))
-    dt = 1.0 / rate
+    towards the accelerometer's gravity direction with a gain (1/s) that falls when
+    ``|a|`` departs from ``G`` (swimming's own accelerations). Yaw is dropped.
+
+    The gyro is integrated exactly at the sample rate; the accelerometer correction is
+    applied ``correct_hz`` times a second (a gain of a few 1/s needs no more), so the
+    sequential loop runs over blocks, not samples.
+    """
+    fix = _mount_fix(g)
+    a = quat_apply(fix, np.asarray(acc, dtype=np.float64))
+    w = quat_apply(fix, np.asarray(gyro, dtype=np.float64))
     n = a.shape[0]
-    gam0, bet0 = roll_pitch_full(a[:1], _Y * GRAVITY)
-    q = roll_pitch_rotation(gam0, bet0)[0].tolist()
-    out = np.empty((n, 3))
+    block = max(int(round(rate / correct_hz)), 1)
+    products = integrate_exact(w, rate)  # running products of the gyro alone
+    starts = np.arange(0, n, block)
+    ends = np.minimum(starts + block, n) - 1
+    within = quat_mul(quat_conj(products[starts]), products[ends]).tolist()  # over each block
+    nxt = np.minimum(ends + 1, n - 1)
+    between = quat_mul(quat_conj(products[ends]), products[nxt]).tolist()  # to the next block
     norm = np.linalg.norm(a, axis=1)
     trust = gain * np.exp(-(((norm - GRAVITY) / (0.15 * GRAVITY)) ** 2))
     unit = a / np.where(norm > 1e-9, norm, 1.0)[:, None]
-    # a sequential filter: one small loop over samples on plain floats (measured in
-    # benchmarks/reconstruct.py)
-    qw, qx, qy, qz = q
-    for i in range(n):
-        # predicted up (gravity's opposite) in the sensor frame: R^T Y
-        vx = 2 * (qx * qy + qw * qz)
-        vy = qw * qw - qx * qx + qy * qy - qz * qz
-        vz = 2 * (qy * qz - qw * qx)
-        ux, uy, uz = unit[i]
-        k = trust[i]
-        ex, ey, ez = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
-        wx, wy, wz = w[i, 0] + k * ex, w[i, 1] + k * ey, w[i, 2] + k * ez
-        # q ← q ⊗ exp(ω dt)
-        th = math.sqrt(wx * wx + wy * wy + wz * wz) * dt
-        if th > 1e-12:
-            s = math.sin(th / 2) / (th / dt)
-            c = math.cos(th / 2)
-            dx, dy, dz = wx * s, wy * s, wz * s
-        else:
-            c, dx, dy, dz = 1.0, wx * dt / 2, wy * dt / 2, wz * dt / 2
-        qw, qx, qy, qz = (
-            qw * c - qx * dx - qy * dy - qz * dz,
-            qw * dx + qx * c + qy * dz - qz * dy,
-            qw * dy - qx * dz + qy * c + qz * dx,
-            qw * dz + qx * dy - qy * dx + qz * c,
+    counts = np.diff(np.append(starts, n))
+    mean_unit = (np.add.reduceat(unit, starts, axis=0) / counts[:, None]).tolist()
+    mean_trust = (np.add.reduceat(trust, starts) / counts).tolist()
+    gam0, bet0 = roll_pitch_full(a[:1], _Y * GRAVITY)
+    qw, qx, qy, qz = roll_pitch_rotation(gam0, bet0)[0].tolist()
+    q_start = np.empty((starts.size, 4))
+
+    def mul(p, r):
+        return (
+            p[0] * r[0] - p[1] * r[1] - p[2] * r[2] - p[3] * r[3],
+            p[0] * r[1] + p[1] * r[0] + p[2] * r[3] - p[3] * r[2],
+            p[0] * r[2] - p[1] * r[3] + p[2] * r[0] + p[3] * r[1],
+            p[0] * r[3] + p[1] * r[2] - p[2] * r[1] + p[3] * r[0],
         )
+
+    # sequential over correction blocks, on plain floats (measured in
+    # benchmarks/reconstruct.py); the samples inside a block are filled in afterwards
+    for k in range(starts.size):
+        q_start[k] = (qw, qx, qy, qz)
+        lw, lx, ly, lz = mul((qw, qx, qy, qz), within[k])
+        # predicted up in the sensor frame: R^T Y
+        vx, vy, vz = 2 * (lx * ly + lw * lz), lw * lw - lx * lx + ly * ly - lz * lz, 2 * (ly * lz - lw * lx)
+        ux, uy, uz = mean_unit[k]
+        dt = counts[k] / rate
+        ex, ey, ez = (
+            (uy * vz - uz * vy) * mean_trust[k] * dt,
+            (uz * vx - ux * vz) * mean_trust[k] * dt,
+            (ux * vy - uy * vx) * mean_trust[k] * dt,
+        )
+        th = math.sqrt(ex * ex + ey * ey + ez * ez)
+        sk = 0.5 if th < 1e-9 else math.sin(th / 2) / th
+        corr = (math.cos(th / 2), ex * sk, ey * sk, ez * sk)
+        qw, qx, qy, qz = mul(mul((lw, lx, ly, lz), corr), between[k])
         inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
         qw, qx, qy, qz = qw * inv, qx * inv, qy * inv, qz * inv
-        out[i] = (2 * (qx * qy + qw * qz), qw * qw - qx * qx + qy * qy - qz * qz, 2 * (qy * qz - qw * qx))
-    return roll_pitch_full(out, _Y)
+    owner = np.repeat(np.arange(starts.size), counts)
+    rel = quat_mul(quat_conj(products[starts[owner]]), products)
+    out = quat_mul(q_start[owner], rel)
+    up = quat_apply(quat_conj(out), _Y)
+    return roll_pitch_full(up, _Y)
 
 
 # ------------------------------------------------------------------------ integration
@@ -306,15 +327,16 @@ class Track:
     a: int
     b: int
     start: int
-    rotations: Array  # (b − a, 3, 4)
+    rotations: Array  # (b − a, 3, 4) rotations, or (b − a, 3) hinge angles
     distance: float
     segment_id: str
 
 
 def stitch(tracks: list[Track], n: int, rate: float, blend: float) -> tuple[Array, Array, Array]:
-    """Combine segment tracks into (n, 3, 4) rotations, the owning segment per sample and
-    its match distance; cross-fade for ``blend`` seconds after each boundary."""
-    out = np.empty((n, 3, 4))
+    """Combine segment tracks (rotations (m, 3, 4) or hinge angles (m, 3)) into one array
+    over n samples, the owning segment per sample and its match distance; cross-fade
+    (slerp, or linear for angles) for ``blend`` seconds after each boundary."""
+    out = np.empty((n, *tracks[0].rotations.shape[1:]))
     owner = np.full(n, -1, dtype=np.int64)
     dist = np.full(n, np.nan)
     for k, tr in enumerate(tracks):
@@ -334,7 +356,10 @@ def stitch(tracks: list[Track], n: int, rate: float, blend: float) -> tuple[Arra
             ramp = smoothstep((np.arange(lo, hi) - lo + 1) / width)
             a = prev.rotations[lo - prev.a : hi - prev.a]
             b = cur.rotations[lo - cur.a : hi - cur.a]
-            out[lo:hi] = quat_slerp(a, b, ramp[:, None])
+            if out.shape[-1] == 4:  # rotations: slerp
+                out[lo:hi] = quat_slerp(a, b, ramp[:, None])
+            else:  # hinge angles: linear
+                out[lo:hi] = a + (b - a) * ramp[:, None]
     return out, owner, dist
 
 
