@@ -14,6 +14,8 @@ import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
+
 from .errors import InputError
 
 __all__ = ["main"]
@@ -382,6 +384,92 @@ def _add_recording_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
 
 
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from .bvh import read_motion
+    from .evaluate import METHODS, evaluate_methods, table
+    from .query import Library
+    from .simulate import DEVICES
+
+    methods = _csv_list(args.methods)
+    bad = [m for m in methods if m not in METHODS]
+    if bad or not methods:
+        raise InputError(f"unknown method {', '.join(bad) or '(none)'}; methods are {', '.join(METHODS)}")
+    if args.device not in DEVICES:
+        raise InputError(f"unknown device {args.device!r}; devices are {', '.join(DEVICES)}")
+    lib = Library(args.library, version=_version_arg(args.version))
+    out = {"library": str(args.library), "version": lib.version, "device": args.device, "truths": {}}
+    per = []
+    for path in args.truth:
+        truth = read_motion(path)
+        if args.seconds:
+            truth = truth.slice(0, min(truth.n_frames, int(args.seconds * truth.fps)))
+        res = evaluate_methods(lib, truth, methods, args.device, args.seed, {"policy": _policy(args)})
+        per.append(res)
+        out["truths"][str(path)] = {m: r.to_json() for m, r in res.items()}
+        if not args.json:
+            print(f"{path} ({truth.duration:.1f} s, {args.device}): mean angle error per bone, degrees")
+            print(table(res))
+            print()
+    summary = {m: round(float(np.mean([r[m].angle_deg.mean() for r in per])), 3) for m in methods}
+    out["mean_angle_deg"] = summary
+    if args.json:
+        print(json.dumps(out, indent=2))
+    elif len(per) > 1:
+        print("mean over sequences: " + ", ".join(f"{m} {v:.2f}°" for m, v in summary.items()))
+    return 0
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from .evaluate import inter_person_study
+
+    if args.kind != "inter-person":
+        raise InputError(f"unknown study {args.kind!r}; studies: inter-person")
+    if not (Path(args.directory) / "manifest.json").is_file():
+        raise InputError("no manifest.json: give a directory written by `mocapdb synth`", args.directory)
+    res = inter_person_study(args.directory, device=args.device, seed=args.seed)
+    if args.json:
+        print(json.dumps(res, indent=2))
+        return 0
+    print("leave one subject out: mean angle error (deg), forearms and calves")
+    print(f"{'held out':<10}{'method':<16}{'all':>7}{'l_fore':>8}{'r_fore':>8}{'l_calf':>8}{'r_calf':>8}")
+    for held, by in res["leave_one_out"].items():
+        for m, r in by.items():
+            pb = r["per_bone"]
+            print(
+                f"{held:<10}{m:<16}{r['angle_deg']:>7.2f}{pb['l_forearm']['angle_deg']:>8.2f}"
+                f"{pb['r_forearm']['angle_deg']:>8.2f}{pb['l_calf']['angle_deg']:>8.2f}"
+                f"{pb['r_calf']['angle_deg']:>8.2f}"
+            )
+    print(f"\nlibrary size (held out {res['held_out_for_size_and_conditions']}): mean angle error (deg)")
+    for k, by in res["library_size"].items():
+        print(f"  {k} subject(s): " + ", ".join(f"{m} {r['angle_deg']:.2f}" for m, r in by.items()))
+    print("\nconditions (hybrid): mean angle error (deg)")
+    for k, r in res["conditions"].items():
+        pb = r["per_bone"]
+        print(
+            f"  {k:<28} all {r['angle_deg']:.2f}  forearms {pb['l_forearm']['angle_deg']:.2f}/"
+            f"{pb['r_forearm']['angle_deg']:.2f}  calves {pb['l_calf']['angle_deg']:.2f}/"
+            f"{pb['r_calf']['angle_deg']:.2f}"
+        )
+    return 0
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from .bvh import read_motion
+    from .viz import render_gif, stick_strip
+
+    if not args.gif and not args.png:
+        raise InputError("give --gif FILE and/or --png FILE")
+    m = read_motion(args.motion)
+    wrote = []
+    if args.png:
+        wrote.append(str(stick_strip([(Path(args.motion).stem, m)], None, args.png, phases=args.frames)))
+    if args.gif:
+        wrote.append(str(render_gif(m, args.gif, seconds=args.seconds, fps=args.fps)))
+    print("wrote " + ", ".join(wrote))
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
@@ -570,6 +658,58 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--height", type=float, default=1.75, help="output skeleton height, m (default 1.75)")
     p.set_defaults(func=_cmd_reconstruct)
+
+    p = sub.add_parser(
+        "eval",
+        help="measure every method on known truth",
+        description="Simulate the sensors of each truth motion, reconstruct with each method, "
+        "compare with the truth; print a table per truth (mean angle error per bone) and write JSON.",
+        epilog="example:\n  mocapdb eval lib swim.bvh --device waa006 "
+        "--methods hybrid,action-capture,gyro-only,mean-pose --seed 1 --json",
+        formatter_class=_formatter,
+    )
+    p.add_argument("library", help="library directory")
+    p.add_argument("truth", nargs="+", help="truth motions (BVH)")
+    p.add_argument("--device", default="waa006", help="waa006 (default) or ideal")
+    p.add_argument("--methods", default="hybrid,action-capture,gyro-only,mean-pose", help="comma list")
+    p.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
+    p.add_argument("--seconds", type=float, default=0.0, help="use only the first S seconds of each truth")
+    p.add_argument("--version", default=None, help="library version number or tag (default latest)")
+    p.add_argument("--policy", default="", help="conditions per part, e.g. l_arm=lying")
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.set_defaults(func=_cmd_eval)
+
+    p = sub.add_parser(
+        "study",
+        help="inter-person reuse study on synthetic subjects",
+        description="Leave one subject out (library from the others, query the held-out "
+        "swimmer), the effect of library size, and the condition question.",
+        epilog="example:\n  mocapdb synth --out subj --subjects 4 "
+        "--conditions underwater,lying,hanging,standing\n  mocapdb study inter-person subj",
+        formatter_class=_formatter,
+    )
+    p.add_argument("kind", help="inter-person")
+    p.add_argument("directory", help="a `mocapdb synth` directory with underwater swims")
+    p.add_argument("--device", default="waa006", help="waa006 (default) or ideal")
+    p.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.set_defaults(func=_cmd_study)
+
+    p = sub.add_parser(
+        "render",
+        help="draw a BVH motion: stick-figure strip (PNG) or animation (GIF)",
+        description="Render a BVH motion on the canonical skeleton as a PNG strip of stick "
+        "figures (side and front) or an animated GIF.",
+        epilog="example:\n  mocapdb render swim.bvh --gif swim.gif --png swim.png",
+        formatter_class=_formatter,
+    )
+    p.add_argument("motion", help="BVH file")
+    p.add_argument("--gif", default=None, help="write an animated GIF here")
+    p.add_argument("--png", default=None, help="write a stick-figure strip here")
+    p.add_argument("--frames", type=int, default=6, help="figures in the strip (default 6)")
+    p.add_argument("--seconds", type=float, default=4.0, help="length of the GIF (default 4 s)")
+    p.add_argument("--fps", type=float, default=15.0, help="GIF frame rate (default 15)")
+    p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser(
         "demo",

@@ -102,3 +102,102 @@ def stick_strip(
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def render_gif(motion: Motion, path: str | Path, seconds: float = 4.0, fps: float = 15.0) -> Path:
+    """An animated GIF of ``motion`` (side and front view) over its first ``seconds``."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    plt = _plt()
+    path = Path(path)
+    h, up, lat = view_axes(motion)
+    reach = 1.1 * float(motion.skeleton.lengths[[0, 2, 3, 4]].sum())
+    times = motion.t[0] + np.arange(0, min(seconds, motion.duration), 1.0 / fps)
+    frames = np.clip(np.searchsorted(motion.t, times), 0, motion.n_frames - 1)
+    fig, axes = plt.subplots(1, 2, figsize=(6, 3))
+
+    def draw(k: int):
+        for ax, (a, b, name) in zip(axes, ((h, up, "side"), (lat, up, "front")), strict=True):
+            ax.clear()
+            _draw(ax, motion.positions[frames[k]], a, b)
+            ax.set_xlim(-reach, reach)
+            ax.set_ylim(-reach, reach)
+            ax.set_aspect("equal")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.set_title(f"{name}  t={times[k] - motion.t[0]:.2f}s", fontsize=8)
+        return []
+
+    anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    anim.save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return path
+
+
+def segmentation_figure(rec, path: str | Path, seconds: float | None = 8.0) -> Path:
+    """The seed's Figs. 6 and 7 for a recording: each wrist's gyro norm with the arm
+    boundaries (glide minima), and each ankle's hinge velocity with the kick-up starts."""
+    from .query.match import segment_recording
+
+    plt = _plt()
+    path = Path(path)
+    segs = segment_recording(rec)
+    parts = [p for p in ("l_arm", "r_arm", "l_leg", "r_leg") if p in segs]
+    fig, axes = plt.subplots(len(parts), 1, figsize=(9, 2.2 * len(parts)), squeeze=False)
+    t = rec.t - rec.t[0]
+    end = t[-1] if seconds is None else min(seconds, t[-1])
+    show = t <= end
+    for ax, part in zip(axes[:, 0], parts, strict=True):
+        ps = segs[part]
+        sig = np.degrees(ps.signal)
+        ax.plot(t[show], sig[show], lw=1, color="tab:blue")
+        b = ps.boundaries[t[ps.boundaries] <= end] if ps.boundaries.size else ps.boundaries
+        ax.plot(t[b], sig[b], "o", color="tab:red", ms=5, label="boundary")
+        if part.endswith("leg"):
+            ax.axhline(0, color="grey", lw=0.6)
+            ax.set_ylabel(f"{part}\nhinge vel. °/s", fontsize=8)
+        else:
+            ax.set_ylabel(f"{part}\n|gyro| °/s", fontsize=8)
+        ax.set_title(f"{part}: {len(ps.segments)} cycles, period {ps.period:.2f} s", fontsize=8)
+        ax.legend(fontsize=7, loc="upper right")
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def error_bars(results: dict, path: str | Path, title: str = "") -> Path:
+    """Mean angle error per bone (deg) as grouped bars, one colour per method; ``results``
+    maps a method to an object with ``angle_deg`` (14,) (see :mod:`mocapdb.evaluate`)."""
+    plt = _plt()
+    path = Path(path)
+    methods = list(results)
+    x = np.arange(len(BONES))
+    w = 0.8 / len(methods)
+    fig, ax = plt.subplots(figsize=(10, 3.5))
+    for k, m in enumerate(methods):
+        ax.bar(x + (k - (len(methods) - 1) / 2) * w, results[m].angle_deg, w, label=m)
+    ax.set_xticks(x)
+    ax.set_xticklabels(BONES, rotation=45, ha="right", fontsize=8)
+    ax.set_ylabel("mean angle error (°)")
+    ax.set_yscale("log")
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

@@ -1,0 +1,107 @@
+"""Metrics against known answers; baselines; eval, study and render commands."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mocapdb.bvh import write_bvh
+from mocapdb.cli import main
+from mocapdb.evaluate import gyro_only, inter_person_study, metrics
+from mocapdb.rotations import quat_exp, quat_mul
+from mocapdb.simulate import simulate
+from mocapdb.skeleton import BONE_INDEX
+from mocapdb.synth import SwimParams, random_subject, synthesize, write_library
+
+
+@pytest.fixture(scope="module")
+def truth():
+    return synthesize(SwimParams(), "underwater", seconds=8, seed=3).motion
+
+
+def test_metrics_zero_for_the_truth_and_known_for_a_known_offset(truth):
+    m = metrics(truth.rotations, truth)
+    assert m.angle_deg.max() < 1e-6 and m.position_cm.max() < 1e-6
+    est = np.array(truth.rotations)
+    fa = BONE_INDEX["l_forearm"]
+    est[:, fa] = quat_mul(est[:, fa], quat_exp([0.0, 0.0, np.radians(10.0)]))  # 10° about its own axis
+    m = metrics(est, truth)
+    assert m.angle_deg[fa] == pytest.approx(10.0, abs=1e-6)
+    # a twist about the bone's own axis (the forearm runs along local ∓Z) moves no joint
+    assert m.direction_deg[fa] < 1e-6 and m.position_cm[fa] < 1e-6
+    est = np.array(truth.rotations)
+    est[:, fa] = quat_mul(est[:, fa], quat_exp([np.radians(10.0), 0.0, 0.0]))  # a swing
+    m = metrics(est, truth)
+    length = truth.skeleton.lengths[fa]
+    assert m.direction_deg[fa] == pytest.approx(10.0, abs=1e-6)
+    assert m.position_cm[fa] == pytest.approx(100 * 2 * length * np.sin(np.radians(5.0)), rel=1e-6)
+
+
+def test_gyro_only_drifts_more_over_a_longer_swim():
+    clip = synthesize(SwimParams(), "underwater", seconds=60, seed=8)
+    rec = simulate(clip.motion, "waa006", seed=2)
+    est = gyro_only(rec, clip.motion)
+    from mocapdb.evaluate import resample_to
+    from mocapdb.rotations import quat_angle
+
+    err = np.degrees(quat_angle(resample_to(rec.t, est, clip.motion.t), clip.motion.rotations))
+    fa = BONE_INDEX["l_forearm"]
+    first, last = err[: 10 * 120, fa].mean(), err[-10 * 120 :, fa].mean()
+    assert last > first
+
+
+def test_eval_command_prints_every_method(tmp_path: Path, capsys):
+    lib = tmp_path / "lib"
+    ground = tmp_path / "g"
+    entries = write_library(ground, subjects=2, conditions=("lying", "standing"), seconds=12, seed=1)
+    from mocapdb.ingest import ingest
+
+    for e in entries:
+        ingest(lib, [ground / e["bvh"]], e["condition"], e["subject"])
+    swim = synthesize(random_subject("crawl", seed=321), "underwater", seconds=12, seed=2)
+    path = write_bvh(swim.motion, tmp_path / "swim.bvh")
+    assert main(["eval", str(lib), str(path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    res = out["truths"][str(path)]
+    assert set(res) == {"hybrid", "action-capture", "gyro-only", "mean-pose"}
+    assert res["hybrid"]["angle_deg"] < res["mean-pose"]["angle_deg"]
+    assert res["action-capture"]["angle_deg"] < res["mean-pose"]["angle_deg"]
+    assert main(["eval", str(lib), str(path), "--methods", "hybrid,magic"]) == 2
+    assert "unknown method magic" in capsys.readouterr().err
+
+
+def test_inter_person_study_runs_and_reports_every_table(tmp_path: Path):
+    write_library(
+        tmp_path, subjects=3, conditions=("underwater", "lying", "hanging", "standing"), seconds=10, seed=5
+    )
+    res = inter_person_study(tmp_path, sizes=(1, 2))
+    assert set(res["leave_one_out"]) == {"S01", "S02", "S03"}
+    assert set(res["library_size"]) == {"1", "2"}
+    assert len(res["conditions"]) == 6
+    for by in res["leave_one_out"].values():
+        assert by["hybrid"]["angle_deg"] < 30
+
+
+def test_render_png_and_gif(tmp_path: Path, capsys, truth):
+    path = write_bvh(truth, tmp_path / "m.bvh")
+    assert (
+        main(
+            [
+                "render",
+                str(path),
+                "--png",
+                str(tmp_path / "m.png"),
+                "--gif",
+                str(tmp_path / "m.gif"),
+                "--seconds",
+                "1",
+            ]
+        )
+        == 0
+    )
+    assert (tmp_path / "m.png").stat().st_size > 5000
+    assert (tmp_path / "m.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    assert main(["render", str(path)]) == 2
