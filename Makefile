@@ -23,6 +23,7 @@ test: $(BIN)/.installed-test
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -q --nbmake notebooks -p no:cacheprovider
 
 format: $(BIN)/.installed-test
 	$(BIN)/ruff format .
@@ -30,6 +31,9 @@ format: $(BIN)/.installed-test
 
 bench: $(BIN)/.installed-test
 	$(BIN)/python benchmarks/bvh_read.py
+	$(BIN)/python benchmarks/segmentation.py
+	$(BIN)/python benchmarks/ingest.py
+	$(BIN)/python benchmarks/reconstruct.py
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache .hypothesis

@@ -34,7 +34,19 @@ from .imu import Recording
 from .rotations import quat_angle, quat_apply, quat_conj, quat_mean, quat_mul, quat_slerp
 from .skeleton import BONE_INDEX, BONES, PARENTS, REST_DIRECTIONS, Motion, forward_kinematics
 
-__all__ = ["METHODS", "Metrics", "evaluate_methods", "gyro_only", "mean_pose", "metrics"]
+__all__ = [
+    "METHODS",
+    "Metrics",
+    "StyleClassifier",
+    "confusion",
+    "evaluate_methods",
+    "gyro_only",
+    "inter_person_study",
+    "invariant_features",
+    "mean_pose",
+    "metrics",
+    "recognise_styles",
+]
 
 Array = NDArray[np.float64]
 METHODS: tuple[str, ...] = ("hybrid", "action-capture", "gyro-only", "mean-pose")
@@ -298,3 +310,120 @@ def inter_person_study(
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return out
+
+
+# ------------------------------------------------------------------ style recognition
+
+#: The smartwatch labels (Brunner et al.) as our stroke names.
+STYLE_OF_LABEL = {1: "crawl", 2: "breaststroke", 3: "backstroke", 4: "butterfly"}
+
+
+def invariant_features(gyro: Array, duration: float, n: int = 32) -> Array:
+    """Rotation-invariant features of one segment: the gyro norm resampled to ``n``
+    points and the duration — they survive unknown watch axes and wrist side."""
+    norm = np.linalg.norm(np.asarray(gyro, dtype=np.float64), axis=-1)
+    src = np.linspace(0.0, 1.0, norm.size)
+    return np.concatenate([np.interp(np.linspace(0.0, 1.0, n), src, norm), [duration]])
+
+
+@dataclass(frozen=True, eq=False)
+class StyleClassifier:
+    """k-nearest-neighbour vote over a library's arm segments of one condition."""
+
+    styles: tuple[str, ...]
+    labels: NDArray[np.int64]
+    index: object
+    scaler: object
+    invariant: bool
+    k: int
+    spec: object = None
+
+    @classmethod
+    def fit(cls, lib, condition: str = "standing", invariant: bool = False, k: int = 5) -> StyleClassifier:
+        """From the ``l_arm`` and ``r_arm`` segments of ``condition`` in library ``lib``."""
+        from .features import FeatureScaler
+        from .index import build_index
+        from .ingest import FEATURE_RANGE
+        from .simulate import MOUNTS
+
+        rows = [
+            r for r in lib._segments.values() if r["part"].endswith("arm") and r["condition"] == condition
+        ]
+        if not rows:
+            raise ValueError(f"the library has no arm segments from {condition}")
+        styles = tuple(sorted({r["stroke"] for r in rows}))
+        labels = np.array([styles.index(r["stroke"]) for r in rows])
+        if invariant:  # the stored gyro is unclipped: clip it as a sensor would
+            feats = []
+            for r in rows:
+                m = np.asarray(MOUNTS["l_wrist" if r["part"] == "l_arm" else "r_wrist"].rotation)
+                sensor = np.clip(quat_apply(m, r["gyro"]), -FEATURE_RANGE, FEATURE_RANGE)
+                feats.append(invariant_features(sensor, r["duration"]))
+            x = np.stack(feats)
+            spec = None
+            scaler = _InvariantScaler.fit(x)
+        else:
+            spec = lib.spec
+            x = np.stack([r["features"] for r in rows])
+            scaler = FeatureScaler.fit(x, spec)
+        index, _, _ = build_index(scaler.transform(x), "flat")
+        return cls(styles, labels, index, scaler, invariant, k, spec)
+
+    def predict(self, features: Array) -> list[str]:
+        """The majority style of the ``k`` nearest library segments of each row."""
+        _, pos = self.index.search(np.ascontiguousarray(self.scaler.transform(features)), self.k)
+        votes = [np.bincount(self.labels[p[p >= 0]], minlength=len(self.styles)) for p in pos]
+        return [self.styles[int(v.argmax())] for v in votes]
+
+
+@dataclass(frozen=True, eq=False)
+class _InvariantScaler:
+    mean: Array
+    std: Array
+
+    @classmethod
+    def fit(cls, x: Array) -> _InvariantScaler:
+        std = x.std(axis=0)
+        return cls(x.mean(axis=0), np.maximum(std, 1e-9))
+
+    def transform(self, x: Array) -> NDArray[np.float32]:
+        z = (np.atleast_2d(x) - self.mean) / self.std
+        z[:, -1] *= np.sqrt(z.shape[1] - 1) * 0.35  # duration weighted as in FeatureSpec
+        return z.astype(np.float32)
+
+
+def recognise_styles(clf: StyleClassifier, rec: Recording, sensor: str = "l_wrist") -> tuple[list, list[str]]:
+    """(segments, predicted style of each) of one wrist of a recording."""
+    from .features import segment_features
+    from .segment import arm_boundaries, segments_from_boundaries
+
+    gyro = rec.bone_gyro(sensor)
+    b, period, signal = arm_boundaries(gyro, rec.rate)
+    segs = segments_from_boundaries("l_arm" if sensor == "l_wrist" else "r_arm", b, rec.t, period, signal)
+    if not segs:
+        return [], []
+    raw = rec.sensor(sensor)[1]
+    if clf.invariant:
+        x = np.stack([invariant_features(raw[s.start : s.stop], s.duration) for s in segs])
+    else:
+        x = np.stack([segment_features(gyro[s.start : s.stop], s.duration, clf.spec) for s in segs])
+    return segs, clf.predict(x)
+
+
+def confusion(truth: list[str], predicted: list[str], styles: tuple[str, ...]) -> dict:
+    """Accuracy, per-style recall and the confusion matrix (rows truth, columns predicted)."""
+    idx = {s: i for i, s in enumerate(styles)}
+    m = np.zeros((len(styles), len(styles)), dtype=np.int64)
+    for t, p in zip(truth, predicted, strict=True):
+        if t in idx and p in idx:
+            m[idx[t], idx[p]] += 1
+    total = m.sum()
+    return {
+        "styles": list(styles),
+        "accuracy": round(float(np.trace(m) / total), 4) if total else None,
+        "recall": {
+            s: (round(float(m[i, i] / m[i].sum()), 4) if m[i].sum() else None) for s, i in idx.items()
+        },
+        "matrix": m.tolist(),
+        "segments": int(total),
+    }

@@ -105,3 +105,27 @@ def test_render_png_and_gif(tmp_path: Path, capsys, truth):
     assert (tmp_path / "m.png").stat().st_size > 5000
     assert (tmp_path / "m.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
     assert main(["render", str(path)]) == 2
+
+
+def test_style_recognition_on_held_out_synthetic_swimmers(tmp_path: Path):
+    from mocapdb.evaluate import StyleClassifier, confusion, recognise_styles
+    from mocapdb.ingest import ingest
+    from mocapdb.query import Library
+    from mocapdb.synth import STYLES
+
+    entries = write_library(
+        tmp_path / "g", subjects=2, styles=STYLES, conditions=("standing",), seconds=12, seed=2
+    )
+    for e in entries:
+        ingest(tmp_path / "lib", [tmp_path / "g" / e["bvh"]], "standing", e["subject"], stroke=e["style"])
+    lib = Library(tmp_path / "lib")
+    for invariant in (False, True):
+        clf = StyleClassifier.fit(lib, invariant=invariant)
+        truth, pred = [], []
+        for style in STYLES:
+            swim = synthesize(random_subject(style, seed=77), "underwater", seconds=12, seed=1)
+            _, p = recognise_styles(clf, simulate(swim.motion, "waa006", seed=1))
+            truth += [style] * len(p)
+            pred += p
+        c = confusion(truth, pred, clf.styles)
+        assert c["accuracy"] > 0.75 and c["segments"] > 20

@@ -216,14 +216,17 @@ class Library:
             "gyro_rate",
             "init_rotation",
             "init_trunk",
+            "features",
         ]
         t = self.store.table("segments", self.version, columns=cols)
         rows = {}
         init = list_column(t, "init_rotation", 4) if len(t) else np.zeros((0, 4))
         trunk = list_column(t, "init_trunk", 4) if len(t) else np.zeros((0, 4))
+        feats = list_column(t, "features", self.spec.dim) if len(t) else np.zeros((0, self.spec.dim))
         gyro = t.column("gyro").to_pylist()
-        plain = t.drop_columns(["gyro", "init_rotation", "init_trunk"]).to_pylist()
+        plain = t.drop_columns(["gyro", "init_rotation", "init_trunk", "features"]).to_pylist()
         for i, r in enumerate(plain):
+            r["features"] = feats[i]
             r["init_rotation"] = init[i]
             r["init_trunk"] = trunk[i]
             r["gyro"] = np.asarray(gyro[i], dtype=np.float64).reshape(-1, 3)
