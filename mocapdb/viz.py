@@ -31,6 +31,17 @@ def _colour(bone: str) -> str:
     }[(bone[0], leg)]
 
 
+def _save(fig, path: Path) -> Path:
+    """Lay out, write a PNG at 90 dpi and close ``fig``."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def view_axes(motion: Motion) -> tuple[Array, Array, Array]:
     """(horizontal, up, lateral) unit axes of a side view of ``motion``.
 
@@ -97,11 +108,7 @@ def stick_strip(
                     ax.set_title(f"t={m.t[f] - m.t[0]:.2f}s", fontsize=8)
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def _plt():
@@ -171,11 +178,7 @@ def segmentation_figure(rec, path: str | Path, seconds: float | None = 8.0) -> P
         ax.set_title(f"{part}: {len(ps.segments)} cycles, period {ps.period:.2f} s", fontsize=8)
         ax.legend(fontsize=7, loc="upper right")
     axes[-1, 0].set_xlabel("time (s)")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def error_bars(results: dict, path: str | Path, title: str = "") -> Path:
@@ -196,8 +199,4 @@ def error_bars(results: dict, path: str | Path, title: str = "") -> Path:
     ax.legend(fontsize=8)
     if title:
         ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(fig, path)

@@ -368,30 +368,26 @@ def _ground(
     """Ground rotations (len(samples), len(bones), 4) of match ``m`` time-warped onto the
     query segment."""
     frames = lib.clip_rotations(m.clip_id)
+    return R.sample_frames(frames[:, bones], _warped_frames(lib, m, samples, rec, sensor_gyro, opts))
+
+
+def _warped_frames(lib, m: Match, samples, rec, sensor_gyro, opts) -> np.ndarray:
+    """Fractional frames of match ``m``'s clip for the recording ``samples``: linear in
+    phase, or by DTW of the two segments' gyro."""
     q = m.query
     t = rec.t[samples]
     f0, f1 = float(m.start_frame), float(m.stop_frame)
     if opts.warp == "dtw":
         ground_gyro = lib._segments[m.segment_id]["gyro"]
-        f = R.warp_dtw(sensor_gyro[q.start : q.stop], ground_gyro, t, q.t0, q.t1, f0, f1)
-    else:
-        f = R.warp_linear(t, q.t0, q.t1, f0, f1)
-    return R.sample_frames(frames[:, bones], f)
+        return R.warp_dtw(sensor_gyro[q.start : q.stop], ground_gyro, t, q.t0, q.t1, f0, f1)
+    return R.warp_linear(t, q.t0, q.t1, f0, f1)
 
 
 def _ground_angles(lib, m: Match, samples, rec, sensor_gyro, opts, part: str) -> np.ndarray:
     """Hinge angles (len(samples), 3) of match ``m``'s leg — thigh and calf to the trunk,
     foot to the calf — time-warped onto the query segment (linear in angle)."""
     table = lib.clip_hinge_angles(m.clip_id, part)
-    q = m.query
-    t = rec.t[samples]
-    f0, f1 = float(m.start_frame), float(m.stop_frame)
-    if opts.warp == "dtw":
-        ground_gyro = lib._segments[m.segment_id]["gyro"]
-        f = R.warp_dtw(sensor_gyro[q.start : q.stop], ground_gyro, t, q.t0, q.t1, f0, f1)
-    else:
-        f = R.warp_linear(t, q.t0, q.t1, f0, f1)
-    f = np.clip(f, 0, table.shape[0] - 1)
+    f = np.clip(_warped_frames(lib, m, samples, rec, sensor_gyro, opts), 0, table.shape[0] - 1)
     frames = np.arange(table.shape[0])
     return np.stack([np.interp(f, frames, table[:, k]) for k in range(3)], axis=1)
 
