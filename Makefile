@@ -34,6 +34,8 @@ bench: $(BIN)/.installed-test
 	$(BIN)/python benchmarks/segmentation.py
 	$(BIN)/python benchmarks/ingest.py
 	$(BIN)/python benchmarks/reconstruct.py
+	$(BIN)/python benchmarks/index_recall.py
+	$(BIN)/python benchmarks/style.py
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache .hypothesis

@@ -290,3 +290,18 @@ def test_library_copy_is_self_contained(library: Path, tmp_path: Path):
     shutil.copytree(library, copy)
     assert Store.open(copy).verify() == []
     assert os.path.isdir(copy / "indexes")
+
+
+def test_hnsw_recall_against_exact_search():
+    from mocapdb.index import build_index, recall_at_k
+
+    rng = np.random.default_rng(0)
+    centres = rng.normal(size=(50, 16)).astype(np.float32)
+    x = centres[rng.integers(0, 50, 5000)] + 0.1 * rng.normal(size=(5000, 16)).astype(np.float32)
+    q = centres[rng.integers(0, 50, 200)] + 0.1 * rng.normal(size=(200, 16)).astype(np.float32)
+    exact, kind, _ = build_index(x, "auto")
+    assert kind == "flat"
+    approx, kind, params = build_index(x, "hnsw")
+    assert kind == "hnsw" and params["M"] == 32
+    assert recall_at_k(exact, exact, q, 5) == 1.0
+    assert recall_at_k(approx, exact, q, 1) > 0.9
