@@ -345,6 +345,8 @@ def _cmd_reconstruct(args: argparse.Namespace) -> int:
         policy=_policy(args),
         fps=None if args.fps == 0 else args.fps,
         height=args.height,
+        calf_offset=args.calf_offset,
+        fill_saturated=not args.no_fill,
     )
     res = lib.reconstruct(rec, opts)
     wrote = [str(res.to_bvh(args.out))]
@@ -657,6 +659,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--fps", type=float, default=100.0, help="output frame rate, 0 = the recording's (default 100)"
     )
     p.add_argument("--height", type=float, default=1.75, help="output skeleton height, m (default 1.75)")
+    p.add_argument(
+        "--calf-offset", default="mean", help="mean (fit over the match, default) or initial (the seed)"
+    )
+    p.add_argument("--no-fill", action="store_true", help="do not fill saturated gyro samples from the match")
     p.set_defaults(func=_cmd_reconstruct)
 
     p = sub.add_parser(
