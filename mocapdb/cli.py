@@ -346,6 +346,7 @@ def _cmd_reconstruct(args: argparse.Namespace) -> int:
         fps=None if args.fps == 0 else args.fps,
         height=args.height,
         calf_offset=args.calf_offset,
+        init_frame=args.init_frame,
         fill_saturated=not args.no_fill,
     )
     res = lib.reconstruct(rec, opts)
@@ -663,6 +664,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--calf-offset", default="mean", help="mean (fit over the match, default) or initial (the seed)"
     )
     p.add_argument("--no-fill", action="store_true", help="do not fill saturated gyro samples from the match")
+    p.add_argument(
+        "--init-frame", default="global", help="forearm start pose: global (the seed, default) or trunk"
+    )
     p.set_defaults(func=_cmd_reconstruct)
 
     p = sub.add_parser(

@@ -284,3 +284,16 @@ def test_smartwatch_recordings_reconstruct_with_plausible_stroke_rates(library: 
                 rates.append(r)
     assert len(rates) >= 4
     assert 15 < np.median(rates) < 70
+
+
+def test_trunk_relative_initial_pose_rescues_arms_from_the_lying_table(library: Path, swim):
+    """Arms matched from lying carry the table's missing roll in their initial pose; taking
+    it relative to the match's trunk and putting it on the swimmer's trunk removes most
+    of that (the seed's reason for standing arms, measured)."""
+    rec = simulate(swim.motion, "waa006", seed=3)
+    lib = Library(library)
+    policy = {"l_arm": "lying", "r_arm": "lying"}
+    glob = errors(lib.reconstruct(rec, policy=policy, fps=None), swim.motion)
+    rel = errors(lib.reconstruct(rec, policy=policy, fps=None, init_frame="trunk"), swim.motion)
+    for side in ("l", "r"):
+        assert rel[f"{side}_forearm"] < 0.7 * glob[f"{side}_forearm"]

@@ -66,6 +66,9 @@ class ReconstructOptions:
             segment's unclipped gyro before integrating (hybrid only).
         calf_offset: the integrated calf angle starts from the match's ``initial``
             angle (the seed), or is offset to fit the match's ``mean`` over the segment.
+        init_frame: the forearm's initial rotation as the match has it in the swim frame
+            (``global``, the seed), or relative to the match's trunk and put on the
+            swimmer's reconstructed trunk (``trunk``).
     """
 
     method: str = "hybrid"
@@ -80,6 +83,7 @@ class ReconstructOptions:
     height: float = 1.75
     fill_saturated: bool = True
     calf_offset: str = "mean"
+    init_frame: str = "global"
 
     def __post_init__(self) -> None:
         for name, allowed in (
@@ -89,6 +93,7 @@ class ReconstructOptions:
             ("warp", WARPS),
             ("arm_frame", ARM_FRAMES),
             ("calf_offset", ("initial", "mean")),
+            ("init_frame", ("global", "trunk")),
         ):
             if getattr(self, name) not in allowed:
                 raise InputError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
@@ -117,6 +122,7 @@ class ReconstructOptions:
             "height_m": self.height,
             "fill_saturated": self.fill_saturated,
             "calf_offset": self.calf_offset,
+            "init_frame": self.init_frame,
         }
 
 
@@ -410,6 +416,10 @@ def _arm_part(lib, rec, gyro, part, ps, matches, trunk, opts, sat) -> R.PartResu
         g_ua, g_fa, g_hd, g_tr = g[:, 0], g[:, 1], g[:, 2], g[:, 3]
         if opts.method == "hybrid":
             inits = np.stack([lib._segments[m.segment_id]["init_rotation"] for m in best])
+            if opts.init_frame == "trunk":
+                # the match's forearm relative to its own trunk, on the swimmer's trunk
+                trunks = np.stack([lib._segments[m.segment_id]["init_trunk"] for m in best])
+                inits = quat_mul(trunk[seg.start], quat_mul(quat_conj(trunks), inits))
             w = 1.0 / (np.asarray(dists) + 1e-6)
             from ..rotations import quat_mean
 
