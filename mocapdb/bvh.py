@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from io import StringIO
 from pathlib import Path
@@ -34,6 +33,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from ._atomic import atomic_write_text
 from .errors import BVHError, RigError
 from .rotations import (
     matrix_to_quat,
@@ -579,13 +579,4 @@ def write_bvh(motion: Motion, path: str | Path, precision: int = 6) -> Path:
     values = np.concatenate([motion.root, euler.reshape(motion.n_frames, -1)], axis=1)
     out.write(f"MOTION\nFrames: {motion.n_frames}\nFrame Time: {1.0 / motion.fps:.9g}\n")
     np.savetxt(out, values, fmt=fmt, delimiter=" ")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(out.getvalue())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write_text(path, out.getvalue())

@@ -19,14 +19,13 @@ long NaN runs, missing columns and a rate that contradicts the metadata are erro
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ._atomic import atomic_write
 from .errors import InputError
 
 __all__ = [
@@ -139,18 +138,6 @@ class Recording:
         return cols
 
 
-def _atomic_write(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_recording(rec: Recording, path: str | Path) -> Path:
     """Write ``rec`` as Parquet (``.parquet``) or CSV (``.csv`` plus a ``.json`` sidecar)."""
     import pyarrow as pa
@@ -162,13 +149,13 @@ def write_recording(rec: Recording, path: str | Path) -> Path:
         import pyarrow.parquet as pq
 
         table = table.replace_schema_metadata({_META_KEY: json.dumps(meta).encode()})
-        _atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+        atomic_write(path, lambda tmp: pq.write_table(table, tmp))
     elif path.suffix == ".csv":
         import pyarrow.csv as pacsv
 
-        _atomic_write(path, lambda tmp: pacsv.write_csv(table, tmp))
+        atomic_write(path, lambda tmp: pacsv.write_csv(table, tmp))
         sidecar = path.with_name(path.name + ".json")
-        _atomic_write(sidecar, lambda tmp: Path(tmp).write_text(json.dumps(meta, indent=2)))
+        atomic_write(sidecar, lambda tmp: Path(tmp).write_text(json.dumps(meta, indent=2)))
     else:
         raise InputError("recording must be written as .parquet or .csv", path)
     return path

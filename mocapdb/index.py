@@ -14,7 +14,6 @@ segments or on request, with its recall against exact search measured by
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -22,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from ._atomic import atomic_write, atomic_write_text
 from .features import FeatureScaler, FeatureSpec
 
 if TYPE_CHECKING:
@@ -145,11 +145,9 @@ def ensure_indexes(store: Store, version: int | str | None = None, kind: str = "
                 x = feats[rows][order]
                 scaler = FeatureScaler.fit(x, spec)
                 index, used, params = build_index(scaler.transform(x), kind)
-                tmp = folder / f".{name}.{os.getpid()}.tmp"
-                faiss.write_index(index, str(tmp))
-                os.replace(tmp, folder / f"{name}.faiss")
+                atomic_write(folder / f"{name}.faiss", lambda tmp, ix=index: faiss.write_index(ix, tmp))
                 meta = {"ids": ids[rows][order].tolist(), "scaler": scaler.to_json()}
-                (folder / f"{name}.json").write_text(json.dumps(meta))
+                atomic_write_text(folder / f"{name}.json", json.dumps(meta))
                 entry = {
                     "name": name,
                     "file": f"{name}.faiss",
@@ -166,9 +164,8 @@ def ensure_indexes(store: Store, version: int | str | None = None, kind: str = "
                 changed = True
             wanted.append(entry)
     if changed:
-        tmp = _manifest_path(store).with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps({"entries": sorted(entries.values(), key=lambda e: e["name"])}, indent=1))
-        os.replace(tmp, _manifest_path(store))
+        listing = {"entries": sorted(entries.values(), key=lambda e: e["name"])}
+        atomic_write_text(_manifest_path(store), json.dumps(listing, indent=1))
     return wanted
 
 

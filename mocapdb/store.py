@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
+from ._atomic import atomic_write_text
 from .errors import InputError
 from .features import FeatureSpec
 
@@ -152,14 +153,16 @@ def _now() -> str:
 
 
 def _write_json_atomic(path: Path, data: dict, exclusive: bool = False) -> None:
-    """Write JSON via a temporary file; ``exclusive`` fails if ``path`` exists."""
+    """Write JSON atomically; ``exclusive`` raises ``FileExistsError`` if ``path`` exists
+    (the temporary file is hard-linked into place: an atomic create-if-absent)."""
+    text = json.dumps(data, indent=1)
+    if not exclusive:
+        atomic_write_text(path, text)
+        return
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=1))
+    tmp.write_text(text)
     try:
-        if exclusive:
-            os.link(tmp, path)  # atomic create-if-absent
-        else:
-            os.replace(tmp, path)
+        os.link(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
 

@@ -9,8 +9,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from itertools import pairwise
@@ -19,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
+from .._atomic import atomic_write
 from ..errors import InputError
 from ..imu import BRUNNER_LABELS, Calibration, Recording, calibrate
 from ..index import PartIndex, load_index
@@ -179,16 +178,7 @@ class Reconstruction:
             )
             cols[f"{part}.distance"] = self.distance[part]
         table = pa.table(cols).replace_schema_metadata({b"mocapdb": json.dumps(self.report).encode()})
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        os.close(fd)
-        try:
-            pq.write_table(table, tmp)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
 
 class Library:
