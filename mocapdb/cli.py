@@ -217,12 +217,17 @@ def _cmd_ingest(args: argparse.Namespace) -> int:
         strict=args.strict,
         scale=args.scale,
         progress=_progress(len(args.files), "ingest"),
+        executor=args.executor,
+        scheduler=args.scheduler,
     )
     if args.json:
         print(json.dumps(report.to_json(), indent=2))
     else:
         segs = ", ".join(f"{p} {n}" for p, n in sorted(report.segments.items())) or "none"
-        print(f"{args.library}: version {report.version}")
+        if report.version is None:
+            print(f"{args.library}: nothing ingested, no library created")
+        else:
+            print(f"{args.library}: version {report.version}")
         print(f"  added {len(report.added)} clip(s), {report.frames} frames; segments: {segs}")
         if report.skipped:
             print(f"  skipped {len(report.skipped)} unchanged file(s) (use --force to re-ingest)")
@@ -569,7 +574,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="ingest BVH files of one subject and condition into a library",
         description="Read, align, simulate, segment and featurise BVH files, and commit them as "
         "one new library version (created if absent); indexes are rebuilt.",
-        epilog="example:\n  mocapdb ingest lib S01_lying.bvh --condition lying --subject S01 --stroke crawl",
+        epilog="examples:\n"
+        "  mocapdb ingest lib S01_lying.bvh --condition lying --subject S01 --stroke crawl\n"
+        "  mocapdb ingest lib clips/*.bvh --condition standing --subject S02 --executor dask "
+        "--scheduler tcp://10.0.0.5:8786",
         formatter_class=_formatter,
     )
     p.add_argument("library", help="library directory")
@@ -581,7 +589,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--rig", default="auto", help="rig profile (default auto)")
     p.add_argument("--scale", default="auto", type=_scale_arg, help="metres per unit, a unit, or auto")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="worker processes (default 1); with --executor dask and no "
+        "--scheduler, the workers of a local Dask cluster",
+    )
+    p.add_argument(
+        "--executor",
+        choices=("local", "dask"),
+        default="local",
+        help="where the per-file work runs: local processes (default) or Dask workers (needs mocapdb[dask])",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="Dask scheduler address, e.g. tcp://host:8786 (files must be readable there at the same paths)",
+    )
     p.add_argument("--force", action="store_true", help="re-ingest files already in the library")
     p.add_argument("--strict", action="store_true", help="fail the whole ingest on any bad file")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")

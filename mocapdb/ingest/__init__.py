@@ -1,12 +1,13 @@
 """Ingest: BVH files of ground MoCap → one new version of a motion library.
 
-Per file (in worker processes with ``jobs > 1``): read the BVH onto the canonical skeleton
+Per file (:func:`process_file`; in worker processes with ``jobs > 1``, or on Dask workers
+with ``executor="dask"``, :mod:`.dask`): read the BVH onto the canonical skeleton
 (:mod:`mocapdb.bvh`), align it into the swim frame by condition (:mod:`.align`), simulate
 its six sensors (:mod:`mocapdb.simulate`: the library device — the WAA-006's ranges and
 saturation, no noise), segment arms and legs with the same code as a query
-(:mod:`mocapdb.segment`), and compute features (:mod:`mocapdb.features`). The parent
-then commits every accepted file in one library version (:mod:`mocapdb.store`) and
-rebuilds the indexes (:mod:`mocapdb.index`).
+(:mod:`mocapdb.segment`), compute features (:mod:`mocapdb.features`), and return the
+file's rows as Arrow tables. The client then commits every accepted file in one library
+version (:mod:`mocapdb.store`) and rebuilds the indexes (:mod:`mocapdb.index`).
 
 A file already in the library (same sha256) is skipped unless ``force``; a bad file is
 reported and skipped, unless ``strict``, when nothing is committed.
@@ -34,6 +35,7 @@ from ..store import LibraryError, Store, VersionRecord
 
 __all__ = [
     "CONDITIONS",
+    "EXECUTORS",
     "LIBRARY_DEVICE",
     "IngestReport",
     "LibraryError",
@@ -43,6 +45,7 @@ __all__ = [
 ]
 
 CONDITIONS: tuple[str, ...] = ("lying", "hanging", "standing")
+EXECUTORS: tuple[str, ...] = ("local", "dask")
 STROKES: tuple[str, ...] = ("crawl", "backstroke", "breaststroke", "butterfly", "other")
 
 
@@ -183,7 +186,13 @@ def process_file(
     spec_json: dict,
     scale: float | str = "auto",
 ) -> dict:
-    """Everything one file adds to a library, or ``{"error": reason}``; safe in a worker."""
+    """Everything one file adds to a library, or ``{"error": reason, "path": path}``.
+
+    Safe in a worker process or on a Dask worker: the result holds only Arrow tables
+    (``frames``, ``segments`` or None) and plain values (``clip`` row, ``sha256``,
+    ``clip_id``, ``path``, ``warning``, ``frames_n``, ``segments_n`` per part, ``timings``),
+    so it is cheap to send back to the client that commits it.
+    """
     from ..bvh import read_motion
 
     try:
@@ -197,82 +206,114 @@ def process_file(
         spec = FeatureSpec.from_json(spec_json)
         clip_id = sha[:16]
         out = process_clip(motion, condition, spec, clip_id, subject, stroke)
-        out["timings"] = {"parse": parse, **out["timings"]}
-        out.update(clip_id=clip_id, sha256=sha, path=str(path), rig=motion.rig, scale=motion.scale)
-        return out
+        t = time.perf_counter()
+        tables = file_tables(out, clip_id, condition, subject, stroke)
+        clip = {
+            "clip_id": clip_id,
+            "path": str(path),
+            "sha256": sha,
+            "subject": subject,
+            "condition": condition,
+            "stroke": stroke,
+            "rig": motion.rig,
+            "fps": out["aligned"].fps,
+            "frames": out["aligned"].n_frames,
+            "scale": motion.scale,
+            "bone_lengths": out["aligned"].skeleton.lengths.tolist(),
+            "offsets": out["aligned"].skeleton.offsets.ravel().tolist(),
+            "alignment": list(out["alignment"].rotation),
+        }
+        timings = {"parse": parse, **out["timings"], "tables": time.perf_counter() - t}
+        parts: dict[str, int] = {}
+        for p in out["segments"]["part"]:
+            parts[p] = parts.get(p, 0) + 1
+        return {
+            "path": str(path),
+            "sha256": sha,
+            "clip_id": clip_id,
+            "clip": clip,
+            "warning": out["alignment"].warning,
+            "frames_n": out["aligned"].n_frames,
+            "segments_n": parts,
+            "timings": timings,
+            **tables,
+        }
     except InputError as exc:
         return {"error": str(exc), "path": str(path)}
     except (ValueError, RuntimeError) as exc:  # e.g. a motion too degenerate to simulate
         return {"error": f"{path}: cannot process ({exc})", "path": str(path)}
 
 
-def _tables(results: list[dict], condition: str, subject: str, stroke: str, params: dict, ingest_id: str):
-    """Arrow tables for the frames, segments and clips of accepted results."""
+def file_tables(out: dict, clip_id: str, condition: str, subject: str, stroke: str) -> dict:
+    """The ``frames`` and ``segments`` Arrow tables of one processed clip (segments None
+    when it has none)."""
+    m: Motion = out["aligned"]
+    n = m.n_frames
+    frames = pa.table(
+        {
+            "clip_id": pa.array([clip_id] * n),
+            "condition": pa.array([condition] * n),
+            "frame": pa.array(np.arange(n, dtype=np.int32)),
+            "t": pa.array(m.t - m.t[0]),
+            "rotations": pa.array(list(m.rotations.reshape(n, -1))),
+            "positions": pa.array(list(m.positions.reshape(n, -1).astype(np.float32))),
+            "root": pa.array(list(m.root)),
+        }
+    )
+    s = out["segments"]
+    k = len(s["segment_id"])
+    if not k:
+        return {"frames": frames, "segments": None}
+    segments = pa.table(
+        {
+            **{c: pa.array(s[c]) for c in _SCALAR_COLUMNS},
+            "clip_id": pa.array([clip_id] * k),
+            "subject": pa.array([subject] * k),
+            "condition": pa.array([condition] * k),
+            "stroke": pa.array([stroke] * k),
+            "features": pa.array([list(x) for x in s["features"]], type=pa.list_(pa.float32())),
+            "gyro": pa.array([list(x) for x in s["gyro"]], type=pa.list_(pa.float32())),
+            "gyro_rate": pa.array([out["gyro_rate"]] * k),
+            "init_rotation": pa.array([list(x) for x in s["init_rotation"]]),
+            "init_trunk": pa.array([list(x) for x in s["init_trunk"]]),
+        }
+    )
+    return {"frames": frames, "segments": segments}
+
+
+def _tables(results: list[dict], params: dict, ingest_id: str) -> dict:
+    """The frames, segments and clips tables of one ingest from its accepted results, in
+    input order."""
     from datetime import UTC, datetime
 
-    frames, segs, clips = [], [], []
     now = datetime.now(UTC).isoformat(timespec="seconds")
-    for r in results:
-        m: Motion = r["aligned"]
-        n = m.n_frames
-        cid = r["clip_id"]
-        frames.append(
-            pa.table(
-                {
-                    "clip_id": pa.array([cid] * n),
-                    "condition": pa.array([condition] * n),
-                    "frame": pa.array(np.arange(n, dtype=np.int32)),
-                    "t": pa.array(m.t - m.t[0]),
-                    "rotations": pa.array(list(m.rotations.reshape(n, -1))),
-                    "positions": pa.array(list(m.positions.reshape(n, -1).astype(np.float32))),
-                    "root": pa.array(list(m.root)),
-                }
-            )
-        )
-        s = r["segments"]
-        k = len(s["segment_id"])
-        if k:
-            segs.append(
-                pa.table(
-                    {
-                        **{c: pa.array(s[c]) for c in _SCALAR_COLUMNS},
-                        "clip_id": pa.array([cid] * k),
-                        "subject": pa.array([subject] * k),
-                        "condition": pa.array([condition] * k),
-                        "stroke": pa.array([stroke] * k),
-                        "features": pa.array([list(x) for x in s["features"]], type=pa.list_(pa.float32())),
-                        "gyro": pa.array([list(x) for x in s["gyro"]], type=pa.list_(pa.float32())),
-                        "gyro_rate": pa.array([r["gyro_rate"]] * k),
-                        "init_rotation": pa.array([list(x) for x in s["init_rotation"]]),
-                        "init_trunk": pa.array([list(x) for x in s["init_trunk"]]),
-                    }
-                )
-            )
-        clips.append(
-            {
-                "clip_id": cid,
-                "path": r["path"],
-                "sha256": r["sha256"],
-                "subject": subject,
-                "condition": condition,
-                "stroke": stroke,
-                "rig": r["rig"],
-                "fps": m.fps,
-                "frames": n,
-                "scale": r["scale"],
-                "bone_lengths": m.skeleton.lengths.tolist(),
-                "offsets": m.skeleton.offsets.ravel().tolist(),
-                "alignment": list(r["alignment"].rotation),
-                "params": json.dumps(params),
-                "ingest_id": ingest_id,
-                "ingested_at": now,
-            }
-        )
+    clips = [
+        {**r["clip"], "params": json.dumps(params), "ingest_id": ingest_id, "ingested_at": now}
+        for r in results
+    ]
+    segs = [r["segments"] for r in results if r["segments"] is not None]
     return {
-        "frames": pa.concat_tables(frames) if frames else None,
+        "frames": pa.concat_tables([r["frames"] for r in results]) if results else None,
         "segments": pa.concat_tables(segs) if segs else None,
         "clips": pa.Table.from_pylist(clips) if clips else None,
     }
+
+
+def _run_local(args: list[tuple], jobs: int, progress) -> list[dict]:
+    """:func:`process_file` of every argument tuple, in order: here, or in a process pool."""
+    results = []
+    if jobs > 1 and len(args) > 1:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(args))) as pool:
+            for i, r in enumerate(pool.map(process_file, *zip(*args, strict=True))):
+                results.append(r)
+                if progress:
+                    progress(i + 1, len(args), Path(r["path"]).name)
+    else:
+        for i, a in enumerate(args):
+            results.append(process_file(*a))
+            if progress:
+                progress(i + 1, len(args), Path(a[0]).name)
+    return results
 
 
 def ingest(
@@ -289,8 +330,17 @@ def ingest(
     progress: Callable[[int, int, str], None] | None = None,
     fault: str | None = None,
     build_indexes: bool = True,
+    executor: str = "local",
+    scheduler: str | None = None,
 ) -> IngestReport:
     """Ingest ``files`` of one subject and condition into ``library`` as one version.
+
+    The per-file work runs in this process (``jobs=1``), a local process pool
+    (``jobs > 1``), or on Dask workers (``executor="dask"``: the cluster at ``scheduler``,
+    an address such as ``tcp://host:8786``, or without one a ``LocalCluster`` of ``jobs``
+    worker processes). Files must be readable at the same paths on the workers. Whatever
+    the executor, the client commits all accepted files in one transaction, so the
+    library content is the same.
 
     Creates the library if it does not exist. Returns an :class:`IngestReport`; raises
     :class:`~mocapdb.errors.InputError` on bad arguments, or with ``strict`` on the first
@@ -306,16 +356,22 @@ def ingest(
         raise InputError(f"jobs must be at least 1, got {jobs}")
     if not files:
         raise InputError("no files to ingest")
+    if executor not in EXECUTORS:
+        raise InputError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
+    if scheduler is not None and executor != "dask":
+        raise InputError("a scheduler address needs executor='dask' (--executor dask)")
     report = IngestReport()
     started = time.perf_counter()
-    store = (
-        Store.create(library)
-        if not (Path(library) / "_mocapdb" / "library.json").is_file()
-        else Store.open(library)
-    )
-    spec = store.spec
+    # a new library is created only when there is something to commit, so a failed first
+    # ingest leaves no empty library behind
+    store: Store | None = None
+    if (Path(library) / "_mocapdb" / "library.json").is_file():
+        store = Store.open(library)
+    elif Path(library).exists() and (not Path(library).is_dir() or any(Path(library).iterdir())):
+        raise LibraryError("exists and is not a mocapdb library", Path(library))
+    spec = store.spec if store is not None else FeatureSpec()
     known = {}
-    if len(store.table("clips", columns=["clip_id"])):
+    if store is not None and len(store.table("clips", columns=["clip_id"])):
         clips = store.table("clips", columns=["clip_id", "sha256", "condition"])
         known = dict(
             zip(clips.column("sha256").to_pylist(), clips.column("clip_id").to_pylist(), strict=True)
@@ -327,19 +383,14 @@ def ingest(
             continue
         todo.append(f)
     args = [(f, condition, subject, stroke, rig, spec.to_json(), scale) for f in todo]
-    results = []
-    if jobs > 1 and len(args) > 1:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(args))) as pool:
-            for i, r in enumerate(pool.map(process_file, *zip(*args, strict=True))):
-                results.append(r)
-                if progress:
-                    progress(i + 1, len(args), Path(r["path"]).name)
+    if executor == "dask":
+        from .dask import run_dask
+
+        results = run_dask(args, scheduler, jobs, progress)
     else:
-        for i, a in enumerate(args):
-            results.append(process_file(*a))
-            if progress:
-                progress(i + 1, len(args), Path(a[0]).name)
+        results = _run_local(args, jobs, progress)
     accepted, replace_ids = [], []
+    batch: dict[str, str] = {}
     timings: dict[str, float] = {}
     for r in results:
         if "error" in r:
@@ -352,8 +403,13 @@ def ingest(
             continue
         if r["sha256"] in known:
             replace_ids.append(known[r["sha256"]])
-        if r["alignment"].warning:
-            report.warnings.append(f"{r['path']}: {r['alignment'].warning}")
+        if r["sha256"] in batch:
+            report.skipped.append(r["path"])
+            report.warnings.append(f"{r['path']}: same content as {batch[r['sha256']]}; ingested once")
+            continue
+        batch[r["sha256"]] = r["path"]
+        if r["warning"]:
+            report.warnings.append(f"{r['path']}: {r['warning']}")
         accepted.append(r)
     if strict and report.rejected:
         raise InputError(
@@ -363,15 +419,15 @@ def ingest(
         ingest_id = uuid.uuid4().hex[:12]
         params = {"rig": rig, "scale": scale, "device": LIBRARY_DEVICE.name, "spec": spec.hash}
         t = time.perf_counter()
-        tables = _tables(accepted, condition, subject, stroke, params, ingest_id)
-        timings["tables"] = time.perf_counter() - t
+        tables = _tables(accepted, params, ingest_id)
+        timings["tables"] = timings.get("tables", 0.0) + time.perf_counter() - t
         seg_parts: dict[str, int] = {}
-        if tables["segments"] is not None:
-            for p in tables["segments"].column("part").to_pylist():
-                seg_parts[p] = seg_parts.get(p, 0) + 1
+        for r in accepted:
+            for p, n in r["segments_n"].items():
+                seg_parts[p] = seg_parts.get(p, 0) + n
         added = {
             "clips": len(accepted),
-            "frames": int(sum(r["aligned"].n_frames for r in accepted)),
+            "frames": int(sum(r["frames_n"] for r in accepted)),
             "segments": seg_parts,
             "subject": subject,
             "condition": condition,
@@ -380,6 +436,8 @@ def ingest(
             "replaced": len(replace_ids),
         }
         t = time.perf_counter()
+        if store is None:
+            store = Store.create(library, spec)
         rec: VersionRecord = store.commit(
             tables, added, note=f"ingest {ingest_id}", replace_clips=replace_ids, fault=fault
         )
@@ -395,7 +453,7 @@ def ingest(
             ensure_indexes(store, rec.version)
             timings["index"] = time.perf_counter() - t
     else:
-        report.version = store.latest().version
+        report.version = store.latest().version if store is not None else None
     timings["total"] = time.perf_counter() - started
     report.seconds = timings
     return report

@@ -1,0 +1,86 @@
+"""Ingest's per-file work on a Dask cluster (the optional extra ``mocapdb[dask]``).
+
+:func:`run_dask` submits :func:`mocapdb.ingest.process_file` for every file to the
+workers of a ``dask.distributed`` cluster and gathers the per-file results (Arrow tables
+and plain values) back in input order; the client commits them exactly as after a local
+run, so a library is the same whichever executor built it.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from pathlib import Path
+
+from ..errors import InputError
+
+__all__ = ["run_dask"]
+
+#: Seconds to wait for a scheduler before giving up with a clear error.
+CONNECT_TIMEOUT = 10
+
+
+def _distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise InputError(
+            "executor 'dask' needs the optional extra dask[distributed]: pip install 'mocapdb[dask]'"
+        ) from None
+    return distributed
+
+
+def run_dask(
+    args: list[tuple],
+    scheduler: str | None,
+    workers: int,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> list[dict]:
+    """:func:`~mocapdb.ingest.process_file` of every argument tuple on Dask workers, in
+    input order: on the cluster at ``scheduler``, or on a ``LocalCluster`` of ``workers``
+    single-threaded worker processes started (and stopped) for this call. A file whose
+    task fails on its worker comes back as ``{"error": ...}`` like any rejected file."""
+    distributed = _distributed()
+    cluster = None
+    if scheduler is None:
+        cluster = distributed.LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",  # any free port: never clash with a running cluster
+            silence_logs=logging.ERROR,
+        )
+        address = cluster.scheduler_address
+    else:
+        address = scheduler
+    try:
+        try:
+            client = distributed.Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise InputError(f"cannot reach the Dask scheduler at {address} ({exc})") from None
+        try:
+            with client.as_current():
+                return _gather(client, distributed, args, progress)
+        finally:
+            client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def _gather(client, distributed, args: list[tuple], progress) -> list[dict]:
+    from . import process_file
+
+    futures = client.map(process_file, *zip(*args, strict=True), pure=False)
+    position = {f.key: i for i, f in enumerate(futures)}
+    results: list[dict] = [{}] * len(args)
+    for done, future in enumerate(distributed.as_completed(futures), start=1):
+        i = position[future.key]
+        path = str(args[i][0])
+        try:
+            results[i] = future.result()
+        except Exception as exc:  # the worker died or could not run the task
+            results[i] = {"error": f"{path}: Dask worker failed ({type(exc).__name__}: {exc})", "path": path}
+        if progress:
+            progress(done, len(args), Path(path).name)
+    return results
