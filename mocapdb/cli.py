@@ -292,6 +292,38 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_index(args: argparse.Namespace) -> int:
+    from .index import ensure_indexes
+    from .store import Store
+
+    params = {}
+    for item in args.param or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise InputError(f"--param items look like efSearch=128, got {item!r}")
+        try:
+            params[key] = float(value) if "." in value else int(value)
+        except ValueError:
+            raise InputError(f"--param {key}: {value!r} is not a number") from None
+    store = Store.open(args.library)
+    try:
+        entries = ensure_indexes(store, _version_arg(args.version), kind=args.kind, params=params or None)
+    except (ValueError, RuntimeError) as exc:
+        raise InputError(f"cannot build the indexes ({exc})", args.library) from None
+    if args.json:
+        print(json.dumps(entries, indent=2))
+        return 0
+    print(f"{'part':<7}{'condition':<10}{'segments':>9}  {'kind':<6}{'recall@1':>9}{'recall@5':>9}  params")
+    for e in entries:
+        r = e.get("recall", {})
+        par = " ".join(f"{k}={v}" for k, v in e["params"].items()) or "-"
+        print(
+            f"{e['part']:<7}{e['condition']:<10}{e['n']:>9}  {e['kind']:<6}"
+            f"{r.get('recall@1', float('nan')):>9.3f}{r.get('recall@5', float('nan')):>9.3f}  {par}"
+        )
+    return 0
+
+
 def _read_rec(args: argparse.Namespace):
     from .imu import read_recording
 
@@ -647,6 +679,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("library", help="library directory")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.set_defaults(func=_cmd_verify)
+
+    p = sub.add_parser(
+        "index",
+        help="build the faiss indexes of a version and show their kind and recall",
+        description="Build (or rebuild) the faiss index of every part and condition of a library "
+        "version and list each with its kind, parameters and recall@1/@5 against exact search "
+        "(measured on held-out library segments when built). Kinds: auto (by size: flat, then "
+        "hnsw, then ivfpq), flat, hnsw, ivfpq.",
+        epilog="examples:\n  mocapdb index lib\n  mocapdb index lib --kind hnsw --param efSearch=128",
+        formatter_class=_formatter,
+    )
+    p.add_argument("library", help="library directory")
+    p.add_argument("--version", default=None, help="version number or tag (default latest)")
+    p.add_argument("--kind", choices=("auto", "flat", "hnsw", "ivfpq"), default="auto", help="index kind")
+    p.add_argument(
+        "--param",
+        action="append",
+        metavar="NAME=VALUE",
+        help="index parameter (hnsw: M, efConstruction, efSearch; ivfpq: nlist, M, nbits, nprobe, k_factor)",
+    )
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.set_defaults(func=_cmd_index)
 
     p = sub.add_parser(
         "query",

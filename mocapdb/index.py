@@ -3,17 +3,28 @@
 An index is built for one library version and feature spec from that version's
 segments of one part (``l_arm``, ``r_arm``, ``l_leg``, ``r_leg``) and condition, on features
 standardised and weighted by a :class:`~mocapdb.features.FeatureScaler` fitted on the same
-segments. Files live in ``LIB/indexes/``, named ``v<version>_<spec hash>_<part>_<condition>``
-(``.faiss`` plus ``.json`` holding the segment ids in index order and the scaler), and are
-listed in ``LIB/indexes/manifest.json``. :func:`ensure_indexes` builds what is missing or
-stale. Exact search (``IndexFlatL2``) by default; HNSW above :data:`HNSW_THRESHOLD`
-segments or on request, with its recall against exact search measured by
-:func:`recall_at_k`.
+segments. Files live in ``LIB/indexes/``, named ``v<version>_<spec hash>_<part>_<condition>``:
+``.faiss`` (the index), ``.ids.npy`` (segment ids in index order, bytes) and ``.json`` (the
+scaler); all are listed in ``LIB/indexes/manifest.json`` with the index kind, its
+parameters and its recall against exact search measured when it was built.
+:func:`ensure_indexes` builds what is missing or stale.
+
+Kinds (:func:`choose_kind` picks one by size unless asked):
+
+* ``flat``: exact search (``IndexFlatL2``), up to :data:`FLAT_MAX` segments;
+* ``hnsw``: a graph (``IndexHNSWFlat``), up to :data:`HNSW_MAX` segments;
+* ``ivfpq``: inverted lists of product-quantised codes re-ranked by exact distances
+  (``IndexRefineFlat`` over ``IndexIVFPQ``), above that.
+
+Loading can memory-map the stored vectors (``mmap=True``), so many large indexes can be
+open at once and only the pages a search touches are read.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -27,11 +38,31 @@ from .features import FeatureScaler, FeatureSpec
 if TYPE_CHECKING:
     from .store import Store
 
-__all__ = ["HNSW_THRESHOLD", "PartIndex", "build_index", "ensure_indexes", "recall_at_k", "verify_indexes"]
+__all__ = [
+    "FLAT_MAX",
+    "HNSW_MAX",
+    "KINDS",
+    "PartIndex",
+    "build_index",
+    "choose_kind",
+    "ensure_indexes",
+    "estimate_recall",
+    "load_index",
+    "read_index",
+    "recall_at_k",
+    "verify_indexes",
+]
 
-#: Above this many segments an index is HNSW rather than exact, unless asked otherwise.
-HNSW_THRESHOLD = 200_000
+#: Up to this many segments an ``auto`` index is exact.
+FLAT_MAX = 200_000
+#: Up to this many segments an ``auto`` index is HNSW; above, IVF-PQ (HNSW holds every
+#: vector and its graph in memory: about 0.65 kB per segment).
+HNSW_MAX = 2_000_000
+HNSW_THRESHOLD = FLAT_MAX  # the name before IVF-PQ existed
+KINDS: tuple[str, ...] = ("auto", "flat", "hnsw", "ivfpq")
 PARTS: tuple[str, ...] = ("l_arm", "r_arm", "l_leg", "r_leg")
+#: Library vectors drawn as queries when a built index's recall is measured.
+RECALL_QUERIES = 256
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,43 +74,108 @@ class PartIndex:
     version: int
     spec_hash: str
     kind: str
-    ids: tuple[str, ...]
+    ids: np.ndarray
     scaler: FeatureScaler
     index: object
+    params: dict | None = None
 
     def search(self, features: np.ndarray, k: int = 5) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
         """Squared L2 distances and positions (n, k) of the k nearest segments to raw
-        ``features`` (n, dim)."""
+        ``features`` (n, dim); position -1 where fewer than k were found."""
         q = self.scaler.transform(features)
         k = min(k, len(self.ids))
         return self.index.search(np.ascontiguousarray(q), k)
 
+    def segment_id(self, position: int) -> str:
+        """The segment id at an index position."""
+        return self.ids[int(position)].decode()
 
-def _faiss():
+
+def _faiss(threads: int = 1):
     import faiss
 
-    faiss.omp_set_num_threads(1)
+    faiss.omp_set_num_threads(threads)
     return faiss
 
 
-def build_index(vectors: np.ndarray, kind: str = "auto", hnsw_m: int = 32, ef_search: int = 64):
-    """A faiss index over standardised ``vectors`` (n, d) float32; ``kind`` is ``flat``,
-    ``hnsw`` or ``auto`` (HNSW above :data:`HNSW_THRESHOLD`). Returns (index, kind, params)."""
-    faiss = _faiss()
-    x = np.ascontiguousarray(vectors, dtype=np.float32)
-    if kind == "auto":
-        kind = "hnsw" if x.shape[0] > HNSW_THRESHOLD else "flat"
+def choose_kind(n: int) -> str:
+    """The ``auto`` index kind for ``n`` segments."""
+    if n <= FLAT_MAX:
+        return "flat"
+    return "hnsw" if n <= HNSW_MAX else "ivfpq"
+
+
+def _pow2(x: float) -> int:
+    return 1 << max(0, round(math.log2(max(x, 1.0))))
+
+
+def default_params(kind: str, n: int, d: int) -> dict:
+    """Build and search parameters of an index ``kind`` for ``n`` vectors of ``d`` dims."""
     if kind == "flat":
-        index = faiss.IndexFlatL2(x.shape[1])
-        params: dict = {}
-    elif kind == "hnsw":
-        index = faiss.IndexHNSWFlat(x.shape[1], hnsw_m)
-        index.hnsw.efSearch = ef_search
-        params = {"M": hnsw_m, "efSearch": ef_search}
-    else:
-        raise ValueError(f"index kind must be flat, hnsw or auto, got {kind!r}")
-    index.add(x)
-    return index, kind, params
+        return {}
+    if kind == "hnsw":
+        return {"M": 32, "efConstruction": 80, "efSearch": 64}
+    if kind == "ivfpq":
+        # faiss wants >= 39 training points per list and 2**nbits per sub-quantiser
+        nlist = int(max(1, min(_pow2(4 * math.sqrt(n)), 65536, n // 39)))
+        nbits = int(max(1, min(8, math.floor(math.log2(max(n, 2))))))
+        dsub = 4  # dimensions per sub-quantiser; the input is zero-padded to a multiple
+        return {"nlist": nlist, "M": math.ceil(d / dsub), "nbits": nbits, "nprobe": 32, "k_factor": 16}
+    raise ValueError(f"index kind must be one of {', '.join(KINDS)}, got {kind!r}")
+
+
+def build_index(vectors: np.ndarray, kind: str = "auto", seed: int = 0, **params):
+    """A faiss index over standardised ``vectors`` (n, d) float32.
+
+    ``kind`` is one of :data:`KINDS`; ``params`` override :func:`default_params`
+    (``M``, ``efConstruction``, ``efSearch`` for HNSW; ``nlist``, ``M``, ``nbits``,
+    ``nprobe``, ``k_factor`` for IVF-PQ). Built on every core, searched on one.
+    Returns (index, kind, params).
+    """
+    faiss = _faiss(os.cpu_count() or 1)
+    try:
+        x = np.ascontiguousarray(vectors, dtype=np.float32)
+        n, d = x.shape
+        if kind == "auto":
+            kind = choose_kind(n)
+        full = {**default_params(kind, n, d), **params}
+        if kind == "flat":
+            index = faiss.IndexFlatL2(d)
+            index.add(x)
+        elif kind == "hnsw":
+            index = faiss.IndexHNSWFlat(d, int(full["M"]))
+            index.hnsw.efConstruction = int(full["efConstruction"])
+            index.add(x)
+            index.hnsw.efSearch = int(full["efSearch"])
+        else:
+            m = int(full["M"])
+            padded = m * math.ceil(d / m)
+            # zero-padding to a multiple of the sub-quantisers leaves every distance as it was
+            pad = faiss.RemapDimensionsTransform(d, padded, False)
+            ivf = faiss.IndexIVFPQ(
+                faiss.IndexFlatL2(padded), padded, int(full["nlist"]), m, int(full["nbits"])
+            )
+            ivf.cp.seed = seed
+            ivf.pq.cp.seed = seed
+            index = faiss.IndexRefineFlat(faiss.IndexPreTransform(pad, ivf))
+            rng = np.random.default_rng(seed)
+            sample = min(n, max(64 * int(full["nlist"]), 100_000))
+            train = x if sample == n else x[np.sort(rng.choice(n, sample, replace=False))]
+            index.train(train)
+            index.add(x)
+            ivf.nprobe = int(full["nprobe"])
+            index.k_factor = float(full["k_factor"])
+        return index, kind, full
+    finally:
+        faiss.omp_set_num_threads(1)
+
+
+def read_index(path: str | Path, mmap: bool = False):
+    """A faiss index from ``path``; ``mmap`` maps its stored vectors read-only instead
+    of reading them into memory."""
+    faiss = _faiss()
+    flags = (faiss.IO_FLAG_MMAP_IFC | faiss.IO_FLAG_READ_ONLY) if mmap else 0
+    return faiss.read_index(str(path), flags)
 
 
 def recall_at_k(approx, exact, queries: np.ndarray, k: int = 1) -> float:
@@ -87,8 +183,41 @@ def recall_at_k(approx, exact, queries: np.ndarray, k: int = 1) -> float:
     q = np.ascontiguousarray(queries, dtype=np.float32)
     _, a = approx.search(q, k)
     _, e = exact.search(q, k)
-    hits = sum(len(set(a[i]) & set(e[i])) for i in range(q.shape[0]))
-    return hits / float(q.shape[0] * k)
+    return _overlap(a, e, k)
+
+
+def _overlap(a: np.ndarray, e: np.ndarray, k: int) -> float:
+    hits = sum(len(set(a[i, :k].tolist()) & set(e[i, :k].tolist()) - {-1}) for i in range(len(a)))
+    return hits / float(len(a) * k)
+
+
+def estimate_recall(
+    index, vectors: np.ndarray, ks: tuple[int, ...] = (1, 5), n_queries: int = RECALL_QUERIES, seed: int = 0
+) -> dict[str, float]:
+    """Recall@k of ``index`` against exact search over the ``vectors`` it holds, with
+    ``n_queries`` of those vectors as queries and each query's own entry left out of both
+    answers (so a query is a new segment like the library's, not a copy of one)."""
+    faiss = _faiss()
+    x = np.ascontiguousarray(vectors, dtype=np.float32)
+    n = x.shape[0]
+    kmax = min(max(ks) + 1, n)
+    if n < 2:
+        return {f"recall@{k}": 1.0 for k in ks}
+    rng = np.random.default_rng(seed)
+    pick = np.sort(rng.choice(n, min(n_queries, n), replace=False))
+    q = x[pick]
+    _, a = index.search(q, kmax)
+    _, e = faiss.knn(q, x, kmax)
+
+    def drop_self(rows: np.ndarray) -> np.ndarray:
+        out = np.full((len(rows), kmax - 1), -1, dtype=np.int64)
+        for i, (row, own) in enumerate(zip(rows, pick, strict=True)):
+            rest = row[row != own][: kmax - 1]
+            out[i, : len(rest)] = rest
+        return out
+
+    a, e = drop_self(a), drop_self(e)
+    return {f"recall@{k}": round(_overlap(a, e, min(k, kmax - 1)), 4) for k in ks}
 
 
 def _manifest_path(store: Store) -> Path:
@@ -109,48 +238,60 @@ def _name(version: int, spec: FeatureSpec, part: str, condition: str) -> str:
     return f"v{version}_{spec.hash}_{part}_{condition}"
 
 
-def ensure_indexes(store: Store, version: int | str | None = None, kind: str = "auto") -> list[dict]:
+def ensure_indexes(
+    store: Store, version: int | str | None = None, kind: str = "auto", params: dict | None = None
+) -> list[dict]:
     """Build every missing or stale index of a library version; return its manifest
-    entries (one per part and condition that has segments)."""
+    entries (one per part and condition that has segments). ``kind`` other than ``auto``
+    (and any ``params``) rebuilds indexes that differ."""
     faiss = _faiss()
     from .store import list_column
 
+    if kind not in KINDS:
+        raise ValueError(f"index kind must be one of {', '.join(KINDS)}, got {kind!r}")
     rec = store.resolve(version)
     spec = store.spec
-    segs = store.table("segments", rec.version, columns=["segment_id", "part", "condition", "features"])
+    segs = store.table("segments", rec.version, columns=["segment_id", "part", "condition"])
     manifest = _read_manifest(store)
     entries = {e["name"]: e for e in manifest["entries"]}
     wanted = []
     parts = np.asarray(segs.column("part").to_pylist(), dtype=object)
     conds = np.asarray(segs.column("condition").to_pylist(), dtype=object)
-    feats = list_column(segs, "features", spec.dim) if len(segs) else np.zeros((0, spec.dim))
     ids = np.asarray(segs.column("segment_id").to_pylist(), dtype=object)
+    feats = None  # read only if something must be built
+    folder = store.path / "indexes"
     changed = False
     for part in PARTS:
         for cond in sorted(set(conds[parts == part].tolist())):
             name = _name(rec.version, spec, part, cond)
             rows = (parts == part) & (conds == cond)
-            folder = store.path / "indexes"
             entry = entries.get(name)
             fresh = (
                 entry is not None
-                and (folder / entry["file"]).is_file()
-                and (folder / entry["meta"]).is_file()
+                and all((folder / entry.get(f, "")).is_file() for f in ("file", "meta", "ids"))
                 and entry["n"] == int(rows.sum())
                 and (kind == "auto" or entry["kind"] == kind)
+                and all(entry["params"].get(k) == v for k, v in (params or {}).items())
             )
             if not fresh:
+                if feats is None:
+                    table = store.table("segments", rec.version, columns=["features"])
+                    feats = list_column(table, "features", spec.dim)
                 folder.mkdir(parents=True, exist_ok=True)
-                order = np.argsort(ids[rows])  # a stable order: by segment id
+                order = np.argsort(ids[rows], kind="stable")  # a stable order: by segment id
                 x = feats[rows][order]
                 scaler = FeatureScaler.fit(x, spec)
-                index, used, params = build_index(scaler.transform(x), kind)
+                z = scaler.transform(x)
+                index, used, full = build_index(z, kind, **(params or {}))
+                recall = {"recall@1": 1.0, "recall@5": 1.0} if used == "flat" else estimate_recall(index, z)
                 atomic_write(folder / f"{name}.faiss", lambda tmp, ix=index: faiss.write_index(ix, tmp))
-                meta = {"ids": ids[rows][order].tolist(), "scaler": scaler.to_json()}
-                atomic_write_text(folder / f"{name}.json", json.dumps(meta))
+                seg_ids = ids[rows][order].astype("S")
+                atomic_write(folder / f"{name}.ids.npy", lambda tmp, a=seg_ids: _save_npy(tmp, a))
+                atomic_write_text(folder / f"{name}.json", json.dumps({"scaler": scaler.to_json()}))
                 entry = {
                     "name": name,
                     "file": f"{name}.faiss",
+                    "ids": f"{name}.ids.npy",
                     "meta": f"{name}.json",
                     "part": part,
                     "condition": cond,
@@ -158,7 +299,8 @@ def ensure_indexes(store: Store, version: int | str | None = None, kind: str = "
                     "spec_hash": spec.hash,
                     "n": int(rows.sum()),
                     "kind": used,
-                    "params": params,
+                    "params": full,
+                    "recall": recall,
                 }
                 entries[name] = entry
                 changed = True
@@ -169,9 +311,16 @@ def ensure_indexes(store: Store, version: int | str | None = None, kind: str = "
     return wanted
 
 
-def load_index(store: Store, part: str, condition: str, version: int | str | None = None) -> PartIndex:
-    """The index of ``part`` and ``condition`` for a library version (built if needed)."""
-    faiss = _faiss()
+def _save_npy(tmp: str, array: np.ndarray) -> None:
+    with open(tmp, "wb") as f:  # through a file object: np.save would add ".npy" to a name
+        np.save(f, array)
+
+
+def load_index(
+    store: Store, part: str, condition: str, version: int | str | None = None, mmap: bool = False
+) -> PartIndex:
+    """The index of ``part`` and ``condition`` for a library version (built if needed);
+    ``mmap`` maps its vectors and ids from disk instead of reading them."""
     from .store import LibraryError
 
     rec = store.resolve(version)
@@ -186,9 +335,10 @@ def load_index(store: Store, part: str, condition: str, version: int | str | Non
                 rec.version,
                 e["spec_hash"],
                 e["kind"],
-                tuple(meta["ids"]),
+                np.load(folder / e["ids"], mmap_mode="r" if mmap else None),
                 FeatureScaler.from_json(meta["scaler"]),
-                faiss.read_index(str(folder / e["file"])),
+                read_index(folder / e["file"], mmap=mmap),
+                e["params"],
             )
     have = sorted({(e["part"], e["condition"]) for e in entries})
     raise LibraryError(
@@ -198,13 +348,11 @@ def load_index(store: Store, part: str, condition: str, version: int | str | Non
 
 def verify_indexes(store: Store) -> list[str]:
     """Problems with the index manifest: missing files, unknown versions, wrong sizes."""
-    faiss = _faiss()
     problems = []
     folder = store.path / "indexes"
     versions = {r.version for r in store.versions()}
     for e in _read_manifest(store)["entries"]:
-        f = folder / e["file"]
-        if not f.is_file() or not (folder / e["meta"]).is_file():
+        if not all((folder / e.get(f, "")).is_file() for f in ("file", "meta", "ids")):
             problems.append(f"index {e['name']}: file missing")
             continue
         if e["version"] not in versions:
@@ -213,10 +361,11 @@ def verify_indexes(store: Store) -> list[str]:
             )
             continue
         try:
-            n = faiss.read_index(str(f)).ntotal
-        except RuntimeError as exc:
+            n = read_index(folder / e["file"], mmap=True).ntotal
+            n_ids = len(np.load(folder / e["ids"], mmap_mode="r"))
+        except (RuntimeError, ValueError, OSError) as exc:
             problems.append(f"index {e['name']}: unreadable ({exc})")
             continue
-        if n != e["n"]:
-            problems.append(f"index {e['name']}: holds {n} vectors, manifest says {e['n']}")
+        if n != e["n"] or n_ids != e["n"]:
+            problems.append(f"index {e['name']}: holds {n} vectors and {n_ids} ids, manifest says {e['n']}")
     return problems

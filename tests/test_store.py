@@ -52,7 +52,7 @@ def query_all(lib: Path, version, probe: np.ndarray) -> dict:
     for part, cond in (("l_arm", "standing"), ("r_leg", "lying"), ("r_arm", "hanging")):
         idx = load_index(store, part, cond, version)
         d, i = idx.search(probe, k=5)
-        out[(part, cond)] = ([idx.ids[j] for j in i[0]], d[0].tolist())
+        out[(part, cond)] = ([idx.segment_id(j) for j in i[0]], d[0].tolist())
     return out
 
 

@@ -141,7 +141,7 @@ def as_matches(part: str, segments, distances, positions, index, seg_table_rows:
         for rank, (d, p) in enumerate(zip(d_row, p_row, strict=True)):
             if p < 0:
                 continue
-            sid = index.ids[int(p)]
+            sid = index.segment_id(p)
             info = seg_table_rows[sid]
             row.append(
                 Match(

@@ -1,0 +1,155 @@
+"""Index kinds (exact, HNSW, IVF-PQ), automatic choice, recall measurement, memory-mapped
+loading, and the index manifest of a library."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mocapdb import index as ix
+from mocapdb.index import (
+    build_index,
+    choose_kind,
+    ensure_indexes,
+    estimate_recall,
+    load_index,
+    read_index,
+    recall_at_k,
+)
+from mocapdb.ingest import ingest
+from mocapdb.store import Store
+from mocapdb.synth import write_library
+
+
+def clustered(n: int, d: int = 97, centres: int = 200, seed: int = 0) -> np.ndarray:
+    """Vectors around ``centres`` cluster centres: near-duplicate strokes, as a library has."""
+    rng = np.random.default_rng(seed)
+    c = rng.normal(size=(centres, d)).astype(np.float32)
+    return c[rng.integers(0, centres, n)] + 0.3 * rng.normal(size=(n, d)).astype(np.float32)
+
+
+def test_auto_kind_follows_size():
+    assert choose_kind(1000) == "flat" and choose_kind(ix.FLAT_MAX) == "flat"
+    assert choose_kind(ix.FLAT_MAX + 1) == "hnsw" and choose_kind(ix.HNSW_MAX) == "hnsw"
+    assert choose_kind(ix.HNSW_MAX + 1) == "ivfpq"
+    with pytest.raises(ValueError, match="index kind must be one of"):
+        build_index(clustered(10), "annoy")
+
+
+def test_ivfpq_finds_the_exact_neighbours_with_exact_distances():
+    x = clustered(20_000)
+    q = clustered(300, seed=1)
+    exact, _, _ = build_index(x, "flat")
+    approx, kind, params = build_index(x, "ivfpq")
+    assert kind == "ivfpq" and params["M"] == 25 and params["nlist"] == 512  # 4·√20000 → 512
+    assert recall_at_k(approx, exact, q, 1) >= 0.95
+    assert recall_at_k(approx, exact, q, 5) >= 0.9
+    # re-ranked by exact distances: the zero padding to 100 dims changed nothing
+    d_a, i_a = approx.search(q, 1)
+    d_e, i_e = exact.search(q, 1)
+    same = i_a[:, 0] == i_e[:, 0]
+    np.testing.assert_allclose(d_a[same, 0], d_e[same, 0], rtol=1e-4)
+
+
+def test_estimate_recall_is_one_for_exact_and_low_for_a_bad_index():
+    x = clustered(3000)
+    exact, _, _ = build_index(x, "flat")
+    assert estimate_recall(exact, x) == {"recall@1": 1.0, "recall@5": 1.0}
+
+    class Random:  # answers at random: recall ≈ k / n
+        def search(self, q, k):
+            rng = np.random.default_rng(0)
+            return np.zeros((len(q), k), np.float32), rng.integers(0, len(x), (len(q), k))
+
+    r = estimate_recall(Random(), x)
+    assert r["recall@1"] < 0.02 and r["recall@5"] < 0.02
+    poor, _, _ = build_index(x, "hnsw", M=4, efSearch=1, efConstruction=4)
+    good, _, _ = build_index(x, "hnsw")
+    assert estimate_recall(poor, x)["recall@1"] < estimate_recall(good, x)["recall@1"]
+
+
+@pytest.mark.parametrize("kind", ["flat", "hnsw", "ivfpq"])
+def test_memory_mapped_index_answers_the_same(kind: str, tmp_path: Path):
+    import faiss
+
+    x = clustered(12_000)
+    q = clustered(50, seed=2)
+    built, _, _ = build_index(x, kind)
+    path = tmp_path / f"{kind}.faiss"
+    faiss.write_index(built, str(path))
+    plain, mapped = read_index(path), read_index(path, mmap=True)
+    for k in (1, 5):
+        d0, i0 = plain.search(q, k)
+        d1, i1 = mapped.search(q, k)
+        np.testing.assert_array_equal(i0, i1)
+        np.testing.assert_array_equal(d0, d1)
+
+
+@pytest.fixture(scope="module")
+def library(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("ix")
+    entries = write_library(d / "g", subjects=2, conditions=("standing",), seconds=40, fps=60, seed=5)
+    for e in entries:
+        ingest(d / "lib", [d / "g" / e["bvh"]], "standing", e["subject"])
+    return d / "lib"
+
+
+def test_manifest_records_kind_params_and_recall(library: Path):
+    store = Store.open(library)
+    auto = ensure_indexes(store)
+    assert {e["kind"] for e in auto} == {"flat"}
+    assert all(e["recall"] == {"recall@1": 1.0, "recall@5": 1.0} for e in auto)
+    hnsw = ensure_indexes(store, kind="hnsw", params={"efSearch": 128})
+    assert {e["kind"] for e in hnsw} == {"hnsw"}
+    assert all(e["params"]["efSearch"] == 128 and e["params"]["M"] == 32 for e in hnsw)
+    assert all(0.5 <= e["recall"]["recall@1"] <= 1.0 for e in hnsw)
+    listed = json.loads((library / "indexes" / "manifest.json").read_text())["entries"]
+    assert {e["kind"] for e in listed if e["version"] == store.latest().version} == {"hnsw"}
+    # auto accepts what is there; a named kind that differs rebuilds
+    assert [e["name"] for e in ensure_indexes(store)] == [e["name"] for e in hnsw]
+    assert {e["kind"] for e in ensure_indexes(store)} == {"hnsw"}
+    ivf = ensure_indexes(store, kind="ivfpq")
+    assert {e["kind"] for e in ivf} == {"ivfpq"} and store.verify() == []
+    part = load_index(store, "l_arm", "standing", mmap=True)
+    plain = load_index(store, "l_arm", "standing")
+    feats = np.asarray(store.table("segments", columns=["features"]).column("features").to_pylist()[:20])
+    d0, i0 = part.search(feats, 3)
+    d1, i1 = plain.search(feats, 3)
+    np.testing.assert_array_equal(i0, i1)
+    np.testing.assert_array_equal(d0, d1)
+    assert part.kind == "ivfpq" and part.segment_id(i0[0, 0]) == plain.segment_id(i1[0, 0])
+    ensure_indexes(store, kind="flat")
+
+
+def test_verify_names_a_truncated_ids_file(library: Path, tmp_path: Path):
+    import shutil
+
+    lib = tmp_path / "copy"
+    shutil.copytree(library, lib)
+    store = Store.open(lib)
+    entry = ensure_indexes(store)[0]
+    np.save(lib / "indexes" / entry["ids"], np.array([b"x"]))
+    problems = store.verify()
+    assert any(entry["name"] in p and "1 ids" in p for p in problems), problems
+
+
+def test_cli_index_lists_kind_and_recall(library: Path, tmp_path: Path, capsys):
+    import shutil
+
+    from mocapdb.cli import main
+
+    lib = tmp_path / "copy"
+    shutil.copytree(library, lib)
+    assert main(["index", str(lib), "--kind", "hnsw", "--param", "efSearch=96"]) == 0
+    out = capsys.readouterr().out
+    assert "l_arm" in out and "hnsw" in out and "efSearch=96" in out
+    assert main(["index", str(lib), "--json"]) == 0
+    entries = json.loads(capsys.readouterr().out)
+    assert {e["kind"] for e in entries} == {"hnsw"} and all("recall@1" in e["recall"] for e in entries)
+    assert main(["index", str(lib), "--param", "efSearch"]) == 2
+    assert "--param items look like efSearch=128, got 'efSearch'" in capsys.readouterr().err
+    assert main(["index", str(lib), "--kind", "ivfpq", "--param", "nlist=100000"]) == 2
+    assert "cannot build the indexes" in capsys.readouterr().err
