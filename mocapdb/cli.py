@@ -324,6 +324,25 @@ def _cmd_index(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_grow(args: argparse.Namespace) -> int:
+    from .large import grow_library
+
+    rec = grow_library(
+        args.library,
+        args.segments,
+        seed=args.seed,
+        per_subject=args.per_subject,
+        parts=tuple(_csv_list(args.parts)) if args.parts else None,
+        conditions=tuple(_csv_list(args.conditions)) if args.conditions else None,
+    )
+    if args.json:
+        print(json.dumps(rec.to_json(), indent=2))
+    else:
+        segs = ", ".join(f"{p} {n}" for p, n in sorted(rec.added["segments"].items()))
+        print(f"{args.library}: version {rec.version}, grown by {args.segments} segments ({segs})")
+    return 0
+
+
 def _read_rec(args: argparse.Namespace):
     from .imu import read_recording
 
@@ -701,6 +720,27 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.set_defaults(func=_cmd_index)
+
+    p = sub.add_parser(
+        "grow",
+        help="add many synthetic segments varied from a library's own (scale tests)",
+        description="Add N synthetic segments to a library as one version: synthetic subjects "
+        "who play the library's strokes with their own gyro gain, tempo and phase warp, plus "
+        "noise. Grown segments point at their template's clip (so they can be matched and "
+        "reconstructed from) but hold no gyro of their own. For index-scale tests.",
+        epilog="example:\n  mocapdb grow lib --segments 1000000 --parts l_arm --conditions standing",
+        formatter_class=_formatter,
+    )
+    p.add_argument("library", help="library directory")
+    p.add_argument("--segments", type=int, required=True, help="how many segments to add")
+    p.add_argument("--parts", default=None, help="grow only these parts (comma-separated)")
+    p.add_argument("--conditions", default=None, help="grow only these conditions (comma-separated)")
+    p.add_argument(
+        "--per-subject", type=int, default=200, help="segments per synthetic subject (default 200)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.set_defaults(func=_cmd_grow)
 
     p = sub.add_parser(
         "query",

@@ -346,9 +346,7 @@ class StyleClassifier:
         from .ingest import FEATURE_RANGE
         from .simulate import MOUNTS
 
-        rows = [
-            r for r in lib._segments.values() if r["part"].endswith("arm") and r["condition"] == condition
-        ]
+        rows = [r for r in lib.segments.values() if r["part"].endswith("arm") and r["condition"] == condition]
         if not rows:
             raise ValueError(f"the library has no arm segments from {condition}")
         styles = tuple(sorted({r["stroke"] for r in rows}))

@@ -84,6 +84,12 @@ def segment_features(gyro: ArrayLike, duration: float, spec: FeatureSpec) -> Arr
     return np.concatenate([resampled.ravel(), [float(duration)]])
 
 
+def _blocks(x: np.ndarray, rows: int = 65_536):
+    """Row blocks of ``x`` as float64 arrays."""
+    for a in range(0, x.shape[0], rows):
+        yield np.asarray(x[a : a + rows], dtype=np.float64)
+
+
 @dataclass(frozen=True, eq=False)
 class FeatureScaler:
     """Per-dimension mean and std fitted on a library, and per-dimension group weights."""
@@ -95,11 +101,11 @@ class FeatureScaler:
     @classmethod
     def fit(cls, features: ArrayLike, spec: FeatureSpec) -> FeatureScaler:
         """Fit on raw library features (n, spec.dim)."""
-        x = np.asarray(features, dtype=np.float64)
+        x = np.asarray(features)
         if x.ndim != 2 or x.shape[1] != spec.dim or x.shape[0] < 1:
             raise ValueError(f"features must have shape (n >= 1, {spec.dim}), got {x.shape}")
-        mean = x.mean(axis=0)
-        std = x.std(axis=0)
+        mean = x.mean(axis=0, dtype=np.float64)  # accumulated in float64, without a copy
+        std = np.sqrt(sum(((b - mean) ** 2).sum(axis=0) for b in _blocks(x)) / x.shape[0])
         # dimensions that do not vary across the library: do not blow their noise up
         floor = max(float(np.median(std)) * 1e-3, 1e-9)
         std = np.maximum(std, floor)
@@ -111,8 +117,14 @@ class FeatureScaler:
 
     def transform(self, features: ArrayLike) -> NDArray[np.float32]:
         """Standardised, weighted features (n, dim) as float32 for faiss."""
-        x = np.atleast_2d(np.asarray(features, dtype=np.float64))
-        return ((x - self.mean) / self.std * self.scale).astype(np.float32)
+        x = np.atleast_2d(np.asarray(features))
+        factor = self.scale / self.std
+        out = np.empty(x.shape, dtype=np.float32)
+        start = 0
+        for b in _blocks(x):  # in blocks: a million rows need no float64 copy of them all
+            out[start : start + len(b)] = (b - self.mean) * factor
+            start += len(b)
+        return out
 
     def to_json(self) -> dict:
         """JSON-serialisable arrays."""

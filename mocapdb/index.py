@@ -278,14 +278,15 @@ def ensure_indexes(
                     table = store.table("segments", rec.version, columns=["features"])
                     feats = list_column(table, "features", spec.dim)
                 folder.mkdir(parents=True, exist_ok=True)
-                order = np.argsort(ids[rows], kind="stable")  # a stable order: by segment id
-                x = feats[rows][order]
+                where = np.flatnonzero(rows)
+                order = np.argsort(ids[where], kind="stable")  # a stable order: by segment id
+                x = feats[where[order]]
                 scaler = FeatureScaler.fit(x, spec)
                 z = scaler.transform(x)
                 index, used, full = build_index(z, kind, **(params or {}))
                 recall = {"recall@1": 1.0, "recall@5": 1.0} if used == "flat" else estimate_recall(index, z)
                 atomic_write(folder / f"{name}.faiss", lambda tmp, ix=index: faiss.write_index(ix, tmp))
-                seg_ids = ids[rows][order].astype("S")
+                seg_ids = ids[where[order]].astype("S")
                 atomic_write(folder / f"{name}.ids.npy", lambda tmp, a=seg_ids: _save_npy(tmp, a))
                 atomic_write_text(folder / f"{name}.json", json.dumps({"scaler": scaler.to_json()}))
                 entry = {

@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from itertools import pairwise
@@ -34,7 +35,7 @@ from .match import (
     segment_recording,
 )
 
-__all__ = ["Library", "ReconstructOptions", "Reconstruction"]
+__all__ = ["Library", "ReconstructOptions", "Reconstruction", "SegmentRows"]
 
 METHODS = ("hybrid", "action-capture")
 TRUNK_METHODS = ("paper", "tilt", "fusion")
@@ -181,13 +182,93 @@ class Reconstruction:
         return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
 
-class Library:
-    """A motion library opened for queries, pinned to one version (latest by default)."""
+class SegmentRows(Mapping):
+    """Segment rows of one library version by segment id, each a dict of its columns.
 
-    def __init__(self, path: str | Path, version: int | str | None = None):
+    The light columns of every row (ids, clip, subject, condition, stroke, part, frames,
+    duration) are read on first use; the heavy ones (``gyro`` (m, 3) rad/s in the bone
+    frame, ``init_rotation``, ``init_trunk``, ``features``) only for the rows asked for,
+    in one read per :meth:`load`, and kept. A million-segment library is opened in about a
+    second and a query reads only its matches.
+    """
+
+    LIGHT = (
+        "segment_id",
+        "clip_id",
+        "subject",
+        "condition",
+        "stroke",
+        "part",
+        "start_frame",
+        "stop_frame",
+        "duration",
+        "gyro_rate",
+    )
+    HEAVY = ("gyro", "init_rotation", "init_trunk", "features")
+
+    def __init__(self, store: Store, version: int, dim: int):
+        from deltalake import DeltaTable
+
+        rec = store.resolve(version)
+        self._dim = dim
+        self._dataset = DeltaTable(
+            store.path / "segments", version=rec.tables["segments"]
+        ).to_pyarrow_dataset()
+        self._rows: dict[str, dict] = {}
+
+    @cached_property
+    def _positions(self) -> dict[str, int]:
+        ids = self._dataset.to_table(columns=["segment_id"]).column("segment_id").to_pylist()
+        return {sid: i for i, sid in enumerate(ids)}
+
+    def __len__(self) -> int:
+        return len(self._positions)
+
+    def __iter__(self):
+        return iter(self._positions)
+
+    def __contains__(self, sid: object) -> bool:
+        return sid in self._positions
+
+    def __getitem__(self, sid: str) -> dict:
+        if sid not in self._rows:
+            if sid not in self._positions:
+                raise KeyError(sid)
+            self.load([sid])
+        return self._rows[sid]
+
+    def values(self) -> list[dict]:  # type: ignore[override]
+        """Every row (reads them all)."""
+        self.load(list(self._positions))
+        return [self._rows[s] for s in self._positions]
+
+    def load(self, ids) -> None:
+        """Read the rows of ``ids`` not yet read, in one pass."""
+        todo = sorted({self._positions[s] for s in ids if s not in self._rows})
+        if not todo:
+            return
+        t = self._dataset.take(pa.array(todo, pa.int64()), columns=[*self.LIGHT, *self.HEAVY])
+        init = list_column(t, "init_rotation", 4)
+        trunk = list_column(t, "init_trunk", 4)
+        feats = list_column(t, "features", self._dim)
+        gyro = t.column("gyro").to_pylist()
+        for i, r in enumerate(t.select(list(self.LIGHT)).to_pylist()):
+            r["features"] = feats[i]
+            r["init_rotation"] = init[i]
+            r["init_trunk"] = trunk[i]
+            r["gyro"] = np.asarray(gyro[i] or [], dtype=np.float64).reshape(-1, 3)
+            self._rows[r["segment_id"]] = r
+
+
+class Library:
+    """A motion library opened for queries, pinned to one version (latest by default);
+    ``mmap`` memory-maps the indexes instead of reading them into memory."""
+
+    def __init__(self, path: str | Path, version: int | str | None = None, mmap: bool = False):
         self.store = Store.open(path)
         self.record = self.store.resolve(version)
         self.spec = self.store.spec
+        self.mmap = mmap
         self._frames: dict[str, np.ndarray] = {}
         self._indexes: dict[tuple[str, str], PartIndex] = {}
 
@@ -197,37 +278,9 @@ class Library:
         return self.record.version
 
     @cached_property
-    def _segments(self) -> dict[str, dict]:
-        cols = [
-            "segment_id",
-            "clip_id",
-            "subject",
-            "condition",
-            "stroke",
-            "part",
-            "start_frame",
-            "stop_frame",
-            "duration",
-            "gyro",
-            "gyro_rate",
-            "init_rotation",
-            "init_trunk",
-            "features",
-        ]
-        t = self.store.table("segments", self.version, columns=cols)
-        rows = {}
-        init = list_column(t, "init_rotation", 4) if len(t) else np.zeros((0, 4))
-        trunk = list_column(t, "init_trunk", 4) if len(t) else np.zeros((0, 4))
-        feats = list_column(t, "features", self.spec.dim) if len(t) else np.zeros((0, self.spec.dim))
-        gyro = t.column("gyro").to_pylist()
-        plain = t.drop_columns(["gyro", "init_rotation", "init_trunk", "features"]).to_pylist()
-        for i, r in enumerate(plain):
-            r["features"] = feats[i]
-            r["init_rotation"] = init[i]
-            r["init_trunk"] = trunk[i]
-            r["gyro"] = np.asarray(gyro[i], dtype=np.float64).reshape(-1, 3)
-            rows[r["segment_id"]] = r
-        return rows
+    def segments(self) -> SegmentRows:
+        """The pinned version's segment rows by id (read lazily)."""
+        return SegmentRows(self.store, self.version, self.spec.dim)
 
     def clip_rotations(self, clip_id: str) -> np.ndarray:
         """Global rotations (F, 14, 4) of a library clip, swim frame (aligned)."""
@@ -266,7 +319,7 @@ class Library:
         """The faiss index of ``part`` from ``condition`` at this version."""
         key = (part, condition)
         if key not in self._indexes:
-            self._indexes[key] = load_index(self.store, part, condition, self.version)
+            self._indexes[key] = load_index(self.store, part, condition, self.version, mmap=self.mmap)
         return self._indexes[key]
 
     # ---------------------------------------------------------------------- matching
@@ -283,7 +336,8 @@ class Library:
             index = self.index(part, policy[part])
             feats = query_features(rec, ps.segments, BODY_PARTS[part][0], self.spec)
             d, p = index.search(feats, k)
-            out[part] = as_matches(part, ps.segments, d, p, index, self._segments)
+            self.segments.load(index.segment_id(j) for j in p.ravel() if j >= 0)
+            out[part] = as_matches(part, ps.segments, d, p, index, self.segments)
         return out
 
     def query(
@@ -373,8 +427,8 @@ def _warped_frames(lib, m: Match, samples, rec, sensor_gyro, opts) -> np.ndarray
     q = m.query
     t = rec.t[samples]
     f0, f1 = float(m.start_frame), float(m.stop_frame)
-    if opts.warp == "dtw":
-        ground_gyro = lib._segments[m.segment_id]["gyro"]
+    ground_gyro = lib.segments[m.segment_id]["gyro"] if opts.warp == "dtw" else None
+    if ground_gyro is not None and len(ground_gyro) >= 2:  # grown libraries hold no segment gyro
         return R.warp_dtw(sensor_gyro[q.start : q.stop], ground_gyro, t, q.t0, q.t1, f0, f1)
     return R.warp_linear(t, q.t0, q.t1, f0, f1)
 
@@ -405,19 +459,19 @@ def _arm_part(lib, rec, gyro, part, ps, matches, trunk, opts, sat) -> R.PartResu
         g = R.weighted_ground(grounds, dists)
         g_ua, g_fa, g_hd, g_tr = g[:, 0], g[:, 1], g[:, 2], g[:, 3]
         if opts.method == "hybrid":
-            inits = np.stack([lib._segments[m.segment_id]["init_rotation"] for m in best])
+            inits = np.stack([lib.segments[m.segment_id]["init_rotation"] for m in best])
             if opts.init_frame == "trunk":
                 # the match's forearm relative to its own trunk, on the swimmer's trunk
-                trunks = np.stack([lib._segments[m.segment_id]["init_trunk"] for m in best])
+                trunks = np.stack([lib.segments[m.segment_id]["init_trunk"] for m in best])
                 inits = quat_mul(trunk[seg.start], quat_mul(quat_conj(trunks), inits))
             w = 1.0 / (np.asarray(dists) + 1e-6)
             from ..rotations import quat_mean
 
             q0 = quat_mean(inits, w / w.sum()) if len(best) > 1 else inits[0]
             g_track = sensor_gyro[a:b]
-            if opts.fill_saturated and sat is not None and sat[a:b].any():
+            info = lib.segments[best[0].segment_id]
+            if opts.fill_saturated and sat is not None and sat[a:b].any() and len(info["gyro"]) >= 2:
                 # fill in the sensor frame, axis by axis, then back to the bone frame
-                info = lib._segments[best[0].segment_id]
                 mount = rec.mount(BODY_PARTS[part][0])
                 raw = quat_apply(mount, g_track)
                 ground = quat_apply(mount, info["gyro"])
@@ -474,8 +528,8 @@ def _leg_part(lib, rec, gyro, part, ps, matches, trunk, opts) -> R.PartResult:
         if opts.method == "hybrid":
             starts = [
                 R.hinge_angle(
-                    lib._segments[m.segment_id]["init_trunk"][None],
-                    lib._segments[m.segment_id]["init_rotation"][None],
+                    lib.segments[m.segment_id]["init_trunk"][None],
+                    lib.segments[m.segment_id]["init_rotation"][None],
                 )[0]
                 for m in best
             ]
