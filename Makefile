@@ -30,12 +30,7 @@ format: $(BIN)/.installed-test
 	$(BIN)/ruff check --fix .
 
 bench: $(BIN)/.installed-test
-	$(BIN)/python benchmarks/bvh_read.py
-	$(BIN)/python benchmarks/segmentation.py
-	$(BIN)/python benchmarks/ingest.py
-	$(BIN)/python benchmarks/reconstruct.py
-	$(BIN)/python benchmarks/index_recall.py
-	$(BIN)/python benchmarks/style.py
+	$(BIN)/python -m benchmarks --all --readme
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache .hypothesis

@@ -1,6 +1,10 @@
-"""Ingest throughput: clips and frames per second for the whole ingest, on one process and
-with ``jobs=2``, and where the time goes (parse, align, simulate, segment, features,
-tables, write, index).
+"""Ingest throughput (frames/s) and peak memory on one process, on a pool of two, and on a
+two-worker Dask ``LocalCluster``; where the time goes (parse, align, simulate, segment,
+features, tables, write, index); and whether every executor built exactly the same
+library (clips, frames and segments tables compared, ingest ids and times aside).
+
+Each executor runs in a fresh process. The Dask cluster is started before the clock runs
+(its start-up is reported apart: a lab's cluster is already up).
 
 Run: ``python benchmarks/ingest.py [--clips N] [--seconds S]``. Prints a table, writes
 ``benchmarks/results/ingest.json``.
@@ -9,59 +13,125 @@ Run: ``python benchmarks/ingest.py [--clips N] [--seconds S]``. Prints a table, 
 from __future__ import annotations
 
 import argparse
-import json
-import platform
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-from mocapdb.ingest import ingest
-from mocapdb.synth import write_library
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-HERE = Path(__file__).resolve().parent
+from benchmarks._common import in_fresh_process, record, table
+
 STAGES = ("parse", "align", "simulate", "segment", "features", "tables", "write", "index")
+MODES = ("1 process", "2 processes", "dask 2 workers")
+
+
+def _worker_peak_mb() -> float:
+    from benchmarks._common import peak_rss_mb
+
+    return peak_rss_mb()
+
+
+def _worker_reset() -> None:
+    from benchmarks._common import reset_peak
+
+    reset_peak()
+
+
+def case(work: str, mode: str) -> dict:
+    """Ingest the clips of ``work/ground`` into ``work/<mode>`` with one executor."""
+    from mocapdb.ingest import ingest
+
+    files = sorted(str(p) for p in (Path(work) / "ground").glob("*.bvh"))
+    lib = Path(work) / mode.replace(" ", "_")
+    out: dict = {"mode": mode, "library": str(lib)}
+    if mode.startswith("dask"):
+        from distributed import Client, LocalCluster
+
+        t = time.perf_counter()
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
+        client = Client(cluster)
+        out["startup_s"] = round(time.perf_counter() - t, 2)
+        client.run(_worker_reset)
+        t = time.perf_counter()
+        report = ingest(lib, files, "lying", "S", executor="dask", scheduler=cluster.scheduler_address)
+        out["wall_s"] = time.perf_counter() - t
+        out["workers_peak_mb"] = round(max(client.run(_worker_peak_mb).values()), 1)
+        client.close()
+        cluster.close()
+    else:
+        jobs = int(mode.split()[0])
+        t = time.perf_counter()
+        report = ingest(lib, files, "lying", "S", jobs=jobs)
+        out["wall_s"] = time.perf_counter() - t
+    out["stage_s"] = {k: round(report.seconds.get(k, 0.0), 3) for k in STAGES}
+    out["frames"] = report.frames
+    return out
+
+
+def content(lib: str) -> dict:
+    """The library's tables, sorted, without the columns that name the ingest."""
+    from mocapdb.store import Store
+
+    keys = {"clips": ["clip_id"], "frames": ["clip_id", "frame"], "segments": ["segment_id"]}
+    store = Store.open(lib)
+    out = {}
+    for name, k in keys.items():
+        t = store.table(name).sort_by([(c, "ascending") for c in k])
+        out[name] = t.drop_columns([c for c in ("ingest_id", "ingested_at") if c in t.column_names])
+    return out
 
 
 def main() -> None:
+    from mocapdb.synth import write_library
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--clips", type=int, default=8, help="clips per run (default 8)")
     ap.add_argument("--seconds", type=float, default=30.0, help="seconds per clip (default 30)")
-    ap.add_argument("--out", type=Path, default=HERE / "results" / "ingest.json")
+    ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
-    tmp = Path(tempfile.mkdtemp())
+    work = Path(tempfile.mkdtemp())
     entries = write_library(
-        tmp / "ground", subjects=args.clips, conditions=("lying",), seconds=args.seconds, fps=120
+        work / "ground", subjects=args.clips, conditions=("lying",), seconds=args.seconds, fps=120
     )
-    files = [tmp / "ground" / e["bvh"] for e in entries]
     frames = sum(e["frames"] for e in entries)
     rows = []
-    for jobs in (1, 2):
-        t = time.perf_counter()
-        report = ingest(tmp / f"lib{jobs}", files, "lying", "S", jobs=jobs)
-        wall = time.perf_counter() - t
-        rows.append(
-            {
-                "jobs": jobs,
-                "clips": len(files),
-                "frames": frames,
-                "wall_s": wall,
-                "clips_per_s": len(files) / wall,
-                "frames_per_s": frames / wall,
-                "stage_s": {k: report.seconds.get(k, 0.0) for k in STAGES},
-            }
+    for mode in MODES:
+        r = in_fresh_process(case, str(work), mode)
+        r.update(
+            clips=len(entries), frames_per_s=frames / r["wall_s"], clips_per_s=len(entries) / r["wall_s"]
         )
-    print(f"{len(files)} clips × {args.seconds:g} s at 120 fps = {frames} frames")
-    print(f"{'jobs':>4}{'wall s':>9}{'clips/s':>9}{'frames/s':>10}   " + " ".join(f"{s:>8}" for s in STAGES))
+        r["memory_mb"] = r.get("workers_peak_mb") or r["children_peak_mb"] or r["peak_mb"]
+        rows.append(r)
+    reference = content(rows[0]["library"])
     for r in rows:
-        print(
-            f"{r['jobs']:>4}{r['wall_s']:>9.2f}{r['clips_per_s']:>9.2f}{r['frames_per_s']:>10.0f}   "
-            + " ".join(f"{r['stage_s'][s]:>8.2f}" for s in STAGES)
+        other = content(r["library"])
+        r["same_library"] = all(reference[n].equals(other[n]) for n in reference)
+        r["speedup"] = rows[0]["wall_s"] / r["wall_s"]
+    print(f"{len(entries)} clips × {args.seconds:g} s at 120 fps = {frames} frames")
+    cols = [
+        ("mode", "executor", "s"),
+        ("wall_s", "wall s", ".2f"),
+        ("frames_per_s", "frames/s", ".0f"),
+        ("speedup", "× 1 process", ".2f"),
+        ("peak_mb", "client peak MB", ".0f"),
+        ("memory_mb", "worker peak MB", ".0f"),
+        ("startup_s", "cluster start s", ".1f"),
+        ("same_library", "same tables", ""),
+    ]
+    print(table(rows, cols))
+    print("stage seconds (summed over files; with 2 workers the per-file stages overlap):")
+    print(
+        table(
+            [{"mode": r["mode"], **r["stage_s"]} for r in rows],
+            [("mode", "executor", "s")] + [(s, s, ".2f") for s in STAGES],
         )
-    print("(stage seconds are summed over files; with jobs=2 the per-file stages overlap)")
-    print(f"speed-up with 2 jobs: {rows[0]['wall_s'] / rows[1]['wall_s']:.2f}×")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"machine": platform.platform(), "rows": rows}, indent=2))
-    print(f"wrote {args.out}")
+    )
+    record(
+        "ingest",
+        {"clips": len(entries), "seconds_per_clip": args.seconds, "frames": frames, "rows": rows},
+        args.out,
+    )
 
 
 if __name__ == "__main__":

@@ -1,79 +1,118 @@
-"""Reconstruction speed: seconds to reconstruct 60 s of six sensors at 333 Hz (load,
-trunk, segment, match, reconstruct, resample, write), as a multiple of real time, per
-stage, on one core; and the same with the sequential options (fusion trunk filter, the
-paper's integrator) to show what their loops cost.
+"""Reconstruction speed and memory vs recording length, and what the sequential options
+cost.
 
-Run: ``python benchmarks/reconstruct.py [--seconds S]``. Prints a table, writes
-``benchmarks/results/reconstruct.json``.
+1. Length sweep: six WAA-006 sensors at 333 Hz, 10 s to 10 min of crawl, reconstructed
+   with the default options (load, trunk, segment, match, reconstruct, resample, write
+   BVH and Parquet), each length in a fresh process: seconds per second of recording
+   (should be constant: every stage is linear), multiple of real time, peak memory.
+2. Options at one length: the default (fusion trunk, exact integrator), the ``tilt``
+   trunk (no filter loop) and the paper's first-order integrator (a loop per sample).
+
+Run: ``python benchmarks/reconstruct.py [--lengths 10,30,60,180,600]``. Prints tables,
+writes ``benchmarks/results/reconstruct.json``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from mocapdb.imu import read_recording, write_recording
-from mocapdb.ingest import ingest
-from mocapdb.query import Library
-from mocapdb.simulate import simulate
-from mocapdb.synth import random_subject, synthesize, write_library
+from benchmarks._common import in_fresh_process, one_thread, record, table
 
-HERE = Path(__file__).resolve().parent
+one_thread()
+
+OPTIONS = {
+    "default (fusion trunk, exact)": {},
+    "tilt trunk, exact": {"trunk": "tilt"},
+    "fusion trunk, paper integrator": {"integrator": "paper"},
+}
+
+
+def case(work: str, recording: str, options: str) -> dict:
+    """Reconstruct one recording against the library in ``work/lib``, timed by stage."""
+    from mocapdb.imu import read_recording
+    from mocapdb.query import Library
+
+    lib = Library(Path(work) / "lib")
+    warm = read_recording(Path(work) / "warm.parquet")
+    lib.reconstruct(warm)  # indexes and the library's clips read once, as in a long session
+    t0 = time.perf_counter()
+    rec = read_recording(recording)
+    load = time.perf_counter() - t0
+    res = lib.reconstruct(rec, **OPTIONS[options])
+    t1 = time.perf_counter()
+    res.to_bvh(Path(work) / "out.bvh")
+    res.to_parquet(Path(work) / "out.parquet")
+    stages = {"load": load, **res.report["seconds"], "write": time.perf_counter() - t1}
+    seconds = float(rec.t[-1] - rec.t[0])
+    total = sum(stages.values())
+    return {
+        "seconds": round(seconds, 2),
+        "samples": rec.n_samples,
+        "options": options,
+        "stages_s": {k: round(v, 4) for k, v in stages.items()},
+        "total_s": total,
+        "s_per_s": total / seconds,
+        "x_real_time": seconds / total,
+    }
 
 
 def main() -> None:
+    from mocapdb.imu import write_recording
+    from mocapdb.ingest import ingest
+    from mocapdb.simulate import simulate
+    from mocapdb.synth import random_subject, synthesize, write_library
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=60.0)
-    ap.add_argument("--out", type=Path, default=HERE / "results" / "reconstruct.json")
+    ap.add_argument("--lengths", default="10,30,60,180,600", help="recording lengths, s (comma-separated)")
+    ap.add_argument("--options-at", type=float, default=60.0, help="length of the options comparison, s")
+    ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
-    tmp = Path(tempfile.mkdtemp())
-    entries = write_library(tmp / "ground", subjects=3, conditions=("lying", "standing"), seconds=20)
+    lengths = [float(x) for x in args.lengths.split(",")]
+    work = Path(tempfile.mkdtemp())
+    entries = write_library(work / "ground", subjects=3, conditions=("lying", "standing"), seconds=20)
     for e in entries:
-        ingest(tmp / "lib", [tmp / "ground" / e["bvh"]], e["condition"], e["subject"])
-    swim = synthesize(random_subject("crawl", seed=77), "underwater", seconds=args.seconds, seed=7)
-    rec_path = write_recording(simulate(swim.motion, "waa006", seed=1), tmp / "swim.parquet")
-    lib = Library(tmp / "lib")
-    lib.reconstruct(read_recording(rec_path))  # warm the caches (frames of matched clips, indexes)
-    rows = []
-    for label, kw in (
-        ("default (fusion trunk, exact)", {}),
-        ("tilt trunk, exact", {"trunk": "tilt"}),
-        ("fusion trunk, paper integrator", {"integrator": "paper"}),
-    ):
-        t0 = time.perf_counter()
-        rec = read_recording(rec_path)
-        load = time.perf_counter() - t0
-        res = lib.reconstruct(rec, **kw)
-        t1 = time.perf_counter()
-        res.to_bvh(tmp / "out.bvh")
-        res.to_parquet(tmp / "out.parquet")
-        write = time.perf_counter() - t1
-        stages = {"load": load, **res.report["seconds"], "write": write}
-        total = sum(stages.values())
-        rows.append(
-            {"options": label, "stages_s": stages, "total_s": total, "x_real_time": args.seconds / total}
-        )
-    names = list(rows[0]["stages_s"])
-    print(f"{args.seconds:g} s of six sensors at 333 Hz ({rec.n_samples} samples); output at 100 fps")
-    print(f"{'options':<32}" + "".join(f"{n:>12}" for n in names) + f"{'total s':>10}{'× real time':>13}")
-    for r in rows:
+        ingest(work / "lib", [work / "ground" / e["bvh"]], e["condition"], e["subject"])
+    files = {}
+    for s in sorted({*lengths, args.options_at, 5.0}):
+        swim = synthesize(random_subject("crawl", seed=77), "underwater", seconds=s, seed=7)
+        name = "warm" if s == 5.0 else f"swim_{s:g}"
+        files[s] = write_recording(simulate(swim.motion, "waa006", seed=1), work / f"{name}.parquet")
+    sweep = []
+    for s in lengths:
+        r = in_fresh_process(case, str(work), str(files[s]), "default (fusion trunk, exact)")
+        sweep.append(r)
         print(
-            f"{r['options']:<32}"
-            + "".join(f"{r['stages_s'][n]:>12.3f}" for n in names)
-            + f"{r['total_s']:>10.3f}{r['x_real_time']:>13.0f}"
+            f"  {s:>6g} s: {r['total_s']:.2f} s, {r['x_real_time']:.0f}× real time, "
+            f"peak {r['peak_mb']:.0f} MB"
         )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(
-        json.dumps({"machine": platform.platform(), "seconds": args.seconds, "rows": rows}, indent=2)
+    options = [in_fresh_process(case, str(work), str(files[args.options_at]), o) for o in OPTIONS]
+    spread = max(r["s_per_s"] for r in sweep) / min(r["s_per_s"] for r in sweep)
+    print("length sweep (default options):")
+    cols = [
+        ("seconds", "recording s", ".0f"),
+        ("samples", "samples", "d"),
+        ("total_s", "total s", ".3f"),
+        ("s_per_s", "ms per s", ".2f"),
+        ("x_real_time", "× real time", ".0f"),
+        ("peak_mb", "peak MB", ".0f"),
+    ]
+    print(table([{**r, "s_per_s": r["s_per_s"] * 1e3} for r in sweep], cols))
+    print(f"time per second of recording: max / min = {spread:.2f}")
+    names = list(options[0]["stages_s"])
+    print(f"options at {args.options_at:g} s (stage seconds):")
+    print(
+        table(
+            [{"options": r["options"], **r["stages_s"], "x": r["x_real_time"]} for r in options],
+            [("options", "options", "s"), *[(n, n, ".3f") for n in names], ("x", "× real time", ".0f")],
+        )
     )
-    print(f"wrote {args.out}")
+    record("reconstruct", {"sweep": sweep, "spread": spread, "options": options}, args.out)
 
 
 if __name__ == "__main__":

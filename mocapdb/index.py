@@ -118,7 +118,7 @@ def default_params(kind: str, n: int, d: int) -> dict:
     if kind == "ivfpq":
         # faiss wants >= 39 training points per list and 2**nbits per sub-quantiser
         nlist = int(max(1, min(_pow2(4 * math.sqrt(n)), 65536, n // 39)))
-        nbits = int(max(1, min(8, math.floor(math.log2(max(n, 2))))))
+        nbits = int(max(1, min(8, math.floor(math.log2(max(n / 39, 2))))))
         dsub = 4  # dimensions per sub-quantiser; the input is zero-padded to a multiple
         return {"nlist": nlist, "M": math.ceil(d / dsub), "nbits": nbits, "nprobe": 32, "k_factor": 16}
     raise ValueError(f"index kind must be one of {', '.join(KINDS)}, got {kind!r}")

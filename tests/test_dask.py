@@ -127,3 +127,26 @@ def test_executor_arguments_are_checked(tmp_path: Path, ground: list[Path]):
         ingest(tmp_path / "lib", ground[:1], "lying", "S", executor="spark")
     with pytest.raises(InputError, match="needs executor='dask'"):
         ingest(tmp_path / "lib", ground[:1], "lying", "S", scheduler="tcp://127.0.0.1:8786")
+
+
+def test_a_cluster_without_workers_is_refused_not_waited_for(tmp_path: Path, ground: list[Path], monkeypatch):
+    import mocapdb.ingest.dask as dask_exec
+
+    monkeypatch.setattr(dask_exec, "CONNECT_TIMEOUT", 2)
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=":0") as empty:
+        t = time.perf_counter()
+        with pytest.raises(InputError, match="has no workers"):
+            ingest(
+                tmp_path / "lib", ground[:1], "lying", "S", executor="dask", scheduler=empty.scheduler_address
+            )
+        assert time.perf_counter() - t < 30
+    assert not (tmp_path / "lib").exists()
+
+
+def test_workers_running_another_mocapdb_are_refused(tmp_path: Path, ground: list[Path], monkeypatch):
+    import mocapdb
+
+    monkeypatch.setattr(mocapdb, "__version__", "0.0.0-client")  # the workers keep the real one
+    with pytest.raises(InputError, match=r"runs mocapdb .*, this client 0\.0\.0-client"):
+        with LocalCluster(n_workers=1, processes=True, dashboard_address=":0") as c:
+            ingest(tmp_path / "lib", ground[:1], "lying", "S", executor="dask", scheduler=c.scheduler_address)

@@ -59,6 +59,7 @@ def run_dask(
         except (OSError, TimeoutError) as exc:
             raise InputError(f"cannot reach the Dask scheduler at {address} ({exc})") from None
         try:
+            _check_workers(client, address)
             with client.as_current():
                 return _gather(client, distributed, args, progress)
         finally:
@@ -66,6 +67,34 @@ def run_dask(
     finally:
         if cluster is not None:
             cluster.close()
+
+
+def _worker_version() -> str:
+    import mocapdb
+
+    return mocapdb.__version__
+
+
+def _check_workers(client, address: str) -> None:
+    """Refuse a cluster with no workers (the tasks would wait for ever) or whose workers
+    run another mocapdb (the library would mix two feature pipelines)."""
+    import mocapdb
+
+    try:
+        client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+    except TimeoutError:
+        raise InputError(f"the Dask scheduler at {address} has no workers") from None
+    try:
+        versions = client.run(_worker_version)
+    except ImportError:
+        raise InputError(f"the Dask workers at {address} cannot import mocapdb: install it there") from None
+    other = {w: v for w, v in versions.items() if v != mocapdb.__version__}
+    if other:
+        w, v = next(iter(other.items()))
+        raise InputError(
+            f"Dask worker {w} runs mocapdb {v}, this client {mocapdb.__version__}: "
+            "install the same version on every worker"
+        )
 
 
 def _gather(client, distributed, args: list[tuple], progress) -> list[dict]:

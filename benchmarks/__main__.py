@@ -1,0 +1,149 @@
+"""The benchmark suite: ``python -m benchmarks`` (or ``make bench``).
+
+Runs the scale benchmarks — search vs library size (``index_scale``), ingest per executor
+(``ingest``), reconstruction vs recording length (``reconstruct``) — each in its own
+process, printing its tables and writing ``benchmarks/results/<name>.json``; then prints a
+summary and writes it to ``benchmarks/results/summary.md``. ``--all`` adds the BVH reader,
+segmentation and style benchmarks; ``--quick`` stops at 10⁵ segments and 3 min of
+recording; ``--readme`` puts the summary into README.md between its benchmark markers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+README = HERE.parent / "README.md"
+START, END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
+SCALE = ("index_scale", "ingest", "reconstruct")
+OTHERS = ("bvh_read", "segmentation", "style")
+
+
+def _load(name: str) -> dict | None:
+    path = RESULTS / f"{name}.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _index_summary(data: dict) -> list[str]:
+    rows = [r for r in data["rows"] if r["setting"] == "default"]
+    sizes = sorted({r["segments"] for r in rows})
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    by = {(r["segments"], r["method"]): r for r in rows}
+    out = [
+        "Search, one query at a time on one thread (median ms / recall@1 against exact search / "
+        "peak MB of build and search), `l_arm` library grown by `mocapdb.large`, "
+        f"{data['data']['queries']} held-out underwater queries:",
+        "",
+        "| segments | " + " | ".join(methods) + " | HNSW vs sklearn brute |",
+        "|---:|" + "---|" * len(methods) + "---:|",
+    ]
+    for n in sizes:
+        cells = []
+        for m in methods:
+            r = by.get((n, m))
+            cells.append(
+                f"{r['median_ms']:.3g} ms / {r['recall@1']:.3f} / {r['peak_mb']:.0f} MB" if r else "-"
+            )
+        h, b = by.get((n, "faiss hnsw")), by.get((n, "sklearn brute"))
+        ratio = f"{b['median_ms'] / h['median_ms']:.0f}×" if h and b else "-"
+        out.append(f"| {n:,} | " + " | ".join(cells) + f" | {ratio} |")
+    return out
+
+
+def _ingest_summary(data: dict) -> list[str]:
+    out = [
+        f"Ingest of {data['clips']} clips × {data['seconds_per_clip']:g} s at 120 fps "
+        f"({data['frames']} frames):",
+        "",
+        "| executor | frames/s | × 1 process | peak MB (worker) | same tables as 1 process |",
+        "|---|---:|---:|---:|---|",
+    ]
+    for r in data["rows"]:
+        same = "yes" if r["same_library"] else "**no**"
+        out.append(
+            f"| {r['mode']} | {r['frames_per_s']:,.0f} | {r['speedup']:.2f} | {r['memory_mb']:.0f} | {same} |"
+        )
+    return out
+
+
+def _reconstruct_summary(data: dict) -> list[str]:
+    out = [
+        "Reconstruction of six sensors at 333 Hz (default options, library of 6 clips):",
+        "",
+        "| recording | total s | ms per s of recording | × real time | peak MB |",
+        "|---:|---:|---:|---:|---:|",
+    ]
+    for r in data["sweep"]:
+        out.append(
+            f"| {r['seconds']:.0f} s | {r['total_s']:.2f} | {r['s_per_s'] * 1e3:.2f} | "
+            f"{r['x_real_time']:.0f} | {r['peak_mb']:.0f} |"
+        )
+    out.append(f"\nTime per second of recording, longest / shortest spread: {data['spread']:.2f}×.")
+    return out
+
+
+def summary() -> str:
+    """Markdown tables of the latest results of the scale benchmarks."""
+    parts = []
+    for name, fn in (
+        ("index_scale", _index_summary),
+        ("ingest", _ingest_summary),
+        ("reconstruct", _reconstruct_summary),
+    ):
+        data = _load(name)
+        if data is not None:
+            parts.append("\n".join(fn(data)))
+    machine = next((d["machine"] for d in map(_load, SCALE) if d), "unknown")
+    return "\n\n".join(parts) + f"\n\n(one run, {machine}; JSON in `benchmarks/results/`)\n"
+
+
+def update_readme(text: str) -> None:
+    """Replace the README's text between the benchmark markers."""
+    readme = README.read_text()
+    if START not in readme or END not in readme:
+        raise SystemExit(f"{README}: no {START} … {END} markers to put the summary between")
+    head, rest = readme.split(START, 1)
+    _, tail = rest.split(END, 1)
+    README.write_text(f"{head}{START}\n{text}{END}{tail}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
+    ap.add_argument("--all", action="store_true", help="also the BVH, segmentation and style benchmarks")
+    ap.add_argument("--quick", action="store_true", help="up to 10⁵ segments and 3 min of recording")
+    ap.add_argument("--only", default=None, help="run just these (comma-separated names)")
+    ap.add_argument("--readme", action="store_true", help="write the summary into README.md")
+    ap.add_argument("--summary-only", action="store_true", help="summarise existing results, run nothing")
+    args = ap.parse_args()
+    names = list(SCALE) + (list(OTHERS) if args.all else [])
+    if args.only:
+        names = [n for n in args.only.split(",") if n]
+    extra = {
+        "index_scale": ["--sizes", "1000,10000,100000"] if args.quick else [],
+        "reconstruct": ["--lengths", "10,30,60,180"] if args.quick else [],
+    }
+    if not args.summary_only:
+        for name in names:
+            script = HERE / f"{name}.py"
+            if not script.is_file():
+                raise SystemExit(f"no benchmark {name!r}; have {', '.join(SCALE + OTHERS)}")
+            print(f"== {name}", flush=True)
+            t = time.perf_counter()
+            subprocess.run([sys.executable, str(script), *extra.get(name, [])], check=True)
+            print(f"== {name}: {time.perf_counter() - t:.0f} s\n", flush=True)
+    text = summary()
+    (RESULTS / "summary.md").write_text(text)
+    print(text)
+    if args.readme:
+        update_readme(text)
+        print(f"updated {README}")
+
+
+if __name__ == "__main__":
+    main()
