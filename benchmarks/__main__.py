@@ -84,7 +84,10 @@ def _reconstruct_summary(data: dict) -> list[str]:
             f"| {r['seconds']:.0f} s | {r['total_s']:.2f} | {r['s_per_s'] * 1e3:.2f} | "
             f"{r['x_real_time']:.0f} | {r['peak_mb']:.0f} |"
         )
-    out.append(f"\nTime per second of recording, longest / shortest spread: {data['spread']:.2f}×.")
+    out.append(
+        f"\nTime per second of recording varies {data['spread']:.2f}× from shortest to longest; "
+        f"fitted, time ∝ length^{data.get('exponent', float('nan')):.2f} (1 is linear)."
+    )
     return out
 
 

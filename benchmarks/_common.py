@@ -9,10 +9,11 @@ import platform
 import resource
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
+from multiprocessing import get_all_start_methods, get_context
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+_DEFAULT_START = get_all_start_methods()[0]  # the platform's default comes first
 RESULTS = HERE / "results"
 
 
@@ -50,6 +51,11 @@ def children_peak_mb() -> float:
 
 
 def _measured(fn: Callable[..., dict], args: tuple) -> dict:
+    import multiprocessing
+
+    # a spawned process would make every pool inside it spawn too (re-importing everything
+    # per worker); give the case the platform's own start method, as a user's process has
+    multiprocessing.set_start_method(_DEFAULT_START, force=True)
     base = rss_mb()
     reset_peak()
     out = fn(*args)

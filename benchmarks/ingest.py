@@ -3,8 +3,8 @@ two-worker Dask ``LocalCluster``; where the time goes (parse, align, simulate, s
 features, tables, write, index); and whether every executor built exactly the same
 library (clips, frames and segments tables compared, ingest ids and times aside).
 
-Each executor runs in a fresh process. The Dask cluster is started before the clock runs
-(its start-up is reported apart: a lab's cluster is already up).
+Each executor runs in a fresh process. The Dask cluster is started, and its workers import
+mocapdb, before the clock runs (start-up is reported apart: a lab's cluster is already up).
 
 Run: ``python benchmarks/ingest.py [--clips N] [--seconds S]``. Prints a table, writes
 ``benchmarks/results/ingest.json``.
@@ -32,6 +32,13 @@ def _worker_peak_mb() -> float:
     return peak_rss_mb()
 
 
+def _worker_warm() -> None:
+    import mocapdb.bvh
+    import mocapdb.ingest
+    import mocapdb.segment
+    import mocapdb.simulate  # noqa: F401
+
+
 def _worker_reset() -> None:
     from benchmarks._common import reset_peak
 
@@ -46,12 +53,15 @@ def case(work: str, mode: str) -> dict:
     lib = Path(work) / mode.replace(" ", "_")
     out: dict = {"mode": mode, "library": str(lib)}
     if mode.startswith("dask"):
-        from distributed import Client, LocalCluster
+        from distributed import Client
+
+        from mocapdb.ingest.dask import local_cluster
 
         t = time.perf_counter()
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
+        cluster = local_cluster(2)
         client = Client(cluster)
         out["startup_s"] = round(time.perf_counter() - t, 2)
+        client.run(_worker_warm)  # a lab's cluster is up and has imported mocapdb once
         client.run(_worker_reset)
         t = time.perf_counter()
         report = ingest(lib, files, "lying", "S", executor="dask", scheduler=cluster.scheduler_address)
@@ -66,19 +76,6 @@ def case(work: str, mode: str) -> dict:
         out["wall_s"] = time.perf_counter() - t
     out["stage_s"] = {k: round(report.seconds.get(k, 0.0), 3) for k in STAGES}
     out["frames"] = report.frames
-    return out
-
-
-def content(lib: str) -> dict:
-    """The library's tables, sorted, without the columns that name the ingest."""
-    from mocapdb.store import Store
-
-    keys = {"clips": ["clip_id"], "frames": ["clip_id", "frame"], "segments": ["segment_id"]}
-    store = Store.open(lib)
-    out = {}
-    for name, k in keys.items():
-        t = store.table(name).sort_by([(c, "ascending") for c in k])
-        out[name] = t.drop_columns([c for c in ("ingest_id", "ingested_at") if c in t.column_names])
     return out
 
 
@@ -103,9 +100,11 @@ def main() -> None:
         )
         r["memory_mb"] = r.get("workers_peak_mb") or r["children_peak_mb"] or r["peak_mb"]
         rows.append(r)
-    reference = content(rows[0]["library"])
+    from mocapdb.store import Store
+
+    reference = Store.open(rows[0]["library"]).content()
     for r in rows:
-        other = content(r["library"])
+        other = Store.open(r["library"]).content()
         r["same_library"] = all(reference[n].equals(other[n]) for n in reference)
         r["speedup"] = rows[0]["wall_s"] / r["wall_s"]
     print(f"{len(entries)} clips × {args.seconds:g} s at 120 fps = {frames} frames")

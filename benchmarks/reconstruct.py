@@ -93,6 +93,12 @@ def main() -> None:
         )
     options = [in_fresh_process(case, str(work), str(files[args.options_at]), o) for o in OPTIONS]
     spread = max(r["s_per_s"] for r in sweep) / min(r["s_per_s"] for r in sweep)
+    import numpy as np
+
+    length = np.array([r["seconds"] for r in sweep])
+    total = np.array([r["total_s"] for r in sweep])
+    # time ∝ length^p: p = 1 is linear growth
+    exponent = float(np.polyfit(np.log(length), np.log(total), 1)[0]) if len(sweep) > 1 else float("nan")
     print("length sweep (default options):")
     cols = [
         ("seconds", "recording s", ".0f"),
@@ -103,7 +109,7 @@ def main() -> None:
         ("peak_mb", "peak MB", ".0f"),
     ]
     print(table([{**r, "s_per_s": r["s_per_s"] * 1e3} for r in sweep], cols))
-    print(f"time per second of recording: max / min = {spread:.2f}")
+    print(f"time per second of recording: max / min = {spread:.2f}; time ∝ length^{exponent:.2f}")
     names = list(options[0]["stages_s"])
     print(f"options at {args.options_at:g} s (stage seconds):")
     print(
@@ -112,7 +118,9 @@ def main() -> None:
             [("options", "options", "s"), *[(n, n, ".3f") for n in names], ("x", "× real time", ".0f")],
         )
     )
-    record("reconstruct", {"sweep": sweep, "spread": spread, "options": options}, args.out)
+    record(
+        "reconstruct", {"sweep": sweep, "spread": spread, "exponent": exponent, "options": options}, args.out
+    )
 
 
 if __name__ == "__main__":

@@ -48,6 +48,8 @@ __all__ = ["TABLES", "LibraryError", "Store", "VersionRecord", "list_column"]
 TABLES: tuple[str, ...] = ("frames", "segments", "clips")  # written in this order
 _FORMAT = 1
 _PARTITIONS = {"clips": None, "frames": ["condition"], "segments": ["condition"]}
+#: The columns that identify a row of each table.
+CONTENT_KEYS = {"clips": ["clip_id"], "frames": ["clip_id", "frame"], "segments": ["segment_id"]}
 
 
 class LibraryError(InputError):
@@ -290,6 +292,18 @@ class Store:
         rec = self.resolve(version)
         dt = DeltaTable(self.path / name, version=rec.tables[name])
         return dt.to_pyarrow_dataset().to_table(columns=columns)
+
+    def content(self, version: int | str | None = None) -> dict[str, pa.Table]:
+        """What a library version holds, comparable across libraries: each table sorted by
+        its key, without the columns that only say which ingest wrote a row and when
+        (``ingest_id``, ``ingested_at``). Two libraries built from the same files hold
+        equal content whatever executor built them."""
+        out = {}
+        for name in TABLES:
+            t = self.table(name, version)
+            t = t.sort_by([(k, "ascending") for k in CONTENT_KEYS[name]])
+            out[name] = t.drop_columns([c for c in ("ingest_id", "ingested_at") if c in t.column_names])
+        return out
 
     # ------------------------------------------------------------------------ writes
     @contextmanager

@@ -12,12 +12,9 @@ from distributed import LocalCluster
 from mocapdb.cli import main
 from mocapdb.errors import InputError
 from mocapdb.ingest import ingest
-from mocapdb.store import Store
+from mocapdb.ingest.dask import local_cluster
+from mocapdb.store import TABLES, Store
 from mocapdb.synth import write_library
-
-#: Columns that differ between any two ingests (when and which ingest), not content.
-VOLATILE = ("ingest_id", "ingested_at")
-SORT = {"clips": ["clip_id"], "frames": ["clip_id", "frame"], "segments": ["segment_id"]}
 
 
 @pytest.fixture(scope="module")
@@ -29,17 +26,12 @@ def ground(tmp_path_factory) -> list[Path]:
 
 @pytest.fixture(scope="module")
 def cluster():
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as c:
+    with local_cluster(2) as c:
         yield c
 
 
 def content(lib: Path) -> dict:
-    store = Store.open(lib)
-    out = {}
-    for name, keys in SORT.items():
-        t = store.table(name).sort_by([(k, "ascending") for k in keys])
-        out[name] = t.drop_columns([c for c in VOLATILE if c in t.column_names])
-    return out
+    return Store.open(lib).content()
 
 
 def test_dask_ingest_gives_exactly_the_local_library(tmp_path: Path, ground: list[Path], cluster):
@@ -49,7 +41,7 @@ def test_dask_ingest_gives_exactly_the_local_library(tmp_path: Path, ground: lis
     )
     assert remote.rejected == [] and len(remote.added) == 3 and remote.segments == local.segments
     a, b = content(tmp_path / "local"), content(tmp_path / "dask")
-    for name in SORT:
+    for name in TABLES:
         assert a[name].num_rows > 0
         assert a[name].schema.equals(b[name].schema), name
         assert a[name].equals(b[name]), name
@@ -88,7 +80,7 @@ def test_cli_dask_with_its_own_local_cluster(tmp_path: Path, ground: list[Path])
     assert main([*args, "--executor", "dask", "--jobs", "2"]) == 0
     ingest(tmp_path / "local", ground, "lying", "S")
     a, b = content(lib), content(tmp_path / "local")
-    assert all(a[n].equals(b[n]) for n in SORT)
+    assert all(a[n].equals(b[n]) for n in TABLES)
 
 
 def test_unreachable_scheduler_is_a_clear_error_not_a_hang(tmp_path: Path, ground: list[Path], monkeypatch):
@@ -150,3 +142,17 @@ def test_workers_running_another_mocapdb_are_refused(tmp_path: Path, ground: lis
     with pytest.raises(InputError, match=r"runs mocapdb .*, this client 0\.0\.0-client"):
         with LocalCluster(n_workers=1, processes=True, dashboard_address=":0") as c:
             ingest(tmp_path / "lib", ground[:1], "lying", "S", executor="dask", scheduler=c.scheduler_address)
+
+
+def test_our_workers_keep_one_thread_but_not_dasks_malloc_trim(cluster):
+    from distributed import Client
+
+    with Client(cluster.scheduler_address) as c:
+        env = c.run(
+            lambda: {
+                k: __import__("os").environ.get(k) for k in ("OMP_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_")
+            }
+        )
+    assert len(env) == 2 and all(
+        e == {"OMP_NUM_THREADS": "1", "MALLOC_TRIM_THRESHOLD_": None} for e in env.values()
+    )

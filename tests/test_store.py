@@ -248,9 +248,16 @@ def test_parallel_ingest_gives_the_same_library(tmp_path: Path, ground: Path):
     fs = [ground / f"S0{k}_crawl_lying.bvh" for k in (1, 2, 3)]
     ingest(tmp_path / "a", fs, "lying", "S")
     ingest(tmp_path / "b", fs, "lying", "S", jobs=2)
-    a = Store.open(tmp_path / "a").table("segments").sort_by("segment_id")
-    b = Store.open(tmp_path / "b").table("segments").sort_by("segment_id")
-    assert a.equals(b)
+    a, b = Store.open(tmp_path / "a").content(), Store.open(tmp_path / "b").content()
+    assert set(a) == {"clips", "frames", "segments"}
+    for name, t in a.items():
+        assert t.num_rows > 0 and t.equals(b[name]), name
+    assert "ingest_id" not in a["clips"].column_names  # which ingest wrote a row is not content
+    raw = Store.open(tmp_path / "a").table("clips")
+    assert (
+        raw.column("ingest_id").to_pylist()
+        != Store.open(tmp_path / "b").table("clips").column("ingest_id").to_pylist()
+    )
 
 
 def test_real_cmu_files_ingest(tmp_path: Path):

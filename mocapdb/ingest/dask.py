@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ..errors import InputError
 
-__all__ = ["run_dask"]
+__all__ = ["WORKER_ENVIRON", "local_cluster", "run_dask"]
 
 #: Seconds to wait for a scheduler before giving up with a clear error.
 CONNECT_TIMEOUT = 10
@@ -30,6 +30,30 @@ def _distributed():
     return distributed
 
 
+#: Environment of our workers: one thread per numerical library, as Dask sets, but not
+#: Dask's ``MALLOC_TRIM_THRESHOLD_=65536``, which fixes glibc's mmap threshold and made
+#: the per-file work 1.6× slower in our measurement (many medium-size numpy temporaries).
+WORKER_ENVIRON = {"OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1}
+
+
+def local_cluster(workers: int, **kwargs):
+    """A ``LocalCluster`` of ``workers`` single-threaded worker processes set up for
+    ingest (:data:`WORKER_ENVIRON`), quiet, its dashboard on any free port."""
+    import dask
+
+    distributed = _distributed()
+    options = {
+        "n_workers": workers,
+        "threads_per_worker": 1,
+        "processes": True,
+        "dashboard_address": ":0",  # any free port: never clash with a running cluster
+        "silence_logs": logging.ERROR,
+        **kwargs,
+    }
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": WORKER_ENVIRON}):
+        return distributed.LocalCluster(**options)
+
+
 def run_dask(
     args: list[tuple],
     scheduler: str | None,
@@ -43,13 +67,7 @@ def run_dask(
     distributed = _distributed()
     cluster = None
     if scheduler is None:
-        cluster = distributed.LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",  # any free port: never clash with a running cluster
-            silence_logs=logging.ERROR,
-        )
+        cluster = local_cluster(workers)
         address = cluster.scheduler_address
     else:
         address = scheduler

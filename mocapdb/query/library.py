@@ -205,6 +205,8 @@ class SegmentRows(Mapping):
         "gyro_rate",
     )
     HEAVY = ("gyro", "init_rotation", "init_trunk", "features")
+    #: Up to this many segments, the first read takes every row (one read beats many).
+    EAGER = 20_000
 
     def __init__(self, store: Store, version: int, dim: int):
         from deltalake import DeltaTable
@@ -243,7 +245,10 @@ class SegmentRows(Mapping):
         return [self._rows[s] for s in self._positions]
 
     def load(self, ids) -> None:
-        """Read the rows of ``ids`` not yet read, in one pass."""
+        """Read the rows of ``ids`` not yet read, in one pass (a library of at most
+        :attr:`EAGER` segments is read whole the first time)."""
+        if not self._rows and len(self._positions) <= self.EAGER:
+            ids = self._positions
         todo = sorted({self._positions[s] for s in ids if s not in self._rows})
         if not todo:
             return
