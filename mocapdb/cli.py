@@ -362,7 +362,7 @@ def _policy(args: argparse.Namespace) -> dict:
 def _cmd_query(args: argparse.Namespace) -> int:
     from .query import Library
 
-    lib = Library(args.library, version=_version_arg(args.version))
+    lib = Library(args.library, version=_version_arg(args.version), mmap=args.mmap)
     rec = _read_rec(args)
     matches = lib.query(rec, part=args.part, k=args.k, policy=_policy(args))
     out = {
@@ -388,7 +388,7 @@ def _cmd_query(args: argparse.Namespace) -> int:
 def _cmd_reconstruct(args: argparse.Namespace) -> int:
     from .query import Library, ReconstructOptions
 
-    lib = Library(args.library, version=_version_arg(args.version))
+    lib = Library(args.library, version=_version_arg(args.version), mmap=args.mmap)
     rec = _read_rec(args)
     opts = ReconstructOptions(
         method=args.method,
@@ -435,6 +435,9 @@ def _add_recording_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--format", default="contract", help="contract (default) or brunner2019")
     p.add_argument("--wrist", default="left", help="wrist of a one-watch format: left (default) or right")
     p.add_argument("--version", default=None, help="library version number or tag (default latest)")
+    p.add_argument(
+        "--mmap", action="store_true", help="memory-map the indexes (large libraries: opens at once, shared)"
+    )
     p.add_argument(
         "--policy",
         default="",

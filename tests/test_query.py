@@ -229,6 +229,11 @@ def test_cli_query_and_reconstruct(library: Path, swim, tmp_path: Path, capsys):
     assert len(rows) > 5 and all(len(r) == 5 for r in rows)
     assert rows[0][0]["condition"] == "standing" and rows[0][0]["rank"] == 0
     assert rows[0][0]["distance"] <= rows[0][1]["distance"]
+    # memory-mapped indexes answer exactly the same
+    assert (
+        main(["query", str(library), str(rec_path), "--part", "l_arm", "--k", "5", "--json", "--mmap"]) == 0
+    )
+    assert json.loads(capsys.readouterr().out)["parts"]["l_arm"] == rows
     args = ["reconstruct", str(library), str(rec_path), "--out", str(tmp_path / "r.bvh")]
     args += ["--parquet", str(tmp_path / "r.parquet"), "--report", str(tmp_path / "r.json")]
     assert main(args) == 0
