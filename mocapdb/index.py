@@ -3,10 +3,12 @@
 An index is built for one library version and feature spec from that version's
 segments of one part (``l_arm``, ``r_arm``, ``l_leg``, ``r_leg``) and condition, on features
 standardised and weighted by a :class:`~mocapdb.features.FeatureScaler` fitted on the same
-segments. Files live in ``LIB/indexes/``, named ``v<version>_<spec hash>_<part>_<condition>``:
-``.faiss`` (the index), ``.ids.npy`` (segment ids in index order, bytes) and ``.json`` (the
-scaler); all are listed in ``LIB/indexes/manifest.json`` with the index kind, its
-parameters and its recall against exact search measured when it was built.
+segments. Files live in ``LIB/indexes/``, named
+``<spec hash>_<part>_<condition>_<digest of the segment ids>_<kind>`` (so versions with the
+same segments share an index): ``.faiss`` (the index), ``.ids.npy`` (segment ids in index
+order, bytes) and ``.json`` (the scaler). ``LIB/indexes/manifest.json`` lists every index
+with its kind, parameters and recall against exact search measured when it was built, and
+which indexes each library version uses.
 :func:`ensure_indexes` builds what is missing or stale.
 
 Kinds (:func:`choose_kind` picks one by size unless asked):
@@ -22,6 +24,7 @@ open at once and only the pages a search touches are read.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -226,16 +229,39 @@ def _manifest_path(store: Store) -> Path:
 
 def _read_manifest(store: Store) -> dict:
     path = _manifest_path(store)
+    empty: dict = {"entries": [], "versions": {}}
     if not path.is_file():
-        return {"entries": []}
+        return empty
     try:
-        return json.loads(path.read_text())
+        data = json.loads(path.read_text())
     except json.JSONDecodeError:
-        return {"entries": []}
+        return empty
+    # entries of the layout before indexes were shared between versions are rebuilt
+    data["entries"] = [e for e in data.get("entries", []) if "digest" in e]
+    data.setdefault("versions", {})
+    return data
 
 
-def _name(version: int, spec: FeatureSpec, part: str, condition: str) -> str:
-    return f"v{version}_{spec.hash}_{part}_{condition}"
+def _name(spec: FeatureSpec, part: str, condition: str, digest: str, kind: str) -> str:
+    return f"{spec.hash}_{part}_{condition}_{digest}_{kind}"
+
+
+def _digest(ids: np.ndarray) -> str:
+    """12 hex digits naming a set of segment ids (given sorted)."""
+    h = hashlib.sha256()
+    for block in range(0, len(ids), 65_536):
+        h.update("\n".join(ids[block : block + 65_536].tolist()).encode())
+        h.update(b"\n")
+    return h.hexdigest()[:12]
+
+
+def _usable(entry: dict | None, folder: Path, kind: str, params: dict | None) -> bool:
+    return (
+        entry is not None
+        and all((folder / entry.get(f, "")).is_file() for f in ("file", "meta", "ids"))
+        and (kind == "auto" or entry["kind"] == kind)
+        and all(entry["params"].get(k) == v for k, v in (params or {}).items())
+    )
 
 
 def ensure_indexes(
@@ -243,7 +269,12 @@ def ensure_indexes(
 ) -> list[dict]:
     """Build every missing or stale index of a library version; return its manifest
     entries (one per part and condition that has segments). ``kind`` other than ``auto``
-    (and any ``params``) rebuilds indexes that differ."""
+    (and any ``params``) rebuilds indexes that differ.
+
+    An index is named by its feature spec, part, condition, kind and a digest of its
+    segment ids, so versions whose segments of a part and condition are the same share one
+    index: an ingest of lying clips does not rebuild the standing indexes.
+    """
     faiss = _faiss()
     from .store import list_column
 
@@ -251,65 +282,83 @@ def ensure_indexes(
         raise ValueError(f"index kind must be one of {', '.join(KINDS)}, got {kind!r}")
     rec = store.resolve(version)
     spec = store.spec
-    segs = store.table("segments", rec.version, columns=["segment_id", "part", "condition"])
+    folder = store.path / "indexes"
     manifest = _read_manifest(store)
     entries = {e["name"]: e for e in manifest["entries"]}
-    wanted = []
+    known = [entries.get(n) for n in manifest["versions"].get(str(rec.version), [None])]
+    if known and all(_usable(e, folder, kind, params) for e in known):
+        return known  # type: ignore[return-value]
+    segs = store.table("segments", rec.version, columns=["segment_id", "part", "condition"])
     parts = np.asarray(segs.column("part").to_pylist(), dtype=object)
     conds = np.asarray(segs.column("condition").to_pylist(), dtype=object)
     ids = np.asarray(segs.column("segment_id").to_pylist(), dtype=object)
     feats = None  # read only if something must be built
-    folder = store.path / "indexes"
-    changed = False
+    wanted, built = [], []
     for part in PARTS:
         for cond in sorted(set(conds[parts == part].tolist())):
-            name = _name(rec.version, spec, part, cond)
-            rows = (parts == part) & (conds == cond)
-            entry = entries.get(name)
-            fresh = (
-                entry is not None
-                and all((folder / entry.get(f, "")).is_file() for f in ("file", "meta", "ids"))
-                and entry["n"] == int(rows.sum())
-                and (kind == "auto" or entry["kind"] == kind)
-                and all(entry["params"].get(k) == v for k, v in (params or {}).items())
-            )
-            if not fresh:
-                if feats is None:
-                    table = store.table("segments", rec.version, columns=["features"])
-                    feats = list_column(table, "features", spec.dim)
-                folder.mkdir(parents=True, exist_ok=True)
-                where = np.flatnonzero(rows)
-                order = np.argsort(ids[where], kind="stable")  # a stable order: by segment id
-                x = feats[where[order]]
-                scaler = FeatureScaler.fit(x, spec)
-                z = scaler.transform(x)
-                index, used, full = build_index(z, kind, **(params or {}))
-                recall = {"recall@1": 1.0, "recall@5": 1.0} if used == "flat" else estimate_recall(index, z)
-                atomic_write(folder / f"{name}.faiss", lambda tmp, ix=index: faiss.write_index(ix, tmp))
-                seg_ids = ids[where[order]].astype("S")
-                atomic_write(folder / f"{name}.ids.npy", lambda tmp, a=seg_ids: _save_npy(tmp, a))
-                atomic_write_text(folder / f"{name}.json", json.dumps({"scaler": scaler.to_json()}))
-                entry = {
-                    "name": name,
-                    "file": f"{name}.faiss",
-                    "ids": f"{name}.ids.npy",
-                    "meta": f"{name}.json",
-                    "part": part,
-                    "condition": cond,
-                    "version": rec.version,
-                    "spec_hash": spec.hash,
-                    "n": int(rows.sum()),
-                    "kind": used,
-                    "params": full,
-                    "recall": recall,
-                }
-                entries[name] = entry
-                changed = True
+            where = np.flatnonzero((parts == part) & (conds == cond))
+            where = where[np.argsort(ids[where], kind="stable")]  # a stable order: by segment id
+            digest = _digest(ids[where])
+            same = [
+                e
+                for e in entries.values()
+                if (e["spec_hash"], e["part"], e["condition"], e["digest"]) == (spec.hash, part, cond, digest)
+                and _usable(e, folder, kind, params)
+            ]
+            if same:
+                wanted.append(same[0])
+                continue
+            if feats is None:
+                feats = list_column(
+                    store.table("segments", rec.version, columns=["features"]), "features", spec.dim
+                )
+            folder.mkdir(parents=True, exist_ok=True)
+            x = feats[where]
+            scaler = FeatureScaler.fit(x, spec)
+            z = scaler.transform(x)
+            index, used, full = build_index(z, kind, **(params or {}))
+            recall = {"recall@1": 1.0, "recall@5": 1.0} if used == "flat" else estimate_recall(index, z)
+            name = _name(spec, part, cond, digest, used)
+            atomic_write(folder / f"{name}.faiss", lambda tmp, ix=index: faiss.write_index(ix, tmp))
+            seg_ids = ids[where].astype("S")
+            atomic_write(folder / f"{name}.ids.npy", lambda tmp, a=seg_ids: _save_npy(tmp, a))
+            atomic_write_text(folder / f"{name}.json", json.dumps({"scaler": scaler.to_json()}))
+            entry = {
+                "name": name,
+                "file": f"{name}.faiss",
+                "ids": f"{name}.ids.npy",
+                "meta": f"{name}.json",
+                "part": part,
+                "condition": cond,
+                "digest": digest,
+                "spec_hash": spec.hash,
+                "n": len(where),
+                "kind": used,
+                "params": full,
+                "recall": recall,
+            }
+            entries[name] = entry
+            built.append(entry)
             wanted.append(entry)
-    if changed:
-        listing = {"entries": sorted(entries.values(), key=lambda e: e["name"])}
-        atomic_write_text(_manifest_path(store), json.dumps(listing, indent=1))
+    _update_manifest(store, built, rec.version, [e["name"] for e in wanted])
     return wanted
+
+
+def _update_manifest(store: Store, built: list[dict], version: int, names: list[str]) -> None:
+    """Add ``built`` entries and the index names of ``version`` to the manifest, re-read
+    under the library's writer lock so concurrent builders do not drop each other's."""
+    with store.lock():
+        manifest = _read_manifest(store)
+        entries = {e["name"]: e for e in manifest["entries"]}
+        entries.update({e["name"]: e for e in built})
+        if not built and manifest["versions"].get(str(version)) == names:
+            return
+        manifest["versions"][str(version)] = names
+        listing = {
+            "entries": sorted(entries.values(), key=lambda e: e["name"]),
+            "versions": dict(sorted(manifest["versions"].items(), key=lambda kv: int(kv[0]))),
+        }
+        atomic_write_text(_manifest_path(store), json.dumps(listing, indent=1))
 
 
 def _save_npy(tmp: str, array: np.ndarray) -> None:
@@ -352,14 +401,17 @@ def verify_indexes(store: Store) -> list[str]:
     problems = []
     folder = store.path / "indexes"
     versions = {r.version for r in store.versions()}
-    for e in _read_manifest(store)["entries"]:
+    manifest = _read_manifest(store)
+    names = {e["name"] for e in manifest["entries"]}
+    for v, listed in manifest["versions"].items():
+        if int(v) not in versions:
+            problems.append(f"indexes listed for version {v}, which the library does not have")
+        for n in listed:
+            if n not in names:
+                problems.append(f"version {v} lists index {n}, which the manifest does not hold")
+    for e in manifest["entries"]:
         if not all((folder / e.get(f, "")).is_file() for f in ("file", "meta", "ids")):
             problems.append(f"index {e['name']}: file missing")
-            continue
-        if e["version"] not in versions:
-            problems.append(
-                f"index {e['name']}: built for version {e['version']}, which the library does not have"
-            )
             continue
         try:
             n = read_index(folder / e["file"], mmap=True).ntotal

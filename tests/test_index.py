@@ -106,8 +106,9 @@ def test_manifest_records_kind_params_and_recall(library: Path):
     assert {e["kind"] for e in hnsw} == {"hnsw"}
     assert all(e["params"]["efSearch"] == 128 and e["params"]["M"] == 32 for e in hnsw)
     assert all(0.5 <= e["recall"]["recall@1"] <= 1.0 for e in hnsw)
-    listed = json.loads((library / "indexes" / "manifest.json").read_text())["entries"]
-    assert {e["kind"] for e in listed if e["version"] == store.latest().version} == {"hnsw"}
+    manifest = json.loads((library / "indexes" / "manifest.json").read_text())
+    current = set(manifest["versions"][str(store.latest().version)])
+    assert {e["kind"] for e in manifest["entries"] if e["name"] in current} == {"hnsw"}
     # auto accepts what is there; a named kind that differs rebuilds
     assert [e["name"] for e in ensure_indexes(store)] == [e["name"] for e in hnsw]
     assert {e["kind"] for e in ensure_indexes(store)} == {"hnsw"}
@@ -153,3 +154,28 @@ def test_cli_index_lists_kind_and_recall(library: Path, tmp_path: Path, capsys):
     assert "--param items look like efSearch=128, got 'efSearch'" in capsys.readouterr().err
     assert main(["index", str(lib), "--kind", "ivfpq", "--param", "nlist=100000"]) == 2
     assert "cannot build the indexes" in capsys.readouterr().err
+
+
+def test_an_ingest_rebuilds_only_the_indexes_whose_segments_changed(tmp_path: Path):
+    g = tmp_path / "g"
+    entries = write_library(g, subjects=2, conditions=("lying", "standing"), seconds=12, fps=60, seed=8)
+    by = {(e["subject"], e["condition"]): g / e["bvh"] for e in entries}
+    lib = tmp_path / "lib"
+    ingest(lib, [by[("S01", "standing")]], "standing", "S01")
+    ingest(lib, [by[("S01", "lying")]], "lying", "S01")
+    store = Store.open(lib)
+    v2 = {(e["part"], e["condition"]): e["name"] for e in ensure_indexes(store, 2)}
+    standing_file = lib / "indexes" / f"{v2[('l_arm', 'standing')]}.faiss"
+    stamp = standing_file.stat().st_mtime_ns
+    ingest(lib, [by[("S02", "lying")]], "lying", "S02")
+    v3 = {(e["part"], e["condition"]): e["name"] for e in ensure_indexes(store, 3)}
+    for part in ("l_arm", "r_arm", "l_leg", "r_leg"):
+        assert v3[(part, "standing")] == v2[(part, "standing")]  # shared, not rebuilt
+        assert v3[(part, "lying")] != v2[(part, "lying")]  # new lying segments: a new index
+    assert standing_file.stat().st_mtime_ns == stamp
+    # each version still answers with its own index
+    assert (
+        load_index(store, "l_arm", "lying", 2).ids.shape[0]
+        < load_index(store, "l_arm", "lying", 3).ids.shape[0]
+    )
+    assert store.verify() == []
