@@ -88,6 +88,15 @@ def _reconstruct_summary(data: dict) -> list[str]:
         f"\nTime per second of recording varies {data['spread']:.2f}× from shortest to longest; "
         f"fitted, time ∝ length^{data.get('exponent', float('nan')):.2f} (1 is linear)."
     )
+    g = data.get("grown")
+    if g:
+        out.append(
+            f"Against a library of {g['segments']:,} segments (arms grown by `mocapdb.large`, "
+            f"{'/'.join(g['kinds'])} indexes memory-mapped), {g['seconds']:.0f} s of recording: first "
+            f"reconstruction {g['first_s']:.2f} s (opens the indexes), then {g['again_s']:.2f} s = "
+            f"{g['x_real_time']:.0f}× real time; {g['rows_read']:,} segment rows read; "
+            f"peak {g['peak_mb']:.0f} MB."
+        )
     return out
 
 

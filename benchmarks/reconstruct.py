@@ -7,6 +7,8 @@ cost.
    (should be constant: every stage is linear), multiple of real time, peak memory.
 2. Options at one length: the default (fusion trunk, exact integrator), the ``tilt``
    trunk (no filter loop) and the paper's first-order integrator (a loop per sample).
+3. The same recording against the library grown to a million arm segments
+   (:mod:`mocapdb.large`), indexes memory-mapped: the first call and a second one.
 
 Run: ``python benchmarks/reconstruct.py [--lengths 10,30,60,180,600]``. Prints tables,
 writes ``benchmarks/results/reconstruct.json``.
@@ -62,6 +64,33 @@ def case(work: str, recording: str, options: str) -> dict:
     }
 
 
+def case_grown(library: str, recording: str) -> dict:
+    """Reconstruct one recording against a grown library, memory-mapped: the first call
+    (opens the indexes, reads the segment ids) and a second one."""
+    from mocapdb.imu import read_recording
+    from mocapdb.query import Library
+
+    rec = read_recording(recording)
+    t = time.perf_counter()
+    lib = Library(library, mmap=True)
+    first = lib.reconstruct(rec)
+    cold = time.perf_counter() - t
+    t = time.perf_counter()
+    lib.reconstruct(rec)
+    warm = time.perf_counter() - t
+    seconds = float(rec.t[-1] - rec.t[0])
+    return {
+        "seconds": round(seconds, 2),
+        "segments": len(lib.segments),
+        "rows_read": len(lib.segments._rows),
+        "first_s": cold,
+        "again_s": warm,
+        "x_real_time": seconds / warm,
+        "kinds": sorted({i.kind for i in lib._indexes.values()}),
+        "matches_grown": sum(s.startswith("grown-") for s in first.segment_ids["l_arm"]),
+    }
+
+
 def main() -> None:
     from mocapdb.imu import write_recording
     from mocapdb.ingest import ingest
@@ -71,6 +100,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lengths", default="10,30,60,180,600", help="recording lengths, s (comma-separated)")
     ap.add_argument("--options-at", type=float, default=60.0, help="length of the options comparison, s")
+    ap.add_argument(
+        "--grown",
+        type=int,
+        default=1_000_000,
+        help="also reconstruct against the library grown by this many arm segments (0: skip)",
+    )
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     lengths = [float(x) for x in args.lengths.split(",")]
@@ -118,9 +153,27 @@ def main() -> None:
             [("options", "options", "s"), *[(n, n, ".3f") for n in names], ("x", "× real time", ".0f")],
         )
     )
-    record(
-        "reconstruct", {"sweep": sweep, "spread": spread, "exponent": exponent, "options": options}, args.out
-    )
+    grown = None
+    if args.grown:
+        import shutil
+
+        from mocapdb.large import grow_library
+
+        shutil.copytree(work / "lib", work / "grown")
+        t = time.perf_counter()
+        grow_library(work / "grown", args.grown, parts=("l_arm", "r_arm"), conditions=("standing",))
+        build = time.perf_counter() - t
+        grown = in_fresh_process(case_grown, str(work / "grown"), str(files[args.options_at]))
+        grown["grow_and_index_s"] = build
+        print(
+            f"against a library grown by {args.grown} arm segments ({grown['segments']} in all, "
+            f"indexes {', '.join(grown['kinds'])}, memory-mapped): first reconstruction "
+            f"{grown['first_s']:.2f} s, again {grown['again_s']:.2f} s "
+            f"({grown['x_real_time']:.0f}× real time), {grown['rows_read']} segment rows read, "
+            f"peak {grown['peak_mb']:.0f} MB; {grown['matches_grown']} l_arm matches are grown segments"
+        )
+    data = {"sweep": sweep, "spread": spread, "exponent": exponent, "options": options, "grown": grown}
+    record("reconstruct", data, args.out)
 
 
 if __name__ == "__main__":

@@ -5,10 +5,11 @@ segments of one part (``l_arm``, ``r_arm``, ``l_leg``, ``r_leg``) and condition,
 standardised and weighted by a :class:`~mocapdb.features.FeatureScaler` fitted on the same
 segments. Files live in ``LIB/indexes/``, named
 ``<spec hash>_<part>_<condition>_<digest of the segment ids>_<kind>`` (so versions with the
-same segments share an index): ``.faiss`` (the index), ``.ids.npy`` (segment ids in index
-order, bytes) and ``.json`` (the scaler). ``LIB/indexes/manifest.json`` lists every index
-with its kind, parameters and recall against exact search measured when it was built, and
-which indexes each library version uses.
+same segments share an index): ``.faiss`` (the index), ``.rows.arrow`` (its segments'
+:data:`ROW_COLUMNS` in index order, Arrow IPC, memory-mappable) and ``.json`` (the
+scaler). ``LIB/indexes/manifest.json`` lists every index with its kind, parameters and
+recall against exact search measured when it was built, and which indexes each library
+version uses.
 :func:`ensure_indexes` builds what is missing or stale.
 
 Kinds (:func:`choose_kind` picks one by size unless asked):
@@ -33,6 +34,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+import pyarrow as pa
 from numpy.typing import NDArray
 
 from ._atomic import atomic_write, atomic_write_text
@@ -45,6 +47,7 @@ __all__ = [
     "FLAT_MAX",
     "HNSW_MAX",
     "KINDS",
+    "ROW_COLUMNS",
     "PartIndex",
     "build_index",
     "choose_kind",
@@ -52,6 +55,7 @@ __all__ = [
     "estimate_recall",
     "load_index",
     "read_index",
+    "read_rows",
     "recall_at_k",
     "verify_indexes",
 ]
@@ -68,30 +72,57 @@ PARTS: tuple[str, ...] = ("l_arm", "r_arm", "l_leg", "r_leg")
 RECALL_QUERIES = 256
 
 
+#: Columns of a segment kept beside its index, in index order (``.rows.arrow``): what a
+#: match needs, readable by position without touching the segments table.
+ROW_COLUMNS: tuple[str, ...] = (
+    "segment_id",
+    "clip_id",
+    "subject",
+    "condition",
+    "stroke",
+    "part",
+    "start_frame",
+    "stop_frame",
+    "duration",
+    "gyro_rate",
+    "init_rotation",
+    "init_trunk",
+)
+
+
 @dataclass(frozen=True, eq=False)
 class PartIndex:
-    """A loaded index: faiss object, segment ids in index order, scaler, and its identity."""
+    """A loaded index: faiss object, its segments' rows in index order (:data:`ROW_COLUMNS`,
+    an Arrow table), scaler, and its identity."""
 
     part: str
     condition: str
     version: int
     spec_hash: str
     kind: str
-    ids: np.ndarray
+    rows: pa.Table
     scaler: FeatureScaler
     index: object
     params: dict | None = None
+
+    @property
+    def ids(self) -> pa.ChunkedArray:
+        """Segment ids in index order."""
+        return self.rows.column("segment_id")
+
+    def __len__(self) -> int:
+        return self.rows.num_rows
 
     def search(self, features: np.ndarray, k: int = 5) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
         """Squared L2 distances and positions (n, k) of the k nearest segments to raw
         ``features`` (n, dim); position -1 where fewer than k were found."""
         q = self.scaler.transform(features)
-        k = min(k, len(self.ids))
+        k = min(k, len(self))
         return self.index.search(np.ascontiguousarray(q), k)
 
     def segment_id(self, position: int) -> str:
         """The segment id at an index position."""
-        return self.ids[int(position)].decode()
+        return self.ids[int(position)].as_py()
 
 
 def _faiss(threads: int = 1):
@@ -258,7 +289,7 @@ def _digest(ids: np.ndarray) -> str:
 def _usable(entry: dict | None, folder: Path, kind: str, params: dict | None) -> bool:
     return (
         entry is not None
-        and all((folder / entry.get(f, "")).is_file() for f in ("file", "meta", "ids"))
+        and all((folder / entry.get(f, "")).is_file() for f in ("file", "meta", "rows"))
         and (kind == "auto" or entry["kind"] == kind)
         and all(entry["params"].get(k) == v for k, v in (params or {}).items())
     )
@@ -292,7 +323,7 @@ def ensure_indexes(
     parts = np.asarray(segs.column("part").to_pylist(), dtype=object)
     conds = np.asarray(segs.column("condition").to_pylist(), dtype=object)
     ids = np.asarray(segs.column("segment_id").to_pylist(), dtype=object)
-    feats = None  # read only if something must be built
+    feats = every = None  # read only if something must be built
     wanted, built = [], []
     for part in PARTS:
         for cond in sorted(set(conds[parts == part].tolist())):
@@ -309,9 +340,9 @@ def ensure_indexes(
                 wanted.append(same[0])
                 continue
             if feats is None:
-                feats = list_column(
-                    store.table("segments", rec.version, columns=["features"]), "features", spec.dim
-                )
+                every = store.table("segments", rec.version, columns=[*ROW_COLUMNS, "features"])
+                feats = list_column(every, "features", spec.dim)
+                every = every.drop_columns(["features"])
             folder.mkdir(parents=True, exist_ok=True)
             x = feats[where]
             scaler = FeatureScaler.fit(x, spec)
@@ -320,13 +351,13 @@ def ensure_indexes(
             recall = {"recall@1": 1.0, "recall@5": 1.0} if used == "flat" else estimate_recall(index, z)
             name = _name(spec, part, cond, digest, used)
             atomic_write(folder / f"{name}.faiss", lambda tmp, ix=index: faiss.write_index(ix, tmp))
-            seg_ids = ids[where].astype("S")
-            atomic_write(folder / f"{name}.ids.npy", lambda tmp, a=seg_ids: _save_npy(tmp, a))
+            rows = every.take(pa.array(where))
+            atomic_write(folder / f"{name}.rows.arrow", lambda tmp, t=rows: _write_arrow(tmp, t))
             atomic_write_text(folder / f"{name}.json", json.dumps({"scaler": scaler.to_json()}))
             entry = {
                 "name": name,
                 "file": f"{name}.faiss",
-                "ids": f"{name}.ids.npy",
+                "rows": f"{name}.rows.arrow",
                 "meta": f"{name}.json",
                 "part": part,
                 "condition": cond,
@@ -361,16 +392,22 @@ def _update_manifest(store: Store, built: list[dict], version: int, names: list[
         atomic_write_text(_manifest_path(store), json.dumps(listing, indent=1))
 
 
-def _save_npy(tmp: str, array: np.ndarray) -> None:
-    with open(tmp, "wb") as f:  # through a file object: np.save would add ".npy" to a name
-        np.save(f, array)
+def _write_arrow(tmp: str, table: pa.Table) -> None:
+    with pa.OSFile(tmp, "wb") as sink, pa.ipc.new_file(sink, table.schema) as writer:
+        writer.write_table(table)
+
+
+def read_rows(path: str | Path, mmap: bool = False) -> pa.Table:
+    """An index's segment rows (``.rows.arrow``); ``mmap`` maps them without copying."""
+    source = pa.memory_map(str(path)) if mmap else pa.OSFile(str(path))
+    return pa.ipc.open_file(source).read_all()
 
 
 def load_index(
     store: Store, part: str, condition: str, version: int | str | None = None, mmap: bool = False
 ) -> PartIndex:
     """The index of ``part`` and ``condition`` for a library version (built if needed);
-    ``mmap`` maps its vectors and ids from disk instead of reading them."""
+    ``mmap`` maps its vectors and segment rows from disk instead of reading them."""
     from .store import LibraryError
 
     rec = store.resolve(version)
@@ -385,7 +422,7 @@ def load_index(
                 rec.version,
                 e["spec_hash"],
                 e["kind"],
-                np.load(folder / e["ids"], mmap_mode="r" if mmap else None),
+                read_rows(folder / e["rows"], mmap=mmap),
                 FeatureScaler.from_json(meta["scaler"]),
                 read_index(folder / e["file"], mmap=mmap),
                 e["params"],
@@ -410,15 +447,15 @@ def verify_indexes(store: Store) -> list[str]:
             if n not in names:
                 problems.append(f"version {v} lists index {n}, which the manifest does not hold")
     for e in manifest["entries"]:
-        if not all((folder / e.get(f, "")).is_file() for f in ("file", "meta", "ids")):
+        if not all((folder / e.get(f, "")).is_file() for f in ("file", "meta", "rows")):
             problems.append(f"index {e['name']}: file missing")
             continue
         try:
             n = read_index(folder / e["file"], mmap=True).ntotal
-            n_ids = len(np.load(folder / e["ids"], mmap_mode="r"))
-        except (RuntimeError, ValueError, OSError) as exc:
+            n_ids = read_rows(folder / e["rows"], mmap=True).num_rows
+        except (RuntimeError, ValueError, OSError, pa.ArrowException) as exc:
             problems.append(f"index {e['name']}: unreadable ({exc})")
             continue
         if n != e["n"] or n_ids != e["n"]:
-            problems.append(f"index {e['name']}: holds {n} vectors and {n_ids} ids, manifest says {e['n']}")
+            problems.append(f"index {e['name']}: holds {n} vectors and {n_ids} rows, manifest says {e['n']}")
     return problems

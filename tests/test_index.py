@@ -125,16 +125,16 @@ def test_manifest_records_kind_params_and_recall(library: Path):
     ensure_indexes(store, kind="flat")
 
 
-def test_verify_names_a_truncated_ids_file(library: Path, tmp_path: Path):
+def test_verify_names_a_corrupt_rows_file(library: Path, tmp_path: Path):
     import shutil
 
     lib = tmp_path / "copy"
     shutil.copytree(library, lib)
     store = Store.open(lib)
     entry = ensure_indexes(store)[0]
-    np.save(lib / "indexes" / entry["ids"], np.array([b"x"]))
+    (lib / "indexes" / entry["rows"]).write_bytes(b"not arrow")
     problems = store.verify()
-    assert any(entry["name"] in p and "1 ids" in p for p in problems), problems
+    assert any(entry["name"] in p and "unreadable" in p for p in problems), problems
 
 
 def test_cli_index_lists_kind_and_recall(library: Path, tmp_path: Path, capsys):
@@ -174,8 +174,5 @@ def test_an_ingest_rebuilds_only_the_indexes_whose_segments_changed(tmp_path: Pa
         assert v3[(part, "lying")] != v2[(part, "lying")]  # new lying segments: a new index
     assert standing_file.stat().st_mtime_ns == stamp
     # each version still answers with its own index
-    assert (
-        load_index(store, "l_arm", "lying", 2).ids.shape[0]
-        < load_index(store, "l_arm", "lying", 3).ids.shape[0]
-    )
+    assert len(load_index(store, "l_arm", "lying", 2)) < len(load_index(store, "l_arm", "lying", 3))
     assert store.verify() == []

@@ -93,15 +93,18 @@ def test_grown_library_reconstructs_and_reads_only_its_matches(grown: Path, tmp_
     assert np.isfinite(res.rotations).all()
     rows = lib.segments
     assert len(rows) > 20_000
-    assert 0 < len(rows._rows) < 1000  # heavy columns read for the matches only
+    assert 0 < len(rows._rows) < 1000  # rows of the matches only
+    assert all("features" not in r for r in rows._rows.values())  # from the index row files
     some = [sid for sid in list(rows)[:3]]
     assert [rows[s]["segment_id"] for s in some] == some
-    assert rows[some[0]]["features"].shape == (SPEC.dim,)
+    assert rows[some[0]]["features"].shape == (SPEC.dim,)  # any other row: read complete
+    kick = lib.query(rec, "l_leg")["l_leg"][0][0]  # legs match the lying clips, not grown
+    assert rows.gyro(kick.segment_id).shape[1] == 3 and len(rows.gyro(kick.segment_id)) > 10
     with pytest.raises(KeyError):
         rows["no-such-segment"]
     grown_matches = [m for ms in lib.query(rec, "l_arm")["l_arm"] for m in ms if m.subject.startswith("G")]
     assert grown_matches  # the grown segments are found and resolve to their template clip
-    assert all(lib.segments[m.segment_id]["gyro"].shape == (0, 3) for m in grown_matches)
+    assert all(lib.segments.gyro(m.segment_id).shape == (0, 3) for m in grown_matches)
 
 
 def test_grow_bad_input_is_clear(tmp_path: Path, grown: Path, capsys):

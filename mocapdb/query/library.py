@@ -185,26 +185,14 @@ class Reconstruction:
 class SegmentRows(Mapping):
     """Segment rows of one library version by segment id, each a dict of its columns.
 
-    The light columns of every row (ids, clip, subject, condition, stroke, part, frames,
-    duration) are read on first use; the heavy ones (``gyro`` (m, 3) rad/s in the bone
-    frame, ``init_rotation``, ``init_trunk``, ``features``) only for the rows asked for,
-    in one read per :meth:`load`, and kept. A million-segment library is opened in about a
-    second and a query reads only its matches.
+    Rows of matched segments come from their index's row file (:meth:`add`: no read of the
+    segments table); a segment's stored gyro ((m, 3) rad/s in the bone frame) is read only
+    when asked for (:meth:`gyro`), for all rows still without it in one pass; any other
+    row, with its features, on first access (:meth:`load`). A library of at most
+    :attr:`EAGER` segments is read whole the first time. A million-segment library is
+    opened at once and a query reads only its matches.
     """
 
-    LIGHT = (
-        "segment_id",
-        "clip_id",
-        "subject",
-        "condition",
-        "stroke",
-        "part",
-        "start_frame",
-        "stop_frame",
-        "duration",
-        "gyro_rate",
-    )
-    HEAVY = ("gyro", "init_rotation", "init_trunk", "features")
     #: Up to this many segments, the first read takes every row (one read beats many).
     EAGER = 20_000
 
@@ -219,50 +207,78 @@ class SegmentRows(Mapping):
         self._rows: dict[str, dict] = {}
 
     @cached_property
-    def _positions(self) -> dict[str, int]:
-        ids = self._dataset.to_table(columns=["segment_id"]).column("segment_id").to_pylist()
-        return {sid: i for i, sid in enumerate(ids)}
+    def _ids(self) -> frozenset[str]:
+        return frozenset(self._dataset.to_table(columns=["segment_id"]).column("segment_id").to_pylist())
 
     def __len__(self) -> int:
-        return len(self._positions)
+        return len(self._ids)
 
     def __iter__(self):
-        return iter(self._positions)
+        return iter(sorted(self._ids))
 
     def __contains__(self, sid: object) -> bool:
-        return sid in self._positions
+        return sid in self._rows or sid in self._ids
 
     def __getitem__(self, sid: str) -> dict:
         if sid not in self._rows:
-            if sid not in self._positions:
-                raise KeyError(sid)
             self.load([sid])
+            if sid not in self._rows:
+                raise KeyError(sid)
         return self._rows[sid]
 
     def values(self) -> list[dict]:  # type: ignore[override]
-        """Every row (reads them all)."""
-        self.load(list(self._positions))
-        return [self._rows[s] for s in self._positions]
+        """Every row, complete (reads them all)."""
+        self.load(None)
+        return [self._rows[s] for s in sorted(self._rows)]
 
-    def load(self, ids) -> None:
-        """Read the rows of ``ids`` not yet read, in one pass (a library of at most
-        :attr:`EAGER` segments is read whole the first time)."""
-        if not self._rows and len(self._positions) <= self.EAGER:
-            ids = self._positions
-        todo = sorted({self._positions[s] for s in ids if s not in self._rows})
-        if not todo:
-            return
-        t = self._dataset.take(pa.array(todo, pa.int64()), columns=[*self.LIGHT, *self.HEAVY])
+    def add(self, rows: pa.Table) -> None:
+        """Rows (:data:`~mocapdb.index.ROW_COLUMNS`) taken from an index's row file."""
+        new = [i for i, sid in enumerate(rows.column("segment_id").to_pylist()) if sid not in self._rows]
+        if new:
+            self._store_rows(rows.take(pa.array(new, pa.int64())))
+
+    def _store_rows(self, t: pa.Table) -> None:
         init = list_column(t, "init_rotation", 4)
         trunk = list_column(t, "init_trunk", 4)
-        feats = list_column(t, "features", self._dim)
-        gyro = t.column("gyro").to_pylist()
-        for i, r in enumerate(t.select(list(self.LIGHT)).to_pylist()):
-            r["features"] = feats[i]
+        feats = list_column(t, "features", self._dim) if "features" in t.column_names else None
+        gyro = t.column("gyro").to_pylist() if "gyro" in t.column_names else None
+        heavy = {"init_rotation", "init_trunk", "features", "gyro"}
+        for i, r in enumerate(t.select([c for c in t.column_names if c not in heavy]).to_pylist()):
             r["init_rotation"] = init[i]
             r["init_trunk"] = trunk[i]
-            r["gyro"] = np.asarray(gyro[i] or [], dtype=np.float64).reshape(-1, 3)
+            if feats is not None:
+                r["features"] = feats[i]
+            if gyro is not None:
+                r["gyro"] = np.asarray(gyro[i] or [], dtype=np.float64).reshape(-1, 3)
             self._rows[r["segment_id"]] = r
+
+    def load(self, ids) -> None:
+        """Read the complete rows of ``ids`` (None: all) not yet read complete, in one pass."""
+        import pyarrow.compute as pc
+
+        if ids is not None and not self._rows and len(self) <= self.EAGER:
+            ids = None
+        if ids is None:
+            self._store_rows(self._dataset.to_table())
+            return
+        todo = [s for s in ids if "features" not in self._rows.get(s, {})]
+        if todo:
+            self._store_rows(self._dataset.to_table(filter=pc.field("segment_id").isin(todo)))
+
+    def gyro(self, sid: str) -> np.ndarray:
+        """The stored gyro (m, 3) of segment ``sid``, rad/s in the bone frame (empty for
+        a grown segment)."""
+        import pyarrow.compute as pc
+
+        row = self[sid]
+        if "gyro" not in row:
+            missing = [s for s, r in self._rows.items() if "gyro" not in r]
+            t = self._dataset.to_table(
+                columns=["segment_id", "gyro"], filter=pc.field("segment_id").isin(missing)
+            )
+            for s, g in zip(t.column("segment_id").to_pylist(), t.column("gyro").to_pylist(), strict=True):
+                self._rows[s]["gyro"] = np.asarray(g or [], dtype=np.float64).reshape(-1, 3)
+        return row["gyro"]
 
 
 class Library:
@@ -341,7 +357,7 @@ class Library:
             index = self.index(part, policy[part])
             feats = query_features(rec, ps.segments, BODY_PARTS[part][0], self.spec)
             d, p = index.search(feats, k)
-            self.segments.load(index.segment_id(j) for j in p.ravel() if j >= 0)
+            self.segments.add(index.rows.take(pa.array(np.unique(p[p >= 0]))))
             out[part] = as_matches(part, ps.segments, d, p, index, self.segments)
         return out
 
@@ -432,7 +448,7 @@ def _warped_frames(lib, m: Match, samples, rec, sensor_gyro, opts) -> np.ndarray
     q = m.query
     t = rec.t[samples]
     f0, f1 = float(m.start_frame), float(m.stop_frame)
-    ground_gyro = lib.segments[m.segment_id]["gyro"] if opts.warp == "dtw" else None
+    ground_gyro = lib.segments.gyro(m.segment_id) if opts.warp == "dtw" else None
     if ground_gyro is not None and len(ground_gyro) >= 2:  # grown libraries hold no segment gyro
         return R.warp_dtw(sensor_gyro[q.start : q.stop], ground_gyro, t, q.t0, q.t1, f0, f1)
     return R.warp_linear(t, q.t0, q.t1, f0, f1)
@@ -475,11 +491,12 @@ def _arm_part(lib, rec, gyro, part, ps, matches, trunk, opts, sat) -> R.PartResu
             q0 = quat_mean(inits, w / w.sum()) if len(best) > 1 else inits[0]
             g_track = sensor_gyro[a:b]
             info = lib.segments[best[0].segment_id]
-            if opts.fill_saturated and sat is not None and sat[a:b].any() and len(info["gyro"]) >= 2:
+            wants_fill = opts.fill_saturated and sat is not None and sat[a:b].any()
+            if wants_fill and len(lib.segments.gyro(best[0].segment_id)) >= 2:
                 # fill in the sensor frame, axis by axis, then back to the bone frame
                 mount = rec.mount(BODY_PARTS[part][0])
                 raw = quat_apply(mount, g_track)
-                ground = quat_apply(mount, info["gyro"])
+                ground = quat_apply(mount, lib.segments.gyro(best[0].segment_id))
                 filled = R.fill_saturated(raw, sat[a:b], rec.t[a:b], seg.t0, seg.t1, ground, info["duration"])
                 g_track = quat_apply(quat_conj(mount), filled)
             products = R.integrate_exact(g_track, rec.rate)
