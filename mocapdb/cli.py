@@ -325,8 +325,25 @@ def _cmd_index(args: argparse.Namespace) -> int:
 
 
 def _cmd_grow(args: argparse.Namespace) -> int:
-    from .large import grow_library
+    from pathlib import Path
 
+    from .large import base_library, grow_library
+
+    if not Path(args.library).exists():
+        styles = _csv_list(args.base_styles)
+        conditions = _csv_list(args.conditions) if args.conditions else ("lying", "hanging", "standing")
+        n = args.base_subjects * len(styles) * len(conditions)
+        base = base_library(
+            args.library,
+            subjects=args.base_subjects,
+            styles=styles,
+            conditions=conditions,
+            seconds=args.base_seconds,
+            seed=args.seed,
+            progress=_progress(n, "base library"),
+        )
+        if not args.json:
+            print(f"{args.library}: new base library of {n} synthetic clips (version {base.version})")
     rec = grow_library(
         args.library,
         args.segments,
@@ -730,8 +747,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="Add N synthetic segments to a library as one version: synthetic subjects "
         "who play the library's strokes with their own gyro gain, tempo and phase warp, plus "
         "noise. Grown segments point at their template's clip (so they can be matched and "
-        "reconstructed from) but hold no gyro of their own. For index-scale tests.",
-        epilog="example:\n  mocapdb grow lib --segments 1000000 --parts l_arm --conditions standing",
+        "reconstructed from) but hold no gyro of their own. A library that does not exist is "
+        "first made from synthetic clips (--base-*). For index-scale tests.",
+        epilog="examples:\n  mocapdb grow lib --segments 1000000 --parts l_arm --conditions standing\n"
+        "  mocapdb grow big --segments 4000000 --base-subjects 4   # a new library",
         formatter_class=_formatter,
     )
     p.add_argument("library", help="library directory")
@@ -740,6 +759,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--conditions", default=None, help="grow only these conditions (comma-separated)")
     p.add_argument(
         "--per-subject", type=int, default=200, help="segments per synthetic subject (default 200)"
+    )
+    p.add_argument(
+        "--base-subjects",
+        type=int,
+        default=3,
+        help="a new library: synthetic subjects to start from (default 3)",
+    )
+    p.add_argument(
+        "--base-styles",
+        default="crawl,backstroke,breaststroke,butterfly",
+        help="a new library: strokes to start from (default all four)",
+    )
+    p.add_argument(
+        "--base-seconds", type=float, default=20.0, help="a new library: seconds per clip (default 20)"
     )
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")

@@ -28,7 +28,7 @@ from .errors import InputError
 from .features import FeatureSpec
 from .store import Store, VersionRecord, list_column
 
-__all__ = ["VARIATION", "grow_library", "vary_features"]
+__all__ = ["VARIATION", "base_library", "grow_library", "vary_features"]
 
 #: Spread of the variation (standard deviations, or half-ranges for the warps).
 VARIATION: dict[str, float] = {
@@ -192,3 +192,39 @@ def grow_library(
 
         ensure_indexes(store, rec.version)
     return rec
+
+
+def base_library(
+    library: str | Path,
+    subjects: int = 3,
+    styles: tuple[str, ...] | None = None,
+    conditions: tuple[str, ...] = ("lying", "hanging", "standing"),
+    seconds: float = 20.0,
+    seed: int = 0,
+    progress=None,
+) -> VersionRecord:
+    """A new library of real synthetic clips to grow from: ``subjects`` × ``styles`` (all
+    four strokes by default) × ground ``conditions``, ``seconds`` each, synthesised
+    (:mod:`mocapdb.synth`) and ingested one subject, stroke and condition per version.
+    Returns the last version record."""
+    import tempfile
+
+    from .ingest import ingest
+    from .synth import STYLES, write_library
+
+    if Path(library).exists():
+        raise InputError("exists already; grow it instead of making a base", Path(library))
+    bad = [c for c in conditions if c not in ("lying", "hanging", "standing")]
+    if bad or not conditions:
+        raise InputError(
+            f"ground conditions are lying, hanging, standing; got {', '.join(conditions) or 'none'}"
+        )
+    with tempfile.TemporaryDirectory() as tmp:
+        entries = write_library(
+            tmp, subjects=subjects, styles=styles or STYLES, conditions=conditions, seconds=seconds, seed=seed
+        )
+        for i, e in enumerate(entries):
+            ingest(library, [Path(tmp) / e["bvh"]], e["condition"], e["subject"], stroke=e["style"])
+            if progress:
+                progress(i + 1, len(entries), e["bvh"])
+    return Store.open(library).latest()

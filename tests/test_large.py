@@ -115,4 +115,29 @@ def test_grow_bad_input_is_clear(tmp_path: Path, grown: Path, capsys):
     Store.create(tmp_path / "empty")
     assert main(["grow", str(tmp_path / "empty"), "--segments", "10"]) == 2
     assert "no segments to grow from" in capsys.readouterr().err
-    assert main(["grow", str(tmp_path / "nothing"), "--segments", "10"]) == 2
+    (tmp_path / "a_file").write_text("not a library")
+    assert main(["grow", str(tmp_path / "a_file"), "--segments", "10"]) == 2
+
+
+def test_cli_grow_makes_a_base_library_first(tmp_path: Path, capsys):
+    lib = tmp_path / "big"
+    args = [
+        "grow",
+        str(lib),
+        "--segments",
+        "3000",
+        "--base-subjects",
+        "1",
+        "--base-styles",
+        "crawl,butterfly",
+    ]
+    assert main([*args, "--base-seconds", "8", "--conditions", "lying,standing"]) == 0
+    out = capsys.readouterr().out
+    assert "new base library of 4 synthetic clips" in out and "grown by 3000 segments" in out
+    store = Store.open(lib)
+    assert store.latest().version == 5 and store.verify() == []
+    strokes = set(store.table("segments", columns=["stroke"]).column("stroke").to_pylist())
+    assert strokes == {"crawl", "butterfly"}
+    assert main(["grow", str(tmp_path / "b2"), "--segments", "10", "--conditions", "underwater"]) == 2
+    assert "ground conditions are lying, hanging, standing" in capsys.readouterr().err
+    assert not (tmp_path / "b2").exists()
