@@ -219,9 +219,14 @@ def base_library(
         raise InputError(
             f"ground conditions are lying, hanging, standing; got {', '.join(conditions) or 'none'}"
         )
+    styles = tuple(styles or STYLES)
+    if not styles or any(x not in STYLES for x in styles):
+        raise InputError(f"strokes are {', '.join(STYLES)}; got {', '.join(styles) or 'none'}")
+    if subjects < 1 or not 4 <= seconds <= 3600:
+        raise InputError(f"need at least 1 subject and 4–3600 s per clip, got {subjects} and {seconds:g}")
     with tempfile.TemporaryDirectory() as tmp:
         entries = write_library(
-            tmp, subjects=subjects, styles=styles or STYLES, conditions=conditions, seconds=seconds, seed=seed
+            tmp, subjects=subjects, styles=styles, conditions=conditions, seconds=seconds, seed=seed
         )
         for i, e in enumerate(entries):
             ingest(library, [Path(tmp) / e["bvh"]], e["condition"], e["subject"], stroke=e["style"])

@@ -141,3 +141,7 @@ def test_cli_grow_makes_a_base_library_first(tmp_path: Path, capsys):
     assert main(["grow", str(tmp_path / "b2"), "--segments", "10", "--conditions", "underwater"]) == 2
     assert "ground conditions are lying, hanging, standing" in capsys.readouterr().err
     assert not (tmp_path / "b2").exists()
+    assert main(["grow", str(tmp_path / "b3"), "--segments", "10", "--base-styles", "doggy"]) == 2
+    assert "strokes are crawl, backstroke, breaststroke, butterfly; got doggy" in capsys.readouterr().err
+    assert main(["grow", str(tmp_path / "b4"), "--segments", "10", "--base-subjects", "0"]) == 2
+    assert not (tmp_path / "b3").exists() and not (tmp_path / "b4").exists()
