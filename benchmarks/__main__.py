@@ -1,7 +1,8 @@
 """The benchmark suite: ``python -m benchmarks`` (or ``make bench``).
 
-Runs the scale benchmarks — search vs library size (``index_scale``), ingest per executor
-(``ingest``), reconstruction vs recording length (``reconstruct``) — each in its own
+Runs the scale benchmarks — search vs library size (``index_scale``, and on unstructured
+vectors as a control, ``index_scale_random``), ingest per executor (``ingest``),
+reconstruction vs recording length (``reconstruct``) — each in its own
 process, printing its tables and writing ``benchmarks/results/<name>.json``; then prints a
 summary and writes it to ``benchmarks/results/summary.md``. ``--all`` adds the BVH reader,
 segmentation and style benchmarks; ``--quick`` stops at 10⁵ segments and 3 min of
@@ -21,7 +22,21 @@ HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 README = HERE.parent / "README.md"
 START, END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
-SCALE = ("index_scale", "ingest", "reconstruct")
+SCALE = ("index_scale", "index_scale_random", "ingest", "reconstruct")
+#: Benchmarks that are another script run with other arguments.
+VARIANTS = {
+    "index_scale_random": (
+        "index_scale",
+        [
+            "--data",
+            "random",
+            "--sizes",
+            "100000,1000000",
+            "--methods",
+            "faiss flat,faiss hnsw,faiss ivfpq,sklearn brute",
+        ],
+    )
+}
 OTHERS = ("bvh_read", "segmentation", "style")
 
 
@@ -53,6 +68,27 @@ def _index_summary(data: dict) -> list[str]:
         h, b = by.get((n, "faiss hnsw")), by.get((n, "sklearn brute"))
         ratio = f"{b['median_ms'] / h['median_ms']:.0f}×" if h and b else "-"
         out.append(f"| {n:,} | " + " | ".join(cells) + f" | {ratio} |")
+    return out
+
+
+def _random_summary(data: dict) -> list[str]:
+    rows = data["rows"]
+    n = max(r["segments"] for r in rows)
+    out = [
+        f"Control, {n:,} isotropic Gaussian vectors (no structure: the hard case for approximate "
+        "search; an `auto` index raises its search effort until recall@1 on held-out library "
+        "vectors reaches 0.95, up to a ceiling):",
+        "",
+        "| method | setting | median ms | recall@1 | × sklearn brute |",
+        "|---|---|---:|---:|---:|",
+    ]
+    for r in rows:
+        if r["segments"] == n and (r["setting"] == "default" or r["setting"].startswith("tuned")):
+            ratio = r.get("speedup_vs_sklearn_brute")
+            out.append(
+                f"| {r['method']} | {r['setting']} | {r['median_ms']:.3g} | {r['recall@1']:.3f} | "
+                f"{f'{ratio:.0f}×' if ratio else '-'} |"
+            )
     return out
 
 
@@ -105,6 +141,7 @@ def summary() -> str:
     parts = []
     for name, fn in (
         ("index_scale", _index_summary),
+        ("index_scale_random", _random_summary),
         ("ingest", _ingest_summary),
         ("reconstruct", _reconstruct_summary),
     ):
@@ -138,16 +175,18 @@ def main() -> None:
         names = [n for n in args.only.split(",") if n]
     extra = {
         "index_scale": ["--sizes", "1000,10000,100000"] if args.quick else [],
-        "reconstruct": ["--lengths", "10,30,60,180"] if args.quick else [],
+        "index_scale_random": ["--sizes", "10000,100000"] if args.quick else [],
+        "reconstruct": ["--lengths", "10,30,60,180", "--grown", "100000"] if args.quick else [],
     }
     if not args.summary_only:
         for name in names:
-            script = HERE / f"{name}.py"
+            base, fixed = VARIANTS.get(name, (name, []))
+            script = HERE / f"{base}.py"
             if not script.is_file():
                 raise SystemExit(f"no benchmark {name!r}; have {', '.join(SCALE + OTHERS)}")
             print(f"== {name}", flush=True)
             t = time.perf_counter()
-            subprocess.run([sys.executable, str(script), *extra.get(name, [])], check=True)
+            subprocess.run([sys.executable, str(script), *fixed, *extra.get(name, [])], check=True)
             print(f"== {name}: {time.perf_counter() - t:.0f} s\n", flush=True)
     text = summary()
     (RESULTS / "summary.md").write_text(text)

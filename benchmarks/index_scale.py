@@ -12,7 +12,9 @@ through the WAA-006 sensor model — the real query, not a perturbed library vec
 Each (size, method) runs in a fresh process so its peak memory is its own.
 
 Run: ``python benchmarks/index_scale.py [--sizes 1000,10000,100000,1000000]``. Prints a
-table, writes ``benchmarks/results/index_scale.json``.
+table, writes ``benchmarks/results/index_scale.json``. ``--data random`` runs the same on
+isotropic Gaussian vectors, the hard case for approximate search (no cluster structure),
+into ``index_scale_random.json``.
 """
 
 from __future__ import annotations
@@ -37,6 +39,15 @@ METHODS = ("faiss flat", "faiss hnsw", "faiss ivfpq", "sklearn brute", "sklearn 
 QUERY_BUDGET = 20.0
 MIN_QUERIES = 20
 SWEEP = {"faiss hnsw": ("efSearch", (16, 32, 64, 128, 256)), "faiss ivfpq": ("nprobe", (8, 16, 32, 64, 128))}
+
+
+def make_random_data(work: Path, n_max: int, dim: int = 97, seed: int = 0) -> dict:
+    """A harder control: library vectors and queries drawn from one isotropic Gaussian
+    (no cluster structure at all), written like :func:`make_data`."""
+    rng = np.random.default_rng(seed)
+    np.save(work / "x.npy", rng.standard_normal((n_max, dim), dtype=np.float32))
+    np.save(work / "q.npy", rng.standard_normal((200, dim), dtype=np.float32))
+    return {"templates": 0, "queries": 200, "dim": dim, "kind": "random"}
 
 
 def make_data(work: Path, n_max: int, seed: int = 0) -> dict:
@@ -128,8 +139,16 @@ def case(work: str, n: int, method: str) -> dict:
         if method in SWEEP and n == int(np.load(Path(work) / "x.npy", mmap_mode="r").shape[0]):
             name, values = SWEEP[method]
             settings += [(name, v) for v in values if v != params.get(name)]
+        if method in SWEEP:
+            settings.append(("tuned", None))
         for name, value in settings:
-            if name == "efSearch":
+            if name == "tuned":  # what an auto index does: raise the effort to 0.95 recall
+                from mocapdb.index import tune_search
+
+                knob = SWEEP[method][0]
+                params, _ = tune_search(index, kind, x, {**params, knob: params[knob]})
+                name, value = f"tuned {knob}", params[knob]
+            elif name == "efSearch":
                 index.hnsw.efSearch = value
             elif name == "nprobe":
                 faiss.extract_index_ivf(index).nprobe = value
@@ -140,7 +159,7 @@ def case(work: str, n: int, method: str) -> dict:
                     "segments": n,
                     "method": method,
                     "setting": f"{name}={value}" if name else "default",
-                    "params": params if name is None else {**params, name: value},
+                    "params": params if name is None or name.startswith("tuned") else {**params, name: value},
                     "build_s": round(build, 3),
                     "index_mb": round(size / 1e6, 2),
                     "queries": len(found),
@@ -186,13 +205,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="1000,10000,100000,1000000", help="library sizes (comma-separated)")
     ap.add_argument("--methods", default=",".join(METHODS), help="methods (comma-separated)")
+    ap.add_argument(
+        "--data",
+        choices=("library", "random"),
+        default="library",
+        help="library-like vectors (default) or an isotropic Gaussian control (into index_scale_random)",
+    )
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     sizes = sorted(int(s) for s in args.sizes.split(","))
     methods = [m for m in METHODS if m in args.methods.split(",")]
     work = Path(tempfile.mkdtemp())
     t = time.perf_counter()
-    data = make_data(work, sizes[-1])
+    data = make_data(work, sizes[-1]) if args.data == "library" else make_random_data(work, sizes[-1])
     print(f"data: {data} in {time.perf_counter() - t:.0f} s")
     rows = []
     for n in sizes:
@@ -229,7 +254,8 @@ def main() -> None:
         ("speedup_vs_sklearn_brute", "× sklearn brute", ".1f"),
     ]
     print(table(rows, cols))
-    record("index_scale", {"data": data, "rows": rows}, args.out)
+    name = "index_scale" if args.data == "library" else "index_scale_random"
+    record(name, {"data": data, "rows": rows}, args.out)
 
 
 if __name__ == "__main__":

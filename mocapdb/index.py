@@ -19,6 +19,11 @@ Kinds (:func:`choose_kind` picks one by size unless asked):
 * ``ivfpq``: inverted lists of product-quantised codes re-ranked by exact distances
   (``IndexRefineFlat`` over ``IndexIVFPQ``), above that.
 
+An approximate index built for ``auto`` has its search effort (HNSW ``efSearch``, IVF-PQ
+``nprobe``) raised by :func:`tune_search` until its recall@1 against exact search reaches
+:data:`TARGET_RECALL` on held-out library segments, or a ceiling; what it reached is
+recorded, so a library whose vectors are hard to search says so.
+
 Loading can memory-map the stored vectors (``mmap=True``), so many large indexes can be
 open at once and only the pages a search touches are read.
 """
@@ -57,6 +62,7 @@ __all__ = [
     "read_index",
     "read_rows",
     "recall_at_k",
+    "tune_search",
     "verify_indexes",
 ]
 
@@ -70,6 +76,8 @@ KINDS: tuple[str, ...] = ("auto", "flat", "hnsw", "ivfpq")
 PARTS: tuple[str, ...] = ("l_arm", "r_arm", "l_leg", "r_leg")
 #: Library vectors drawn as queries when a built index's recall is measured.
 RECALL_QUERIES = 256
+#: Recall@1 against exact search that an ``auto`` approximate index is tuned to reach.
+TARGET_RECALL = 0.95
 
 
 #: Columns of a segment kept beside its index, in index order (``.rows.arrow``): what a
@@ -225,33 +233,70 @@ def _overlap(a: np.ndarray, e: np.ndarray, k: int) -> float:
     return hits / float(len(a) * k)
 
 
+class _RecallProbe:
+    """Held-out library queries and their exact neighbours, computed once, to measure
+    the recall of an index (or of one search setting of it) against exact search."""
+
+    def __init__(self, vectors: np.ndarray, kmax: int = 5, n_queries: int = RECALL_QUERIES, seed: int = 0):
+        faiss = _faiss()
+        x = np.ascontiguousarray(vectors, dtype=np.float32)
+        self.k = min(kmax + 1, x.shape[0])
+        rng = np.random.default_rng(seed)
+        self.pick = np.sort(rng.choice(x.shape[0], min(n_queries, x.shape[0]), replace=False))
+        self.queries = x[self.pick]
+        self.exact = self._drop_self(faiss.knn(self.queries, x, self.k)[1])
+
+    def _drop_self(self, rows: np.ndarray) -> np.ndarray:
+        out = np.full((len(rows), self.k - 1), -1, dtype=np.int64)
+        for i, (row, own) in enumerate(zip(rows, self.pick, strict=True)):
+            rest = row[row != own][: self.k - 1]
+            out[i, : len(rest)] = rest
+        return out
+
+    def recall(self, index, ks: tuple[int, ...] = (1, 5)) -> dict[str, float]:
+        if self.k < 2:
+            return {f"recall@{k}": 1.0 for k in ks}
+        found = self._drop_self(index.search(self.queries, self.k)[1])
+        return {f"recall@{k}": round(_overlap(found, self.exact, min(k, self.k - 1)), 4) for k in ks}
+
+
 def estimate_recall(
     index, vectors: np.ndarray, ks: tuple[int, ...] = (1, 5), n_queries: int = RECALL_QUERIES, seed: int = 0
 ) -> dict[str, float]:
     """Recall@k of ``index`` against exact search over the ``vectors`` it holds, with
     ``n_queries`` of those vectors as queries and each query's own entry left out of both
     answers (so a query is a new segment like the library's, not a copy of one)."""
+    return _RecallProbe(vectors, max(ks), n_queries, seed).recall(index, ks)
+
+
+#: The setting of each approximate kind that :func:`tune_search` raises, and its ceiling.
+SEARCH_KNOB = {"hnsw": ("efSearch", 1024), "ivfpq": ("nprobe", 1024)}
+
+
+def _set_knob(index, kind: str, value: int) -> None:
     faiss = _faiss()
-    x = np.ascontiguousarray(vectors, dtype=np.float32)
-    n = x.shape[0]
-    kmax = min(max(ks) + 1, n)
-    if n < 2:
-        return {f"recall@{k}": 1.0 for k in ks}
-    rng = np.random.default_rng(seed)
-    pick = np.sort(rng.choice(n, min(n_queries, n), replace=False))
-    q = x[pick]
-    _, a = index.search(q, kmax)
-    _, e = faiss.knn(q, x, kmax)
+    if kind == "hnsw":
+        index.hnsw.efSearch = value
+    else:
+        faiss.extract_index_ivf(index).nprobe = value
 
-    def drop_self(rows: np.ndarray) -> np.ndarray:
-        out = np.full((len(rows), kmax - 1), -1, dtype=np.int64)
-        for i, (row, own) in enumerate(zip(rows, pick, strict=True)):
-            rest = row[row != own][: kmax - 1]
-            out[i, : len(rest)] = rest
-        return out
 
-    a, e = drop_self(a), drop_self(e)
-    return {f"recall@{k}": round(_overlap(a, e, min(k, kmax - 1)), 4) for k in ks}
+def tune_search(index, kind: str, vectors: np.ndarray, params: dict, target: float = TARGET_RECALL):
+    """Raise the search effort of an approximate index (HNSW ``efSearch``, IVF-PQ
+    ``nprobe``), doubling from ``params``, until its recall@1 against exact search on
+    held-out library vectors reaches ``target`` or the ceiling of :data:`SEARCH_KNOB`.
+    Returns (params with the value chosen, its recall); sets it on ``index``."""
+    name, ceiling = SEARCH_KNOB[kind]
+    if kind == "ivfpq":
+        ceiling = min(ceiling, int(params["nlist"]))
+    probe = _RecallProbe(vectors)
+    value = int(params[name])
+    while True:
+        _set_knob(index, kind, value)
+        recall = probe.recall(index)
+        if recall["recall@1"] >= target or value >= ceiling:
+            return {**params, name: value}, recall
+        value = min(2 * value, ceiling)
 
 
 def _manifest_path(store: Store) -> Path:
@@ -348,7 +393,12 @@ def ensure_indexes(
             scaler = FeatureScaler.fit(x, spec)
             z = scaler.transform(x)
             index, used, full = build_index(z, kind, **(params or {}))
-            recall = {"recall@1": 1.0, "recall@5": 1.0} if used == "flat" else estimate_recall(index, z)
+            if used == "flat":
+                recall = {"recall@1": 1.0, "recall@5": 1.0}
+            elif SEARCH_KNOB[used][0] in (params or {}):  # asked for: measured, not changed
+                recall = estimate_recall(index, z)
+            else:
+                full, recall = tune_search(index, used, z, full)
             name = _name(spec, part, cond, digest, used)
             atomic_write(folder / f"{name}.faiss", lambda tmp, ix=index: faiss.write_index(ix, tmp))
             rows = every.take(pa.array(where))

@@ -176,3 +176,23 @@ def test_an_ingest_rebuilds_only_the_indexes_whose_segments_changed(tmp_path: Pa
     # each version still answers with its own index
     assert len(load_index(store, "l_arm", "lying", 2)) < len(load_index(store, "l_arm", "lying", 3))
     assert store.verify() == []
+
+
+def test_tuning_raises_search_effort_only_where_recall_needs_it():
+    from mocapdb.index import tune_search
+
+    easy = clustered(20_000)
+    index, kind, params = build_index(easy, "hnsw")
+    tuned, recall = tune_search(index, kind, easy, params)
+    assert tuned["efSearch"] == 64 and recall["recall@1"] >= 0.95  # library-like data: left alone
+    rng = np.random.default_rng(0)
+    hard = rng.standard_normal((20_000, 64), dtype=np.float32)  # no structure: the hard case
+    index, kind, params = build_index(hard, "hnsw", M=8)
+    before = estimate_recall(index, hard)["recall@1"]
+    tuned, recall = tune_search(index, kind, hard, params)
+    assert before < 0.95 and tuned["efSearch"] > 64
+    assert recall["recall@1"] > before and (recall["recall@1"] >= 0.95 or tuned["efSearch"] == 1024)
+    assert index.hnsw.efSearch == tuned["efSearch"]  # set on the index it returns
+    index, kind, params = build_index(hard, "ivfpq", nprobe=2)
+    tuned, recall = tune_search(index, kind, hard, params)
+    assert tuned["nprobe"] > 2 and tuned["nprobe"] <= params["nlist"]
