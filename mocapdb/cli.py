@@ -293,8 +293,20 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_index(args: argparse.Namespace) -> int:
-    from .index import ensure_indexes
+    from .index import ensure_indexes, prune_indexes
     from .store import Store
+
+    if args.prune:
+        done = prune_indexes(Store.open(args.library))
+        if args.json:
+            print(json.dumps(done, indent=2))
+        else:
+            kept = ", ".join(map(str, done["kept_versions"]))
+            print(
+                f"{args.library}: removed {len(done['removed'])} index(es), {done['bytes'] / 1e6:.1f} MB; "
+                f"kept those of version(s) {kept}"
+            )
+        return 0
 
     params = {}
     for item in args.param or []:
@@ -726,7 +738,8 @@ def build_parser() -> argparse.ArgumentParser:
         "version and list each with its kind, parameters and recall@1/@5 against exact search "
         "(measured on held-out library segments when built). Kinds: auto (by size: flat, then "
         "hnsw, then ivfpq), flat, hnsw, ivfpq.",
-        epilog="examples:\n  mocapdb index lib\n  mocapdb index lib --kind hnsw --param efSearch=128",
+        epilog="examples:\n  mocapdb index lib\n  mocapdb index lib --kind hnsw --param efSearch=128\n"
+        "  mocapdb index lib --prune",
         formatter_class=_formatter,
     )
     p.add_argument("library", help="library directory")
@@ -739,6 +752,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="index parameter (hnsw: M, efConstruction, efSearch; ivfpq: nlist, M, nbits, nprobe, k_factor)",
     )
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.add_argument(
+        "--prune",
+        action="store_true",
+        help="delete index files neither the latest nor a tagged version uses (others rebuild on use)",
+    )
     p.set_defaults(func=_cmd_index)
 
     p = sub.add_parser(

@@ -59,6 +59,7 @@ __all__ = [
     "ensure_indexes",
     "estimate_recall",
     "load_index",
+    "prune_indexes",
     "read_index",
     "read_rows",
     "recall_at_k",
@@ -481,6 +482,29 @@ def load_index(
     raise LibraryError(
         f"version {rec.version} has no {part} segments from {condition}; it has {have or 'none'}", store.path
     )
+
+
+def prune_indexes(store: Store, keep: set[int] | None = None) -> dict:
+    """Delete the index files that no kept version uses: by default the latest version's
+    and tagged versions' indexes stay. Another version still answers afterwards; its
+    indexes are rebuilt when it is next queried. Returns what was removed (names, bytes)."""
+    keep = set(keep) if keep is not None else {store.latest().version, *store.tags().values()}
+    folder = store.path / "indexes"
+    with store.lock():
+        manifest = _read_manifest(store)
+        versions = {v: names for v, names in manifest["versions"].items() if int(v) in keep}
+        used = {n for names in versions.values() for n in names}
+        dropped = [e for e in manifest["entries"] if e["name"] not in used]
+        listing = {"entries": [e for e in manifest["entries"] if e["name"] in used], "versions": versions}
+        atomic_write_text(_manifest_path(store), json.dumps(listing, indent=1))
+        freed = 0
+        for e in dropped:  # after the manifest no longer lists them; open readers keep their maps
+            for f in ("file", "meta", "rows"):
+                path = folder / e.get(f, "")
+                if e.get(f) and path.is_file():
+                    freed += path.stat().st_size
+                    path.unlink()
+    return {"removed": [e["name"] for e in dropped], "bytes": freed, "kept_versions": sorted(keep)}
 
 
 def verify_indexes(store: Store) -> list[str]:

@@ -196,3 +196,30 @@ def test_tuning_raises_search_effort_only_where_recall_needs_it():
     index, kind, params = build_index(hard, "ivfpq", nprobe=2)
     tuned, recall = tune_search(index, kind, hard, params)
     assert tuned["nprobe"] > 2 and tuned["nprobe"] <= params["nlist"]
+
+
+def test_prune_keeps_latest_and_tagged_indexes_and_others_rebuild_on_use(tmp_path: Path, capsys):
+    from mocapdb.cli import main
+    from mocapdb.index import prune_indexes
+
+    g = tmp_path / "g"
+    entries = write_library(g, subjects=3, conditions=("standing",), seconds=10, fps=60, seed=4)
+    lib = tmp_path / "lib"
+    for e in entries:  # versions 1, 2, 3: each changes every standing index
+        ingest(lib, [g / e["bvh"]], "standing", e["subject"])
+    store = Store.open(lib)
+    store.tag("first", 1)
+    names = {v: {e["name"] for e in ensure_indexes(store, v)} for v in (1, 2, 3)}
+    files = lambda: {p.name for p in (lib / "indexes").iterdir() if p.name != "manifest.json"}  # noqa: E731
+    kept = {f for f in files() if any(f.startswith(n + ".") for n in names[1] | names[3])}
+    stamps = {f: (lib / "indexes" / f).stat().st_mtime_ns for f in kept}
+    done = prune_indexes(store)
+    assert set(done["removed"]) == names[2] - names[1] - names[3] and done["bytes"] > 0
+    assert done["kept_versions"] == [1, 3] and files() == kept
+    assert {f: (lib / "indexes" / f).stat().st_mtime_ns for f in kept} == stamps
+    assert store.verify() == []
+    # version 2 still answers: its indexes come back when it is used
+    assert len(load_index(store, "l_arm", "standing", 2)) > 0
+    assert {e["name"] for e in ensure_indexes(store, 2)} == names[2]
+    assert main(["index", str(lib), "--prune"]) == 0
+    assert "removed 4 index(es)" in capsys.readouterr().out
