@@ -72,7 +72,6 @@ FLAT_MAX = 200_000
 #: Up to this many segments an ``auto`` index is HNSW; above, IVF-PQ (HNSW holds every
 #: vector and its graph in memory: about 0.65 kB per segment).
 HNSW_MAX = 2_000_000
-HNSW_THRESHOLD = FLAT_MAX  # the name before IVF-PQ existed
 KINDS: tuple[str, ...] = ("auto", "flat", "hnsw", "ivfpq")
 PARTS: tuple[str, ...] = ("l_arm", "r_arm", "l_leg", "r_leg")
 #: Library vectors drawn as queries when a built index's recall is measured.
@@ -365,11 +364,11 @@ def ensure_indexes(
     known = [entries.get(n) for n in manifest["versions"].get(str(rec.version), [None])]
     if known and all(_usable(e, folder, kind, params) for e in known):
         return known  # type: ignore[return-value]
-    segs = store.table("segments", rec.version, columns=["segment_id", "part", "condition"])
+    segs = store.table("segments", rec.version, columns=list(ROW_COLUMNS))  # what the row files hold
     parts = np.asarray(segs.column("part").to_pylist(), dtype=object)
     conds = np.asarray(segs.column("condition").to_pylist(), dtype=object)
     ids = np.asarray(segs.column("segment_id").to_pylist(), dtype=object)
-    feats = every = None  # read only if something must be built
+    feats = None  # read only if something must be built
     wanted, built = [], []
     for part in PARTS:
         for cond in sorted(set(conds[parts == part].tolist())):
@@ -386,9 +385,9 @@ def ensure_indexes(
                 wanted.append(same[0])
                 continue
             if feats is None:
-                every = store.table("segments", rec.version, columns=[*ROW_COLUMNS, "features"])
-                feats = list_column(every, "features", spec.dim)
-                every = every.drop_columns(["features"])
+                feats = list_column(
+                    store.table("segments", rec.version, columns=["features"]), "features", spec.dim
+                )
             folder.mkdir(parents=True, exist_ok=True)
             x = feats[where]
             scaler = FeatureScaler.fit(x, spec)
@@ -402,7 +401,7 @@ def ensure_indexes(
                 full, recall = tune_search(index, used, z, full)
             name = _name(spec, part, cond, digest, used)
             atomic_write(folder / f"{name}.faiss", lambda tmp, ix=index: faiss.write_index(ix, tmp))
-            rows = every.take(pa.array(where))
+            rows = segs.take(pa.array(where))
             atomic_write(folder / f"{name}.rows.arrow", lambda tmp, t=rows: _write_arrow(tmp, t))
             atomic_write_text(folder / f"{name}.json", json.dumps({"scaler": scaler.to_json()}))
             entry = {

@@ -30,17 +30,13 @@ def cluster():
         yield c
 
 
-def content(lib: Path) -> dict:
-    return Store.open(lib).content()
-
-
 def test_dask_ingest_gives_exactly_the_local_library(tmp_path: Path, ground: list[Path], cluster):
     local = ingest(tmp_path / "local", ground, "lying", "S")
     remote = ingest(
         tmp_path / "dask", ground, "lying", "S", executor="dask", scheduler=cluster.scheduler_address
     )
     assert remote.rejected == [] and len(remote.added) == 3 and remote.segments == local.segments
-    a, b = content(tmp_path / "local"), content(tmp_path / "dask")
+    a, b = Store.open(tmp_path / "local").content(), Store.open(tmp_path / "dask").content()
     for name in TABLES:
         assert a[name].num_rows > 0
         assert a[name].schema.equals(b[name].schema), name
@@ -79,7 +75,7 @@ def test_cli_dask_with_its_own_local_cluster(tmp_path: Path, ground: list[Path])
     args = ["ingest", str(lib), *map(str, ground), "--condition", "lying", "--subject", "S"]
     assert main([*args, "--executor", "dask", "--jobs", "2"]) == 0
     ingest(tmp_path / "local", ground, "lying", "S")
-    a, b = content(lib), content(tmp_path / "local")
+    a, b = Store.open(lib).content(), Store.open(tmp_path / "local").content()
     assert all(a[n].equals(b[n]) for n in TABLES)
 
 
