@@ -55,7 +55,7 @@ def make_data(work: Path, n_max: int, seed: int = 0) -> dict:
     from mocapdb.features import FeatureScaler
     from mocapdb.ingest import ingest
     from mocapdb.large import vary_features
-    from mocapdb.query.match import query_features, segment_recording
+    from mocapdb.parts import part_features, segment_part
     from mocapdb.simulate import simulate
     from mocapdb.store import Store, list_column
     from mocapdb.synth import STYLES, random_subject, synthesize, write_library
@@ -74,8 +74,7 @@ def make_data(work: Path, n_max: int, seed: int = 0) -> dict:
     for k, style in enumerate(STYLES * 2):
         swim = synthesize(random_subject(style, seed=900 + k), "underwater", seconds=30, seed=k)
         rec = simulate(swim.motion, "waa006", seed=k)
-        ps = segment_recording(rec, ("l_arm",))["l_arm"]
-        queries.append(query_features(rec, ps.segments, "l_wrist", store.spec))
+        queries.append(part_features(segment_part(rec, "l_arm"), store.spec))
     scaler = FeatureScaler.fit(x, store.spec)
     np.save(work / "x.npy", scaler.transform(x))
     q = scaler.transform(np.concatenate(queries))

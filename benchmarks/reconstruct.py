@@ -82,7 +82,7 @@ def case_grown(library: str, recording: str) -> dict:
     return {
         "seconds": round(seconds, 2),
         "segments": len(lib.segments),
-        "rows_read": len(lib.segments._rows),
+        "rows_read": lib.segments.loaded,
         "first_s": cold,
         "again_s": warm,
         "x_real_time": seconds / warm,

@@ -14,9 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mocapdb.segment import arm_boundaries, boundary_accuracy, leg_boundaries
+from mocapdb.body import PARTS
+from mocapdb.parts import segment_part
+from mocapdb.segment import boundary_accuracy
 from mocapdb.simulate import Device, simulate
-from mocapdb.skeleton import BODY_PARTS
 from mocapdb.synth import CONDITIONS, STYLES, random_subject, synthesize
 
 HERE = Path(__file__).resolve().parent
@@ -40,16 +41,14 @@ def main() -> None:
                     clip = synthesize(params, cond, seconds=args.seconds, seed=s)
                     dev = Device(gyro_noise=0.01 * noise, acc_noise=0.03 * noise, gyro_bias=0.01 * noise)
                     rec = simulate(clip.motion, dev, seed=s)
-                    for part, (sensor, _) in BODY_PARTS.items():
-                        g = rec.bone_gyro(sensor)
-                        kind = part[2:]
+                    for part, spec in PARTS.items():
+                        kind = spec.kind
+                        if kind == "leg" and cond == "standing":
+                            continue
+                        b = segment_part(rec, part).boundaries
                         if kind == "arm":
-                            b, _, _ = arm_boundaries(g, rec.rate)
                             truth, period = clip.labels.arms[part], 60 / params.stroke_rate
                         else:
-                            if cond == "standing":
-                                continue
-                            b, _, _ = leg_boundaries(g, rec.rate)
                             truth, period = clip.labels.legs[part], 60 / clip.labels.kick_rate
                         r = boundary_accuracy(rec.t[b], truth, period, tol=0.03)
                         a = acc[kind]

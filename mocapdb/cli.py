@@ -2,6 +2,13 @@
 
 Exit status: 0 on success, 2 on bad input (one line on stderr naming the file and the
 problem), 1 on an internal error (set ``MOCAPDB_DEBUG=1`` for the traceback).
+
+Every command is one row of :data:`COMMANDS` (name, help, example, its own options);
+options several commands share (``--json``, ``--version``, ``--seed``, ``--device``,
+``--rig``, ``--scale``, ``--policy``, the recording options) are declared once, and
+choices come from the vocabulary (:mod:`mocapdb.body`) and the parameter tables
+(:data:`mocapdb.query.RECONSTRUCT_PARAMS`, :data:`mocapdb.index.KINDS`), so ``--help``
+lists the values a flag takes.
 """
 
 from __future__ import annotations
@@ -12,20 +19,38 @@ import os
 import sys
 import traceback
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from . import __version__
+from ._atomic import atomic_write_text
+from .body import CLIP_STROKES, CONDITIONS, GROUND_CONDITIONS, PARTS, SENSORS, STROKES
+from .bvh import UNITS, detect_scale, read_bvh, read_motion, resolve_profile, to_motion
+from .demo import run_demo
 from .errors import InputError
+from .evaluate import METHODS, evaluate_methods, inter_person_study, table
+from .imu import FORMATS, read_recording, write_recording
+from .index import KINDS, ensure_indexes, prune_indexes, verify_library
+from .ingest import EXECUTORS, ingest
+from .large import base_library, grow_library
+from .params import add_arguments
+from .query import RECONSTRUCT_PARAMS, Library, ReconstructOptions
+from .simulate import DEVICES, simulate
+from .skeleton import BONES
+from .store import Store
+from .synth import write_library
+from .viz import render_gif, stick_strip
 
-__all__ = ["main"]
+__all__ = ["COMMANDS", "build_parser", "main"]
 
 
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose usage errors exit 2 with a single line."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"mocapdb: error: {self.prog}: {message}\n")
+        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def _formatter(prog: str) -> argparse.HelpFormatter:
@@ -39,12 +64,23 @@ def _scale_arg(text: str) -> float | str:
         return text
 
 
-# ---------------------------------------------------------------------------- commands
+def _check_outputs(outputs: list[Path], inputs: Sequence[str | Path] = ()) -> None:
+    """Refuse, before anything is written, an output that is a directory, that repeats
+    another output, or that is one of the ``inputs``."""
+    seen: set[Path] = set()
+    ins = {Path(p).resolve() for p in inputs}
+    for out in outputs:
+        real = out.resolve()
+        if out.is_dir():
+            raise InputError("is a directory, not an output file", out)
+        if real in ins:
+            raise InputError("output would overwrite an input of this command", out)
+        if real in seen:
+            raise InputError("named twice as an output", out)
+        seen.add(real)
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from .bvh import UNITS, detect_scale, read_bvh, resolve_profile, to_motion
-    from .skeleton import BONES
 
     bvh = read_bvh(args.file)
     profile = resolve_profile(args.rig, bvh)
@@ -109,10 +145,9 @@ def _progress(total: int, desc: str):
 
 
 def _cmd_synth(args: argparse.Namespace) -> int:
-    from .synth import CONDITIONS, STYLES, write_library
 
     styles, conditions = _csv_list(args.styles), _csv_list(args.conditions)
-    for value, allowed, what in ((styles, STYLES, "style"), (conditions, CONDITIONS, "condition")):
+    for value, allowed, what in ((styles, STROKES, "style"), (conditions, CONDITIONS, "condition")):
         bad = [v for v in value if v not in allowed]
         if bad or not value:
             raise InputError(f"unknown {what} {', '.join(bad) or '(none)'}; choose from {', '.join(allowed)}")
@@ -144,18 +179,11 @@ def _cmd_synth(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from dataclasses import replace
 
-    from .bvh import read_motion
-    from .imu import SENSORS, write_recording
-    from .simulate import DEVICES, simulate
-
-    if args.device not in DEVICES:
-        raise InputError(f"unknown device {args.device!r}; devices are {', '.join(DEVICES)}")
     out = Path(args.out)
     if out.suffix not in (".parquet", ".csv"):
         raise InputError("output must end in .parquet or .csv", out)
-    sensors = _csv_list(args.sensors) if args.sensors else SENSORS
+    sensors = _csv_list(args.sensors) if args.sensors else tuple(SENSORS)
     bad = [s for s in sensors if s not in SENSORS]
     if bad:
         raise InputError(f"unknown sensors {', '.join(bad)}; sensors are {', '.join(SENSORS)}")
@@ -203,7 +231,6 @@ def _version_arg(text: str | None) -> int | str | None:
 
 
 def _cmd_ingest(args: argparse.Namespace) -> int:
-    from .ingest import ingest
 
     report = ingest(
         args.library,
@@ -239,7 +266,6 @@ def _cmd_ingest(args: argparse.Namespace) -> int:
 
 
 def _cmd_versions(args: argparse.Namespace) -> int:
-    from .store import Store
 
     store = Store.open(args.library)
     tags: dict[int, list[str]] = {}
@@ -265,7 +291,6 @@ def _cmd_versions(args: argparse.Namespace) -> int:
 
 
 def _cmd_tag(args: argparse.Namespace) -> int:
-    from .store import Store
 
     v = Store.open(args.library).tag(args.name, _version_arg(args.version))
     print(f"{args.library}: tagged version {v} as {args.name!r}")
@@ -273,10 +298,9 @@ def _cmd_tag(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from .store import Store
 
     store = Store.open(args.library)
-    problems = store.verify()
+    problems = verify_library(store)
     if args.json:
         print(json.dumps({"library": str(args.library), "ok": not problems, "problems": problems}, indent=2))
     if problems:
@@ -293,8 +317,6 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_index(args: argparse.Namespace) -> int:
-    from .index import ensure_indexes, prune_indexes
-    from .store import Store
 
     if args.prune:
         done = prune_indexes(Store.open(args.library))
@@ -337,13 +359,10 @@ def _cmd_index(args: argparse.Namespace) -> int:
 
 
 def _cmd_grow(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from .large import base_library, grow_library
 
     if not Path(args.library).exists():
         styles = _csv_list(args.base_styles)
-        conditions = _csv_list(args.conditions) if args.conditions else ("lying", "hanging", "standing")
+        conditions = _csv_list(args.conditions) if args.conditions else GROUND_CONDITIONS
         n = args.base_subjects * len(styles) * len(conditions)
         base = base_library(
             args.library,
@@ -373,7 +392,6 @@ def _cmd_grow(args: argparse.Namespace) -> int:
 
 
 def _read_rec(args: argparse.Namespace):
-    from .imu import read_recording
 
     return read_recording(args.recording, format=args.format, wrist=args.wrist)
 
@@ -389,7 +407,6 @@ def _policy(args: argparse.Namespace) -> dict:
 
 
 def _cmd_query(args: argparse.Namespace) -> int:
-    from .query import Library
 
     lib = Library(args.library, version=_version_arg(args.version), mmap=args.mmap)
     rec = _read_rec(args)
@@ -415,32 +432,21 @@ def _cmd_query(args: argparse.Namespace) -> int:
 
 
 def _cmd_reconstruct(args: argparse.Namespace) -> int:
-    from .query import Library, ReconstructOptions
 
     lib = Library(args.library, version=_version_arg(args.version), mmap=args.mmap)
     rec = _read_rec(args)
-    opts = ReconstructOptions(
-        method=args.method,
-        trunk=args.trunk,
-        integrator=args.integrator,
-        warp=args.warp,
-        arm_frame=args.arm_frame,
-        k=args.k,
-        blend=0.0 if args.no_blend else args.blend,
-        policy=_policy(args),
-        fps=None if args.fps == 0 else args.fps,
-        height=args.height,
-        calf_offset=args.calf_offset,
-        init_frame=args.init_frame,
-        fill_saturated=not args.no_fill,
-    )
+    values = {name: getattr(args, name) for name in RECONSTRUCT_PARAMS}
+    if args.no_blend:
+        values["blend"] = 0.0
+    opts = ReconstructOptions(**values, policy=_policy(args))
+    outputs = [Path(p) for p in (args.out, args.parquet, args.report) if p]
+    _check_outputs(outputs, [args.recording])
     res = lib.reconstruct(rec, opts)
     wrote = [str(res.to_bvh(args.out))]
     if args.parquet:
         wrote.append(str(res.to_parquet(args.parquet)))
     if args.report:
-        Path(args.report).write_text(json.dumps(res.report, indent=2))
-        wrote.append(str(args.report))
+        wrote.append(str(atomic_write_text(args.report, json.dumps(res.report, indent=2))))
     if args.json:
         print(json.dumps({"wrote": wrote, "report": res.report}, indent=2))
         return 0
@@ -458,35 +464,12 @@ def _cmd_reconstruct(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_recording_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("library", help="library directory")
-    p.add_argument("recording", help="IMU recording (.parquet or .csv)")
-    p.add_argument("--format", default="contract", help="contract (default) or brunner2019")
-    p.add_argument("--wrist", default="left", help="wrist of a one-watch format: left (default) or right")
-    p.add_argument("--version", default=None, help="library version number or tag (default latest)")
-    p.add_argument(
-        "--mmap", action="store_true", help="memory-map the indexes (large libraries: opens at once, shared)"
-    )
-    p.add_argument(
-        "--policy",
-        default="",
-        help="conditions per part, e.g. l_arm=standing,l_leg=lying (default as the seed)",
-    )
-    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
-
-
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from .bvh import read_motion
-    from .evaluate import METHODS, evaluate_methods, table
-    from .query import Library
-    from .simulate import DEVICES
 
     methods = _csv_list(args.methods)
     bad = [m for m in methods if m not in METHODS]
     if bad or not methods:
         raise InputError(f"unknown method {', '.join(bad) or '(none)'}; methods are {', '.join(METHODS)}")
-    if args.device not in DEVICES:
-        raise InputError(f"unknown device {args.device!r}; devices are {', '.join(DEVICES)}")
     lib = Library(args.library, version=_version_arg(args.version))
     out = {"library": str(args.library), "version": lib.version, "device": args.device, "truths": {}}
     per = []
@@ -511,7 +494,6 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from .evaluate import inter_person_study
 
     if args.kind != "inter-person":
         raise InputError(f"unknown study {args.kind!r}; studies: inter-person")
@@ -546,8 +528,6 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
-    from .bvh import read_motion
-    from .viz import render_gif, stick_strip
 
     if not args.gif and not args.png:
         raise InputError("give --gif FILE and/or --png FILE")
@@ -562,7 +542,6 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from .demo import run_demo
 
     result = run_demo(Path(args.out), seed=args.seed, log=print if not args.json else None)
     if args.json:
@@ -573,115 +552,110 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------------------ parser
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``mocapdb`` command."""
-    parser = _Parser(
-        prog="mocapdb",
-        description="Motion-matching database for swimming.",
-        formatter_class=_formatter,
-    )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    sub.required = True
+def _shared(build: Callable[[argparse.ArgumentParser], None]) -> argparse.ArgumentParser:
+    """A parent parser holding options that several commands share."""
+    p = argparse.ArgumentParser(add_help=False)
+    build(p)
+    return p
 
-    p = sub.add_parser(
-        "info",
-        help="summarise a BVH file: rig, frames, fps, unit, bone lengths",
-        description="Read a BVH file onto the canonical skeleton and summarise it.",
-        epilog="examples:\n  mocapdb info 131_01.bvh\n"
-        "  mocapdb info take.bvh --rig my_rig.toml --scale cm --json",
-        formatter_class=_formatter,
+
+_JSON = _shared(lambda p: p.add_argument("--json", action="store_true", help="print machine-readable JSON"))
+_SEED = _shared(lambda p: p.add_argument("--seed", type=int, default=0, help="random seed (default 0)"))
+_DEVICE = _shared(
+    lambda p: p.add_argument(
+        "--device", default="waa006", choices=list(DEVICES), help="sensor model (default waa006)"
     )
-    p.add_argument("file", help="BVH file")
-    p.add_argument(
+)
+_VERSION = _shared(
+    lambda p: p.add_argument("--version", default=None, help="library version number or tag (default latest)")
+)
+_POLICY = _shared(
+    lambda p: p.add_argument(
+        "--policy",
+        default="",
+        help="ground condition per part, e.g. l_arm=standing,l_leg=lying "
+        f"(parts {', '.join(PARTS)}; default arms standing, legs lying, as the seed)",
+    )
+)
+_RIG = _shared(
+    lambda p: p.add_argument(
         "--rig",
         default="auto",
-        help="rig profile: auto, cmu-mb, cmu-3dsmax, mocapdb or a .toml file",
+        help="rig profile: auto (default), cmu-mb, cmu-3dsmax, mocapdb or a .toml file",
     )
-    p.add_argument(
+)
+_SCALE = _shared(
+    lambda p: p.add_argument(
         "--scale",
         default="auto",
         type=_scale_arg,
-        help="metres per file unit, a unit (m, cm, mm, in, ft, cmu) or auto (default)",
+        help=f"metres per file unit, a unit ({', '.join(UNITS)}) or auto (default)",
     )
-    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    p.set_defaults(func=_cmd_info)
+)
 
-    p = sub.add_parser(
-        "synth",
-        help="synthesise swimmers: BVH + true labels + manifest",
-        description="Synthesise subjects × styles × conditions with the parametric swimmer.",
-        epilog="example:\n  mocapdb synth --out lib --subjects 3 --styles crawl "
-        "--conditions lying,hanging,standing --seconds 20 --seed 1",
-        formatter_class=_formatter,
+
+def _recording_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("library", help="library directory")
+    p.add_argument("recording", help="IMU recording (.parquet or .csv)")
+    p.add_argument(
+        "--format",
+        default="contract",
+        choices=["contract", *FORMATS],
+        help="recording layout (default contract)",
     )
+    p.add_argument("--wrist", default="left", choices=["left", "right"], help="wrist of a one-watch format")
+    p.add_argument(
+        "--mmap", action="store_true", help="memory-map the indexes (large libraries: opens at once, shared)"
+    )
+
+
+_RECORDING = _shared(_recording_options)
+
+
+def _info_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", help="BVH file")
+
+
+def _synth_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, type=Path, help="output directory")
     p.add_argument("--subjects", type=int, default=3, help="number of subjects (default 3)")
-    p.add_argument(
-        "--styles", default="crawl", help="comma list of crawl, backstroke, breaststroke, butterfly"
-    )
+    p.add_argument("--styles", default="crawl", help=f"comma list of {', '.join(STROKES)} (default crawl)")
     p.add_argument(
         "--conditions",
-        default="lying,hanging,standing",
-        help="comma list of underwater, lying, hanging, standing (default: the three ground ones)",
+        default=",".join(GROUND_CONDITIONS),
+        help=f"comma list of {', '.join(CONDITIONS)} (default: the three ground ones)",
     )
-    p.add_argument("--seconds", type=float, default=20.0, help="clip length (default 20)")
-    p.add_argument("--fps", type=float, default=120.0, help="frame rate (default 120)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    p.set_defaults(func=_cmd_synth)
+    p.add_argument("--seconds", type=float, default=20.0, help="clip length, s (default 20)")
+    p.add_argument("--fps", type=float, default=120.0, help="frame rate, Hz (default 120)")
 
-    p = sub.add_parser(
-        "simulate",
-        help="simulate the six inertial sensors on a BVH motion",
-        description="Simulate virtual sensors (gyro, accelerometer) on a BVH file and write an "
-        "IMU recording in the contract layout.",
-        epilog="example:\n  mocapdb simulate swim.bvh --out swim.parquet --rate 333 --device waa006 --seed 1",
-        formatter_class=_formatter,
-    )
+
+def _simulate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("motion", help="BVH file")
     p.add_argument("--out", required=True, help="output recording, .parquet or .csv")
     p.add_argument("--rate", type=float, default=333.0, help="output rate in Hz (default 333)")
-    p.add_argument("--device", default="waa006", help="waa006 (default) or ideal")
-    p.add_argument("--sensors", default="", help="comma list of sensors (default: all six)")
-    p.add_argument("--rig", default="auto", help="rig profile of the BVH (default auto)")
+    p.add_argument("--sensors", default="", help=f"comma list of {', '.join(SENSORS)} (default all six)")
     p.add_argument("--no-noise", action="store_true", help="switch off white noise")
     p.add_argument("--no-bias", action="store_true", help="switch off bias and bias drift")
     p.add_argument("--no-misalignment", action="store_true", help="switch off mounting misalignment")
     p.add_argument("--drop", type=float, default=0.0, help="fraction of samples to drop (default 0)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser(
-        "ingest",
-        help="ingest BVH files of one subject and condition into a library",
-        description="Read, align, simulate, segment and featurise BVH files, and commit them as "
-        "one new library version (created if absent); indexes are rebuilt.",
-        epilog="examples:\n"
-        "  mocapdb ingest lib S01_lying.bvh --condition lying --subject S01 --stroke crawl\n"
-        "  mocapdb ingest lib clips/*.bvh --condition standing --subject S02 --executor dask "
-        "--scheduler tcp://10.0.0.5:8786",
-        formatter_class=_formatter,
-    )
+
+def _ingest_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("library", help="library directory")
     p.add_argument("files", nargs="+", help="BVH files")
-    p.add_argument("--condition", required=True, help="lying, hanging or standing")
+    p.add_argument("--condition", required=True, choices=list(GROUND_CONDITIONS), help="capture condition")
     p.add_argument("--subject", required=True, help="subject id")
-    p.add_argument(
-        "--stroke", default="crawl", help="crawl (default), backstroke, breaststroke, butterfly, other"
-    )
-    p.add_argument("--rig", default="auto", help="rig profile (default auto)")
-    p.add_argument("--scale", default="auto", type=_scale_arg, help="metres per unit, a unit, or auto")
+    p.add_argument("--stroke", default="crawl", choices=list(CLIP_STROKES), help="stroke (default crawl)")
     p.add_argument(
         "--jobs",
         type=int,
         default=1,
-        help="worker processes (default 1); with --executor dask and no "
-        "--scheduler, the workers of a local Dask cluster",
+        help="worker processes (default 1); with --executor dask and no --scheduler, the workers "
+        "of a local Dask cluster",
     )
     p.add_argument(
         "--executor",
-        choices=("local", "dask"),
+        choices=list(EXECUTORS),
         default="local",
         help="where the per-file work runs: local processes (default) or Dask workers (needs mocapdb[dask])",
     )
@@ -693,88 +667,38 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--force", action="store_true", help="re-ingest files already in the library")
     p.add_argument("--strict", action="store_true", help="fail the whole ingest on any bad file")
-    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    p.set_defaults(func=_cmd_ingest)
 
-    p = sub.add_parser(
-        "versions",
-        help="list library versions and what each added",
-        description="List the versions of a library, with what each added and its tags.",
-        epilog="example:\n  mocapdb versions lib --json",
-        formatter_class=_formatter,
-    )
+
+def _library_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("library", help="library directory")
-    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    p.set_defaults(func=_cmd_versions)
 
-    p = sub.add_parser(
-        "tag",
-        help="name a library version",
-        description="Name a library version (default: the latest) so reads can pin it by name.",
-        epilog="example:\n  mocapdb tag lib paper-v1 --version 3",
-        formatter_class=_formatter,
-    )
+
+def _tag_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("library", help="library directory")
     p.add_argument("name", help="tag name")
-    p.add_argument("--version", default=None, help="version number or existing tag (default latest)")
-    p.set_defaults(func=_cmd_tag)
 
-    p = sub.add_parser(
-        "verify",
-        help="check that tables, versions and indexes agree",
-        description="Check the library: version records against the tables, referential integrity "
-        "of the latest version, and the index files. Exit 2 naming the problem if any.",
-        epilog="example:\n  mocapdb verify lib",
-        formatter_class=_formatter,
-    )
-    p.add_argument("library", help="library directory")
-    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    p.set_defaults(func=_cmd_verify)
 
-    p = sub.add_parser(
-        "index",
-        help="build the faiss indexes of a version and show their kind and recall",
-        description="Build (or rebuild) the faiss index of every part and condition of a library "
-        "version and list each with its kind, parameters and recall@1/@5 against exact search "
-        "(measured on held-out library segments when built). Kinds: auto (by size: flat, then "
-        "hnsw, then ivfpq), flat, hnsw, ivfpq.",
-        epilog="examples:\n  mocapdb index lib\n  mocapdb index lib --kind hnsw --param efSearch=128\n"
-        "  mocapdb index lib --prune",
-        formatter_class=_formatter,
-    )
+def _index_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("library", help="library directory")
-    p.add_argument("--version", default=None, help="version number or tag (default latest)")
-    p.add_argument("--kind", choices=("auto", "flat", "hnsw", "ivfpq"), default="auto", help="index kind")
+    p.add_argument("--kind", choices=list(KINDS), default="auto", help="index kind (default auto: by size)")
     p.add_argument(
         "--param",
         action="append",
         metavar="NAME=VALUE",
         help="index parameter (hnsw: M, efConstruction, efSearch; ivfpq: nlist, M, nbits, nprobe, k_factor)",
     )
-    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.add_argument(
         "--prune",
         action="store_true",
         help="delete index files neither the latest nor a tagged version uses (others rebuild on use)",
     )
-    p.set_defaults(func=_cmd_index)
 
-    p = sub.add_parser(
-        "grow",
-        help="add many synthetic segments varied from a library's own (scale tests)",
-        description="Add N synthetic segments to a library as one version: synthetic subjects "
-        "who play the library's strokes with their own gyro gain, tempo and phase warp, plus "
-        "noise. Grown segments point at their template's clip (so they can be matched and "
-        "reconstructed from) but hold no gyro of their own. A library that does not exist is "
-        "first made from synthetic clips (--base-*). For index-scale tests.",
-        epilog="examples:\n  mocapdb grow lib --segments 1000000 --parts l_arm --conditions standing\n"
-        "  mocapdb grow big --segments 4000000 --base-subjects 4   # a new library",
-        formatter_class=_formatter,
-    )
+
+def _grow_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("library", help="library directory")
     p.add_argument("--segments", type=int, required=True, help="how many segments to add")
-    p.add_argument("--parts", default=None, help="grow only these parts (comma-separated)")
-    p.add_argument("--conditions", default=None, help="grow only these conditions (comma-separated)")
+    p.add_argument("--parts", default=None, help=f"grow only these parts (comma list of {', '.join(PARTS)})")
+    p.add_argument("--conditions", default=None, help="grow only these conditions (comma list)")
     p.add_argument(
         "--per-subject", type=int, default=200, help="segments per synthetic subject (default 200)"
     )
@@ -786,134 +710,256 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--base-styles",
-        default="crawl,backstroke,breaststroke,butterfly",
+        default=",".join(STROKES),
         help="a new library: strokes to start from (default all four)",
     )
     p.add_argument(
         "--base-seconds", type=float, default=20.0, help="a new library: seconds per clip (default 20)"
     )
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    p.set_defaults(func=_cmd_grow)
 
-    p = sub.add_parser(
-        "query",
-        help="segment a recording and list the best library matches",
-        description="Segment an IMU recording per stroke and kick and list the k best library "
-        "segments of each, under the condition policy.",
-        epilog="example:\n  mocapdb query lib swim.parquet --part l_arm --k 5 --json",
-        formatter_class=_formatter,
-    )
-    _add_recording_args(p)
-    p.add_argument("--part", default=None, help="l_arm, r_arm, l_leg or r_leg (default: all with a sensor)")
-    p.add_argument("--k", type=int, default=5, help="matches per segment (default 5)")
-    p.set_defaults(func=_cmd_query)
 
-    p = sub.add_parser(
-        "reconstruct",
-        help="reconstruct the whole body from a recording",
-        description="Reconstruct all 14 bones from a recording and the library; write BVH, "
-        "optionally the Parquet contract and a JSON report.",
-        epilog="example:\n  mocapdb reconstruct lib swim.parquet --out swim.bvh --parquet swim.parquet "
-        "--report report.json",
-        formatter_class=_formatter,
-    )
-    _add_recording_args(p)
+def _query_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--part", default=None, choices=list(PARTS), help="one part (default: all with a sensor)")
+    p.add_argument("--k", type=int, default=5, help="matches per segment, 1–100 (default 5)")
+
+
+def _reconstruct_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output BVH")
     p.add_argument("--parquet", default=None, help="also write the reconstruction contract here")
     p.add_argument("--report", default=None, help="also write the JSON report here")
-    p.add_argument("--method", default="hybrid", help="hybrid (default) or action-capture")
-    p.add_argument("--trunk", default="fusion", help="paper (eqs 1–2), tilt or fusion (default)")
-    p.add_argument("--integrator", default="exact", help="exact (default) or paper (eqs 3–5)")
-    p.add_argument("--warp", default="linear", help="linear (default) or dtw")
-    p.add_argument("--arm-frame", default="trunk", help="trunk (default) or global (as the seed)")
-    p.add_argument("--k", type=int, default=1, help="blend the k best matches (default 1)")
-    p.add_argument("--blend", type=float, default=0.15, help="cross-fade after boundaries, s (default 0.15)")
-    p.add_argument("--no-blend", action="store_true", help="the seed's raw per-segment result")
-    p.add_argument(
-        "--fps", type=float, default=100.0, help="output frame rate, 0 = the recording's (default 100)"
-    )
-    p.add_argument("--height", type=float, default=1.75, help="output skeleton height, m (default 1.75)")
-    p.add_argument(
-        "--calf-offset", default="mean", help="mean (fit over the match, default) or initial (the seed)"
-    )
-    p.add_argument("--no-fill", action="store_true", help="do not fill saturated gyro samples from the match")
-    p.add_argument(
-        "--init-frame", default="global", help="forearm start pose: global (the seed, default) or trunk"
-    )
-    p.set_defaults(func=_cmd_reconstruct)
+    add_arguments(p, RECONSTRUCT_PARAMS.values())
+    p.add_argument("--no-blend", action="store_true", help="the seed's raw per-segment result (--blend 0)")
 
-    p = sub.add_parser(
-        "eval",
-        help="measure every method on known truth",
-        description="Simulate the sensors of each truth motion, reconstruct with each method, "
-        "compare with the truth; print a table per truth (mean angle error per bone) and write JSON.",
-        epilog="example:\n  mocapdb eval lib swim.bvh --device waa006 "
-        "--methods hybrid,action-capture,gyro-only,mean-pose --seed 1 --json",
-        formatter_class=_formatter,
-    )
+
+def _eval_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("library", help="library directory")
     p.add_argument("truth", nargs="+", help="truth motions (BVH)")
-    p.add_argument("--device", default="waa006", help="waa006 (default) or ideal")
-    p.add_argument("--methods", default="hybrid,action-capture,gyro-only,mean-pose", help="comma list")
-    p.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
+    p.add_argument("--methods", default=",".join(METHODS), help=f"comma list of {', '.join(METHODS)}")
     p.add_argument("--seconds", type=float, default=0.0, help="use only the first S seconds of each truth")
-    p.add_argument("--version", default=None, help="library version number or tag (default latest)")
-    p.add_argument("--policy", default="", help="conditions per part, e.g. l_arm=lying")
-    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    p.set_defaults(func=_cmd_eval)
 
-    p = sub.add_parser(
-        "study",
-        help="inter-person reuse study on synthetic subjects",
-        description="Leave one subject out (library from the others, query the held-out "
-        "swimmer), the effect of library size, and the condition question.",
-        epilog="example:\n  mocapdb synth --out subj --subjects 4 "
-        "--conditions underwater,lying,hanging,standing\n  mocapdb study inter-person subj",
-        formatter_class=_formatter,
-    )
-    p.add_argument("kind", help="inter-person")
+
+def _study_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("kind", choices=["inter-person"], help="the study")
     p.add_argument("directory", help="a `mocapdb synth` directory with underwater swims")
-    p.add_argument("--device", default="waa006", help="waa006 (default) or ideal")
-    p.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
-    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    p.set_defaults(func=_cmd_study)
 
-    p = sub.add_parser(
-        "render",
-        help="draw a BVH motion: stick-figure strip (PNG) or animation (GIF)",
-        description="Render a BVH motion on the canonical skeleton as a PNG strip of stick "
-        "figures (side and front) or an animated GIF.",
-        epilog="example:\n  mocapdb render swim.bvh --gif swim.gif --png swim.png",
-        formatter_class=_formatter,
-    )
+
+def _render_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("motion", help="BVH file")
     p.add_argument("--gif", default=None, help="write an animated GIF here")
     p.add_argument("--png", default=None, help="write a stick-figure strip here")
     p.add_argument("--frames", type=int, default=6, help="figures in the strip (default 6)")
-    p.add_argument("--seconds", type=float, default=4.0, help="length of the GIF (default 4 s)")
+    p.add_argument("--seconds", type=float, default=4.0, help="length of the GIF, s (default 4)")
     p.add_argument("--fps", type=float, default=15.0, help="GIF frame rate (default 15)")
-    p.set_defaults(func=_cmd_render)
 
-    p = sub.add_parser(
-        "demo",
-        help="run the main job on built-in synthetic data",
-        description="The built-in demo: synthesise a small ground library and an underwater "
-        "swim, simulate its sensors, read everything back and draw it.",
-        epilog="example:\n  mocapdb demo --out demo-out",
-        formatter_class=_formatter,
-    )
+
+def _demo_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="demo-out", help="output directory (default: demo-out)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
-    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    p.set_defaults(func=_cmd_demo)
+
+
+@dataclass(frozen=True)
+class Command:
+    """One ``mocapdb`` command: what it does, an example, its own options and the shared
+    ones it takes."""
+
+    name: str
+    run: Callable[[argparse.Namespace], int]
+    help: str
+    description: str
+    example: str
+    options: Callable[[argparse.ArgumentParser], None]
+    shared: tuple[argparse.ArgumentParser, ...] = ()
+
+
+COMMANDS: tuple[Command, ...] = (
+    Command(
+        "info",
+        _cmd_info,
+        "summarise a BVH file: rig, frames, fps, unit, bone lengths",
+        "Read a BVH file onto the canonical skeleton and summarise it.",
+        "mocapdb info 131_01.bvh\n  mocapdb info take.bvh --rig my_rig.toml --scale cm --json",
+        _info_args,
+        (_RIG, _SCALE, _JSON),
+    ),
+    Command(
+        "synth",
+        _cmd_synth,
+        "synthesise swimmers: BVH + true labels + manifest",
+        "Synthesise subjects × styles × conditions with the parametric swimmer.",
+        "mocapdb synth --out lib --subjects 3 --styles crawl --conditions lying,hanging,standing --seed 1",
+        _synth_args,
+        (_SEED, _JSON),
+    ),
+    Command(
+        "simulate",
+        _cmd_simulate,
+        "simulate the six inertial sensors on a BVH motion",
+        "Simulate virtual sensors (gyro, accelerometer) on a BVH file and write an IMU recording "
+        "in the contract layout.",
+        "mocapdb simulate swim.bvh --out swim.parquet --rate 333 --device waa006 --seed 1",
+        _simulate_args,
+        (_DEVICE, _RIG, _SEED, _JSON),
+    ),
+    Command(
+        "ingest",
+        _cmd_ingest,
+        "ingest BVH files of one subject and condition into a library",
+        "Read, align, simulate, segment and featurise BVH files, and commit them as one new "
+        "library version (created if absent); indexes are rebuilt.",
+        "mocapdb ingest lib S01_lying.bvh --condition lying --subject S01 --stroke crawl\n"
+        "  mocapdb ingest lib clips/*.bvh --condition standing --subject S02 --executor dask "
+        "--scheduler tcp://scheduler:8786",
+        _ingest_args,
+        (_RIG, _SCALE, _JSON),
+    ),
+    Command(
+        "versions",
+        _cmd_versions,
+        "list library versions and what each added",
+        "List the versions of a library, with what each added and its tags.",
+        "mocapdb versions lib --json",
+        _library_arg,
+        (_JSON,),
+    ),
+    Command(
+        "tag",
+        _cmd_tag,
+        "name a library version",
+        "Name a library version (default: the latest) so reads can pin it by name.",
+        "mocapdb tag lib paper-v1 --version 3",
+        _tag_args,
+        (_VERSION,),
+    ),
+    Command(
+        "verify",
+        _cmd_verify,
+        "check that tables, versions and indexes agree",
+        "Check the library: version records against the tables, referential integrity of the "
+        "latest version, and the index files. Exit 2 naming the problem if any.",
+        "mocapdb verify lib",
+        _library_arg,
+        (_JSON,),
+    ),
+    Command(
+        "index",
+        _cmd_index,
+        "build the faiss indexes of a version and show their kind and recall",
+        "Build (or rebuild) the faiss index of every part and condition of a library version "
+        "and list each with its kind, parameters and recall@1/@5 against exact search (measured "
+        "on held-out library segments when built). Kinds: auto (by size: flat, then hnsw, then "
+        "ivfpq), flat, hnsw, ivfpq.",
+        "mocapdb index lib\n  mocapdb index lib --kind hnsw --param efSearch=128\n"
+        "  mocapdb index lib --prune",
+        _index_args,
+        (_VERSION, _JSON),
+    ),
+    Command(
+        "grow",
+        _cmd_grow,
+        "add many synthetic segments varied from a library's own (scale tests)",
+        "Add N synthetic segments to a library as one version: synthetic subjects who play the "
+        "library's strokes with their own gyro gain, tempo and phase warp, plus noise. Grown "
+        "segments point at their template's clip (so they can be matched and reconstructed "
+        "from) but hold no gyro of their own. A library that does not exist is first made from "
+        "synthetic clips (--base-*). For index-scale tests.",
+        "mocapdb grow lib --segments 1000000 --parts l_arm --conditions standing\n"
+        "  mocapdb grow big --segments 4000000 --base-subjects 4   # a new library",
+        _grow_args,
+        (_SEED, _JSON),
+    ),
+    Command(
+        "query",
+        _cmd_query,
+        "segment a recording and list the best library matches",
+        "Segment an IMU recording per stroke and kick and list the k best library segments of "
+        "each, under the condition policy.",
+        "mocapdb query lib swim.parquet --part l_arm --k 5 --json",
+        _query_args,
+        (_RECORDING, _VERSION, _POLICY, _JSON),
+    ),
+    Command(
+        "reconstruct",
+        _cmd_reconstruct,
+        "reconstruct the whole body from a recording",
+        "Reconstruct all 14 bones from a recording and the library; write BVH, optionally the "
+        "Parquet contract and a JSON report.",
+        "mocapdb reconstruct lib swim.parquet --out swim.bvh --parquet swim.recon.parquet "
+        "--report report.json",
+        _reconstruct_args,
+        (_RECORDING, _VERSION, _POLICY, _JSON),
+    ),
+    Command(
+        "eval",
+        _cmd_eval,
+        "measure every method on known truth",
+        "Simulate the sensors of each truth motion, reconstruct with each method, compare with "
+        "the truth; print a table per truth (mean angle error per bone) and write JSON.",
+        "mocapdb eval lib swim.bvh --device waa006 "
+        "--methods hybrid,action-capture,gyro-only,mean-pose --seed 1",
+        _eval_args,
+        (_DEVICE, _SEED, _VERSION, _POLICY, _JSON),
+    ),
+    Command(
+        "study",
+        _cmd_study,
+        "inter-person reuse study on synthetic subjects",
+        "Leave one subject out (library from the others, query the held-out swimmer), the effect "
+        "of library size, and the condition question.",
+        "mocapdb synth --out subj --subjects 4 --conditions underwater,lying,hanging,standing\n"
+        "  mocapdb study inter-person subj",
+        _study_args,
+        (_DEVICE, _SEED, _JSON),
+    ),
+    Command(
+        "render",
+        _cmd_render,
+        "draw a BVH motion: stick-figure strip (PNG) or animation (GIF)",
+        "Render a BVH motion on the canonical skeleton as a PNG strip of stick figures (side and "
+        "front) or an animated GIF.",
+        "mocapdb render swim.bvh --gif swim.gif --png swim.png",
+        _render_args,
+    ),
+    Command(
+        "demo",
+        _cmd_demo,
+        "run the main job on built-in synthetic data",
+        "The built-in demo: synthesise a small ground library and an underwater swim, simulate "
+        "its sensors, read everything back and draw it.",
+        "mocapdb demo --out demo-out",
+        _demo_args,
+        (_SEED, _JSON),
+    ),
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``mocapdb`` command (one subcommand per :data:`COMMANDS`)."""
+    parser = _Parser(
+        prog="mocapdb", description="Motion-matching database for swimming.", formatter_class=_formatter
+    )
+    parser.add_argument("--version", action="version", version=f"mocapdb {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for c in COMMANDS:
+        p = sub.add_parser(
+            c.name,
+            help=c.help,
+            description=c.description,
+            epilog=f"example{'s' if chr(10) in c.example else ''}:\n  {c.example}",
+            formatter_class=_formatter,
+            parents=list(c.shared),
+        )
+        c.options(p)
+        p.set_defaults(func=c.run)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage error (one line on stderr, exit 2), --help or --version
+        return int(exc.code or 0)
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)

@@ -14,18 +14,24 @@
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from .body import GROUND_CONDITIONS
 from .bvh import read_motion
-from .imu import write_recording
+from .imu import read_recording, write_recording
+from .ingest import ingest
+from .query import Library
 from .rotations import quat_angle
 from .simulate import simulate
 from .skeleton import BONES
+from .store import Store
 from .synth import SwimParams, random_subject, synthesize, write_clip, write_library
+from .viz import stick_strip
 
 __all__ = ["run_demo"]
 
@@ -37,9 +43,7 @@ def run_demo(out: Path, seed: int = 0, log: Callable[[str], None] | None = print
     out = Path(out)
     ground = out / "ground"
     say(f"mocapdb demo → {out}")
-    entries = write_library(
-        ground, subjects=3, conditions=("lying", "hanging", "standing"), seconds=20, seed=seed
-    )
+    entries = write_library(ground, subjects=3, conditions=GROUND_CONDITIONS, seconds=20, seed=seed)
     say(f"  ground library: {len(entries)} clips (3 subjects × lying, hanging, standing × crawl) in {ground}")
 
     params: SwimParams = random_subject("crawl", seed=seed * 1000 + 4)
@@ -54,8 +58,6 @@ def run_demo(out: Path, seed: int = 0, log: Callable[[str], None] | None = print
     say(f"  six sensors simulated (waa006, {rec.rate:.0f} Hz, {rec.n_samples} samples) → {rec_path}")
 
     # ingest the ground library, one version per subject and condition
-    from .ingest import ingest
-
     lib_path = out / "library"
     if lib_path.exists():
         import shutil
@@ -65,15 +67,10 @@ def run_demo(out: Path, seed: int = 0, log: Callable[[str], None] | None = print
     for e in entries:
         r = ingest(lib_path, [ground / e["bvh"]], e["condition"], e["subject"], stroke=e["style"])
         versions = r.version
-    from .store import Store
-
     Store.open(lib_path).tag("first", 3)
     say(
         f"  library: {len(entries)} clips ingested as versions 1–{versions} in {lib_path} (v3 tagged 'first')"
     )
-
-    from .imu import read_recording
-    from .query import Library
 
     lib = Library(lib_path)
     rec = read_recording(rec_path)
@@ -84,7 +81,7 @@ def run_demo(out: Path, seed: int = 0, log: Callable[[str], None] | None = print
         stem = out / "swim" / f"S04_{method}"
         res.to_bvh(stem.with_suffix(".bvh"))
         res.to_parquet(stem.with_suffix(".parquet"))
-        (stem.with_suffix(".report.json")).write_text(__import__("json").dumps(res.report, indent=2))
+        (stem.with_suffix(".report.json")).write_text(json.dumps(res.report, indent=2))
         results[method] = res
         back = read_motion(stem.with_suffix(".bvh"))
         frames = np.clip(np.searchsorted(back.t, swim.motion.t - swim.motion.t[0]), 0, back.n_frames - 1)
@@ -100,8 +97,6 @@ def run_demo(out: Path, seed: int = 0, log: Callable[[str], None] | None = print
         f"  report: {report['stroke_rate_cpm']} strokes/min (true {params.stroke_rate:.1f}), "
         f"kick {report['kick_rate_cpm']} /min, body roll max {report['body_roll_deg']['max_abs']}°"
     )
-
-    from .viz import stick_strip
 
     period = 60.0 / params.stroke_rate
     hybrid = results["hybrid"].motion

@@ -30,9 +30,19 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from .body import GROUND_CONDITIONS, PARTS, SENSORS, check_policy, part_of_bone
+from .bvh import read_motion
+from .features import FeatureScaler, norm_features, norm_groups
 from .imu import Recording
+from .index import build_index
+from .ingest import ingest
+from .parts import part_features, reference_clip, segment_part
+from .query import Library
+from .query.reconstruct import integrate_exact
 from .rotations import quat_angle, quat_apply, quat_conj, quat_mean, quat_mul, quat_slerp
+from .simulate import simulate
 from .skeleton import BONE_INDEX, BONES, PARENTS, REST_DIRECTIONS, Motion, forward_kinematics
+from .store import FRAME_WIDTH, list_column
 
 __all__ = [
     "METHODS",
@@ -42,7 +52,6 @@ __all__ = [
     "evaluate_methods",
     "gyro_only",
     "inter_person_study",
-    "invariant_features",
     "mean_pose",
     "metrics",
     "recognise_styles",
@@ -50,14 +59,6 @@ __all__ = [
 
 Array = NDArray[np.float64]
 METHODS: tuple[str, ...] = ("hybrid", "action-capture", "gyro-only", "mean-pose")
-_SENSOR_BONE = {
-    "l_wrist": "l_forearm",
-    "r_wrist": "r_forearm",
-    "l_ankle": "l_calf",
-    "r_ankle": "r_calf",
-    "head": "head",
-    "waist": "trunk",
-}
 
 
 @dataclass(frozen=True)
@@ -110,14 +111,9 @@ def discontinuity(rotations: Array, owners: dict[str, Array] | None) -> float:
         change = np.flatnonzero(np.diff(owner) != 0)
         if change.size == 0:
             continue
-        idx = [BONE_INDEX[b] for b in BONES if b.startswith(part[0] + "_") and _part_of(b) == part]
+        idx = list(PARTS[part].bone_indices)
         worst = max(worst, float(step[np.ix_(change, idx)].max()))
     return worst / median
-
-
-def _part_of(bone: str) -> str:
-    side = bone[0]
-    return f"{side}_arm" if bone.endswith(("upper_arm", "forearm", "hand")) else f"{side}_leg"
 
 
 def metrics(est: Array, truth: Motion, owners: dict[str, Array] | None = None) -> Metrics:
@@ -143,14 +139,12 @@ def gyro_only(rec: Recording, truth: Motion) -> Array:
     """Every sensor's bone integrated from the true initial pose over the whole recording
     (no resets); other bones keep their initial rotation relative to their parent.
     Rotations (N, 14, 4) at the recording's samples."""
-    from .query.reconstruct import integrate_exact
-
     q0 = resample_to(truth.t, truth.rotations, rec.t[:1])[0]  # true pose at the first sample
     n = rec.n_samples
     out = np.empty((n, len(BONES), 4))
     driven = {}
     for sensor in rec.sensors:
-        bone = _SENSOR_BONE[sensor]
+        bone = SENSORS[sensor].bone
         products = integrate_exact(rec.bone_gyro(sensor), rec.rate)
         driven[BONE_INDEX[bone]] = quat_mul(q0[BONE_INDEX[bone]], products)
     for b in range(len(BONES)):  # parents come first in BONES order
@@ -167,19 +161,17 @@ def gyro_only(rec: Recording, truth: Motion) -> Array:
 def mean_pose(lib, n: int, policy: dict | None = None) -> Array:
     """Every bone at the library's mean global rotation (swim frame) over the frames of
     its part's policy condition; trunk and head over all frames. (n, 14, 4)."""
-    from .query.match import check_policy
-    from .store import list_column
-
-    policy = check_policy(policy or {})
+    policy = check_policy(policy)
     frames = lib.store.table("frames", lib.version, columns=["condition", "rotations"])
     conds = np.asarray(frames.column("condition").to_pylist(), dtype=object)
-    rot = list_column(frames, "rotations", 56).reshape(-1, len(BONES), 4)
+    rot = list_column(frames, "rotations", FRAME_WIDTH).reshape(-1, len(BONES), 4)
     pose = np.empty((len(BONES), 4))
     for b, bone in enumerate(BONES):
-        if bone in ("trunk", "head"):
+        part = part_of_bone(bone)
+        if part is None:  # trunk and head
             rows = np.ones(len(conds), dtype=bool)
         else:
-            rows = conds == policy[_part_of(bone)]
+            rows = conds == policy[part]
         if not rows.any():
             rows = np.ones(len(conds), dtype=bool)
         pose[b] = quat_mean(rot[rows, b][::10])
@@ -198,8 +190,6 @@ def evaluate_methods(
     options: dict | None = None,
 ) -> dict[str, Metrics]:
     """Simulate ``truth``'s sensors, reconstruct with each method, compare."""
-    from .simulate import simulate
-
     rec = simulate(truth, device, seed=seed)
     out = {}
     for method in methods:
@@ -250,11 +240,9 @@ def build_library(
     ground_dir: Path,
     entries: list[dict],
     subjects: set[str],
-    conditions: tuple[str, ...] = ("lying", "hanging", "standing"),
+    conditions: tuple[str, ...] = GROUND_CONDITIONS,
 ) -> Path:
     """Ingest the manifest ``entries`` of ``subjects`` and ``conditions`` into ``path``."""
-    from .ingest import ingest
-
     for e in entries:
         if e["subject"] in subjects and e["condition"] in conditions:
             ingest(path, [ground_dir / e["bvh"]], e["condition"], e["subject"], stroke=e["style"])
@@ -273,9 +261,6 @@ def inter_person_study(
     others, queried with that subject's underwater swim; then the effect of library size
     (first ``sizes`` other subjects), and the condition question (arms from standing,
     lying or hanging; legs from lying or hanging) on the first held-out subject."""
-    from .bvh import read_motion
-    from .query import Library
-
     directory = Path(directory)
     entries = json.loads((directory / "manifest.json").read_text())["clips"]
     subjects = sorted({e["subject"] for e in entries})
@@ -303,7 +288,7 @@ def inter_person_study(
         lib = Library(build_library(tmp / "all", directory, entries, set(others)))
         for arms in ("standing", "lying", "hanging"):
             for legs in ("lying", "hanging"):
-                policy = {"l_arm": arms, "r_arm": arms, "l_leg": legs, "r_leg": legs}
+                policy = {p: arms if PARTS[p].kind == "arm" else legs for p in PARTS}
                 res = evaluate_methods(lib, truth, ("hybrid",), device, seed, {"policy": policy})
                 out["conditions"][f"arms={arms},legs={legs}"] = res["hybrid"].to_json()
         out["held_out_for_size_and_conditions"] = held
@@ -316,14 +301,6 @@ def inter_person_study(
 
 #: The smartwatch labels (Brunner et al.) as our stroke names.
 STYLE_OF_LABEL = {1: "crawl", 2: "breaststroke", 3: "backstroke", 4: "butterfly"}
-
-
-def invariant_features(gyro: Array, duration: float, n: int = 32) -> Array:
-    """Rotation-invariant features of one segment: the gyro norm resampled to ``n``
-    points and the duration — they survive unknown watch axes and wrist side."""
-    norm = np.linalg.norm(np.asarray(gyro, dtype=np.float64), axis=-1)
-    src = np.linspace(0.0, 1.0, norm.size)
-    return np.concatenate([np.interp(np.linspace(0.0, 1.0, n), src, norm), [duration]])
 
 
 @dataclass(frozen=True, eq=False)
@@ -340,29 +317,28 @@ class StyleClassifier:
 
     @classmethod
     def fit(cls, lib, condition: str = "standing", invariant: bool = False, k: int = 5) -> StyleClassifier:
-        """From the ``l_arm`` and ``r_arm`` segments of ``condition`` in library ``lib``."""
-        from .features import FeatureScaler
-        from .index import build_index
-        from .ingest import FEATURE_RANGE
-        from .simulate import MOUNTS
-
-        rows = [r for r in lib.segments.values() if r["part"].endswith("arm") and r["condition"] == condition]
+        """From the arm segments of ``condition`` in library ``lib``: their features
+        (``invariant``: :func:`~mocapdb.features.norm_features` of their gyro as the
+        reference device reads it)."""
+        rows = [r for r in lib.segments.values() if PARTS[r.part].kind == "arm" and r.condition == condition]
         if not rows:
             raise ValueError(f"the library has no arm segments from {condition}")
-        styles = tuple(sorted({r["stroke"] for r in rows}))
-        labels = np.array([styles.index(r["stroke"]) for r in rows])
+        styles = tuple(sorted({r.stroke for r in rows}))
+        labels = np.array([styles.index(r.stroke) for r in rows])
         if invariant:  # the stored gyro is unclipped: clip it as a sensor would
-            feats = []
-            for r in rows:
-                m = np.asarray(MOUNTS["l_wrist" if r["part"] == "l_arm" else "r_wrist"].rotation)
-                sensor = np.clip(quat_apply(m, r["gyro"]), -FEATURE_RANGE, FEATURE_RANGE)
-                feats.append(invariant_features(sensor, r["duration"]))
-            x = np.stack(feats)
+            x = np.stack(
+                [
+                    norm_features(
+                        reference_clip(lib.segments.gyro(r.segment_id), PARTS[r.part].sensor), r.duration
+                    )
+                    for r in rows
+                ]
+            )
             spec = None
-            scaler = _InvariantScaler.fit(x)
+            scaler = FeatureScaler.fit_groups(x, *norm_groups())
         else:
             spec = lib.spec
-            x = np.stack([r["features"] for r in rows])
+            x = np.stack([r.features for r in rows])
             scaler = FeatureScaler.fit(x, spec)
         index, _, _ = build_index(scaler.transform(x), "flat")
         return cls(styles, labels, index, scaler, invariant, k, spec)
@@ -374,38 +350,17 @@ class StyleClassifier:
         return [self.styles[int(v.argmax())] for v in votes]
 
 
-@dataclass(frozen=True, eq=False)
-class _InvariantScaler:
-    mean: Array
-    std: Array
-
-    @classmethod
-    def fit(cls, x: Array) -> _InvariantScaler:
-        std = x.std(axis=0)
-        return cls(x.mean(axis=0), np.maximum(std, 1e-9))
-
-    def transform(self, x: Array) -> NDArray[np.float32]:
-        z = (np.atleast_2d(x) - self.mean) / self.std
-        z[:, -1] *= np.sqrt(z.shape[1] - 1) * 0.35  # duration weighted as in FeatureSpec
-        return z.astype(np.float32)
-
-
 def recognise_styles(clf: StyleClassifier, rec: Recording, sensor: str = "l_wrist") -> tuple[list, list[str]]:
     """(segments, predicted style of each) of one wrist of a recording."""
-    from .features import segment_features
-    from .segment import arm_boundaries, segments_from_boundaries
-
-    gyro = rec.bone_gyro(sensor)
-    b, period, signal = arm_boundaries(gyro, rec.rate)
-    segs = segments_from_boundaries("l_arm" if sensor == "l_wrist" else "r_arm", b, rec.t, period, signal)
-    if not segs:
+    part = next(name for name, p in PARTS.items() if p.sensor == sensor and p.kind == "arm")
+    cut = segment_part(rec, part)
+    if not cut.segments:
         return [], []
-    raw = rec.sensor(sensor)[1]
     if clf.invariant:
-        x = np.stack([invariant_features(raw[s.start : s.stop], s.duration) for s in segs])
+        x = np.stack([norm_features(cut.gyro[s.start : s.stop], s.duration) for s in cut.segments])
     else:
-        x = np.stack([segment_features(gyro[s.start : s.stop], s.duration, clf.spec) for s in segs])
-    return segs, clf.predict(x)
+        x = part_features(cut, clf.spec)
+    return list(cut.segments), clf.predict(x)
 
 
 def confusion(truth: list[str], predicted: list[str], styles: tuple[str, ...]) -> dict:

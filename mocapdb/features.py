@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["FeatureScaler", "FeatureSpec", "segment_features"]
+__all__ = ["FeatureScaler", "FeatureSpec", "norm_features", "norm_groups", "segment_features"]
 
 Array = NDArray[np.float64]
 
@@ -84,6 +84,24 @@ def segment_features(gyro: ArrayLike, duration: float, spec: FeatureSpec) -> Arr
     return np.concatenate([resampled.ravel(), [float(duration)]])
 
 
+def norm_features(gyro: ArrayLike, duration: float, n_samples: int = 32) -> Array:
+    """Rotation-invariant features (n_samples + 1,) of one segment: the gyro norm (rad/s)
+    resampled to ``n_samples`` points, then the duration (s). They survive unknown sensor
+    axes and wrist side."""
+    norm = np.linalg.norm(np.asarray(gyro, dtype=np.float64), axis=-1)
+    src = np.linspace(0.0, 1.0, norm.size)
+    return np.concatenate([np.interp(np.linspace(0.0, 1.0, n_samples), src, norm), [duration]])
+
+
+def norm_groups(
+    n_samples: int = 32, duration_weight: float = 0.35
+) -> tuple[dict[str, slice], dict[str, float]]:
+    """Feature groups and weights of :func:`norm_features` vectors, for
+    :meth:`FeatureScaler.fit_groups`."""
+    groups = {"norm": slice(0, n_samples), "duration": slice(n_samples, n_samples + 1)}
+    return groups, {"norm": 1.0, "duration": duration_weight}
+
+
 def _blocks(x: np.ndarray, rows: int = 65_536):
     """Row blocks of ``x`` as float64 arrays."""
     for a in range(0, x.shape[0], rows):
@@ -104,15 +122,24 @@ class FeatureScaler:
         x = np.asarray(features)
         if x.ndim != 2 or x.shape[1] != spec.dim or x.shape[0] < 1:
             raise ValueError(f"features must have shape (n >= 1, {spec.dim}), got {x.shape}")
+        return cls.fit_groups(x, spec.groups, spec.weights)
+
+    @classmethod
+    def fit_groups(
+        cls, features: ArrayLike, groups: dict[str, slice], weights: dict[str, float]
+    ) -> FeatureScaler:
+        """Fit on raw features (n, d) whose columns form ``groups`` (name → columns), each
+        weighted by ``weights[name]``."""
+        x = np.asarray(features)
         mean = x.mean(axis=0, dtype=np.float64)  # accumulated in float64, without a copy
         std = np.sqrt(sum(((b - mean) ** 2).sum(axis=0) for b in _blocks(x)) / x.shape[0])
         # dimensions that do not vary across the library: do not blow their noise up
         floor = max(float(np.median(std)) * 1e-3, 1e-9)
         std = np.maximum(std, floor)
-        scale = np.empty(spec.dim)
-        for name, cols in spec.groups.items():
+        scale = np.empty(x.shape[1])
+        for name, cols in groups.items():
             size = cols.stop - cols.start
-            scale[cols] = spec.weights[name] / np.sqrt(size)
+            scale[cols] = weights[name] / np.sqrt(size)
         return cls(mean, std, scale)
 
     def transform(self, features: ArrayLike) -> NDArray[np.float32]:

@@ -2,7 +2,7 @@
 
 Contract (DESIGN.md): column ``t`` (s), then for each sensor present
 ``<sensor>.ax .ay .az`` (specific force, m/s², sensor frame) and ``<sensor>.gx .gy .gz``
-(body-frame angular velocity, rad/s). Any subset of :data:`SENSORS` is allowed. Parquet
+(body-frame angular velocity, rad/s). Any subset of :data:`~mocapdb.body.SENSORS` is allowed. Parquet
 keeps the metadata (rate, device, mounting) in its schema; a CSV may carry it in a
 sidecar ``<file>.json``.
 
@@ -26,12 +26,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._atomic import atomic_write
+from .body import SENSORS
 from .errors import InputError
+from .rotations import quat_apply, quat_conj
+from .skeleton import GRAVITY
 
 __all__ = [
     "AXES",
     "FORMATS",
-    "SENSORS",
     "Calibration",
     "ColumnMap",
     "Recording",
@@ -42,8 +44,6 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-#: The six sensors of the method, in contract order.
-SENSORS: tuple[str, ...] = ("l_wrist", "r_wrist", "l_ankle", "r_ankle", "head", "waist")
 #: Column suffixes per sensor: accelerometer then gyro.
 AXES: tuple[str, ...] = ("ax", "ay", "az", "gx", "gy", "gz")
 _META_KEY = b"mocapdb"
@@ -55,7 +55,8 @@ class Recording:
 
     Attributes:
         t: sample times (N,), seconds, strictly increasing.
-        sensors: sensor names, a subset of :data:`SENSORS`, in the order of the arrays.
+        sensors: sensor names, a subset of :data:`~mocapdb.body.SENSORS`, in the order of
+            the arrays.
         acc: specific force (N, S, 3), m/s², each sensor's own frame.
         gyro: angular velocity (N, S, 3), rad/s, each sensor's own frame.
         rate: nominal sampling rate, Hz.
@@ -112,20 +113,16 @@ class Recording:
 
     def mount(self, name: str) -> Array:
         """Mounting rotation (4,) of sensor ``name`` (sensor ← bone): from the metadata,
-        else the default of :data:`mocapdb.simulate.MOUNTS`."""
+        else the sensor's default (:data:`~mocapdb.body.SENSORS`)."""
         info = self.meta.get("mounting", {}).get(name, {})
         if "rotation" in info:
             return np.asarray(info["rotation"], dtype=np.float64)
-        from .simulate import MOUNTS
-
-        return np.asarray(MOUNTS[name].rotation, dtype=np.float64)
+        return np.asarray(SENSORS[name].mount.rotation, dtype=np.float64)
 
     def bone_gyro(self, name: str, gyro: Array | None = None) -> Array:
         """Angular velocity (N, 3) of sensor ``name``'s bone in the bone frame, rad/s:
         the gyro turned back through the mounting rotation (``gyro`` overrides the
         recording's own samples of that sensor, e.g. bias-corrected ones)."""
-        from .rotations import quat_apply, quat_conj
-
         g = self.sensor(name)[1] if gyro is None else gyro
         return quat_apply(quat_conj(self.mount(name)), g)
 
@@ -405,8 +402,6 @@ def calibrate(
     """Neutral pose ``g`` and gyro bias from the first still period (all sensors' gyro
     norm below ``gyro_still`` rad/s for ``still_seconds``), or given ``g``; nominal
     (+9.81 on Y, zero bias) when the recording has no still period."""
-    from .skeleton import GRAVITY
-
     n = max(int(still_seconds * rec.rate), 2)
     norm = np.linalg.norm(rec.gyro, axis=-1).max(axis=1)
     quiet = norm < gyro_still

@@ -12,7 +12,8 @@ recall against exact search measured when it was built, and which indexes each l
 version uses.
 :func:`ensure_indexes` builds what is missing or stale.
 
-Kinds (:func:`choose_kind` picks one by size unless asked):
+Kinds (:data:`INDEX_KINDS`, one :class:`IndexKind` each: parameters, build, search
+setting; :func:`choose_kind` picks one by size unless asked):
 
 * ``flat``: exact search (``IndexFlatL2``), up to :data:`FLAT_MAX` segments;
 * ``hnsw``: a graph (``IndexHNSWFlat``), up to :data:`HNSW_MAX` segments;
@@ -34,25 +35,26 @@ import hashlib
 import json
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow as pa
 from numpy.typing import NDArray
 
 from ._atomic import atomic_write, atomic_write_text
+from .body import PARTS
 from .features import FeatureScaler, FeatureSpec
-
-if TYPE_CHECKING:
-    from .store import Store
+from .store import LibraryError, SegmentRow, Store, list_column
 
 __all__ = [
     "FLAT_MAX",
     "HNSW_MAX",
+    "INDEX_KINDS",
     "KINDS",
     "ROW_COLUMNS",
+    "IndexKind",
     "PartIndex",
     "build_index",
     "choose_kind",
@@ -65,6 +67,7 @@ __all__ = [
     "recall_at_k",
     "tune_search",
     "verify_indexes",
+    "verify_library",
 ]
 
 #: Up to this many segments an ``auto`` index is exact.
@@ -72,8 +75,6 @@ FLAT_MAX = 200_000
 #: Up to this many segments an ``auto`` index is HNSW; above, IVF-PQ (HNSW holds every
 #: vector and its graph in memory: about 0.65 kB per segment).
 HNSW_MAX = 2_000_000
-KINDS: tuple[str, ...] = ("auto", "flat", "hnsw", "ivfpq")
-PARTS: tuple[str, ...] = ("l_arm", "r_arm", "l_leg", "r_leg")
 #: Library vectors drawn as queries when a built index's recall is measured.
 RECALL_QUERIES = 256
 #: Recall@1 against exact search that an ``auto`` approximate index is tuned to reach.
@@ -81,21 +82,9 @@ TARGET_RECALL = 0.95
 
 
 #: Columns of a segment kept beside its index, in index order (``.rows.arrow``): what a
-#: match needs, readable by position without touching the segments table.
-ROW_COLUMNS: tuple[str, ...] = (
-    "segment_id",
-    "clip_id",
-    "subject",
-    "condition",
-    "stroke",
-    "part",
-    "start_frame",
-    "stop_frame",
-    "duration",
-    "gyro_rate",
-    "init_rotation",
-    "init_trunk",
-)
+#: match needs (a :class:`~mocapdb.store.SegmentRow`), readable by position without
+#: touching the segments table.
+ROW_COLUMNS: tuple[str, ...] = SegmentRow.COLUMNS
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,30 +129,127 @@ def _faiss(threads: int = 1):
     return faiss
 
 
-def choose_kind(n: int) -> str:
-    """The ``auto`` index kind for ``n`` segments."""
-    if n <= FLAT_MAX:
-        return "flat"
-    return "hnsw" if n <= HNSW_MAX else "ivfpq"
-
-
 def _pow2(x: float) -> int:
     return 1 << max(0, round(math.log2(max(x, 1.0))))
 
 
+def _flat_params(n: int, d: int) -> dict:
+    return {}
+
+
+def _hnsw_params(n: int, d: int) -> dict:
+    return {"M": 32, "efConstruction": 80, "efSearch": 64}
+
+
+def _ivfpq_params(n: int, d: int) -> dict:
+    # faiss wants >= 39 training points per list and 2**nbits per sub-quantiser
+    nlist = int(max(1, min(_pow2(4 * math.sqrt(n)), 65536, n // 39)))
+    nbits = int(max(1, min(8, math.floor(math.log2(max(n / 39, 2))))))
+    dsub = 4  # dimensions per sub-quantiser; the input is zero-padded to a multiple
+    return {"nlist": nlist, "M": math.ceil(d / dsub), "nbits": nbits, "nprobe": 32, "k_factor": 16}
+
+
+def _build_flat(faiss, x: np.ndarray, p: dict, seed: int):
+    index = faiss.IndexFlatL2(x.shape[1])
+    index.add(x)
+    return index
+
+
+def _build_hnsw(faiss, x: np.ndarray, p: dict, seed: int):
+    index = faiss.IndexHNSWFlat(x.shape[1], int(p["M"]))
+    index.hnsw.efConstruction = int(p["efConstruction"])
+    index.add(x)
+    index.hnsw.efSearch = int(p["efSearch"])
+    return index
+
+
+def _build_ivfpq(faiss, x: np.ndarray, p: dict, seed: int):
+    n, d = x.shape
+    m = int(p["M"])
+    padded = m * math.ceil(d / m)
+    # zero-padding to a multiple of the sub-quantisers leaves every distance as it was
+    pad = faiss.RemapDimensionsTransform(d, padded, False)
+    ivf = faiss.IndexIVFPQ(faiss.IndexFlatL2(padded), padded, int(p["nlist"]), m, int(p["nbits"]))
+    ivf.cp.seed = seed
+    ivf.pq.cp.seed = seed
+    index = faiss.IndexRefineFlat(faiss.IndexPreTransform(pad, ivf))
+    rng = np.random.default_rng(seed)
+    sample = min(n, max(64 * int(p["nlist"]), 100_000))
+    train = x if sample == n else x[np.sort(rng.choice(n, sample, replace=False))]
+    index.train(train)
+    index.add(x)
+    ivf.nprobe = int(p["nprobe"])
+    index.k_factor = float(p["k_factor"])
+    return index
+
+
+def _set_ef_search(index, value: int) -> None:
+    index.hnsw.efSearch = value
+
+
+def _set_nprobe(index, value: int) -> None:
+    _faiss().extract_index_ivf(index).nprobe = value
+
+
+@dataclass(frozen=True)
+class IndexKind:
+    """One kind of faiss index: what ``auto`` picks it for, its parameters, how it is
+    built, and the search setting that trades speed for recall."""
+
+    name: str
+    description: str
+    max_segments: float  #: ``auto`` picks the first kind whose maximum is not exceeded
+    default_params: Callable[[int, int], dict]  #: (n vectors, d dims) → parameters
+    build: Callable[..., object]  #: (faiss, vectors, parameters, seed) → index
+    knob: str | None = None  #: the search setting :func:`tune_search` raises
+    ceiling: Callable[[dict], int] | None = None  #: parameters → the knob's largest value
+    set_knob: Callable[[object, int], None] | None = None
+
+
+#: The index kinds (``auto`` chooses among them by size, in this order).
+INDEX_KINDS: dict[str, IndexKind] = {
+    k.name: k
+    for k in (
+        IndexKind("flat", "exact search (IndexFlatL2)", FLAT_MAX, _flat_params, _build_flat),
+        IndexKind(
+            "hnsw",
+            "graph search (IndexHNSWFlat)",
+            HNSW_MAX,
+            _hnsw_params,
+            _build_hnsw,
+            "efSearch",
+            lambda p: 1024,
+            _set_ef_search,
+        ),
+        IndexKind(
+            "ivfpq",
+            "inverted lists of product-quantised codes, re-ranked exactly",
+            math.inf,
+            _ivfpq_params,
+            _build_ivfpq,
+            "nprobe",
+            lambda p: min(1024, int(p["nlist"])),
+            _set_nprobe,
+        ),
+    )
+}
+KINDS: tuple[str, ...] = ("auto", *INDEX_KINDS)
+
+
+def _kind(name: str) -> IndexKind:
+    if name not in INDEX_KINDS:
+        raise ValueError(f"index kind must be one of {', '.join(KINDS)}, got {name!r}")
+    return INDEX_KINDS[name]
+
+
+def choose_kind(n: int) -> str:
+    """The ``auto`` index kind for ``n`` segments."""
+    return next(k.name for k in INDEX_KINDS.values() if n <= k.max_segments)
+
+
 def default_params(kind: str, n: int, d: int) -> dict:
     """Build and search parameters of an index ``kind`` for ``n`` vectors of ``d`` dims."""
-    if kind == "flat":
-        return {}
-    if kind == "hnsw":
-        return {"M": 32, "efConstruction": 80, "efSearch": 64}
-    if kind == "ivfpq":
-        # faiss wants >= 39 training points per list and 2**nbits per sub-quantiser
-        nlist = int(max(1, min(_pow2(4 * math.sqrt(n)), 65536, n // 39)))
-        nbits = int(max(1, min(8, math.floor(math.log2(max(n / 39, 2))))))
-        dsub = 4  # dimensions per sub-quantiser; the input is zero-padded to a multiple
-        return {"nlist": nlist, "M": math.ceil(d / dsub), "nbits": nbits, "nprobe": 32, "k_factor": 16}
-    raise ValueError(f"index kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    return _kind(kind).default_params(n, d)
 
 
 def build_index(vectors: np.ndarray, kind: str = "auto", seed: int = 0, **params):
@@ -178,36 +264,9 @@ def build_index(vectors: np.ndarray, kind: str = "auto", seed: int = 0, **params
     try:
         x = np.ascontiguousarray(vectors, dtype=np.float32)
         n, d = x.shape
-        if kind == "auto":
-            kind = choose_kind(n)
-        full = {**default_params(kind, n, d), **params}
-        if kind == "flat":
-            index = faiss.IndexFlatL2(d)
-            index.add(x)
-        elif kind == "hnsw":
-            index = faiss.IndexHNSWFlat(d, int(full["M"]))
-            index.hnsw.efConstruction = int(full["efConstruction"])
-            index.add(x)
-            index.hnsw.efSearch = int(full["efSearch"])
-        else:
-            m = int(full["M"])
-            padded = m * math.ceil(d / m)
-            # zero-padding to a multiple of the sub-quantisers leaves every distance as it was
-            pad = faiss.RemapDimensionsTransform(d, padded, False)
-            ivf = faiss.IndexIVFPQ(
-                faiss.IndexFlatL2(padded), padded, int(full["nlist"]), m, int(full["nbits"])
-            )
-            ivf.cp.seed = seed
-            ivf.pq.cp.seed = seed
-            index = faiss.IndexRefineFlat(faiss.IndexPreTransform(pad, ivf))
-            rng = np.random.default_rng(seed)
-            sample = min(n, max(64 * int(full["nlist"]), 100_000))
-            train = x if sample == n else x[np.sort(rng.choice(n, sample, replace=False))]
-            index.train(train)
-            index.add(x)
-            ivf.nprobe = int(full["nprobe"])
-            index.k_factor = float(full["k_factor"])
-        return index, kind, full
+        spec = _kind(choose_kind(n) if kind == "auto" else kind)
+        full = {**spec.default_params(n, d), **params}
+        return spec.build(faiss, x, full, seed), spec.name, full
     finally:
         faiss.omp_set_num_threads(1)
 
@@ -269,30 +328,19 @@ def estimate_recall(
     return _RecallProbe(vectors, max(ks), n_queries, seed).recall(index, ks)
 
 
-#: The setting of each approximate kind that :func:`tune_search` raises, and its ceiling.
-SEARCH_KNOB = {"hnsw": ("efSearch", 1024), "ivfpq": ("nprobe", 1024)}
-
-
-def _set_knob(index, kind: str, value: int) -> None:
-    faiss = _faiss()
-    if kind == "hnsw":
-        index.hnsw.efSearch = value
-    else:
-        faiss.extract_index_ivf(index).nprobe = value
-
-
 def tune_search(index, kind: str, vectors: np.ndarray, params: dict, target: float = TARGET_RECALL):
     """Raise the search effort of an approximate index (HNSW ``efSearch``, IVF-PQ
     ``nprobe``), doubling from ``params``, until its recall@1 against exact search on
-    held-out library vectors reaches ``target`` or the ceiling of :data:`SEARCH_KNOB`.
+    held-out library vectors reaches ``target`` or the kind's ceiling (:data:`INDEX_KINDS`).
     Returns (params with the value chosen, its recall); sets it on ``index``."""
-    name, ceiling = SEARCH_KNOB[kind]
-    if kind == "ivfpq":
-        ceiling = min(ceiling, int(params["nlist"]))
+    spec = _kind(kind)
+    if spec.knob is None or spec.ceiling is None or spec.set_knob is None:
+        raise ValueError(f"a {kind} index has no search setting to tune")
+    name, ceiling = spec.knob, spec.ceiling(params)
     probe = _RecallProbe(vectors)
     value = int(params[name])
     while True:
-        _set_knob(index, kind, value)
+        spec.set_knob(index, value)
         recall = probe.recall(index)
         if recall["recall@1"] >= target or value >= ceiling:
             return {**params, name: value}, recall
@@ -352,8 +400,6 @@ def ensure_indexes(
     index: an ingest of lying clips does not rebuild the standing indexes.
     """
     faiss = _faiss()
-    from .store import list_column
-
     if kind not in KINDS:
         raise ValueError(f"index kind must be one of {', '.join(KINDS)}, got {kind!r}")
     rec = store.resolve(version)
@@ -393,9 +439,9 @@ def ensure_indexes(
             scaler = FeatureScaler.fit(x, spec)
             z = scaler.transform(x)
             index, used, full = build_index(z, kind, **(params or {}))
-            if used == "flat":
+            if INDEX_KINDS[used].knob is None:  # exact
                 recall = {"recall@1": 1.0, "recall@5": 1.0}
-            elif SEARCH_KNOB[used][0] in (params or {}):  # asked for: measured, not changed
+            elif INDEX_KINDS[used].knob in (params or {}):  # asked for: measured, not changed
                 recall = estimate_recall(index, z)
             else:
                 full, recall = tune_search(index, used, z, full)
@@ -458,8 +504,6 @@ def load_index(
 ) -> PartIndex:
     """The index of ``part`` and ``condition`` for a library version (built if needed);
     ``mmap`` maps its vectors and segment rows from disk instead of reading them."""
-    from .store import LibraryError
-
     rec = store.resolve(version)
     entries = ensure_indexes(store, rec.version)
     for e in entries:
@@ -532,3 +576,13 @@ def verify_indexes(store: Store) -> list[str]:
         if n != e["n"] or n_ids != e["n"]:
             problems.append(f"index {e['name']}: holds {n} vectors and {n_ids} rows, manifest says {e['n']}")
     return problems
+
+
+def verify_library(store: Store) -> list[str]:
+    """Every problem of a library (empty if none): its tables (:meth:`Store.verify`) and
+    its indexes (:func:`verify_indexes`)."""
+    problems = store.verify()
+    try:
+        return problems + verify_indexes(store)
+    except LibraryError as exc:  # no version records: the tables said so already
+        return problems or [exc.problem]

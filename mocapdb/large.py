@@ -24,9 +24,13 @@ import numpy as np
 import pyarrow as pa
 from numpy.typing import NDArray
 
+from .body import GROUND_CONDITIONS, STROKES
 from .errors import InputError
 from .features import FeatureSpec
-from .store import Store, VersionRecord, list_column
+from .index import ensure_indexes
+from .ingest import ingest
+from .store import SegmentTable, Store, VersionRecord, list_column
+from .synth import write_library
 
 __all__ = ["VARIATION", "base_library", "grow_library", "vary_features"]
 
@@ -98,13 +102,6 @@ def vary_features(
     return out, source, subject
 
 
-def _list_array(values: np.ndarray, dtype) -> pa.ListArray:
-    """(n, w) → a list<dtype> Arrow column without a Python loop."""
-    n, w = values.shape
-    offsets = pa.array(np.arange(0, (n + 1) * w, w, dtype=np.int32))
-    return pa.ListArray.from_arrays(offsets, pa.array(values.ravel(), type=dtype))
-
-
 def grow_library(
     library: str | Path,
     segments: int,
@@ -150,31 +147,30 @@ def grow_library(
     part = np.asarray(t.column("part").to_pylist(), dtype=object)[src]
     number = np.arange(segments)
     ids = [f"grown-{tag}:{p}:{k:09d}" for p, k in zip(part, number, strict=True)]
-    take = pa.array(src)
-    base = t.select(light).take(take)
-    rows = pa.table(
-        {
-            "segment_id": pa.array(ids),
-            "clip_id": base.column("clip_id"),
-            "subject": pa.array([f"G{tag}-{s:06d}" for s in subject]),
-            "condition": base.column("condition"),
-            "stroke": base.column("stroke"),
-            "part": base.column("part"),
-            "index": base.column("index"),
-            "start_frame": base.column("start_frame"),
-            "stop_frame": base.column("stop_frame"),
-            "t0": base.column("t0"),
-            "duration": pa.array(x[:, -1].astype(np.float64)),
-            "confidence": base.column("confidence"),
-            "features": _list_array(x, pa.float32()),
-            "gyro": pa.ListArray.from_arrays(
-                pa.array(np.zeros(segments + 1, np.int32)), pa.array([], pa.float32())
-            ),
-            "gyro_rate": base.column("gyro_rate"),
-            "init_rotation": _list_array(list_column(t, "init_rotation", 4)[src], pa.float64()),
-            "init_trunk": _list_array(list_column(t, "init_trunk", 4)[src], pa.float64()),
-        }
-    )
+    base = t.select(light).take(pa.array(src))
+
+    def col(name: str) -> np.ndarray:
+        return base.column(name).to_numpy()
+
+    rows = SegmentTable(
+        segment_id=ids,
+        clip_id=base.column("clip_id").to_pylist(),
+        subject=[f"G{tag}-{s:06d}" for s in subject],
+        condition=base.column("condition").to_pylist(),
+        stroke=base.column("stroke").to_pylist(),
+        part=base.column("part").to_pylist(),
+        index=col("index"),
+        start_frame=col("start_frame"),
+        stop_frame=col("stop_frame"),
+        t0=col("t0"),
+        duration=x[:, -1].astype(np.float64),
+        confidence=col("confidence"),
+        features=x,
+        gyro=[np.zeros(0, np.float32)] * segments,
+        gyro_rate=col("gyro_rate"),
+        init_rotation=list_column(t, "init_rotation", 4)[src],
+        init_trunk=list_column(t, "init_trunk", 4)[src],
+    ).to_arrow()
     counts: dict[str, int] = {}
     for p in part:
         counts[p] = counts.get(p, 0) + 1
@@ -188,8 +184,6 @@ def grow_library(
     }
     rec = store.commit({"segments": rows}, added, note=f"grow {tag}: +{segments} varied segments")
     if build_indexes:
-        from .index import ensure_indexes
-
         ensure_indexes(store, rec.version)
     return rec
 
@@ -198,7 +192,7 @@ def base_library(
     library: str | Path,
     subjects: int = 3,
     styles: tuple[str, ...] | None = None,
-    conditions: tuple[str, ...] = ("lying", "hanging", "standing"),
+    conditions: tuple[str, ...] = GROUND_CONDITIONS,
     seconds: float = 20.0,
     seed: int = 0,
     progress=None,
@@ -209,19 +203,16 @@ def base_library(
     Returns the last version record."""
     import tempfile
 
-    from .ingest import ingest
-    from .synth import STYLES, write_library
-
     if Path(library).exists():
         raise InputError("exists already; grow it instead of making a base", Path(library))
-    bad = [c for c in conditions if c not in ("lying", "hanging", "standing")]
+    bad = [c for c in conditions if c not in GROUND_CONDITIONS]
     if bad or not conditions:
         raise InputError(
-            f"ground conditions are lying, hanging, standing; got {', '.join(conditions) or 'none'}"
+            f"ground conditions are {', '.join(GROUND_CONDITIONS)}; got {', '.join(conditions) or 'none'}"
         )
-    styles = tuple(styles or STYLES)
-    if not styles or any(x not in STYLES for x in styles):
-        raise InputError(f"strokes are {', '.join(STYLES)}; got {', '.join(styles) or 'none'}")
+    styles = tuple(styles or STROKES)
+    if not styles or any(x not in STROKES for x in styles):
+        raise InputError(f"strokes are {', '.join(STROKES)}; got {', '.join(styles) or 'none'}")
     if subjects < 1 or not 4 <= seconds <= 3600:
         raise InputError(f"need at least 1 subject and 4–3600 s per clip, got {subjects} and {seconds:g}")
     with tempfile.TemporaryDirectory() as tmp:

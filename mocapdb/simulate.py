@@ -1,12 +1,9 @@
 """Virtual inertial sensors on a :class:`~mocapdb.skeleton.Motion`.
 
-Each sensor of :data:`~mocapdb.imu.SENSORS` is attached to a bone (:data:`MOUNTS`) at a
-fraction of the bone's length from its proximal joint, with a mounting rotation
-(sensor frame ← bone frame). DESIGN.md makes it identity by default; the default wrist
-and ankle mounts here turn the board so that its low-range Z gyro axis is normal to the
-skin (see :data:`MOUNTS`: identity put the forearm twist and the knee hinge on the
-±300 dps axis, saturated 22 % and 36 % of a synthetic crawl).
-With ``R`` rotating sensor vectors into the motion's frame:
+Each sensor of :data:`~mocapdb.body.SENSORS` is attached to a bone at a fraction of the
+bone's length from its proximal joint, with a mounting rotation (sensor frame ← bone
+frame): its default :class:`~mocapdb.body.Mount`, or one given per sensor. With ``R``
+rotating sensor vectors into the motion's frame:
 
 * gyro: body-frame angular velocity ``ω`` (rad/s) with ``dR/dt = R [ω]×``;
 * accelerometer: specific force ``Rᵀ (p̈ + g·up)`` (m/s²), ``g`` = 9.81 and ``up`` the
@@ -28,49 +25,14 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
-from .imu import SENSORS, Recording
-from .rotations import quat_apply, quat_conj, quat_exp, quat_identity, quat_mul
+from .body import SENSORS, Mount
+from .imu import Recording
+from .rotations import quat_apply, quat_conj, quat_exp, quat_mul
 from .skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS, Motion
 
-__all__ = ["DEVICES", "MOUNTS", "Device", "Mount", "bone_angular_velocity", "simulate"]
+__all__ = ["DEVICES", "WAA006", "Device", "bone_angular_velocity", "simulate"]
 
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class Mount:
-    """Where a sensor sits: on ``bone``, ``along`` its length from the proximal joint
-    (0..1), with ``rotation`` (w, x, y, z) taking bone-frame vectors to sensor-frame ones."""
-
-    bone: str
-    along: float
-    rotation: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
-
-
-def _mount_rotation(x_axis: tuple, z_axis: tuple) -> tuple[float, float, float, float]:
-    """The rotation (sensor ← bone) whose sensor X and Z axes lie along bone-frame
-    ``x_axis`` and ``z_axis``."""
-    from .rotations import matrix_to_quat
-
-    x, z = np.asarray(x_axis, dtype=np.float64), np.asarray(z_axis, dtype=np.float64)
-    rows = np.stack([x, np.cross(z, x), z])  # sensor axes in bone coordinates
-    return tuple(float(v) for v in matrix_to_quat(rows))
-
-
-#: Default mounts. Wrists and ankles sit near the distal end of forearm and calf, strapped
-#: flat as the seed's WAA-006 would be: the board's Z axis (its ±300 dps gyro axis) normal
-#: to the skin — the back of the wrist, the front of the shin — and X along the bone
-#: towards the hand or foot, so the forearm's twist and the knee hinge fall on ±500 dps
-#: axes. The head and waist sensors lie flat on the back of the head and the lower back,
-#: identity mounted (sensor axes = bone axes). Rotations are sensor ← bone.
-MOUNTS: dict[str, Mount] = {
-    "l_wrist": Mount("l_forearm", 0.9, _mount_rotation((0, 0, -1), (0, 1, 0))),
-    "r_wrist": Mount("r_forearm", 0.9, _mount_rotation((0, 0, 1), (0, 1, 0))),
-    "l_ankle": Mount("l_calf", 0.9, _mount_rotation((-1, 0, 0), (0, -1, 0))),
-    "r_ankle": Mount("r_calf", 0.9, _mount_rotation((-1, 0, 0), (0, -1, 0))),
-    "head": Mount("head", 0.5),
-    "waist": Mount("trunk", 0.1),
-}
 
 
 @dataclass(frozen=True)
@@ -137,8 +99,10 @@ class Device:
         return replace(self, rate=float(rate))
 
 
-#: Built-in devices: the seed's WAA-006 (333 Hz, ±4 G, ±500/500/300 dps) and an ideal one.
-DEVICES: dict[str, Device] = {"waa006": Device(), "ideal": Device().ideal()}
+#: The seed's device: 333 Hz, ±4 G, ±500/500/300 dps (the defaults of :class:`Device`).
+WAA006 = Device()
+#: Built-in devices by name: the WAA-006 and an ideal one.
+DEVICES: dict[str, Device] = {"waa006": WAA006, "ideal": WAA006.ideal()}
 
 
 def _uniform_times(motion: Motion, rate: float) -> Array:
@@ -167,7 +131,7 @@ def _sensor_positions(motion: Motion, mount: Mount) -> Array:
 def simulate(
     motion: Motion,
     device: Device | str = "waa006",
-    sensors: tuple[str, ...] = SENSORS,
+    sensors: tuple[str, ...] = tuple(SENSORS),
     mounts: dict[str, Mount] | None = None,
     rate: float | None = None,
     seed: int = 0,
@@ -178,7 +142,8 @@ def simulate(
         motion: the motion; its ``up`` gives the direction of gravity.
         device: a :class:`Device` or a name from :data:`DEVICES`.
         sensors: which sensors to simulate.
-        mounts: per-sensor :class:`Mount` overrides (default :data:`MOUNTS`).
+        mounts: per-sensor :class:`~mocapdb.body.Mount` overrides (default: each sensor's
+            own, :data:`~mocapdb.body.SENSORS`).
         rate: output rate in Hz (default: the device's).
         seed: seed of every random effect.
     """
@@ -190,7 +155,7 @@ def simulate(
         device = device.with_rate(rate)
     if motion.n_frames < 4:
         raise ValueError("simulating sensors needs a motion of at least 4 frames")
-    mounts = {**MOUNTS, **(mounts or {})}
+    mounts = {**{n: SENSORS[n].mount for n in sensors}, **(mounts or {})}
     rng = np.random.default_rng(seed)
     t = _uniform_times(motion, device.rate)
     n, s = t.shape[0], len(sensors)
@@ -251,18 +216,3 @@ def _device_effects(
     limit = np.asarray(device.gyro_range, dtype=np.float64)
     gyro = np.clip(gyro, -limit, limit)
     return acc, gyro
-
-
-def rest_motion(seconds: float = 1.0, fps: float = 100.0) -> Motion:
-    """A motionless canonical rest pose (prone T-pose), for calibration and tests."""
-    from .skeleton import Skeleton
-
-    n = max(int(round(seconds * fps)), 4)
-    return Motion(
-        t=np.arange(n) / fps,
-        rotations=quat_identity((n, len(BONE_INDEX))),
-        skeleton=Skeleton.from_height(),
-        root=np.zeros((n, 3)),
-        fps=fps,
-        source="rest",
-    )

@@ -45,14 +45,16 @@ from .rotations import quat_apply, quat_mul, quat_normalize
 
 __all__ = [
     "ATTACHED",
-    "BODY_PARTS",
     "BONES",
     "BONE_INDEX",
+    "FORWARD",
     "GRAVITY",
     "HINGE_AXIS",
     "JOINTS",
+    "LATERAL",
     "PARENTS",
     "REST_DIRECTIONS",
+    "UP",
     "BoneMap",
     "Motion",
     "RigProfile",
@@ -68,9 +70,11 @@ Array = NDArray[np.float64]
 
 #: Standard gravity in m/s²; gravity points along −Y in the swim frame.
 GRAVITY = 9.81
-FORWARD = np.array([1.0, 0.0, 0.0])  #: swimming direction, +X
-UP = np.array([0.0, 1.0, 0.0])  #: against gravity, +Y
-LATERAL = np.array([0.0, 0.0, 1.0])  #: Z = X × Y, the prone swimmer's right
+FORWARD: Array = np.array([1.0, 0.0, 0.0])  #: swimming direction, +X (a prone trunk's long axis)
+UP: Array = np.array([0.0, 1.0, 0.0])  #: against gravity, +Y
+LATERAL: Array = np.array([0.0, 0.0, 1.0])  #: Z = X × Y, the prone swimmer's right
+for _axis in (FORWARD, UP, LATERAL):
+    _axis.setflags(write=False)
 
 BONES: tuple[str, ...] = (
     "trunk",
@@ -111,24 +115,16 @@ JOINTS: tuple[tuple[str, str], ...] = (
     ("r_ankle", "r_toe"),
 )
 
-#: Body parts matched separately, with the sensor and the bone each is driven by.
-BODY_PARTS: dict[str, tuple[str, str]] = {
-    "l_arm": ("l_wrist", "l_forearm"),
-    "r_arm": ("r_wrist", "r_forearm"),
-    "l_leg": ("l_ankle", "l_calf"),
-    "r_leg": ("r_ankle", "r_calf"),
-}
-
-_X, _Y, _Z = np.eye(3)
 
 #: The legs' hinge axis in the trunk frame: the line through the hips, from the right hip
 #: to the left (−Z). A positive rotation about it lifts a prone swimmer's feet (towards
 #: the back), so the hinge angular velocity turns positive at the start of a kick up.
-HINGE_AXIS: Array = -_Z.copy()
+HINGE_AXIS: Array = -LATERAL
 HINGE_AXIS.setflags(write=False)
 #: Unit direction of each bone in the rest pose (= in its own local frame), swim frame.
+_F, _U, _L = FORWARD, UP, LATERAL
 REST_DIRECTIONS: Array = np.array(
-    [_X, _X, -_Z, -_Z, -_Z, _Z, _Z, _Z, -_X, -_X, -_Y, -_X, -_X, -_Y], dtype=np.float64
+    [_F, _F, -_L, -_L, -_L, _L, _L, _L, -_F, -_F, -_U, -_F, -_F, -_U], dtype=np.float64
 )
 REST_DIRECTIONS.setflags(write=False)
 
@@ -384,7 +380,7 @@ def axes_to_swim(up: ArrayLike, forward: ArrayLike) -> Array:
         raise ValueError("up and forward axes must not be parallel")
     f /= np.linalg.norm(f)
     rig = np.stack([u, f, np.cross(u, f)], axis=1)  # columns: up, forward, up × forward
-    swim = np.stack([_X, -_Y, -_Z], axis=1)  # where they go: +X, −Y, +X × −Y = −Z
+    swim = np.stack([FORWARD, -UP, -LATERAL], axis=1)  # where they go: +X, −Y, +X × −Y = −Z
     return swim @ rig.T
 
 

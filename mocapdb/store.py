@@ -30,20 +30,36 @@ import json
 import os
 import time
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.dataset as pads
+from deltalake import DeltaTable, write_deltalake
+from numpy.typing import NDArray
 
 from ._atomic import atomic_write_text
 from .errors import InputError
 from .features import FeatureSpec
+from .skeleton import BONES
 
-__all__ = ["TABLES", "LibraryError", "Store", "VersionRecord", "list_column"]
+__all__ = [
+    "FRAME_WIDTH",
+    "SCHEMAS",
+    "TABLES",
+    "LibraryError",
+    "SegmentRow",
+    "SegmentTable",
+    "Store",
+    "VersionRecord",
+    "fixed_list_array",
+    "list_column",
+]
 
 TABLES: tuple[str, ...] = ("frames", "segments", "clips")  # written in this order
 _FORMAT = 1
@@ -120,6 +136,10 @@ SCHEMAS: dict[str, pa.Schema] = {
 }
 
 
+#: Values per frame of the ``rotations`` column: 14 bones × (w, x, y, z).
+FRAME_WIDTH = 4 * len(BONES)
+
+
 def list_column(table: pa.Table, name: str, width: int) -> np.ndarray:
     """A list column of equal-length rows as a 2-D array (rows, width)."""
     col = table.column(name).combine_chunks()
@@ -127,6 +147,123 @@ def list_column(table: pa.Table, name: str, width: int) -> np.ndarray:
     if values.size != len(table) * width:
         raise LibraryError(f"column {name!r} does not hold {width} values per row")
     return values.reshape(len(table), width)
+
+
+def fixed_list_array(values: np.ndarray, dtype: pa.DataType) -> pa.ListArray:
+    """(n, w) → a list<dtype> Arrow column of n rows of w values, without a Python loop."""
+    n, w = values.shape
+    offsets = pa.array(np.arange(0, (n + 1) * w, w, dtype=np.int32))
+    return pa.ListArray.from_arrays(offsets, pa.array(values.ravel(), type=dtype))
+
+
+def _ragged_list_array(rows: Sequence[np.ndarray], dtype: pa.DataType) -> pa.ListArray:
+    """Rows of varying length → a list<dtype> Arrow column."""
+    lengths = np.fromiter((r.size for r in rows), dtype=np.int64, count=len(rows))
+    offsets = pa.array(np.concatenate([[0], np.cumsum(lengths)]).astype(np.int32))
+    flat = np.concatenate([np.ravel(r) for r in rows]) if len(rows) else np.zeros(0)
+    return pa.ListArray.from_arrays(offsets, pa.array(flat, type=dtype))
+
+
+@dataclass(frozen=True, eq=False)
+class SegmentTable:
+    """Rows of the ``segments`` table, column by column (n rows): what ingest and
+    :mod:`mocapdb.large` add to a library. Strings are sequences of n, numbers arrays of n;
+    ``features`` (n, dim) raw feature vectors; ``gyro`` n arrays (m, 3), the segment's
+    driving gyro in the bone frame, rad/s (empty for a segment with no motion of its
+    own); ``init_rotation`` and ``init_trunk`` (n, 4) the driven bone's and the trunk's
+    global rotations at the segment's first frame (w-first, swim frame)."""
+
+    segment_id: Sequence[str]
+    clip_id: Sequence[str]
+    subject: Sequence[str]
+    condition: Sequence[str]
+    stroke: Sequence[str]
+    part: Sequence[str]
+    index: NDArray[np.int64]
+    start_frame: NDArray[np.int64]
+    stop_frame: NDArray[np.int64]
+    t0: NDArray[np.float64]
+    duration: NDArray[np.float64]
+    confidence: NDArray[np.float64]
+    features: NDArray[np.float32]
+    gyro: Sequence[np.ndarray]
+    gyro_rate: NDArray[np.float64]
+    init_rotation: NDArray[np.float64]
+    init_trunk: NDArray[np.float64]
+
+    def __len__(self) -> int:
+        return len(self.segment_id)
+
+    def to_arrow(self) -> pa.Table:
+        """The rows as an Arrow table of the ``segments`` schema."""
+        schema = SCHEMAS["segments"]
+        cols: dict[str, pa.Array] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            kind = schema.field(f.name).type
+            if f.name in ("features", "init_rotation", "init_trunk"):
+                cols[f.name] = fixed_list_array(np.asarray(value), kind.value_type)
+            elif f.name == "gyro":
+                cols[f.name] = _ragged_list_array(value, kind.value_type)
+            else:
+                cols[f.name] = pa.array(value, type=kind)
+        return pa.table(cols).select(schema.names).cast(schema)
+
+
+@dataclass(frozen=True, eq=False)
+class SegmentRow:
+    """One library segment, as matching and reconstruction read it: where it lies
+    (clip, frames ``start_frame`` to ``stop_frame``, ``duration`` s), what it is (part,
+    condition, stroke, subject), and the initial poses ``init_rotation`` and
+    ``init_trunk`` (4,) of the driven bone and the trunk (w-first, swim frame). ``features``
+    (dim,) is read only when asked for."""
+
+    segment_id: str
+    clip_id: str
+    subject: str
+    condition: str
+    stroke: str
+    part: str
+    start_frame: int
+    stop_frame: int
+    duration: float
+    gyro_rate: float
+    init_rotation: np.ndarray
+    init_trunk: np.ndarray
+    features: np.ndarray | None = None
+
+    #: Columns a row is built from (``features`` optional).
+    COLUMNS = (
+        "segment_id",
+        "clip_id",
+        "subject",
+        "condition",
+        "stroke",
+        "part",
+        "start_frame",
+        "stop_frame",
+        "duration",
+        "gyro_rate",
+        "init_rotation",
+        "init_trunk",
+    )
+
+    @classmethod
+    def from_arrow(cls, table: pa.Table, dim: int | None = None) -> list[SegmentRow]:
+        """The rows of ``table`` (at least :attr:`COLUMNS`; ``features`` of ``dim`` values
+        too when present and ``dim`` is given)."""
+        init = list_column(table, "init_rotation", 4)
+        trunk = list_column(table, "init_trunk", 4)
+        feats = (
+            list_column(table, "features", dim)
+            if dim is not None and "features" in table.column_names
+            else None
+        )
+        plain = table.select([c for c in cls.COLUMNS if c not in ("init_rotation", "init_trunk")]).to_pylist()
+        return [
+            cls(**r, init_rotation=init[i], init_trunk=trunk[i], features=None if feats is None else feats[i])
+            for i, r in enumerate(plain)
+        ]
 
 
 @dataclass(frozen=True)
@@ -185,8 +322,6 @@ class Store:
             return cls.open(path)
         if store.path.exists() and any(store.path.iterdir()):
             raise LibraryError("directory exists and is not a mocapdb library", store.path)
-        from deltalake import write_deltalake
-
         spec = spec or FeatureSpec()
         (store.meta_dir / "versions").mkdir(parents=True, exist_ok=True)
         with store.lock():
@@ -283,15 +418,22 @@ class Store:
         return rec.version
 
     # ------------------------------------------------------------------------- reads
-    def table(
-        self, name: str, version: int | str | None = None, columns: list[str] | None = None
-    ) -> pa.Table:
-        """Table ``name`` as of library ``version``."""
-        from deltalake import DeltaTable
-
+    def dataset(self, name: str, version: int | str | None = None) -> pads.Dataset:
+        """Table ``name`` as of library ``version``, as a lazily read Arrow dataset."""
         rec = self.resolve(version)
-        dt = DeltaTable(self.path / name, version=rec.tables[name])
-        return dt.to_pyarrow_dataset().to_table(columns=columns)
+        return DeltaTable(self.path / name, version=rec.tables[name]).to_pyarrow_dataset()
+
+    def table(
+        self,
+        name: str,
+        version: int | str | None = None,
+        columns: list[str] | None = None,
+        where: dict[str, object] | None = None,
+    ) -> pa.Table:
+        """Table ``name`` as of library ``version``: ``columns`` (default all) of the rows
+        whose columns equal the values of ``where`` (a value that is a list, set or tuple:
+        any of them)."""
+        return self.dataset(name, version).to_table(columns=columns, filter=_filter(where))
 
     def content(self, version: int | str | None = None) -> dict[str, pa.Table]:
         """What a library version holds, comparable across libraries: each table sorted by
@@ -331,8 +473,6 @@ class Store:
     def _recover(self, last: VersionRecord) -> dict[str, int]:
         """Restore tables that are ahead of the last record (a killed writer); return the
         current version of every table."""
-        from deltalake import DeltaTable
-
         current = {}
         for name in TABLES:
             dt = DeltaTable(self.path / name)
@@ -356,8 +496,6 @@ class Store:
         re-ingest). ``fault`` is a test hook: the process kills itself after writing that
         table, before the version record.
         """
-        from deltalake import DeltaTable, write_deltalake
-
         with self.lock():
             last = self.latest()
             self._recover(last)
@@ -388,10 +526,9 @@ class Store:
 
     # ------------------------------------------------------------------------ verify
     def verify(self) -> list[str]:
-        """Problems found (empty if none): version records against tables, referential
-        integrity of the latest version, and the index manifest."""
-        from deltalake import DeltaTable
-
+        """Problems found in the tables (empty if none): version records against the
+        tables and referential integrity of the latest version. (The indexes are checked by
+        :func:`mocapdb.index.verify_library`.)"""
         problems: list[str] = []
         try:
             records = self.versions()
@@ -443,7 +580,16 @@ class Store:
         lengths = segs.column("features").combine_chunks().value_lengths().to_numpy(zero_copy_only=False)
         if lengths.size and np.any(lengths != dim):
             problems.append(f"segment feature vectors are not all of length {dim}")
-        from .index import verify_indexes
-
-        problems += verify_indexes(self)
         return problems
+
+
+def _filter(where: dict[str, object] | None) -> pc.Expression | None:
+    """An Arrow filter: every column of ``where`` equals its value (or is in it)."""
+    expr = None
+    for column, value in (where or {}).items():
+        if isinstance(value, list | set | tuple | frozenset):
+            term = pc.field(column).isin(list(value))
+        else:
+            term = pc.field(column) == value
+        expr = term if expr is None else expr & term
+    return expr

@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import PchipInterpolator
 from scipy.ndimage import uniform_filter1d
 
+from .body import CONDITIONS, GROUND_CONDITIONS, STROKES
 from .bvh import write_bvh
 from .rotations import quat_apply, quat_between, quat_conj, quat_exp, quat_identity, quat_mul
 from .segment import kick_up_starts
@@ -65,8 +66,7 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-STYLES: tuple[str, ...] = ("crawl", "backstroke", "breaststroke", "butterfly")
-CONDITIONS: tuple[str, ...] = ("underwater", "lying", "hanging", "standing")
+STYLES: tuple[str, ...] = STROKES  #: the strokes the swimmer plays
 _ALTERNATING = {"crawl": True, "backstroke": True, "breaststroke": False, "butterfly": False}
 #: How a mimed (ground) arm cycle differs from the swum one: a phase warp
 #: u → u + s·(sin 2π(u − ¼) + 1)/2π, which leaves the glide's pace alone, hurries the
@@ -622,7 +622,7 @@ def write_library(
     directory: str | Path,
     subjects: int = 3,
     styles: tuple[str, ...] = ("crawl",),
-    conditions: tuple[str, ...] = ("lying", "hanging", "standing"),
+    conditions: tuple[str, ...] = GROUND_CONDITIONS,
     seconds: float = 20.0,
     fps: float = 120.0,
     seed: int = 0,

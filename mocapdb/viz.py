@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from .body import PARTS, part_of_bone
+from .parts import segment_parts
 from .rotations import quat_apply
 from .skeleton import BONE_INDEX, BONES, Motion
 
@@ -15,20 +17,18 @@ __all__ = ["stick_strip", "view_axes"]
 
 Array = NDArray[np.float64]
 
-_LEGS = ("thigh", "calf", "foot")
-
 
 def _colour(bone: str) -> str:
     """Left blue, right red (legs lighter), trunk and head black."""
-    if bone[0] not in "lr":
+    part = part_of_bone(bone)
+    if part is None:
         return "black"
-    leg = bone.endswith(_LEGS)
     return {
-        ("l", False): "tab:blue",
-        ("r", False): "tab:red",
-        ("l", True): "lightskyblue",
-        ("r", True): "salmon",
-    }[(bone[0], leg)]
+        ("l", "arm"): "tab:blue",
+        ("r", "arm"): "tab:red",
+        ("l", "leg"): "lightskyblue",
+        ("r", "leg"): "salmon",
+    }[(part[0], PARTS[part].kind)]
 
 
 def _save(fig, path: Path) -> Path:
@@ -154,12 +154,10 @@ def render_gif(motion: Motion, path: str | Path, seconds: float = 4.0, fps: floa
 def segmentation_figure(rec, path: str | Path, seconds: float | None = 8.0) -> Path:
     """The seed's Figs. 6 and 7 for a recording: each wrist's gyro norm with the arm
     boundaries (glide minima), and each ankle's hinge velocity with the kick-up starts."""
-    from .query.match import segment_recording
-
     plt = _plt()
     path = Path(path)
-    segs = segment_recording(rec)
-    parts = [p for p in ("l_arm", "r_arm", "l_leg", "r_leg") if p in segs]
+    segs = segment_parts(rec)
+    parts = list(segs)
     fig, axes = plt.subplots(len(parts), 1, figsize=(9, 2.2 * len(parts)), squeeze=False)
     t = rec.t - rec.t[0]
     end = t[-1] if seconds is None else min(seconds, t[-1])
@@ -170,7 +168,7 @@ def segmentation_figure(rec, path: str | Path, seconds: float | None = 8.0) -> P
         ax.plot(t[show], sig[show], lw=1, color="tab:blue")
         b = ps.boundaries[t[ps.boundaries] <= end] if ps.boundaries.size else ps.boundaries
         ax.plot(t[b], sig[b], "o", color="tab:red", ms=5, label="boundary")
-        if part.endswith("leg"):
+        if PARTS[part].kind == "leg":
             ax.axhline(0, color="grey", lw=0.6)
             ax.set_ylabel(f"{part}\nhinge vel. °/s", fontsize=8)
         else:

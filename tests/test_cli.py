@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+import mocapdb
 from mocapdb.bvh import write_bvh
 from mocapdb.cli import main
 
@@ -55,12 +56,16 @@ def test_unknown_rig_exits_2(tiny_rig: Path, capsys):
     assert "unknown rig" in err and str(tiny_rig) in err
 
 
-def test_usage_errors_exit_2(capsys):
-    code = None
-    with pytest.raises(SystemExit) as exc:
-        main(["info"])
-    code = exc.value.code
-    assert code == 2
+def test_usage_errors_exit_2_with_one_line(capsys):
+    assert main(["info"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("mocapdb info: error: ")
+    assert "mocapdb: error: mocapdb" not in err
+
+
+def test_program_version(capsys):
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"mocapdb {mocapdb.__version__}"
 
 
 def test_synth_then_simulate(tmp_path: Path, capsys):
@@ -94,7 +99,7 @@ def test_synth_then_simulate(tmp_path: Path, capsys):
         (["synth", "--out", "x", "--conditions", "space"], "unknown condition space"),
         (["simulate", "nope.bvh", "--out", "r.txt"], "must end in .parquet or .csv"),
         (["simulate", "nope.bvh", "--out", "r.csv"], "file not found"),
-        (["simulate", "nope.bvh", "--out", "r.csv", "--device", "magic"], "unknown device"),
+        (["simulate", "nope.bvh", "--out", "r.csv", "--device", "magic"], "invalid choice: 'magic'"),
     ],
 )
 def test_bad_arguments_exit_2(tmp_path: Path, capsys, monkeypatch, argv, message):

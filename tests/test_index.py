@@ -18,6 +18,7 @@ from mocapdb.index import (
     load_index,
     read_index,
     recall_at_k,
+    verify_library,
 )
 from mocapdb.ingest import ingest
 from mocapdb.store import Store
@@ -133,7 +134,8 @@ def test_verify_names_a_corrupt_rows_file(library: Path, tmp_path: Path):
     store = Store.open(lib)
     entry = ensure_indexes(store)[0]
     (lib / "indexes" / entry["rows"]).write_bytes(b"not arrow")
-    problems = store.verify()
+    assert not store.verify()  # the tables are fine
+    problems = verify_library(store)
     assert any(entry["name"] in p and "unreadable" in p for p in problems), problems
 
 

@@ -93,11 +93,12 @@ def test_grown_library_reconstructs_and_reads_only_its_matches(grown: Path, tmp_
     assert np.isfinite(res.rotations).all()
     rows = lib.segments
     assert len(rows) > 20_000
-    assert 0 < len(rows._rows) < 1000  # rows of the matches only
-    assert all("features" not in r for r in rows._rows.values())  # from the index row files
-    some = [sid for sid in list(rows)[:3]]
-    assert [rows[s]["segment_id"] for s in some] == some
-    assert rows[some[0]]["features"].shape == (SPEC.dim,)  # any other row: read complete
+    assert 0 < rows.loaded < 1000  # rows of the matches only
+    matched = {m.segment_id for ms in lib.query(rec, "l_arm", k=1)["l_arm"] for m in ms}
+    assert all(rows[s].features is None for s in matched)  # from the index row files
+    some = [sid for sid in list(rows)[:3] if sid not in matched]
+    assert [rows[s].segment_id for s in some] == some
+    assert rows[some[0]].features.shape == (SPEC.dim,)  # any other row: read complete
     kick = lib.query(rec, "l_leg")["l_leg"][0][0]  # legs match the lying clips, not grown
     assert rows.gyro(kick.segment_id).shape[1] == 3 and len(rows.gyro(kick.segment_id)) > 10
     with pytest.raises(KeyError):

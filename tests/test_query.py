@@ -263,7 +263,7 @@ def test_cli_reconstruct_bad_inputs_exit_2(library: Path, tmp_path: Path, capsys
         main(["reconstruct", str(library), str(good), "--out", str(tmp_path / "x.bvh"), "--method", "magic"])
         == 2
     )
-    assert "method must be one of" in capsys.readouterr().err
+    assert "invalid choice: 'magic'" in capsys.readouterr().err
     assert main(["query", str(tmp_path), str(good)]) == 2
     assert "not a mocapdb library" in capsys.readouterr().err
 

@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mocapdb.body import SENSORS, Mount
 from mocapdb.bvh import read_motion
-from mocapdb.imu import SENSORS, read_recording, write_recording
+from mocapdb.imu import read_recording, write_recording
 from mocapdb.rotations import quat_angle, quat_apply, quat_exp, quat_identity, quat_mul
-from mocapdb.simulate import DEVICES, MOUNTS, Device, Mount, simulate
+from mocapdb.simulate import DEVICES, Device, simulate
 from mocapdb.skeleton import BONE_INDEX, BONES, GRAVITY, Motion, Skeleton
 
 from .conftest import CMU131, need_data
@@ -48,7 +49,9 @@ def test_constant_spin_reads_that_rate_on_the_gyro():
     # in the sensor's own frame it is the same rate turned by the mount
     _, raw = rec.sensor("l_wrist")
     np.testing.assert_allclose(
-        raw[5:-5], quat_apply(MOUNTS["l_wrist"].rotation, rate)[None].repeat(raw.shape[0] - 10, 0), atol=1e-6
+        raw[5:-5],
+        quat_apply(SENSORS["l_wrist"].mount.rotation, rate)[None].repeat(raw.shape[0] - 10, 0),
+        atol=1e-6,
     )
     _, still = rec.sensor("r_wrist")
     np.testing.assert_allclose(still, 0.0, atol=1e-9)
@@ -145,7 +148,7 @@ def test_recording_round_trip_in_the_contract_layout(tmp_path: Path, suffix: str
     rec = simulate(spinning(np.array([0.5, 0.2, 0.1])), "waa006", seed=5)
     path = write_recording(rec, tmp_path / f"rec{suffix}")
     back = read_recording(path)
-    assert back.sensors == SENSORS
+    assert back.sensors == tuple(SENSORS)
     assert back.rate == rec.rate
     assert back.meta["device"] == "waa006"
     np.testing.assert_allclose(back.acc, rec.acc, rtol=1e-12)

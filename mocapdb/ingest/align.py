@@ -16,12 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..body import HORIZONTAL
 from ..rotations import matrix_to_quat, quat_apply
-from ..skeleton import Motion
+from ..skeleton import FORWARD, UP, Motion
 
 __all__ = ["Alignment", "align", "estimate_alignment"]
-
-_HORIZONTAL = ("lying", "hanging", "underwater")
 
 
 @dataclass(frozen=True)
@@ -43,10 +42,10 @@ def _flat(v: np.ndarray, up: np.ndarray) -> np.ndarray:
 def estimate_alignment(motion: Motion, condition: str) -> Alignment:
     """The rotation taking ``motion`` into the swim frame for ``condition``."""
     up = motion.up
-    trunk = quat_apply(motion.bone("trunk"), np.array([1.0, 0.0, 0.0]))
-    face = quat_apply(motion.bone("trunk"), np.array([0.0, -1.0, 0.0]))
+    trunk = quat_apply(motion.bone("trunk"), FORWARD)
+    face = quat_apply(motion.bone("trunk"), -UP)
     tilt = float(np.degrees(np.arccos(np.clip(np.mean(trunk @ up), -1.0, 1.0))))
-    if condition in _HORIZONTAL:
+    if condition in HORIZONTAL:
         fwd = _flat(trunk.mean(axis=0), up)
         if not fwd.any():
             fwd = _flat(-face.mean(axis=0), up)  # head-down? fall back on the face

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ..errors import InputError
+from .process import FileError, FileResult, process_file
 
 __all__ = ["WORKER_ENVIRON", "local_cluster", "run_dask"]
 
@@ -59,11 +60,11 @@ def run_dask(
     scheduler: str | None,
     workers: int,
     progress: Callable[[int, int, str], None] | None = None,
-) -> list[dict]:
-    """:func:`~mocapdb.ingest.process_file` of every argument tuple on Dask workers, in
+) -> list[FileResult | FileError]:
+    """:func:`~mocapdb.ingest.process.process_file` of every argument tuple on Dask workers, in
     input order: on the cluster at ``scheduler``, or on a ``LocalCluster`` of ``workers``
     single-threaded worker processes started (and stopped) for this call. A file whose
-    task fails on its worker comes back as ``{"error": ...}`` like any rejected file."""
+    task fails on its worker comes back as a :class:`FileError` like any rejected file."""
     distributed = _distributed()
     cluster = None
     if scheduler is None:
@@ -115,19 +116,17 @@ def _check_workers(client, address: str) -> None:
         )
 
 
-def _gather(client, distributed, args: list[tuple], progress) -> list[dict]:
-    from . import process_file
-
+def _gather(client, distributed, args: list[tuple], progress) -> list[FileResult | FileError]:
     futures = client.map(process_file, *zip(*args, strict=True), pure=False)
     position = {f.key: i for i, f in enumerate(futures)}
-    results: list[dict] = [{}] * len(args)
+    results: list[FileResult | FileError] = [FileError("", "")] * len(args)
     for done, future in enumerate(distributed.as_completed(futures), start=1):
         i = position[future.key]
         path = str(args[i][0])
         try:
             results[i] = future.result()
         except Exception as exc:  # the worker died or could not run the task
-            results[i] = {"error": f"{path}: Dask worker failed ({type(exc).__name__}: {exc})", "path": path}
+            results[i] = FileError(path, f"{path}: Dask worker failed ({type(exc).__name__}: {exc})")
         if progress:
             progress(done, len(args), Path(path).name)
     return results

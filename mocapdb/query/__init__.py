@@ -1,9 +1,17 @@
 """Query: an IMU recording → matched library segments → full-body reconstruction.
 
-Built on the same simulate → segment → feature code as ingest (see DESIGN.md).
+Modules, in the order a query runs through them: :mod:`.ground` (the library version read
+for matching), :mod:`.match` (matches and their weights), :mod:`.pipeline` (the run, one
+reconstructor per part kind), :mod:`.reconstruct` (the seed's equations), :mod:`.report`
+(swim metrics), :mod:`.result` (the reconstruction and its files); :mod:`.options` (the
+parameter table) and :mod:`.library` (the :class:`Library` API). Segments and features come
+from :mod:`mocapdb.parts`, the same code as ingest.
 """
 
-from .library import Library, Reconstruction, ReconstructOptions
-from .match import DEFAULT_POLICY, Match
+from ..body import DEFAULT_POLICY
+from .library import Library
+from .match import Match
+from .options import RECONSTRUCT_PARAMS, ReconstructOptions
+from .result import Reconstruction
 
-__all__ = ["DEFAULT_POLICY", "Library", "Match", "ReconstructOptions", "Reconstruction"]
+__all__ = ["DEFAULT_POLICY", "RECONSTRUCT_PARAMS", "Library", "Match", "ReconstructOptions", "Reconstruction"]

@@ -1,41 +1,25 @@
-"""Segment a recording and match each segment against the library.
+"""Matches: library segments found for a recording's segments, and their weights.
 
-The recording is segmented with the same code as ingest (:mod:`mocapdb.segment`), each
-segment's features are computed with the library's feature spec
-(:mod:`mocapdb.features`), and the index of its body part under the condition policy is
-searched (:mod:`mocapdb.index`). The default policy is the seed's: arms from
-``standing``, legs from ``lying``.
+A recording is cut per body part by the same pipeline as ingest (:mod:`mocapdb.parts`);
+each segment's features are searched in the index of its part under the condition policy
+(:mod:`mocapdb.index`, :func:`mocapdb.body.check_policy`). :func:`as_matches` turns faiss
+answers into :class:`Match` objects; :func:`match_weights` is the one inverse-distance
+weighting of the k best matches used wherever they are blended.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from ..errors import InputError
-from ..features import segment_features
-from ..imu import Recording
-from ..segment import Segment, arm_boundaries, leg_boundaries, segments_from_boundaries
-from ..skeleton import BODY_PARTS, HINGE_AXIS
+from ..index import PartIndex
+from ..segment import Segment
+from ..store import SegmentRow
 
-__all__ = [
-    "DEFAULT_POLICY",
-    "Match",
-    "PartSegments",
-    "as_matches",
-    "check_policy",
-    "query_features",
-    "segment_recording",
-]
-
-#: The seed's condition policy: arms from standing, legs from lying.
-DEFAULT_POLICY: dict[str, str] = {
-    "l_arm": "standing",
-    "r_arm": "standing",
-    "l_leg": "lying",
-    "r_leg": "lying",
-}
+__all__ = ["Match", "as_matches", "match_weights"]
 
 
 @dataclass(frozen=True)
@@ -77,64 +61,22 @@ class Match:
         }
 
 
-@dataclass(frozen=True, eq=False)
-class PartSegments:
-    """A body part's segments in a recording, the period found, and the filtered signal
-    it was cut on (gyro norm for arms, hinge velocity for legs)."""
-
-    part: str
-    segments: tuple[Segment, ...]
-    period: float
-    signal: np.ndarray
-    boundaries: np.ndarray
+def match_weights(distances: ArrayLike) -> NDArray[np.float64]:
+    """Normalised inverse-distance weights of matches at squared feature ``distances``."""
+    w = 1.0 / (np.asarray(distances, dtype=np.float64) + 1e-6)
+    return w / w.sum()
 
 
-def segment_recording(
-    rec: Recording, parts: tuple[str, ...] | None = None, hinge_axes: dict[str, np.ndarray] | None = None
-) -> dict[str, PartSegments]:
-    """Segments of every body part whose sensor is in ``rec`` (or of ``parts``)."""
-    out = {}
-    for part, (sensor, _) in BODY_PARTS.items():
-        if parts is not None and part not in parts:
-            continue
-        if sensor not in rec.sensors:
-            continue
-        gyro = rec.bone_gyro(sensor)
-        if part.endswith("arm"):
-            b, period, signal = arm_boundaries(gyro, rec.rate)
-        else:
-            axis = (hinge_axes or {}).get(part, HINGE_AXIS)
-            b, period, signal = leg_boundaries(gyro, rec.rate, axis=axis)
-        segs = segments_from_boundaries(part, b, rec.t, period, signal)
-        out[part] = PartSegments(part, tuple(segs), period, signal, b)
-    return out
-
-
-def query_features(rec: Recording, segments: tuple[Segment, ...], sensor: str, spec) -> np.ndarray:
-    """Raw features (n, spec.dim) of recording segments, from ``sensor``'s gyro turned
-    into its bone's frame."""
-    gyro = rec.bone_gyro(sensor)
-    if not segments:
-        return np.zeros((0, spec.dim))
-    return np.stack([segment_features(gyro[s.start : s.stop], s.duration, spec) for s in segments])
-
-
-def check_policy(policy: dict[str, str]) -> dict[str, str]:
-    """``policy`` completed with the defaults; raises on an unknown part or condition."""
-    out = dict(DEFAULT_POLICY)
-    for part, cond in policy.items():
-        if part not in DEFAULT_POLICY:
-            raise InputError(
-                f"unknown body part {part!r} in the condition policy; parts are {', '.join(DEFAULT_POLICY)}"
-            )
-        if cond not in ("lying", "hanging", "standing"):
-            raise InputError(f"unknown condition {cond!r} for {part}; use lying, hanging or standing")
-        out[part] = cond
-    return out
-
-
-def as_matches(part: str, segments, distances, positions, index, seg_table_rows: dict) -> list[list[Match]]:
-    """Matches per query segment from faiss results and the library's segment rows."""
+def as_matches(
+    part: str,
+    segments: Sequence[Segment],
+    distances: np.ndarray,
+    positions: np.ndarray,
+    index: PartIndex,
+    rows: Mapping[str, SegmentRow],
+) -> list[list[Match]]:
+    """Matches per query segment from faiss results (distances and index positions, (n,
+    k)) and the library's segment rows by id."""
     out = []
     for q, (d_row, p_row) in zip(segments, zip(distances, positions, strict=True), strict=True):
         row = []
@@ -142,7 +84,7 @@ def as_matches(part: str, segments, distances, positions, index, seg_table_rows:
             if p < 0:
                 continue
             sid = index.segment_id(p)
-            info = seg_table_rows[sid]
+            info = rows[sid]
             row.append(
                 Match(
                     part,
@@ -150,13 +92,13 @@ def as_matches(part: str, segments, distances, positions, index, seg_table_rows:
                     rank,
                     float(d),
                     sid,
-                    info["clip_id"],
-                    info["subject"],
-                    info["condition"],
-                    info["stroke"],
-                    int(info["start_frame"]),
-                    int(info["stop_frame"]),
-                    float(info["duration"]),
+                    info.clip_id,
+                    info.subject,
+                    info.condition,
+                    info.stroke,
+                    int(info.start_frame),
+                    int(info.stop_frame),
+                    float(info.duration),
                 )
             )
         out.append(row)

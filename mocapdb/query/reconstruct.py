@@ -33,8 +33,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from ..body import PARTS
 from ..rotations import (
     quat_apply,
+    quat_between,
     quat_conj,
     quat_cumprod,
     quat_exp,
@@ -45,23 +47,31 @@ from ..rotations import (
     quat_slerp,
     quat_twist_angle,
 )
-from ..skeleton import BONE_INDEX, BONES, GRAVITY, HINGE_AXIS
+from ..skeleton import BONES, FORWARD, GRAVITY, HINGE_AXIS, LATERAL, UP
 
 __all__ = [
-    "ARM_BONES",
-    "LEG_BONES",
+    "PartResult",
+    "Track",
+    "assemble",
+    "fill_saturated",
+    "hinge_angle",
+    "hinge_rotation",
     "integrate_exact",
     "integrate_paper",
     "roll_pitch_full",
     "roll_pitch_paper",
     "roll_pitch_rotation",
+    "sample_frames",
+    "saturated",
+    "segment_orientation",
+    "stitch",
     "tilt_fusion",
+    "warp_dtw",
+    "warp_linear",
+    "weighted_ground",
 ]
 
 Array = NDArray[np.float64]
-_X, _Y, _Z = np.eye(3)
-ARM_BONES = {"l_arm": ("l_upper_arm", "l_forearm", "l_hand"), "r_arm": ("r_upper_arm", "r_forearm", "r_hand")}
-LEG_BONES = {"l_leg": ("l_thigh", "l_calf", "l_foot"), "r_leg": ("r_thigh", "r_calf", "r_foot")}
 
 
 # --------------------------------------------------------------------- trunk and head
@@ -86,9 +96,7 @@ def roll_pitch_paper(acc: Array, g: Array) -> tuple[Array, Array]:
 
 def _mount_fix(g: Array) -> Array:
     """Rotation (4,) taking the neutral reading's direction onto +Y (mounting tilt)."""
-    from ..rotations import quat_between
-
-    return quat_between(np.asarray(g, dtype=np.float64), _Y)
+    return quat_between(np.asarray(g, dtype=np.float64), UP)
 
 
 def roll_pitch_full(acc: Array, g: Array) -> tuple[Array, Array]:
@@ -103,7 +111,9 @@ def roll_pitch_full(acc: Array, g: Array) -> tuple[Array, Array]:
 def roll_pitch_rotation(gamma: Array, beta: Array) -> Array:
     """Quaternions (N, 4) of ``Rz(β) · Rx(γ)``: pitch about the lateral axis, roll about
     the long axis, yaw 0."""
-    return quat_mul(quat_exp(np.asarray(beta)[:, None] * _Z), quat_exp(np.asarray(gamma)[:, None] * _X))
+    return quat_mul(
+        quat_exp(np.asarray(beta)[:, None] * LATERAL), quat_exp(np.asarray(gamma)[:, None] * FORWARD)
+    )
 
 
 def tilt_fusion(
@@ -134,7 +144,7 @@ def tilt_fusion(
     counts = np.diff(np.append(starts, n))
     mean_unit = (np.add.reduceat(unit, starts, axis=0) / counts[:, None]).tolist()
     mean_trust = (np.add.reduceat(trust, starts) / counts).tolist()
-    gam0, bet0 = roll_pitch_full(a[:1], _Y * GRAVITY)
+    gam0, bet0 = roll_pitch_full(a[:1], UP * GRAVITY)
     qw, qx, qy, qz = roll_pitch_rotation(gam0, bet0)[0].tolist()
     q_start = np.empty((starts.size, 4))
 
@@ -169,8 +179,8 @@ def tilt_fusion(
     owner = np.repeat(np.arange(starts.size), counts)
     rel = quat_mul(quat_conj(products[starts[owner]]), products)
     out = quat_mul(q_start[owner], rel)
-    up = quat_apply(quat_conj(out), _Y)
-    return roll_pitch_full(up, _Y)
+    up = quat_apply(quat_conj(out), UP)
+    return roll_pitch_full(up, UP)
 
 
 # ------------------------------------------------------------------------ integration
@@ -372,6 +382,7 @@ class PartResult:
     distance: Array
     source: str
     segment_ids: list[str] = field(default_factory=list)
+    notes: tuple[str, ...] = ()  #: warnings about the part's input (e.g. saturation)
 
 
 def neutral_part(trunk: Array, bones: tuple[str, ...]) -> Array:
@@ -379,29 +390,22 @@ def neutral_part(trunk: Array, bones: tuple[str, ...]) -> Array:
     return np.repeat(trunk[:, None, :], len(bones), axis=1)
 
 
-def bone_indices(bones: tuple[str, ...]) -> list[int]:
-    """Canonical indices of ``bones``."""
-    return [BONE_INDEX[b] for b in bones]
-
-
 def assemble(trunk: Array, head: Array, parts: dict[str, PartResult]) -> Array:
     """Global rotations (n, 14, 4) from the trunk, head and each part's three bones."""
     n = trunk.shape[0]
     q = quat_identity((n, len(BONES)))
-    q[:, BONE_INDEX["trunk"]] = trunk
-    q[:, BONE_INDEX["head"]] = head
+    q[:, BONES.index("trunk")] = trunk
+    q[:, BONES.index("head")] = head
     for part, res in parts.items():
-        bones = ARM_BONES.get(part) or LEG_BONES[part]
-        q[:, bone_indices(bones)] = res.rotations
+        q[:, list(PARTS[part].bone_indices)] = res.rotations
     return q
 
 
-def weighted_ground(tracks_per_match: list[Array], distances: list[float]) -> Array:
-    """Distance-weighted blend (inverse distance) of the k best matches' rotations."""
+def weighted_ground(tracks_per_match: list[Array], weights: Array) -> Array:
+    """The k best matches' rotations (each (m, B, 4)) blended with ``weights`` (k,)."""
     if len(tracks_per_match) == 1:
         return tracks_per_match[0]
-    w = 1.0 / (np.asarray(distances) + 1e-6)
-    return quat_mean(np.stack(tracks_per_match), w / w.sum(), axis=0)
+    return quat_mean(np.stack(tracks_per_match), weights, axis=0)
 
 
 def saturated(gyro: Array) -> NDArray[np.bool_]:

@@ -1,0 +1,157 @@
+"""One per-part pipeline: a recording's driving sensor → segments → feature vectors.
+
+Ingest runs it on a ground clip's simulated sensors, a query on a swimmer's recording,
+so the two sides of a match are computed by the same code (DESIGN.md). For a body part
+(:data:`~mocapdb.body.PARTS`):
+
+1. :func:`feature_gyro`: the driving sensor's gyro as the library's reference device
+   (the WAA-006 on its default mount) reads it — clipped at that device's ranges on the
+   default mount's axes — turned into the bone frame, rad/s. A WAA-006 recording on the
+   default mount is unchanged by the clipping; a ground clip (simulated without range
+   limits) and any other device are brought to the same reading.
+2. :func:`segment_part`: the part kind's segmenter (:data:`SEGMENTERS`) cuts that gyro
+   into cycles (:mod:`mocapdb.segment`: arm glide minima, leg kick-up starts about the
+   hinge axis).
+3. :func:`part_features`: each segment's feature vector (:mod:`mocapdb.features`).
+
+The one input that differs between the sides is a leg's hinge axis in the calf frame: a
+ground clip's is measured from its motion (:func:`clip_hinge_axes`, the seed's fixed axis
+per capture), a recording's is the canonical :data:`~mocapdb.skeleton.HINGE_AXIS`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .body import PARTS, SENSORS
+from .features import FeatureSpec, segment_features
+from .imu import Recording
+from .rotations import quat_apply, quat_conj, quat_mul
+from .segment import Segment, arm_boundaries, leg_boundaries, segments_from_boundaries
+from .simulate import WAA006
+from .skeleton import HINGE_AXIS, Motion
+
+__all__ = [
+    "FEATURE_RANGE",
+    "SEGMENTERS",
+    "PartSegments",
+    "clip_hinge_axes",
+    "feature_gyro",
+    "part_features",
+    "reference_clip",
+    "segment_part",
+    "segment_parts",
+]
+
+Array = NDArray[np.float64]
+
+#: Gyro range (rad/s, sensor X, Y, Z) that features and segmentation see: the WAA-006's.
+FEATURE_RANGE: Array = np.asarray(WAA006.gyro_range, dtype=np.float64)
+FEATURE_RANGE.setflags(write=False)
+
+Segmenter = Callable[[Array, float, Array | None], tuple[NDArray[np.int64], float, Array]]
+
+
+def _segment_arm(
+    gyro: Array, rate: float, hinge_axis: Array | None
+) -> tuple[NDArray[np.int64], float, Array]:
+    return arm_boundaries(gyro, rate)
+
+
+def _segment_leg(
+    gyro: Array, rate: float, hinge_axis: Array | None
+) -> tuple[NDArray[np.int64], float, Array]:
+    return leg_boundaries(gyro, rate, axis=hinge_axis)  # None: the canonical HINGE_AXIS
+
+
+#: Part kind → segmenter ``(bone-frame gyro (N, 3), rate, hinge axis or None) →
+#: (boundaries, period s, filtered signal)``.
+SEGMENTERS: dict[str, Segmenter] = {"arm": _segment_arm, "leg": _segment_leg}
+
+
+@dataclass(frozen=True, eq=False)
+class PartSegments:
+    """A body part's cycles in a recording.
+
+    Attributes:
+        part: the body part.
+        segments: its cycles, in time order.
+        period: the cycle period found, s (NaN if none).
+        signal: the filtered signal it was cut on (gyro norm for arms, hinge velocity for
+            legs), per sample.
+        boundaries: sample indices of the cycle boundaries.
+        gyro: the driving sensor's gyro (N, 3) as features see it (:func:`feature_gyro`),
+            rad/s, bone frame.
+    """
+
+    part: str
+    segments: tuple[Segment, ...]
+    period: float
+    signal: Array
+    boundaries: NDArray[np.int64]
+    gyro: Array
+
+
+def reference_clip(gyro: Array, sensor: str) -> Array:
+    """A bone-frame gyro (N, 3) of ``sensor``, rad/s, clipped at :data:`FEATURE_RANGE` on
+    the axes of the sensor's default mount, still in the bone frame."""
+    default = np.asarray(SENSORS[sensor].mount.rotation, dtype=np.float64)
+    reference = quat_apply(default, np.asarray(gyro, dtype=np.float64))
+    return quat_apply(quat_conj(default), np.clip(reference, -FEATURE_RANGE, FEATURE_RANGE))
+
+
+def feature_gyro(rec: Recording, sensor: str) -> Array:
+    """Gyro (N, 3) of ``sensor`` in its bone's frame, rad/s, as features see it
+    (:func:`reference_clip`; see the module doc)."""
+    default = np.asarray(SENSORS[sensor].mount.rotation, dtype=np.float64)
+    if np.array_equal(rec.mount(sensor), default):  # on the reference axes: clip as read
+        return rec.bone_gyro(sensor, np.clip(rec.sensor(sensor)[1], -FEATURE_RANGE, FEATURE_RANGE))
+    return reference_clip(rec.bone_gyro(sensor), sensor)
+
+
+def segment_part(rec: Recording, part: str, hinge_axis: Array | None = None) -> PartSegments:
+    """The cycles of ``part`` in ``rec`` (whose sensors must include the part's), cut by
+    its kind's segmenter; ``hinge_axis`` (calf frame) for a leg, default
+    :data:`~mocapdb.skeleton.HINGE_AXIS`."""
+    spec = PARTS[part]
+    gyro = feature_gyro(rec, spec.sensor)
+    b, period, signal = SEGMENTERS[spec.kind](gyro, rec.rate, hinge_axis)
+    segs = segments_from_boundaries(part, b, rec.t, period, signal)
+    return PartSegments(part, tuple(segs), period, signal, b, gyro)
+
+
+def segment_parts(
+    rec: Recording, parts: Iterable[str] | None = None, hinge_axes: dict[str, Array] | None = None
+) -> dict[str, PartSegments]:
+    """:func:`segment_part` of every part (or of ``parts``) whose sensor ``rec`` has."""
+    wanted = PARTS if parts is None else {p: PARTS[p] for p in parts}
+    axes = hinge_axes or {}
+    return {
+        name: segment_part(rec, name, axes.get(name)) for name, p in wanted.items() if p.sensor in rec.sensors
+    }
+
+
+def part_features(ps: PartSegments, spec: FeatureSpec) -> Array:
+    """Raw feature vectors (len(ps.segments), spec.dim) of a part's segments."""
+    if not ps.segments:
+        return np.zeros((0, spec.dim))
+    return np.stack([segment_features(ps.gyro[s.start : s.stop], s.duration, spec) for s in ps.segments])
+
+
+def clip_hinge_axes(motion: Motion) -> dict[str, Array]:
+    """Per leg part, the hinge axis (:data:`~mocapdb.skeleton.HINGE_AXIS` in the trunk
+    frame, the line through the hips) in the frame of the calf, averaged over the clip:
+    the seed's fixed axis of one capture."""
+    out = {}
+    for name, p in PARTS.items():
+        if p.kind != "leg":
+            continue
+        rel = quat_mul(quat_conj(motion.bone(p.driven)), motion.bone("trunk"))
+        axis = quat_apply(rel, HINGE_AXIS).mean(axis=0)
+        n = np.linalg.norm(axis)
+        out[name] = axis / n if n > 1e-9 else HINGE_AXIS.copy()
+    return out

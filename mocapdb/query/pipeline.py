@@ -1,0 +1,354 @@
+"""The reconstruction pipeline: recording → trunk and head → segments → matches → limbs →
+one swim (seed §III.D; the equations are in :mod:`.reconstruct`).
+
+1. calibration (neutral pose, gyro bias) and the gyro turned into each bone's frame;
+2. trunk and head tilt from the waist and head sensors (:data:`~mocapdb.body.TILT_SENSORS`);
+3. every part cut by the per-part pipeline (:mod:`mocapdb.parts`) and matched
+   (:meth:`~mocapdb.query.ground.GroundData.match`);
+4. every part rebuilt by its kind's reconstructor (:data:`RECONSTRUCTORS`:
+   :func:`reconstruct_arm`, :func:`reconstruct_leg`) from its segments and matches;
+5. bones assembled, resampled to the output rate, and reported (:mod:`.report`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..body import PARTS, TILT_SENSORS, BodyPart
+from ..imu import Calibration, Recording, calibrate
+from ..parts import PartSegments, segment_parts
+from ..rotations import (
+    matrix_to_quat,
+    quat_apply,
+    quat_conj,
+    quat_mean,
+    quat_mul,
+    quat_slerp,
+    quat_to_matrix,
+)
+from ..skeleton import BONE_INDEX, BONES, HINGE_AXIS, Skeleton
+from . import reconstruct as R
+from .ground import GroundData
+from .match import Match, match_weights
+from .options import ReconstructOptions
+from .report import build_report
+from .result import Reconstruction
+
+__all__ = ["RECONSTRUCTORS", "PartInput", "reconstruct", "reconstruct_arm", "reconstruct_leg"]
+
+Array = np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class PartInput:
+    """What a part's reconstructor reads.
+
+    Attributes:
+        ground: the library version matched against.
+        rec: the recording.
+        gyro: every sensor's bias-corrected gyro (N, S, 3), rad/s, each in its bone frame.
+        trunk: the reconstructed trunk (N, 4), swim frame.
+        opts: the options.
+        part: the body part.
+        cut: its segments in the recording.
+        matches: per segment, its best library matches (best first).
+    """
+
+    ground: GroundData
+    rec: Recording
+    gyro: Array
+    trunk: Array
+    opts: ReconstructOptions
+    part: BodyPart
+    cut: PartSegments
+    matches: list[list[Match]]
+
+    @property
+    def sensor_gyro(self) -> Array:
+        """The part's sensor's gyro (N, 3), bias-corrected, bone frame, rad/s."""
+        return self.gyro[:, self.rec.sensors.index(self.part.sensor)]
+
+    def span(self, k: int) -> tuple[int, int]:
+        """Samples [a, b) that segment ``k``'s track covers: from its start (the first
+        from the recording's) to the next segment's start plus the blend width (the last
+        to the recording's end)."""
+        segs = self.cut.segments
+        n = self.rec.n_samples
+        width = int(round(self.opts.blend * self.rec.rate))
+        a = 0 if k == 0 else segs[k].start
+        b = n if k == len(segs) - 1 else min(segs[k + 1].start + width, n)
+        return a, b
+
+    def best(self, k: int) -> list[Match]:
+        """The ``opts.k`` best matches of segment ``k``."""
+        return self.matches[k][: self.opts.k]
+
+    def warped_frames(self, m: Match, samples: Array) -> Array:
+        """Fractional frames of match ``m``'s clip for the recording ``samples``: linear in
+        phase, or by DTW of the two segments' gyro."""
+        q = m.query
+        t = self.rec.t[samples]
+        f0, f1 = float(m.start_frame), float(m.stop_frame)
+        ground_gyro = self.ground.segments.gyro(m.segment_id) if self.opts.warp == "dtw" else None
+        if ground_gyro is not None and len(ground_gyro) >= 2:  # grown segments hold no gyro
+            return R.warp_dtw(self.sensor_gyro[q.start : q.stop], ground_gyro, t, q.t0, q.t1, f0, f1)
+        return R.warp_linear(t, q.t0, q.t1, f0, f1)
+
+
+# ----------------------------------------------------------------------------- arms
+
+
+def _forearm(inp: PartInput, k: int, best: list[Match], a: int, b: int, sat: Array | None) -> Array:
+    """The hybrid forearm over samples [a, b) of segment ``k``: the matches' initial
+    forearm (their inverse-distance mean), then the wrist gyro integrated (eqs 3–5)."""
+    opts, rec, seg = inp.opts, inp.rec, inp.cut.segments[k]
+    rows = [inp.ground.segments[m.segment_id] for m in best]
+    inits = np.stack([r.init_rotation for r in rows])
+    if opts.init_frame == "trunk":
+        # the match's forearm relative to its own trunk, on the swimmer's trunk
+        trunks = np.stack([r.init_trunk for r in rows])
+        inits = quat_mul(inp.trunk[seg.start], quat_mul(quat_conj(trunks), inits))
+    q0 = quat_mean(inits, match_weights([m.distance for m in best])) if len(best) > 1 else inits[0]
+    g_track = inp.sensor_gyro[a:b]
+    wants_fill = opts.fill_saturated and sat is not None and sat[a:b].any()
+    if wants_fill and len(inp.ground.segments.gyro(best[0].segment_id)) >= 2:
+        # fill in the sensor frame, axis by axis, then back to the bone frame
+        mount = rec.mount(inp.part.sensor)
+        raw = quat_apply(mount, g_track)
+        ground = quat_apply(mount, inp.ground.segments.gyro(best[0].segment_id))
+        filled = R.fill_saturated(raw, sat[a:b], rec.t[a:b], seg.t0, seg.t1, ground, rows[0].duration)
+        g_track = quat_apply(quat_conj(mount), filled)
+    products = R.integrate_exact(g_track, rec.rate)
+    samples = np.arange(a, b)
+    if opts.integrator == "exact":
+        return R.segment_orientation(products, seg.start - a, q0, samples - a)
+    after = matrix_to_quat(R.integrate_paper(g_track[seg.start - a :], rec.rate, quat_to_matrix(q0)))
+    before = R.segment_orientation(products, seg.start - a, q0, np.arange(0, seg.start - a))
+    return np.concatenate([before, after])
+
+
+def reconstruct_arm(inp: PartInput) -> R.PartResult:
+    """Upper arm, forearm and hand of an arm part: the forearm from the gyro (hybrid) or
+    the match (action capture); upper arm and hand from the time-warped matches."""
+    opts = inp.opts
+    ua, fa, hd = inp.part.bone_indices
+    tr = BONE_INDEX["trunk"]
+    raw = inp.rec.sensor(inp.part.sensor)[1]
+    sat = R.saturated(raw)
+    notes = []
+    if sat.any():
+        fill = opts.fill_saturated and opts.method == "hybrid"
+        notes.append(
+            f"{inp.part.sensor}: {100 * sat.any(axis=1).mean():.1f}% of samples saturated"
+            + ("; filled from the matched segments" if fill else "")
+        )
+    tracks = []
+    for k, seg in enumerate(inp.cut.segments):
+        a, b = inp.span(k)
+        samples = np.arange(a, b)
+        best = inp.best(k)
+        grounds = [
+            R.sample_frames(
+                inp.ground.clip_rotations(m.clip_id)[:, [ua, fa, hd, tr]], inp.warped_frames(m, samples)
+            )
+            for m in best
+        ]
+        dists = [m.distance for m in best]
+        g = R.weighted_ground(grounds, match_weights(dists))
+        g_ua, g_fa, g_hd, g_tr = g[:, 0], g[:, 1], g[:, 2], g[:, 3]
+        fore = _forearm(inp, k, best, a, b, sat) if opts.method == "hybrid" else g_fa
+        if opts.arm_frame == "global":
+            upper, hand = g_ua, g_hd
+        else:
+            upper = quat_mul(inp.trunk[samples], quat_mul(quat_conj(g_tr), g_ua))
+            hand = quat_mul(fore, quat_mul(quat_conj(g_fa), g_hd))
+        tracks.append(
+            R.Track(a, b, seg.start, np.stack([upper, fore, hand], axis=1), dists[0], best[0].segment_id)
+        )
+    rot, owner, dist = R.stitch(tracks, inp.rec.n_samples, inp.rec.rate, opts.blend)
+    source = f"{opts.method} from {opts.policy[inp.part.name]}"
+    return R.PartResult(rot, owner, dist, source, [t.segment_id for t in tracks], tuple(notes))
+
+
+# ----------------------------------------------------------------------------- legs
+
+
+def reconstruct_leg(inp: PartInput) -> R.PartResult:
+    """Thigh, calf and foot of a leg part on the hinge axis: thigh and foot from the
+    time-warped matches; the calf (hybrid) from the matches' initial angle plus the ankle
+    gyro integrated about the hinge axis (minus the trunk's own rate about it)."""
+    opts, rec = inp.opts, inp.rec
+    rate_h = inp.sensor_gyro @ HINGE_AXIS
+    if TILT_SENSORS["trunk"] in rec.sensors:  # the calf angle is relative to the trunk
+        rate_h = rate_h - inp.gyro[:, rec.sensors.index(TILT_SENSORS["trunk"])] @ HINGE_AXIS
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (rate_h[1:] + rate_h[:-1]) / rec.rate)])
+    tracks = []
+    for k, seg in enumerate(inp.cut.segments):
+        a, b = inp.span(k)
+        samples = np.arange(a, b)
+        best = inp.best(k)
+        dists = [m.distance for m in best]
+        w = match_weights(dists)
+        # hinge angles (thigh, calf to the trunk; foot to the calf) of the matches, warped
+        angles = sum(wi * _ground_angles(inp, m, samples) for wi, m in zip(w, best, strict=True))
+        if opts.method == "hybrid":
+            rows = [inp.ground.segments[m.segment_id] for m in best]
+            starts = [R.hinge_angle(r.init_trunk[None], r.init_rotation[None])[0] for r in rows]
+            calf = float(np.sum(w * np.asarray(starts))) + cum[samples] - cum[seg.start]
+            if opts.calf_offset == "mean":
+                # the offset that best fits the whole matched segment, not just its first frame
+                inside = (samples >= seg.start) & (samples < seg.stop)
+                calf = calf + float(np.mean((angles[:, 1] - calf)[inside]))
+            angles[:, 1] = calf
+        tracks.append(R.Track(a, b, seg.start, angles, dists[0], best[0].segment_id))
+    angles, owner, dist = R.stitch(tracks, rec.n_samples, rec.rate, opts.blend)
+    thigh = quat_mul(inp.trunk, R.hinge_rotation(angles[:, 0]))
+    calf = quat_mul(inp.trunk, R.hinge_rotation(angles[:, 1]))
+    foot = quat_mul(calf, R.hinge_rotation(angles[:, 2]))
+    source = f"{opts.method} from {opts.policy[inp.part.name]}"
+    return R.PartResult(
+        np.stack([thigh, calf, foot], axis=1), owner, dist, source, [t.segment_id for t in tracks]
+    )
+
+
+def _ground_angles(inp: PartInput, m: Match, samples: Array) -> Array:
+    """Hinge angles (len(samples), 3) of match ``m``'s leg — thigh and calf to the trunk,
+    foot to the calf — time-warped onto the query segment (linear in angle)."""
+    table = inp.ground.clip_hinge_angles(m.clip_id, inp.part.name)
+    f = np.clip(inp.warped_frames(m, samples), 0, table.shape[0] - 1)
+    frames = np.arange(table.shape[0])
+    return np.stack([np.interp(f, frames, table[:, k]) for k in range(3)], axis=1)
+
+
+#: Part kind → reconstructor (:class:`PartInput` → :class:`~.reconstruct.PartResult`).
+RECONSTRUCTORS: dict[str, Callable[[PartInput], R.PartResult]] = {
+    "arm": reconstruct_arm,
+    "leg": reconstruct_leg,
+}
+
+
+# ------------------------------------------------------------------ trunk and head
+
+
+def _bias_corrected(rec: Recording, cal: Calibration) -> Array:
+    """Gyro (N, S, 3) with the calibrated bias removed, turned into each sensor's bone
+    frame (the frame every computation below works in)."""
+    bias = np.array([cal.gyro_bias[s] for s in rec.sensors])
+    raw = rec.gyro - bias[None]
+    return np.stack([rec.bone_gyro(s, raw[:, i]) for i, s in enumerate(rec.sensors)], axis=1)
+
+
+def _tilt(rec: Recording, gyro: Array, cal: Calibration, sensor: str, method: str) -> tuple[Array, Array]:
+    """Tilt rotation (N, 4) and roll (N,) rad of ``sensor``'s bone by eqs (1)–(2), the
+    full-range solver, or the fusion filter."""
+    i = rec.sensors.index(sensor)
+    m = rec.mount(sensor)  # accelerometer and neutral reading in the bone frame
+    acc = quat_apply(quat_conj(m), rec.acc[:, i])
+    g = quat_apply(quat_conj(m), np.asarray(cal.g[sensor]))
+    if method == "paper":
+        gamma, beta = R.roll_pitch_paper(acc, g)
+    elif method == "tilt":
+        gamma, beta = R.roll_pitch_full(acc, g)
+    else:
+        gamma, beta = R.tilt_fusion(acc, gyro[:, i], rec.rate, g)
+    return R.roll_pitch_rotation(gamma, beta), gamma
+
+
+def _trunk_head(
+    rec: Recording, gyro: Array, cal: Calibration, method: str, warnings: list[str]
+) -> tuple[Array, Array, Array]:
+    """Trunk (N, 4), head (N, 4) and the trunk's roll (N,) rad; a missing sensor is
+    replaced (trunk prone, head with the trunk) with a warning."""
+    n = rec.n_samples
+    waist, head_sensor = TILT_SENSORS["trunk"], TILT_SENSORS["head"]
+    if waist in rec.sensors:
+        trunk, roll = _tilt(rec, gyro, cal, waist, method)
+    else:
+        warnings.append(f"no {waist} sensor: trunk held prone (identity)")
+        trunk, roll = np.tile([1.0, 0, 0, 0], (n, 1)), np.zeros(n)
+    if head_sensor in rec.sensors:
+        head = _tilt(rec, gyro, cal, head_sensor, method)[0]
+    else:
+        warnings.append(f"no {head_sensor} sensor: head follows the trunk")
+        head = trunk
+    return trunk, head, roll
+
+
+# -------------------------------------------------------------------------- the run
+
+
+def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) -> Reconstruction:
+    """The whole body from ``rec`` and the library version ``ground`` (see the module doc)."""
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+    # input repairs, less the saturation notes (the arms report their own)
+    warnings: list[str] = [w for w in rec.meta.get("repairs", []) if "saturated" not in w]
+    cal = calibrate(rec)
+    warnings += [n for n in cal.notes if n.startswith("no still")]
+    gyro = _bias_corrected(rec, cal)
+    trunk, head, roll = _trunk_head(rec, gyro, cal, opts.trunk, warnings)
+    timings["trunk"] = time.perf_counter() - t
+    t = time.perf_counter()
+    cuts = segment_parts(rec)
+    timings["segment"] = time.perf_counter() - t
+    t = time.perf_counter()
+    matches = ground.match({p: s for p, s in cuts.items() if s.segments}, max(opts.k, 1), opts.policy)
+    timings["match"] = time.perf_counter() - t
+    t = time.perf_counter()
+    parts: dict[str, R.PartResult] = {}
+    for name, part in PARTS.items():
+        cut = cuts.get(name)
+        if cut is None or not cut.segments:
+            why = (
+                f"no {part.sensor} sensor"
+                if cut is None
+                else f"no {name} cycles found in the {part.sensor} signal"
+            )
+            warnings.append(f"{name}: {why}; neutral pose relative to the trunk")
+            parts[name] = R.PartResult(
+                R.neutral_part(trunk, part.bones),
+                np.full(rec.n_samples, -1),
+                np.full(rec.n_samples, np.nan),
+                f"neutral ({why})",
+            )
+            continue
+        inp = PartInput(ground, rec, gyro, trunk, opts, part, cut, matches[name])
+        parts[name] = RECONSTRUCTORS[part.kind](inp)
+        warnings += parts[name].notes
+    timings["reconstruct"] = time.perf_counter() - t
+    t = time.perf_counter()
+    q = R.assemble(trunk, head, parts)
+    out_t, q, owner, dist = _resample(rec, q, parts, opts.fps)
+    timings["resample"] = time.perf_counter() - t
+    report = build_report(ground, rec, opts, cuts, matches, parts, roll, cal, warnings, timings)
+    return Reconstruction(
+        out_t,
+        q,
+        Skeleton.from_height(opts.height),
+        owner,
+        dist,
+        {p: r.segment_ids for p, r in parts.items()},
+        report,
+    )
+
+
+def _resample(
+    rec: Recording, q: Array, parts: dict[str, R.PartResult], fps: float | None
+) -> tuple[Array, Array, dict[str, Array], dict[str, Array]]:
+    """Times, rotations (T, 14, 4) and per-part owner and distance at ``fps`` (None: the
+    recording's samples), by slerp between samples."""
+    owner = {p: r.owner for p, r in parts.items()}
+    dist = {p: r.distance for p, r in parts.items()}
+    if fps is None or abs(fps - rec.rate) <= 1e-6:
+        return rec.t, q, owner, dist
+    out_t = np.arange(rec.t[0], rec.t[-1] + 1e-9, 1.0 / fps)
+    pos = (out_t - rec.t[0]) * rec.rate
+    lo = np.clip(np.floor(pos).astype(np.int64), 0, rec.n_samples - 1)
+    hi = np.minimum(lo + 1, rec.n_samples - 1)
+    frac = np.broadcast_to((pos - lo)[:, None], (out_t.size, len(BONES)))
+    q = quat_slerp(q[lo], q[hi], frac)
+    return out_t, q, {p: o[lo] for p, o in owner.items()}, {p: d[lo] for p, d in dist.items()}

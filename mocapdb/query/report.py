@@ -1,0 +1,137 @@
+"""The report of a reconstruction: per part what drove it and how well it matched, and the
+swim metrics a coach reads (stroke and kick rates and counts, body roll, bouts)."""
+
+from __future__ import annotations
+
+from itertools import pairwise
+
+import numpy as np
+
+from ..body import PARTS
+from ..imu import BRUNNER_LABELS, Calibration, Recording
+from ..parts import PartSegments
+from . import reconstruct as R
+from .ground import GroundData
+from .match import Match
+from .options import ReconstructOptions
+
+__all__ = ["bouts", "build_report", "cycle_rates"]
+
+
+def cycle_rates(ps: PartSegments) -> dict:
+    """Cycles found in a part and their rate (cycles per minute, from the median duration
+    of the confident ones; None if none is)."""
+    d = np.array([s.duration for s in ps.segments if s.confidence > 0.2])
+    if d.size == 0:
+        return {"cycles": len(ps.segments), "rate_cpm": None}
+    return {"cycles": len(ps.segments), "rate_cpm": round(60.0 / float(np.median(d)), 2)}
+
+
+def _arms() -> tuple[str, ...]:
+    return tuple(n for n, p in PARTS.items() if p.kind == "arm")
+
+
+def bouts(rec: Recording, segments: dict[str, PartSegments]) -> list[dict]:
+    """Swimming bouts (sustained wrist activity) with their stroke rates; per labelled lap
+    when the recording carries labels."""
+    wrists = [PARTS[p].sensor for p in _arms() if PARTS[p].sensor in rec.sensors]
+    if not wrists:
+        return []
+    act = np.max([np.linalg.norm(rec.gyro[:, rec.sensors.index(s)], axis=-1) for s in wrists], axis=0)
+    win = max(int(2.0 * rec.rate), 1)
+    level = np.convolve(act, np.ones(win) / win, mode="same")
+    active = level > 1.0
+    edges = np.diff(np.concatenate([[0], active.astype(np.int8), [0]]))
+    spans = [
+        (a, b)
+        for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True)
+        if (b - a) / rec.rate >= 8.0
+    ]
+    if rec.labels is not None:  # laps from the labels: runs of one style label of ≥ 5 s
+        lab = rec.labels
+        change = np.flatnonzero(np.diff(lab)) + 1
+        bounds = np.concatenate([[0], change, [lab.size]])
+        spans = [
+            (int(a), int(b))
+            for a, b in pairwise(bounds)
+            if lab[a] in (1, 2, 3, 4) and (b - a) / rec.rate >= 5.0
+        ]
+    out = []
+    for a, b in spans:
+        t0, t1 = float(rec.t[a]), float(rec.t[b - 1])
+        entry: dict = {"t0": round(t0, 2), "t1": round(t1, 2)}
+        if rec.labels is not None:
+            entry["label"] = BRUNNER_LABELS.get(int(rec.labels[a]), str(int(rec.labels[a])))
+        for part in _arms():
+            if part not in segments:
+                continue
+            d = np.array([s.duration for s in segments[part].segments if s.t0 >= t0 and s.t1 <= t1])
+            if d.size >= 2:
+                med = float(np.median(d))
+                d = d[np.abs(d - med) < 0.35 * med]  # drop cycles broken by a turn or a glide
+            entry[part] = {
+                "strokes": int(d.size),
+                "stroke_rate_cpm": round(60.0 / float(np.median(d)), 2) if d.size else None,
+            }
+        out.append(entry)
+    return out
+
+
+def _part_entry(result: R.PartResult, cut: PartSegments | None, matches: list[list[Match]] | None) -> dict:
+    if cut is None or not cut.segments or matches is None:
+        return {"source": result.source, "segments": 0}
+    d = np.array([m[0].distance for m in matches if m])
+    return {
+        "source": result.source,
+        "segments": len(cut.segments),
+        "period_s": round(cut.period, 4),
+        "distance_median": round(float(np.median(d)), 4),
+        "distance_max": round(float(np.max(d)), 4),
+        "matched_subjects": sorted({m[0].subject for m in matches if m}),
+    }
+
+
+def build_report(
+    ground: GroundData,
+    rec: Recording,
+    opts: ReconstructOptions,
+    cuts: dict[str, PartSegments],
+    matches: dict[str, list[list[Match]]],
+    parts: dict[str, R.PartResult],
+    roll: np.ndarray,
+    cal: Calibration,
+    warnings: list[str],
+    timings: dict[str, float],
+) -> dict:
+    """The JSON report of one reconstruction (rates in cycles per minute, roll in deg)."""
+    roll_deg = np.degrees(roll)
+    rates = {p: cycle_rates(c) for p, c in cuts.items()}
+    arms = {p: v for p, v in rates.items() if PARTS[p].kind == "arm"}
+    legs = {p: v for p, v in rates.items() if PARTS[p].kind == "leg"}
+    arm_rates = [v["rate_cpm"] for v in arms.values() if v["rate_cpm"]]
+    leg_rates = [v["rate_cpm"] for v in legs.values() if v["rate_cpm"]]
+    return {
+        "library": str(ground.store.path),
+        "library_version": ground.version,
+        "recording": {
+            "samples": rec.n_samples,
+            "rate_hz": rec.rate,
+            "sensors": list(rec.sensors),
+            "seconds": round(float(rec.t[-1] - rec.t[0]), 3),
+        },
+        "parts": {p: _part_entry(r, cuts.get(p), matches.get(p)) for p, r in parts.items()},
+        "stroke_rate_cpm": round(float(np.mean(arm_rates)), 2) if arm_rates else None,
+        "stroke_count": {p: v["cycles"] for p, v in arms.items()},
+        "stroke_rate_per_arm_cpm": {p: v["rate_cpm"] for p, v in arms.items()},
+        "kick_rate_cpm": round(float(np.mean(leg_rates)), 2) if leg_rates else None,
+        "kick_count": {p: v["cycles"] for p, v in legs.items()},
+        "body_roll_deg": {
+            "mean_abs": round(float(np.mean(np.abs(roll_deg))), 2),
+            "max_abs": round(float(np.max(np.abs(roll_deg))), 2),
+        },
+        "bouts": bouts(rec, cuts),
+        "methods": opts.to_json(),
+        "calibration": {"g": cal.g, "still": cal.still, "notes": list(cal.notes)},
+        "warnings": warnings,
+        "seconds": {k: round(v, 4) for k, v in timings.items()},
+    }

@@ -1,0 +1,79 @@
+"""Compare two `mocapdb demo` output folders: same library content, same reconstructions.
+
+    python scripts/compare_demo.py BEFORE_DIR AFTER_DIR [--tol 1e-9]
+
+Prints the largest difference of every reconstructed column (rotations, positions,
+distances), whether each library table holds the same rows (ingest ids and times aside),
+and whether the reports agree (timings aside). Exit 1 when anything differs beyond
+``--tol``. Used to show that a refactor kept behaviour.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from mocapdb.store import Store
+
+
+def _strip(report: dict) -> dict:
+    return {k: v for k, v in report.items() if k not in ("seconds", "library")}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("before", type=Path)
+    ap.add_argument("after", type=Path)
+    ap.add_argument("--tol", type=float, default=1e-9)
+    args = ap.parse_args()
+    ok = True
+    for method in ("hybrid", "action-capture"):
+        a = pq.read_table(args.before / "swim" / f"S04_{method}.parquet")
+        b = pq.read_table(args.after / "swim" / f"S04_{method}.parquet")
+        if a.column_names != b.column_names or len(a) != len(b):
+            print(f"{method}: columns or rows differ")
+            ok = False
+            continue
+        worst, where = 0.0, ""
+        for c in a.column_names:
+            if c.endswith("segment_id"):
+                same = a.column(c).to_pylist() == b.column(c).to_pylist()
+                if not same:
+                    print(f"{method}: {c} differs")
+                    ok = False
+                continue
+            x = a.column(c).to_numpy(zero_copy_only=False).astype(float)
+            y = b.column(c).to_numpy(zero_copy_only=False).astype(float)
+            d = float(np.nanmax(np.abs(x - y))) if x.size else 0.0
+            if not np.array_equal(np.isnan(x), np.isnan(y)):
+                d = np.inf
+            if d > worst:
+                worst, where = d, c
+        print(f"{method}: largest difference {worst:.3g} ({where or '-'})")
+        ok &= worst <= args.tol
+        ra = json.loads((args.before / "swim" / f"S04_{method}.report.json").read_text())
+        rb = json.loads((args.after / "swim" / f"S04_{method}.report.json").read_text())
+        if _strip(ra) != _strip(rb):
+            keys = [k for k in _strip(ra) if _strip(ra).get(k) != _strip(rb).get(k)]
+            print(f"{method}: report differs in {keys}")
+            ok = False
+    ca = Store.open(args.before / "library").content()
+    cb = Store.open(args.after / "library").content()
+    for name in ca:
+        ta, tb = ca[name].drop_columns(["path"]) if name == "clips" else ca[name], cb[name]
+        if name == "clips":
+            tb = tb.drop_columns(["path"])
+        same = ta.equals(tb)
+        print(f"library table {name}: {'same' if same else 'DIFFERENT'} ({len(ta)} vs {len(tb)} rows)")
+        ok &= same
+    print("same" if ok else "DIFFERENT")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
