@@ -50,7 +50,7 @@ from .bvh import write_bvh
 from .rotations import quat_apply, quat_between, quat_conj, quat_exp, quat_identity, quat_mul
 from .segment import kick_up_starts
 from .simulate import bone_angular_velocity
-from .skeleton import BONE_INDEX, BONES, HINGE_AXIS, Motion, Skeleton
+from .skeleton import BONE_INDEX, BONES, FORWARD, HINGE_AXIS, LATERAL, UP, Motion, Skeleton
 
 __all__ = [
     "CONDITIONS",
@@ -67,6 +67,7 @@ __all__ = [
 Array = NDArray[np.float64]
 
 STYLES: tuple[str, ...] = STROKES  #: the strokes the swimmer plays
+_X, _Y, _Z = FORWARD, UP, LATERAL
 _ALTERNATING = {"crawl": True, "backstroke": True, "breaststroke": False, "butterfly": False}
 #: How a mimed (ground) arm cycle differs from the swum one: a phase warp
 #: u → u + s·(sin 2π(u − ¼) + 1)/2π, which leaves the glide's pace alone, hurries the
@@ -361,14 +362,33 @@ def synthesize(
     period = 60.0 / params.stroke_rate
     theta, _ = _cycle_phase(t, period, params.period_jitter, rng)
     amp = _per_cycle(theta, params.amp_jitter, rng)
-    style = params.style
-    prone = style != "backstroke"
-    skeleton = params.skeleton()
     q = np.empty((n, len(BONES), 4))
-    b = BONE_INDEX
-    X, Y, Z = np.eye(3)
+    base, trunk = _trunk(params, condition, theta, amp)
+    q[:, BONE_INDEX["trunk"]] = trunk
+    q[:, BONE_INDEX["head"]] = _head(params, theta, trunk)
+    _arms(q, params, condition, theta, amp, trunk)
+    kick_cycles = _kick_cycles(params)
+    _legs(q, params, condition, theta, amp, base, trunk, kick_cycles)
+    world, root = _world(params, condition, theta, amp, fps, heading_deg, rng)
+    q = quat_mul(world[:, None], q)
+    root = quat_apply(world, root) if condition != "underwater" else root
+    motion = Motion(
+        t=t,
+        rotations=q,
+        skeleton=params.skeleton(),
+        root=root,
+        fps=fps,
+        source=f"synth:{params.style}:{condition}:{subject}:seed{seed}",
+        rig="mocapdb",
+    )
+    labels = _labels(motion, theta, params, condition, kick_cycles)
+    return SynthClip(motion, labels, params, condition, subject, seed)
 
-    # --- trunk: base orientation, roll, pitch
+
+def _trunk(params: SwimParams, condition: str, theta: Array, amp: Array) -> tuple[Array, Array]:
+    """The base orientation (prone or supine) and the trunk with roll and pitch, (n, 4)."""
+    n = theta.size
+    style = params.style
     roll_scale = {"underwater": 1.0, "lying": 0.1, "hanging": 0.3, "standing": 1.0}[condition]
     # the body lies on the side of the gliding arm (the left shoulder lowest in the left
     # glide) and rolls back as that arm pulls, so the glide forearm is nearly still
@@ -381,11 +401,15 @@ def synthesize(
         pitch = 2.0 * np.sin(4 * np.pi * theta)
     if condition in ("lying", "standing"):
         pitch = 0.1 * pitch
-    base = quat_identity((n,)) if prone else np.tile(quat_exp(np.pi * X), (n, 1))
-    trunk = quat_mul(base, quat_mul(_rot(Z, pitch), _rot(X, roll)))
-    q[:, b["trunk"]] = trunk
+    base = quat_identity((n,)) if style != "backstroke" else np.tile(quat_exp(np.pi * _X), (n, 1))
+    return base, quat_mul(base, quat_mul(_rot(_Z, pitch), _rot(_X, roll)))
 
-    # --- head: breathing
+
+def _head(params: SwimParams, theta: Array, trunk: Array) -> Array:
+    """The head (n, 4): breathing turns (crawl), lifts (breaststroke, butterfly), tucked
+    chin (backstroke)."""
+    n = theta.size
+    style = params.style
     head_turn = np.zeros(n)
     head_lift = np.zeros(n)
     if style == "crawl" and params.breath_every:
@@ -398,9 +422,13 @@ def synthesize(
         head_lift = 20.0 * _bump(np.mod(theta, 1.0), np.array([0.6, -0.4, 1.6]), 0.2)
     elif style == "backstroke":
         head_lift = np.full(n, -15.0)  # chin slightly tucked, looking up
-    q[:, b["head"]] = quat_mul(trunk, quat_mul(_rot(X, head_turn), _rot(Z, head_lift)))
+    return quat_mul(trunk, quat_mul(_rot(_X, head_turn), _rot(_Z, head_lift)))
 
-    # --- arms
+
+def _arms(q: Array, params: SwimParams, condition: str, theta: Array, amp: Array, trunk: Array) -> None:
+    """Upper arms, forearms and hands into ``q`` (n, 14, 4)."""
+    n = theta.size
+    style = params.style
     wrap, keys = _ARM_KEYS[style]
     for side, sign in (("l", -1.0), ("r", 1.0)):
         u = theta + (0.5 if (_ALTERNATING[style] and side == "r") else 0.0)
@@ -430,18 +458,31 @@ def synthesize(
             elbow = elbow * (1.0 - 0.4 * table)
             twist = twist * (1.0 - table)  # no high-elbow internal rotation against a table
         # the sweep plane holds the long axis (+X) and is tilted outwards about it
-        forward = quat_between(np.array([0.0, 0.0, sign]), X)  # T-pose arm → forward
-        plane = quat_mul(_rot(X, -sign * tilt), _rot(Z, sweep))
-        upper_local = quat_mul(plane, quat_mul(np.broadcast_to(forward, (n, 4)), _rot(Z, twist)))
+        forward = quat_between(np.array([0.0, 0.0, sign]), _X)  # T-pose arm → forward
+        plane = quat_mul(_rot(_X, -sign * tilt), _rot(_Z, sweep))
+        upper_local = quat_mul(plane, quat_mul(np.broadcast_to(forward, (n, 4)), _rot(_Z, twist)))
         upper = quat_mul(trunk, upper_local)
-        fore = quat_mul(upper, _rot(X, sign * elbow))
-        hand = quat_mul(fore, _rot(X, sign * wrist))
-        q[:, b[f"{side}_upper_arm"]] = upper
-        q[:, b[f"{side}_forearm"]] = fore
-        q[:, b[f"{side}_hand"]] = hand
+        fore = quat_mul(upper, _rot(_X, sign * elbow))
+        hand = quat_mul(fore, _rot(_X, sign * wrist))
+        q[:, BONE_INDEX[f"{side}_upper_arm"]] = upper
+        q[:, BONE_INDEX[f"{side}_forearm"]] = fore
+        q[:, BONE_INDEX[f"{side}_hand"]] = hand
 
-    # --- legs (hinge angles: positive lifts the feet towards the back)
-    kick_cycles = _kick_cycles(params)
+
+def _legs(
+    q: Array,
+    params: SwimParams,
+    condition: str,
+    theta: Array,
+    amp: Array,
+    base: Array,
+    trunk: Array,
+    kick_cycles: float,
+) -> None:
+    """Thighs, calves and feet into ``q`` (n, 14, 4), as hinge angles: positive lifts the
+    feet towards the back."""
+    n = theta.size
+    style = params.style
     for side, lat in (("l", -1.0), ("r", 1.0)):
         if condition == "standing":
             hip = knee = abduct = np.zeros(n)
@@ -465,45 +506,44 @@ def synthesize(
             foot = 75.0 + 10.0 * np.sin(2 * np.pi * (xi - 0.4))
             abduct = np.zeros(n)
         frame = base if condition == "standing" else trunk
-        thigh = quat_mul(frame, quat_mul(_rot(Y, -lat * abduct), _rot(HINGE_AXIS, hip)))
+        thigh = quat_mul(frame, quat_mul(_rot(_Y, -lat * abduct), _rot(HINGE_AXIS, hip)))
         calf = quat_mul(thigh, _rot(HINGE_AXIS, knee))
-        q[:, b[f"{side}_thigh"]] = thigh
-        q[:, b[f"{side}_calf"]] = calf
-        q[:, b[f"{side}_foot"]] = quat_mul(calf, _rot(HINGE_AXIS, foot))
+        q[:, BONE_INDEX[f"{side}_thigh"]] = thigh
+        q[:, BONE_INDEX[f"{side}_calf"]] = calf
+        q[:, BONE_INDEX[f"{side}_foot"]] = quat_mul(calf, _rot(HINGE_AXIS, foot))
 
-    # --- root and the capture's world
+
+def _world(
+    params: SwimParams,
+    condition: str,
+    theta: Array,
+    amp: Array,
+    fps: float,
+    heading_deg: float | None,
+    rng: np.random.Generator,
+) -> tuple[Array, Array]:
+    """The capture's world rotation (n, 4) and the root (n, 3) before it: moving forward
+    underwater, on a table, in a harness or standing."""
+    n = theta.size
     root = np.zeros((n, 3))
     if condition == "underwater":
-        surge = {"breaststroke": 0.35, "butterfly": 0.25}.get(style, 0.1)
+        surge = {"breaststroke": 0.35, "butterfly": 0.25}.get(params.style, 0.1)
         velocity = params.speed * (1 + surge * np.sin(2 * np.pi * 2 * theta))
         root[:, 0] = np.concatenate([[0.0], np.cumsum(0.5 * (velocity[1:] + velocity[:-1]) / fps)])
         root[:, 1] = 0.02 * np.sin(2 * np.pi * 2 * theta)
-        world = quat_identity((n,))
+        return quat_identity((n,)), root
+    heading = rng.uniform(-180, 180) if heading_deg is None else heading_deg
+    world = np.tile(quat_exp(np.radians(heading) * _Y), (n, 1))
+    if condition == "standing":
+        world = quat_mul(world, quat_exp(np.pi / 2 * _Z))  # head up: +X → +Y
+        root[:, 1] = 1.0
+    elif condition == "hanging":
+        sway = 6.0 * amp * np.sin(2 * np.pi * (theta + 0.2))  # reaction to the arms
+        world = quat_mul(world, _rot(_Y, sway))
+        root[:, 1] = 1.2
     else:
-        heading = rng.uniform(-180, 180) if heading_deg is None else heading_deg
-        world = np.tile(quat_exp(np.radians(heading) * Y), (n, 1))
-        if condition == "standing":
-            world = quat_mul(world, quat_exp(np.pi / 2 * Z))  # head up: +X → +Y
-            root[:, 1] = 1.0
-        elif condition == "hanging":
-            sway = 6.0 * amp * np.sin(2 * np.pi * (theta + 0.2))  # reaction to the arms
-            world = quat_mul(world, _rot(Y, sway))
-            root[:, 1] = 1.2
-        else:
-            root[:, 1] = 0.9
-    q = quat_mul(world[:, None], q)
-    root = quat_apply(world, root) if condition != "underwater" else root
-    motion = Motion(
-        t=t,
-        rotations=q,
-        skeleton=skeleton,
-        root=root,
-        fps=fps,
-        source=f"synth:{style}:{condition}:{subject}:seed{seed}",
-        rig="mocapdb",
-    )
-    labels = _labels(motion, theta, params, condition, kick_cycles)
-    return SynthClip(motion, labels, params, condition, subject, seed)
+        root[:, 1] = 0.9
+    return world, root
 
 
 def _kick_cycles(params: SwimParams) -> float:

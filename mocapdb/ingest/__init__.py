@@ -136,6 +136,43 @@ def ingest(
     :class:`~mocapdb.errors.InputError` on bad arguments, or with ``strict`` on the first
     rejected file (nothing is then committed).
     """
+    _check_arguments(condition, stroke, subject, jobs, files, executor, scheduler)
+    report = IngestReport()
+    started = time.perf_counter()
+    store = _existing(library)  # created only at the commit: a failed first ingest leaves none
+    spec = store.spec if store is not None else FeatureSpec()
+    todo = []
+    for f in dict.fromkeys(str(x) for x in files):
+        if not Path(f).is_file():
+            report.rejected.append((f, f"{f}: file not found"))
+            continue
+        todo.append(f)
+    args = [(f, condition, subject, stroke, rig, spec.to_json(), scale) for f in todo]
+    if executor == "dask":
+        from .dask import run_dask  # optional: needs mocapdb[dask]
+
+        results = run_dask(args, scheduler, jobs, progress)
+    else:
+        results = _run_local(args, jobs, progress)
+    accepted, replace_ids, timings = _sort_results(results, _known_files(store), force, report)
+    if strict and report.rejected:
+        raise InputError(
+            f"strict ingest: {len(report.rejected)} file(s) rejected; first: {report.rejected[0][1]}"
+        )
+    if accepted:
+        what = {"subject": subject, "condition": condition, "stroke": stroke}
+        params = {"rig": rig, "scale": scale, "device": LIBRARY_DEVICE.name, "spec": spec.hash}
+        store = store if store is not None else Store.create(library, spec)
+        _commit(store, accepted, replace_ids, what, params, report, timings, fault, build_indexes)
+    else:
+        report.version = store.latest().version if store is not None else None
+    timings["total"] = time.perf_counter() - started
+    report.seconds = timings
+    return report
+
+
+def _check_arguments(condition, stroke, subject, jobs, files, executor, scheduler) -> None:
+    """Refuse bad arguments of :func:`ingest` with one line."""
     if condition not in GROUND_CONDITIONS:
         raise InputError(f"condition must be one of {', '.join(GROUND_CONDITIONS)}, got {condition!r}")
     if stroke not in CLIP_STROKES:
@@ -150,35 +187,31 @@ def ingest(
         raise InputError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
     if scheduler is not None and executor != "dask":
         raise InputError("a scheduler address needs executor='dask' (--executor dask)")
-    report = IngestReport()
-    started = time.perf_counter()
-    # a new library is created only when there is something to commit, so a failed first
-    # ingest leaves no empty library behind
-    store: Store | None = None
-    if (Path(library) / "_mocapdb" / "library.json").is_file():
-        store = Store.open(library)
-    elif Path(library).exists() and (not Path(library).is_dir() or any(Path(library).iterdir())):
-        raise LibraryError("exists and is not a mocapdb library", Path(library))
-    spec = store.spec if store is not None else FeatureSpec()
-    known = {}
-    if store is not None and len(store.table("clips", columns=["clip_id"])):
-        clips = store.table("clips", columns=["clip_id", "sha256", "condition"])
-        known = dict(
-            zip(clips.column("sha256").to_pylist(), clips.column("clip_id").to_pylist(), strict=True)
-        )
-    todo = []
-    for f in dict.fromkeys(str(x) for x in files):
-        if not Path(f).is_file():
-            report.rejected.append((f, f"{f}: file not found"))
-            continue
-        todo.append(f)
-    args = [(f, condition, subject, stroke, rig, spec.to_json(), scale) for f in todo]
-    if executor == "dask":
-        from .dask import run_dask
 
-        results = run_dask(args, scheduler, jobs, progress)
-    else:
-        results = _run_local(args, jobs, progress)
+
+def _existing(library: str | Path) -> Store | None:
+    """The library at ``library``, None if there is none yet; refuses anything else there."""
+    path = Path(library)
+    if (path / "_mocapdb" / "library.json").is_file():
+        return Store.open(library)
+    if path.exists() and (not path.is_dir() or any(path.iterdir())):
+        raise LibraryError("exists and is not a mocapdb library", path)
+    return None
+
+
+def _known_files(store: Store | None) -> dict[str, str]:
+    """sha256 → clip id of every clip the latest version holds."""
+    if store is None:
+        return {}
+    clips = store.table("clips", columns=["clip_id", "sha256"])
+    return dict(zip(clips.column("sha256").to_pylist(), clips.column("clip_id").to_pylist(), strict=True))
+
+
+def _sort_results(
+    results: list[FileResult | FileError], known: dict[str, str], force: bool, report: IngestReport
+) -> tuple[list[FileResult], list[str], dict[str, float]]:
+    """The results to commit, the clip ids they replace, and the summed per-file timings;
+    rejected, unchanged and repeated files go into ``report``."""
     accepted, replace_ids = [], []
     batch: dict[str, str] = {}
     timings: dict[str, float] = {}
@@ -201,47 +234,46 @@ def ingest(
         if r.warning:
             report.warnings.append(f"{r.path}: {r.warning}")
         accepted.append(r)
-    if strict and report.rejected:
-        raise InputError(
-            f"strict ingest: {len(report.rejected)} file(s) rejected; first: {report.rejected[0][1]}"
-        )
-    if accepted:
-        ingest_id = uuid.uuid4().hex[:12]
-        params = {"rig": rig, "scale": scale, "device": LIBRARY_DEVICE.name, "spec": spec.hash}
+    return accepted, replace_ids, timings
+
+
+def _commit(
+    store: Store,
+    accepted: list[FileResult],
+    replace_ids: list[str],
+    what: dict,
+    params: dict,
+    report: IngestReport,
+    timings: dict[str, float],
+    fault: str | None,
+    build_indexes: bool,
+) -> VersionRecord:
+    """Commit the accepted files as one library version and build its indexes."""
+    ingest_id = uuid.uuid4().hex[:12]
+    t = time.perf_counter()
+    tables = _tables(accepted, params, ingest_id)
+    timings["tables"] = timings.get("tables", 0.0) + time.perf_counter() - t
+    seg_parts: dict[str, int] = {}
+    for r in accepted:
+        for p, n in r.segments_n.items():
+            seg_parts[p] = seg_parts.get(p, 0) + n
+    added = {
+        "clips": len(accepted),
+        "frames": int(sum(r.frames_n for r in accepted)),
+        "segments": seg_parts,
+        **what,
+        "files": [Path(r.path).name for r in accepted],
+        "replaced": len(replace_ids),
+    }
+    t = time.perf_counter()
+    rec = store.commit(tables, added, note=f"ingest {ingest_id}", replace_clips=replace_ids, fault=fault)
+    timings["write"] = time.perf_counter() - t
+    report.version = rec.version
+    report.added = [r.path for r in accepted]
+    report.segments = seg_parts
+    report.frames = added["frames"]
+    if build_indexes:
         t = time.perf_counter()
-        tables = _tables(accepted, params, ingest_id)
-        timings["tables"] = timings.get("tables", 0.0) + time.perf_counter() - t
-        seg_parts: dict[str, int] = {}
-        for r in accepted:
-            for p, n in r.segments_n.items():
-                seg_parts[p] = seg_parts.get(p, 0) + n
-        added = {
-            "clips": len(accepted),
-            "frames": int(sum(r.frames_n for r in accepted)),
-            "segments": seg_parts,
-            "subject": subject,
-            "condition": condition,
-            "stroke": stroke,
-            "files": [Path(r.path).name for r in accepted],
-            "replaced": len(replace_ids),
-        }
-        t = time.perf_counter()
-        if store is None:
-            store = Store.create(library, spec)
-        rec: VersionRecord = store.commit(
-            tables, added, note=f"ingest {ingest_id}", replace_clips=replace_ids, fault=fault
-        )
-        timings["write"] = time.perf_counter() - t
-        report.version = rec.version
-        report.added = [r.path for r in accepted]
-        report.segments = seg_parts
-        report.frames = added["frames"]
-        if build_indexes:
-            t = time.perf_counter()
-            ensure_indexes(store, rec.version)
-            timings["index"] = time.perf_counter() - t
-    else:
-        report.version = store.latest().version if store is not None else None
-    timings["total"] = time.perf_counter() - started
-    report.seconds = timings
-    return report
+        ensure_indexes(store, rec.version)
+        timings["index"] = time.perf_counter() - t
+    return rec

@@ -1,0 +1,146 @@
+"""The shape of the package: imports run one way, project imports sit at the top of
+modules, functions stay short, and the body vocabulary is stated once (DESIGN.md)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import grimp
+import pytest
+
+import mocapdb
+from mocapdb import body, index, parts
+from mocapdb.body import CLIP_STROKES, DEFAULT_POLICY, GROUND_CONDITIONS, PARTS, SENSORS, TILT_SENSORS
+from mocapdb.cli import build_parser
+from mocapdb.query import RECONSTRUCT_PARAMS, ReconstructOptions
+from mocapdb.simulate import simulate
+from mocapdb.skeleton import BONE_INDEX, BONES
+from mocapdb.synth import synthesize
+
+PACKAGE = Path(mocapdb.__file__).parent
+SOURCES = sorted(PACKAGE.rglob("*.py"))
+#: Optional heavy parts imported where they are used (DESIGN.md): Dask.
+LAZY_OK = {"mocapdb.ingest.dask"}
+
+#: The layers, bottom first: a module may import only from its own layer's siblings
+#: named before it or from lower layers.
+LAYERS = [
+    ["errors", "_atomic", "params", "rotations", "rigs"],
+    ["skeleton"],
+    ["body", "bvh", "features"],
+    ["imu"],
+    ["simulate", "segment"],
+    ["parts", "store", "synth"],
+    ["index"],
+    ["ingest", "query"],
+    ["large", "evaluate", "viz"],
+    ["demo"],
+    ["cli", "__main__"],
+]
+
+
+@pytest.fixture(scope="module")
+def graph():
+    return grimp.build_graph("mocapdb")
+
+
+def test_no_import_cycles(graph):
+    cycles = []
+    for m in sorted(graph.modules):
+        for imported in graph.find_modules_directly_imported_by(m):
+            if imported != m and graph.chain_exists(imported, m):
+                cycles.append((m, imported, graph.find_shortest_chain(imported, m)))
+    assert not cycles, cycles[:5]
+
+
+def test_modules_import_only_downwards(graph):
+    rank = {f"mocapdb.{name}": i for i, layer in enumerate(LAYERS) for name in layer}
+
+    def layer_of(module: str) -> int:
+        parts_ = module.split(".")
+        return rank[".".join(parts_[:2])] if len(parts_) > 1 else -1
+
+    wrong = []
+    for m in sorted(graph.modules):
+        if m == "mocapdb":
+            continue
+        for imported in graph.find_modules_directly_imported_by(m):
+            if imported == "mocapdb":  # the package itself (its version)
+                continue
+            if layer_of(imported) > layer_of(m):
+                wrong.append(f"{m} imports {imported}")
+    assert not wrong, wrong
+    unknown = {".".join(m.split(".")[:2]) for m in graph.modules} - set(rank) - {"mocapdb"}
+    assert not unknown, f"modules missing from LAYERS: {unknown}"
+
+
+def _functions(tree: ast.AST):
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            yield node
+
+
+def test_project_imports_sit_at_the_top_of_modules():
+    inside = []
+    for path in SOURCES:
+        tree = ast.parse(path.read_text())
+        for fn in _functions(tree):
+            for node in ast.walk(fn):
+                if isinstance(node, ast.ImportFrom) and (
+                    node.level > 0 or (node.module or "").startswith("mocapdb")
+                ):
+                    target = node.module or ""
+                    if not any(target.endswith(ok.rsplit(".", 1)[1]) for ok in LAZY_OK):
+                        inside.append(
+                            f"{path.relative_to(PACKAGE)}:{node.lineno} from {'.' * node.level}{target}"
+                        )
+    assert not inside, inside
+
+
+def test_no_function_is_longer_than_120_lines():
+    long = []
+    for path in SOURCES:
+        for fn in _functions(ast.parse(path.read_text())):
+            n = fn.end_lineno - fn.lineno + 1
+            if n > 120:
+                long.append(f"{path.relative_to(PACKAGE)}:{fn.lineno} {fn.name} ({n} lines)")
+    assert not long, long
+
+
+# ------------------------------------------------------------------ the vocabulary
+
+
+def test_the_vocabulary_agrees_with_itself_and_the_skeleton():
+    assert list(SENSORS) == ["l_wrist", "r_wrist", "l_ankle", "r_ankle", "head", "waist"]  # contract order
+    for s in SENSORS.values():
+        assert s.bone in BONE_INDEX and 0 <= s.mount.along <= 1
+    for p in PARTS.values():
+        assert p.kind in body.PART_KINDS and p.sensor in SENSORS and p.condition in GROUND_CONDITIONS
+        assert all(b in BONES for b in p.bones) and p.driven == p.bones[1]
+        assert [body.part_of_bone(b) for b in p.bones] == [p.name] * 3
+    assert {b for p in PARTS.values() for b in p.bones} | set(TILT_SENSORS) == set(BONES)
+    assert DEFAULT_POLICY == {"l_arm": "standing", "r_arm": "standing", "l_leg": "lying", "r_leg": "lying"}
+
+
+def test_every_module_takes_its_names_from_the_vocabulary():
+    assert set(index.ensure_indexes.__globals__["PARTS"]) == set(PARTS)
+    assert set(parts.SEGMENTERS) == set(body.PART_KINDS)
+    from mocapdb.query.pipeline import RECONSTRUCTORS
+
+    assert set(RECONSTRUCTORS) == set(body.PART_KINDS)
+    assert ReconstructOptions().policy == DEFAULT_POLICY
+    rec = simulate(synthesize(seconds=2).motion, "ideal")
+    assert rec.sensors == tuple(SENSORS)
+    # the command line offers exactly the vocabulary's and the tables' values
+    sub = next(a for a in build_parser()._actions if a.dest == "command").choices
+    flags = {a.dest: a for a in sub["ingest"]._actions}
+    assert tuple(flags["condition"].choices) == GROUND_CONDITIONS
+    assert tuple(flags["stroke"].choices) == CLIP_STROKES
+    recon = {a.dest: a for a in sub["reconstruct"]._actions}
+    for name, p in RECONSTRUCT_PARAMS.items():
+        assert name in recon, name
+        if p.choices:
+            assert list(recon[name].choices) == list(p.choices)
+            assert all(v in recon[name].help for v in p.choices)  # --help lists the values
+    assert tuple(next(a for a in sub["index"]._actions if a.dest == "kind").choices) == index.KINDS
