@@ -81,7 +81,6 @@ def _check_outputs(outputs: list[Path], inputs: Sequence[str | Path] = ()) -> No
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-
     bvh = read_bvh(args.file)
     profile = resolve_profile(args.rig, bvh)
     if args.scale == "auto":
@@ -145,7 +144,6 @@ def _progress(total: int, desc: str):
 
 
 def _cmd_synth(args: argparse.Namespace) -> int:
-
     styles, conditions = _csv_list(args.styles), _csv_list(args.conditions)
     for value, allowed, what in ((styles, STROKES, "style"), (conditions, CONDITIONS, "condition")):
         bad = [v for v in value if v not in allowed]
@@ -179,7 +177,6 @@ def _cmd_synth(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-
     out = Path(args.out)
     if out.suffix not in (".parquet", ".csv"):
         raise InputError("output must end in .parquet or .csv", out)
@@ -231,7 +228,6 @@ def _version_arg(text: str | None) -> int | str | None:
 
 
 def _cmd_ingest(args: argparse.Namespace) -> int:
-
     report = ingest(
         args.library,
         args.files,
@@ -266,7 +262,6 @@ def _cmd_ingest(args: argparse.Namespace) -> int:
 
 
 def _cmd_versions(args: argparse.Namespace) -> int:
-
     store = Store.open(args.library)
     tags: dict[int, list[str]] = {}
     for name, v in store.tags().items():
@@ -291,14 +286,12 @@ def _cmd_versions(args: argparse.Namespace) -> int:
 
 
 def _cmd_tag(args: argparse.Namespace) -> int:
-
     v = Store.open(args.library).tag(args.name, _version_arg(args.version))
     print(f"{args.library}: tagged version {v} as {args.name!r}")
     return 0
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-
     store = Store.open(args.library)
     problems = verify_library(store)
     if args.json:
@@ -317,7 +310,6 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_index(args: argparse.Namespace) -> int:
-
     if args.prune:
         done = prune_indexes(Store.open(args.library))
         if args.json:
@@ -359,7 +351,6 @@ def _cmd_index(args: argparse.Namespace) -> int:
 
 
 def _cmd_grow(args: argparse.Namespace) -> int:
-
     if not Path(args.library).exists():
         styles = _csv_list(args.base_styles)
         conditions = _csv_list(args.conditions) if args.conditions else GROUND_CONDITIONS
@@ -392,7 +383,6 @@ def _cmd_grow(args: argparse.Namespace) -> int:
 
 
 def _read_rec(args: argparse.Namespace):
-
     return read_recording(args.recording, format=args.format, wrist=args.wrist)
 
 
@@ -407,7 +397,6 @@ def _policy(args: argparse.Namespace) -> dict:
 
 
 def _cmd_query(args: argparse.Namespace) -> int:
-
     lib = Library(args.library, version=_version_arg(args.version), mmap=args.mmap)
     rec = _read_rec(args)
     matches = lib.query(rec, part=args.part, k=args.k, policy=_policy(args))
@@ -432,7 +421,6 @@ def _cmd_query(args: argparse.Namespace) -> int:
 
 
 def _cmd_reconstruct(args: argparse.Namespace) -> int:
-
     lib = Library(args.library, version=_version_arg(args.version), mmap=args.mmap)
     rec = _read_rec(args)
     values = {name: getattr(args, name) for name in RECONSTRUCT_PARAMS}
@@ -465,7 +453,6 @@ def _cmd_reconstruct(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-
     methods = _csv_list(args.methods)
     bad = [m for m in methods if m not in METHODS]
     if bad or not methods:
@@ -494,7 +481,6 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-
     if args.kind != "inter-person":
         raise InputError(f"unknown study {args.kind!r}; studies: inter-person")
     if not (Path(args.directory) / "manifest.json").is_file():
@@ -528,7 +514,6 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
-
     if not args.gif and not args.png:
         raise InputError("give --gif FILE and/or --png FILE")
     m = read_motion(args.motion)
@@ -542,7 +527,6 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-
     result = run_demo(Path(args.out), seed=args.seed, log=print if not args.json else None)
     if args.json:
         print(json.dumps(result, indent=2))

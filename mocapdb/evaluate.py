@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from .body import GROUND_CONDITIONS, PARTS, SENSORS, check_policy, part_of_bone
+from .body import GROUND_CONDITIONS, HORIZONTAL, PARTS, SENSORS, check_policy, part_of_bone
 from .bvh import read_motion
 from .features import FeatureScaler, norm_features, norm_groups
 from .imu import Recording
@@ -286,8 +286,8 @@ def inter_person_study(
             res = evaluate_methods(Library(lib_path), truth, methods, device, seed)
             out["library_size"][str(k)] = {m: r.to_json() for m, r in res.items()}
         lib = Library(build_library(tmp / "all", directory, entries, set(others)))
-        for arms in ("standing", "lying", "hanging"):
-            for legs in ("lying", "hanging"):
+        for arms in GROUND_CONDITIONS:
+            for legs in (c for c in GROUND_CONDITIONS if c in HORIZONTAL):  # legs lie along the ground
                 policy = {p: arms if PARTS[p].kind == "arm" else legs for p in PARTS}
                 res = evaluate_methods(lib, truth, ("hybrid",), device, seed, {"policy": policy})
                 out["conditions"][f"arms={arms},legs={legs}"] = res["hybrid"].to_json()

@@ -184,7 +184,7 @@ class ColumnMap:
 
 
 _TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
-_ACC_UNITS = {"m/s2": 1.0, "g": 9.81}
+_ACC_UNITS = {"m/s2": 1.0, "g": GRAVITY}
 _GYRO_UNITS = {"rad/s": 1.0, "dps": np.pi / 180.0}
 
 # Android watch axes on the wrist: x towards 3 o'clock (towards the hand along the

@@ -131,7 +131,7 @@ def _sensor_positions(motion: Motion, mount: Mount) -> Array:
 def simulate(
     motion: Motion,
     device: Device | str = "waa006",
-    sensors: tuple[str, ...] = tuple(SENSORS),
+    sensors: tuple[str, ...] | None = None,
     mounts: dict[str, Mount] | None = None,
     rate: float | None = None,
     seed: int = 0,
@@ -141,7 +141,8 @@ def simulate(
     Args:
         motion: the motion; its ``up`` gives the direction of gravity.
         device: a :class:`Device` or a name from :data:`DEVICES`.
-        sensors: which sensors to simulate.
+        sensors: which sensors to simulate (default every one of
+            :data:`~mocapdb.body.SENSORS`).
         mounts: per-sensor :class:`~mocapdb.body.Mount` overrides (default: each sensor's
             own, :data:`~mocapdb.body.SENSORS`).
         rate: output rate in Hz (default: the device's).
@@ -155,6 +156,7 @@ def simulate(
         device = device.with_rate(rate)
     if motion.n_frames < 4:
         raise ValueError("simulating sensors needs a motion of at least 4 frames")
+    sensors = tuple(SENSORS) if sensors is None else tuple(sensors)
     mounts = {**{n: SENSORS[n].mount for n in sensors}, **(mounts or {})}
     rng = np.random.default_rng(seed)
     t = _uniform_times(motion, device.rate)

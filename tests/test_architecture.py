@@ -7,6 +7,7 @@ import ast
 from pathlib import Path
 
 import grimp
+import numpy as np
 import pytest
 
 import mocapdb
@@ -144,3 +145,24 @@ def test_every_module_takes_its_names_from_the_vocabulary():
             assert list(recon[name].choices) == list(p.choices)
             assert all(v in recon[name].help for v in p.choices)  # --help lists the values
     assert tuple(next(a for a in sub["index"]._actions if a.dest == "kind").choices) == index.KINDS
+
+
+def test_a_seventh_sensor_is_one_entry_in_the_vocabulary(tmp_path, monkeypatch):
+    """A sacrum-mounted second trunk sensor: declared in body.SENSORS only, it is simulated,
+    written and read in the contract layout, and a reconstruction runs with it present."""
+    from mocapdb.body import Mount, Sensor
+    from mocapdb.bvh import write_bvh
+    from mocapdb.imu import read_recording, write_recording
+    from mocapdb.ingest import ingest
+    from mocapdb.query import Library
+    from mocapdb.synth import random_subject
+
+    monkeypatch.setitem(SENSORS, "sacrum", Sensor("sacrum", Mount("trunk", 0.0)))
+    for cond in ("standing", "lying"):
+        clip = synthesize(random_subject("crawl", seed=1), cond, seconds=8, seed=1)
+        ingest(tmp_path / "lib", [write_bvh(clip.motion, tmp_path / f"{cond}.bvh")], cond, "S01")
+    swim = synthesize(random_subject("crawl", seed=2), "underwater", seconds=8, seed=2)
+    rec = read_recording(write_recording(simulate(swim.motion, "waa006"), tmp_path / "seven.parquet"))
+    assert rec.sensors[-1] == "sacrum" and len(rec.sensors) == 7
+    res = Library(tmp_path / "lib").reconstruct(rec)
+    assert np.isfinite(res.rotations).all() and not any("sacrum" in w for w in res.report["warnings"])
