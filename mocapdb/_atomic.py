@@ -7,18 +7,28 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["atomic_write", "atomic_write_text"]
+__all__ = ["atomic_write", "atomic_write_text", "file_mode"]
+
+
+def file_mode() -> int:
+    """The mode a plainly created file gets under the process's umask (0o666 & ~umask)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 def atomic_write(path: str | Path, write: Callable[[str], object]) -> Path:
     """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it onto
-    ``path`` (atomic on POSIX); the temporary file is removed if writing fails."""
+    ``path`` (atomic on POSIX); the temporary file is removed if writing fails. The file
+    gets the mode the umask gives a new file (not mkstemp's 0600)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
+        os.chmod(tmp, file_mode())  # mkstemp makes 0600; a library is shared like its Parquet parts
         write(tmp)
+        os.chmod(tmp, file_mode())  # writers that recreate the file get the same
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -25,7 +25,7 @@ relative to the trunk is not kept.
 from __future__ import annotations
 
 import math
-import os
+import tempfile
 from dataclasses import dataclass
 from io import StringIO
 from pathlib import Path
@@ -181,18 +181,26 @@ def _header_guard(text: str, path: str) -> tuple[int, float, int]:
     return frames, frame_time, i_time + 1
 
 
-def _parse_hierarchy(path: str) -> tuple[list, list[int]]:
-    """The joints of the file, depth-first, as parsed by bvhio, and their parents."""
+def _parse_hierarchy(header: str, path: str) -> tuple[list, list[int]]:
+    """The joints of the file, depth-first, as parsed by bvhio from the ``header`` text
+    (HIERARCHY to the ``Frame Time:`` line), and their parents."""
     import bvhio
 
-    try:
-        container = bvhio.readAsBvh(path, loadKeyFrames=False)
-    except SyntaxError as exc:
-        info = exc.args[1] if len(exc.args) > 1 and isinstance(exc.args[1], tuple) else ()
-        line = info[1] if len(info) > 1 and isinstance(info[1], int) else None
-        raise BVHError(f"malformed hierarchy: {exc.args[0]}", path, line) from None
-    except (ValueError, IndexError, TypeError, UnicodeDecodeError) as exc:
-        raise BVHError(f"malformed hierarchy: {exc}", path) from None
+    # bvhio opens a path itself: hand it the header we already read, so a pipe or a FIFO
+    # is read once and a file cannot change between the two reads
+    with tempfile.TemporaryDirectory(prefix="mocapdb-bvh-") as tmp:
+        copy = Path(tmp) / "header.bvh"
+        copy.write_text(header, encoding="utf-8")
+        try:
+            container = bvhio.readAsBvh(str(copy), loadKeyFrames=False)
+        except SyntaxError as exc:
+            info = exc.args[1] if len(exc.args) > 1 and isinstance(exc.args[1], tuple) else ()
+            line = info[1] if len(info) > 1 and isinstance(info[1], int) else None
+            raise BVHError(f"malformed hierarchy: {exc.args[0]}", path, line) from None
+        except RecursionError:
+            raise BVHError("the hierarchy is nested too deeply", path) from None
+        except (ValueError, IndexError, TypeError, UnicodeDecodeError) as exc:
+            raise BVHError(f"malformed hierarchy: {exc}", path) from None
     joints, parents = [], []
     stack = [(container.Root, -1)]
     while stack:
@@ -217,8 +225,38 @@ def _token_counts(block: str) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     return counts[nonblank], nonblank
 
 
-def read_bvh(path: str | Path) -> BVH:
-    """Parse a BVH file, validating its structure and values.
+def read_limited(path: str | Path, limit: int = _MAX_BYTES) -> bytes:
+    """The bytes of ``path`` read once, whatever kind of file it is (a pipe, a FIFO, a
+    device), refusing more than ``limit`` bytes or binary data (a NUL byte) as soon as
+    they are seen."""
+    path = str(path)
+    chunks, total = [], 0
+    try:
+        with open(path, "rb") as fh:
+            while True:
+                chunk = fh.read(1 << 20)
+                if not chunk:
+                    break
+                if b"\x00" in chunk:
+                    raise BVHError("not a BVH file: it holds binary data", path)
+                total += len(chunk)
+                if total > limit:
+                    raise BVHError(f"larger than the {limit} byte limit", path)
+                chunks.append(chunk)
+    except FileNotFoundError:
+        raise BVHError("file not found", path) from None
+    except IsADirectoryError:
+        raise BVHError("is a directory, not a BVH file", path) from None
+    except PermissionError:
+        raise BVHError("permission denied", path) from None
+    except OSError as exc:
+        raise BVHError(f"cannot read ({exc.strerror or exc})", path) from None
+    return b"".join(chunks)
+
+
+def read_bvh(path: str | Path, data: bytes | None = None) -> BVH:
+    """Parse a BVH file (or its bytes ``data``, already read), validating its structure
+    and values.
 
     Raises :class:`~mocapdb.errors.BVHError` naming the file (and line) for: an empty or
     non-BVH file, a truncated hierarchy, bad channel declarations, a ``Frames:`` count
@@ -226,15 +264,7 @@ def read_bvh(path: str | Path) -> BVH:
     numbers, non-numeric values, NaN or infinite values.
     """
     path = str(path)
-    try:
-        size = os.path.getsize(path)
-        if size > _MAX_BYTES:
-            raise BVHError(f"file of {size} bytes is larger than the {_MAX_BYTES} byte limit", path)
-        raw = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise BVHError("file not found", path) from None
-    except IsADirectoryError:
-        raise BVHError("is a directory, not a BVH file", path) from None
+    raw = read_limited(path) if data is None else data
     if b"\x00" in raw:
         raise BVHError("not a BVH file: it holds binary data", path)
     try:
@@ -243,8 +273,8 @@ def read_bvh(path: str | Path) -> BVH:
         text = raw.decode("latin-1")
     text = text.replace("\r\n", "\n").replace("\r", "\n")
     frames, frame_time, data_start = _header_guard(text, path)
-
-    joints, parents = _parse_hierarchy(path)
+    lines = text.split("\n")
+    joints, parents = _parse_hierarchy("\n".join(lines[:data_start]) + "\n", path)
     names, channels, offsets, ends = [], [], [], []
     for joint in joints:
         labels = []
@@ -265,8 +295,6 @@ def read_bvh(path: str | Path) -> BVH:
     if not np.all(np.isfinite(offsets)):
         raise BVHError("a joint OFFSET is not finite", path)
     n_channels = sum(len(c) for c in channels)
-
-    lines = text.split("\n")
     block = "\n".join(lines[data_start:])
     counts, rows = _token_counts(block)
     if len(counts) < frames:
@@ -489,6 +517,7 @@ def read_motion(
     path: str | Path,
     rig: str | RigProfile = "auto",
     scale: float | str = "auto",
+    data: bytes | None = None,
 ) -> Motion:
     """Read a BVH file onto the canonical skeleton.
 
@@ -497,10 +526,11 @@ def read_motion(
         rig: ``"auto"`` (choose among the built-in profiles by joint names), a built-in
             profile name, a path to a TOML profile, or a :class:`RigProfile`.
         scale: metres per file unit, a unit name from :data:`UNITS`, or ``"auto"``.
+        data: the file's bytes, when they have been read already.
 
     The chosen profile is ``motion.rig``; the scale used is ``motion.scale``.
     """
-    bvh = read_bvh(path)
+    bvh = read_bvh(path, data)
     profile = resolve_profile(rig, bvh)
     if isinstance(scale, str):
         if scale == "auto":

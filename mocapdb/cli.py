@@ -180,6 +180,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix not in (".parquet", ".csv"):
         raise InputError("output must end in .parquet or .csv", out)
+    _check_outputs(
+        [out, *([out.with_name(out.name + ".json")] if out.suffix == ".csv" else [])], [args.motion]
+    )
     sensors = _csv_list(args.sensors) if args.sensors else tuple(SENSORS)
     bad = [s for s in sensors if s not in SENSORS]
     if bad:
@@ -254,11 +257,16 @@ def _cmd_ingest(args: argparse.Namespace) -> int:
         print(f"  added {len(report.added)} clip(s), {report.frames} frames; segments: {segs}")
         if report.skipped:
             print(f"  skipped {len(report.skipped)} unchanged file(s) (use --force to re-ingest)")
-        for f, why in report.rejected:
-            print(f"  rejected {f}: {why}")
         for w in report.warnings:
             print(f"  warning: {w}")
-    return 2 if report.rejected and not report.added and not report.skipped else 0
+    if report.rejected and not report.added and not report.skipped:  # one line: the error
+        n = len(report.rejected)
+        more = f"{n} files rejected; first: " if n > 1 else ""
+        print(f"mocapdb: error: {more}{report.rejected[0][1]}", file=sys.stderr)
+        return 2
+    for _, why in report.rejected:  # some went in: the others' reasons on stderr, one line each
+        print(f"mocapdb: rejected: {why}", file=sys.stderr)
+    return 0
 
 
 def _cmd_versions(args: argparse.Namespace) -> int:
@@ -269,9 +277,12 @@ def _cmd_versions(args: argparse.Namespace) -> int:
     rows = []
     for r in store.versions():
         rows.append({**r.to_json(), "tags": sorted(tags.get(r.version, []))})
+    moves = store.tag_moves()
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(json.dumps(rows if not moves else {"versions": rows, "tag_moves": moves}, indent=2))
         return 0
+    for m in moves:
+        print(f"tag {m['tag']!r} moved from v{m['from']} to v{m['to']} at {m['time']}")
     for r in rows:
         a = r["added"]
         what = (
@@ -286,7 +297,7 @@ def _cmd_versions(args: argparse.Namespace) -> int:
 
 
 def _cmd_tag(args: argparse.Namespace) -> int:
-    v = Store.open(args.library).tag(args.name, _version_arg(args.version))
+    v = Store.open(args.library).tag(args.name, _version_arg(args.version), force=args.force)
     print(f"{args.library}: tagged version {v} as {args.name!r}")
     return 0
 
@@ -516,6 +527,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _cmd_render(args: argparse.Namespace) -> int:
     if not args.gif and not args.png:
         raise InputError("give --gif FILE and/or --png FILE")
+    _check_outputs([Path(p) for p in (args.png, args.gif) if p], [args.motion])
     m = read_motion(args.motion)
     wrote = []
     if args.png:
@@ -659,7 +671,12 @@ def _library_arg(p: argparse.ArgumentParser) -> None:
 
 def _tag_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("library", help="library directory")
-    p.add_argument("name", help="tag name")
+    p.add_argument("name", help="tag name: letters, digits, '.', '_' or '-'")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="move a tag that names another version already (the move is recorded)",
+    )
 
 
 def _index_args(p: argparse.ArgumentParser) -> None:

@@ -351,19 +351,100 @@ def _manifest_path(store: Store) -> Path:
     return store.path / "indexes" / "manifest.json"
 
 
-def _read_manifest(store: Store) -> dict:
+#: The files of an index entry, by manifest key.
+FILES = ("file", "meta", "rows")
+_ENTRY_KEYS = {
+    "name",
+    "file",
+    "meta",
+    "rows",
+    "part",
+    "condition",
+    "digest",
+    "spec_hash",
+    "n",
+    "kind",
+    "params",
+}
+
+
+def _member(folder: Path, name: object) -> Path:
+    """``folder / name`` for a plain file name of ``folder`` that the manifest gives; a
+    :class:`LibraryError` for anything that could reach outside it."""
+    if not isinstance(name, str) or name in ("", ".", "..") or "/" in name or "\\" in name or "\x00" in name:
+        raise LibraryError(
+            f"the index manifest names {name!r}, which is not a file of indexes/", folder.parent
+        )
+    return folder / name
+
+
+def _entry_problem(e: object, folder: Path) -> str | None:
+    """Why a manifest entry cannot be trusted (None if it can)."""
+    if not isinstance(e, dict) or not _ENTRY_KEYS <= set(e):
+        return "an index entry of the manifest is malformed"
+    try:
+        for f in FILES:
+            _member(folder, e[f])
+    except LibraryError as exc:
+        return f"index {e.get('name')!r}: {exc.problem}"
+    if e["kind"] not in INDEX_KINDS or not isinstance(e["params"], dict) or not isinstance(e["n"], int):
+        return f"index {e.get('name')!r}: malformed entry"
+    return None
+
+
+def _read_manifest(store: Store, strict: bool = False) -> dict:
+    """The index manifest. Entries that cannot be trusted (malformed, or naming a path
+    outside ``indexes/``) are left out, to be rebuilt; with ``strict`` a damaged manifest
+    is an error instead (for commands that delete files by it, and for verify)."""
     path = _manifest_path(store)
     empty: dict = {"entries": [], "versions": {}}
     if not path.is_file():
         return empty
     try:
         data = json.loads(path.read_text())
-    except json.JSONDecodeError:
+        if not isinstance(data, dict) or not isinstance(data.get("entries", []), list):
+            raise ValueError("not a manifest")
+        versions = data.get("versions", {})
+        if not isinstance(versions, dict) or not all(isinstance(v, list) for v in versions.values()):
+            raise ValueError("malformed version lists")
+    except (json.JSONDecodeError, UnicodeDecodeError, ValueError) as exc:
+        if strict:
+            raise LibraryError(f"the index manifest is corrupt ({exc})", store.path) from None
         return empty
-    # entries of the layout before indexes were shared between versions are rebuilt
-    data["entries"] = [e for e in data.get("entries", []) if "digest" in e]
-    data.setdefault("versions", {})
-    return data
+    folder = store.path / "indexes"
+    entries = []
+    for e in data.get("entries", []):
+        problem = _entry_problem(e, folder)
+        if problem and strict:
+            raise LibraryError(problem, store.path)
+        # entries of the layout before indexes were shared between versions are rebuilt
+        if problem is None and "digest" in e:
+            entries.append(e)
+    return {"entries": entries, "versions": versions}
+
+
+def _checksums(folder: Path, entry: dict) -> dict[str, str]:
+    """sha256 of each file of an index entry."""
+    out = {}
+    for f in FILES:
+        h = hashlib.sha256()
+        with open(_member(folder, entry[f]), "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+        out[f] = h.hexdigest()
+    return out
+
+
+def _intact(entry: dict, folder: Path) -> bool:
+    """Whether an entry's files hold what was written (entries without checksums, from
+    before they were kept, count as intact)."""
+    sums = entry.get("sha256")
+    if not sums:
+        return True
+    try:
+        return _checksums(folder, entry) == sums
+    except OSError:
+        return False
 
 
 def _name(spec: FeatureSpec, part: str, condition: str, digest: str, kind: str) -> str:
@@ -380,11 +461,15 @@ def _digest(ids: np.ndarray) -> str:
 
 
 def _usable(entry: dict | None, folder: Path, kind: str, params: dict | None) -> bool:
+    """Whether an existing index serves a request for ``kind`` and ``params``; a request
+    for a kind by name also checks the files' checksums (so ``mocapdb index --kind flat``
+    rebuilds a damaged index)."""
     return (
         entry is not None
-        and all((folder / entry.get(f, "")).is_file() for f in ("file", "meta", "rows"))
+        and all(_member(folder, entry[f]).is_file() for f in FILES)
         and (kind == "auto" or entry["kind"] == kind)
         and all(entry["params"].get(k) == v for k, v in (params or {}).items())
+        and (kind == "auto" or _intact(entry, folder))
     )
 
 
@@ -464,6 +549,7 @@ def ensure_indexes(
                 "params": full,
                 "recall": recall,
             }
+            entry["sha256"] = _checksums(folder, entry)
             entries[name] = entry
             built.append(entry)
             wanted.append(entry)
@@ -509,17 +595,25 @@ def load_index(
     for e in entries:
         if e["part"] == part and e["condition"] == condition:
             folder = store.path / "indexes"
-            meta = json.loads((folder / e["meta"]).read_text())
+            try:
+                meta = json.loads(_member(folder, e["meta"]).read_text())
+                scaler = FeatureScaler.from_json(meta["scaler"])
+                rows = read_rows(_member(folder, e["rows"]), mmap=mmap)
+                index = read_index(_member(folder, e["file"]), mmap=mmap)
+            except (OSError, RuntimeError, ValueError, KeyError, TypeError, pa.ArrowException) as exc:
+                raise LibraryError(
+                    f"index {e['name']} is damaged ({type(exc).__name__}); rebuild it with "
+                    f"`mocapdb index {store.path} --kind {e['kind']}`",
+                    store.path,
+                ) from None
+            if index.ntotal != e["n"] or rows.num_rows != e["n"] or scaler.mean.shape != (store.spec.dim,):
+                raise LibraryError(
+                    f"index {e['name']} does not match its manifest entry; rebuild it with "
+                    f"`mocapdb index {store.path} --kind {e['kind']}`",
+                    store.path,
+                )
             return PartIndex(
-                part,
-                condition,
-                rec.version,
-                e["spec_hash"],
-                e["kind"],
-                read_rows(folder / e["rows"], mmap=mmap),
-                FeatureScaler.from_json(meta["scaler"]),
-                read_index(folder / e["file"], mmap=mmap),
-                e["params"],
+                part, condition, rec.version, e["spec_hash"], e["kind"], rows, scaler, index, e["params"]
             )
     have = sorted({(e["part"], e["condition"]) for e in entries})
     raise LibraryError(
@@ -534,7 +628,7 @@ def prune_indexes(store: Store, keep: set[int] | None = None) -> dict:
     keep = set(keep) if keep is not None else {store.latest().version, *store.tags().values()}
     folder = store.path / "indexes"
     with store.lock():
-        manifest = _read_manifest(store)
+        manifest = _read_manifest(store, strict=True)  # it says what to delete: trust it whole or not at all
         versions = {v: names for v, names in manifest["versions"].items() if int(v) in keep}
         used = {n for names in versions.values() for n in names}
         dropped = [e for e in manifest["entries"] if e["name"] not in used]
@@ -542,20 +636,24 @@ def prune_indexes(store: Store, keep: set[int] | None = None) -> dict:
         atomic_write_text(_manifest_path(store), json.dumps(listing, indent=1))
         freed = 0
         for e in dropped:  # after the manifest no longer lists them; open readers keep their maps
-            for f in ("file", "meta", "rows"):
-                path = folder / e.get(f, "")
-                if e.get(f) and path.is_file():
+            for f in FILES:
+                path = _member(folder, e[f])
+                if path.is_file():
                     freed += path.stat().st_size
                     path.unlink()
     return {"removed": [e["name"] for e in dropped], "bytes": freed, "kept_versions": sorted(keep)}
 
 
 def verify_indexes(store: Store) -> list[str]:
-    """Problems with the index manifest: missing files, unknown versions, wrong sizes."""
+    """Problems with the index manifest and files: a damaged manifest, missing files,
+    unknown versions, wrong sizes, files that no longer hold what was written."""
     problems = []
     folder = store.path / "indexes"
     versions = {r.version for r in store.versions()}
-    manifest = _read_manifest(store)
+    try:
+        manifest = _read_manifest(store, strict=True)
+    except LibraryError as exc:
+        return [exc.problem]
     names = {e["name"] for e in manifest["entries"]}
     for v, listed in manifest["versions"].items():
         if int(v) not in versions:
@@ -564,15 +662,21 @@ def verify_indexes(store: Store) -> list[str]:
             if n not in names:
                 problems.append(f"version {v} lists index {n}, which the manifest does not hold")
     for e in manifest["entries"]:
-        if not all((folder / e.get(f, "")).is_file() for f in ("file", "meta", "rows")):
+        if not all(_member(folder, e[f]).is_file() for f in FILES):
             problems.append(f"index {e['name']}: file missing")
+            continue
+        if not _intact(e, folder):
+            problems.append(f"index {e['name']}: its files changed since they were written (checksum)")
             continue
         try:
             n = read_index(folder / e["file"], mmap=True).ntotal
             n_ids = read_rows(folder / e["rows"], mmap=True).num_rows
-        except (RuntimeError, ValueError, OSError, pa.ArrowException) as exc:
+            scaler = FeatureScaler.from_json(json.loads(_member(folder, e["meta"]).read_text())["scaler"])
+        except (RuntimeError, ValueError, OSError, KeyError, TypeError, pa.ArrowException) as exc:
             problems.append(f"index {e['name']}: unreadable ({exc})")
             continue
+        if scaler.mean.shape != (store.spec.dim,):
+            problems.append(f"index {e['name']}: its scaler is not of the library's feature size")
         if n != e["n"] or n_ids != e["n"]:
             problems.append(f"index {e['name']}: holds {n} vectors and {n_ids} rows, manifest says {e['n']}")
     return problems

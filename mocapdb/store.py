@@ -28,6 +28,7 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import re
 import time
 import warnings
 from collections.abc import Iterator, Sequence
@@ -57,6 +58,7 @@ __all__ = [
     "SegmentTable",
     "Store",
     "VersionRecord",
+    "check_name",
     "fixed_list_array",
     "list_column",
 ]
@@ -275,16 +277,53 @@ class VersionRecord:
     time: str
     added: dict = field(default_factory=dict)
     note: str = ""
+    rows: dict[str, int] | None = None  #: rows of each table at this version (None: not recorded)
 
     def to_json(self) -> dict:
         """A JSON-serialisable dict."""
-        return {
+        out = {
             "version": self.version,
             "tables": self.tables,
             "time": self.time,
             "added": self.added,
             "note": self.note,
         }
+        if self.rows is not None:
+            out["rows"] = self.rows
+        return out
+
+    @classmethod
+    def from_json(cls, d: dict) -> VersionRecord:
+        """The record stored by :meth:`to_json` (``KeyError``/``TypeError``/``ValueError``
+        if it is not one)."""
+        tables = {str(k): int(v) for k, v in d["tables"].items()}
+        if set(tables) != set(TABLES):
+            raise ValueError("tables")
+        rows = d.get("rows")
+        return cls(
+            int(d["version"]),
+            tables,
+            str(d["time"]),
+            dict(d.get("added", {})),
+            str(d.get("note", "")),
+            None if rows is None else {str(k): int(v) for k, v in rows.items()},
+        )
+
+
+#: What a subject id or a tag may be: 1–64 letters, digits, '.', '_' or '-', not starting
+#: with '.' or '-' (so no path, no control or direction characters, no option lookalike).
+NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]{0,63}")
+
+
+def check_name(what: str, name: object, where: str | Path | None = None) -> str:
+    """``name`` if it is a valid subject id or tag (:data:`NAME`), else one clear error."""
+    if not isinstance(name, str) or not NAME.fullmatch(name):
+        shown = repr(name) if len(repr(name)) <= 40 else repr(name)[:37] + "..."
+        raise LibraryError(
+            f"bad {what} {shown}: use 1–64 letters, digits, '.', '_' or '-', starting with a letter or digit",
+            where,
+        )
+    return name
 
 
 def _now() -> str:
@@ -312,6 +351,7 @@ class Store:
     def __init__(self, path: str | Path):
         self.path = Path(path)
         self.meta_dir = self.path / "_mocapdb"
+        self._held = 0  # depth of this store's writer lock
 
     # ------------------------------------------------------------------ open / create
     @classmethod
@@ -335,7 +375,9 @@ class Store:
                     partition_by=_PARTITIONS[name],
                 )
             _write_json_atomic(store.meta_dir / "tags.json", {})
-            record = VersionRecord(0, dict.fromkeys(TABLES, 0), _now(), {}, "created")
+            record = VersionRecord(
+                0, dict.fromkeys(TABLES, 0), _now(), {}, "created", dict.fromkeys(TABLES, 0)
+            )
             _write_json_atomic(store.meta_dir / "versions" / "000000.json", record.to_json(), exclusive=True)
             _write_json_atomic(
                 store.meta_dir / "library.json",
@@ -370,12 +412,16 @@ class Store:
         out = []
         for f in sorted((self.meta_dir / "versions").glob("[0-9]*.json")):
             try:
-                d = json.loads(f.read_text())
-            except json.JSONDecodeError:
+                out.append(VersionRecord.from_json(json.loads(f.read_text())))
+            except (
+                json.JSONDecodeError,
+                UnicodeDecodeError,
+                KeyError,
+                TypeError,
+                ValueError,
+                AttributeError,
+            ):
                 raise LibraryError(f"version record {f.name} is corrupt", self.path) from None
-            out.append(
-                VersionRecord(d["version"], d["tables"], d["time"], d.get("added", {}), d.get("note", ""))
-            )
         if not out:
             raise LibraryError("library has no version records", self.path)
         return out
@@ -387,7 +433,23 @@ class Store:
     def tags(self) -> dict[str, int]:
         """Tag name → library version."""
         path = self.meta_dir / "tags.json"
-        return json.loads(path.read_text()) if path.is_file() else {}
+        if not path.is_file():
+            return {}
+        try:
+            data = json.loads(path.read_text())
+            if not isinstance(data, dict):
+                raise TypeError("not an object")
+            return {check_name("tag", k): int(v) for k, v in data.items()}
+        except (json.JSONDecodeError, UnicodeDecodeError, TypeError, ValueError, LibraryError) as exc:
+            raise LibraryError(f"tags.json is corrupt ({exc})", self.path) from None
+
+    def tag_moves(self) -> list[dict]:
+        """Every tag that was moved from one version to another: ``{"tag", "from", "to",
+        "time"}``, oldest first."""
+        path = self.meta_dir / "tag_moves.jsonl"
+        if not path.is_file():
+            return []
+        return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
     def resolve(self, version: int | str | None = None) -> VersionRecord:
         """The record of ``version``: latest (None), a number, or a tag name."""
@@ -406,22 +468,68 @@ class Store:
                 return r
         raise LibraryError(f"no version {v}; versions are 0–{records[-1].version}", self.path)
 
-    def tag(self, name: str, version: int | str | None = None) -> int:
-        """Name a version (default latest); returns the version tagged."""
-        if not name or name.lstrip("-").isdigit() or any(c in name for c in "/\\ "):
-            raise LibraryError(f"bad tag name {name!r}: use letters, digits, '.', '_' or '-'", self.path)
+    def tag(self, name: str, version: int | str | None = None, force: bool = False) -> int:
+        """Name a version (default latest); returns the version tagged. A tag that names
+        another version already is moved only with ``force``, and the move is recorded
+        (:meth:`tag_moves`): results pinned to a tag must not change unnoticed."""
+        check_name("tag", name, self.path)
+        if name.isdigit():
+            raise LibraryError(
+                f"bad tag {name!r}: a tag cannot be a number (numbers are versions)", self.path
+            )
         rec = self.resolve(version)
         with self.lock():
             tags = self.tags()
+            old = tags.get(name)
+            if old is not None and old != rec.version:
+                if not force:
+                    raise LibraryError(
+                        f"tag {name!r} already names version {old}; give --force to move it to {rec.version}",
+                        self.path,
+                    )
+                move = {"tag": name, "from": old, "to": rec.version, "time": _now()}
+                with open(self.meta_dir / "tag_moves.jsonl", "a", encoding="utf-8") as fh:
+                    fh.write(json.dumps(move) + "\n")
             tags[name] = rec.version
             _write_json_atomic(self.meta_dir / "tags.json", tags)
         return rec.version
 
     # ------------------------------------------------------------------------- reads
     def dataset(self, name: str, version: int | str | None = None) -> pads.Dataset:
-        """Table ``name`` as of library ``version``, as a lazily read Arrow dataset."""
+        """Table ``name`` as of library ``version``, as a lazily read Arrow dataset.
+
+        Built by pyarrow over the files the Delta log lists for that version (with the
+        ``condition`` partition from their paths), not by ``DeltaTable.to_pyarrow_dataset``:
+        that one reads through a Python filesystem handler whose threads outlive the
+        interpreter and abort it at exit (SIGABRT, "terminate called without an active
+        exception") in about half of the runs of a plain read script, measured here."""
         rec = self.resolve(version)
-        return DeltaTable(self.path / name, version=rec.tables[name]).to_pyarrow_dataset()
+        return self._dataset(name, rec.tables[name])
+
+    def _dataset(self, name: str, table_version: int) -> pads.Dataset:
+        files = self._delta(name, table_version).file_uris()
+        missing = [f for f in files if not os.path.isfile(f)]
+        if missing:
+            raise LibraryError(
+                f"table {name} v{table_version} lists {len(missing)} data file(s) that are gone, "
+                f"e.g. {Path(missing[0]).name}",
+                self.path,
+            )
+        schema = SCHEMAS[name]
+        parts = _PARTITIONS[name]
+        partitioning = (
+            pads.partitioning(pa.schema([schema.field(p) for p in parts]), flavor="hive") if parts else None
+        )
+        try:
+            return pads.dataset(
+                files,
+                schema=schema,
+                format="parquet",
+                partitioning=partitioning,
+                partition_base_dir=str(self.path / name),
+            )
+        except (OSError, pa.ArrowException) as exc:
+            raise LibraryError(f"table {name} v{table_version} cannot be read ({exc})", self.path) from None
 
     def table(
         self,
@@ -450,9 +558,20 @@ class Store:
     # ------------------------------------------------------------------------ writes
     @contextmanager
     def lock(self, timeout: float = 120.0) -> Iterator[None]:
-        """Exclusive writer lock on the library (released if the process dies)."""
+        """Exclusive writer lock on the library (released if the process dies); re-entrant
+        within one :class:`Store`, so a writer can check and commit under one lock."""
+        if self._held:
+            self._held += 1
+            try:
+                yield
+            finally:
+                self._held -= 1
+            return
         self.meta_dir.mkdir(parents=True, exist_ok=True)
-        fh = open(self.meta_dir / "lock", "a+")
+        try:
+            fh = open(self.meta_dir / "lock", "a+")
+        except OSError as exc:
+            raise LibraryError(f"cannot take the writer lock ({exc.strerror or exc})", self.path) from None
         deadline = time.monotonic() + timeout
         try:
             while True:
@@ -465,22 +584,77 @@ class Store:
                             f"library is busy: another writer held the lock for {timeout:.0f} s", self.path
                         ) from None
                     time.sleep(0.05)
-            yield
+            self._held = 1
+            try:
+                yield
+            finally:
+                self._held = 0
         finally:
             fcntl.flock(fh, fcntl.LOCK_UN)
             fh.close()
 
+    def _delta(self, name: str, version: int | None = None) -> DeltaTable:
+        """Delta table ``name`` (at its own ``version``), or a clear :class:`LibraryError`."""
+        try:
+            return DeltaTable(self.path / name, version=version)
+        except Exception as exc:  # deltalake raises its own (Rust-side) error types
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            at = "" if version is None else f" at v{version}"
+            raise LibraryError(f"table {name}{at} cannot be read ({first})", self.path) from None
+
+    def _log_versions(self, name: str) -> list[int]:
+        """The commit numbers whose JSON the table's Delta log holds, sorted."""
+        log = self.path / name / "_delta_log"
+        return sorted(int(p.stem) for p in log.glob("*.json") if p.stem.isdigit())
+
+    def _history_problems(self, last: VersionRecord) -> list[str]:
+        """Tables whose Delta log lost a commit, or that stand behind the last version
+        record: writing on top of them would rewrite what pinned versions hold."""
+        problems = []
+        for name in TABLES:
+            have = self._log_versions(name)
+            checkpoints = [
+                int(p.name.split(".")[0])
+                for p in (self.path / name / "_delta_log").glob("*.checkpoint*.parquet")
+            ]
+            start = max(checkpoints, default=0)
+            head = have[-1] if have else -1
+            missing = sorted(set(range(start, head + 1)) - set(have))
+            if missing:
+                shown = ", ".join(map(str, missing[:5])) + (" ..." if len(missing) > 5 else "")
+                problems.append(f"table {name}: its Delta log lacks commit(s) {shown} (lost or deleted)")
+            if head < last.tables[name]:
+                problems.append(
+                    f"table {name} is at v{head}, behind version {last.version}, which names "
+                    f"v{last.tables[name]}: a commit of its log was lost"
+                )
+        return problems
+
     def _recover(self, last: VersionRecord) -> dict[str, int]:
-        """Restore tables that are ahead of the last record (a killed writer); return the
-        current version of every table."""
+        """Refuse tables with a damaged history (:meth:`_history_problems`); restore tables
+        that are ahead of the last record (a killed writer); return the current version of
+        every table."""
+        problems = self._history_problems(last)
+        if problems:
+            raise LibraryError(f"refusing to write: {problems[0]}; run mocapdb verify", self.path)
         current = {}
         for name in TABLES:
-            dt = DeltaTable(self.path / name)
+            dt = self._delta(name)
             if dt.version() > last.tables[name]:
                 dt.restore(last.tables[name])
-                dt = DeltaTable(self.path / name)
+                dt = self._delta(name)
             current[name] = dt.version()
         return current
+
+    def _rows(self, versions: dict[str, int]) -> dict[str, int]:
+        """Rows of every table at the given table versions."""
+        out = {}
+        for n, v in versions.items():
+            try:
+                out[n] = self._dataset(n, v).count_rows()
+            except (OSError, pa.ArrowException) as exc:
+                raise LibraryError(f"table {n} v{v} cannot be read ({exc})", self.path) from None
+        return out
 
     def commit(
         self,
@@ -502,7 +676,7 @@ class Store:
             if replace_clips:
                 ids = ", ".join("'" + c.replace("'", "''") + "'" for c in replace_clips)
                 for name in TABLES:
-                    DeltaTable(self.path / name).delete(f"clip_id IN ({ids})")
+                    self._delta(name).delete(f"clip_id IN ({ids})")
             versions = {}
             for name in TABLES:
                 rows = data.get(name)
@@ -511,10 +685,10 @@ class Store:
                     with warnings.catch_warnings():
                         warnings.simplefilter("ignore", DeprecationWarning)
                         write_deltalake(self.path / name, rows, mode="append", partition_by=_PARTITIONS[name])
-                versions[name] = DeltaTable(self.path / name).version()
+                versions[name] = self._delta(name).version()
                 if fault == name:
                     os.kill(os.getpid(), 9)
-            record = VersionRecord(last.version + 1, versions, _now(), added, note)
+            record = VersionRecord(last.version + 1, versions, _now(), added, note, self._rows(versions))
             path = self.meta_dir / "versions" / f"{record.version:06d}.json"
             try:
                 _write_json_atomic(path, record.to_json(), exclusive=True)
@@ -538,25 +712,23 @@ class Store:
             if r.version != i:
                 problems.append(f"version records are not numbered 0..N (found {r.version} at {i})")
                 break
+        last = records[-1]
+        problems += self._history_problems(last)
         heads = {}
         for name in TABLES:
             try:
-                heads[name] = DeltaTable(self.path / name).version()
-            except Exception as exc:  # a missing or unreadable table
-                problems.append(f"table {name!r} cannot be read: {exc}")
+                heads[name] = self._delta(name).version()
+            except LibraryError as exc:
+                problems.append(exc.problem)
         if problems:
             return problems
-        last = records[-1]
         for name in TABLES:
-            if last.tables[name] > heads[name]:
-                problems.append(
-                    f"version {last.version} names {name} v{last.tables[name]}, table is at v{heads[name]}"
-                )
-            elif heads[name] > last.tables[name]:
+            if heads[name] > last.tables[name]:
                 problems.append(
                     f"table {name} is at v{heads[name]}, ahead of version {last.version} "
                     f"(an interrupted ingest; the next ingest restores it)"
                 )
+        problems += self._content_problems(records)
         try:
             clips = self.table("clips", columns=["clip_id", "frames"])
             frames = self.table("frames", columns=["clip_id"])
@@ -580,6 +752,25 @@ class Store:
         lengths = segs.column("features").combine_chunks().value_lengths().to_numpy(zero_copy_only=False)
         if lengths.size and np.any(lengths != dim):
             problems.append(f"segment feature vectors are not all of length {dim}")
+        return problems
+
+    def _content_problems(self, records: list[VersionRecord]) -> list[str]:
+        """Versions whose tables no longer hold the rows their record counted (a rewritten
+        history); records written before row counts were kept are not checked."""
+        problems = []
+        for r in records:
+            if r.rows is None:
+                continue
+            try:
+                rows = self._rows(r.tables)
+            except LibraryError as exc:
+                problems.append(f"version {r.version}: {exc.problem}")
+                continue
+            for name, n in rows.items():
+                if n != r.rows.get(name, n):
+                    problems.append(
+                        f"version {r.version}: table {name} holds {n} rows, its record counted {r.rows[name]}"
+                    )
         return problems
 
 

@@ -136,7 +136,7 @@ def test_verify_names_a_corrupt_rows_file(library: Path, tmp_path: Path):
     (lib / "indexes" / entry["rows"]).write_bytes(b"not arrow")
     assert not store.verify()  # the tables are fine
     problems = verify_library(store)
-    assert any(entry["name"] in p and "unreadable" in p for p in problems), problems
+    assert any(entry["name"] in p and ("unreadable" in p or "checksum" in p) for p in problems), problems
 
 
 def test_cli_index_lists_kind_and_recall(library: Path, tmp_path: Path, capsys):

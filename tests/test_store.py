@@ -198,7 +198,7 @@ def test_verify_names_the_problem(library: Path, capsys):
     data["tables"]["segments"] += 5
     path.write_text(json.dumps(data))
     problems = Store.open(library).verify()
-    assert any("names segments" in p for p in problems)
+    assert any("table segments is at" in p and "behind version" in p for p in problems), problems
 
 
 def test_missing_library_and_unknown_version_are_clear(tmp_path: Path, library: Path):

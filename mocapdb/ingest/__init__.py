@@ -27,7 +27,7 @@ from ..body import CLIP_STROKES, GROUND_CONDITIONS
 from ..errors import InputError
 from ..features import FeatureSpec
 from ..index import ensure_indexes
-from ..store import LibraryError, Store, VersionRecord
+from ..store import LibraryError, Store, VersionRecord, check_name
 from .process import LIBRARY_DEVICE, ClipResult, FileError, FileResult, process_clip, process_file
 
 __all__ = [
@@ -144,7 +144,8 @@ def ingest(
     todo = []
     for f in dict.fromkeys(str(x) for x in files):
         if not Path(f).is_file():
-            report.rejected.append((f, f"{f}: file not found"))
+            why = "not a regular file" if Path(f).exists() else "file not found"
+            report.rejected.append((f, f"{f}: {why}"))
             continue
         todo.append(f)
     args = [(f, condition, subject, stroke, rig, spec.to_json(), scale) for f in todo]
@@ -163,9 +164,19 @@ def ingest(
         what = {"subject": subject, "condition": condition, "stroke": stroke}
         params = {"rig": rig, "scale": scale, "device": LIBRARY_DEVICE.name, "spec": spec.hash}
         store = store if store is not None else Store.create(library, spec)
-        _commit(store, accepted, replace_ids, what, params, report, timings, fault, build_indexes)
-    else:
-        report.version = store.latest().version if store is not None else None
+        with store.lock():  # check again under the lock: another writer may have added them
+            accepted = _drop_known(accepted, replace_ids, _known_files(store), report)
+            rec = (
+                _commit(store, accepted, replace_ids, what, params, report, timings, fault)
+                if accepted
+                else None
+            )
+        if rec is not None and build_indexes:
+            t = time.perf_counter()
+            ensure_indexes(store, rec.version)
+            timings["index"] = time.perf_counter() - t
+    if report.version is None and store is not None:
+        report.version = store.latest().version
     timings["total"] = time.perf_counter() - started
     report.seconds = timings
     return report
@@ -177,8 +188,7 @@ def _check_arguments(condition, stroke, subject, jobs, files, executor, schedule
         raise InputError(f"condition must be one of {', '.join(GROUND_CONDITIONS)}, got {condition!r}")
     if stroke not in CLIP_STROKES:
         raise InputError(f"stroke must be one of {', '.join(CLIP_STROKES)}, got {stroke!r}")
-    if not subject or any(c in subject for c in "/\\'\""):
-        raise InputError(f"bad subject id {subject!r}")
+    check_name("subject id", subject)
     if jobs < 1:
         raise InputError(f"jobs must be at least 1, got {jobs}")
     if not files:
@@ -246,9 +256,8 @@ def _commit(
     report: IngestReport,
     timings: dict[str, float],
     fault: str | None,
-    build_indexes: bool,
 ) -> VersionRecord:
-    """Commit the accepted files as one library version and build its indexes."""
+    """Commit the accepted files as one library version."""
     ingest_id = uuid.uuid4().hex[:12]
     t = time.perf_counter()
     tables = _tables(accepted, params, ingest_id)
@@ -272,8 +281,19 @@ def _commit(
     report.added = [r.path for r in accepted]
     report.segments = seg_parts
     report.frames = added["frames"]
-    if build_indexes:
-        t = time.perf_counter()
-        ensure_indexes(store, rec.version)
-        timings["index"] = time.perf_counter() - t
     return rec
+
+
+def _drop_known(
+    accepted: list[FileResult], replace_ids: list[str], known: dict[str, str], report: IngestReport
+) -> list[FileResult]:
+    """``accepted`` less the files the library holds by now (another writer's commit),
+    except those this ingest replaces; the dropped ones are reported as skipped."""
+    keep = []
+    for r in accepted:
+        if r.sha256 in known and known[r.sha256] not in replace_ids:
+            report.skipped.append(r.path)
+            report.warnings.append(f"{r.path}: ingested meanwhile by another writer; skipped")
+        else:
+            keep.append(r)
+    return keep

@@ -13,13 +13,12 @@ from __future__ import annotations
 import hashlib
 import time
 from dataclasses import dataclass, replace
-from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 
 from ..body import PARTS
-from ..bvh import read_motion
+from ..bvh import read_limited, read_motion
 from ..errors import InputError
 from ..features import FeatureSpec
 from ..parts import clip_hinge_axes, part_features, segment_part
@@ -148,9 +147,9 @@ def process_file(
     (:class:`FileError`). Safe in a worker process or on a Dask worker."""
     try:
         t = time.perf_counter()
-        raw = Path(path).read_bytes()
+        raw = read_limited(path)  # read once: the hash and the motion come from the same bytes
         sha = hashlib.sha256(raw).hexdigest()
-        motion = read_motion(path, rig=rig, scale=scale)
+        motion = read_motion(path, rig=rig, scale=scale, data=raw)
         parse = time.perf_counter() - t
         if motion.n_frames < 8:
             raise InputError(f"only {motion.n_frames} frames: too short to segment", path)
