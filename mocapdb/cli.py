@@ -308,11 +308,11 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"library": str(args.library), "ok": not problems, "problems": problems}, indent=2))
     if problems:
-        if not args.json:
-            more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-            print(f"mocapdb: error: {args.library}: {problems[0]}{more}", file=sys.stderr)
-            for p in problems[1:]:
-                print(f"  {p}", file=sys.stderr)
+        if not args.json:  # every problem on stdout, the error in one line on stderr
+            for p in problems:
+                print(f"{args.library}: {p}")
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        print(f"mocapdb: error: {args.library}: {problems[0]}{more}", file=sys.stderr)
         return 2
     if not args.json:
         rec = store.latest()

@@ -1,0 +1,361 @@
+"""Faults a careless user or an attacker brings: each is refused with exit 2 and one line
+on stderr naming the file and the problem, never a hang, a traceback or garbage, and no
+library version changes content."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mocapdb._atomic import file_mode
+from mocapdb.bvh import write_bvh
+from mocapdb.cli import main
+from mocapdb.imu import write_recording
+from mocapdb.ingest import ingest
+from mocapdb.simulate import simulate
+from mocapdb.store import Store
+from mocapdb.synth import random_subject, synthesize
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def cli(capsys, *argv) -> tuple[int, str, str]:
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def refused(capsys, *argv, says: str = "") -> str:
+    """Run the command; it must exit 2 with one line on stderr (containing ``says``)."""
+    code, _, err = cli(capsys, *argv)
+    assert code == 2, (argv, code, err)
+    assert err.count("\n") == 1 and err.startswith(("mocapdb", "mocapdb ")), err
+    assert says in err, err
+    assert "Traceback" not in err
+    return err
+
+
+def content(lib: Path) -> dict:
+    """Every version's tables, comparable (see Store.content)."""
+    store = Store.open(lib)
+    return {r.version: store.content(r.version) for r in store.versions()}
+
+
+def same_content(before: dict, lib: Path) -> None:
+    after = content(lib)
+    for v, tables in before.items():
+        for name, t in tables.items():
+            assert after[v][name].equals(t), f"version {v} table {name} changed"
+
+
+@pytest.fixture(scope="module")
+def clips(tmp_path_factory) -> dict[str, Path]:
+    d = tmp_path_factory.mktemp("clips")
+    out = {}
+    for s in (1, 2):
+        for cond in ("standing", "lying"):
+            clip = synthesize(random_subject("crawl", seed=s), cond, seconds=8, fps=60, seed=s)
+            out[f"S{s}_{cond}"] = write_bvh(clip.motion, d / f"S{s}_{cond}.bvh")
+    swim = synthesize(random_subject("crawl", seed=9), "underwater", seconds=8, seed=9)
+    out["swim"] = write_bvh(swim.motion, d / "swim.bvh")
+    out["rec"] = write_recording(simulate(swim.motion, "waa006"), d / "swim.parquet")
+    return out
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory, clips) -> Path:
+    lib = tmp_path_factory.mktemp("base") / "lib"
+    ingest(lib, [clips["S1_standing"]], "standing", "S1")
+    ingest(lib, [clips["S1_lying"]], "lying", "S1")
+    return lib
+
+
+@pytest.fixture
+def lib(base: Path, tmp_path: Path) -> Path:
+    copy = tmp_path / "lib"
+    shutil.copytree(base, copy)
+    return copy
+
+
+# ----------------------------------------------------------- data loss and corruption
+
+
+def test_two_ingests_of_the_same_file_at_once_commit_it_once(lib: Path, clips):
+    before = content(lib)
+    cmd = [sys.executable, "-m", "mocapdb", "ingest", str(lib), str(clips["S2_lying"])]
+    cmd += ["--condition", "lying", "--subject", "S2"]
+    procs = [
+        subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=REPO) for _ in range(2)
+    ]
+    codes = [p.wait(timeout=240) for p in procs]
+    assert codes == [0, 0], [p.stderr.read() for p in procs]
+    store = Store.open(lib)
+    assert len(store.table("clips")) == 3 and not store.verify()
+    assert len(store.versions()) == len(before) + 1  # one new version, not two
+    same_content(before, lib)
+
+
+def test_a_lost_log_commit_stops_writes_and_verify_names_it(lib: Path, clips, capsys):
+    before = content(lib)
+    log = lib / "segments" / "_delta_log"
+    last = sorted(log.glob("*.json"))[-1]
+    last.unlink()
+    err = refused(
+        capsys, "ingest", lib, clips["S2_standing"], "--condition", "standing", "--subject", "S2",
+        says="refusing to write",
+    )  # fmt: skip
+    assert "segments" in err
+    assert len(Store.open(lib).versions()) == len(before)  # nothing committed
+    refused(capsys, "verify", lib, says="behind version")
+
+
+def test_a_log_commit_lost_in_the_middle_is_named(lib: Path, clips, tmp_path: Path, capsys):
+    logs = sorted((lib / "frames" / "_delta_log").glob("*.json"))
+    logs[1].unlink()
+    refused(capsys, "verify", lib, says="lacks commit")
+    refused(capsys, "reconstruct", lib, clips["rec"], "--out", tmp_path / "o.bvh", says="cannot be read")
+
+
+def test_prune_never_deletes_outside_the_library(lib: Path, tmp_path: Path, capsys):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    path = lib / "indexes" / "manifest.json"
+    m = json.loads(path.read_text())
+    evil = dict(m["entries"][0], name="evil", file="../../victim.txt", meta="../../victim.txt", rows="x")
+    m["entries"].append(evil)
+    path.write_text(json.dumps(m))
+    refused(capsys, "index", lib, "--prune", says="not a file of indexes/")
+    assert victim.read_text() == "keep me"
+    refused(capsys, "verify", lib, says="not a file of indexes/")
+
+
+@pytest.mark.parametrize("kind", ["pipe", "fifo"])
+def test_a_bvh_from_a_pipe_or_fifo_is_read_once(clips, tmp_path: Path, kind: str):
+    src = clips["S1_lying"].read_bytes()
+    if kind == "pipe":
+        target, feed = "/dev/stdin", None
+    else:
+        target = tmp_path / "ff"
+        os.mkfifo(target)
+        feed = threading.Thread(target=lambda: Path(target).write_bytes(src))
+        feed.start()
+    p = subprocess.run(
+        [sys.executable, "-m", "mocapdb", "info", str(target), "--json"],
+        input=src if kind == "pipe" else None,
+        capture_output=True,
+        timeout=60,
+        cwd=REPO,
+    )
+    if feed:
+        feed.join(timeout=10)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["frames"] == 480
+
+
+def test_an_endless_device_is_refused_at_once(capsys):
+    refused(capsys, "info", "/dev/zero", says="binary data")
+
+
+def test_outputs_never_overwrite_inputs(lib: Path, clips, tmp_path: Path, capsys):
+    rec = tmp_path / "rec.parquet"
+    shutil.copy(clips["rec"], rec)
+    before = rec.read_bytes()
+    refused(
+        capsys,
+        "reconstruct",
+        lib,
+        rec,
+        "--out",
+        tmp_path / "o.bvh",
+        "--parquet",
+        rec,
+        says="overwrite an input",
+    )
+    assert rec.read_bytes() == before and not (tmp_path / "o.bvh").exists()
+    refused(capsys, "reconstruct", lib, rec, "--out", tmp_path, says="is a directory")
+    bvh = tmp_path / "m.bvh"
+    shutil.copy(clips["S1_lying"], bvh)
+    refused(capsys, "render", bvh, "--png", bvh, says="overwrite an input")
+
+
+def test_written_files_follow_the_umask(lib: Path, clips, tmp_path: Path, capsys):
+    old = os.umask(0o002)
+    try:
+        want = file_mode()
+        assert want == 0o664
+        shutil.rmtree(lib / "indexes")
+        assert cli(capsys, "index", lib)[0] == 0
+        assert cli(capsys, "tag", lib, "shared")[0] == 0
+        for path in [*(lib / "indexes").iterdir(), lib / "_mocapdb" / "tags.json"]:
+            assert stat.S_IMODE(path.stat().st_mode) == want, path
+    finally:
+        os.umask(old)
+
+
+def test_a_tag_moves_only_with_force_and_the_move_is_recorded(lib: Path, capsys):
+    assert cli(capsys, "tag", lib, "paper", "--version", "1")[0] == 0
+    refused(capsys, "tag", lib, "paper", "--version", "2", says="already names version 1")
+    assert Store.open(lib).tags()["paper"] == 1
+    assert cli(capsys, "tag", lib, "paper", "--version", "1")[0] == 0  # the same: no move
+    assert cli(capsys, "tag", lib, "paper", "--version", "2", "--force")[0] == 0
+    moves = Store.open(lib).tag_moves()
+    assert [(m["tag"], m["from"], m["to"]) for m in moves] == [("paper", 1, 2)]
+    code, out, _ = cli(capsys, "versions", lib)
+    assert code == 0 and "moved from v1 to v2" in out
+
+
+# ----------------------------------------------------------------- names and damage
+
+
+@pytest.mark.parametrize("name", ["a\nb", "x\u202ey", "t" * 100_000, "..", ".hidden", "-x", "a/b", "", "12"])
+def test_bad_names_are_refused_alike(lib: Path, clips, capsys, name: str):
+    refused(capsys, "tag", lib, name, says="tag")
+    if name != "12":  # a number is a fine subject id
+        refused(
+            capsys,
+            "ingest",
+            lib,
+            clips["S2_lying"],
+            "--condition",
+            "lying",
+            "--subject",
+            name,
+            says="subject",
+        )
+
+
+@pytest.mark.parametrize(
+    ("damage", "command", "says"),
+    [
+        ("tags_list", "versions", "tags.json is corrupt"),
+        ("tags_garbage", "versions", "tags.json is corrupt"),
+        ("record_garbage", "versions", "is corrupt"),
+        ("record_keys", "verify", "is corrupt"),
+        ("parquet_part", "verify", "gone"),
+        ("index_bitflip", "verify", "checksum"),
+        ("scaler", "verify", "checksum"),
+        ("manifest_garbage", "verify", "manifest is corrupt"),
+    ],
+)
+def test_damaged_library_files_are_named(lib: Path, capsys, damage: str, command: str, says: str):
+    meta = lib / "_mocapdb"
+    if damage == "tags_list":
+        (meta / "tags.json").write_text("[1, 2]")
+    elif damage == "tags_garbage":
+        (meta / "tags.json").write_text("{not json")
+    elif damage == "record_garbage":
+        (meta / "versions" / "000001.json").write_text("\x00\x01garbage")
+    elif damage == "record_keys":
+        (meta / "versions" / "000001.json").write_text('{"version": 1}')
+    elif damage == "parquet_part":
+        next((lib / "frames").rglob("*.parquet")).unlink()
+    elif damage in ("index_bitflip", "scaler"):
+        f = next((lib / "indexes").glob("*.faiss" if damage == "index_bitflip" else "*_flat.json"))
+        data = bytearray(f.read_bytes())
+        data[len(data) // 2] ^= 0x10
+        f.write_bytes(bytes(data))
+    elif damage == "manifest_garbage":
+        (lib / "indexes" / "manifest.json").write_text("]]")
+    refused(capsys, command, lib, says=says)
+
+
+def test_a_damaged_flat_index_is_rebuilt_on_request(lib: Path, clips, capsys):
+    f = next((lib / "indexes").glob("*_flat.faiss"))
+    data = bytearray(f.read_bytes())
+    data[-8] ^= 0xFF
+    f.write_bytes(bytes(data))
+    assert cli(capsys, "index", lib, "--kind", "flat")[0] == 0
+    assert cli(capsys, "verify", lib)[0] == 0
+
+
+@pytest.mark.parametrize("k", ["0", "-3", "1000"])
+def test_query_k_out_of_range(lib: Path, clips, capsys, k: str):
+    refused(capsys, "query", lib, clips["rec"], "--k", k, says="k must be")
+
+
+def test_an_ingest_whose_every_file_is_rejected_says_why_on_stderr(lib: Path, tmp_path: Path, capsys):
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("HIERARCHY\nROOT x\n{\n")
+    err = refused(
+        capsys, "ingest", lib, bad, tmp_path / "gone.bvh", "--condition", "lying", "--subject", "S3"
+    )
+    assert "2 files rejected" in err
+
+
+# ------------------------------------------------------------------------- fuzzing
+
+
+def _run(argv: list[str], timeout: float = 60) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "mocapdb", *argv], capture_output=True, timeout=timeout, cwd=REPO
+    )
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_randomly_damaged_bvh_never_hangs_or_tracebacks(clips, tmp_path_factory, data):
+    text = clips["S1_lying"].read_text()
+    lines = text.split("\n")
+    op = data.draw(st.sampled_from(["cut", "flip", "dup", "token"]))
+    i = data.draw(st.integers(0, len(lines) - 1))
+    if op == "cut":
+        lines = lines[:i]
+    elif op == "flip":
+        s = lines[i]
+        j = data.draw(st.integers(0, max(len(s) - 1, 0)))
+        lines[i] = s[:j] + data.draw(st.sampled_from(["{", "}", "x", "-", "1e309", " ", "\t"])) + s[j + 1 :]
+    elif op == "dup":
+        lines.insert(i, lines[i])
+    else:
+        lines[i] = data.draw(st.text(max_size=20))
+    path = tmp_path_factory.mktemp("fuzz") / "d.bvh"
+    path.write_text("\n".join(lines))
+    p = _run(["info", str(path)])
+    assert p.returncode in (0, 2), p.stderr
+    assert b"Traceback" not in p.stderr
+    if p.returncode == 2:
+        assert p.stderr.count(b"\n") == 1
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_randomly_damaged_recordings_never_hang_or_traceback(base, clips, tmp_path_factory, data):
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(clips["rec"])
+    cols = {c: t.column(c).to_numpy().copy() for c in t.column_names}
+    names = list(cols)
+    op = data.draw(st.sampled_from(["value", "drop_col", "rows", "time"]))
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**16)))
+    if op == "value":
+        c = data.draw(st.sampled_from(names))
+        idx = rng.integers(0, len(cols[c]), size=data.draw(st.integers(1, 50)))
+        cols[c][idx] = data.draw(st.sampled_from([np.nan, np.inf, 1e300, -1e300, 0.0]))
+    elif op == "drop_col":
+        cols.pop(data.draw(st.sampled_from(names)))
+    elif op == "rows":
+        keep = np.sort(rng.choice(len(cols["t"]), size=data.draw(st.integers(0, 50)), replace=False))
+        cols = {c: v[keep] for c, v in cols.items()}
+    else:
+        cols["t"] = cols["t"][rng.permutation(len(cols["t"]))]
+    import pyarrow as pa
+
+    path = tmp_path_factory.mktemp("fuzzrec") / "r.csv"
+    pacsv.write_csv(pa.table(cols), path)
+    p = _run(["query", str(base), str(path), "--part", "l_arm", "--json"])
+    assert p.returncode in (0, 2), p.stderr
+    assert b"Traceback" not in p.stderr
+    if p.returncode == 2:
+        assert p.stderr.count(b"\n") == 1
