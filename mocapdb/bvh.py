@@ -86,6 +86,11 @@ _TYPICAL_HEIGHT = 1.6
 _CHANNELS = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
 _CHANNEL_LOOKUP = {c.lower(): c for c in _CHANNELS}
 _MAX_BYTES = 512 * 1024 * 1024
+#: Plausible frame times (s): 1 to 10 000 frames per second.
+MIN_FRAME_TIME, MAX_FRAME_TIME = 1e-4, 1.0
+#: Largest magnitude of a rotation channel (degrees) and of a position channel (file
+#: units) that a capture holds; beyond, the numbers are not angles or positions.
+MAX_ANGLE_DEG, MAX_POSITION = 1e5, 1e7
 
 
 @dataclass(frozen=True, eq=False)
@@ -178,6 +183,13 @@ def _header_guard(text: str, path: str) -> tuple[int, float, int]:
         raise BVHError(f"frame time {t_time[2]!r} is not a number", path, i_time + 1) from None
     if not (math.isfinite(frame_time) and frame_time > 0):
         raise BVHError(f"frame time must be a positive number, got {t_time[2]}", path, i_time + 1)
+    if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
+        raise BVHError(
+            f"frame time {t_time[2]} s is outside {MIN_FRAME_TIME:g}–{MAX_FRAME_TIME:g} s "
+            f"({1 / MAX_FRAME_TIME:g}–{1 / MIN_FRAME_TIME:g} fps)",
+            path,
+            i_time + 1,
+        )
     return frames, frame_time, i_time + 1
 
 
@@ -339,6 +351,7 @@ def read_bvh(path: str | Path, data: bytes | None = None) -> BVH:
             path,
             data_start + int(rows[frame]) + 1,
         )
+    _check_ranges(values, channels, path, data_start, rows)
     return BVH(
         path=path,
         names=tuple(names),
@@ -349,6 +362,23 @@ def read_bvh(path: str | Path, data: bytes | None = None) -> BVH:
         frame_time=frame_time,
         values=values,
     )
+
+
+def _check_ranges(values: Array, channels: list, path: str, data_start: int, rows: NDArray[np.int64]) -> None:
+    """Refuse rotation channels beyond :data:`MAX_ANGLE_DEG` and positions beyond
+    :data:`MAX_POSITION`, naming the frame and channel."""
+    labels = [c for joint in channels for c in joint]
+    rot = np.array([c.endswith("rotation") for c in labels], dtype=bool)
+    limit = np.where(rot, MAX_ANGLE_DEG, MAX_POSITION)
+    over = np.abs(values) > limit
+    if over.any():
+        frame, col = (int(x[0]) for x in np.nonzero(over))
+        what = "degrees: not an angle" if rot[col] else "units: not a position"
+        raise BVHError(
+            f"channel {col} ({labels[col]}) holds {values[frame, col]:.3g} in frame {frame} ({what})",
+            path,
+            data_start + int(rows[frame]) + 1,
+        )
 
 
 # ------------------------------------------------------------------- forward kinematics

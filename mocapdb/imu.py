@@ -312,6 +312,73 @@ def read_recording(
     return _validate(path, t, sensors, data, rate or meta_rate, meta, labels)
 
 
+#: Plausibility limits of a recording (see :func:`read_recording`).
+LIMITS = {
+    "rate_hz": (20.0, 10_000.0),  # strokes need ~20 samples a cycle; above: not an IMU
+    "gap_s": 60.0,  # longest gap that is resampled across; longer: two recordings
+    "hours": 24.0,  # longest recording
+    "gyro_p99_rad_s": 50.0,  # a human limb turns slower (a pitcher's arm peaks near 120 rad/s)
+    "gyro_spike_rad_s": 500.0,  # a single sample above is a glitch, treated as missing
+    "acc_spike_m_s2": 2000.0,
+    "acc_median_m_s2": (
+        0.35 * GRAVITY,
+        10.0 * GRAVITY,
+    ),  # gravity plus swimming's own (a kicking ankle: ~3 G)
+}
+
+
+def _check_plausible(path, t, sensors, data) -> None:
+    """Refuse readings no human swim gives, naming the column and the likely cause."""
+    for s, name in enumerate(sensors):
+        with np.errstate(over="ignore", invalid="ignore"):  # absurd samples are judged below
+            gyro = np.linalg.norm(data[:, s, 3:], axis=-1)
+            acc = np.linalg.norm(data[:, s, :3], axis=-1)
+        ok = np.isfinite(gyro) & np.isfinite(acc) & (gyro < LIMITS["gyro_spike_rad_s"])
+        if ok.sum() < 2:
+            continue
+        p99 = float(np.percentile(gyro[ok], 99))
+        if p99 > LIMITS["gyro_p99_rad_s"]:
+            hint = " (the gyro looks like deg/s: give it in rad/s, or read it with a column map in dps)"
+            raise InputError(
+                f"{name}.gx..gz reach {p99:.0f} rad/s (99th percentile), more than any human motion "
+                f"({LIMITS['gyro_p99_rad_s']:g} rad/s){hint if p99 < 60 * LIMITS['gyro_p99_rad_s'] else ''}",
+                path,
+            )
+        med = float(np.median(acc[ok]))
+        lo, hi = LIMITS["acc_median_m_s2"]
+        if not lo <= med <= hi:
+            if 0.3 < med < 3.0:
+                why = " (the accelerometer looks like g: give it in m/s², or read it with a column map in g)"
+            elif med < 1e-6:
+                why = " (all zero: no accelerometer data?)"
+            else:
+                why = ""
+            raise InputError(
+                f"{name}.ax..az read {med:.3g} m/s² (median magnitude); with gravity a worn sensor reads "
+                f"{lo:.1f}–{hi:.1f}{why}",
+                path,
+            )
+
+
+def _check_mounting(path, meta: dict, sensors) -> None:
+    """Every mounting rotation the metadata states must be a unit quaternion (w, x, y, z)."""
+    mounting = meta.get("mounting", {})
+    if not isinstance(mounting, dict):
+        raise InputError("metadata 'mounting' must map sensors to {'rotation': [w, x, y, z]}", path)
+    for name, info in mounting.items():
+        if name not in sensors or not isinstance(info, dict) or "rotation" not in info:
+            continue
+        try:
+            q = np.asarray(info["rotation"], dtype=np.float64)
+        except (TypeError, ValueError):
+            q = np.zeros(0)
+        if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(float(np.linalg.norm(q)) - 1.0) > 1e-3:
+            raise InputError(
+                f"mounting rotation of {name} is {info['rotation']!r}: not a unit quaternion (w, x, y, z)",
+                path,
+            )
+
+
 def _validate(path, t, sensors, data, rate, meta, labels) -> Recording:
     """Check and repair samples; see the module doc."""
     repairs = []
@@ -319,11 +386,14 @@ def _validate(path, t, sensors, data, rate, meta, labels) -> Recording:
         raise InputError("a recording needs at least two samples", path)
     if not np.all(np.isfinite(t)):
         raise InputError("timestamps 't' hold NaN or infinite values", path)
+    _check_mounting(path, meta, sensors)
     dt = np.diff(t)
     back = np.flatnonzero(dt < 0)
     if back.size:
         i = int(back[0])
         raise InputError(f"timestamps go backwards at data row {i + 2} ({t[i]:.6g} → {t[i + 1]:.6g})", path)
+    if t.size > 3600 * LIMITS["hours"] * LIMITS["rate_hz"][1]:
+        raise InputError(f"{t.size} samples: more than {LIMITS['hours']:g} h at the highest rate", path)
     dup = np.flatnonzero(dt == 0)
     if dup.size:
         keep = np.ones(t.size, dtype=bool)
@@ -337,6 +407,34 @@ def _validate(path, t, sensors, data, rate, meta, labels) -> Recording:
             f"rate in the metadata is {float(rate):g} Hz but the timestamps say {measured:.4g} Hz", path
         )
     rate = float(rate) if rate is not None else measured
+    lo, hi = LIMITS["rate_hz"]
+    if not lo <= rate <= hi:
+        hint = ""
+        if lo <= 1e3 * rate <= hi:
+            hint = " (are the timestamps 't' in ms? they must be seconds)"
+        elif lo <= 1e6 * rate <= hi:
+            hint = " (are the timestamps 't' in µs? they must be seconds)"
+        raise InputError(f"sampling rate {rate:.4g} Hz is outside {lo:g}–{hi:g} Hz{hint}", path)
+    gap = float(np.max(np.diff(t)))
+    if gap > LIMITS["gap_s"]:
+        i = int(np.argmax(np.diff(t)))
+        raise InputError(
+            f"a gap of {gap:.4g} s after t={t[i]:.3f} s (more than {LIMITS['gap_s']:g} s): "
+            "split the recording",
+            path,
+        )
+    span = float(t[-1] - t[0])
+    if span > 3600 * LIMITS["hours"]:
+        raise InputError(f"the recording spans {span / 3600:.1f} h, more than {LIMITS['hours']:g} h", path)
+    _check_plausible(path, t, sensors, data)
+    # single non-physical samples are glitches: treated as missing (repaired below if short)
+    spike = (np.abs(data[..., 3:]) > LIMITS["gyro_spike_rad_s"]).any(axis=-1) | (
+        np.abs(data[..., :3]) > LIMITS["acc_spike_m_s2"]
+    ).any(axis=-1)
+    if spike.any():
+        data = data.copy()
+        data[spike] = np.nan
+        repairs.append(f"{int(spike.any(axis=1).sum())} samples with non-physical values treated as missing")
     # NaN runs: short ones interpolated, long ones are an error
     bad = ~np.all(np.isfinite(data), axis=(1, 2))
     if bad.any():

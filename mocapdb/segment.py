@@ -51,6 +51,10 @@ Array = NDArray[np.float64]
 ARM_PERIOD_RANGE = (0.8, 5.0)
 #: Plausible kick periods of one leg, seconds.
 KICK_PERIOD_RANGE = (0.2, 5.0)
+#: Below these rates (rad/s) a limb is taken to be still and is not cut into cycles: the
+#: 95th percentile of an arm's gyro norm, the 90th of a leg's hinge velocity (a kick
+#: reaches several rad/s; a standing body's sway a few tenths).
+STILL_ARM, STILL_LEG = 0.5, 0.5
 
 
 @dataclass(frozen=True)
@@ -123,6 +127,8 @@ def arm_boundaries(
     """
     g = np.asarray(gyro, dtype=np.float64)
     norm = np.linalg.norm(g, axis=-1)
+    if norm.size == 0 or float(np.percentile(norm, 95)) < STILL_ARM:  # a still arm has no strokes
+        return np.zeros(0, dtype=np.int64), float("nan"), norm
     if period is None:
         period = estimate_period(_lowpass(norm, 6.0, rate), rate, ARM_PERIOD_RANGE)
     if not np.isfinite(period):
@@ -198,6 +204,8 @@ def leg_boundaries(
     and boundaries are at least 0.5 period apart. Returns (boundaries, period, velocity).
     """
     w = hinge_velocity(gyro, axis)
+    if w.size == 0 or float(np.percentile(np.abs(w), 90)) < STILL_LEG:  # still legs do not kick
+        return np.zeros(0, dtype=np.int64), float("nan"), w
     if period is None:
         period = estimate_period(_lowpass(w, 8.0, rate), rate, KICK_PERIOD_RANGE)
     if not np.isfinite(period):

@@ -359,3 +359,105 @@ def test_randomly_damaged_recordings_never_hang_or_traceback(base, clips, tmp_pa
     assert b"Traceback" not in p.stderr
     if p.returncode == 2:
         assert p.stderr.count(b"\n") == 1
+
+
+# --------------------------------------------------------------------- silent garbage
+
+
+def _recording(clips, tmp_path: Path, edit) -> Path:
+    """The swim's recording with ``edit(columns, meta)`` applied, as Parquet."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(clips["rec"])
+    meta = json.loads(t.schema.metadata[b"mocapdb"])
+    cols = {c: t.column(c).to_numpy().copy() for c in t.column_names}
+    edit(cols, meta)
+    out = tmp_path / "edited.parquet"
+    pq.write_table(pa.table(cols).replace_schema_metadata({b"mocapdb": json.dumps(meta).encode()}), out)
+    return out
+
+
+def _scale(suffixes: str, factor: float):
+    def edit(cols, meta):
+        for c in cols:
+            if c != "t" and c.split(".")[1] in suffixes.split():
+                cols[c] *= factor
+
+    return edit
+
+
+@pytest.mark.parametrize(
+    ("edit", "says"),
+    [
+        (_scale("gx gy gz", 180 / np.pi), "looks like deg/s"),
+        (_scale("ax ay az", 1 / 9.81), "looks like g"),
+        (lambda c, m: (c.__setitem__("t", c["t"] * 1000), m.pop("rate")), "in ms?"),
+        (lambda c, m: (c.__setitem__("t", c["t"] * 333), m.pop("rate")), "sampling rate 1 Hz"),
+        (lambda c, m: c["t"].__setitem__(slice(500, None), c["t"][500:] + 1e7), "a gap of 1e+07 s"),
+        (
+            lambda c, m: m["mounting"]["l_wrist"].__setitem__("rotation", [0, 0, 0, 0]),
+            "not a unit quaternion",
+        ),
+    ],
+)
+def test_implausible_recordings_are_refused_with_the_likely_cause(
+    lib, clips, tmp_path: Path, capsys, edit, says
+):
+    path = _recording(clips, tmp_path, edit)
+    err = refused(capsys, "query", lib, path, says=says)
+    assert str(path) in err
+
+
+def test_a_single_absurd_gyro_sample_is_a_repaired_glitch(lib: Path, clips, tmp_path: Path):
+    from mocapdb.imu import read_recording
+    from mocapdb.parts import segment_parts
+
+    clean = segment_parts(read_recording(clips["rec"]))
+    path = _recording(clips, tmp_path, lambda c, m: c["l_wrist.gx"].__setitem__(1000, 1e300))
+    rec = read_recording(path)
+    assert any("non-physical" in r for r in rec.meta["repairs"])
+    assert len(segment_parts(rec)["l_arm"].segments) == len(clean["l_arm"].segments) > 0
+
+
+def test_absurd_bvh_numbers_are_refused(clips, tmp_path: Path, capsys):
+    text = clips["S1_lying"].read_text().split("\n")
+    motion = text.index("MOTION")
+    frame = text[motion + 3].split()
+    frame[5] = "1e308"  # the root's first rotation channel
+    bad = [*text[: motion + 3], " ".join(frame), *text[motion + 4 :]]
+    (tmp_path / "angle.bvh").write_text("\n".join(bad))
+    refused(capsys, "info", tmp_path / "angle.bvh", says="not an angle")
+    timed = text[:]
+    timed[motion + 2] = "Frame Time: 1e300"
+    (tmp_path / "time.bvh").write_text("\n".join(timed))
+    refused(capsys, "info", tmp_path / "time.bvh", says="frame time 1e300 s is outside")
+
+
+def test_still_legs_are_not_kicks(clips, tmp_path: Path):
+    ingest(tmp_path / "lib", [clips["S2_standing"]], "standing", "S2")
+    parts = set(Store.open(tmp_path / "lib").table("segments").column("part").to_pylist())
+    assert parts == {"l_arm", "r_arm"}
+
+
+def test_a_walk_is_not_a_crawl(tmp_path: Path, capsys):
+    from .conftest import CMU131, need_data
+
+    walk = need_data(CMU131) / "131_01.bvh"
+    refused(
+        capsys, "ingest", tmp_path / "lib", walk, "--condition", "standing", "--subject", "C1", says="walking"
+    )
+    assert not (tmp_path / "lib").exists()  # a failed first ingest leaves no library
+    code, _, _ = cli(
+        capsys,
+        "ingest",
+        tmp_path / "lib",
+        walk,
+        "--condition",
+        "standing",
+        "--subject",
+        "C1",
+        "--stroke",
+        "other",
+    )
+    assert code == 0

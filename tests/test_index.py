@@ -171,8 +171,10 @@ def test_an_ingest_rebuilds_only_the_indexes_whose_segments_changed(tmp_path: Pa
     stamp = standing_file.stat().st_mtime_ns
     ingest(lib, [by[("S02", "lying")]], "lying", "S02")
     v3 = {(e["part"], e["condition"]): e["name"] for e in ensure_indexes(store, 3)}
-    for part in ("l_arm", "r_arm", "l_leg", "r_leg"):
+    assert ("l_leg", "standing") not in v2  # still legs of a standing clip are not kicks
+    for part in ("l_arm", "r_arm"):
         assert v3[(part, "standing")] == v2[(part, "standing")]  # shared, not rebuilt
+    for part in ("l_arm", "r_arm", "l_leg", "r_leg"):
         assert v3[(part, "lying")] != v2[(part, "lying")]  # new lying segments: a new index
     assert standing_file.stat().st_mtime_ns == stamp
     # each version still answers with its own index
@@ -224,4 +226,4 @@ def test_prune_keeps_latest_and_tagged_indexes_and_others_rebuild_on_use(tmp_pat
     assert len(load_index(store, "l_arm", "standing", 2)) > 0
     assert {e["name"] for e in ensure_indexes(store, 2)} == names[2]
     assert main(["index", str(lib), "--prune"]) == 0
-    assert "removed 4 index(es)" in capsys.readouterr().out
+    assert "removed 2 index(es)" in capsys.readouterr().out  # the arms: a standing clip has no kicks

@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pyarrow as pa
 
-from ..body import PARTS
+from ..body import PARTS, STROKES
 from ..bvh import read_limited, read_motion
 from ..errors import InputError
 from ..features import FeatureSpec
@@ -83,6 +83,26 @@ class FileError:
 
     path: str
     error: str
+
+
+#: How far (m) the root of a ground capture of mimed strokes may travel over the floor.
+MAX_TRAVEL = 1.0
+
+
+def _check_in_place(motion: Motion, stroke: str, where: str) -> None:
+    """Refuse a clip labelled with a stroke whose root travels across the floor (mimed
+    strokes are captured in place: a walk is not a crawl)."""
+    if stroke not in STROKES:
+        return
+    up = motion.up / np.linalg.norm(motion.up)
+    flat = motion.root - np.outer(motion.root @ up, up)
+    travel = float(np.linalg.norm(np.ptp(flat, axis=0)))
+    if travel > MAX_TRAVEL:
+        raise InputError(
+            f"the root travels {travel:.1f} m across the floor, more than {MAX_TRAVEL:g} m: mimed strokes "
+            f"are captured in place (is this walking?); ingest it with stroke 'other' to keep it",
+            where,
+        )
 
 
 def process_clip(
@@ -153,6 +173,7 @@ def process_file(
         parse = time.perf_counter() - t
         if motion.n_frames < 8:
             raise InputError(f"only {motion.n_frames} frames: too short to segment", path)
+        _check_in_place(motion, stroke, path)
         spec = FeatureSpec.from_json(spec_json)
         clip_id = sha[:16]
         out = process_clip(motion, condition, spec, clip_id, subject, stroke)
