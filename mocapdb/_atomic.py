@@ -7,6 +7,8 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from .errors import InputError
+
 __all__ = ["atomic_write", "atomic_write_text", "file_mode"]
 
 
@@ -22,8 +24,13 @@ def atomic_write(path: str | Path, write: Callable[[str], object]) -> Path:
     ``path`` (atomic on POSIX); the temporary file is removed if writing fails. The file
     gets the mode the umask gives a new file (not mkstemp's 0600)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    if path.is_dir():
+        raise InputError("is a directory, not an output file", path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise InputError(f"cannot write here ({exc.strerror or exc})", path) from None
     os.close(fd)
     try:
         os.chmod(tmp, file_mode())  # mkstemp makes 0600; a library is shared like its Parquet parts

@@ -973,7 +973,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into head or less, which closed early
         sys.stderr.close()
         return 0
-    except Exception as exc:  # internal error: one line, traceback on request
+    except SystemExit:
+        raise
+    except BaseException as exc:  # internal error (a native panic too): one line, traceback on request
         if os.environ.get("MOCAPDB_DEBUG"):
             traceback.print_exc()
         print(f"mocapdb: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)

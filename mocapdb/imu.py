@@ -235,6 +235,12 @@ def _read_table(path: Path):
                 meta = json.loads(sidecar.read_text())
     except (pa.ArrowInvalid, OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read recording ({exc})", path) from None
+    if not isinstance(meta, dict):
+        raise InputError(
+            f"the metadata (sidecar or Parquet) must be a JSON object, not {type(meta).__name__}", path
+        )
+    if "rate" in meta and not (isinstance(meta["rate"], int | float) and np.isfinite(meta["rate"])):
+        raise InputError(f"the metadata rate {meta['rate']!r} is not a number of Hz", path)
     return table, meta
 
 
@@ -258,7 +264,7 @@ def read_recording(
     """
     path = Path(path)
     if not path.is_file():
-        raise InputError("recording file not found", path)
+        raise InputError("not a regular file" if path.exists() else "recording file not found", path)
     if wrist not in ("left", "right"):
         raise InputError(f"wrist must be left or right, got {wrist!r}", path)
     if isinstance(format, str) and format not in ("contract", *FORMATS):

@@ -595,12 +595,10 @@ class Store:
 
     def _delta(self, name: str, version: int | None = None) -> DeltaTable:
         """Delta table ``name`` (at its own ``version``), or a clear :class:`LibraryError`."""
-        try:
+        with _native_errors(
+            f"table {name}{'' if version is None else f' at v{version}'} cannot be read", self.path
+        ):
             return DeltaTable(self.path / name, version=version)
-        except Exception as exc:  # deltalake raises its own (Rust-side) error types
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            at = "" if version is None else f" at v{version}"
-            raise LibraryError(f"table {name}{at} cannot be read ({first})", self.path) from None
 
     def _log_versions(self, name: str) -> list[int]:
         """The commit numbers whose JSON the table's Delta log holds, sorted."""
@@ -641,7 +639,8 @@ class Store:
         for name in TABLES:
             dt = self._delta(name)
             if dt.version() > last.tables[name]:
-                dt.restore(last.tables[name])
+                with _native_errors(f"table {name}: cannot restore it to v{last.tables[name]}", self.path):
+                    dt.restore(last.tables[name])
                 dt = self._delta(name)
             current[name] = dt.version()
         return current
@@ -673,16 +672,18 @@ class Store:
         with self.lock():
             last = self.latest()
             self._recover(last)
+            failed = f"cannot write (the library stays at version {last.version}; the next writer tidies up)"
             if replace_clips:
                 ids = ", ".join("'" + c.replace("'", "''") + "'" for c in replace_clips)
                 for name in TABLES:
-                    self._delta(name).delete(f"clip_id IN ({ids})")
+                    with _native_errors(f"table {name}: {failed}", self.path):
+                        self._delta(name).delete(f"clip_id IN ({ids})")
             versions = {}
             for name in TABLES:
                 rows = data.get(name)
                 if rows is not None and len(rows):
                     rows = rows.select(SCHEMAS[name].names).cast(SCHEMAS[name])
-                    with warnings.catch_warnings():
+                    with warnings.catch_warnings(), _native_errors(f"table {name}: {failed}", self.path):
                         warnings.simplefilter("ignore", DeprecationWarning)
                         write_deltalake(self.path / name, rows, mode="append", partition_by=_PARTITIONS[name])
                 versions[name] = self._delta(name).version()
@@ -713,6 +714,10 @@ class Store:
                 problems.append(f"version records are not numbered 0..N (found {r.version} at {i})")
                 break
         last = records[-1]
+        try:
+            self.tags()
+        except LibraryError as exc:
+            problems.append(exc.problem)
         problems += self._history_problems(last)
         heads = {}
         for name in TABLES:
@@ -772,6 +777,20 @@ class Store:
                         f"version {r.version}: table {name} holds {n} rows, its record counted {r.rows[name]}"
                     )
         return problems
+
+
+@contextmanager
+def _native_errors(what: str, where: Path) -> Iterator[None]:
+    """Turn what deltalake raises — its own error types and Rust panics (a
+    ``BaseException``) — into one :class:`LibraryError` line."""
+    try:
+        yield
+    except (KeyboardInterrupt, SystemExit, GeneratorExit, LibraryError):
+        raise
+    except BaseException as exc:
+        text = str(exc).strip()
+        first = text.splitlines()[0] if text else type(exc).__name__
+        raise LibraryError(f"{what} ({first[:200]})", where) from None
 
 
 def _filter(where: dict[str, object] | None) -> pc.Expression | None:

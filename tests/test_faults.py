@@ -461,3 +461,92 @@ def test_a_walk_is_not_a_crawl(tmp_path: Path, capsys):
         "other",
     )
     assert code == 0
+
+
+# ----------------------------------------------------------------- one contract
+
+
+def test_a_sidecar_that_is_not_an_object(lib: Path, clips, tmp_path: Path, capsys):
+    rec = tmp_path / "r.csv"
+    write_recording(__import__("mocapdb.imu", fromlist=["read_recording"]).read_recording(clips["rec"]), rec)
+    (tmp_path / "r.csv.json").write_text("[1, 2, 3]")
+    refused(capsys, "query", lib, rec, says="must be a JSON object")
+
+
+def test_outputs_that_are_directories_or_unwritable(clips, tmp_path: Path, capsys):
+    (tmp_path / "d.parquet").mkdir()
+    refused(capsys, "simulate", clips["swim"], "--out", tmp_path / "d.parquet", says="is a directory")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    refused(
+        capsys, "simulate", clips["swim"], "--out", blocker / "sub" / "r.parquet", says="cannot write here"
+    )
+
+
+def test_a_hierarchy_nested_3000_deep(tmp_path: Path, capsys):
+    lines = ["HIERARCHY", "ROOT j0", "{", "  OFFSET 0 0 0", "  CHANNELS 3 Zrotation Xrotation Yrotation"]
+    for i in range(1, 3000):
+        lines += [f"JOINT j{i}", "{", "OFFSET 0 1 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+    lines += ["End Site", "{", "OFFSET 0 1 0", "}"] + ["}"] * 3000
+    lines += ["MOTION", "Frames: 1", "Frame Time: 0.01", " ".join(["0"] * 9000)]
+    (tmp_path / "deep.bvh").write_text("\n".join(lines))
+    refused(capsys, "info", tmp_path / "deep.bvh", says="nested too deeply")
+
+
+def test_one_unreadable_file_does_not_stop_a_multi_file_ingest(lib: Path, clips, tmp_path: Path, capsys):
+    bad = tmp_path / "dir.bvh"
+    bad.mkdir()
+    code, out, err = cli(
+        capsys, "ingest", lib, bad, clips["S2_lying"], "--condition", "lying", "--subject", "S2"
+    )
+    assert code == 0 and "added 1 clip" in out
+    assert err.count("\n") == 1 and "not a regular file" in err
+
+
+def test_a_native_panic_becomes_one_line(lib: Path, capsys, monkeypatch):
+    import mocapdb.store as store_module
+
+    class PanicException(BaseException):  # what pyo3 raises for a Rust panic
+        pass
+
+    def panic(*a, **k):
+        raise PanicException("called `Result::unwrap()` on an `Err` value: disk full\nbacktrace...")
+
+    monkeypatch.setattr(store_module, "DeltaTable", panic)
+    refused(capsys, "verify", lib, says="disk full")
+
+
+def test_pool_workers_die_with_a_killed_ingest(tmp_path: Path, clips):
+    import signal
+    import time
+
+    files = []
+    for k in range(4):
+        clip = synthesize(random_subject("crawl", seed=20 + k), "lying", seconds=60, fps=120, seed=k)
+        files.append(str(write_bvh(clip.motion, tmp_path / f"long{k}.bvh")))
+    cmd = [sys.executable, "-m", "mocapdb", "ingest", str(tmp_path / "lib"), *files]
+    p = subprocess.Popen([*cmd, "--condition", "lying", "--subject", "S9", "--jobs", "2"], cwd=REPO)
+
+    def children() -> list[int]:
+        out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(p.pid)], capture_output=True, text=True)
+        return [int(x) for x in out.stdout.split()]
+
+    deadline = time.monotonic() + 60
+    while len(kids := children()) < 2 and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert len(kids) >= 2, "the pool did not start"
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    deadline = time.monotonic() + 15
+    alive = kids
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.2)
+        alive = [k for k in alive if Path(f"/proc/{k}").exists() and "zombie" not in _state(k)]
+    assert not alive, f"workers {alive} outlived their ingest"
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/status").read_text().split("State:")[1].split("\n")[0].lower()
+    except (OSError, IndexError):
+        return "zombie"

@@ -12,7 +12,12 @@ reported and skipped, unless ``strict``, when nothing is committed.
 
 from __future__ import annotations
 
+import ctypes
 import json
+import os
+import signal
+import sys
+import threading
 import time
 import uuid
 from collections.abc import Callable, Sequence
@@ -89,11 +94,33 @@ def _tables(results: list[FileResult], params: dict, ingest_id: str) -> dict[str
     }
 
 
+def die_with_parent() -> None:
+    """In a worker process: end when the process that started it ends, even by SIGKILL
+    (Linux: the kernel's parent-death signal; elsewhere a watchdog thread)."""
+    parent = os.getppid()
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+            if os.getppid() != parent:  # the parent died before the call
+                os._exit(1)
+            return
+        except (OSError, AttributeError):
+            pass
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="mocapdb-parent-watch").start()
+
+
 def _run_local(args: list[tuple], jobs: int, progress) -> list[FileResult | FileError]:
     """:func:`process_file` of every argument tuple, in order: here, or in a process pool."""
     results = []
     if jobs > 1 and len(args) > 1:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(args))) as pool:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(args)), initializer=die_with_parent) as pool:
             for i, r in enumerate(pool.map(process_file, *zip(*args, strict=True))):
                 results.append(r)
                 if progress:
