@@ -110,6 +110,7 @@ def test_a_lost_log_commit_stops_writes_and_verify_names_it(lib: Path, clips, ca
     before = content(lib)
     log = lib / "segments" / "_delta_log"
     last = sorted(log.glob("*.json"))[-1]
+    saved = last.read_bytes()
     last.unlink()
     err = refused(
         capsys, "ingest", lib, clips["S2_standing"], "--condition", "standing", "--subject", "S2",
@@ -118,6 +119,9 @@ def test_a_lost_log_commit_stops_writes_and_verify_names_it(lib: Path, clips, ca
     assert "segments" in err
     assert len(Store.open(lib).versions()) == len(before)  # nothing committed
     refused(capsys, "verify", lib, says="behind version")
+    last.write_bytes(saved)  # the log put back: the refused ingest changed nothing
+    assert cli(capsys, "verify", lib)[0] == 0
+    same_content(before, lib)
 
 
 def test_a_log_commit_lost_in_the_middle_is_named(lib: Path, clips, tmp_path: Path, capsys):
@@ -128,6 +132,7 @@ def test_a_log_commit_lost_in_the_middle_is_named(lib: Path, clips, tmp_path: Pa
 
 
 def test_prune_never_deletes_outside_the_library(lib: Path, tmp_path: Path, capsys):
+    before = content(lib)
     victim = tmp_path / "victim.txt"
     victim.write_text("keep me")
     path = lib / "indexes" / "manifest.json"
@@ -138,6 +143,7 @@ def test_prune_never_deletes_outside_the_library(lib: Path, tmp_path: Path, caps
     refused(capsys, "index", lib, "--prune", says="not a file of indexes/")
     assert victim.read_text() == "keep me"
     refused(capsys, "verify", lib, says="not a file of indexes/")
+    same_content(before, lib)
 
 
 @pytest.mark.parametrize("kind", ["pipe", "fifo"])
@@ -168,6 +174,7 @@ def test_an_endless_device_is_refused_at_once(capsys):
 
 
 def test_outputs_never_overwrite_inputs(lib: Path, clips, tmp_path: Path, capsys):
+    versions = content(lib)
     rec = tmp_path / "rec.parquet"
     shutil.copy(clips["rec"], rec)
     before = rec.read_bytes()
@@ -187,6 +194,7 @@ def test_outputs_never_overwrite_inputs(lib: Path, clips, tmp_path: Path, capsys
     bvh = tmp_path / "m.bvh"
     shutil.copy(clips["S1_lying"], bvh)
     refused(capsys, "render", bvh, "--png", bvh, says="overwrite an input")
+    same_content(versions, lib)
 
 
 def test_written_files_follow_the_umask(lib: Path, clips, tmp_path: Path, capsys):
@@ -204,6 +212,7 @@ def test_written_files_follow_the_umask(lib: Path, clips, tmp_path: Path, capsys
 
 
 def test_a_tag_moves_only_with_force_and_the_move_is_recorded(lib: Path, capsys):
+    before = content(lib)
     assert cli(capsys, "tag", lib, "paper", "--version", "1")[0] == 0
     refused(capsys, "tag", lib, "paper", "--version", "2", says="already names version 1")
     assert Store.open(lib).tags()["paper"] == 1
@@ -213,6 +222,7 @@ def test_a_tag_moves_only_with_force_and_the_move_is_recorded(lib: Path, capsys)
     assert [(m["tag"], m["from"], m["to"]) for m in moves] == [("paper", 1, 2)]
     code, out, _ = cli(capsys, "versions", lib)
     assert code == 0 and "moved from v1 to v2" in out
+    same_content(before, lib)  # a tag names a version; it never changes one
 
 
 # ----------------------------------------------------------------- names and damage
