@@ -37,8 +37,10 @@ def atomic_write(path: str | Path, write: Callable[[str], object]) -> Path:
         write(tmp)
         os.chmod(tmp, file_mode())  # writers that recreate the file get the same
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.errno is not None:  # disk full, read-only, ...
+            raise InputError(f"cannot write ({exc.strerror or exc})", path) from None
         raise
     return path
 

@@ -560,3 +560,22 @@ def _state(pid: int) -> str:
         return Path(f"/proc/{pid}/status").read_text().split("State:")[1].split("\n")[0].lower()
     except (OSError, IndexError):
         return "zombie"
+
+
+@pytest.mark.parametrize("command", ["tag", "index"])
+def test_a_read_only_or_full_disk_library_is_one_line(lib: Path, capsys, monkeypatch, command: str):
+    import errno
+    import tempfile
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    before = content(lib)
+    monkeypatch.setattr(tempfile, "mkstemp", full)
+    if command == "tag":
+        refused(capsys, "tag", lib, "v1", says="No space left")
+    else:
+        shutil.rmtree(lib / "indexes")
+        refused(capsys, "index", lib, says="No space left")
+    monkeypatch.undo()
+    same_content(before, lib)
