@@ -446,6 +446,9 @@ def _cmd_reconstruct(args: argparse.Namespace) -> int:
         wrote.append(str(res.to_parquet(args.parquet)))
     if args.report:
         wrote.append(str(atomic_write_text(args.report, json.dumps(res.report, indent=2))))
+    for w in res.report["warnings"]:
+        if "outside what the library has seen" in w:  # the one a user must not miss
+            print(f"mocapdb: warning: {w}", file=sys.stderr)
     if args.json:
         print(json.dumps({"wrote": wrote, "report": res.report}, indent=2))
         return 0

@@ -31,18 +31,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .body import GROUND_CONDITIONS, HORIZONTAL, PARTS, SENSORS, check_policy, part_of_bone
-from .bvh import read_motion
+from .bvh import read_motion, write_bvh
 from .features import FeatureScaler, norm_features, norm_groups
 from .imu import Recording
 from .index import build_index
 from .ingest import ingest
+from .ingest.align import align
 from .parts import part_features, reference_clip, segment_part
 from .query import Library
 from .query.reconstruct import integrate_exact
 from .rotations import quat_angle, quat_apply, quat_conj, quat_mean, quat_mul, quat_slerp
 from .simulate import simulate
 from .skeleton import BONE_INDEX, BONES, PARENTS, REST_DIRECTIONS, Motion, forward_kinematics
-from .store import FRAME_WIDTH, list_column
+from .store import FRAME_WIDTH, Store, list_column
 
 __all__ = [
     "METHODS",
@@ -52,9 +53,12 @@ __all__ = [
     "evaluate_methods",
     "gyro_only",
     "inter_person_study",
+    "leave_cycle_out",
     "mean_pose",
     "metrics",
     "recognise_styles",
+    "split_evaluation",
+    "truth_in_swim_frame",
 ]
 
 Array = NDArray[np.float64]
@@ -116,13 +120,20 @@ def discontinuity(rotations: Array, owners: dict[str, Array] | None) -> float:
     return worst / median
 
 
+def frame_errors(est: Array, truth_rotations: Array) -> tuple[Array, Array]:
+    """Per frame and bone (T, 14), deg: the geodesic angle between estimated and true
+    global rotations, and the angle between their bone directions."""
+    angle = np.degrees(quat_angle(est, truth_rotations))
+    d_est = quat_apply(est, REST_DIRECTIONS)
+    d_true = quat_apply(truth_rotations, REST_DIRECTIONS)
+    direction = np.degrees(np.arccos(np.clip(np.sum(d_est * d_true, axis=-1), -1, 1)))
+    return angle, direction
+
+
 def metrics(est: Array, truth: Motion, owners: dict[str, Array] | None = None) -> Metrics:
     """Compare estimated global rotations ``est`` (T, 14, 4), at the truth's frames, with
     ``truth``."""
-    angle = np.degrees(quat_angle(est, truth.rotations)).mean(axis=0)
-    d_est = quat_apply(est, REST_DIRECTIONS)
-    d_true = quat_apply(truth.rotations, REST_DIRECTIONS)
-    direction = np.degrees(np.arccos(np.clip(np.sum(d_est * d_true, axis=-1), -1, 1))).mean(axis=0)
+    angle, direction = (e.mean(axis=0) for e in frame_errors(est, truth.rotations))
     p_est = forward_kinematics(est, truth.skeleton)[:, :, 1]
     p_true = truth.positions[:, :, 1]
     position = 100 * np.linalg.norm(p_est - p_true, axis=-1).mean(axis=0)
@@ -208,6 +219,108 @@ def evaluate_methods(
             raise ValueError(f"unknown method {method!r}; methods are {', '.join(METHODS)}")
         out[method] = metrics(est, truth, owners)
     return out
+
+
+def truth_in_swim_frame(motion: Motion, condition: str = "underwater") -> Motion:
+    """A truth motion of any rig and capture rotated into the swim frame by the same
+    condition-aware alignment as ingest (a studio's Y-up frame scores every trunk ~90° off)."""
+    return align(motion, condition)[0]
+
+
+def split_evaluation(
+    take: Motion,
+    condition: str = "lying",
+    fraction: float = 0.5,
+    methods: tuple[str, ...] = ("hybrid", "action-capture"),
+    device: str = "waa006",
+    seeds: tuple[int, ...] = (0,),
+    options: dict | None = None,
+    folds: int = 2,
+    stroke: str = "crawl",
+) -> list[dict]:
+    """A real take split in time: a library of one part (ingested as ``condition``, every
+    part matched from it), the other part the truth, in the swim frame. Fold 0 takes the
+    first ``fraction`` as the library, fold 1 the rest. Returns one row per fold and seed:
+    ``{"fold", "seed", "library_s", "truth_s", "metrics": {method: Metrics}}``."""
+    if not 0.1 <= fraction <= 0.9:
+        raise ValueError(f"fraction must be 0.1–0.9, got {fraction}")
+    aligned = truth_in_swim_frame(take, condition)
+    cut = int(round(fraction * aligned.n_frames))
+    halves = [(aligned.slice(0, cut), aligned.slice(cut, aligned.n_frames))]
+    halves.append((halves[0][1], halves[0][0]))
+    policy = dict.fromkeys(PARTS, condition)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="mocapdb-split-") as tmp:
+        for fold, (lib_part, truth) in enumerate(halves[:folds]):
+            bvh = write_bvh(lib_part, Path(tmp) / f"fold{fold}.bvh")
+            ingest(Path(tmp) / f"lib{fold}", [bvh], condition, "REAL", stroke=stroke)
+            lib = Library(Path(tmp) / f"lib{fold}")
+            for seed in seeds:
+                res = evaluate_methods(
+                    lib, truth, methods, device, seed, {"policy": policy, **(options or {})}
+                )
+                rows.append(
+                    {
+                        "fold": fold,
+                        "seed": seed,
+                        "library_s": round(lib_part.duration, 3),
+                        "truth_s": round(truth.duration, 3),
+                        "metrics": res,
+                    }
+                )
+    return rows
+
+
+def leave_cycle_out(
+    take: Motion,
+    condition: str = "lying",
+    methods: tuple[str, ...] = ("hybrid", "action-capture"),
+    device: str = "waa006",
+    seeds: tuple[int, ...] = (0,),
+    options: dict | None = None,
+    folds: int = 2,
+) -> list[dict]:
+    """Each cycle of a real take reconstructed from a library of the take's *other*
+    cycles: the take is ingested (as ``condition``, every part matched from it) and its
+    sensors simulated; in fold f the library segments with index ≡ f (mod ``folds``) of
+    every part are excluded and each part's bones are scored on the frames of its excluded
+    segments (trunk and head, which no match drives, on every frame). A split in time for
+    a take too short to cut in halves (3 arm cycles per side in CMU 126_11: a half holds no
+    complete cycle). Returns one row per seed: ``{"seed", "metrics": {method: Metrics}}``,
+    the metrics frame-weighted over the scored frames (position, jitter, discontinuity 0)."""
+    truth = truth_in_swim_frame(take, condition)
+    policy = dict.fromkeys(PARTS, condition)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="mocapdb-lco-") as tmp:
+        bvh = write_bvh(truth, Path(tmp) / "take.bvh")
+        ingest(Path(tmp) / "lib", [bvh], condition, "REAL")
+        segs = Store.open(Path(tmp) / "lib").table(
+            "segments", columns=["segment_id", "part", "index", "start_frame", "stop_frame"]
+        )
+        segs = segs.to_pylist()
+        for seed in seeds:
+            rec = simulate(truth, device, seed=seed)
+            totals = {m: [np.zeros((2, len(BONES))), np.zeros(len(BONES))] for m in methods}
+            for fold in range(folds):
+                out = [s for s in segs if s["index"] % folds == fold]
+                lib = Library(Path(tmp) / "lib", exclude=[s["segment_id"] for s in out])
+                for method in methods:
+                    res = lib.reconstruct(rec, method=method, fps=None, policy=policy, **(options or {}))
+                    err = np.stack(frame_errors(resample_to(res.t, res.rotations, truth.t), truth.rotations))
+                    scored = np.zeros((truth.n_frames, len(BONES)), dtype=bool)
+                    axial = [BONE_INDEX[b] for b in BONES if part_of_bone(b) is None]
+                    scored[:, axial] = fold == 0  # trunk and head: every frame, once
+                    for s in out:
+                        scored[s["start_frame"] : s["stop_frame"], list(PARTS[s["part"]].bone_indices)] = True
+                    totals[method][0] += (err * scored).sum(axis=1)
+                    totals[method][1] += scored.sum(axis=0)
+            zero = np.zeros(len(BONES))
+            res_m = {
+                m: Metrics(s[0] / np.maximum(n, 1), s[1] / np.maximum(n, 1), zero, 0.0, 0.0)
+                for m, (s, n) in totals.items()
+            }
+            rows.append({"seed": seed, "metrics": res_m})
+    return rows
 
 
 def table(results: dict[str, Metrics], bones: tuple[str, ...] = BONES) -> str:

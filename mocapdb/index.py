@@ -61,6 +61,7 @@ __all__ = [
     "ensure_indexes",
     "estimate_recall",
     "load_index",
+    "neighbour_spread",
     "prune_indexes",
     "read_index",
     "read_rows",
@@ -101,6 +102,29 @@ class PartIndex:
     scaler: FeatureScaler
     index: object
     params: dict | None = None
+    spread: tuple[float, ...] | None = (
+        None  #: quantiles 0, 5, …, 100 % of the library's own nearest-neighbour distances
+    )
+
+    def quality(self, distances: np.ndarray) -> np.ndarray:
+        """How usual a match at squared feature ``distances`` is for this library, in [0, 1]:
+        the fraction of the library's own segments whose nearest other segment is farther
+        (1: closer than any; 0: farther than all — outside what the library has seen). NaN
+        when the index does not know its spread (built before it was kept)."""
+        d = np.asarray(distances, dtype=np.float64)
+        if self.spread is None:
+            return np.full(d.shape, np.nan)
+        q = np.asarray(self.spread)
+        return 1.0 - np.interp(d, q, np.linspace(0.0, 1.0, q.size), left=0.0, right=1.0)
+
+    def novelty(self, distances: np.ndarray) -> np.ndarray:
+        """Squared feature ``distances`` over the library's median distance between its
+        subjects' segments (1: as far as one library subject from another); NaN unknown."""
+        d = np.asarray(distances, dtype=np.float64)
+        if self.spread is None:
+            return np.full(d.shape, np.nan)
+        median = self.spread[len(self.spread) // 2]
+        return d / median if median > 0 else np.full(d.shape, np.inf)
 
     @property
     def ids(self) -> pa.ChunkedArray:
@@ -317,6 +341,43 @@ class _RecallProbe:
             return {f"recall@{k}": 1.0 for k in ks}
         found = self._drop_self(index.search(self.queries, self.k)[1])
         return {f"recall@{k}": round(_overlap(found, self.exact, min(k, self.k - 1)), 4) for k in ks}
+
+
+#: Library vectors drawn to measure the spread of nearest-neighbour distances.
+SPREAD_SAMPLE = 2000
+
+
+def neighbour_spread(
+    index, vectors: np.ndarray, subjects: np.ndarray, clips: np.ndarray, seed: int = 0, k: int = 64
+) -> list[float] | None:
+    """Quantiles 0, 5, …, 100 % of the squared distance from library vectors (up to
+    :data:`SPREAD_SAMPLE` of them, searched in ``index``) to their nearest vector of
+    another subject — what a new swimmer's segment meets — or, where the library has one
+    subject, of another clip, or else any other segment: the yardstick a query's match
+    distance is read against. None for a library of one segment."""
+    x = np.ascontiguousarray(vectors, dtype=np.float32)
+    n = x.shape[0]
+    if n < 2:
+        return None
+    rng = np.random.default_rng(seed)
+    pick = np.sort(rng.choice(n, min(SPREAD_SAMPLE, n), replace=False))
+    d, p = index.search(x[pick], min(k, n))
+    valid = p >= 0
+    safe = np.where(valid, p, 0)
+    nearest = np.full(pick.size, np.nan)
+    for others in (
+        subjects[safe] != subjects[pick][:, None],
+        clips[safe] != clips[pick][:, None],
+        safe != pick[:, None],
+    ):
+        ok = valid & others
+        found = ok.any(axis=1) & np.isnan(nearest)
+        first = np.argmax(ok, axis=1)
+        nearest[found] = d[found, first[found]]
+    nearest = nearest[np.isfinite(nearest) & (nearest >= 0)]
+    if nearest.size == 0:
+        return None
+    return [round(float(v), 6) for v in np.percentile(nearest, np.arange(0, 101, 5))]
 
 
 def estimate_recall(
@@ -549,6 +610,10 @@ def ensure_indexes(
                 "params": full,
                 "recall": recall,
             }
+            rows_np = {
+                c: np.asarray(segs.column(c).to_pylist(), dtype=object)[where] for c in ("subject", "clip_id")
+            }
+            entry["spread"] = neighbour_spread(index, z, rows_np["subject"], rows_np["clip_id"])
             entry["sha256"] = _checksums(folder, entry)
             entries[name] = entry
             built.append(entry)
@@ -612,8 +677,18 @@ def load_index(
                     f"`mocapdb index {store.path} --kind {e['kind']}`",
                     store.path,
                 )
+            spread = e.get("spread")
             return PartIndex(
-                part, condition, rec.version, e["spec_hash"], e["kind"], rows, scaler, index, e["params"]
+                part,
+                condition,
+                rec.version,
+                e["spec_hash"],
+                e["kind"],
+                rows,
+                scaler,
+                index,
+                e["params"],
+                tuple(spread) if isinstance(spread, list) and len(spread) >= 2 else None,
             )
     have = sorted({(e["part"], e["condition"]) for e in entries})
     raise LibraryError(

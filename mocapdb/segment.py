@@ -93,7 +93,9 @@ def estimate_period(signal: ArrayLike, rate: float, period_range: tuple[float, f
     x = np.asarray(signal, dtype=np.float64)
     x = x - x.mean()
     n = x.size
-    lo, hi = int(period_range[0] * rate), min(int(period_range[1] * rate), n // 2)
+    # lags up to 3/4 of the signal: a recording of fewer than two cycles still has a period
+    # (the unbiased autocorrelation below keeps long lags comparable)
+    lo, hi = int(period_range[0] * rate), min(int(period_range[1] * rate), (3 * n) // 4)
     if hi <= lo + 2 or not np.any(x):
         return float("nan")
     f = np.fft.rfft(x, 2 * n)

@@ -21,7 +21,7 @@ from ..body import PARTS, check_policy
 from ..index import PartIndex, load_index
 from ..parts import PartSegments, part_features
 from ..skeleton import BONE_INDEX, BONES
-from ..store import FRAME_WIDTH, SegmentRow, Store, list_column
+from ..store import FRAME_WIDTH, LibraryError, SegmentRow, Store, list_column
 from .match import Match, as_matches
 from .reconstruct import hinge_angle
 
@@ -121,15 +121,25 @@ class SegmentCache(Mapping[str, SegmentRow]):
 
 class GroundData:
     """A motion library opened for reading at one version (latest by default); ``mmap``
-    memory-maps the indexes instead of reading them into memory."""
+    memory-maps the indexes instead of reading them into memory; ``exclude`` names
+    segment ids or clip ids that matching must not return (a held-out cycle, an
+    augmented clip)."""
 
-    def __init__(self, path: str | Path, version: int | str | None = None, mmap: bool = False):
+    def __init__(
+        self,
+        path: str | Path,
+        version: int | str | None = None,
+        mmap: bool = False,
+        exclude: Iterable[str] = (),
+    ):
         self.store = Store.open(path)
         self.record = self.store.resolve(version)
         self.spec = self.store.spec
         self.mmap = mmap
+        self.exclude = frozenset(exclude)
         self._frames: dict[str, np.ndarray] = {}
         self._indexes: dict[tuple[str, str], PartIndex] = {}
+        self._excluded: dict[tuple[str, str], np.ndarray] = {}
 
     @property
     def version(self) -> int:
@@ -187,7 +197,30 @@ class GroundData:
                 out[part] = []
                 continue
             index = self.index(part, policy[part])
-            d, p = index.search(part_features(ps, self.spec), k)
+            d, p = self._search(index, part_features(ps, self.spec), k)
             self.segments.add(index.rows.take(pa.array(np.unique(p[p >= 0]))))
             out[part] = as_matches(part, ps.segments, d, p, index, self.segments)
         return out
+
+    def _search(self, index: PartIndex, features: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The ``k`` nearest segments of ``index`` that are not excluded."""
+        key = (index.part, index.condition)
+        if key not in self._excluded:
+            rows = index.rows
+            hit = pc.or_(
+                pc.is_in(rows.column("segment_id"), pa.array(sorted(self.exclude), pa.string())),
+                pc.is_in(rows.column("clip_id"), pa.array(sorted(self.exclude), pa.string())),
+            )
+            self._excluded[key] = np.flatnonzero(hit.to_numpy(zero_copy_only=False))
+        gone = self._excluded[key]
+        if gone.size >= len(index):
+            raise LibraryError(
+                f"every {index.part} segment from {index.condition} is excluded; nothing is left to match",
+                self.store.path,
+            )
+        d, p = index.search(features, k + gone.size)
+        if gone.size:
+            p = np.where(np.isin(p, gone), -1, p)
+            order = np.argsort(p < 0, axis=1, kind="stable")  # the kept ones first, in rank order
+            d, p = np.take_along_axis(d, order, 1), np.take_along_axis(p, order, 1)
+        return d[:, :k], p[:, :k]

@@ -27,7 +27,10 @@ class Match:
     """One library segment matched to one recording segment.
 
     ``query`` is the recording segment; ``rank`` 0 is the best; ``distance`` the squared
-    distance of standardised features; the rest locate the library segment.
+    distance of standardised features; the rest locate the library segment; ``quality``
+    in [0, 1] says how usual that distance is for the library (the fraction of its own
+    segments whose nearest other segment is farther; 0: outside what it has seen; NaN:
+    not known, see :meth:`~mocapdb.index.PartIndex.quality`).
     """
 
     part: str
@@ -42,6 +45,8 @@ class Match:
     start_frame: int
     stop_frame: int
     duration: float
+    quality: float = float("nan")
+    novelty: float = float("nan")  #: distance over the library's median distance between subjects
 
     def to_json(self) -> dict:
         """A JSON-serialisable dict."""
@@ -58,6 +63,8 @@ class Match:
             "stroke": self.stroke,
             "frames": [self.start_frame, self.stop_frame],
             "duration": round(self.duration, 4),
+            "quality": None if np.isnan(self.quality) else round(self.quality, 4),
+            "novelty": None if np.isnan(self.novelty) else round(self.novelty, 2),
         }
 
 
@@ -78,9 +85,12 @@ def as_matches(
     """Matches per query segment from faiss results (distances and index positions, (n,
     k)) and the library's segment rows by id."""
     out = []
-    for q, (d_row, p_row) in zip(segments, zip(distances, positions, strict=True), strict=True):
+    quality, novelty = index.quality(distances), index.novelty(distances)
+    for q, (d_row, p_row, q_row, n_row) in zip(
+        segments, zip(distances, positions, quality, novelty, strict=True), strict=True
+    ):
         row = []
-        for rank, (d, p) in enumerate(zip(d_row, p_row, strict=True)):
+        for rank, (d, p, qual, nov) in enumerate(zip(d_row, p_row, q_row, n_row, strict=True)):
             if p < 0:
                 continue
             sid = index.segment_id(p)
@@ -99,6 +109,8 @@ def as_matches(
                     int(info.start_frame),
                     int(info.stop_frame),
                     float(info.duration),
+                    float(qual),
+                    float(nov),
                 )
             )
         out.append(row)

@@ -38,6 +38,15 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             },
         ),
         Param(
+            "trunk_yaw",
+            "zero",
+            "trunk and head yaw",
+            {
+                "zero": "none, as the seed",
+                "gyro": "the fusion filter's swing about the vertical within strokes (fusion only)",
+            },
+        ),
+        Param(
             "integrator",
             "exact",
             "forearm gyro integration",
@@ -91,6 +100,24 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             {"mean": "offset fitted over the whole match", "initial": "the match's first frame (the seed)"},
         ),
         Param(
+            "forearm_start",
+            "gravity",
+            "the forearm's rotation at each segment start",
+            {
+                "gravity": "the match's, tilted to the wrist accelerometer's gravity at the glide",
+                "match": "the match's, as the seed",
+            },
+        ),
+        Param(
+            "upper_arm",
+            "copy",
+            "how the upper arm follows the reconstructed forearm",
+            {
+                "copy": "copied from the match (the seed)",
+                "elbow": "turned onto the forearm so the match's elbow angle holds (a consistent chain)",
+            },
+        ),
+        Param(
             "init_frame",
             "global",
             "frame of the forearm's initial rotation taken from the match",
@@ -114,6 +141,7 @@ class ReconstructOptions:
 
     method: str = _P["method"].default  # type: ignore[assignment]
     trunk: str = _P["trunk"].default  # type: ignore[assignment]
+    trunk_yaw: str = _P["trunk_yaw"].default  # type: ignore[assignment]
     integrator: str = _P["integrator"].default  # type: ignore[assignment]
     warp: str = _P["warp"].default  # type: ignore[assignment]
     arm_frame: str = _P["arm_frame"].default  # type: ignore[assignment]
@@ -125,6 +153,8 @@ class ReconstructOptions:
     fill_saturated: bool = _P["fill_saturated"].default  # type: ignore[assignment]
     calf_offset: str = _P["calf_offset"].default  # type: ignore[assignment]
     init_frame: str = _P["init_frame"].default  # type: ignore[assignment]
+    forearm_start: str = _P["forearm_start"].default  # type: ignore[assignment]
+    upper_arm: str = _P["upper_arm"].default  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         validate(RECONSTRUCT_PARAMS.values(), self)
@@ -135,6 +165,7 @@ class ReconstructOptions:
         return {
             "method": self.method,
             "trunk": self.trunk,
+            "trunk_yaw": self.trunk_yaw,
             "integrator": self.integrator,
             "warp": self.warp,
             "arm_frame": self.arm_frame,
@@ -146,4 +177,6 @@ class ReconstructOptions:
             "fill_saturated": self.fill_saturated,
             "calf_offset": self.calf_offset,
             "init_frame": self.init_frame,
+            "forearm_start": self.forearm_start,
+            "upper_arm": self.upper_arm,
         }

@@ -25,17 +25,18 @@ from ..rotations import (
     matrix_to_quat,
     quat_apply,
     quat_conj,
+    quat_exp,
     quat_mean,
     quat_mul,
     quat_slerp,
     quat_to_matrix,
 )
-from ..skeleton import BONE_INDEX, BONES, HINGE_AXIS, Skeleton
+from ..skeleton import BONE_INDEX, BONES, GRAVITY, HINGE_AXIS, REST_DIRECTIONS, UP, Skeleton
 from . import reconstruct as R
 from .ground import GroundData
 from .match import Match, match_weights
 from .options import ReconstructOptions
-from .report import build_report
+from .report import build_report, quality_warnings
 from .result import Reconstruction
 
 __all__ = ["RECONSTRUCTORS", "PartInput", "reconstruct", "reconstruct_arm", "reconstruct_leg"]
@@ -113,6 +114,10 @@ def _forearm(inp: PartInput, k: int, best: list[Match], a: int, b: int, sat: Arr
         trunks = np.stack([r.init_trunk for r in rows])
         inits = quat_mul(inp.trunk[seg.start], quat_mul(quat_conj(trunks), inits))
     q0 = quat_mean(inits, match_weights([m.distance for m in best])) if len(best) > 1 else inits[0]
+    if opts.forearm_start == "gravity":
+        up = _still_up(inp, seg.start)
+        if up is not None:
+            q0 = R.tilt_to_gravity(q0, up)
     g_track = inp.sensor_gyro[a:b]
     wants_fill = opts.fill_saturated and sat is not None and sat[a:b].any()
     if wants_fill and len(inp.ground.segments.gyro(best[0].segment_id)) >= 2:
@@ -129,6 +134,25 @@ def _forearm(inp: PartInput, k: int, best: list[Match], a: int, b: int, sat: Arr
     after = matrix_to_quat(R.integrate_paper(g_track[seg.start - a :], rec.rate, quat_to_matrix(q0)))
     before = R.segment_orientation(products, seg.start - a, q0, np.arange(0, seg.start - a))
     return np.concatenate([before, after])
+
+
+#: Half-width of the window around a segment's start whose wrist accelerometer gives the
+#: forearm's tilt (s), and how far its mean magnitude may be from g (fraction of g).
+STILL_WINDOW, STILL_TOLERANCE = 0.04, 0.1
+
+
+def _still_up(inp: PartInput, start: int) -> Array | None:
+    """Up (unit, bone frame) read by the part's accelerometer around sample ``start`` (the
+    glide, when the wrist is nearly still), or None when it is not near 1 g there."""
+    rec = inp.rec
+    half = max(int(round(STILL_WINDOW * rec.rate)), 1)
+    lo, hi = max(start - half, 0), min(start + half + 1, rec.n_samples)
+    acc = rec.sensor(inp.part.sensor)[0][lo:hi]
+    mean = quat_apply(quat_conj(rec.mount(inp.part.sensor)), acc.mean(axis=0))
+    norm = float(np.linalg.norm(mean))
+    if abs(norm - GRAVITY) > STILL_TOLERANCE * GRAVITY:
+        return None
+    return mean / norm
 
 
 def reconstruct_arm(inp: PartInput) -> R.PartResult:
@@ -166,6 +190,8 @@ def reconstruct_arm(inp: PartInput) -> R.PartResult:
         else:
             upper = quat_mul(inp.trunk[samples], quat_mul(quat_conj(g_tr), g_ua))
             hand = quat_mul(fore, quat_mul(quat_conj(g_fa), g_hd))
+        if opts.upper_arm == "elbow" and opts.method == "hybrid":
+            upper = R.upper_arm_on_elbow(upper, fore, g_ua, g_fa, REST_DIRECTIONS[ua])
         tracks.append(
             R.Track(a, b, seg.start, np.stack([upper, fore, hand], axis=1), dists[0], best[0].segment_id)
         )
@@ -242,9 +268,17 @@ def _bias_corrected(rec: Recording, cal: Calibration) -> Array:
     return np.stack([rec.bone_gyro(s, raw[:, i]) for i, s in enumerate(rec.sensors)], axis=1)
 
 
-def _tilt(rec: Recording, gyro: Array, cal: Calibration, sensor: str, method: str) -> tuple[Array, Array]:
+#: Window (s) over which the trunk's and head's gyro yaw is centred (``trunk_yaw="gyro"``):
+#: longer than a stroke cycle, so the swing within strokes stays and the drift goes.
+YAW_WINDOW = 4.0
+
+
+def _tilt(
+    rec: Recording, gyro: Array, cal: Calibration, sensor: str, method: str, yaw: str = "zero"
+) -> tuple[Array, Array]:
     """Tilt rotation (N, 4) and roll (N,) rad of ``sensor``'s bone by eqs (1)–(2), the
-    full-range solver, or the fusion filter."""
+    full-range solver, or the fusion filter; with ``yaw="gyro"`` (fusion only) the swing
+    about the vertical from the filter too."""
     i = rec.sensors.index(sensor)
     m = rec.mount(sensor)  # accelerometer and neutral reading in the bone frame
     acc = quat_apply(quat_conj(m), rec.acc[:, i])
@@ -253,25 +287,28 @@ def _tilt(rec: Recording, gyro: Array, cal: Calibration, sensor: str, method: st
         gamma, beta = R.roll_pitch_paper(acc, g)
     elif method == "tilt":
         gamma, beta = R.roll_pitch_full(acc, g)
+    elif yaw == "gyro":
+        gamma, beta, psi = R.tilt_fusion(acc, gyro[:, i], rec.rate, g, yaw_window=YAW_WINDOW)
+        return quat_mul(quat_exp(psi[:, None] * UP), R.roll_pitch_rotation(gamma, beta)), gamma
     else:
         gamma, beta = R.tilt_fusion(acc, gyro[:, i], rec.rate, g)
     return R.roll_pitch_rotation(gamma, beta), gamma
 
 
 def _trunk_head(
-    rec: Recording, gyro: Array, cal: Calibration, method: str, warnings: list[str]
+    rec: Recording, gyro: Array, cal: Calibration, method: str, warnings: list[str], yaw: str = "zero"
 ) -> tuple[Array, Array, Array]:
     """Trunk (N, 4), head (N, 4) and the trunk's roll (N,) rad; a missing sensor is
     replaced (trunk prone, head with the trunk) with a warning."""
     n = rec.n_samples
     waist, head_sensor = TILT_SENSORS["trunk"], TILT_SENSORS["head"]
     if waist in rec.sensors:
-        trunk, roll = _tilt(rec, gyro, cal, waist, method)
+        trunk, roll = _tilt(rec, gyro, cal, waist, method, yaw)
     else:
         warnings.append(f"no {waist} sensor: trunk held prone (identity)")
         trunk, roll = np.tile([1.0, 0, 0, 0], (n, 1)), np.zeros(n)
     if head_sensor in rec.sensors:
-        head = _tilt(rec, gyro, cal, head_sensor, method)[0]
+        head = _tilt(rec, gyro, cal, head_sensor, method, yaw)[0]
     else:
         warnings.append(f"no {head_sensor} sensor: head follows the trunk")
         head = trunk
@@ -290,13 +327,14 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
     cal = calibrate(rec)
     warnings += [n for n in cal.notes if n.startswith("no still")]
     gyro = _bias_corrected(rec, cal)
-    trunk, head, roll = _trunk_head(rec, gyro, cal, opts.trunk, warnings)
+    trunk, head, roll = _trunk_head(rec, gyro, cal, opts.trunk, warnings, opts.trunk_yaw)
     timings["trunk"] = time.perf_counter() - t
     t = time.perf_counter()
     cuts = segment_parts(rec)
     timings["segment"] = time.perf_counter() - t
     t = time.perf_counter()
     matches = ground.match({p: s for p, s in cuts.items() if s.segments}, max(opts.k, 1), opts.policy)
+    warnings += quality_warnings(matches)
     timings["match"] = time.perf_counter() - t
     t = time.perf_counter()
     parts: dict[str, R.PartResult] = {}
@@ -323,6 +361,7 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
     t = time.perf_counter()
     q = R.assemble(trunk, head, parts)
     out_t, q, owner, dist = _resample(rec, q, parts, opts.fps)
+    quality = {p: _per_sample_quality(o, matches.get(p, [])) for p, o in owner.items()}
     timings["resample"] = time.perf_counter() - t
     report = build_report(ground, rec, opts, cuts, matches, parts, roll, cal, warnings, timings)
     return Reconstruction(
@@ -333,7 +372,15 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
         dist,
         {p: r.segment_ids for p, r in parts.items()},
         report,
+        quality,
     )
+
+
+def _per_sample_quality(owner: Array, matches: list[list[Match]]) -> Array:
+    """Per sample, the quality of the best match of the segment that drove it (NaN where
+    none did)."""
+    per_segment = np.array([row[0].quality if row else np.nan for row in matches] + [np.nan])
+    return per_segment[np.where(owner >= 0, owner, len(per_segment) - 1)]
 
 
 def _resample(

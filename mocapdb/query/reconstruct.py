@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import uniform_filter1d
 
 from ..body import PARTS
 from ..rotations import (
@@ -65,7 +66,10 @@ __all__ = [
     "saturated",
     "segment_orientation",
     "stitch",
+    "swing_yaw",
     "tilt_fusion",
+    "tilt_to_gravity",
+    "upper_arm_on_elbow",
     "warp_dtw",
     "warp_linear",
     "weighted_ground",
@@ -117,11 +121,19 @@ def roll_pitch_rotation(gamma: Array, beta: Array) -> Array:
 
 
 def tilt_fusion(
-    acc: Array, gyro: Array, rate: float, g: Array, gain: float = 2.0, correct_hz: float = 50.0
-) -> tuple[Array, Array]:
+    acc: Array,
+    gyro: Array,
+    rate: float,
+    g: Array,
+    gain: float = 2.0,
+    correct_hz: float = 50.0,
+    yaw_window: float | None = None,
+) -> tuple[Array, ...]:
     """Roll and pitch (rad) from a complementary filter: the gyro integrated, pulled
     towards the accelerometer's gravity direction with a gain (1/s) that falls when
-    ``|a|`` departs from ``G`` (swimming's own accelerations). Yaw is dropped.
+    ``|a|`` departs from ``G`` (swimming's own accelerations). Yaw is dropped, or with
+    ``yaw_window`` (s) returned third as the filter's swing about the vertical
+    (:func:`swing_yaw`).
 
     The gyro is integrated exactly at the sample rate; the accelerometer correction is
     applied ``correct_hz`` times a second (a gain of a few 1/s needs no more), so the
@@ -180,7 +192,49 @@ def tilt_fusion(
     rel = quat_mul(quat_conj(products[starts[owner]]), products)
     out = quat_mul(q_start[owner], rel)
     up = quat_apply(quat_conj(out), UP)
-    return roll_pitch_full(up, UP)
+    gamma, beta = roll_pitch_full(up, UP)
+    if yaw_window is None:
+        return gamma, beta
+    return gamma, beta, swing_yaw(out, rate, yaw_window)
+
+
+def swing_yaw(q: Array, rate: float, window: float) -> Array:
+    """The yaw (rad, about +Y) of orientations ``q`` (N, 4) less its moving average over
+    ``window`` seconds: the swing about the vertical within strokes, without the drift of
+    integrated gyro and without a heading (the swim direction is +X by definition)."""
+    x = quat_apply(q, FORWARD)
+    psi = np.unwrap(np.arctan2(-x[:, 2], x[:, 0]))
+    width = max(int(round(window * rate)), 1)
+    return psi - uniform_filter1d(psi, width, mode="nearest")
+
+
+def tilt_to_gravity(q0: Array, up_bone: Array) -> Array:
+    """The rotation (4,) nearest ``q0`` (bone → swim frame) under which the swim frame's up
+    (+Y) reads ``up_bone`` (a unit vector in the bone frame, from a still accelerometer):
+    ``q0 ⊗ C`` with ``C`` the shortest rotation taking ``up_bone`` onto ``q0``'s own
+    reading of up. Tilt (two degrees of freedom) comes from gravity; heading stays q0's."""
+    predicted = quat_apply(quat_conj(q0), UP)
+    return quat_normalize(quat_mul(q0, quat_between(np.asarray(up_bone, dtype=np.float64), predicted)))
+
+
+def upper_arm_on_elbow(
+    upper: Array, fore: Array, match_upper: Array, match_fore: Array, rest: Array
+) -> Array:
+    """Upper-arm rotations (N, 4) turned, each by its shortest rotation, so that the angle
+    between upper arm and forearm directions is the match's elbow angle while the upper
+    arm stays as near its copied direction as that allows (the chain then agrees with the
+    reconstructed ``fore``). ``rest`` (3,) is both bones' direction in the rest pose."""
+    u = quat_apply(upper, rest)
+    f = quat_apply(fore, rest)
+    cos_elbow = np.clip(np.sum(quat_apply(match_upper, rest) * quat_apply(match_fore, rest), axis=-1), -1, 1)
+    sin_elbow = np.sqrt(1.0 - cos_elbow**2)
+    side = u - np.sum(u * f, axis=-1, keepdims=True) * f
+    norm = np.linalg.norm(side, axis=-1, keepdims=True)
+    ok = norm[:, 0] > 1e-6
+    w = np.where(ok[:, None], side / np.where(norm > 1e-6, norm, 1.0), 0.0)
+    target = cos_elbow[:, None] * f + sin_elbow[:, None] * w
+    turn = quat_between(u, np.where(ok[:, None], target, u))
+    return quat_normalize(quat_mul(turn, upper))
 
 
 # ------------------------------------------------------------------------ integration

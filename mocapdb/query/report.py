@@ -15,7 +15,7 @@ from .ground import GroundData
 from .match import Match
 from .options import ReconstructOptions
 
-__all__ = ["bouts", "build_report", "cycle_rates"]
+__all__ = ["NOVEL", "bouts", "build_report", "cycle_rates", "quality_warnings"]
 
 
 def cycle_rates(ps: PartSegments) -> dict:
@@ -81,14 +81,46 @@ def _part_entry(result: R.PartResult, cut: PartSegments | None, matches: list[li
     if cut is None or not cut.segments or matches is None:
         return {"source": result.source, "segments": 0}
     d = np.array([m[0].distance for m in matches if m])
+    q = np.array([m[0].quality for m in matches if m])
+    known = q[np.isfinite(q)]
     return {
         "source": result.source,
         "segments": len(cut.segments),
         "period_s": round(cut.period, 4),
         "distance_median": round(float(np.median(d)), 4),
         "distance_max": round(float(np.max(d)), 4),
+        "quality_median": round(float(np.median(known)), 4) if known.size else None,
+        "outside_library": round(float(np.mean(known == 0.0)), 4) if known.size else None,
+        "novelty_median": _novelty(matches),
         "matched_subjects": sorted({m[0].subject for m in matches if m}),
     }
+
+
+#: A part whose median match distance exceeds this many times the library's own median
+#: distance between subjects is reported as outside what the library has seen. Measured
+#: (the demo library): arms of the synthetic held-out swim 18-28×, of the real CMU crawl
+#: 1600-2900×; legs 114-129× and 117-400× (legs do not separate; the hinge legs err
+#: 1.6° on the synthetic swim and 12-24° on the real one).
+NOVEL = 200.0
+
+
+def _novelty(matches: list[list[Match]]) -> float | None:
+    v = np.array([r[0].novelty for r in matches if r])
+    v = v[np.isfinite(v)]
+    return round(float(np.median(v)), 2) if v.size else None
+
+
+def quality_warnings(matches: dict[str, list[list[Match]]]) -> list[str]:
+    """One line per part whose matches lie outside what the library has seen."""
+    out = []
+    for part, rows in matches.items():
+        novelty = _novelty(rows)
+        if novelty is not None and novelty > NOVEL:
+            out.append(
+                f"{part}: matches lie outside what the library has seen (median distance {novelty:.0f}× "
+                "the library's own between subjects); expect large errors, or add clips like this swimmer's"
+            )
+    return out
 
 
 def build_report(

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
@@ -23,8 +23,9 @@ class Reconstruction:
     """A reconstructed swim: global rotations in the swim frame, provenance, report.
 
     ``owner[part]`` is, per frame, the index of the recording segment that drove the
-    part (−1 where none), ``distance[part]`` its match distance, ``segment_ids[part]``
-    the matched library segment of each recording segment.
+    part (−1 where none), ``distance[part]`` its match distance, ``quality[part]`` that
+    match's quality (:attr:`~mocapdb.query.Match.quality`), ``segment_ids[part]`` the
+    matched library segment of each recording segment.
     """
 
     t: np.ndarray
@@ -34,6 +35,7 @@ class Reconstruction:
     distance: dict[str, np.ndarray]
     segment_ids: dict[str, list[str]]
     report: dict
+    quality: dict[str, np.ndarray] = field(default_factory=dict)
 
     @cached_property
     def motion(self) -> Motion:
@@ -66,5 +68,7 @@ class Reconstruction:
                 [ids[o] if 0 <= o < len(ids) else None for o in owner], pa.string()
             )
             cols[f"{part}.distance"] = self.distance[part]
+            if part in self.quality:
+                cols[f"{part}.quality"] = self.quality[part]
         table = pa.table(cols).replace_schema_metadata({b"mocapdb": json.dumps(self.report).encode()})
         return atomic_write(path, lambda tmp: pq.write_table(table, tmp))

@@ -1,0 +1,138 @@
+"""Accuracy on real human motion: the CMU front crawl 126_11 mimed lying (the only real
+swimming motion we have, ../shared/data/bvh-cmu126), its sensors simulated with the
+WAA-006 model, scored in the swim frame by bone direction (the angle between true and
+reconstructed bone axes, deg; twist-free, so rig conventions cannot bias it).
+
+Cases, each for the hybrid method and action capture, over noise seeds (mean ± sd over
+seeds and folds):
+
+1. ``synthetic library → real``: the built-in demo library (3 synthetic subjects × lying,
+   hanging, standing × crawl) queried with the real take, default policy;
+2. ``real, other cycles``: each cycle of the take reconstructed from a library of the
+   take's other cycles (lying, every part from it; :func:`mocapdb.evaluate.leave_cycle_out`,
+   2 folds). A split in halves is degenerate here: a 3.8-s half of this take holds no
+   complete arm cycle (measured: 0 arm segments), so the library would have no arms;
+3. ``self, ideal``: the whole take in the library and as the truth, ideal sensors (what
+   the method loses even with the very motion in the library).
+
+Run: ``python benchmarks/real_accuracy.py [--seeds 0,1,2] [--tag before]``. Prints the
+table, writes ``benchmarks/results/real_accuracy.json`` (``--tag`` keeps several runs
+side by side in it). Skips (exit 0, says so) without ../shared/data.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._common import RESULTS, one_thread, record
+
+one_thread()
+
+TAKE = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh-cmu126" / "126_11_first_half.bvh"
+GROUPS = {
+    "forearm": ("l_forearm", "r_forearm"),
+    "upper arm": ("l_upper_arm", "r_upper_arm"),
+    "hand": ("l_hand", "r_hand"),
+    "thigh": ("l_thigh", "r_thigh"),
+    "calf": ("l_calf", "r_calf"),
+    "foot": ("l_foot", "r_foot"),
+    "trunk": ("trunk",),
+    "head": ("head",),
+}
+METHODS = ("hybrid", "action-capture")
+
+
+def groups(m) -> dict[str, float]:
+    """Mean bone-direction error (deg) per group of bones, and over all 14 bones."""
+    from mocapdb.skeleton import BONE_INDEX
+
+    out = {g: float(np.mean([m.direction_deg[BONE_INDEX[b]] for b in bones])) for g, bones in GROUPS.items()}
+    out["all bones"] = float(np.mean(m.direction_deg))
+    return out
+
+
+def summarise(rows: list[dict]) -> dict:
+    """Per method and group: mean and sd over rows (seeds × folds)."""
+    out = {}
+    for method in METHODS:
+        per = [groups(r["metrics"][method]) for r in rows]
+        out[method] = {
+            g: {
+                "mean": round(float(np.mean([p[g] for p in per])), 2),
+                "sd": round(float(np.std([p[g] for p in per])), 2),
+            }
+            for g in per[0]
+        }
+    return out
+
+
+def run(seeds: tuple[int, ...], options: dict) -> dict:
+    from mocapdb.bvh import read_motion
+    from mocapdb.evaluate import evaluate_methods, leave_cycle_out, truth_in_swim_frame
+    from mocapdb.ingest import ingest
+    from mocapdb.query import Library
+    from mocapdb.synth import write_library
+
+    take = read_motion(TAKE)
+    truth = truth_in_swim_frame(take, "lying")
+    cases = {}
+    with tempfile.TemporaryDirectory(prefix="mocapdb-real-") as tmp:
+        ground = Path(tmp) / "ground"
+        entries = write_library(ground, subjects=3, seconds=20, seed=0)  # the demo's library
+        for e in entries:
+            ingest(Path(tmp) / "synth", [ground / e["bvh"]], e["condition"], e["subject"])
+        lib = Library(Path(tmp) / "synth")
+        rows = [{"metrics": evaluate_methods(lib, truth, METHODS, "waa006", s, options)} for s in seeds]
+        cases["synthetic library → real"] = summarise(rows)
+        cases["real, other cycles → cycle"] = summarise(
+            leave_cycle_out(take, "lying", METHODS, "waa006", seeds, options)
+        )
+        ingest(Path(tmp) / "self", [TAKE], "lying", "S126")
+        policy = {"policy": {p: "lying" for p in ("l_arm", "r_arm", "l_leg", "r_leg")}, **options}
+        rows = [
+            {"metrics": evaluate_methods(Library(Path(tmp) / "self"), truth, METHODS, "ideal", 0, policy)}
+        ]
+        cases["self, ideal sensors"] = summarise(rows)
+    return cases
+
+
+def show(cases: dict) -> None:
+    cols = [*GROUPS, "all bones"]
+    print(f"{'case':<34}{'method':<16}" + "".join(f"{c:>11}" for c in cols))
+    for case, by in cases.items():
+        for method, g in by.items():
+            cells = "".join(f"{g[c]['mean']:>6.1f}±{g[c]['sd']:<4.1f}" for c in cols)
+            print(f"{case:<34}{method:<16}{cells}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", default="0,1,2", help="sensor-noise seeds (default 0,1,2)")
+    ap.add_argument("--tag", default="current", help="name of this run in the JSON (default current)")
+    ap.add_argument("--options", default="{}", help="reconstruction options as JSON, e.g. '{\"k\": 3}'")
+    args = ap.parse_args()
+    if not TAKE.is_file():
+        print(f"real data not present ({TAKE}): nothing measured")
+        return
+    seeds = tuple(int(s) for s in args.seeds.split(","))
+    cases = run(seeds, json.loads(args.options))
+    show(cases)
+    path = RESULTS / "real_accuracy.json"
+    runs = json.loads(path.read_text()).get("runs", {}) if path.is_file() else {}
+    runs[args.tag] = {"seeds": list(seeds), "options": json.loads(args.options), "cases": cases}
+    record(
+        "real_accuracy",
+        {"metric": "bone direction error, deg (mean ± sd over seeds and folds)", "runs": runs},
+    )
+
+
+if __name__ == "__main__":
+    main()
