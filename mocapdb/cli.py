@@ -17,6 +17,7 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -27,10 +28,17 @@ import numpy as np
 from . import __version__
 from ._atomic import atomic_write_text
 from .body import CLIP_STROKES, CONDITIONS, GROUND_CONDITIONS, PARTS, SENSORS, STROKES
-from .bvh import UNITS, detect_scale, read_bvh, read_motion, resolve_profile, to_motion
+from .bvh import UNITS, detect_scale, read_bvh, read_motion, resolve_profile, to_motion, write_bvh
 from .demo import run_demo
 from .errors import InputError
-from .evaluate import METHODS, evaluate_methods, inter_person_study, table
+from .evaluate import (
+    METHODS,
+    evaluate_methods,
+    inter_person_study,
+    leave_cycle_out,
+    table,
+    truth_in_swim_frame,
+)
 from .imu import FORMATS, read_recording, write_recording
 from .index import KINDS, ensure_indexes, prune_indexes, verify_library
 from .ingest import EXECUTORS, ingest
@@ -471,21 +479,27 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     bad = [m for m in methods if m not in METHODS]
     if bad or not methods:
         raise InputError(f"unknown method {', '.join(bad) or '(none)'}; methods are {', '.join(METHODS)}")
-    lib = Library(args.library, version=_version_arg(args.version))
-    out = {"library": str(args.library), "version": lib.version, "device": args.device, "truths": {}}
+    if (args.split is not None or args.leave_cycle_out) and len(args.truth) != 1:
+        raise InputError("--split and --leave-cycle-out take one truth (a real take)")
+    if args.split is not None and args.leave_cycle_out:
+        raise InputError("give --split or --leave-cycle-out, not both")
+    out = {"library": str(args.library), "device": args.device, "condition": args.condition, "truths": {}}
     per = []
     for path in args.truth:
-        truth = read_motion(path)
+        take = read_motion(path)
         if args.seconds:
-            truth = truth.slice(0, min(truth.n_frames, int(args.seconds * truth.fps)))
-        res = evaluate_methods(lib, truth, methods, args.device, args.seed, {"policy": _policy(args)})
+            take = take.slice(0, min(take.n_frames, int(args.seconds * take.fps)))
+        res, truth = _eval_one(args, take, methods)
         per.append(res)
         out["truths"][str(path)] = {m: r.to_json() for m, r in res.items()}
         if not args.json:
-            print(f"{path} ({truth.duration:.1f} s, {args.device}): mean angle error per bone, degrees")
+            print(
+                f"{path} ({truth.duration:.1f} s, {args.device}, swim frame): "
+                "mean angle error per bone, degrees"
+            )
             print(table(res))
             print()
-    summary = {m: round(float(np.mean([r[m].angle_deg.mean() for r in per])), 3) for m in methods}
+    summary = {m: round(float(np.mean([r[m].angle_deg.mean() for r in per])), 3) for m in per[0]}
     out["mean_angle_deg"] = summary
     if args.json:
         print(json.dumps(out, indent=2))
@@ -494,12 +508,48 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _eval_one(args: argparse.Namespace, take, methods: tuple[str, ...]):
+    """The metrics of one truth: against LIB, a library of its first part (--split), or
+    of its other cycles (--leave-cycle-out); and the truth scored."""
+    if args.leave_cycle_out:  # the methods that match (the baselines need no library)
+        matched = tuple(m for m in methods if m in RECONSTRUCT_PARAMS["method"].choices)
+        if not matched:
+            raise InputError("--leave-cycle-out scores hybrid and action-capture; give one of them")
+        rows = leave_cycle_out(take, args.condition, matched, args.device, (args.seed,))
+        return rows[0]["metrics"], take
+    truth = truth_in_swim_frame(take, args.condition)
+    policy = _policy(args)
+    if args.split is not None:
+        if not 0.1 <= args.split <= 0.9:
+            raise InputError(f"--split must be 0.1–0.9, got {args.split}")
+        if Path(args.library).exists():
+            raise InputError("exists: --split builds the library afresh from the take", args.library)
+        cut = int(round(args.split * truth.n_frames))
+        with tempfile.TemporaryDirectory(prefix="mocapdb-split-") as tmp:
+            part = write_bvh(truth.slice(0, cut), Path(tmp) / f"{Path(args.library).name}_library_part.bvh")
+            report = ingest(
+                args.library,
+                [part],
+                args.condition if args.condition in GROUND_CONDITIONS else "lying",
+                "REAL",
+            )
+        if report.rejected:
+            raise InputError(f"the library part cannot be ingested ({report.rejected[0][1]})", args.library)
+        policy = {
+            **dict.fromkeys(PARTS, args.condition if args.condition in GROUND_CONDITIONS else "lying"),
+            **policy,
+        }
+        truth = truth.slice(cut, truth.n_frames)
+    lib = Library(args.library, version=_version_arg(args.version))
+    return evaluate_methods(lib, truth, methods, args.device, args.seed, {"policy": policy}), truth
+
+
 def _cmd_study(args: argparse.Namespace) -> int:
     if args.kind != "inter-person":
         raise InputError(f"unknown study {args.kind!r}; studies: inter-person")
     if not (Path(args.directory) / "manifest.json").is_file():
         raise InputError("no manifest.json: give a directory written by `mocapdb synth`", args.directory)
-    res = inter_person_study(args.directory, device=args.device, seed=args.seed)
+    res = inter_person_study(args.directory, device=args.device, seed=args.seed, real=args.real)
     if args.json:
         print(json.dumps(res, indent=2))
         return 0
@@ -524,6 +574,13 @@ def _cmd_study(args: argparse.Namespace) -> int:
             f"{pb['r_forearm']['angle_deg']:.2f}  calves {pb['l_calf']['angle_deg']:.2f}/"
             f"{pb['r_calf']['angle_deg']:.2f}"
         )
+    if "real" in res:
+        print(f"\nreal case {res['real']['take']}: bone-direction error (deg), all bones / forearms")
+        for case in ("synthetic library", "its other cycles"):
+            for m, r in res["real"][case].items():
+                pb = r["per_bone"]
+                fore = (pb["l_forearm"]["direction_deg"] + pb["r_forearm"]["direction_deg"]) / 2
+                print(f"  {case:<18} {m:<15} {r['direction_deg']:6.2f} / {fore:6.2f}")
     return 0
 
 
@@ -736,15 +793,41 @@ def _reconstruct_args(p: argparse.ArgumentParser) -> None:
 
 
 def _eval_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("library", help="library directory")
-    p.add_argument("truth", nargs="+", help="truth motions (BVH)")
+    p.add_argument("library", help="library directory (with --split: made from the take)")
+    p.add_argument("truth", nargs="+", help="truth motions (BVH of any rig)")
     p.add_argument("--methods", default=",".join(METHODS), help=f"comma list of {', '.join(METHODS)}")
     p.add_argument("--seconds", type=float, default=0.0, help="use only the first S seconds of each truth")
+    p.add_argument(
+        "--condition",
+        default="underwater",
+        choices=list(CONDITIONS),
+        help="how the truth was captured: it is aligned into the swim frame as ingest aligns that "
+        "condition (default underwater)",
+    )
+    p.add_argument(
+        "--split",
+        type=float,
+        default=None,
+        metavar="F",
+        help="build LIB from the first F (0.1–0.9) of the take and score the rest",
+    )
+    p.add_argument(
+        "--leave-cycle-out",
+        action="store_true",
+        help="score each cycle of the take against a library of its other cycles (LIB unused)",
+    )
 
 
 def _study_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("kind", choices=["inter-person"], help="the study")
     p.add_argument("directory", help="a `mocapdb synth` directory with underwater swims")
+    p.add_argument(
+        "--real",
+        default=None,
+        metavar="TAKE.bvh",
+        help="a real take (captured lying) as the real case: against the synthetic subjects and "
+        "against its own other cycles",
+    )
 
 
 def _render_args(p: argparse.ArgumentParser) -> None:

@@ -368,12 +368,17 @@ def inter_person_study(
     device: str = "waa006",
     seed: int = 0,
     sizes: tuple[int, ...] = (1, 2, 4),
+    real: str | Path | None = None,
+    real_condition: str = "lying",
 ) -> dict:
     """Leave-one-subject-out over a synthetic directory (``mocapdb synth`` with the
     underwater condition among its conditions): for each subject, a library of the
     others, queried with that subject's underwater swim; then the effect of library size
     (first ``sizes`` other subjects), and the condition question (arms from standing,
-    lying or hanging; legs from lying or hanging) on the first held-out subject."""
+    lying or hanging; legs from lying or hanging) on the first held-out subject. A
+    ``real`` take (a BVH of real motion captured as ``real_condition``) is the real case
+    beside them: scored against the library of the synthetic subjects, and against a
+    library of its own other cycles (:func:`leave_cycle_out`)."""
     directory = Path(directory)
     entries = json.loads((directory / "manifest.json").read_text())["clips"]
     subjects = sorted({e["subject"] for e in entries})
@@ -405,6 +410,16 @@ def inter_person_study(
                 res = evaluate_methods(lib, truth, ("hybrid",), device, seed, {"policy": policy})
                 out["conditions"][f"arms={arms},legs={legs}"] = res["hybrid"].to_json()
         out["held_out_for_size_and_conditions"] = held
+        if real is not None:
+            take = read_motion(real)
+            truth = truth_in_swim_frame(take, real_condition)
+            synthetic = evaluate_methods(lib, truth, methods, device, seed)
+            own = leave_cycle_out(take, real_condition, methods, device, (seed,))[0]["metrics"]
+            out["real"] = {
+                "take": str(real),
+                "synthetic library": {m: r.to_json() for m, r in synthetic.items()},
+                "its other cycles": {m: r.to_json() for m, r in own.items()},
+            }
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return out

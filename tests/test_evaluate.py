@@ -16,6 +16,8 @@ from mocapdb.simulate import simulate
 from mocapdb.skeleton import BONE_INDEX
 from mocapdb.synth import SwimParams, random_subject, synthesize, write_library
 
+from .conftest import SHARED_DATA
+
 
 @pytest.fixture(scope="module")
 def truth():
@@ -77,7 +79,15 @@ def test_inter_person_study_runs_and_reports_every_table(tmp_path: Path):
     write_library(
         tmp_path, subjects=3, conditions=("underwater", "lying", "hanging", "standing"), seconds=10, seed=5
     )
-    res = inter_person_study(tmp_path, sizes=(1, 2))
+    take = SHARED_DATA / "bvh-cmu126" / "126_11_first_half.bvh"
+    real = take if take.is_file() else None  # the real case beside the synthetic ones, when present
+    res = inter_person_study(tmp_path, sizes=(1, 2), real=real)
+    if real is not None:
+        r = res["real"]
+        assert (
+            r["its other cycles"]["hybrid"]["direction_deg"]
+            < r["synthetic library"]["hybrid"]["direction_deg"]
+        )
     assert set(res["leave_one_out"]) == {"S01", "S02", "S03"}
     assert set(res["library_size"]) == {"1", "2"}
     assert len(res["conditions"]) == 6

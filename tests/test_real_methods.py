@@ -1,0 +1,173 @@
+"""Methods added for real swimmers, each on a case whose answer is known by construction,
+and the evaluation on real motion (skipped without ../shared/data)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mocapdb.body import PARTS
+from mocapdb.bvh import read_motion, write_bvh
+from mocapdb.cli import main
+from mocapdb.evaluate import evaluate_methods, leave_cycle_out, truth_in_swim_frame
+from mocapdb.index import neighbour_spread
+from mocapdb.ingest import ingest
+from mocapdb.query import Library
+from mocapdb.query import reconstruct as R
+from mocapdb.rotations import quat_angle, quat_apply, quat_conj, quat_exp, quat_mul
+from mocapdb.simulate import simulate
+from mocapdb.skeleton import BONE_INDEX, UP
+from mocapdb.synth import random_subject, synthesize
+
+from .conftest import SHARED_DATA, need_data
+
+CMU126 = SHARED_DATA / "bvh-cmu126" / "126_11_first_half.bvh"
+rotvec = st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3).map(np.array)
+
+
+@settings(max_examples=50, deadline=None)
+@given(rotvec, rotvec)
+def test_tilt_to_gravity_reads_the_measured_up_and_keeps_the_heading(true_rv, yaw_err):
+    q_true = quat_exp(true_rv)
+    up_bone = quat_apply(quat_conj(q_true), UP)  # what a still accelerometer would read
+    # a heading error (about the vertical) leaves the tilt right: nothing to correct
+    q_yawed = quat_mul(quat_exp(UP * yaw_err[0]), q_true)
+    assert np.allclose(quat_apply(quat_conj(R.tilt_to_gravity(q_yawed, up_bone)), UP), up_bone, atol=1e-9)
+    assert quat_angle(R.tilt_to_gravity(q_yawed, up_bone), q_yawed) < 1e-6
+    # a tilt error about a bone-frame axis normal to up is undone exactly
+    axis = np.cross(up_bone, yaw_err + np.array([0.3, 0.1, -0.2]))
+    if np.linalg.norm(axis) > 1e-3:
+        axis /= np.linalg.norm(axis)
+        q_tilted = quat_mul(q_true, quat_exp(0.4 * axis))
+        assert quat_angle(R.tilt_to_gravity(q_tilted, up_bone), q_true) < 1e-6
+
+
+def test_upper_arm_on_elbow_keeps_a_consistent_arm_and_fixes_a_broken_one():
+    rng = np.random.default_rng(0)
+    rest = np.array([0.0, 0.0, 1.0])  # the right arm's rest direction
+    upper = quat_exp(rng.normal(size=(200, 3)))
+    elbow = rng.uniform(0.1, 2.0, size=200)
+    fore = quat_mul(upper, quat_exp(np.outer(elbow, [1.0, 0.0, 0.0])))  # flexion about the bone's X
+    # the match's own arm, with the reconstructed forearm being the match's: unchanged
+    same = R.upper_arm_on_elbow(upper, fore, upper, fore, rest)
+    assert np.all(quat_angle(same, upper) < 1e-6)
+    # a forearm turned about the upper arm's direction keeps the elbow: the upper arm stays
+    spin = quat_exp(quat_apply(upper, rest) * 0.7)
+    assert np.all(
+        quat_angle(R.upper_arm_on_elbow(upper, quat_mul(spin, fore), upper, fore, rest), upper) < 1e-6
+    )
+    # any copied upper arm comes out at the match's elbow angle to the forearm
+    other = quat_exp(rng.normal(size=(200, 3)))
+    out = R.upper_arm_on_elbow(other, fore, upper, fore, rest)
+    got = np.arccos(np.clip(np.sum(quat_apply(out, rest) * quat_apply(fore, rest), axis=-1), -1, 1))
+    assert np.allclose(got, elbow, atol=1e-6)
+
+
+def test_swing_yaw_keeps_the_swing_and_drops_drift_and_heading():
+    rate, t = 100.0, np.arange(0, 20, 0.01)
+    swing = np.radians(8) * np.sin(2 * np.pi * 0.7 * t)
+    drift = 0.02 * t + 0.5  # a gyro's drift and an unknown heading
+    q = quat_exp((swing + drift)[:, None] * UP)
+    got = R.swing_yaw(q, rate, 4.0)
+    inner = slice(400, -400)  # away from the ends of the moving average
+    assert np.abs(got[inner] - swing[inner]).max() < np.radians(0.8)
+
+
+def test_neighbour_spread_measures_distances_between_subjects():
+    import faiss
+
+    rng = np.random.default_rng(1)
+    a = rng.normal(size=(50, 4)).astype(np.float32)
+    x = np.concatenate([a, a + 3.0])  # subject B is subject A moved by 3 in every dimension
+    subjects = np.array(["A"] * 50 + ["B"] * 50, dtype=object)
+    index = faiss.IndexFlatL2(4)
+    index.add(x)
+    spread = neighbour_spread(index, x, subjects, subjects, k=100)
+    # the nearest other-subject vector of a[i] is a[i] + 3 (squared distance 36) or nearer
+    assert spread[-1] <= 36.0 + 1e-4 and spread[0] > 0
+    one = neighbour_spread(index, x, np.array(["A"] * 100, dtype=object), np.arange(100), k=100)
+    assert one[10] < spread[10]  # one subject: the nearest other clip is nearer
+
+
+def _repeating_take(tmp_path: Path):
+    """A synthetic lying crawl whose cycles are all alike (no jitter): each cycle is known
+    exactly from the others."""
+    params = random_subject("crawl", seed=3, period_jitter=0.0, amp_jitter=0.0, asymmetry=0.0)
+    return synthesize(params, "lying", seconds=14, fps=100, seed=3).motion
+
+
+def test_leave_cycle_out_on_identical_cycles_finds_the_answer(tmp_path: Path):
+    take = _repeating_take(tmp_path)
+    rows = leave_cycle_out(take, "lying", ("hybrid",), "ideal", (0,))
+    m = rows[0]["metrics"]["hybrid"]
+    for bone in ("l_forearm", "r_forearm", "l_upper_arm", "r_upper_arm"):
+        assert m.direction_deg[BONE_INDEX[bone]] < 3.0, bone
+
+
+def test_excluded_segments_are_never_matched(tmp_path: Path):
+    take = _repeating_take(tmp_path)
+    ingest(tmp_path / "lib", [write_bvh(take, tmp_path / "t.bvh")], "lying", "S1")
+    rec = simulate(take, "ideal")
+    policy = dict.fromkeys(PARTS, "lying")
+    best = Library(tmp_path / "lib").query(rec, "l_arm", k=1, policy=policy)["l_arm"]
+    own = {row[0].segment_id for row in best[::2]}  # every other segment's own match
+    again = Library(tmp_path / "lib", exclude=own).query(rec, "l_arm", k=2, policy=policy)["l_arm"]
+    assert all(m.segment_id not in own for row in again for m in row) and all(len(r) == 2 for r in again)
+    clip = best[0][0].clip_id
+    with pytest.raises(Exception, match="every l_arm segment from lying is excluded"):
+        Library(tmp_path / "lib", exclude=[clip]).query(rec, "l_arm", k=1, policy=policy)
+
+
+def test_a_truth_in_any_heading_scores_the_same(tmp_path: Path):
+    take = _repeating_take(tmp_path)
+    ingest(tmp_path / "lib", [write_bvh(take, tmp_path / "t.bvh")], "lying", "S1")
+    lib = Library(tmp_path / "lib")
+    policy = {"policy": dict.fromkeys(PARTS, "lying")}
+    turned = take.rotated(quat_exp(np.array([0.0, 2.1, 0.0])))  # the studio faces elsewhere
+    a = evaluate_methods(lib, truth_in_swim_frame(take, "lying"), ("hybrid",), "ideal", 0, policy)["hybrid"]
+    b = evaluate_methods(lib, truth_in_swim_frame(turned, "lying"), ("hybrid",), "ideal", 0, policy)["hybrid"]
+    assert np.allclose(a.direction_deg, b.direction_deg, atol=0.05)
+
+
+def test_matches_carry_their_quality(tmp_path: Path):
+    take = _repeating_take(tmp_path)
+    ingest(tmp_path / "lib", [write_bvh(take, tmp_path / "t.bvh")], "lying", "S1")
+    lib = Library(tmp_path / "lib")
+    policy = dict.fromkeys(PARTS, "lying")
+    res = lib.reconstruct(simulate(take, "ideal"), policy=policy)
+    for part in PARTS:
+        entry = res.report["parts"][part]
+        assert entry["novelty_median"] is not None and entry["novelty_median"] < 5  # its own segments
+        assert np.isfinite(res.quality[part]).any()
+    assert not any("outside what the library" in w for w in res.report["warnings"])
+
+
+# ---------------------------------------------------------------- the real take
+
+
+def test_eval_cli_scores_a_real_take_in_the_swim_frame(tmp_path: Path, capsys):
+    import json
+
+    take = need_data(CMU126)
+    # a half of this take holds no complete arm cycle: --split says so in one line
+    assert main(["eval", str(tmp_path / "lib"), str(take), "--split", "0.5", "--condition", "lying"]) == 2
+    assert "no l_arm segments" in capsys.readouterr().err
+    argv = ["eval", str(tmp_path / "other"), str(take), "--leave-cycle-out", "--condition", "lying", "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    trunk = out["truths"][str(take)]["hybrid"]["per_bone"]["trunk"]["direction_deg"]
+    assert trunk < 30  # in the studio frame it scored ~90°
+
+
+def test_on_the_real_take_hybrid_forearms_beat_action_capture():
+    rows = leave_cycle_out(
+        read_motion(need_data(CMU126)), "lying", ("hybrid", "action-capture"), "waa006", (0,)
+    )
+    m = rows[0]["metrics"]
+    fore = [BONE_INDEX["l_forearm"], BONE_INDEX["r_forearm"]]
+    assert m["hybrid"].direction_deg[fore].mean() < m["action-capture"].direction_deg[fore].mean()
+    assert m["hybrid"].direction_deg.mean() < 25
