@@ -1,6 +1,7 @@
 """The benchmark suite: ``python -m benchmarks`` (or ``make bench``).
 
-Runs the scale benchmarks — search vs library size (``index_scale``, and on unstructured
+Runs the accuracy benchmark on real motion (``real_accuracy``) and the scale benchmarks —
+search vs library size (``index_scale``, and on unstructured
 vectors as a control, ``index_scale_random``), ingest per executor (``ingest``),
 reconstruction vs recording length (``reconstruct``) — each in its own
 process, printing its tables and writing ``benchmarks/results/<name>.json``; then prints a
@@ -23,6 +24,8 @@ RESULTS = HERE / "results"
 README = HERE.parent / "README.md"
 START, END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
 SCALE = ("index_scale", "index_scale_random", "ingest", "reconstruct")
+#: Accuracy on real motion (skips itself without ../shared/data).
+ACCURACY = ("real_accuracy",)
 #: Benchmarks that are another script run with other arguments.
 VARIANTS = {
     "index_scale_random": (
@@ -136,10 +139,29 @@ def _reconstruct_summary(data: dict) -> list[str]:
     return out
 
 
+def _real_summary(data: dict) -> list[str]:
+    out = [
+        "Accuracy on real motion — the CMU front crawl 126_11 mimed lying, WAA-006 sensors simulated, "
+        "scored in the swim frame by bone direction (deg, mean ± sd over noise seeds and folds; "
+        "`benchmarks/real_accuracy.py`):",
+        "",
+        "| case | options | method | forearm | upper arm | hand | thigh | foot | trunk | all bones |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    cols = ("forearm", "upper arm", "hand", "thigh", "foot", "trunk", "all bones")
+    for tag, run in data["runs"].items():
+        for case, by in run["cases"].items():
+            for method, g in by.items():
+                cells = " | ".join(f"{g[c]['mean']:.1f} ± {g[c]['sd']:.1f}" for c in cols)
+                out.append(f"| {case} | {tag} | {method} | {cells} |")
+    return out
+
+
 def summary() -> str:
     """Markdown tables of the latest results of the scale benchmarks."""
     parts = []
     for name, fn in (
+        ("real_accuracy", _real_summary),
         ("index_scale", _index_summary),
         ("index_scale_random", _random_summary),
         ("ingest", _ingest_summary),
@@ -170,7 +192,7 @@ def main() -> None:
     ap.add_argument("--readme", action="store_true", help="write the summary into README.md")
     ap.add_argument("--summary-only", action="store_true", help="summarise existing results, run nothing")
     args = ap.parse_args()
-    names = list(SCALE) + (list(OTHERS) if args.all else [])
+    names = list(ACCURACY + SCALE) + (list(OTHERS) if args.all else [])
     if args.only:
         names = [n for n in args.only.split(",") if n]
     extra = {
@@ -183,7 +205,7 @@ def main() -> None:
             base, fixed = VARIANTS.get(name, (name, []))
             script = HERE / f"{base}.py"
             if not script.is_file():
-                raise SystemExit(f"no benchmark {name!r}; have {', '.join(SCALE + OTHERS)}")
+                raise SystemExit(f"no benchmark {name!r}; have {', '.join(ACCURACY + SCALE + OTHERS)}")
             print(f"== {name}", flush=True)
             t = time.perf_counter()
             subprocess.run([sys.executable, str(script), *fixed, *extra.get(name, [])], check=True)

@@ -15,9 +15,13 @@ seeds and folds):
 3. ``self, ideal``: the whole take in the library and as the truth, ideal sensors (what
    the method loses even with the very motion in the library).
 
-Run: ``python benchmarks/real_accuracy.py [--seeds 0,1,2] [--tag before]``. Prints the
-table, writes ``benchmarks/results/real_accuracy.json`` (``--tag`` keeps several runs
-side by side in it). Skips (exit 0, says so) without ../shared/data.
+Each case runs with the seed's options (``forearm_start=match``: the forearm's start
+pose copied from the match, as before this round) and with the current defaults
+(forearm tilted to the wrist's gravity at the glide).
+
+Run: ``python benchmarks/real_accuracy.py [--seeds 0,1,2] [--tag NAME --options JSON]``.
+Prints the table, writes ``benchmarks/results/real_accuracy.json``. Skips (exit 0, says
+so) without ../shared/data.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks._common import RESULTS, one_thread, record
+from benchmarks._common import one_thread, record
 
 one_thread()
 
@@ -48,6 +52,13 @@ GROUPS = {
     "head": ("head",),
 }
 METHODS = ("hybrid", "action-capture")
+#: The configurations compared by default: the seed's forearm start, and today's defaults.
+CONFIGS = {
+    "seed (forearm start from the match)": {"forearm_start": "match"},
+    "current defaults": {},
+    "+ upper arm on the elbow": {"upper_arm": "elbow"},
+    "+ trunk yaw from the gyro": {"trunk_yaw": "gyro"},
+}
 
 
 def groups(m) -> dict[str, float]:
@@ -116,18 +127,20 @@ def show(cases: dict) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0,1,2", help="sensor-noise seeds (default 0,1,2)")
-    ap.add_argument("--tag", default="current", help="name of this run in the JSON (default current)")
+    ap.add_argument("--tag", default=None, help="run only --options, under this name")
     ap.add_argument("--options", default="{}", help="reconstruction options as JSON, e.g. '{\"k\": 3}'")
     args = ap.parse_args()
     if not TAKE.is_file():
         print(f"real data not present ({TAKE}): nothing measured")
         return
     seeds = tuple(int(s) for s in args.seeds.split(","))
-    cases = run(seeds, json.loads(args.options))
-    show(cases)
-    path = RESULTS / "real_accuracy.json"
-    runs = json.loads(path.read_text()).get("runs", {}) if path.is_file() else {}
-    runs[args.tag] = {"seeds": list(seeds), "options": json.loads(args.options), "cases": cases}
+    configs = {args.tag: json.loads(args.options)} if args.tag else dict(CONFIGS)
+    runs = {}
+    for tag, options in configs.items():
+        print(f"-- {tag}: {options or 'defaults'}")
+        cases = run(seeds, options)
+        show(cases)
+        runs[tag] = {"seeds": list(seeds), "options": options, "cases": cases}
     record(
         "real_accuracy",
         {"metric": "bone direction error, deg (mean ± sd over seeds and folds)", "runs": runs},
