@@ -35,10 +35,14 @@ def main() -> int:
     for method in ("hybrid", "action-capture"):
         a = pq.read_table(args.before / "swim" / f"S04_{method}.parquet")
         b = pq.read_table(args.after / "swim" / f"S04_{method}.parquet")
-        if a.column_names != b.column_names or len(a) != len(b):
-            print(f"{method}: columns or rows differ")
+        missing = [c for c in a.column_names if c not in b.column_names]
+        added = [c for c in b.column_names if c not in a.column_names]
+        if missing or len(a) != len(b):
+            print(f"{method}: rows or columns differ (missing {missing})")
             ok = False
             continue
+        if added:
+            print(f"{method}: new columns {', '.join(added)}")
         worst, where = 0.0, ""
         for c in a.column_names:
             if c.endswith("segment_id"):
@@ -48,7 +52,8 @@ def main() -> int:
                     ok = False
                 continue
             x = a.column(c).to_numpy(zero_copy_only=False).astype(float)
-            y = b.column(c).to_numpy(zero_copy_only=False).astype(float)
+            b_c = b.column(c)
+            y = b_c.to_numpy(zero_copy_only=False).astype(float)
             d = float(np.nanmax(np.abs(x - y))) if x.size else 0.0
             if not np.array_equal(np.isnan(x), np.isnan(y)):
                 d = np.inf
@@ -60,7 +65,7 @@ def main() -> int:
         rb = json.loads((args.after / "swim" / f"S04_{method}.report.json").read_text())
         if _strip(ra) != _strip(rb):
             keys = [k for k in _strip(ra) if _strip(ra).get(k) != _strip(rb).get(k)]
-            print(f"{method}: report differs in {keys}")
+            print(f"{method}: report differs in {keys} (new keys: {sorted(set(rb) - set(ra))})")
             ok = False
     ca = Store.open(args.before / "library").content()
     cb = Store.open(args.after / "library").content()

@@ -256,6 +256,8 @@ def test_bad_names_are_refused_alike(lib: Path, clips, capsys, name: str):
         ("index_bitflip", "verify", "checksum"),
         ("scaler", "verify", "checksum"),
         ("manifest_garbage", "verify", "manifest is corrupt"),
+        ("garbled_log", "verify", "cannot be read"),
+        ("garbled_log", "versions", ""),
     ],
 )
 def test_damaged_library_files_are_named(lib: Path, capsys, damage: str, command: str, says: str):
@@ -277,6 +279,11 @@ def test_damaged_library_files_are_named(lib: Path, capsys, damage: str, command
         f.write_bytes(bytes(data))
     elif damage == "manifest_garbage":
         (lib / "indexes" / "manifest.json").write_text("]]")
+    elif damage == "garbled_log":
+        sorted((lib / "segments" / "_delta_log").glob("*.json"))[-1].write_text('{"add": {"path": 12}}\n\x00')
+    if damage == "garbled_log" and command == "versions":  # reads only the version records
+        assert cli(capsys, command, lib)[0] == 0
+        return
     refused(capsys, command, lib, says=says)
 
 
