@@ -58,6 +58,8 @@ CONFIGS = {
     "current defaults": {},
     "+ upper arm on the elbow": {"upper_arm": "elbow"},
     "+ trunk yaw from the gyro": {"trunk_yaw": "gyro"},
+    "+ free legs (3 DOF)": {"legs": "free"},
+    "+ kick scaled to the ankle": {"kick_scale": "gyro"},
 }
 
 

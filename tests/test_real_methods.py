@@ -171,3 +171,35 @@ def test_on_the_real_take_hybrid_forearms_beat_action_capture():
     fore = [BONE_INDEX["l_forearm"], BONE_INDEX["r_forearm"]]
     assert m["hybrid"].direction_deg[fore].mean() < m["action-capture"].direction_deg[fore].mean()
     assert m["hybrid"].direction_deg.mean() < 25
+
+
+def test_free_legs_on_identical_cycles_find_the_answer(tmp_path: Path):
+    take = _repeating_take(tmp_path)
+    rows = leave_cycle_out(take, "lying", ("hybrid",), "ideal", (0,), {"legs": "free"})
+    m = rows[0]["metrics"]["hybrid"]
+    for bone in ("l_thigh", "l_calf", "l_foot", "r_thigh", "r_calf", "r_foot"):
+        assert m.direction_deg[BONE_INDEX[bone]] < 3.0, bone
+
+
+def test_a_smaller_kick_is_scaled_down_to_the_swimmers_own(tmp_path: Path):
+    base = dict(period_jitter=0.0, amp_jitter=0.0, asymmetry=0.0)
+    big = synthesize(
+        random_subject("crawl", seed=3, kick_amp_deg=30.0, **base), "lying", seconds=14, fps=100, seed=3
+    )
+    small = synthesize(
+        random_subject("crawl", seed=3, kick_amp_deg=12.0, **base), "lying", seconds=14, fps=100, seed=3
+    )
+    ingest(tmp_path / "lib", [write_bvh(big.motion, tmp_path / "big.bvh")], "lying", "S1")
+    lib = Library(tmp_path / "lib")
+    rec = simulate(truth_in_swim_frame(small.motion, "lying"), "ideal")
+    policy = dict.fromkeys(PARTS, "lying")
+    swing = {}
+    for scale in ("match", "gyro"):
+        res = lib.reconstruct(rec, fps=None, policy=policy, kick_scale=scale)
+        q = res.rotations
+        thigh = R.hinge_angle(q[:, BONE_INDEX["trunk"]], q[:, BONE_INDEX["l_thigh"]])
+        swing[scale] = np.ptp(thigh[200:-200])
+    truth = truth_in_swim_frame(small.motion, "lying")
+    true = R.hinge_angle(truth.bone("trunk"), truth.bone("l_thigh"))
+    assert swing["gyro"] < 0.75 * swing["match"]  # the library's big kick is not handed on
+    assert abs(swing["gyro"] - np.ptp(true[200:-200])) < abs(swing["match"] - np.ptp(true[200:-200]))

@@ -118,6 +118,21 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             },
         ),
         Param(
+            "legs",
+            "hinge",
+            "how legs are reconstructed",
+            {
+                "hinge": "thigh, calf and foot on the hip line's hinge (the seed)",
+                "free": "three degrees of freedom: thigh and foot from the match, calf from the ankle gyro",
+            },
+        ),
+        Param(
+            "kick_scale",
+            "match",
+            "amplitude of the hinge legs' thigh and foot swing",
+            {"match": "the match's (the seed)", "gyro": "scaled to the swimmer's own ankle hinge rate"},
+        ),
+        Param(
             "init_frame",
             "global",
             "frame of the forearm's initial rotation taken from the match",
@@ -155,6 +170,8 @@ class ReconstructOptions:
     init_frame: str = _P["init_frame"].default  # type: ignore[assignment]
     forearm_start: str = _P["forearm_start"].default  # type: ignore[assignment]
     upper_arm: str = _P["upper_arm"].default  # type: ignore[assignment]
+    legs: str = _P["legs"].default  # type: ignore[assignment]
+    kick_scale: str = _P["kick_scale"].default  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         validate(RECONSTRUCT_PARAMS.values(), self)
@@ -179,4 +196,6 @@ class ReconstructOptions:
             "init_frame": self.init_frame,
             "forearm_start": self.forearm_start,
             "upper_arm": self.upper_arm,
+            "legs": self.legs,
+            "kick_scale": self.kick_scale,
         }

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -39,7 +39,14 @@ from .options import ReconstructOptions
 from .report import build_report, quality_warnings
 from .result import Reconstruction
 
-__all__ = ["RECONSTRUCTORS", "PartInput", "reconstruct", "reconstruct_arm", "reconstruct_leg"]
+__all__ = [
+    "RECONSTRUCTORS",
+    "PartInput",
+    "reconstruct",
+    "reconstruct_arm",
+    "reconstruct_chain",
+    "reconstruct_leg",
+]
 
 Array = np.ndarray
 
@@ -155,9 +162,12 @@ def _still_up(inp: PartInput, start: int) -> Array | None:
     return mean / norm
 
 
-def reconstruct_arm(inp: PartInput) -> R.PartResult:
-    """Upper arm, forearm and hand of an arm part: the forearm from the gyro (hybrid) or
-    the match (action capture); upper arm and hand from the time-warped matches."""
+def reconstruct_chain(inp: PartInput) -> R.PartResult:
+    """The three bones of a part as a free chain — an arm (upper arm, forearm, hand), or a
+    leg with ``legs="free"`` (thigh, calf, foot): the middle bone, which carries the
+    sensor, from its gyro integrated from the matched start pose (hybrid) or from the
+    match (action capture); the first bone and the last from the time-warped matches
+    (relative to the trunk and to the middle bone, with ``arm_frame="trunk"``)."""
     opts = inp.opts
     ua, fa, hd = inp.part.bone_indices
     tr = BONE_INDEX["trunk"]
@@ -203,10 +213,19 @@ def reconstruct_arm(inp: PartInput) -> R.PartResult:
 # ----------------------------------------------------------------------------- legs
 
 
+#: The seed's arms are free chains.
+reconstruct_arm = reconstruct_chain
+
+
 def reconstruct_leg(inp: PartInput) -> R.PartResult:
-    """Thigh, calf and foot of a leg part on the hinge axis: thigh and foot from the
-    time-warped matches; the calf (hybrid) from the matches' initial angle plus the ankle
-    gyro integrated about the hinge axis (minus the trunk's own rate about it)."""
+    """Thigh, calf and foot of a leg part on the hinge axis (the seed): thigh and foot from
+    the time-warped matches; the calf (hybrid) from the matches' initial angle plus the
+    ankle gyro integrated about the hinge axis (minus the trunk's own rate about it). With
+    ``kick_scale="gyro"`` the matched thigh and foot swing is scaled to the swimmer's own
+    kick (the ratio of the ankle's hinge rates, query over match). With ``legs="free"``,
+    the leg is a free chain (:func:`reconstruct_chain`)."""
+    if inp.opts.legs == "free":  # started relative to the trunk, as the hinge legs are
+        return reconstruct_chain(replace(inp, opts=replace(inp.opts, init_frame="trunk")))
     opts, rec = inp.opts, inp.rec
     rate_h = inp.sensor_gyro @ HINGE_AXIS
     if TILT_SENSORS["trunk"] in rec.sensors:  # the calf angle is relative to the trunk
@@ -221,13 +240,19 @@ def reconstruct_leg(inp: PartInput) -> R.PartResult:
         w = match_weights(dists)
         # hinge angles (thigh, calf to the trunk; foot to the calf) of the matches, warped
         angles = sum(wi * _ground_angles(inp, m, samples) for wi, m in zip(w, best, strict=True))
+        inside = (samples >= seg.start) & (samples < seg.stop)
+        if opts.kick_scale == "gyro":
+            ratio = _kick_ratio(inp, seg, best[0])
+            if ratio is not None:
+                for col in (0, 2):  # thigh and foot swing about their mean over the segment
+                    mean = angles[inside, col].mean()
+                    angles[:, col] = mean + ratio * (angles[:, col] - mean)
         if opts.method == "hybrid":
             rows = [inp.ground.segments[m.segment_id] for m in best]
             starts = [R.hinge_angle(r.init_trunk[None], r.init_rotation[None])[0] for r in rows]
             calf = float(np.sum(w * np.asarray(starts))) + cum[samples] - cum[seg.start]
             if opts.calf_offset == "mean":
                 # the offset that best fits the whole matched segment, not just its first frame
-                inside = (samples >= seg.start) & (samples < seg.stop)
                 calf = calf + float(np.mean((angles[:, 1] - calf)[inside]))
             angles[:, 1] = calf
         tracks.append(R.Track(a, b, seg.start, angles, dists[0], best[0].segment_id))
@@ -239,6 +264,21 @@ def reconstruct_leg(inp: PartInput) -> R.PartResult:
     return R.PartResult(
         np.stack([thigh, calf, foot], axis=1), owner, dist, source, [t.segment_id for t in tracks]
     )
+
+
+#: The largest factor by which a matched kick is scaled up to the swimmer's.
+MAX_KICK_RATIO = 1.5
+
+
+def _kick_ratio(inp: PartInput, seg, m: Match) -> float | None:
+    """RMS hinge rate of the swimmer's ankle over the segment over that of the matched
+    ground segment (None when the match holds no gyro)."""
+    ground = inp.ground.segments.gyro(m.segment_id)
+    if len(ground) < 2:
+        return None
+    mine = float(np.sqrt(np.mean((inp.sensor_gyro[seg.start : seg.stop] @ HINGE_AXIS) ** 2)))
+    theirs = float(np.sqrt(np.mean((ground @ HINGE_AXIS) ** 2)))
+    return float(np.clip(mine / theirs, 0.0, MAX_KICK_RATIO)) if theirs > 1e-9 else None
 
 
 def _ground_angles(inp: PartInput, m: Match, samples: Array) -> Array:
@@ -341,11 +381,8 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
     for name, part in PARTS.items():
         cut = cuts.get(name)
         if cut is None or not cut.segments:
-            why = (
-                f"no {part.sensor} sensor"
-                if cut is None
-                else f"no {name} cycles found in the {part.sensor} signal"
-            )
+            still = "no kick" if part.kind == "leg" else f"no {name} cycles"  # e.g. still legs
+            why = f"no {part.sensor} sensor" if cut is None else f"{still} in the {part.sensor} signal"
             warnings.append(f"{name}: {why}; neutral pose relative to the trunk")
             parts[name] = R.PartResult(
                 R.neutral_part(trunk, part.bones),
