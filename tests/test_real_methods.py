@@ -203,3 +203,15 @@ def test_a_smaller_kick_is_scaled_down_to_the_swimmers_own(tmp_path: Path):
     true = R.hinge_angle(truth.bone("trunk"), truth.bone("l_thigh"))
     assert swing["gyro"] < 0.75 * swing["match"]  # the library's big kick is not handed on
     assert abs(swing["gyro"] - np.ptp(true[200:-200])) < abs(swing["match"] - np.ptp(true[200:-200]))
+
+
+def test_a_split_take_of_identical_cycles_is_recovered(tmp_path: Path):
+    from mocapdb.evaluate import split_evaluation
+
+    rows = split_evaluation(_repeating_take(tmp_path), "lying", 0.5, ("hybrid",), "ideal", (0,))
+    assert [r["fold"] for r in rows] == [0, 1] and all(r["truth_s"] > 6 for r in rows)
+    for r in rows:
+        m = r["metrics"]["hybrid"]
+        assert (
+            m.direction_deg[BONE_INDEX["l_forearm"]] < 3.0 and m.direction_deg[BONE_INDEX["r_forearm"]] < 3.0
+        )
