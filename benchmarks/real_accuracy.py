@@ -105,6 +105,12 @@ def run(seeds: tuple[int, ...], options: dict) -> dict:
         lib = Library(Path(tmp) / "synth")
         rows = [{"metrics": evaluate_methods(lib, truth, METHODS, "waa006", s, options)} for s in seeds]
         cases["synthetic library → real"] = summarise(rows)
+        wide = Path(tmp) / "wide"
+        for e in write_library(wide, subjects=3, seconds=20, seed=0, spread="wide"):
+            ingest(Path(tmp) / "synth-wide", [wide / e["bvh"]], e["condition"], e["subject"])
+        lib = Library(Path(tmp) / "synth-wide")
+        rows = [{"metrics": evaluate_methods(lib, truth, METHODS, "waa006", s, options)} for s in seeds]
+        cases["wide synthetic library → real"] = summarise(rows)
         cases["real, other cycles → cycle"] = summarise(
             leave_cycle_out(take, "lying", METHODS, "waa006", seeds, options)
         )

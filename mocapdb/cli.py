@@ -48,7 +48,7 @@ from .query import RECONSTRUCT_PARAMS, Library, ReconstructOptions
 from .simulate import DEVICES, simulate
 from .skeleton import BONES
 from .store import Store
-from .synth import write_library
+from .synth import SPREADS, write_library
 from .viz import render_gif, stick_strip
 
 __all__ = ["COMMANDS", "build_parser", "main"]
@@ -173,6 +173,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
         fps=args.fps,
         seed=args.seed,
         progress=_progress(n, "synth"),
+        spread=args.spread,
     )
     if args.json:
         print(json.dumps({"out": str(args.out), "clips": entries}, indent=2))
@@ -683,6 +684,13 @@ def _synth_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seconds", type=float, default=20.0, help="clip length, s (default 20)")
     p.add_argument("--fps", type=float, default=120.0, help="frame rate, Hz (default 120)")
+    p.add_argument(
+        "--spread",
+        default="narrow",
+        choices=list(SPREADS),
+        help="subjects' ranges: narrow (default) or wide (covers the tempo, elbow and lying roll of "
+        "the real CMU crawl 126_11)",
+    )
 
 
 def _simulate_args(p: argparse.ArgumentParser) -> None:

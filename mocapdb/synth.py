@@ -162,6 +162,8 @@ class SwimParams:
         period_jitter: relative standard deviation of each cycle's period.
         amp_jitter: relative standard deviation of each cycle's amplitudes.
         speed: mean forward speed underwater, m/s.
+        lying_roll: the share of the roll kept when miming lying on a table (the real CMU
+            take 126_11 rolls -41° to +25° lying; the default keeps a tenth).
         height: standing height, m.
         proportions: segment proportions of height (see :meth:`Skeleton.from_height`).
     """
@@ -178,6 +180,7 @@ class SwimParams:
     period_jitter: float = 0.03
     amp_jitter: float = 0.05
     speed: float = 1.5
+    lying_roll: float = 0.1
     height: float = 1.75
     proportions: tuple[tuple[str, float], ...] = field(default=())
 
@@ -189,6 +192,7 @@ class SwimParams:
                 f"stroke_rate must be 10–80 cycles/min, got {self.stroke_rate}",
             ),
             (0 <= self.roll_deg <= 70, f"roll_deg must be 0–70, got {self.roll_deg}"),
+            (0 <= self.lying_roll <= 1, f"lying_roll must be 0–1, got {self.lying_roll}"),
             (
                 0 <= self.elbow_bend_deg <= 140,
                 f"elbow_bend_deg must be 0–140, got {self.elbow_bend_deg}",
@@ -389,7 +393,7 @@ def _trunk(params: SwimParams, condition: str, theta: Array, amp: Array) -> tupl
     """The base orientation (prone or supine) and the trunk with roll and pitch, (n, 4)."""
     n = theta.size
     style = params.style
-    roll_scale = {"underwater": 1.0, "lying": 0.1, "hanging": 0.3, "standing": 1.0}[condition]
+    roll_scale = {"underwater": 1.0, "lying": params.lying_roll, "hanging": 0.3, "standing": 1.0}[condition]
     # the body lies on the side of the gliding arm (the left shoulder lowest in the left
     # glide) and rolls back as that arm pulls, so the glide forearm is nearly still
     roll = -params.roll_deg * amp * roll_scale * np.cos(2 * np.pi * (theta - 0.05))
@@ -597,9 +601,18 @@ def _labels(motion: Motion, theta: Array, params: SwimParams, condition: str, ki
 # ---------------------------------------------------------------------------- subjects
 
 
-def random_subject(style: str = "crawl", seed: int = 0, **overrides) -> SwimParams:
+#: The ranges of :func:`random_subject`: ``narrow`` (the project's swimmer so far) and
+#: ``wide``, which covers the real crawl 126_11 mimed lying (arm cycle 2.3 s against
+#: 1.4-1.6 s, elbow up to 62-88° against 49-59°, trunk roll -41° to +25° against ±4°).
+SPREADS = ("narrow", "wide")
+
+
+def random_subject(style: str = "crawl", seed: int = 0, spread: str = "narrow", **overrides) -> SwimParams:
     """A plausible swimmer for ``style``: height, proportions, stroke rate, roll, elbow
-    bend, kick and asymmetry drawn around the style's defaults."""
+    bend, kick and asymmetry drawn around the style's defaults, over the ranges ``spread``
+    names (:data:`SPREADS`)."""
+    if spread not in SPREADS:
+        raise ValueError(f"spread must be one of {', '.join(SPREADS)}, got {spread!r}")
     rng = np.random.default_rng(seed)
     base = SwimParams.for_style(style)
     props = {
@@ -622,6 +635,10 @@ def random_subject(style: str = "crawl", seed: int = 0, **overrides) -> SwimPara
         "asymmetry": float(np.clip(rng.normal(0, 0.06), -0.15, 0.15)),
         "breath_every": int(rng.choice([2, 3])) if style == "crawl" else 0,
     }
+    if spread == "wide":  # drawn after the narrow ones, so a seed's narrow swimmer is unchanged
+        drawn["stroke_rate"] = float(np.clip(base.stroke_rate * rng.uniform(0.6, 1.12), 10, 80))
+        drawn["elbow_bend_deg"] = float(np.clip(rng.normal(110, 15), 70, 140))
+        drawn["lying_roll"] = float(rng.uniform(0.1, 0.8))
     return replace(base, **{**drawn, **overrides})
 
 
@@ -668,9 +685,11 @@ def write_library(
     seed: int = 0,
     first_subject: int = 1,
     progress=None,
+    spread: str = "narrow",
 ) -> list[dict]:
     """Synthesise subjects × styles × conditions into ``directory`` with a
-    ``manifest.json``; return the manifest entries."""
+    ``manifest.json``; return the manifest entries. ``spread`` names the subjects' ranges
+    (:data:`SPREADS`)."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     entries = []
@@ -681,7 +700,7 @@ def write_library(
         for cond in conditions
     ]
     for i, (k, style, cond) in enumerate(jobs):
-        params = random_subject(style, seed=seed * 1000 + k)
+        params = random_subject(style, seed=seed * 1000 + k, spread=spread)
         clip = synthesize(params, cond, seconds, fps, seed=seed * 1000 + k * 10 + i, subject=f"S{k:02d}")
         entries.append(write_clip(clip, directory))
         if progress is not None:

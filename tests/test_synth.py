@@ -145,3 +145,17 @@ def test_library_files_round_trip(tmp_path: Path):
     # subjects differ in anthropometrics
     a, b = random_subject(seed=1), random_subject(seed=2)
     assert a.height != b.height
+
+
+def test_the_wide_spread_covers_the_real_crawls_tempo_and_leaves_narrow_swimmers_alone():
+    from mocapdb.synth import random_subject
+
+    narrow = [random_subject("crawl", seed=s) for s in range(40)]
+    wide = [random_subject("crawl", seed=s, spread="wide") for s in range(40)]
+    for a, b in zip(narrow, wide, strict=True):  # the narrow draws are made first and kept
+        assert (a.height, a.roll_deg, a.kick_amp_deg) == (b.height, b.roll_deg, b.kick_amp_deg)
+    assert min(w.stroke_rate for w in wide) < 60 / 2.0 < max(w.stroke_rate for w in wide)  # 126_11: 2.3 s
+    assert min(n.stroke_rate for n in narrow) > 60 / 1.8
+    assert max(w.lying_roll for w in wide) > 0.5 and all(n.lying_roll == 0.1 for n in narrow)
+    with pytest.raises(ValueError, match="spread must be one of"):
+        random_subject("crawl", spread="huge")
