@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -88,6 +89,7 @@ def summarise(rows: list[dict]) -> dict:
 
 
 def run(seeds: tuple[int, ...], options: dict) -> dict:
+    from mocapdb.augment import augment_library
     from mocapdb.bvh import read_motion
     from mocapdb.evaluate import evaluate_methods, leave_cycle_out, truth_in_swim_frame
     from mocapdb.ingest import ingest
@@ -111,6 +113,12 @@ def run(seeds: tuple[int, ...], options: dict) -> dict:
         lib = Library(Path(tmp) / "synth-wide")
         rows = [{"metrics": evaluate_methods(lib, truth, METHODS, "waa006", s, options)} for s in seeds]
         cases["wide synthetic library → real"] = summarise(rows)
+        if not options:  # the current defaults: also the demo library with augmented copies
+            shutil.copytree(Path(tmp) / "synth", Path(tmp) / "synth-aug")
+            augment_library(Path(tmp) / "synth-aug", copies=4, seed=0)
+            lib = Library(Path(tmp) / "synth-aug")
+            rows = [{"metrics": evaluate_methods(lib, truth, METHODS, "waa006", s, options)} for s in seeds]
+            cases["synthetic library + 4 augmented copies each → real"] = summarise(rows)
         cases["real, other cycles → cycle"] = summarise(
             leave_cycle_out(take, "lying", METHODS, "waa006", seeds, options)
         )

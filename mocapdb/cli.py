@@ -27,6 +27,7 @@ import numpy as np
 
 from . import __version__
 from ._atomic import atomic_write_text
+from .augment import augment_library, augmented_clips
 from .body import CLIP_STROKES, CONDITIONS, GROUND_CONDITIONS, PARTS, SENSORS, STROKES
 from .bvh import UNITS, detect_scale, read_bvh, read_motion, resolve_profile, to_motion, write_bvh
 from .demo import run_demo
@@ -275,6 +276,24 @@ def _cmd_ingest(args: argparse.Namespace) -> int:
         return 2
     for _, why in report.rejected:  # some went in: the others' reasons on stderr, one line each
         print(f"mocapdb: rejected: {why}", file=sys.stderr)
+    return 0
+
+
+def _cmd_augment(args: argparse.Namespace) -> int:
+    records = augment_library(
+        args.library,
+        copies=args.copies,
+        seed=args.seed,
+        clips=list(_csv_list(args.clips)) if args.clips else None,
+    )
+    made = augmented_clips(Store.open(args.library))
+    if args.json:
+        print(json.dumps({"versions": [r.to_json() for r in records], "augmented_clips": made}, indent=2))
+    else:
+        print(
+            f"{args.library}: {len(records)} version(s) up to v{records[-1].version}; "
+            f"{len(made)} augmented clip(s) in all (leave them out with Library(path, exclude=...))"
+        )
     return 0
 
 
@@ -733,6 +752,12 @@ def _ingest_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--strict", action="store_true", help="fail the whole ingest on any bad file")
 
 
+def _augment_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("library", help="library directory")
+    p.add_argument("--copies", type=int, default=4, help="augmented copies of each real clip (default 4)")
+    p.add_argument("--clips", default=None, help="only these clip ids (comma list; default every real clip)")
+
+
 def _library_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("library", help="library directory")
 
@@ -905,6 +930,17 @@ COMMANDS: tuple[Command, ...] = (
         "--scheduler tcp://scheduler:8786",
         _ingest_args,
         (_RIG, _SCALE, _JSON),
+    ),
+    Command(
+        "augment",
+        _cmd_augment,
+        "add augmented copies of a library's real clips",
+        "Make new clips from each real clip by tempo, a periodic time warp (glide length), stroke "
+        "amplitude, elbow bend, roll and asymmetry drawn within mocapdb.augment.RANGES, and ingest "
+        "them with their provenance (source clip and parameters) in their params.",
+        "mocapdb augment lib --copies 4 --seed 1",
+        _augment_args,
+        (_SEED, _JSON),
     ),
     Command(
         "versions",

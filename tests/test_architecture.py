@@ -35,7 +35,7 @@ LAYERS = [
     ["parts", "store", "synth"],
     ["index"],
     ["ingest", "query"],
-    ["large", "evaluate", "viz"],
+    ["large", "evaluate", "viz", "augment"],
     ["demo"],
     ["cli", "__main__"],
 ]

@@ -215,3 +215,68 @@ def test_a_split_take_of_identical_cycles_is_recovered(tmp_path: Path):
         assert (
             m.direction_deg[BONE_INDEX["l_forearm"]] < 3.0 and m.direction_deg[BONE_INDEX["r_forearm"]] < 3.0
         )
+
+
+# ------------------------------------------------------------------- augmentation
+
+
+def test_the_identity_augmentation_changes_nothing_and_tempo_scales_the_gyro(tmp_path: Path):
+    from mocapdb.augment import Augmentation, augment_motion
+
+    take = truth_in_swim_frame(_repeating_take(tmp_path), "lying")
+    same = augment_motion(take, Augmentation(), 1.5)
+    assert same.n_frames == take.n_frames and np.all(quat_angle(same.rotations, take.rotations) < 1e-6)
+    fast = augment_motion(take, Augmentation(tempo=1.25), 1.5)
+    assert abs(fast.duration - take.duration / 1.25) < 2 / take.fps
+    w0 = np.linalg.norm(simulate(take, "ideal", sensors=("l_wrist",)).gyro[:, 0], axis=1)
+    w1 = np.linalg.norm(simulate(fast, "ideal", sensors=("l_wrist",)).gyro[:, 0], axis=1)
+    assert abs(np.percentile(w1, 90) / np.percentile(w0, 90) - 1.25) < 0.03  # the same motion, faster
+
+
+def test_amplitude_and_elbow_scale_the_bend_about_its_mean(tmp_path: Path):
+    from mocapdb.augment import Augmentation, augment_motion
+
+    take = truth_in_swim_frame(_repeating_take(tmp_path), "lying")
+
+    def elbow(m):
+        u = quat_apply(m.bone("l_upper_arm"), [0.0, 0.0, -1.0])
+        f = quat_apply(m.bone("l_forearm"), [0.0, 0.0, -1.0])
+        return np.degrees(np.arccos(np.clip(np.sum(u * f, axis=1), -1, 1)))
+
+    base, more = elbow(take), elbow(augment_motion(take, Augmentation(elbow=1.3), 1.5))
+    assert 1.15 < np.ptp(more) / np.ptp(base) < 1.45  # a 1.3× swing of the forearm about its mean
+    left = augment_motion(take, Augmentation(asymmetry=0.1), 1.5)
+    assert np.ptp(elbow(left)) > np.ptp(base)  # left limbs × 1.1
+
+
+def test_augment_library_records_provenance_and_can_be_left_out(tmp_path: Path):
+    from mocapdb.augment import augment_library, augmented_clips
+    from mocapdb.store import Store
+
+    take = _repeating_take(tmp_path)
+    ingest(tmp_path / "lib", [write_bvh(take, tmp_path / "t.bvh")], "lying", "S1")
+    assert main(["augment", str(tmp_path / "lib"), "--copies", "2", "--seed", "3"]) == 0
+    store = Store.open(tmp_path / "lib")
+    made = augmented_clips(store)
+    clips = store.table("clips").to_pylist()
+    assert len(clips) == 3 and len(made) == 2
+    import json
+
+    source = next(c["clip_id"] for c in clips if c["clip_id"] not in made)
+    for c in clips:
+        if c["clip_id"] in made:
+            p = json.loads(c["params"])
+            assert p["augmented_from"] == source and set(p["augment"]) == {
+                "tempo", "warp", "amplitude", "elbow", "roll", "asymmetry"
+            }  # fmt: skip
+            assert c["subject"] == "S1-aug"
+    rec = simulate(take, "ideal")
+    policy = dict.fromkeys(PARTS, "lying")
+    lib = Library(tmp_path / "lib", exclude=made)
+    matched = {m.clip_id for rows in lib.query(rec, k=5, policy=policy).values() for row in rows for m in row}
+    assert matched == {source}
+    with_aug = Library(tmp_path / "lib").query(rec, k=10, policy=policy)
+    assert {m.clip_id for rows in with_aug.values() for row in rows for m in row} & set(made)
+    assert augment_library(tmp_path / "lib", copies=1, clips=[source])  # real clips only are augmented
+    with pytest.raises(Exception, match="no real clip"):
+        augment_library(tmp_path / "lib", copies=1, clips=[made[0]])

@@ -78,12 +78,20 @@ class IngestReport:
         }
 
 
-def _tables(results: list[FileResult], params: dict, ingest_id: str) -> dict[str, pa.Table | None]:
+def _tables(
+    results: list[FileResult], params: dict, ingest_id: str, provenance: dict[str, dict] | None = None
+) -> dict[str, pa.Table | None]:
     """The frames, segments and clips tables of one ingest from its accepted results, in
-    input order."""
+    input order; ``provenance`` (file path → dict) adds to a clip's ``params``."""
     now = datetime.now(UTC).isoformat(timespec="seconds")
+    extra = provenance or {}
     clips = [
-        {**r.clip.to_pylist()[0], "params": json.dumps(params), "ingest_id": ingest_id, "ingested_at": now}
+        {
+            **r.clip.to_pylist()[0],
+            "params": json.dumps({**params, **extra.get(r.path, {})}),
+            "ingest_id": ingest_id,
+            "ingested_at": now,
+        }
         for r in results
     ]
     segs = [r.segments for r in results if r.segments is not None]
@@ -149,6 +157,7 @@ def ingest(
     build_indexes: bool = True,
     executor: str = "local",
     scheduler: str | None = None,
+    provenance: dict[str, dict] | None = None,
 ) -> IngestReport:
     """Ingest ``files`` of one subject and condition into ``library`` as one version.
 
@@ -158,6 +167,9 @@ def ingest(
     worker processes). Files must be readable at the same paths on the workers. Whatever
     the executor, the client commits all accepted files in one transaction, so the
     library content is the same.
+
+    ``provenance`` maps a file's path to what its clip's ``params`` should also record
+    (e.g. the source and parameters of an augmented copy).
 
     Creates the library if it does not exist. Returns an :class:`IngestReport`; raises
     :class:`~mocapdb.errors.InputError` on bad arguments, or with ``strict`` on the first
@@ -194,7 +206,7 @@ def ingest(
         with store.lock():  # check again under the lock: another writer may have added them
             accepted = _drop_known(accepted, replace_ids, _known_files(store), report)
             rec = (
-                _commit(store, accepted, replace_ids, what, params, report, timings, fault)
+                _commit(store, accepted, replace_ids, what, params, report, timings, fault, provenance)
                 if accepted
                 else None
             )
@@ -283,11 +295,12 @@ def _commit(
     report: IngestReport,
     timings: dict[str, float],
     fault: str | None,
+    provenance: dict[str, dict] | None = None,
 ) -> VersionRecord:
     """Commit the accepted files as one library version."""
     ingest_id = uuid.uuid4().hex[:12]
     t = time.perf_counter()
-    tables = _tables(accepted, params, ingest_id)
+    tables = _tables(accepted, params, ingest_id, provenance)
     timings["tables"] = timings.get("tables", 0.0) + time.perf_counter() - t
     seg_parts: dict[str, int] = {}
     for r in accepted:
