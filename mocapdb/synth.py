@@ -68,6 +68,8 @@ Array = NDArray[np.float64]
 
 STYLES: tuple[str, ...] = STROKES  #: the strokes the swimmer plays
 _X, _Y, _Z = FORWARD, UP, LATERAL
+#: The arm phase in the middle of the glide of the key poses below.
+_GLIDE_PHASE = 0.06
 _ALTERNATING = {"crawl": True, "backstroke": True, "breaststroke": False, "butterfly": False}
 #: How a mimed (ground) arm cycle differs from the swum one: a phase warp
 #: u → u + s·(sin 2π(u − ¼) + 1)/2π, which leaves the glide's pace alone, hurries the
@@ -164,6 +166,8 @@ class SwimParams:
         speed: mean forward speed underwater, m/s.
         lying_roll: the share of the roll kept when miming lying on a table (the real CMU
             take 126_11 rolls -41° to +25° lying; the default keeps a tenth).
+        glide: how much longer the glide lasts, 0–0.8: each arm's phase runs at
+            ``1 − glide·cos(2π(u − u_glide))`` of its mean rate, slowest in the glide.
         height: standing height, m.
         proportions: segment proportions of height (see :meth:`Skeleton.from_height`).
     """
@@ -181,6 +185,7 @@ class SwimParams:
     amp_jitter: float = 0.05
     speed: float = 1.5
     lying_roll: float = 0.1
+    glide: float = 0.0
     height: float = 1.75
     proportions: tuple[tuple[str, float], ...] = field(default=())
 
@@ -193,6 +198,7 @@ class SwimParams:
             ),
             (0 <= self.roll_deg <= 70, f"roll_deg must be 0–70, got {self.roll_deg}"),
             (0 <= self.lying_roll <= 1, f"lying_roll must be 0–1, got {self.lying_roll}"),
+            (0 <= self.glide <= 0.8, f"glide must be 0–0.8, got {self.glide}"),
             (
                 0 <= self.elbow_bend_deg <= 140,
                 f"elbow_bend_deg must be 0–140, got {self.elbow_bend_deg}",
@@ -436,6 +442,8 @@ def _arms(q: Array, params: SwimParams, condition: str, theta: Array, amp: Array
     wrap, keys = _ARM_KEYS[style]
     for side, sign in (("l", -1.0), ("r", 1.0)):
         u = theta + (0.5 if (_ALTERNATING[style] and side == "r") else 0.0)
+        if params.glide:  # dwell in the glide (key phase ~0.06), hurry through the rest
+            u = u - params.glide / (2 * np.pi) * np.sin(2 * np.pi * (u - _GLIDE_PHASE))
         asym = 1.0 + (params.asymmetry if side == "l" else -params.asymmetry)
         mime = 1.0
         if condition != "underwater":
@@ -603,7 +611,8 @@ def _labels(motion: Motion, theta: Array, params: SwimParams, condition: str, ki
 
 #: The ranges of :func:`random_subject`: ``narrow`` (the project's swimmer so far) and
 #: ``wide``, which covers the real crawl 126_11 mimed lying (arm cycle 2.3 s against
-#: 1.4-1.6 s, elbow up to 62-88° against 49-59°, trunk roll -41° to +25° against ±4°).
+#: 1.4-1.6 s, elbow up to 62-88° against 49-59°, trunk roll -41° to +25° against ±4°,
+#: glide 22 % of the cycle against 12-13 %).
 SPREADS = ("narrow", "wide")
 
 
@@ -637,8 +646,9 @@ def random_subject(style: str = "crawl", seed: int = 0, spread: str = "narrow", 
     }
     if spread == "wide":  # drawn after the narrow ones, so a seed's narrow swimmer is unchanged
         drawn["stroke_rate"] = float(np.clip(base.stroke_rate * rng.uniform(0.6, 1.12), 10, 80))
-        drawn["elbow_bend_deg"] = float(np.clip(rng.normal(110, 15), 70, 140))
+        drawn["elbow_bend_deg"] = float(np.clip(rng.normal(120, 15), 80, 140))
         drawn["lying_roll"] = float(rng.uniform(0.1, 0.8))
+        drawn["glide"] = float(rng.uniform(0.0, 0.6))
     return replace(base, **{**drawn, **overrides})
 
 

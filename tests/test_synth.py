@@ -159,3 +159,18 @@ def test_the_wide_spread_covers_the_real_crawls_tempo_and_leaves_narrow_swimmers
     assert max(w.lying_roll for w in wide) > 0.5 and all(n.lying_roll == 0.1 for n in narrow)
     with pytest.raises(ValueError, match="spread must be one of"):
         random_subject("crawl", spread="huge")
+
+
+def test_a_longer_glide_keeps_the_arm_still_longer():
+    from mocapdb.simulate import simulate
+    from mocapdb.synth import random_subject
+
+    def still_share(glide: float) -> float:
+        p = random_subject("crawl", seed=4, glide=glide, period_jitter=0.0, amp_jitter=0.0)
+        rec = simulate(synthesize(p, "underwater", seconds=20, seed=4).motion, "ideal", sensors=("l_wrist",))
+        w = np.linalg.norm(rec.gyro[:, 0], axis=1)
+        return float(np.mean(w < 0.2 * np.percentile(w, 95)))
+
+    assert still_share(0.5) > still_share(0.0) + 0.03
+    with pytest.raises(ValueError, match=r"glide must be 0–0\.8"):
+        random_subject("crawl", glide=0.9)
