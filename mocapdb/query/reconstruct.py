@@ -13,12 +13,17 @@ Every equation of the seed lives here under its name:
   ``q ← q ⊗ exp(ω̄ Δt)`` with the mean rate of consecutive samples, renormalised,
   evaluated for all segments at once from running products.
 * forearms: the matched ground segment's first-frame forearm rotation, then the wrist
-  gyro integrated over the underwater segment;
+  gyro integrated over the underwater segment; beyond the seed, :func:`tilt_to_gravity`
+  tilts that start to the wrist accelerometer's gravity at the glide;
 * upper arms and hands: the matched ground segment, time-warped onto the underwater
-  segment (linear in phase, or dynamic time warping on the gyro);
+  segment (linear in phase, or dynamic time warping on the gyro); beyond the seed,
+  :func:`upper_arm_on_elbow` turns the upper arm onto the reconstructed forearm;
 * legs: thigh and foot angles about the hinge axis from the matched ground segment; the
   calf from the matched initial angle plus the integrated ankle gyro about the hinge
-  axis (minus the trunk's own rate about it);
+  axis (minus the trunk's own rate about it); beyond the seed, free three-degree-of-
+  freedom legs (the arms' chain, in :mod:`.pipeline`);
+* trunk yaw, beyond the seed's zero: :func:`swing_yaw`, the filter's swing about the
+  vertical within strokes;
 * blending: each segment's result runs on past its end; a cross-fade (slerp) over
   ``blend`` seconds after each boundary removes the jumps the seed names as future work.
 
