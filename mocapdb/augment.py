@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from .body import HORIZONTAL, part_of_bone
+from .body import HORIZONTAL, PARTS, part_of_bone
 from .bvh import write_bvh
 from .errors import InputError
 from .ingest import ingest
@@ -149,13 +149,10 @@ def _clip_motion(store: Store, clip: dict) -> Motion:
 
 def _period(store: Store, clip_id: str) -> float:
     """The clip's arm-cycle period (median segment duration, s; 2 s when it has none)."""
-    segs = store.table("segments", columns=["part", "duration"], where={"clip_id": clip_id})
-    d = [
-        x
-        for p, x in zip(segs.column("part").to_pylist(), segs.column("duration").to_pylist(), strict=True)
-        if p.endswith("arm")
-    ]
-    return float(np.median(d)) if d else 2.0
+    arms = [name for name, p in PARTS.items() if p.kind == "arm"]
+    segs = store.table("segments", columns=["duration"], where={"clip_id": clip_id, "part": arms})
+    d = segs.column("duration").to_numpy()
+    return float(np.median(d)) if d.size else 2.0
 
 
 def augment_library(

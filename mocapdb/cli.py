@@ -17,7 +17,6 @@ import argparse
 import json
 import os
 import sys
-import tempfile
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -29,7 +28,7 @@ from . import __version__
 from ._atomic import atomic_write_text
 from .augment import augment_library, augmented_clips
 from .body import CLIP_STROKES, CONDITIONS, GROUND_CONDITIONS, PARTS, SENSORS, STROKES
-from .bvh import UNITS, detect_scale, read_bvh, read_motion, resolve_profile, to_motion, write_bvh
+from .bvh import UNITS, detect_scale, read_bvh, read_motion, resolve_profile, to_motion
 from .demo import run_demo
 from .errors import InputError
 from .evaluate import (
@@ -37,6 +36,7 @@ from .evaluate import (
     evaluate_methods,
     inter_person_study,
     leave_cycle_out,
+    split_library,
     table,
     truth_in_swim_frame,
 )
@@ -474,9 +474,8 @@ def _cmd_reconstruct(args: argparse.Namespace) -> int:
         wrote.append(str(res.to_parquet(args.parquet)))
     if args.report:
         wrote.append(str(atomic_write_text(args.report, json.dumps(res.report, indent=2))))
-    for w in res.report["warnings"]:
-        if "outside what the library has seen" in w:  # the one a user must not miss
-            print(f"mocapdb: warning: {w}", file=sys.stderr)
+    for w in res.report["outside_library"]:  # the warning a user must not miss
+        print(f"mocapdb: warning: {w}", file=sys.stderr)
     if args.json:
         print(json.dumps({"wrote": wrote, "report": res.report}, indent=2))
         return 0
@@ -540,26 +539,10 @@ def _eval_one(args: argparse.Namespace, take, methods: tuple[str, ...]):
     truth = truth_in_swim_frame(take, args.condition)
     policy = _policy(args)
     if args.split is not None:
-        if not 0.1 <= args.split <= 0.9:
-            raise InputError(f"--split must be 0.1–0.9, got {args.split}")
         if Path(args.library).exists():
             raise InputError("exists: --split builds the library afresh from the take", args.library)
-        cut = int(round(args.split * truth.n_frames))
-        with tempfile.TemporaryDirectory(prefix="mocapdb-split-") as tmp:
-            part = write_bvh(truth.slice(0, cut), Path(tmp) / f"{Path(args.library).name}_library_part.bvh")
-            report = ingest(
-                args.library,
-                [part],
-                args.condition if args.condition in GROUND_CONDITIONS else "lying",
-                "REAL",
-            )
-        if report.rejected:
-            raise InputError(f"the library part cannot be ingested ({report.rejected[0][1]})", args.library)
-        policy = {
-            **dict.fromkeys(PARTS, args.condition if args.condition in GROUND_CONDITIONS else "lying"),
-            **policy,
-        }
-        truth = truth.slice(cut, truth.n_frames)
+        truth, split_policy = split_library(truth, args.split, args.library, args.condition)
+        policy = {**split_policy, **policy}
     lib = Library(args.library, version=_version_arg(args.version))
     return evaluate_methods(lib, truth, methods, args.device, args.seed, {"policy": policy}), truth
 

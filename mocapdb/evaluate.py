@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 
 from .body import GROUND_CONDITIONS, HORIZONTAL, PARTS, SENSORS, check_policy, part_of_bone
 from .bvh import read_motion, write_bvh
+from .errors import InputError
 from .features import FeatureScaler, norm_features, norm_groups
 from .imu import Recording
 from .index import build_index
@@ -58,6 +59,7 @@ __all__ = [
     "metrics",
     "recognise_styles",
     "split_evaluation",
+    "split_library",
     "truth_in_swim_frame",
 ]
 
@@ -227,6 +229,32 @@ def truth_in_swim_frame(motion: Motion, condition: str = "underwater") -> Motion
     return align(motion, condition)[0]
 
 
+def split_library(
+    truth: Motion,
+    fraction: float,
+    library: str | Path,
+    condition: str = "lying",
+    stroke: str = "crawl",
+    first: bool = True,
+) -> tuple[Motion, dict[str, str]]:
+    """Cut a truth in the swim frame at ``fraction`` of its frames and ingest one side into
+    ``library`` (the first part, or the rest when not ``first``) as ``condition`` (``lying``
+    for ``underwater``); return the other side and the policy that matches every part from
+    that condition."""
+    if not 0.1 <= fraction <= 0.9:
+        raise InputError(f"the split fraction must be 0.1–0.9, got {fraction}")
+    ground = condition if condition in GROUND_CONDITIONS else "lying"
+    cut = int(round(fraction * truth.n_frames))
+    head, tail = truth.slice(0, cut), truth.slice(cut, truth.n_frames)
+    part, rest = (head, tail) if first else (tail, head)
+    with tempfile.TemporaryDirectory(prefix="mocapdb-split-") as tmp:
+        bvh = write_bvh(part, Path(tmp) / f"{Path(library).name}_library_part.bvh")
+        report = ingest(library, [bvh], ground, "REAL", stroke=stroke)
+    if report.rejected:
+        raise InputError(f"the library part cannot be ingested ({report.rejected[0][1]})", library)
+    return rest, dict.fromkeys(PARTS, ground)
+
+
 def split_evaluation(
     take: Motion,
     condition: str = "lying",
@@ -242,19 +270,13 @@ def split_evaluation(
     part matched from it), the other part the truth, in the swim frame. Fold 0 takes the
     first ``fraction`` as the library, fold 1 the rest. Returns one row per fold and seed:
     ``{"fold", "seed", "library_s", "truth_s", "metrics": {method: Metrics}}``."""
-    if not 0.1 <= fraction <= 0.9:
-        raise ValueError(f"fraction must be 0.1–0.9, got {fraction}")
     aligned = truth_in_swim_frame(take, condition)
-    cut = int(round(fraction * aligned.n_frames))
-    halves = [(aligned.slice(0, cut), aligned.slice(cut, aligned.n_frames))]
-    halves.append((halves[0][1], halves[0][0]))
-    policy = dict.fromkeys(PARTS, condition)
     rows = []
     with tempfile.TemporaryDirectory(prefix="mocapdb-split-") as tmp:
-        for fold, (lib_part, truth) in enumerate(halves[:folds]):
-            bvh = write_bvh(lib_part, Path(tmp) / f"fold{fold}.bvh")
-            ingest(Path(tmp) / f"lib{fold}", [bvh], condition, "REAL", stroke=stroke)
-            lib = Library(Path(tmp) / f"lib{fold}")
+        for fold in range(min(folds, 2)):  # fold 1: the rest is the library
+            lib_path = Path(tmp) / f"lib{fold}"
+            truth, policy = split_library(aligned, fraction, lib_path, condition, stroke, first=fold == 0)
+            lib = Library(lib_path)
             for seed in seeds:
                 res = evaluate_methods(
                     lib, truth, methods, device, seed, {"policy": policy, **(options or {})}
@@ -263,7 +285,7 @@ def split_evaluation(
                     {
                         "fold": fold,
                         "seed": seed,
-                        "library_s": round(lib_part.duration, 3),
+                        "library_s": round(aligned.duration - truth.duration, 3),
                         "truth_s": round(truth.duration, 3),
                         "metrics": res,
                     }
@@ -298,20 +320,22 @@ def leave_cycle_out(
             "segments", columns=["segment_id", "part", "index", "start_frame", "stop_frame"]
         )
         segs = segs.to_pylist()
+        axial = [BONE_INDEX[b] for b in BONES if part_of_bone(b) is None]
+        held = []  # per fold: the library without its segments, and the frames they score
+        for fold in range(folds):
+            out = [s for s in segs if s["index"] % folds == fold]
+            scored = np.zeros((truth.n_frames, len(BONES)), dtype=bool)
+            scored[:, axial] = fold == 0  # trunk and head: every frame, once
+            for s in out:
+                scored[s["start_frame"] : s["stop_frame"], list(PARTS[s["part"]].bone_indices)] = True
+            held.append((Library(Path(tmp) / "lib", exclude=[s["segment_id"] for s in out]), scored))
         for seed in seeds:
             rec = simulate(truth, device, seed=seed)
             totals = {m: [np.zeros((2, len(BONES))), np.zeros(len(BONES))] for m in methods}
-            for fold in range(folds):
-                out = [s for s in segs if s["index"] % folds == fold]
-                lib = Library(Path(tmp) / "lib", exclude=[s["segment_id"] for s in out])
+            for lib, scored in held:
                 for method in methods:
                     res = lib.reconstruct(rec, method=method, fps=None, policy=policy, **(options or {}))
                     err = np.stack(frame_errors(resample_to(res.t, res.rotations, truth.t), truth.rotations))
-                    scored = np.zeros((truth.n_frames, len(BONES)), dtype=bool)
-                    axial = [BONE_INDEX[b] for b in BONES if part_of_bone(b) is None]
-                    scored[:, axial] = fold == 0  # trunk and head: every frame, once
-                    for s in out:
-                        scored[s["start_frame"] : s["stop_frame"], list(PARTS[s["part"]].bone_indices)] = True
                     totals[method][0] += (err * scored).sum(axis=1)
                     totals[method][1] += scored.sum(axis=0)
             zero = np.zeros(len(BONES))

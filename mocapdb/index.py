@@ -610,10 +610,10 @@ def ensure_indexes(
                 "params": full,
                 "recall": recall,
             }
-            rows_np = {
-                c: np.asarray(segs.column(c).to_pylist(), dtype=object)[where] for c in ("subject", "clip_id")
-            }
-            entry["spread"] = neighbour_spread(index, z, rows_np["subject"], rows_np["clip_id"])
+            subjects, clips = (
+                np.asarray(rows.column(c).to_pylist(), dtype=object) for c in ("subject", "clip_id")
+            )
+            entry["spread"] = neighbour_spread(index, z, subjects, clips)
             entry["sha256"] = _checksums(folder, entry)
             entries[name] = entry
             built.append(entry)

@@ -36,7 +36,7 @@ from . import reconstruct as R
 from .ground import GroundData
 from .match import Match, match_weights
 from .options import ReconstructOptions
-from .report import build_report, quality_warnings
+from .report import build_report
 from .result import Reconstruction
 
 __all__ = [
@@ -374,7 +374,6 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
     timings["segment"] = time.perf_counter() - t
     t = time.perf_counter()
     matches = ground.match({p: s for p, s in cuts.items() if s.segments}, max(opts.k, 1), opts.policy)
-    warnings += quality_warnings(matches)
     timings["match"] = time.perf_counter() - t
     t = time.perf_counter()
     parts: dict[str, R.PartResult] = {}

@@ -135,7 +135,10 @@ def build_report(
     warnings: list[str],
     timings: dict[str, float],
 ) -> dict:
-    """The JSON report of one reconstruction (rates in cycles per minute, roll in deg)."""
+    """The JSON report of one reconstruction (rates in cycles per minute, roll in deg).
+    ``outside_library`` holds the warnings of parts whose matches lie far outside the
+    library (:func:`quality_warnings`); they are among ``warnings`` too."""
+    novel = quality_warnings(matches)
     roll_deg = np.degrees(roll)
     rates = {p: cycle_rates(c) for p, c in cuts.items()}
     arms = {p: v for p, v in rates.items() if PARTS[p].kind == "arm"}
@@ -164,6 +167,7 @@ def build_report(
         "bouts": bouts(rec, cuts),
         "methods": opts.to_json(),
         "calibration": {"g": cal.g, "still": cal.still, "notes": list(cal.notes)},
-        "warnings": warnings,
+        "warnings": [*warnings, *novel],
+        "outside_library": novel,
         "seconds": {k: round(v, 4) for k, v in timings.items()},
     }
