@@ -422,7 +422,10 @@ def _cmd_grow(args: argparse.Namespace) -> int:
 
 
 def _read_rec(args: argparse.Namespace):
-    return read_recording(args.recording, format=args.format, wrist=args.wrist)
+    rec = read_recording(args.recording, format=args.format, wrist=args.wrist, mounting=args.mounting)
+    for w in rec.meta.get("warnings", []):
+        print(f"mocapdb: warning: {w}", file=sys.stderr)
+    return rec
 
 
 def _policy(args: argparse.Namespace) -> dict:
@@ -655,12 +658,24 @@ _SCALE = _shared(
 
 def _recording_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("library", help="library directory")
-    p.add_argument("recording", help="IMU recording (.parquet or .csv)")
+    p.add_argument("recording", help="IMU recording (.parquet or .csv; a folder for one file per sensor)")
+    _format_options(p)
+
+
+def _format_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--format",
         default="contract",
-        choices=["contract", *FORMATS],
-        help="recording layout (default contract)",
+        metavar="FORMAT",
+        help=f"recording layout: contract (default), {', '.join(FORMATS)}, or a column map FILE.toml "
+        "(see mocapdb.imu.ColumnMap)",
+    )
+    p.add_argument(
+        "--mounting",
+        default=None,
+        metavar="FILE.json",
+        help="mounting rotations {sensor: [w, x, y, z]} (sensor <- bone); overrides the file's; "
+        "unstated mountings are identity, with a warning",
     )
     p.add_argument("--wrist", default="left", choices=["left", "right"], help="wrist of a one-watch format")
     p.add_argument(

@@ -6,9 +6,13 @@ Contract (DESIGN.md): column ``t`` (s), then for each sensor present
 keeps the metadata (rate, device, mounting) in its schema; a CSV may carry it in a
 sidecar ``<file>.json``.
 
-Other layouts go through a :class:`ColumnMap` (columns, units, an axis map onto the
-sensor frame); :data:`FORMATS` has the built-in ``brunner2019`` map for the smartwatch
-files of Brunner et al. (one wrist, 30 Hz, Android axes). :func:`read_recording`
+Other layouts go through a :class:`ColumnMap`: a TOML file naming the time column and
+unit, each sensor's columns, units, axis map and mounting, and for one-file-per-sensor
+exports each sensor's file (put on one time base within a stated tolerance).
+:data:`FORMATS` holds the built-in maps (``mocapdb/formats/*.toml``), e.g.
+``brunner2019`` for the smartwatch files of Brunner et al. (one wrist, 30 Hz, Android
+axes). A sensor whose mounting nobody states is read as identity (sensor axes = bone
+axes, as DESIGN.md's contract says), with a warning in ``meta["warnings"]``. :func:`read_recording`
 validates what it reads and repairs what can be repaired, saying so in
 ``recording.meta["repairs"]``: duplicated timestamps are dropped, short NaN runs and
 small gaps are interpolated onto a uniform time base; timestamps that go backwards,
@@ -19,7 +23,9 @@ long NaN runs, missing columns and a rate that contradicts the metadata are erro
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+import tomllib
+from dataclasses import dataclass, field, replace
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +43,11 @@ __all__ = [
     "Calibration",
     "ColumnMap",
     "Recording",
+    "SensorColumns",
+    "builtin_formats",
     "calibrate",
+    "column_map",
+    "read_mounting",
     "read_recording",
     "write_recording",
 ]
@@ -113,11 +123,11 @@ class Recording:
 
     def mount(self, name: str) -> Array:
         """Mounting rotation (4,) of sensor ``name`` (sensor ← bone): from the metadata,
-        else the sensor's default (:data:`~mocapdb.body.SENSORS`)."""
+        else identity (DESIGN.md: sensor axes = bone axes unless a mounting is stated)."""
         info = self.meta.get("mounting", {}).get(name, {})
         if "rotation" in info:
             return np.asarray(info["rotation"], dtype=np.float64)
-        return np.asarray(SENSORS[name].mount.rotation, dtype=np.float64)
+        return np.array([1.0, 0.0, 0.0, 0.0])
 
     def bone_gyro(self, name: str, gyro: Array | None = None) -> Array:
         """Angular velocity (N, 3) of sensor ``name``'s bone in the bone frame, rad/s:
@@ -158,58 +168,271 @@ def write_recording(rec: Recording, path: str | Path) -> Path:
     return path
 
 
+_TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+_ACC_UNITS = {"m/s2": 1.0, "g": GRAVITY}
+_GYRO_UNITS = {"rad/s": 1.0, "dps": np.pi / 180.0, "deg/s": np.pi / 180.0}
+_AXIS_NAMES = {"x": 0, "y": 1, "z": 2}
+
+
 @dataclass(frozen=True)
-class ColumnMap:
-    """How to read a layout other than the contract's.
+class SensorColumns:
+    """Where one sensor's samples are in a file laid out other than the contract.
 
     Attributes:
-        name: the format's name.
-        time: the time column; ``time_unit`` its unit (``s``, ``ms``, ``us`` or ``ns``).
-        sensors: our sensor name → (acc columns x, y, z; gyro columns x, y, z).
-        acc_unit: ``m/s2`` or ``g``; gyro_unit: ``rad/s`` or ``dps``.
-        axes: rows of the 3×3 matrix taking the file's axes to the axes of the sensor's
-            bone (ours = axes @ theirs), per sensor (default identity); the recording's
-            mounting is then identity.
+        acc: the accelerometer's x, y, z columns; gyro: the gyro's.
+        axes: rows of the rotation taking the file's axes to the sensor frame of the
+            recording (ours = axes @ theirs); identity when ``None``.
+        mounting: the sensor's mounting rotation (sensor ← bone, w-first); unstated
+            (``None``) is read as identity, with a warning.
+        file: for a one-file-per-sensor export, the glob (in the recording's folder)
+            naming this sensor's file.
+        acc_unit, gyro_unit: units when they differ from the map's.
+    """
+
+    acc: tuple[str, str, str]
+    gyro: tuple[str, str, str]
+    axes: tuple[tuple[float, float, float], ...] | None = None
+    mounting: tuple[float, float, float, float] | None = None
+    file: str | None = None
+    acc_unit: str | None = None
+    gyro_unit: str | None = None
+
+
+@dataclass(frozen=True)
+class ColumnMap:
+    """How to read a recording laid out other than the contract (a vendor export).
+
+    Written as TOML (``--format FILE.toml``; the built-in maps are
+    ``mocapdb/formats/*.toml``)::
+
+        name = "my-vendor"
+        time = { column = "SampleTimeFine", unit = "us" }   # s, ms, us or ns
+        acc_unit = "g"                                     # m/s2 or g
+        gyro_unit = "deg/s"                                # rad/s, deg/s (dps)
+        label = "label"                                    # optional per-sample labels
+        tolerance_s = 0.5          # one file per sensor: starts and ends agree within this
+        # rate = 60.0              # one file per sensor: common rate (default: the first file's)
+
+        [sensors.l_wrist]
+        file = "*_LeftWrist.csv"   # only for one file per sensor (REC is then the folder)
+        acc = ["Acc_X", "Acc_Y", "Acc_Z"]
+        gyro = ["Gyr_X", "Gyr_Y", "Gyr_Z"]
+        axes = ["-y", "x", "z"]    # sensor-frame x, y, z = file's -y, x, z (or a 3x3 matrix)
+        mounting = [1.0, 0.0, 0.0, 0.0]   # sensor <- bone, w-first; unstated: identity + warning
+
+    A sensor named ``wrist`` stands for ``l_wrist`` or ``r_wrist`` by the ``wrist``
+    argument (one-watch formats); its ``axes`` may then be ``{left = [...], right = [...]}``.
+
+    Attributes:
+        name: the format's name; description: one line about it.
+        time: the time column; ``time_unit`` its unit.
+        sensors: our sensor name → :class:`SensorColumns`.
+        acc_unit, gyro_unit: default units of every sensor.
         label: an optional per-sample label column.
+        tolerance_s: one file per sensor: largest disagreement of the files' start or end
+            times, s. rate: one file per sensor: the common rate, Hz (default: the first
+            file's).
     """
 
     name: str
     time: str
-    sensors: dict[str, tuple[tuple[str, str, str], tuple[str, str, str]]]
+    sensors: dict[str, SensorColumns]
     time_unit: str = "s"
     acc_unit: str = "m/s2"
     gyro_unit: str = "rad/s"
-    axes: dict[str, tuple[tuple[float, ...], ...]] = field(default_factory=dict)
     label: str | None = None
+    description: str = ""
+    tolerance_s: float = 1.0
+    rate: float | None = None
+    wrist_axes: dict[str, tuple[tuple[float, float, float], ...]] = field(default_factory=dict)
+
+    @property
+    def per_sensor_files(self) -> bool:
+        """Whether each sensor comes from a file of its own."""
+        return any(c.file for c in self.sensors.values())
+
+    def for_wrist(self, wrist: str) -> ColumnMap:
+        """This map with its ``wrist`` sensor (if any) named ``l_wrist`` or ``r_wrist``."""
+        if "wrist" not in self.sensors:
+            return self
+        cols = self.sensors["wrist"]
+        axes = self.wrist_axes.get(wrist, cols.axes)
+        sensors = {k: v for k, v in self.sensors.items() if k != "wrist"}
+        sensors[f"{wrist[0]}_wrist"] = replace(cols, axes=axes)
+        return replace(self, sensors=sensors, wrist_axes={})
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str | Path = "") -> ColumnMap:
+        """A map from parsed TOML ``data`` (``where`` names the file in errors)."""
+        return _column_map(data, where)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> ColumnMap:
+        """Read a column map from a TOML file (format in the class doc)."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise InputError("column map file not found", path) from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise InputError(f"not a valid TOML column map ({exc})", path) from None
+        return _column_map(data, path)
 
 
-_TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
-_ACC_UNITS = {"m/s2": 1.0, "g": GRAVITY}
-_GYRO_UNITS = {"rad/s": 1.0, "dps": np.pi / 180.0}
+def _axes(spec, what: str, where) -> tuple[tuple[float, float, float], ...]:
+    """A rotation matrix from ``["-y", "x", "z"]`` or a 3×3 list; refused unless a rotation."""
+    try:
+        if all(isinstance(a, str) for a in spec):
+            m = np.zeros((3, 3))
+            for row, a in enumerate(spec):
+                text = a.strip().lower()
+                sign = -1.0 if text.startswith("-") else 1.0
+                m[row, _AXIS_NAMES[text.lstrip("+-")]] = sign
+        else:
+            m = np.asarray(spec, dtype=np.float64)
+    except (KeyError, TypeError, ValueError):
+        m = np.zeros(0)
+    if m.shape != (3, 3) or not np.allclose(m @ m.T, np.eye(3), atol=1e-6):
+        raise InputError(f"{what}: axes {spec!r} are not three of x, y, z with signs, or a rotation", where)
+    if np.linalg.det(m) < 0:
+        raise InputError(f"{what}: axes {spec!r} mirror the frame (det -1): one sign is wrong", where)
+    return tuple(tuple(float(x) for x in r) for r in m)
 
-# Android watch axes on the wrist: x towards 3 o'clock (towards the hand along the
-# forearm), y towards 12 o'clock (across the wrist), z out of the face (the back of the
-# wrist). Our forearm frame (left arm, rest pose): -z along the forearm to the hand, +x the
-# back of the wrist. So ours = (z_w, y_w, -x_w) on the left wrist; on the right wrist the
-# forearm points along +z and the watch is mirrored: ours = (z_w, -y_w, x_w).
-_WATCH_LEFT = ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0), (-1.0, 0.0, 0.0))
-_WATCH_RIGHT = ((0.0, 0.0, 1.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
+
+def _columns3(spec, what: str, where) -> tuple[str, str, str]:
+    if not (isinstance(spec, list) and len(spec) == 3 and all(isinstance(c, str) for c in spec)):
+        raise InputError(f"{what} must be a list of three column names", where)
+    return tuple(spec)
 
 
-def _brunner(wrist: str) -> ColumnMap:
-    sensor = {"left": "l_wrist", "right": "r_wrist"}[wrist]
+def _unit(value, table: dict, what: str, where) -> str:
+    if value not in table:
+        raise InputError(f"{what} {value!r} is not one of {', '.join(table)}", where)
+    return value
+
+
+def _quaternion(value, what: str, where) -> tuple[float, float, float, float]:
+    try:
+        q = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        q = np.zeros(0)
+    if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(float(np.linalg.norm(q)) - 1.0) > 1e-3:
+        raise InputError(f"{what} {value!r} is not a unit quaternion (w, x, y, z)", where)
+    return tuple(float(x) for x in q)
+
+
+def _sensor_columns(name: str, spec, where) -> tuple[SensorColumns, dict]:
+    if not isinstance(spec, dict):
+        raise InputError(f"[sensors.{name}] must be a table", where)
+    known = {"acc", "gyro", "axes", "mounting", "file", "acc_unit", "gyro_unit"}
+    if set(spec) - known:
+        raise InputError(f"[sensors.{name}]: unknown keys {', '.join(sorted(set(spec) - known))}", where)
+    axes, sides = spec.get("axes"), {}
+    if isinstance(axes, dict):
+        if name != "wrist" or set(axes) - {"left", "right"}:
+            raise InputError(f"[sensors.{name}]: only a 'wrist' sensor has axes per side", where)
+        sides = {k: _axes(v, f"[sensors.{name}] {k}", where) for k, v in axes.items()}
+        axes = None
+    mounting = spec.get("mounting")
+    cols = SensorColumns(
+        acc=_columns3(spec.get("acc"), f"[sensors.{name}] acc", where),
+        gyro=_columns3(spec.get("gyro"), f"[sensors.{name}] gyro", where),
+        axes=_axes(axes, f"[sensors.{name}]", where) if axes is not None else None,
+        mounting=_quaternion(mounting, f"[sensors.{name}] mounting", where) if mounting is not None else None,
+        file=str(spec["file"]) if "file" in spec else None,
+        acc_unit=_unit(spec["acc_unit"], _ACC_UNITS, "acc_unit", where) if "acc_unit" in spec else None,
+        gyro_unit=_unit(spec["gyro_unit"], _GYRO_UNITS, "gyro_unit", where) if "gyro_unit" in spec else None,
+    )
+    return cols, sides
+
+
+_MAP_KEYS = {
+    "name",
+    "description",
+    "time",
+    "acc_unit",
+    "gyro_unit",
+    "label",
+    "tolerance_s",
+    "rate",
+    "sensors",
+}
+
+
+def _column_map(data: dict, where) -> ColumnMap:
+    if set(data) - _MAP_KEYS:
+        raise InputError(f"column map: unknown keys {', '.join(sorted(set(data) - _MAP_KEYS))}", where)
+    name = data.get("name")
+    if not isinstance(name, str) or not name:
+        raise InputError("column map needs a 'name' string", where)
+    time = data.get("time")
+    if isinstance(time, str):
+        time = {"column": time}
+    if not isinstance(time, dict) or not isinstance(time.get("column"), str):
+        raise InputError('column map needs time = { column = "...", unit = "s" }', where)
+    table = data.get("sensors")
+    if not isinstance(table, dict) or not table:
+        raise InputError("column map needs at least one [sensors.<name>] table", where)
+    unknown = [s for s in table if s not in SENSORS and s != "wrist"]
+    if unknown:
+        raise InputError(f"unknown sensors {unknown}; sensors are {', '.join(SENSORS)} (or wrist)", where)
+    sensors, sides = {}, {}
+    for s, spec in table.items():
+        sensors[s], side = _sensor_columns(s, spec, where)
+        sides.update(side)
+    files = [c.file for c in sensors.values()]
+    if any(files) and not all(files):
+        raise InputError("column map: either every sensor names its 'file' or none does", where)
+    tol, rate = data.get("tolerance_s", 1.0), data.get("rate")
+    if not (isinstance(tol, int | float) and tol >= 0):
+        raise InputError(f"tolerance_s {tol!r} must be a number of seconds >= 0", where)
+    if rate is not None and not (isinstance(rate, int | float) and rate > 0):
+        raise InputError(f"rate {rate!r} must be a positive number of Hz", where)
     return ColumnMap(
-        name="brunner2019",
-        time="timestamp",
-        time_unit="ns",
-        sensors={sensor: (("ACC_0", "ACC_1", "ACC_2"), ("GYRO_0", "GYRO_1", "GYRO_2"))},
-        axes={sensor: _WATCH_LEFT if wrist == "left" else _WATCH_RIGHT},
-        label="label",
+        name=name,
+        time=time["column"],
+        sensors=sensors,
+        time_unit=_unit(time.get("unit", "s"), _TIME_UNITS, "time unit", where),
+        acc_unit=_unit(data.get("acc_unit", "m/s2"), _ACC_UNITS, "acc_unit", where),
+        gyro_unit=_unit(data.get("gyro_unit", "rad/s"), _GYRO_UNITS, "gyro_unit", where),
+        label=data.get("label"),
+        description=str(data.get("description", "")),
+        tolerance_s=float(tol),
+        rate=float(rate) if rate is not None else None,
+        wrist_axes=sides,
     )
 
 
-#: Built-in column maps by name; each takes the wrist side (``left`` or ``right``).
-FORMATS = {"brunner2019": _brunner}
+def builtin_formats() -> dict[str, ColumnMap]:
+    """The built-in column maps by name (``mocapdb/formats/*.toml``)."""
+    out = {}
+    for item in sorted(resources.files("mocapdb.formats").iterdir(), key=lambda p: p.name):
+        if item.name.endswith(".toml"):
+            cmap = _column_map(tomllib.loads(item.read_text("utf-8")), item.name)
+            out[cmap.name] = cmap
+    return out
+
+
+#: Built-in column maps by name.
+FORMATS: dict[str, ColumnMap] = builtin_formats()
+
+
+def column_map(format: str | Path | ColumnMap) -> ColumnMap | None:
+    """The column map ``format`` names: ``None`` for the contract, a built-in name, or a
+    ``.toml`` file."""
+    if isinstance(format, ColumnMap):
+        return format
+    text = str(format)
+    if text == "contract":
+        return None
+    if text in FORMATS:
+        return FORMATS[text]
+    if text.endswith(".toml"):
+        return ColumnMap.from_toml(text)
+    raise InputError(
+        f"unknown format {text!r}; formats are contract, {', '.join(FORMATS)} or a column map .toml file"
+    )
+
 
 #: Style labels of the brunner2019 files.
 BRUNNER_LABELS = {0: "null", 1: "freestyle", 2: "breaststroke", 3: "backstroke", 4: "butterfly", 5: "turn"}
@@ -254,68 +477,222 @@ def _numeric(table, name: str, path: Path) -> Array:
 
 
 def read_recording(
-    path: str | Path, format: str | ColumnMap = "contract", wrist: str = "left", rate: float | None = None
+    path: str | Path,
+    format: str | Path | ColumnMap = "contract",
+    wrist: str = "left",
+    rate: float | None = None,
+    mounting: str | Path | dict | None = None,
 ) -> Recording:
     """Read an IMU recording: the contract layout (CSV or Parquet), a built-in format
-    (``brunner2019``, whose one watch is on the ``wrist`` side), or a :class:`ColumnMap`.
+    (:data:`FORMATS`, e.g. ``brunner2019``, whose one watch is on the ``wrist`` side), a
+    column map ``.toml`` file or a :class:`ColumnMap`. With a map whose sensors come one
+    file each, ``path`` is their folder (or any file in it).
 
-    ``rate`` overrides the nominal rate. The result is validated and repaired (see the
-    module doc); repairs are listed in ``meta["repairs"]``.
+    ``rate`` (Hz) overrides the nominal rate. ``mounting`` (a JSON file or a dict: sensor
+    → ``[w, x, y, z]`` or ``{"rotation": [w, x, y, z]}``, sensor ← bone) overrides the
+    mounting the file states; a sensor whose mounting nobody states is read as identity
+    (sensor axes = bone axes), with a warning in ``meta["warnings"]``. The result is
+    validated and repaired (see the module doc); repairs are listed in ``meta["repairs"]``.
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError("not a regular file" if path.exists() else "recording file not found", path)
     if wrist not in ("left", "right"):
         raise InputError(f"wrist must be left or right, got {wrist!r}", path)
-    if isinstance(format, str) and format not in ("contract", *FORMATS):
-        raise InputError(f"unknown format {format!r}; formats are contract, {', '.join(FORMATS)}", path)
-    table, meta = _read_table(path)
-    names = table.column_names
-    labels = None
-    if format == "contract":
-        if "t" not in names:
-            raise InputError("no 't' column (seconds)", path)
-        sensors = [s for s in SENSORS if any(c.startswith(f"{s}.") for c in names)]
-        if not sensors:
-            raise InputError(
-                f"no sensor columns such as 'l_wrist.ax'; sensors are {', '.join(SENSORS)}", path
-            )
-        missing = [f"{s}.{a}" for s in sensors for a in AXES if f"{s}.{a}" not in names]
-        if missing:
-            raise InputError(f"missing columns: {', '.join(missing)}", path)
-        t = _numeric(table, "t", path)
-        data = np.stack(
-            [np.stack([_numeric(table, f"{s}.{a}", path) for a in AXES], -1) for s in sensors], axis=1
-        )
-        meta_rate = meta.get("rate")
-        meta = {k: v for k, v in meta.items() if k not in ("rate", "sensors")}
+    cmap = column_map(format)
+    one_watch = cmap is not None and "wrist" in cmap.sensors
+    cmap = cmap.for_wrist(wrist) if cmap is not None else None
+    meta_rate = None
+    if cmap is not None and cmap.per_sensor_files:
+        t, sensors, data, labels, meta, meta_rate = _read_per_sensor(path, cmap)
     else:
-        cmap = FORMATS[format](wrist) if isinstance(format, str) else format
-        need = [cmap.time, *(c for acc, gyr in cmap.sensors.values() for c in (*acc, *gyr))]
-        missing = [c for c in need if c not in names]
-        if missing:
-            raise InputError(f"missing columns for format {cmap.name}: {', '.join(missing)}", path)
-        t = _numeric(table, cmap.time, path) * _TIME_UNITS[cmap.time_unit]
-        sensors = list(cmap.sensors)
-        blocks = []
-        for s, (acc_cols, gyro_cols) in cmap.sensors.items():
-            axes = np.asarray(cmap.axes.get(s, np.eye(3)), dtype=np.float64)
-            acc = np.stack([_numeric(table, c, path) for c in acc_cols], -1) * _ACC_UNITS[cmap.acc_unit]
-            gyr = np.stack([_numeric(table, c, path) for c in gyro_cols], -1) * _GYRO_UNITS[cmap.gyro_unit]
-            blocks.append(np.concatenate([acc @ axes.T, gyr @ axes.T], axis=-1))
-        data = np.stack(blocks, axis=1)
-        if cmap.label and cmap.label in names:
-            labels = np.nan_to_num(_numeric(table, cmap.label, path), nan=-1).astype(np.int64)
-        meta_rate = None
-        identity = {"rotation": [1.0, 0.0, 0.0, 0.0]}  # the axis map already gives bone axes
-        meta = {
-            "format": cmap.name,
-            "wrist": wrist,
-            "source": str(path),
-            "mounting": dict.fromkeys(sensors, identity),
-        }
-        t = t - t[0] if t.size else t
+        if not path.is_file():
+            raise InputError("not a regular file" if path.exists() else "recording file not found", path)
+        table, meta = _read_table(path)
+        if cmap is None:
+            t, sensors, data = _read_contract(table, path)
+            labels, meta_rate = None, meta.get("rate")
+            meta = {k: v for k, v in meta.items() if k not in ("rate", "sensors")}
+        else:
+            t, sensors, data, labels = _read_mapped(table, cmap, path)
+            meta = {"format": cmap.name, "source": str(path), "mounting": _map_mounting(cmap)}
+            t = t - t[0] if t.size else t
+    if one_watch:
+        meta["wrist"] = wrist
+    meta = _state_mounting(meta, sensors, mounting, path)
     return _validate(path, t, sensors, data, rate or meta_rate, meta, labels)
+
+
+def _read_contract(table, path: Path) -> tuple[Array, list[str], Array]:
+    names = table.column_names
+    if "t" not in names:
+        raise InputError("no 't' column (seconds)", path)
+    sensors = [s for s in SENSORS if any(c.startswith(f"{s}.") for c in names)]
+    if not sensors:
+        raise InputError(f"no sensor columns such as 'l_wrist.ax'; sensors are {', '.join(SENSORS)}", path)
+    missing = [f"{s}.{a}" for s in sensors for a in AXES if f"{s}.{a}" not in names]
+    if missing:
+        raise InputError(f"missing columns: {', '.join(missing)}", path)
+    t = _numeric(table, "t", path)
+    data = np.stack(
+        [np.stack([_numeric(table, f"{s}.{a}", path) for a in AXES], -1) for s in sensors], axis=1
+    )
+    return t, sensors, data
+
+
+def _sensor_block(table, name: str, cols: SensorColumns, cmap: ColumnMap, path: Path) -> Array:
+    """One sensor's (N, 6) acc (m/s²) and gyro (rad/s) in the recording's sensor frame."""
+    need = [*cols.acc, *cols.gyro]
+    missing = [c for c in need if c not in table.column_names]
+    if missing:
+        raise InputError(f"missing columns of {name} for format {cmap.name}: {', '.join(missing)}", path)
+    axes = np.asarray(cols.axes if cols.axes is not None else np.eye(3), dtype=np.float64)
+    acc = (
+        np.stack([_numeric(table, c, path) for c in cols.acc], -1)
+        * _ACC_UNITS[cols.acc_unit or cmap.acc_unit]
+    )
+    gyr = (
+        np.stack([_numeric(table, c, path) for c in cols.gyro], -1)
+        * _GYRO_UNITS[cols.gyro_unit or cmap.gyro_unit]
+    )
+    return np.concatenate([acc @ axes.T, gyr @ axes.T], axis=-1)
+
+
+def _read_mapped(table, cmap: ColumnMap, path: Path):
+    if cmap.time not in table.column_names:
+        raise InputError(f"missing time column {cmap.time!r} for format {cmap.name}", path)
+    t = _numeric(table, cmap.time, path) * _TIME_UNITS[cmap.time_unit]
+    data = np.stack([_sensor_block(table, s, c, cmap, path) for s, c in cmap.sensors.items()], axis=1)
+    labels = None
+    if cmap.label and cmap.label in table.column_names:
+        labels = np.nan_to_num(_numeric(table, cmap.label, path), nan=-1).astype(np.int64)
+    return t, list(cmap.sensors), data, labels
+
+
+def _map_mounting(cmap: ColumnMap) -> dict:
+    return {s: {"rotation": list(c.mounting)} for s, c in cmap.sensors.items() if c.mounting is not None}
+
+
+def _sensor_file(folder: Path, name: str, pattern: str) -> Path:
+    found = sorted(p for p in folder.glob(pattern) if p.is_file())
+    if len(found) != 1:
+        what = "no file matches" if not found else f"{len(found)} files match"
+        raise InputError(f"{what} {pattern!r} (sensor {name}) in this folder", folder)
+    return found[0]
+
+
+def _mean_rate(t: Array) -> float:
+    """Sampling rate (Hz) from the mean step, dropped samples (steps over 1.5 the median)
+    left out: precise even when the timestamps are rounded."""
+    dt = np.diff(t)
+    return 1.0 / float(dt[dt < 1.5 * np.median(dt)].mean())
+
+
+def _read_per_sensor(path: Path, cmap: ColumnMap):
+    """Sensors exported one file each, put on one time base: the span all files cover,
+    at the map's rate (default: the first file's, see :func:`_mean_rate`), linearly interpolated; ``t``
+    starts at 0 and ``meta["clock_start_s"]`` is that start on the files' clock."""
+    folder = path if path.is_dir() else path.parent
+    if not folder.is_dir():
+        raise InputError("recording folder not found", path)
+    files, times, blocks, labels = {}, [], [], None
+    for name, cols in cmap.sensors.items():
+        f = _sensor_file(folder, name, cols.file)
+        table, _ = _read_table(f)
+        if cmap.time not in table.column_names:
+            raise InputError(f"missing time column {cmap.time!r} for format {cmap.name}", f)
+        t = _numeric(table, cmap.time, f) * _TIME_UNITS[cmap.time_unit]
+        if t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+            raise InputError("timestamps must be finite and strictly increasing (at least two)", f)
+        files[name] = f
+        times.append(t)
+        blocks.append(_sensor_block(table, name, cols, cmap, f))
+        if labels is None and cmap.label and cmap.label in table.column_names:
+            labels = (t, np.nan_to_num(_numeric(table, cmap.label, f), nan=-1).astype(np.int64))
+    starts = np.array([t[0] for t in times])
+    ends = np.array([t[-1] for t in times])
+    t0, t1 = float(starts.max()), float(ends.min())
+    names = list(files)
+    if t1 <= t0:
+        spans = ", ".join(
+            f"{files[n].name} {a:.3f}–{b:.3f} s" for n, a, b in zip(names, starts, ends, strict=True)
+        )
+        raise InputError(f"the sensor files do not overlap in time ({spans})", folder)
+    for edge, values in (("starts", starts), ("ends", ends)):
+        if values.max() - values.min() > cmap.tolerance_s:
+            late, early = int(np.argmax(values)), int(np.argmin(values))
+            raise InputError(
+                f"{files[names[late]].name} {edge} {values[late] - values[early]:.3f} s after "
+                f"{files[names[early]].name}, more than the column map's tolerance_s {cmap.tolerance_s:g} s "
+                "(are the sensors on one clock?)",
+                folder,
+            )
+    rate = cmap.rate or _mean_rate(times[0])
+    grid = np.arange(int(np.floor((t1 - t0) * rate + 1e-9)) + 1) / rate  # from t0: clocks can be large
+    data = np.stack(
+        [
+            np.stack([np.interp(grid, t - t0, b[:, k]) for k in range(6)], -1)
+            for t, b in zip(times, blocks, strict=True)
+        ],
+        axis=1,
+    )
+    if labels is not None:
+        lt, lv = labels
+        labels = lv[np.clip(np.searchsorted(lt - t0, grid, side="right") - 1, 0, lv.size - 1)]
+    meta = {
+        "format": cmap.name,
+        "source": str(folder),
+        "files": {n: f.name for n, f in files.items()},
+        "clock_start_s": t0,
+        "mounting": _map_mounting(cmap),
+    }
+    return grid, names, data, labels, meta, rate
+
+
+def read_mounting(source: str | Path | dict, where: str | Path = "") -> dict[str, dict]:
+    """Mounting rotations (sensor → ``{"rotation": [w, x, y, z]}``, sensor ← bone) from a
+    JSON file or a dict whose values are quaternions or such objects."""
+    if not isinstance(source, dict):
+        where = Path(source)
+        try:
+            source = json.loads(where.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise InputError("mounting file not found", where) from None
+        except (json.JSONDecodeError, UnicodeDecodeError, OSError) as exc:
+            raise InputError(f"not a JSON mounting file ({exc})", where) from None
+    if isinstance(source, dict) and isinstance(source.get("mounting"), dict):
+        source = source["mounting"]  # a calibration written by `mocapdb calibrate`
+    if not isinstance(source, dict):
+        raise InputError("mounting must map sensors to [w, x, y, z]", where)
+    out = {}
+    for name, value in source.items():
+        if name not in SENSORS:
+            raise InputError(
+                f"mounting names unknown sensor {name!r}; sensors are {', '.join(SENSORS)}", where
+            )
+        q = value.get("rotation") if isinstance(value, dict) else value
+        out[name] = {"rotation": list(_quaternion(q, f"mounting of {name}", where))}
+    return out
+
+
+def _state_mounting(meta: dict, sensors, mounting, path: Path) -> dict:
+    """Every sensor's mounting stated: given ones first, then the file's, else identity
+    with a warning."""
+    stated = meta.get("mounting", {})
+    if not isinstance(stated, dict):
+        raise InputError("metadata 'mounting' must map sensors to {'rotation': [w, x, y, z]}", path)
+    merged = {k: v for k, v in stated.items() if isinstance(v, dict) and "rotation" in v}
+    if mounting is not None:
+        merged.update(read_mounting(mounting))
+    unstated = [s for s in sensors if s not in merged]
+    warnings = list(meta.get("warnings", []))
+    if unstated:
+        warnings.append(
+            f"{path}: no mounting stated for {', '.join(unstated)}: read as identity (sensor axes = bone "
+            "axes); state it with --mounting FILE.json or `mocapdb calibrate`"
+        )
+        merged.update({s: {"rotation": [1.0, 0.0, 0.0, 0.0]} for s in unstated})
+    for s in unstated:
+        merged[s] = {**merged[s], "assumed": True}
+    return {**meta, "mounting": {**stated, **merged}, "warnings": warnings}
 
 
 #: Plausibility limits of a recording (see :func:`read_recording`).
