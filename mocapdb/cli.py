@@ -42,7 +42,7 @@ from .evaluate import (
 )
 from .imu import FORMATS, read_recording, write_recording
 from .index import KINDS, ensure_indexes, prune_indexes, verify_library
-from .ingest import EXECUTORS, ingest
+from .ingest import EXECUTORS, ingest, read_manifest
 from .large import base_library, grow_library
 from .params import add_arguments
 from .query import RECONSTRUCT_PARAMS, Library, ReconstructOptions
@@ -241,21 +241,27 @@ def _version_arg(text: str | None) -> int | str | None:
 
 
 def _cmd_ingest(args: argparse.Namespace) -> int:
+    labels, notes = read_manifest(args.manifest) if args.manifest else ({}, [])
+    files = [*args.files, *(f for f in labels if f not in args.files)]
+    if not files:
+        raise InputError("no files to ingest: give BVH files or --manifest FILE")
     report = ingest(
         args.library,
-        args.files,
+        files,
         condition=args.condition,
         subject=args.subject,
         stroke=args.stroke,
+        labels=labels,
         rig=args.rig,
         jobs=args.jobs,
         force=args.force,
         strict=args.strict,
         scale=args.scale,
-        progress=_progress(len(args.files), "ingest"),
+        progress=_progress(len(files), "ingest"),
         executor=args.executor,
         scheduler=args.scheduler,
     )
+    report.warnings[:0] = notes
     if args.json:
         print(json.dumps(report.to_json(), indent=2))
     else:
@@ -311,11 +317,15 @@ def _cmd_versions(args: argparse.Namespace) -> int:
         return 0
     for m in moves:
         print(f"tag {m['tag']!r} moved from v{m['from']} to v{m['to']} at {m['time']}")
+
+    def names(value) -> str:  # one label, or the list a mixed (manifest) ingest records
+        return "/".join(value) if isinstance(value, list) else str(value)
+
     for r in rows:
         a = r["added"]
+        labels = ", ".join(names(a.get(k, "?")) for k in ("subject", "condition", "stroke"))
         what = (
-            f"+{a.get('clips', 0)} clips ({a.get('subject', '?')}, {a.get('condition', '?')}, "
-            f"{a.get('stroke', '?')}), +{sum(a.get('segments', {}).values())} segments"
+            f"+{a.get('clips', 0)} clips ({labels}), +{sum(a.get('segments', {}).values())} segments"
             if a
             else r["note"]
         )
@@ -723,9 +733,18 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
 
 def _ingest_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("library", help="library directory")
-    p.add_argument("files", nargs="+", help="BVH files")
-    p.add_argument("--condition", required=True, choices=list(GROUND_CONDITIONS), help="capture condition")
-    p.add_argument("--subject", required=True, help="subject id")
+    p.add_argument("files", nargs="*", help="BVH files")
+    p.add_argument(
+        "--manifest",
+        default=None,
+        metavar="FILE",
+        help="per-file labels: manifest.json as synth writes it, or CSV path,subject,condition[,stroke] "
+        "(paths relative to it; its files are ingested too)",
+    )
+    p.add_argument(
+        "--condition", default=None, choices=list(GROUND_CONDITIONS), help="capture condition (or --manifest)"
+    )
+    p.add_argument("--subject", default=None, help="subject id (or --manifest)")
     p.add_argument("--stroke", default="crawl", choices=list(CLIP_STROKES), help="stroke (default crawl)")
     p.add_argument(
         "--jobs",
@@ -924,6 +943,7 @@ COMMANDS: tuple[Command, ...] = (
         "Read, align, simulate, segment and featurise BVH files, and commit them as one new "
         "library version (created if absent); indexes are rebuilt.",
         "mocapdb ingest lib S01_lying.bvh --condition lying --subject S01 --stroke crawl\n"
+        "  mocapdb ingest lib --manifest ground/manifest.json\n"
         "  mocapdb ingest lib clips/*.bvh --condition standing --subject S02 --executor dask "
         "--scheduler tcp://scheduler:8786",
         _ingest_args,

@@ -25,11 +25,9 @@ lock timeout).
 
 from __future__ import annotations
 
-import fcntl
 import json
 import os
 import re
-import time
 import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -42,6 +40,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.dataset as pads
 from deltalake import DeltaTable, write_deltalake
+from filelock import FileLock, Timeout
 from numpy.typing import NDArray
 
 from ._atomic import atomic_write_text
@@ -568,30 +567,22 @@ class Store:
                 self._held -= 1
             return
         self.meta_dir.mkdir(parents=True, exist_ok=True)
+        # filelock: an OS lock (flock on Unix, msvcrt on Windows) the OS drops when the process dies
+        lock = FileLock(self.meta_dir / "lock", timeout=timeout, poll_interval=0.05)
         try:
-            fh = open(self.meta_dir / "lock", "a+")
+            lock.acquire()
+        except Timeout:
+            raise LibraryError(
+                f"library is busy: another writer held the lock for {timeout:.0f} s", self.path
+            ) from None
         except OSError as exc:
             raise LibraryError(f"cannot take the writer lock ({exc.strerror or exc})", self.path) from None
-        deadline = time.monotonic() + timeout
+        self._held = 1
         try:
-            while True:
-                try:
-                    fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                    break
-                except BlockingIOError:
-                    if time.monotonic() > deadline:
-                        raise LibraryError(
-                            f"library is busy: another writer held the lock for {timeout:.0f} s", self.path
-                        ) from None
-                    time.sleep(0.05)
-            self._held = 1
-            try:
-                yield
-            finally:
-                self._held = 0
+            yield
         finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-            fh.close()
+            self._held = 0
+            lock.release()
 
     def _delta(self, name: str, version: int | None = None) -> DeltaTable:
         """Delta table ``name`` (at its own ``version``), or a clear :class:`LibraryError`."""

@@ -12,7 +12,9 @@ reported and skipped, unless ``strict``, when nothing is committed.
 
 from __future__ import annotations
 
+import csv
 import ctypes
+import io
 import json
 import os
 import signal
@@ -46,6 +48,7 @@ __all__ = [
     "ingest",
     "process_clip",
     "process_file",
+    "read_manifest",
 ]
 
 EXECUTORS: tuple[str, ...] = ("local", "dask")
@@ -144,8 +147,8 @@ def _run_local(args: list[tuple], jobs: int, progress) -> list[FileResult | File
 def ingest(
     library: str | Path,
     files: Sequence[str | Path],
-    condition: str,
-    subject: str,
+    condition: str | None,
+    subject: str | None,
     stroke: str = "crawl",
     rig: str = "auto",
     jobs: int = 1,
@@ -158,8 +161,12 @@ def ingest(
     executor: str = "local",
     scheduler: str | None = None,
     provenance: dict[str, dict] | None = None,
+    labels: dict[str, dict[str, str]] | None = None,
 ) -> IngestReport:
     """Ingest ``files`` of one subject and condition into ``library`` as one version.
+
+    ``labels`` maps a file's path to its own ``subject``, ``condition`` and ``stroke``
+    (any of them), over the arguments (:func:`read_manifest` makes it from a manifest).
 
     The per-file work runs in this process (``jobs=1``), a local process pool
     (``jobs > 1``), or on Dask workers (``executor="dask"``: the cluster at ``scheduler``,
@@ -176,6 +183,10 @@ def ingest(
     rejected file (nothing is then committed).
     """
     _check_arguments(condition, stroke, subject, jobs, files, executor, scheduler)
+    default = {"subject": subject, "condition": condition, "stroke": stroke}
+    per_file = {str(f): {**default, **(labels or {}).get(str(f), {})} for f in files}
+    for f, what in per_file.items():
+        _check_labels(what, f)
     report = IngestReport()
     started = time.perf_counter()
     store = _existing(library)  # created only at the commit: a failed first ingest leaves none
@@ -187,24 +198,35 @@ def ingest(
             report.rejected.append((f, f"{f}: {why}"))
             continue
         todo.append(f)
-    args = [(f, condition, subject, stroke, rig, spec.to_json(), scale) for f in todo]
+    args = [
+        (
+            f,
+            per_file[f]["condition"],
+            per_file[f]["subject"],
+            per_file[f]["stroke"],
+            rig,
+            spec.to_json(),
+            scale,
+        )
+        for f in todo
+    ]
     if executor == "dask":
         from .dask import run_dask  # optional: needs mocapdb[dask]
 
         results = run_dask(args, scheduler, jobs, progress)
     else:
         results = _run_local(args, jobs, progress)
-    accepted, replace_ids, timings = _sort_results(results, _known_files(store), force, report)
+    accepted, replace_ids, timings = _sort_results(results, _known_files(store), force, report, per_file)
     if strict and report.rejected:
         raise InputError(
             f"strict ingest: {len(report.rejected)} file(s) rejected; first: {report.rejected[0][1]}"
         )
     if accepted:
-        what = {"subject": subject, "condition": condition, "stroke": stroke}
         params = {"rig": rig, "scale": scale, "device": LIBRARY_DEVICE.name, "spec": spec.hash}
         store = store if store is not None else Store.create(library, spec)
         with store.lock():  # check again under the lock: another writer may have added them
             accepted = _drop_known(accepted, replace_ids, _known_files(store), report)
+            what = _what(per_file[r.path] for r in accepted)
             rec = (
                 _commit(store, accepted, replace_ids, what, params, report, timings, fault, provenance)
                 if accepted
@@ -221,13 +243,94 @@ def ingest(
     return report
 
 
+def read_manifest(path: str | Path) -> tuple[dict[str, dict[str, str]], list[str]]:
+    """Per-file labels from a manifest: JSON as ``mocapdb synth`` writes it (``{"clips":
+    [{"bvh", "subject", "condition", "style"}]}``) or CSV with columns
+    ``path,subject,condition[,stroke]``; paths relative to the manifest's folder.
+
+    Returns (file path → {subject, condition, stroke}, notes). Entries of underwater swims
+    (truth, not ground captures) are left out, with a note; anything else bad is an error.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("manifest file not found", path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read the manifest ({exc})", path) from None
+    if path.suffix.lower() == ".csv":
+        rows = list(csv.DictReader(io.StringIO(text)))
+        missing = {"path", "subject", "condition"} - set(rows[0] if rows else {})
+        if missing:
+            raise InputError(
+                f"manifest CSV needs columns path,subject,condition[,stroke]; missing {sorted(missing)}", path
+            )
+        entries = [(r["path"], r["subject"], r["condition"], r.get("stroke") or "crawl") for r in rows]
+    else:
+        try:
+            clips = json.loads(text)["clips"]
+            entries = [
+                (c["bvh"], c["subject"], c["condition"], c.get("style", c.get("stroke", "crawl")))
+                for c in clips
+            ]
+        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+            raise InputError(
+                f"not a manifest: JSON {{'clips': [{{'bvh', 'subject', 'condition', 'style'}}]}} ({exc!r})",
+                path,
+            ) from None
+    labels, swims = {}, 0
+    for file, subject, condition, stroke in entries:
+        if condition == "underwater":
+            swims += 1
+            continue
+        where = str(path.parent / file)
+        what = {
+            "subject": str(subject).strip(),
+            "condition": str(condition).strip(),
+            "stroke": str(stroke).strip(),
+        }
+        _check_labels(what, where)
+        labels[where] = what
+    notes = [f"{path}: {swims} underwater swim(s) left out (truth, not ground captures)"] if swims else []
+    if not labels:
+        raise InputError("the manifest lists no ground clips", path)
+    return labels, notes
+
+
+def _what(labels) -> dict:
+    """A version's subject, condition and stroke: the one value, or the sorted list of them."""
+    seen: dict[str, set] = {"subject": set(), "condition": set(), "stroke": set()}
+    for what in labels:
+        for k in seen:
+            seen[k].add(what[k])
+    return {k: next(iter(v)) if len(v) == 1 else sorted(v) for k, v in seen.items()}
+
+
+def _check_labels(what: dict, where: str | None = None) -> None:
+    """Refuse a bad subject, condition or stroke with one line."""
+    for k in ("subject", "condition"):
+        if what[k] is None:
+            raise InputError(f"no {k} given for this file (--{k}, or a manifest entry)", where)
+    if what["condition"] not in GROUND_CONDITIONS:
+        raise InputError(
+            f"condition must be one of {', '.join(GROUND_CONDITIONS)}, got {what['condition']!r}", where
+        )
+    if what["stroke"] not in CLIP_STROKES:
+        raise InputError(f"stroke must be one of {', '.join(CLIP_STROKES)}, got {what['stroke']!r}", where)
+    try:
+        check_name("subject id", what["subject"])
+    except InputError as exc:
+        raise InputError(exc.problem, where) from None
+
+
 def _check_arguments(condition, stroke, subject, jobs, files, executor, scheduler) -> None:
     """Refuse bad arguments of :func:`ingest` with one line."""
-    if condition not in GROUND_CONDITIONS:
+    if condition is not None and condition not in GROUND_CONDITIONS:
         raise InputError(f"condition must be one of {', '.join(GROUND_CONDITIONS)}, got {condition!r}")
     if stroke not in CLIP_STROKES:
         raise InputError(f"stroke must be one of {', '.join(CLIP_STROKES)}, got {stroke!r}")
-    check_name("subject id", subject)
+    if subject is not None:
+        check_name("subject id", subject)
     if jobs < 1:
         raise InputError(f"jobs must be at least 1, got {jobs}")
     if not files:
@@ -248,16 +351,35 @@ def _existing(library: str | Path) -> Store | None:
     return None
 
 
-def _known_files(store: Store | None) -> dict[str, str]:
-    """sha256 → clip id of every clip the latest version holds."""
+def _known_files(store: Store | None) -> dict[str, dict[str, str]]:
+    """sha256 → clip id, subject, condition and stroke of every clip the latest version holds."""
     if store is None:
         return {}
-    clips = store.table("clips", columns=["clip_id", "sha256"])
-    return dict(zip(clips.column("sha256").to_pylist(), clips.column("clip_id").to_pylist(), strict=True))
+    clips = store.table("clips", columns=["clip_id", "sha256", "subject", "condition", "stroke"]).to_pylist()
+    return {c["sha256"]: c for c in clips}
+
+
+def _ignored_labels(path: str, known: dict[str, str], wanted: dict[str, str]) -> str | None:
+    """The warning for an unchanged file skipped although asked for with other labels."""
+    diff = [
+        f"{k} {wanted[k]} (stored: {known[k]})"
+        for k in ("subject", "condition", "stroke")
+        if known[k] != wanted[k]
+    ]
+    if not diff:
+        return None
+    return (
+        f"{path}: unchanged since clip {known['clip_id']}, skipped; its new labels are ignored: "
+        f"{', '.join(diff)} (--force re-ingests it with them)"
+    )
 
 
 def _sort_results(
-    results: list[FileResult | FileError], known: dict[str, str], force: bool, report: IngestReport
+    results: list[FileResult | FileError],
+    known: dict[str, dict[str, str]],
+    force: bool,
+    report: IngestReport,
+    labels: dict[str, dict[str, str]],
 ) -> tuple[list[FileResult], list[str], dict[str, float]]:
     """The results to commit, the clip ids they replace, and the summed per-file timings;
     rejected, unchanged and repeated files go into ``report``."""
@@ -272,9 +394,12 @@ def _sort_results(
             timings[k] = timings.get(k, 0.0) + v
         if r.sha256 in known and not force:
             report.skipped.append(r.path)
+            ignored = _ignored_labels(r.path, known[r.sha256], labels[r.path])
+            if ignored:
+                report.warnings.append(ignored)
             continue
         if r.sha256 in known:
-            replace_ids.append(known[r.sha256])
+            replace_ids.append(known[r.sha256]["clip_id"])
         if r.sha256 in batch:
             report.skipped.append(r.path)
             report.warnings.append(f"{r.path}: same content as {batch[r.sha256]}; ingested once")
@@ -325,13 +450,13 @@ def _commit(
 
 
 def _drop_known(
-    accepted: list[FileResult], replace_ids: list[str], known: dict[str, str], report: IngestReport
+    accepted: list[FileResult], replace_ids: list[str], known: dict[str, dict[str, str]], report: IngestReport
 ) -> list[FileResult]:
     """``accepted`` less the files the library holds by now (another writer's commit),
     except those this ingest replaces; the dropped ones are reported as skipped."""
     keep = []
     for r in accepted:
-        if r.sha256 in known and known[r.sha256] not in replace_ids:
+        if r.sha256 in known and known[r.sha256]["clip_id"] not in replace_ids:
             report.skipped.append(r.path)
             report.warnings.append(f"{r.path}: ingested meanwhile by another writer; skipped")
         else:
