@@ -60,6 +60,7 @@ __all__ = [
     "BVH",
     "UNITS",
     "detect_scale",
+    "named_profile",
     "read_bvh",
     "read_motion",
     "rig_forward_kinematics",
@@ -580,6 +581,11 @@ def resolve_profile(rig: str | RigProfile, bvh: BVH) -> RigProfile:
         return rig
     if rig == "auto":
         return detect_profile(bvh.joint_names(), where=bvh.path)
+    return named_profile(rig)
+
+
+def named_profile(rig: str) -> RigProfile:
+    """The profile ``rig`` names: a built-in name or a TOML path."""
     builtin = builtin_profiles()
     if rig in builtin:
         return builtin[rig]

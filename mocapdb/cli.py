@@ -28,7 +28,7 @@ from . import __version__
 from ._atomic import atomic_write_text
 from .augment import augment_library, augmented_clips
 from .body import CLIP_STROKES, CONDITIONS, GROUND_CONDITIONS, PARTS, SENSORS, STROKES
-from .bvh import UNITS, detect_scale, read_bvh, read_motion, resolve_profile, to_motion
+from .bvh import UNITS, detect_scale, named_profile, read_bvh, read_motion, resolve_profile, to_motion
 from .demo import run_demo
 from .errors import InputError
 from .evaluate import (
@@ -46,6 +46,7 @@ from .ingest import EXECUTORS, ingest, read_manifest
 from .large import base_library, grow_library
 from .params import add_arguments
 from .query import RECONSTRUCT_PARAMS, Library, ReconstructOptions
+from .retarget import rig_layout
 from .simulate import DEVICES, simulate
 from .skeleton import BONES
 from .store import Store
@@ -481,8 +482,13 @@ def _cmd_reconstruct(args: argparse.Namespace) -> int:
     opts = ReconstructOptions(**values, policy=_policy(args))
     outputs = [Path(p) for p in (args.out, args.parquet, args.report) if p]
     _check_outputs(outputs, [args.recording])
+    rig = None if args.rig == "mocapdb" else named_profile(args.rig)  # refused before the work
+    if rig is not None:
+        rig_layout(rig)
+    if args.distance_per_stroke is not None and not 0 < args.distance_per_stroke <= 5:
+        raise InputError(f"--distance-per-stroke must be in (0, 5] m, got {args.distance_per_stroke:g}")
     res = lib.reconstruct(rec, opts)
-    wrote = [str(res.to_bvh(args.out))]
+    wrote = [str(res.to_bvh(args.out, rig=rig, distance_per_stroke=args.distance_per_stroke))]
     if args.parquet:
         wrote.append(str(res.to_parquet(args.parquet)))
     if args.report:
@@ -497,13 +503,33 @@ def _cmd_reconstruct(args: argparse.Namespace) -> int:
     print(f"  library {args.library} v{r['library_version']}, method {opts.method}, {len(res.t)} frames")
     for part, info in r["parts"].items():
         print(f"  {part:<6} {info['source']}, {info['segments']} segments")
-    print(
-        f"  stroke rate {r['stroke_rate_cpm']} cycles/min, kick rate {r['kick_rate_cpm']} cycles/min, "
-        f"body roll mean {r['body_roll_deg']['mean_abs']}° max {r['body_roll_deg']['max_abs']}°"
-    )
+    for line in report_lines(r):
+        print(f"  {line}")
     for w in r["warnings"]:
         print(f"  warning: {w}")
     return 0
+
+
+def report_lines(r: dict) -> list[str]:
+    """The swim metrics of a reconstruction report as a coach reads them; unknown is said."""
+    nm = "not measured"
+    if r["cycle_rate_cpm"] is None:
+        arms = f"arms: {nm}"
+    else:
+        arms = (
+            f"arms ({r['style'] or 'style unknown'}): {r['cycle_rate_cpm']} cycles/min = "
+            f"{r['stroke_rate_spm']} strokes/min ({r['strokes_per_cycle']} strokes a cycle)"
+        )
+    kick = f"{r['kick_cycle_rate_cpm']} leg cycles/min" if r["kick_cycle_rate_cpm"] is not None else nm
+    roll = r["body_roll_deg"]
+    roll_text = f"mean {roll['mean_abs']}° max {roll['max_abs']}°" if roll else f"{nm} (no waist sensor)"
+    lines = [arms, f"kick: {kick}", f"body roll: {roll_text}"]
+    for b in r["bouts"]:
+        rate = f"{b['stroke_rate_spm']} strokes/min" if b["stroke_rate_spm"] is not None else f"rate {nm}"
+        dps = f", {b['distance_per_stroke_m']} m a stroke" if b.get("distance_per_stroke_m") else ""
+        label = f" {b['label']}" if "label" in b else ""
+        lines.append(f"bout {b['t0']:.1f}–{b['t1']:.1f} s{label}: {b['strokes']} strokes, {rate}{dps}")
+    return lines
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
@@ -836,6 +862,19 @@ def _query_args(p: argparse.ArgumentParser) -> None:
 
 def _reconstruct_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output BVH")
+    p.add_argument(
+        "--rig",
+        default="mocapdb",
+        help="rig of the output BVH: mocapdb (canonical, default), cmu-mb, mixamo, cmu-3dsmax or a .toml "
+        "profile (its joint names and standing T-pose rest, +Y up: retargets like any mocap file)",
+    )
+    p.add_argument(
+        "--distance-per-stroke",
+        type=float,
+        default=None,
+        metavar="M",
+        help="move the root forward by M metres a stroke at the measured stroke rate (default: fixed root)",
+    )
     p.add_argument("--parquet", default=None, help="also write the reconstruction contract here")
     p.add_argument("--report", default=None, help="also write the JSON report here")
     add_arguments(p, RECONSTRUCT_PARAMS.values())

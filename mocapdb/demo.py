@@ -52,7 +52,7 @@ def run_demo(out: Path, seed: int = 0, log: Callable[[str], None] | None = print
     rec = simulate(swim.motion, "waa006", seed=seed)
     rec_path = write_recording(rec, out / "swim" / "S04_crawl_underwater.imu.parquet")
     say(
-        f"  underwater swim: subject S04, {params.stroke_rate:.1f} strokes/min, "
+        f"  underwater swim: subject S04, {params.stroke_rate:.1f} arm cycles/min, "
         f"{swim.motion.duration:.0f} s → {out / 'swim' / swim_entry['bvh']}"
     )
     say(f"  six sensors simulated (waa006, {rec.rate:.0f} Hz, {rec.n_samples} samples) → {rec_path}")
@@ -94,8 +94,9 @@ def run_demo(out: Path, seed: int = 0, log: Callable[[str], None] | None = print
         say(f"    {b:<12}{errors['hybrid'][b]:>8.1f}{errors['action-capture'][b]:>16.1f}")
     report = results["hybrid"].report
     say(
-        f"  report: {report['stroke_rate_cpm']} strokes/min (true {params.stroke_rate:.1f}), "
-        f"kick {report['kick_rate_cpm']} /min, body roll max {report['body_roll_deg']['max_abs']}°"
+        f"  report: {report['cycle_rate_cpm']} arm cycles/min (true {params.stroke_rate:.1f}) = "
+        f"{report['stroke_rate_spm']} strokes/min, kick {report['kick_cycle_rate_cpm']} leg cycles/min, "
+        f"body roll max {report['body_roll_deg']['max_abs']}°"
     )
 
     period = 60.0 / params.stroke_rate
@@ -116,8 +117,9 @@ def run_demo(out: Path, seed: int = 0, log: Callable[[str], None] | None = print
         "swim_bvh": str(out / "swim" / swim_entry["bvh"]),
         "recording": str(rec_path),
         "reconstruction": str(out / "swim" / "S04_hybrid.bvh"),
-        "true_stroke_rate_cpm": round(params.stroke_rate, 2),
-        "stroke_rate_cpm": report["stroke_rate_cpm"],
+        "true_cycle_rate_cpm": round(params.stroke_rate, 2),
+        "cycle_rate_cpm": report["cycle_rate_cpm"],
+        "stroke_rate_spm": report["stroke_rate_spm"],
         "errors_deg": errors,
         "picture": str(picture),
         "seconds": round(time.perf_counter() - start, 2),

@@ -27,9 +27,9 @@ LAZY_OK = {"mocapdb.ingest.dask"}
 #: The layers, bottom first: a module may import only from its own layer's siblings
 #: named before it or from lower layers.
 LAYERS = [
-    ["errors", "_atomic", "params", "rotations", "rigs"],
+    ["errors", "_atomic", "params", "rotations", "rigs", "formats"],
     ["skeleton"],
-    ["body", "bvh", "features"],
+    ["body", "bvh", "features", "retarget"],
     ["imu"],
     ["simulate", "segment"],
     ["parts", "store", "synth"],

@@ -126,7 +126,8 @@ def test_demo_runs_end_to_end(tmp_path: Path, capsys):
     assert Path(summary["picture"]).stat().st_size > 10_000
     assert summary["library_version"] == 9
     assert Path(summary["reconstruction"]).is_file()
-    assert summary["stroke_rate_cpm"] == pytest.approx(summary["true_stroke_rate_cpm"], rel=0.05)
+    assert summary["cycle_rate_cpm"] == pytest.approx(summary["true_cycle_rate_cpm"], rel=0.05)
+    assert summary["stroke_rate_spm"] == pytest.approx(2 * summary["cycle_rate_cpm"], rel=1e-3)  # crawl
     err = summary["errors_deg"]
     # the seed's claim on the built-in data: hybrid forearms beat action capture
     for side in ("l", "r"):

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mocapdb.cli import main
+from mocapdb.cli import main, report_lines
 from mocapdb.errors import InputError
 from mocapdb.imu import Recording, read_recording, write_recording
 from mocapdb.ingest import ingest
@@ -203,6 +203,22 @@ def test_missing_sensors_fall_back_and_say_so(library: Path, swim):
     np.testing.assert_allclose(res.rotations[:, BONE_INDEX["head"]], res.rotations[:, BONE_INDEX["trunk"]])
 
 
+def test_a_wrist_only_report_says_what_it_did_not_measure(library: Path, swim):
+    full = simulate(swim.motion, "waa006", seed=1)
+    keep = ("l_wrist", "r_wrist")
+    idx = [full.sensors.index(s) for s in keep]
+    rec = Recording(full.t, keep, full.acc[:, idx], full.gyro[:, idx], full.rate, full.meta)
+    r = Library(library).reconstruct(rec, ReconstructOptions(pool_length=25.0)).report
+    assert r["body_roll_deg"] is None and r["kick_cycle_rate_cpm"] is None and r["kick_cycles"] == {}
+    lines = report_lines(r)
+    assert "kick: not measured" in lines and "body roll: not measured (no waist sensor)" in lines
+    assert r["cycle_rate_cpm"] == pytest.approx(swim.params.stroke_rate, rel=0.05)
+    (bout,) = r["bouts"]  # one 20 s swim, no rests
+    assert bout["strokes"] == round(bout["cycles"] * 2) and bout["strokes"] > 20
+    assert bout["distance_per_stroke_m"] == pytest.approx(25.0 / bout["strokes"], abs=1e-3)
+    assert bout["stroke_rate_spm"] == pytest.approx(2 * bout["cycle_rate_cpm"], rel=1e-3)
+
+
 def test_pinned_version_answers_as_before(library: Path, swim, tmp_path: Path):
     import shutil
 
@@ -239,8 +255,10 @@ def test_cli_query_and_reconstruct(library: Path, swim, tmp_path: Path, capsys):
     assert main(args) == 0
     capsys.readouterr()
     report = json.loads((tmp_path / "r.json").read_text())
-    assert report["stroke_rate_cpm"] == pytest.approx(swim.params.stroke_rate, rel=0.05)
-    assert report["kick_rate_cpm"] == pytest.approx(swim.labels.kick_rate, rel=0.05)
+    assert report["cycle_rate_cpm"] == pytest.approx(swim.params.stroke_rate, rel=0.05)
+    assert report["style"] == "crawl" and report["strokes_per_cycle"] == 2
+    assert report["stroke_rate_spm"] == pytest.approx(2 * report["cycle_rate_cpm"], rel=1e-3)
+    assert report["kick_cycle_rate_cpm"] == pytest.approx(swim.labels.kick_rate, rel=0.05)
     assert 30 < report["body_roll_deg"]["max_abs"] < 60
     import pyarrow.parquet as pq
 
@@ -284,7 +302,7 @@ def test_smartwatch_recordings_reconstruct_with_plausible_stroke_rates(library: 
         res = lib.reconstruct(rec)
         assert res.report["parts"]["l_arm"]["segments"] > 0
         for bout in res.report["bouts"]:
-            r = bout.get("l_arm", {}).get("stroke_rate_cpm")
+            r = bout.get("l_arm", {}).get("cycle_rate_cpm")
             if bout.get("label") == "freestyle" and r:
                 rates.append(r)
     assert len(rates) >= 4

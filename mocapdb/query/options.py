@@ -133,6 +133,15 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             {"match": "the match's (the seed)", "gyro": "scaled to the swimmer's own ankle hinge rate"},
         ),
         Param(
+            "pool_length",
+            None,
+            "pool length, m, for the distance per stroke of each bout, taken as one length (0: none)",
+            low=5,
+            high=100,
+            type=float,
+            none_below=0,
+        ),
+        Param(
             "init_frame",
             "global",
             "frame of the forearm's initial rotation taken from the match",
@@ -172,6 +181,7 @@ class ReconstructOptions:
     upper_arm: str = _P["upper_arm"].default  # type: ignore[assignment]
     legs: str = _P["legs"].default  # type: ignore[assignment]
     kick_scale: str = _P["kick_scale"].default  # type: ignore[assignment]
+    pool_length: float | None = _P["pool_length"].default  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         validate(RECONSTRUCT_PARAMS.values(), self)
@@ -198,4 +208,5 @@ class ReconstructOptions:
             "upper_arm": self.upper_arm,
             "legs": self.legs,
             "kick_scale": self.kick_scale,
+            "pool_length_m": self.pool_length,
         }

@@ -7,7 +7,7 @@ from itertools import pairwise
 
 import numpy as np
 
-from ..body import PARTS
+from ..body import PARTS, SENSORS
 from ..imu import BRUNNER_LABELS, Calibration, Recording
 from ..parts import PartSegments
 from . import reconstruct as R
@@ -15,7 +15,31 @@ from .ground import GroundData
 from .match import Match
 from .options import ReconstructOptions
 
-__all__ = ["NOVEL", "bouts", "build_report", "cycle_rates", "quality_warnings"]
+__all__ = [
+    "DEFINITIONS",
+    "NOVEL",
+    "STROKES_PER_CYCLE",
+    "bouts",
+    "build_report",
+    "cycle_rates",
+    "quality_warnings",
+]
+
+
+#: What the report's counts and rates mean (written into every report).
+DEFINITIONS = {
+    "cycle": "one full revolution of one arm (or one kick cycle of one leg), hand entry to hand entry",
+    "stroke": "one arm's pull in crawl and backstroke (two strokes a cycle); one pull of both arms in "
+    "breaststroke and butterfly (one a cycle)",
+    "cycle_rate_cpm": "arm cycles per minute, mean over the measured arms",
+    "stroke_rate_spm": "strokes per minute = cycle_rate_cpm x strokes_per_cycle (of the style)",
+    "style": "the stroke most of the arms' best library matches have",
+    "body_roll_deg": "the trunk's roll about its long axis, from the waist sensor (None: not measured)",
+}
+
+#: Strokes in one arm cycle: an alternating stroke makes one stroke per arm in a cycle;
+#: a simultaneous stroke one stroke of both arms.
+STROKES_PER_CYCLE = {"crawl": 2, "backstroke": 2, "breaststroke": 1, "butterfly": 1}
 
 
 def cycle_rates(ps: PartSegments) -> dict:
@@ -31,9 +55,48 @@ def _arms() -> tuple[str, ...]:
     return tuple(n for n, p in PARTS.items() if p.kind == "arm")
 
 
-def bouts(rec: Recording, segments: dict[str, PartSegments]) -> list[dict]:
-    """Swimming bouts (sustained wrist activity) with their stroke rates; per labelled lap
-    when the recording carries labels."""
+def _style(matches: dict[str, list[list[Match]]]) -> str | None:
+    """The stroke most of the arms' best matches have (None without arm matches)."""
+    votes = [
+        r[0].stroke for p in _arms() for r in matches.get(p, []) if r and r[0].stroke in STROKES_PER_CYCLE
+    ]
+    return max(set(votes), key=votes.count) if votes else None
+
+
+def _bout_rates(durations: dict[str, np.ndarray], per_cycle: int, pool_length: float | None) -> dict:
+    """Cycles, strokes and rates of one bout from each arm's cycle durations (s)."""
+    entry: dict = {}
+    rates, counts = [], []
+    for part, d in durations.items():
+        if d.size >= 2:
+            med = float(np.median(d))
+            d = d[np.abs(d - med) < 0.35 * med]  # drop cycles broken by a turn or a glide
+        rate = round(60.0 / float(np.median(d)), 2) if d.size else None
+        entry[part] = {"cycles": int(d.size), "cycle_rate_cpm": rate}
+        counts.append(int(d.size))
+        if rate:
+            rates.append(rate)
+    cycles = float(np.mean(counts)) if counts else 0.0
+    entry["cycles"] = round(cycles, 1)
+    entry["strokes"] = int(round(cycles * per_cycle))
+    entry["cycle_rate_cpm"] = round(float(np.mean(rates)), 2) if rates else None
+    entry["stroke_rate_spm"] = round(float(np.mean(rates)) * per_cycle, 2) if rates else None
+    if pool_length is not None:
+        entry["length_m"] = pool_length
+        entry["distance_per_stroke_m"] = (
+            round(pool_length / entry["strokes"], 3) if entry["strokes"] else None
+        )
+        entry["distance_per_cycle_m"] = round(pool_length / cycles, 3) if cycles else None
+    return entry
+
+
+def bouts(
+    rec: Recording, segments: dict[str, PartSegments], per_cycle: int = 2, pool_length: float | None = None
+) -> list[dict]:
+    """Swimming bouts (sustained wrist activity), per labelled lap when the recording
+    carries labels: their cycles and strokes (``per_cycle`` strokes an arm cycle), cycle
+    and stroke rates, and with ``pool_length`` (m) the distance per stroke and per cycle,
+    each bout taken as one length."""
     wrists = [PARTS[p].sensor for p in _arms() if PARTS[p].sensor in rec.sensors]
     if not wrists:
         return []
@@ -62,17 +125,12 @@ def bouts(rec: Recording, segments: dict[str, PartSegments]) -> list[dict]:
         entry: dict = {"t0": round(t0, 2), "t1": round(t1, 2)}
         if rec.labels is not None:
             entry["label"] = BRUNNER_LABELS.get(int(rec.labels[a]), str(int(rec.labels[a])))
-        for part in _arms():
-            if part not in segments:
-                continue
-            d = np.array([s.duration for s in segments[part].segments if s.t0 >= t0 and s.t1 <= t1])
-            if d.size >= 2:
-                med = float(np.median(d))
-                d = d[np.abs(d - med) < 0.35 * med]  # drop cycles broken by a turn or a glide
-            entry[part] = {
-                "strokes": int(d.size),
-                "stroke_rate_cpm": round(60.0 / float(np.median(d)), 2) if d.size else None,
-            }
+        durations = {
+            part: np.array([s.duration for s in segments[part].segments if s.t0 >= t0 and s.t1 <= t1])
+            for part in _arms()
+            if part in segments
+        }
+        entry.update(_bout_rates(durations, per_cycle, pool_length))
         out.append(entry)
     return out
 
@@ -135,16 +193,21 @@ def build_report(
     warnings: list[str],
     timings: dict[str, float],
 ) -> dict:
-    """The JSON report of one reconstruction (rates in cycles per minute, roll in deg).
+    """The JSON report of one reconstruction (see :data:`DEFINITIONS`; roll in deg, None
+    when no waist sensor measured it).
     ``outside_library`` holds the warnings of parts whose matches lie far outside the
     library (:func:`quality_warnings`); they are among ``warnings`` too."""
     novel = quality_warnings(matches)
-    roll_deg = np.degrees(roll)
     rates = {p: cycle_rates(c) for p, c in cuts.items()}
     arms = {p: v for p, v in rates.items() if PARTS[p].kind == "arm"}
     legs = {p: v for p, v in rates.items() if PARTS[p].kind == "leg"}
     arm_rates = [v["rate_cpm"] for v in arms.values() if v["rate_cpm"]]
     leg_rates = [v["rate_cpm"] for v in legs.values() if v["rate_cpm"]]
+    style = _style(matches)
+    per_cycle = STROKES_PER_CYCLE.get(style or "crawl", 2)
+    cycle_rate = round(float(np.mean(arm_rates)), 2) if arm_rates else None
+    waist = next((s for s, v in SENSORS.items() if v.bone == "trunk"), None)
+    roll_deg = np.degrees(roll) if waist in rec.sensors else None
     return {
         "library": str(ground.store.path),
         "library_version": ground.version,
@@ -155,16 +218,22 @@ def build_report(
             "seconds": round(float(rec.t[-1] - rec.t[0]), 3),
         },
         "parts": {p: _part_entry(r, cuts.get(p), matches.get(p)) for p, r in parts.items()},
-        "stroke_rate_cpm": round(float(np.mean(arm_rates)), 2) if arm_rates else None,
-        "stroke_count": {p: v["cycles"] for p, v in arms.items()},
-        "stroke_rate_per_arm_cpm": {p: v["rate_cpm"] for p, v in arms.items()},
-        "kick_rate_cpm": round(float(np.mean(leg_rates)), 2) if leg_rates else None,
-        "kick_count": {p: v["cycles"] for p, v in legs.items()},
-        "body_roll_deg": {
+        "definitions": DEFINITIONS,
+        "style": style,
+        "strokes_per_cycle": per_cycle,
+        "cycle_rate_cpm": cycle_rate,
+        "stroke_rate_spm": round(cycle_rate * per_cycle, 2) if cycle_rate else None,
+        "cycles": {p: v["cycles"] for p, v in arms.items()},
+        "cycle_rate_per_arm_cpm": {p: v["rate_cpm"] for p, v in arms.items()},
+        "kick_cycle_rate_cpm": round(float(np.mean(leg_rates)), 2) if leg_rates else None,
+        "kick_cycles": {p: v["cycles"] for p, v in legs.items()},
+        "body_roll_deg": None
+        if roll_deg is None
+        else {
             "mean_abs": round(float(np.mean(np.abs(roll_deg))), 2),
             "max_abs": round(float(np.max(np.abs(roll_deg))), 2),
         },
-        "bouts": bouts(rec, cuts),
+        "bouts": bouts(rec, cuts, per_cycle, opts.pool_length),
         "methods": opts.to_json(),
         "calibration": {"g": cal.g, "still": cal.still, "notes": list(cal.notes)},
         "warnings": [*warnings, *novel],

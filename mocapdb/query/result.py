@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -12,8 +12,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .._atomic import atomic_write
-from ..bvh import write_bvh
-from ..skeleton import BONES, Motion, Skeleton
+from ..bvh import named_profile, write_bvh
+from ..errors import InputError
+from ..retarget import write_rig_bvh
+from ..skeleton import BONES, Motion, RigProfile, Skeleton
 
 __all__ = ["Reconstruction"]
 
@@ -45,15 +47,49 @@ class Reconstruction:
             self.t, self.rotations, self.skeleton, np.zeros((self.t.size, 3)), fps, "reconstruction"
         )
 
-    def to_bvh(self, path: str | Path) -> Path:
-        """Write the canonical-skeleton BVH (opens in Blender)."""
-        return write_bvh(self.motion, path)
+    def to_bvh(
+        self, path: str | Path, rig: str | RigProfile | None = None, distance_per_stroke: float | None = None
+    ) -> Path:
+        """Write BVH: on the canonical skeleton (``rig`` None or ``"mocapdb"``), or on a rig
+        profile's joint names and standing rest pose (``"cmu-mb"``, ``"mixamo"``, a
+        profile or its ``.toml`` file; see :mod:`mocapdb.retarget`). With
+        ``distance_per_stroke`` (m) the root travels forward at that distance times the
+        report's stroke rate (strokes per minute / 60)."""
+        speed = 0.0
+        if distance_per_stroke is not None:
+            rate = self.report.get("stroke_rate_spm")
+            if not rate:
+                raise InputError("no stroke rate was measured: cannot travel by the distance per stroke")
+            speed = float(distance_per_stroke) * rate / 60.0
+        if rig is None or rig == "mocapdb":
+            motion = self.motion
+            if speed:
+                motion = replace(motion, root=np.outer(motion.t - motion.t[0], [speed, 0.0, 0.0]))
+            return write_bvh(motion, path)
+        profile = rig if isinstance(rig, RigProfile) else named_profile(str(rig))
+        return write_rig_bvh(self.motion, path, profile, speed=speed)
+
+    def __repr__(self) -> str:
+        r = self.report
+        seconds = float(self.t[-1] - self.t[0]) if self.t.size else 0.0
+        return (
+            f"Reconstruction({self.t.size} frames, {seconds:.1f} s, {len(BONES)} bones, "
+            f"method {r.get('methods', {}).get('method')!r}, cycle rate {r.get('cycle_rate_cpm')} /min, "
+            f"library {r.get('library')!r} v{r.get('library_version')})"
+        )
+
+    def to_pandas(self):
+        """The reconstruction contract (see :meth:`to_parquet`) as a pandas DataFrame."""
+        return self._table().to_pandas()
 
     def to_parquet(self, path: str | Path) -> Path:
         """Write the reconstruction contract: ``t``, per bone ``qw..qz`` and joint
         positions ``p0x..p1z`` (m, root at the origin), per part ``segment_id`` and
         ``distance``."""
-        path = Path(path)
+        table = self._table().replace_schema_metadata({b"mocapdb": json.dumps(self.report).encode()})
+        return atomic_write(Path(path), lambda tmp: pq.write_table(table, tmp))
+
+    def _table(self) -> pa.Table:
         cols: dict[str, object] = {"t": self.t}
         pos = self.motion.positions
         for b, bone in enumerate(BONES):
@@ -70,5 +106,4 @@ class Reconstruction:
             cols[f"{part}.distance"] = self.distance[part]
             if part in self.quality:
                 cols[f"{part}.quality"] = self.quality[part]
-        table = pa.table(cols).replace_schema_metadata({b"mocapdb": json.dumps(self.report).encode()})
-        return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+        return pa.table(cols)

@@ -1,0 +1,171 @@
+"""BVH onto other rigs: joint names, standing rest pose, the same bone directions."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import bvhio
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mocapdb.bvh import read_motion
+from mocapdb.errors import RigError
+from mocapdb.retarget import rig_layout, world_from_swim, write_rig_bvh
+from mocapdb.skeleton import BONE_INDEX, RigProfile, builtin_profiles
+
+from .conftest import random_motion
+from .test_bvh import bvhio_world_positions
+
+RIGS = ("cmu-mb", "mixamo", "cmu-3dsmax")
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    cos = np.sum(a * b, -1) / np.linalg.norm(a, axis=-1) / np.linalg.norm(b, axis=-1)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def _distal_joint(profile: RigProfile, bone: str) -> str:
+    """The written joint that lies on the bone's far part: an end site's holder, else the
+    distal joint itself (bvhio does not list end sites)."""
+    return next(m for m in profile.bones if m.bone == bone).distal.removesuffix(".end")
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 10_000), rig=st.sampled_from(RIGS))
+def test_bvhio_reads_the_rig_file_with_the_canonical_bone_directions(tmp_path_factory, seed: int, rig: str):
+    m = random_motion(n_frames=12, seed=seed)
+    profile = builtin_profiles()[rig]
+    path = write_rig_bvh(m, tmp_path_factory.mktemp("rig") / "m.bvh", profile)
+    frames = [0, 5, 11]
+    world = bvhio_world_positions(path, frames)
+    assert set(world) == {j.name for j in rig_layout(profile)}
+    assert profile.used_joints() <= set(world)
+    w = world_from_swim(profile)
+    pos = m.positions[frames]
+    for bm in profile.bones:
+        b = BONE_INDEX[bm.bone]
+        ours = (pos[:, b, 1] - pos[:, b, 0]) @ w.T
+        theirs = world[_distal_joint(profile, bm.bone)] - world[bm.proximal]
+        assert _angle_deg(ours, theirs).max() < 1e-3, bm.bone
+
+
+@pytest.mark.parametrize("rig", RIGS)
+def test_the_rig_file_rests_in_a_standing_t_pose_with_y_up(tmp_path: Path, rig: str):
+    profile = builtin_profiles()[rig]
+    path = write_rig_bvh(random_motion(n_frames=3), tmp_path / "m.bvh", profile)
+    root = bvhio.readAsHierarchy(str(path))
+    root.loadRestPose()
+    rest = {j.Name: np.array(j.PositionWorld) for j, _, _ in root.layout()}
+    maps = {m.bone: m for m in profile.bones}
+
+    def direction(bone: str) -> np.ndarray:
+        d = rest[_distal_joint(profile, bone)] - rest[maps[bone].proximal]
+        return d / np.linalg.norm(d)
+
+    up, left = np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0])  # facing +Z, +Y up
+    for bone, want in (
+        ("trunk", up),
+        ("head", up),
+        ("l_upper_arm", left),
+        ("l_forearm", left),
+        ("r_forearm", -left),
+        ("l_thigh", -up),
+        ("r_calf", -up),
+        ("l_foot", np.array([0.0, 0.0, 1.0])),
+    ):
+        np.testing.assert_allclose(direction(bone), want, atol=1e-6, err_msg=bone)  # bvhio: float32
+
+
+@pytest.mark.parametrize("rig", RIGS)
+def test_our_reader_reads_the_rig_file_back_to_the_same_motion(tmp_path: Path, rig: str):
+    m = random_motion(n_frames=20, seed=4)
+    profile = builtin_profiles()[rig]
+    path = write_rig_bvh(m, tmp_path / "m.bvh", profile)
+    back = read_motion(path, rig=rig, scale=1.0)
+    assert back.rig == rig and not back.unmapped
+    # reading maps the rig's world through to_swim; the file's world is W of the swim frame
+    turn = profile.to_swim @ world_from_swim(profile)
+    ours = m.positions[..., 1, :] - m.positions[..., 0, :]
+    theirs = back.positions[..., 1, :] - back.positions[..., 0, :]
+    assert _angle_deg(ours @ turn.T, theirs).max() < 1e-3
+    np.testing.assert_allclose(back.skeleton.lengths, m.skeleton.lengths, rtol=1e-5)
+
+
+def test_travel_moves_the_root_forward_at_the_given_speed(tmp_path: Path):
+    m = random_motion(n_frames=30, seed=2, fps=30.0)
+    profile = builtin_profiles()["mixamo"]
+    path = write_rig_bvh(m, tmp_path / "m.bvh", profile, speed=1.5)
+    world = bvhio_world_positions(path, [0, 29])
+    hips = world["mixamorig:Hips"]
+    forward = np.asarray(profile.forward)
+    travelled = (hips[1] - hips[0]) @ forward - (m.root[29] - m.root[0]) @ [1.0, 0, 0]
+    assert travelled == pytest.approx(1.5 * (m.t[29] - m.t[0]), abs=1e-5)
+
+
+def test_a_profile_that_cannot_be_written_is_refused():
+    prof = builtin_profiles()["cmu-mb"]
+    bones = tuple(
+        type(b)(b.bone, b.proximal, "Chest" if b.bone == "trunk" else b.distal, b.frame) for b in prof.bones
+    )
+    broken = RigProfile("broken", bones, prof.up, prof.forward)
+    with pytest.raises(RigError, match="trunk ends at 'Chest' but head starts at 'Neck1'"):
+        rig_layout(broken)
+
+
+def test_reconstruct_writes_a_mixamo_file(tmp_path: Path):
+    """End to end through the CLI on the demo-sized path: a library, a swim, --rig mixamo."""
+    from mocapdb.imu import write_recording
+    from mocapdb.ingest import ingest
+    from mocapdb.simulate import simulate
+    from mocapdb.synth import random_subject, synthesize, write_library
+
+    for e in write_library(tmp_path / "ground", subjects=1, seconds=10, seed=1):
+        ingest(tmp_path / "lib", [tmp_path / "ground" / e["bvh"]], e["condition"], e["subject"])
+    swim = synthesize(random_subject("crawl", seed=8), "underwater", seconds=10, seed=8).motion
+    rec = write_recording(simulate(swim, seed=8), tmp_path / "swim.parquet")
+    out = tmp_path / "swim_mixamo.bvh"
+    canonical = tmp_path / "swim.bvh"
+    for target, extra in ((out, ["--rig", "mixamo"]), (canonical, [])):
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "mocapdb",
+                "reconstruct",
+                str(tmp_path / "lib"),
+                str(rec),
+                "--out",
+                str(target),
+                *extra,
+            ],
+            capture_output=True,
+            text=True,
+        )
+        assert proc.returncode == 0, proc.stderr
+    a = read_motion(canonical)
+    b = read_motion(out, rig="mixamo", scale=1.0)
+    turn = builtin_profiles()["mixamo"].to_swim @ world_from_swim(builtin_profiles()["mixamo"])
+    da = (a.positions[..., 1, :] - a.positions[..., 0, :]) @ turn.T
+    db = b.positions[..., 1, :] - b.positions[..., 0, :]
+    assert _angle_deg(da, db).max() < 1e-2
+    bad = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mocapdb",
+            "reconstruct",
+            str(tmp_path / "lib"),
+            str(rec),
+            "--out",
+            str(out),
+            "--rig",
+            "nope",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2 and "unknown rig 'nope'" in bad.stderr and len(bad.stderr.splitlines()) == 1
