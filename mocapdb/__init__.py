@@ -11,18 +11,48 @@ from .skeleton import BONES, Motion, RigProfile, Skeleton, detect_profile, load_
 
 __version__ = "0.1.0"
 
+#: Names the package hands out on first use (the query layer loads faiss and Delta Lake,
+#: so ``import mocapdb`` stays light): name → module.
+_LAZY = {
+    "Library": "mocapdb.query",
+    "ReconstructOptions": "mocapdb.query",
+    "Reconstruction": "mocapdb.query",
+    "Recording": "mocapdb.imu",
+    "ColumnMap": "mocapdb.imu",
+    "read_recording": "mocapdb.imu",
+    "write_recording": "mocapdb.imu",
+    "ingest": "mocapdb.ingest",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'mocapdb' has no attribute {name!r}")
+
+
 __all__ = [
     "BONES",
     "BVHError",
+    "ColumnMap",
     "InputError",
+    "Library",
     "Motion",
+    "ReconstructOptions",
+    "Reconstruction",
+    "Recording",
     "RigError",
     "RigProfile",
     "Skeleton",
     "__version__",
     "detect_profile",
+    "ingest",
     "load_profile",
     "read_bvh",
     "read_motion",
+    "read_recording",
     "write_bvh",
+    "write_recording",
 ]

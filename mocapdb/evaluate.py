@@ -29,13 +29,14 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
+from sklearn.metrics import confusion_matrix
+from sklearn.neighbors import KNeighborsClassifier
 
 from .body import GROUND_CONDITIONS, HORIZONTAL, PARTS, SENSORS, check_policy, part_of_bone
 from .bvh import read_motion, write_bvh
 from .errors import InputError
 from .features import FeatureScaler, norm_features, norm_groups
 from .imu import Recording
-from .index import build_index
 from .ingest import ingest
 from .ingest.align import align
 from .parts import part_features, reference_clip, segment_part
@@ -457,11 +458,12 @@ STYLE_OF_LABEL = {1: "crawl", 2: "breaststroke", 3: "backstroke", 4: "butterfly"
 
 @dataclass(frozen=True, eq=False)
 class StyleClassifier:
-    """k-nearest-neighbour vote over a library's arm segments of one condition."""
+    """k-nearest-neighbour vote (scikit-learn's ``KNeighborsClassifier``, exact search)
+    over a library's arm segments of one condition, on the library's standardised and
+    group-weighted features (:class:`~mocapdb.features.FeatureScaler`)."""
 
     styles: tuple[str, ...]
-    labels: NDArray[np.int64]
-    index: object
+    knn: KNeighborsClassifier
     scaler: object
     invariant: bool
     k: int
@@ -476,7 +478,6 @@ class StyleClassifier:
         if not rows:
             raise ValueError(f"the library has no arm segments from {condition}")
         styles = tuple(sorted({r.stroke for r in rows}))
-        labels = np.array([styles.index(r.stroke) for r in rows])
         if invariant:  # the stored gyro is unclipped: clip it as a sensor would
             x = np.stack(
                 [
@@ -492,14 +493,13 @@ class StyleClassifier:
             spec = lib.spec
             x = np.stack([r.features for r in rows])
             scaler = FeatureScaler.fit(x, spec)
-        index, _, _ = build_index(scaler.transform(x), "flat")
-        return cls(styles, labels, index, scaler, invariant, k, spec)
+        knn = KNeighborsClassifier(n_neighbors=min(k, len(rows)), algorithm="brute")
+        knn.fit(scaler.transform(x), [r.stroke for r in rows])
+        return cls(styles, knn, scaler, invariant, k, spec)
 
     def predict(self, features: Array) -> list[str]:
         """The majority style of the ``k`` nearest library segments of each row."""
-        _, pos = self.index.search(np.ascontiguousarray(self.scaler.transform(features)), self.k)
-        votes = [np.bincount(self.labels[p[p >= 0]], minlength=len(self.styles)) for p in pos]
-        return [self.styles[int(v.argmax())] for v in votes]
+        return [str(s) for s in self.knn.predict(self.scaler.transform(features))]
 
 
 def recognise_styles(clf: StyleClassifier, rec: Recording, sensor: str = "l_wrist") -> tuple[list, list[str]]:
@@ -516,12 +516,14 @@ def recognise_styles(clf: StyleClassifier, rec: Recording, sensor: str = "l_wris
 
 
 def confusion(truth: list[str], predicted: list[str], styles: tuple[str, ...]) -> dict:
-    """Accuracy, per-style recall and the confusion matrix (rows truth, columns predicted)."""
+    """Accuracy, per-style recall and the confusion matrix (rows truth, columns predicted;
+    pairs naming another style are left out)."""
     idx = {s: i for i, s in enumerate(styles)}
-    m = np.zeros((len(styles), len(styles)), dtype=np.int64)
-    for t, p in zip(truth, predicted, strict=True):
-        if t in idx and p in idx:
-            m[idx[t], idx[p]] += 1
+    pairs = [(t, p) for t, p in zip(truth, predicted, strict=True) if t in idx and p in idx]
+    if pairs:
+        m = confusion_matrix([t for t, _ in pairs], [p for _, p in pairs], labels=list(styles))
+    else:
+        m = np.zeros((len(styles), len(styles)), dtype=np.int64)
     total = m.sum()
     return {
         "styles": list(styles),

@@ -110,7 +110,15 @@ def _blocks(x: np.ndarray, rows: int = 65_536):
 
 @dataclass(frozen=True, eq=False)
 class FeatureScaler:
-    """Per-dimension mean and std fitted on a library, and per-dimension group weights."""
+    """Per-dimension mean and std fitted on a library, and per-dimension group weights.
+
+    Written here rather than scikit-learn's ``StandardScaler`` because the search needs
+    what it lacks: each feature group weighted and divided by the square root of its size
+    (so groups count by weight, not by width), a std floor relative to the library's
+    median (a dimension constant across the library keeps its noise small instead of
+    unit), and float32 output in row blocks (a million-segment library is scaled without
+    a float64 copy).
+    """
 
     mean: Array
     std: Array

@@ -136,6 +136,54 @@ class Recording:
         g = self.sensor(name)[1] if gyro is None else gyro
         return quat_apply(quat_conj(self.mount(name)), g)
 
+    def __repr__(self) -> str:
+        seconds = float(self.t[-1] - self.t[0]) if self.t.size > 1 else 0.0
+        device = self.meta.get("device") or self.meta.get("format") or "unknown device"
+        labels = ", labelled" if self.labels is not None else ""
+        return (
+            f"Recording({self.n_samples} samples, {seconds:.1f} s at {self.rate:g} Hz, "
+            f"sensors {', '.join(self.sensors)}, {device}{labels})"
+        )
+
+    def to_pandas(self):
+        """The contract's columns as a pandas DataFrame (``t`` in s, m/s², rad/s; a
+        ``label`` column when labelled); the metadata in ``df.attrs``."""
+        import pandas as pd
+
+        df = pd.DataFrame(self.columns())
+        if self.labels is not None:
+            df["label"] = self.labels
+        df.attrs.update({"rate": self.rate, **self.meta})
+        return df
+
+    @classmethod
+    def from_pandas(
+        cls,
+        df,
+        rate: float | None = None,
+        meta: dict | None = None,
+        mounting: str | Path | dict | None = None,
+    ) -> Recording:
+        """A recording from a DataFrame in the contract's columns (``t`` in s, then
+        ``<sensor>.ax..gz``), validated and repaired as :func:`read_recording` does a file;
+        ``meta`` (default ``df.attrs``) may state the mounting, or ``mounting`` does."""
+        import pyarrow as pa
+
+        where = Path("<DataFrame>")
+        info = dict(df.attrs if meta is None else meta)
+        try:
+            table = pa.Table.from_pandas(df, preserve_index=False)
+        except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError) as exc:
+            raise InputError(f"cannot read the DataFrame ({exc})", where) from None
+        t, sensors, data = _read_contract(table, where)
+        labels = None
+        if "label" in table.column_names:
+            labels = np.nan_to_num(_numeric(table, "label", where), nan=-1).astype(np.int64)
+        meta_rate = info.pop("rate", None)
+        info.pop("sensors", None)
+        info = _state_mounting(info, sensors, mounting, where)
+        return _validate(where, t, sensors, data, rate or meta_rate, info, labels)
+
     def columns(self) -> dict[str, Array]:
         """The contract's columns, in order."""
         cols: dict[str, Array] = {"t": self.t}

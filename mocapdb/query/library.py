@@ -1,18 +1,22 @@
 """The Python API: ``Library(path, version=...)``, ``lib.query(rec)``, ``lib.reconstruct(rec)``.
 
->>> lib = Library("demo-out/library")                      # doctest: +SKIP
->>> rec = read_recording("demo-out/swim/S04.imu.parquet")  # doctest: +SKIP
->>> res = lib.reconstruct(rec, method="hybrid")            # doctest: +SKIP
->>> res.to_bvh("swim.bvh"); res.report["stroke_rate_cpm"]  # doctest: +SKIP
+>>> lib = Library("demo-out/library")                                      # doctest: +SKIP
+>>> res = lib.reconstruct("demo-out/swim/S04_crawl_underwater.imu.parquet")  # doctest: +SKIP
+>>> res.to_bvh("swim.bvh", rig="mixamo"); res.report["stroke_rate_spm"]      # doctest: +SKIP
+
+A recording may be a :class:`~mocapdb.imu.Recording`, a path (read with
+:func:`~mocapdb.imu.read_recording`, ``format``/``wrist``/``mounting`` as there) or a
+pandas DataFrame in the contract's columns (:meth:`~mocapdb.imu.Recording.from_pandas`).
 """
 
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 from ..body import PARTS
 from ..errors import InputError
-from ..imu import Recording
+from ..imu import Recording, read_recording
 from ..parts import segment_parts
 from .ground import GroundData
 from .match import Match
@@ -20,18 +24,23 @@ from .options import ReconstructOptions
 from .pipeline import reconstruct
 from .result import Reconstruction
 
-__all__ = ["Library"]
+__all__ = ["Library", "as_recording"]
 
 
 class Library(GroundData):
     """A motion library opened for queries, pinned to one version (latest by default);
     ``mmap`` memory-maps the indexes instead of reading them into memory."""
 
+    def __repr__(self) -> str:
+        n = len(self.segments)
+        return f"Library({str(self.store.path)!r}, version {self.version}, {n} segments)"
+
     def query(
-        self, rec: Recording, part: str | None = None, k: int = 5, policy: dict | None = None
+        self, rec: Recording | str | Path, part: str | None = None, k: int = 5, policy: dict | None = None
     ) -> dict[str, list[list[Match]]]:
         """Segment ``rec`` and return the top-``k`` matches per segment for ``part`` (or
         every part that has a sensor)."""
+        rec = as_recording(rec)
         if part is not None and part not in PARTS:
             raise InputError(f"unknown part {part!r}; parts are {', '.join(PARTS)}")
         if part is not None and PARTS[part].sensor not in rec.sensors:
@@ -41,9 +50,31 @@ class Library(GroundData):
         return self.match(segment_parts(rec, None if part is None else (part,)), k, policy)
 
     def reconstruct(
-        self, rec: Recording, options: ReconstructOptions | None = None, **kwargs
+        self,
+        rec: Recording | str | Path,
+        options: ReconstructOptions | None = None,
+        *,
+        format: str = "contract",
+        wrist: str = "left",
+        mounting: str | Path | dict | None = None,
+        **kwargs,
     ) -> Reconstruction:
-        """Reconstruct the whole body from ``rec`` (see :mod:`mocapdb.query.pipeline`);
+        """Reconstruct the whole body from ``rec`` (see :mod:`mocapdb.query.pipeline`): a
+        recording, a path read with ``format``, ``wrist`` and ``mounting``, or a DataFrame;
         ``kwargs`` are :class:`ReconstructOptions` fields, over ``options`` if given."""
         opts = replace(options, **kwargs) if options else ReconstructOptions(**kwargs)
-        return reconstruct(self, rec, opts)
+        return reconstruct(self, as_recording(rec, format=format, wrist=wrist, mounting=mounting), opts)
+
+
+def as_recording(
+    rec, format: str = "contract", wrist: str = "left", mounting: str | Path | dict | None = None
+) -> Recording:
+    """``rec`` as a :class:`~mocapdb.imu.Recording`: itself, read from a path, or from a
+    pandas DataFrame in the contract's columns."""
+    if isinstance(rec, Recording):
+        return rec
+    if isinstance(rec, str | Path):
+        return read_recording(rec, format=format, wrist=wrist, mounting=mounting)
+    if hasattr(rec, "columns") and hasattr(rec, "attrs"):  # a pandas DataFrame
+        return Recording.from_pandas(rec, mounting=mounting)
+    raise InputError(f"a recording is a Recording, a path or a pandas DataFrame, not {type(rec).__name__}")
