@@ -40,7 +40,7 @@ from .evaluate import (
     table,
     truth_in_swim_frame,
 )
-from .imu import FORMATS, read_recording, write_recording
+from .imu import FORMATS, POSES, calibrate_mounting, read_recording, write_recording
 from .index import KINDS, ensure_indexes, prune_indexes, verify_library
 from .ingest import EXECUTORS, ingest, read_manifest
 from .large import base_library, grow_library
@@ -532,6 +532,27 @@ def report_lines(r: dict) -> list[str]:
     return lines
 
 
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    if args.out:
+        _check_outputs([Path(args.out)], [args.recording])
+    rec = read_recording(args.recording, format=args.format, wrist=args.wrist)
+    cal = calibrate_mounting(rec, pose=args.pose, prior=args.prior, still_seconds=args.still)
+    out = cal.to_json()
+    if args.out:
+        atomic_write_text(args.out, json.dumps(out, indent=2))
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"{args.recording}: {args.pose} pose held {cal.still[0]:.2f}–{cal.still[1]:.2f} s")
+    for s, m in cal.mounting.items():
+        print(f"  {s:<8} rotation {[round(x, 4) for x in m['rotation']]}")
+    for n in cal.notes:
+        print(f"  note: {n}")
+    if args.out:
+        print(f"  → {args.out} (use with --mounting {args.out})")
+    return 0
+
+
 def _cmd_eval(args: argparse.Namespace) -> int:
     methods = _csv_list(args.methods)
     bad = [m for m in methods if m not in METHODS]
@@ -928,6 +949,28 @@ def _render_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fps", type=float, default=15.0, help="GIF frame rate (default 15)")
 
 
+def _calibrate_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("recording", help="IMU recording that starts with the pose held still")
+    p.add_argument(
+        "--pose", default="still", choices=list(POSES), help="pose held at the start (default still)"
+    )
+    p.add_argument(
+        "--prior",
+        default="identity",
+        choices=["identity", "default"],
+        help="mounting for what gravity cannot show: identity (default) or default (the WAA-006 mount)",
+    )
+    p.add_argument("--still", type=float, default=1.0, help="length of the still period, s (default 1)")
+    p.add_argument("--out", default=None, help="write the mounting JSON here (for --mounting)")
+    p.add_argument(
+        "--format",
+        default="contract",
+        metavar="FORMAT",
+        help=f"recording layout: contract (default), {', '.join(FORMATS)}, or a column map FILE.toml",
+    )
+    p.add_argument("--wrist", default="left", choices=["left", "right"], help="wrist of a one-watch format")
+
+
 def _demo_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="demo-out", help="output directory (default: demo-out)")
 
@@ -1053,6 +1096,19 @@ COMMANDS: tuple[Command, ...] = (
         "  mocapdb grow big --segments 4000000 --base-subjects 4   # a new library",
         _grow_args,
         (_SEED, _JSON),
+    ),
+    Command(
+        "calibrate",
+        _cmd_calibrate,
+        "estimate sensor mountings from a still pose at the start of a recording",
+        "From gravity during the first still period, held in a known pose (still: standing, arms "
+        "at the sides; tpose: standing, arms out), estimate each sensor's mounting rotation. "
+        "Gravity fixes two of its three axes; the turn about each bone's up axis is the prior's, "
+        "and the output says so.",
+        "mocapdb calibrate swim.csv --pose still --out mounting.json\n"
+        "  mocapdb reconstruct lib swim.csv --mounting mounting.json --out swim.bvh",
+        _calibrate_args,
+        (_JSON,),
     ),
     Command(
         "query",

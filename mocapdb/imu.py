@@ -34,18 +34,21 @@ from numpy.typing import NDArray
 from ._atomic import atomic_write
 from .body import SENSORS
 from .errors import InputError
-from .rotations import quat_apply, quat_conj
-from .skeleton import GRAVITY
+from .rotations import quat_apply, quat_between, quat_conj, quat_mul
+from .skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS
 
 __all__ = [
     "AXES",
     "FORMATS",
+    "POSES",
     "Calibration",
     "ColumnMap",
+    "MountingCalibration",
     "Recording",
     "SensorColumns",
     "builtin_formats",
     "calibrate",
+    "calibrate_mounting",
     "column_map",
     "read_mounting",
     "read_recording",
@@ -954,3 +957,82 @@ def calibrate(
     return Calibration(
         g_out, {s: tuple(float(x) for x in bias[k]) for k, s in enumerate(rec.sensors)}, still, tuple(notes)
     )
+
+
+#: Calibration poses: bone → its up direction (against gravity) in its own frame; bones
+#: not named point up along their trunk-like long axis (+X: the rest pose stood up).
+#: ``tpose``: standing, arms out sideways: every bone's frame is the rest pose's turned so
+#: +X is up. ``still``: standing, arms hanging at the sides: the arms point down, so up is
+#: against their rest direction.
+POSES: dict[str, dict[str, tuple[float, float, float]]] = {
+    "tpose": {},
+    "still": {
+        b: tuple(float(x) for x in -REST_DIRECTIONS[BONE_INDEX[b]])
+        for b in ("l_upper_arm", "l_forearm", "l_hand", "r_upper_arm", "r_forearm", "r_hand")
+    },
+}
+
+
+@dataclass(frozen=True)
+class MountingCalibration:
+    """Mounting rotations estimated from gravity in a known pose: per sensor the
+    rotation (sensor ← bone, w-first), the bone axis that was up (observed), and what
+    could not be observed; ``still`` is the period used (s)."""
+
+    pose: str
+    still: tuple[float, float]
+    mounting: dict[str, dict]
+    notes: tuple[str, ...]
+
+    def to_json(self) -> dict:
+        """JSON, readable by ``--mounting`` (:func:`read_mounting`)."""
+        return {
+            "pose": self.pose,
+            "still_s": list(self.still),
+            "mounting": self.mounting,
+            "notes": list(self.notes),
+        }
+
+
+def calibrate_mounting(
+    rec: Recording, pose: str = "still", prior: str = "identity", still_seconds: float = 1.0
+) -> MountingCalibration:
+    """Each sensor's mounting from gravity during the first still period of ``rec``,
+    held in ``pose`` (:data:`POSES`). Gravity fixes two of a mounting's three degrees of
+    freedom: the estimate is the rotation nearest to the ``prior`` (``identity``, or the
+    sensor's ``default`` mount) that takes the pose's up axis onto the measured gravity;
+    the turn about that axis is the prior's, and says so. Raises
+    :class:`~mocapdb.errors.InputError` without a still period."""
+    where = Path(str(rec.meta.get("source", "<recording>")))
+    if pose not in POSES:
+        raise InputError(f"pose must be one of {', '.join(POSES)}, got {pose!r}", where)
+    if prior not in ("identity", "default"):
+        raise InputError(f"prior must be identity or default, got {prior!r}", where)
+    cal = calibrate(rec, still_seconds=still_seconds)
+    if cal.still is None:
+        raise InputError(
+            f"no still period of {still_seconds:g} s (every gyro under 0.15 rad/s): hold the pose at "
+            "the start",
+            where,
+        )
+    mounting, notes = {}, []
+    for s in rec.sensors:
+        bone = SENSORS[s].bone
+        up = np.asarray(POSES[pose].get(bone, (1.0, 0.0, 0.0)))
+        g = np.asarray(cal.g[s])
+        size = float(np.linalg.norm(g))
+        if abs(size - GRAVITY) > 0.1 * GRAVITY:
+            notes.append(f"{s}: the still reading is {size:.2f} m/s², not gravity: was the sensor moving?")
+        q0 = np.asarray(SENSORS[s].mount.rotation if prior == "default" else (1.0, 0.0, 0.0, 0.0))
+        fix = quat_between(quat_apply(q0, up), g / size)
+        q = quat_mul(fix, q0)
+        mounting[s] = {
+            "rotation": [float(x) for x in q],
+            "observed": f"bone axis {list(up)} (up in the {pose} pose) is read along gravity",
+            "not_observed": f"the turn about that axis: taken from the {prior} prior",
+        }
+    notes.append(
+        f"gravity gives two of three axes per sensor; the turn about each bone's up axis in the {pose} "
+        f"pose is the {prior} mounting's (a second pose with another up axis would fix it)"
+    )
+    return MountingCalibration(pose, cal.still, mounting, tuple(notes))

@@ -263,3 +263,69 @@ def test_files_that_do_not_overlap_or_disagree_beyond_the_tolerance_are_refused(
     (tmp_path / "near" / "r_wrist.csv").rename(tmp_path / "near" / "other.csv")
     with pytest.raises(InputError, match=r"no file matches 'r_wrist\.csv'"):
         read_recording(tmp_path / "near", format=cmap)
+
+
+def _still_recording(
+    mount: dict[str, np.ndarray], pose: str, seconds: float = 2.0, seed: int = 0
+) -> Recording:
+    """A recording of a held ``pose``: each sensor reads gravity through its ``mount``."""
+    from mocapdb.body import SENSORS
+    from mocapdb.imu import POSES
+    from mocapdb.rotations import quat_apply
+
+    rng = np.random.default_rng(seed)
+    rate = 100.0
+    n = int(seconds * rate)
+    sensors = tuple(mount)
+    up = [GRAVITY * np.asarray(POSES[pose].get(SENSORS[s].bone, (1.0, 0, 0))) for s in sensors]
+    acc = np.stack(
+        [np.tile(quat_apply(mount[s], u), (n, 1)) for s, u in zip(sensors, up, strict=True)], axis=1
+    )
+    acc = acc + rng.normal(scale=0.02, size=(n, len(sensors), 3))
+    gyro = rng.normal(scale=0.01, size=(n, len(sensors), 3))
+    return Recording(np.arange(n) / rate, sensors, acc, gyro, rate, {})
+
+
+@pytest.mark.parametrize("pose", ["still", "tpose"])
+def test_calibration_recovers_the_two_axes_gravity_shows(pose: str):
+    from scipy.spatial.transform import Rotation as Rot
+
+    from mocapdb.body import SENSORS
+    from mocapdb.imu import POSES, calibrate_mounting
+    from mocapdb.rotations import quat_apply, quat_conj, quat_mul
+
+    true = {s: Rot.random(random_state=k).as_quat(scalar_first=True) for k, s in enumerate(SENSORS)}
+    cal = calibrate_mounting(_still_recording(true, pose), pose=pose)
+    for s, q_true in true.items():
+        q = np.asarray(cal.mounting[s]["rotation"])
+        up = np.asarray(POSES[pose].get(SENSORS[s].bone, (1.0, 0, 0)))
+        # the estimate reads gravity where the true mount does: the up axis is exact ...
+        np.testing.assert_allclose(quat_apply(q, up), quat_apply(q_true, up), atol=0.01)
+        # ... and the difference is a turn about that axis only (what gravity cannot see)
+        diff = quat_mul(quat_conj(q_true), q)
+        np.testing.assert_allclose(quat_apply(diff, up), up, atol=0.01)
+    assert any("two of three axes" in n for n in cal.notes)
+
+
+def test_calibration_output_feeds_mounting_and_a_moving_start_is_refused(tmp_path: Path):
+    from mocapdb.body import SENSORS
+
+    true = {s: np.asarray(SENSORS[s].mount.rotation) for s in ("l_wrist", "waist")}
+    rec = write_recording(_still_recording(true, "still"), tmp_path / "still.parquet")
+    out = tmp_path / "mounting.json"
+    args = ["calibrate", str(rec), "--pose", "still", "--prior", "default", "--out", str(out)]
+    proc = subprocess.run([sys.executable, "-m", "mocapdb", *args], capture_output=True, text=True, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    r = read_recording(rec, mounting=out)
+    assert r.meta["warnings"] == []
+    for s, q in true.items():  # with the default prior and the default mounts, it comes back whole
+        np.testing.assert_allclose(np.abs(r.mount(s) @ q), 1.0, atol=1e-4)
+    n = 300
+    moving = Recording(
+        np.arange(n) / 100.0, ("l_wrist",), np.tile([0, GRAVITY, 0], (n, 1, 1)), np.ones((n, 1, 3)), 100.0, {}
+    )
+    bad = write_recording(moving, tmp_path / "moving.parquet")
+    proc = subprocess.run(
+        [sys.executable, "-m", "mocapdb", "calibrate", str(bad)], capture_output=True, text=True, cwd=REPO
+    )
+    assert proc.returncode == 2 and "no still period" in proc.stderr and len(proc.stderr.splitlines()) == 1
