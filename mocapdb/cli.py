@@ -136,15 +136,17 @@ def _csv_list(text: str) -> tuple[str, ...]:
     return tuple(x.strip() for x in text.split(",") if x.strip())
 
 
-def _progress(total: int, desc: str):
+def _progress(total: int, desc: str, unit: str = "clip"):
     """A tqdm bar on a terminal, nothing when piped; returns a callback (done, total, name)."""
     if not sys.stderr.isatty():
         return None
     from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=desc, unit="clip", leave=False)
+    bar = tqdm(total=total, desc=desc, unit=unit, leave=False)
 
     def update(done: int, _total: int, name: str) -> None:
+        if bar.total != _total:
+            bar.total = _total
         bar.set_postfix_str(name)
         bar.update(done - bar.n)
         if done >= _total:
@@ -383,7 +385,13 @@ def _cmd_index(args: argparse.Namespace) -> int:
             raise InputError(f"--param {key}: {value!r} is not a number") from None
     store = Store.open(args.library)
     try:
-        entries = ensure_indexes(store, _version_arg(args.version), kind=args.kind, params=params or None)
+        entries = ensure_indexes(
+            store,
+            _version_arg(args.version),
+            kind=args.kind,
+            params=params or None,
+            progress=_progress(0, "indexes", "index"),
+        )
     except (ValueError, RuntimeError) as exc:
         raise InputError(f"cannot build the indexes ({exc})", args.library) from None
     if args.json:
@@ -423,6 +431,7 @@ def _cmd_grow(args: argparse.Namespace) -> int:
         per_subject=args.per_subject,
         parts=tuple(_csv_list(args.parts)) if args.parts else None,
         conditions=tuple(_csv_list(args.conditions)) if args.conditions else None,
+        progress=_progress(0, "indexes", "index"),
     )
     if args.json:
         print(json.dumps(rec.to_json(), indent=2))
@@ -564,12 +573,17 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         raise InputError("give --split or --leave-cycle-out, not both")
     out = {"library": str(args.library), "device": args.device, "condition": args.condition, "truths": {}}
     per = []
-    for path in args.truth:
+    tick = _progress(len(args.truth), "eval", "take")
+    for i, path in enumerate(args.truth):
+        if tick:
+            tick(i, len(args.truth), Path(path).name)
         take = read_motion(path)
         if args.seconds:
             take = take.slice(0, min(take.n_frames, int(args.seconds * take.fps)))
         res, truth = _eval_one(args, take, methods)
         per.append(res)
+        if tick:
+            tick(i + 1, len(args.truth), Path(path).name)
         out["truths"][str(path)] = {m: r.to_json() for m, r in res.items()}
         if not args.json:
             print(
@@ -612,7 +626,13 @@ def _cmd_study(args: argparse.Namespace) -> int:
         raise InputError(f"unknown study {args.kind!r}; studies: inter-person")
     if not (Path(args.directory) / "manifest.json").is_file():
         raise InputError("no manifest.json: give a directory written by `mocapdb synth`", args.directory)
-    res = inter_person_study(args.directory, device=args.device, seed=args.seed, real=args.real)
+    res = inter_person_study(
+        args.directory,
+        device=args.device,
+        seed=args.seed,
+        real=args.real,
+        progress=_progress(0, "study", "library"),
+    )
     if args.json:
         print(json.dumps(res, indent=2))
         return 0
@@ -656,7 +676,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
     if args.png:
         wrote.append(str(stick_strip([(Path(args.motion).stem, m)], None, args.png, phases=args.frames)))
     if args.gif:
-        wrote.append(str(render_gif(m, args.gif, seconds=args.seconds, fps=args.fps)))
+        bar = _progress(0, "render", "frame")
+        wrote.append(str(render_gif(m, args.gif, seconds=args.seconds, fps=args.fps, progress=bar)))
     print("wrote " + ", ".join(wrote))
     return 0
 

@@ -395,6 +395,7 @@ def inter_person_study(
     sizes: tuple[int, ...] = (1, 2, 4),
     real: str | Path | None = None,
     real_condition: str = "lying",
+    progress=None,
 ) -> dict:
     """Leave-one-subject-out over a synthetic directory (``mocapdb synth`` with the
     underwater condition among its conditions): for each subject, a library of the
@@ -403,7 +404,8 @@ def inter_person_study(
     lying or hanging; legs from lying or hanging) on the first held-out subject. A
     ``real`` take (a BVH of real motion captured as ``real_condition``) is the real case
     beside them: scored against the library of the synthetic subjects, and against a
-    library of its own other cycles (:func:`leave_cycle_out`)."""
+    library of its own other cycles (:func:`leave_cycle_out`). ``progress`` (done, total,
+    name) follows the libraries built and scored."""
     directory = Path(directory)
     entries = json.loads((directory / "manifest.json").read_text())["clips"]
     subjects = sorted({e["subject"] for e in entries})
@@ -412,10 +414,19 @@ def inter_person_study(
         raise ValueError("the study needs at least two subjects and their underwater swims")
     tmp = Path(tempfile.mkdtemp(prefix="mocapdb-study-"))
     out: dict = {"leave_one_out": {}, "library_size": {}, "conditions": {}}
+    n_cond = len(GROUND_CONDITIONS) * len([c for c in GROUND_CONDITIONS if c in HORIZONTAL])
+    total = len(swims) + len([k for k in sizes if k < len(subjects)]) + n_cond + (real is not None)
+    step = iter(range(1, total + 1))
+
+    def tick(name: str) -> None:
+        if progress:
+            progress(min(next(step), total), total, name)
+
     try:
         for held in subjects:
             if held not in swims:
                 continue
+            tick(f"leave out {held}")
             lib_path = build_library(tmp / f"loo_{held}", directory, entries, set(subjects) - {held})
             res = evaluate_methods(Library(lib_path), read_motion(swims[held]), methods, device, seed)
             out["leave_one_out"][held] = {m: r.to_json() for m, r in res.items()}
@@ -425,17 +436,20 @@ def inter_person_study(
         for k in sizes:
             if k > len(others):
                 continue
+            tick(f"library of {k}")
             lib_path = build_library(tmp / f"size_{k}", directory, entries, set(others[:k]))
             res = evaluate_methods(Library(lib_path), truth, methods, device, seed)
             out["library_size"][str(k)] = {m: r.to_json() for m, r in res.items()}
         lib = Library(build_library(tmp / "all", directory, entries, set(others)))
         for arms in GROUND_CONDITIONS:
             for legs in (c for c in GROUND_CONDITIONS if c in HORIZONTAL):  # legs lie along the ground
+                tick(f"arms {arms}, legs {legs}")
                 policy = {p: arms if PARTS[p].kind == "arm" else legs for p in PARTS}
                 res = evaluate_methods(lib, truth, ("hybrid",), device, seed, {"policy": policy})
                 out["conditions"][f"arms={arms},legs={legs}"] = res["hybrid"].to_json()
         out["held_out_for_size_and_conditions"] = held
         if real is not None:
+            tick("real take")
             take = read_motion(real)
             truth = truth_in_swim_frame(take, real_condition)
             synthetic = evaluate_methods(lib, truth, methods, device, seed)

@@ -535,7 +535,11 @@ def _usable(entry: dict | None, folder: Path, kind: str, params: dict | None) ->
 
 
 def ensure_indexes(
-    store: Store, version: int | str | None = None, kind: str = "auto", params: dict | None = None
+    store: Store,
+    version: int | str | None = None,
+    kind: str = "auto",
+    params: dict | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> list[dict]:
     """Build every missing or stale index of a library version; return its manifest
     entries (one per part and condition that has segments). ``kind`` other than ``auto``
@@ -543,7 +547,8 @@ def ensure_indexes(
 
     An index is named by its feature spec, part, condition, kind and a digest of its
     segment ids, so versions whose segments of a part and condition are the same share one
-    index: an ingest of lying clips does not rebuild the standing indexes.
+    index: an ingest of lying clips does not rebuild the standing indexes. ``progress`` is
+    called (done, total, "part condition") after each.
     """
     faiss = _faiss()
     if kind not in KINDS:
@@ -562,62 +567,66 @@ def ensure_indexes(
     ids = np.asarray(segs.column("segment_id").to_pylist(), dtype=object)
     feats = None  # read only if something must be built
     wanted, built = [], []
-    for part in PARTS:
-        for cond in sorted(set(conds[parts == part].tolist())):
-            where = np.flatnonzero((parts == part) & (conds == cond))
-            where = where[np.argsort(ids[where], kind="stable")]  # a stable order: by segment id
-            digest = _digest(ids[where])
-            same = [
-                e
-                for e in entries.values()
-                if (e["spec_hash"], e["part"], e["condition"], e["digest"]) == (spec.hash, part, cond, digest)
-                and _usable(e, folder, kind, params)
-            ]
-            if same:
-                wanted.append(same[0])
-                continue
-            if feats is None:
-                feats = list_column(
-                    store.table("segments", rec.version, columns=["features"]), "features", spec.dim
-                )
-            folder.mkdir(parents=True, exist_ok=True)
-            x = feats[where]
-            scaler = FeatureScaler.fit(x, spec)
-            z = scaler.transform(x)
-            index, used, full = build_index(z, kind, **(params or {}))
-            if INDEX_KINDS[used].knob is None:  # exact
-                recall = {"recall@1": 1.0, "recall@5": 1.0}
-            elif INDEX_KINDS[used].knob in (params or {}):  # asked for: measured, not changed
-                recall = estimate_recall(index, z)
-            else:
-                full, recall = tune_search(index, used, z, full)
-            name = _name(spec, part, cond, digest, used)
-            atomic_write(folder / f"{name}.faiss", lambda tmp, ix=index: faiss.write_index(ix, tmp))
-            rows = segs.take(pa.array(where))
-            atomic_write(folder / f"{name}.rows.arrow", lambda tmp, t=rows: _write_arrow(tmp, t))
-            atomic_write_text(folder / f"{name}.json", json.dumps({"scaler": scaler.to_json()}))
-            entry = {
-                "name": name,
-                "file": f"{name}.faiss",
-                "rows": f"{name}.rows.arrow",
-                "meta": f"{name}.json",
-                "part": part,
-                "condition": cond,
-                "digest": digest,
-                "spec_hash": spec.hash,
-                "n": len(where),
-                "kind": used,
-                "params": full,
-                "recall": recall,
-            }
-            subjects, clips = (
-                np.asarray(rows.column(c).to_pylist(), dtype=object) for c in ("subject", "clip_id")
+    pairs = [(part, cond) for part in PARTS for cond in sorted(set(conds[parts == part].tolist()))]
+    for done, (part, cond) in enumerate(pairs, 1):
+        if progress:
+            progress(done - 1, len(pairs), f"{part} {cond}")
+        where = np.flatnonzero((parts == part) & (conds == cond))
+        where = where[np.argsort(ids[where], kind="stable")]  # a stable order: by segment id
+        digest = _digest(ids[where])
+        same = [
+            e
+            for e in entries.values()
+            if (e["spec_hash"], e["part"], e["condition"], e["digest"]) == (spec.hash, part, cond, digest)
+            and _usable(e, folder, kind, params)
+        ]
+        if same:
+            wanted.append(same[0])
+            continue
+        if feats is None:
+            feats = list_column(
+                store.table("segments", rec.version, columns=["features"]), "features", spec.dim
             )
-            entry["spread"] = neighbour_spread(index, z, subjects, clips)
-            entry["sha256"] = _checksums(folder, entry)
-            entries[name] = entry
-            built.append(entry)
-            wanted.append(entry)
+        folder.mkdir(parents=True, exist_ok=True)
+        x = feats[where]
+        scaler = FeatureScaler.fit(x, spec)
+        z = scaler.transform(x)
+        index, used, full = build_index(z, kind, **(params or {}))
+        if INDEX_KINDS[used].knob is None:  # exact
+            recall = {"recall@1": 1.0, "recall@5": 1.0}
+        elif INDEX_KINDS[used].knob in (params or {}):  # asked for: measured, not changed
+            recall = estimate_recall(index, z)
+        else:
+            full, recall = tune_search(index, used, z, full)
+        name = _name(spec, part, cond, digest, used)
+        atomic_write(folder / f"{name}.faiss", lambda tmp, ix=index: faiss.write_index(ix, tmp))
+        rows = segs.take(pa.array(where))
+        atomic_write(folder / f"{name}.rows.arrow", lambda tmp, t=rows: _write_arrow(tmp, t))
+        atomic_write_text(folder / f"{name}.json", json.dumps({"scaler": scaler.to_json()}))
+        entry = {
+            "name": name,
+            "file": f"{name}.faiss",
+            "rows": f"{name}.rows.arrow",
+            "meta": f"{name}.json",
+            "part": part,
+            "condition": cond,
+            "digest": digest,
+            "spec_hash": spec.hash,
+            "n": len(where),
+            "kind": used,
+            "params": full,
+            "recall": recall,
+        }
+        subjects, clips = (
+            np.asarray(rows.column(c).to_pylist(), dtype=object) for c in ("subject", "clip_id")
+        )
+        entry["spread"] = neighbour_spread(index, z, subjects, clips)
+        entry["sha256"] = _checksums(folder, entry)
+        entries[name] = entry
+        built.append(entry)
+        wanted.append(entry)
+    if progress:
+        progress(len(pairs), len(pairs), "done")
     _update_manifest(store, built, rec.version, [e["name"] for e in wanted])
     return wanted
 

@@ -110,10 +110,12 @@ def grow_library(
     parts: tuple[str, ...] | None = None,
     conditions: tuple[str, ...] | None = None,
     build_indexes: bool = True,
+    progress=None,
 ) -> VersionRecord:
     """Add ``segments`` synthetic segments, varied from the latest version's own (of
     ``parts`` and ``conditions`` if given), to ``library`` as one new version; each part and
-    condition grows in proportion to what the library has. Returns the version record."""
+    condition grows in proportion to what the library has; ``progress`` (done, total, name)
+    follows the index builds. Returns the version record."""
     store = Store.open(library)
     spec = store.spec
     light = ["segment_id", "clip_id", "condition", "stroke", "part", "index", "start_frame", "stop_frame"]
@@ -184,7 +186,7 @@ def grow_library(
     }
     rec = store.commit({"segments": rows}, added, note=f"grow {tag}: +{segments} varied segments")
     if build_indexes:
-        ensure_indexes(store, rec.version)
+        ensure_indexes(store, rec.version, progress=progress)
     return rec
 
 

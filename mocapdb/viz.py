@@ -120,8 +120,11 @@ def _plt():
     return plt
 
 
-def render_gif(motion: Motion, path: str | Path, seconds: float = 4.0, fps: float = 15.0) -> Path:
-    """An animated GIF of ``motion`` (side and front view) over its first ``seconds``."""
+def render_gif(
+    motion: Motion, path: str | Path, seconds: float = 4.0, fps: float = 15.0, progress=None
+) -> Path:
+    """An animated GIF of ``motion`` (side and front view) over its first ``seconds``;
+    ``progress`` (done, total, name) follows the frames."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     plt = _plt()
@@ -146,7 +149,8 @@ def render_gif(motion: Motion, path: str | Path, seconds: float = 4.0, fps: floa
 
     anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
     path.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(path, writer=PillowWriter(fps=fps))
+    done = (lambda i, n: progress(i + 1, n, "frame")) if progress else None
+    anim.save(path, writer=PillowWriter(fps=fps), progress_callback=done)
     plt.close(fig)
     return path
 

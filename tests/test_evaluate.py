@@ -81,7 +81,12 @@ def test_inter_person_study_runs_and_reports_every_table(tmp_path: Path):
     )
     take = SHARED_DATA / "bvh-cmu126" / "126_11_first_half.bvh"
     real = take if take.is_file() else None  # the real case beside the synthetic ones, when present
-    res = inter_person_study(tmp_path, sizes=(1, 2), real=real)
+    ticks = []
+    res = inter_person_study(
+        tmp_path, sizes=(1, 2), real=real, progress=lambda d, n, name: ticks.append((d, n))
+    )
+    total = 3 + 2 + 6 + (real is not None)  # held out, library sizes, conditions, the real take
+    assert ticks == [(k, total) for k in range(1, total + 1)]
     if real is not None:
         r = res["real"]
         assert (
@@ -115,6 +120,13 @@ def test_render_png_and_gif(tmp_path: Path, capsys, truth):
     assert (tmp_path / "m.png").stat().st_size > 5000
     assert (tmp_path / "m.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
     assert main(["render", str(path)]) == 2
+    from mocapdb.viz import render_gif
+
+    ticks = []
+    render_gif(
+        truth, tmp_path / "p.gif", seconds=0.5, fps=10, progress=lambda d, n, name: ticks.append((d, n))
+    )
+    assert ticks == [(k, 5) for k in range(1, 6)]
 
 
 def test_style_recognition_on_held_out_synthetic_swimmers(tmp_path: Path):

@@ -113,7 +113,9 @@ def test_manifest_records_kind_params_and_recall(library: Path):
     # auto accepts what is there; a named kind that differs rebuilds
     assert [e["name"] for e in ensure_indexes(store)] == [e["name"] for e in hnsw]
     assert {e["kind"] for e in ensure_indexes(store)} == {"hnsw"}
-    ivf = ensure_indexes(store, kind="ivfpq")
+    ticks = []
+    ivf = ensure_indexes(store, kind="ivfpq", progress=lambda d, n, name: ticks.append((d, n, name)))
+    assert ticks[-1] == (len(ivf), len(ivf), "done") and [t[0] for t in ticks] == list(range(len(ivf) + 1))
     assert {e["kind"] for e in ivf} == {"ivfpq"} and store.verify() == []
     part = load_index(store, "l_arm", "standing", mmap=True)
     plain = load_index(store, "l_arm", "standing")
