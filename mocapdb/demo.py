@@ -31,7 +31,7 @@ from .simulate import simulate
 from .skeleton import BONES
 from .store import Store
 from .synth import SwimParams, random_subject, synthesize, write_clip, write_library
-from .viz import stick_strip
+from .viz import overlay_strip
 
 __all__ = ["run_demo"]
 
@@ -102,11 +102,11 @@ def run_demo(out: Path, seed: int = 0, log: Callable[[str], None] | None = print
     period = 60.0 / params.stroke_rate
     hybrid = results["hybrid"].motion
     ac = results["action-capture"].motion
-    picture = stick_strip(
+    picture = overlay_strip(
         [("truth S04", swim.motion), ("hybrid", hybrid), ("action capture", ac)],
         times=np.linspace(4.0, 4.0 + period, 6, endpoint=False),
         path=out / "demo_strip.png",
-        title="synthetic crawl, one arm cycle: truth, hybrid, action capture",
+        title="synthetic crawl over one arm cycle (our own generator: a unit test, not a claim)",
     )
     say(f"  picture → {picture}")
     summary = {

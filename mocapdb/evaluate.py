@@ -77,6 +77,7 @@ class Metrics:
     position_cm: Array
     jitter: float
     discontinuity: float
+    angle_sd_deg: Array | None = None  #: per-bone spread of the angle error over frames (sd)
 
     def to_json(self) -> dict:
         """A JSON-serialisable dict with per-bone values and overall means."""
@@ -88,6 +89,9 @@ class Metrics:
             }
             for b, a, d, p in zip(BONES, self.angle_deg, self.direction_deg, self.position_cm, strict=True)
         }
+        if self.angle_sd_deg is not None:
+            for b, sd in zip(BONES, self.angle_sd_deg, strict=True):
+                per[b]["angle_sd_deg"] = round(float(sd), 3)
         return {
             "per_bone": per,
             "angle_deg": round(float(self.angle_deg.mean()), 3),
@@ -136,14 +140,15 @@ def frame_errors(est: Array, truth_rotations: Array) -> tuple[Array, Array]:
 def metrics(est: Array, truth: Motion, owners: dict[str, Array] | None = None) -> Metrics:
     """Compare estimated global rotations ``est`` (T, 14, 4), at the truth's frames, with
     ``truth``."""
-    angle, direction = (e.mean(axis=0) for e in frame_errors(est, truth.rotations))
+    angle_frames, direction_frames = frame_errors(est, truth.rotations)
+    angle, direction = angle_frames.mean(axis=0), direction_frames.mean(axis=0)
     p_est = forward_kinematics(est, truth.skeleton)[:, :, 1]
     p_true = truth.positions[:, :, 1]
     position = 100 * np.linalg.norm(p_est - p_true, axis=-1).mean(axis=0)
     dt = 1.0 / truth.fps
     jerk = np.diff(p_est, n=3, axis=0) / dt**3 if truth.n_frames > 3 else np.zeros((1, 14, 3))
     jitter = float(np.linalg.norm(jerk, axis=-1).mean())
-    return Metrics(angle, direction, position, jitter, discontinuity(est, owners))
+    return Metrics(angle, direction, position, jitter, discontinuity(est, owners), angle_frames.std(axis=0))
 
 
 # ------------------------------------------------------------------------ baselines

@@ -13,7 +13,7 @@ from .parts import segment_parts
 from .rotations import quat_apply
 from .skeleton import BONE_INDEX, BONES, Motion
 
-__all__ = ["stick_strip", "view_axes"]
+__all__ = ["bouts_figure", "error_bars", "overlay_strip", "render_gif", "stick_strip", "view_axes"]
 
 Array = NDArray[np.float64]
 
@@ -111,6 +111,113 @@ def stick_strip(
     return _save(fig, path)
 
 
+#: How each motion of an overlay is drawn: colour, line style, width.
+_OVERLAY = (("black", "-", 2.6), ("tab:blue", "-", 1.8), ("tab:orange", "--", 1.8), ("tab:green", ":", 1.8))
+
+
+def overlay_strip(
+    motions: Sequence[tuple[str, Motion]],
+    times: Sequence[float],
+    path: str | Path = "overlay.png",
+    title: str = "",
+    scale_m: float = 0.5,
+) -> Path:
+    """A PNG of several motions drawn over each other (the first, e.g. the truth, in
+    black), side and front view at each of ``times`` (s from each motion's start), with a
+    legend and a ``scale_m`` metre scale bar; views are those of the first motion."""
+    from matplotlib.lines import Line2D
+
+    plt = _plt()
+    path = Path(path)
+    ref = motions[0][1]
+    h, up, lat = view_axes(ref)
+    reach = 1.1 * float(ref.skeleton.lengths[[0, 2, 3, 4]].sum())
+    fig, axes = plt.subplots(2, len(times), figsize=(2.0 * len(times), 4.4), squeeze=False)
+    for c, t in enumerate(times):
+        for k, (a, b, name) in enumerate(((h, up, "side"), (lat, up, "front"))):
+            ax = axes[k, c]
+            for (_, m), (colour, style, width) in zip(motions, _OVERLAY, strict=False):
+                f = int(np.clip(np.searchsorted(m.t, m.t[0] + t), 0, m.n_frames - 1))
+                for i in range(len(BONES)):
+                    p = m.positions[f, i] @ np.stack([a, b], axis=1)
+                    ax.plot(p[:, 0], p[:, 1], color=colour, ls=style, lw=width, solid_capstyle="round")
+            ax.set_xlim(-reach, reach)
+            ax.set_ylim(-reach, reach)
+            ax.set_aspect("equal")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.axhline(0, color="lightgrey", lw=0.5, zorder=0)
+            if c == 0:
+                ax.set_ylabel(name, fontsize=8)
+                x0, y0 = -0.9 * reach, -0.9 * reach  # the scale bar
+                ax.plot([x0, x0 + scale_m], [y0, y0], color="dimgrey", lw=2)
+                ax.text(x0 + scale_m / 2, y0 + 0.04 * reach, f"{scale_m:g} m", ha="center", fontsize=7)
+            if k == 0:
+                ax.set_title(f"t={t:.2f}s", fontsize=8)
+    handles = [
+        Line2D([0], [0], color=c, ls=s, lw=w) for (_, _), (c, s, w) in zip(motions, _OVERLAY, strict=False)
+    ]
+    fig.legend(handles, [label for label, _ in motions], loc="lower center", ncol=len(motions), fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def bouts_figure(rec, report: dict, path: str | Path, title: str = "") -> Path:
+    """A PNG of a recording's swimming bouts: the wrist gyro norm with each bout shaded
+    (and its label, when labelled), and each bout's stroke rate (strokes per minute)."""
+    plt = _plt()
+    path = Path(path)
+    wrists = [PARTS[p].sensor for p in PARTS if PARTS[p].kind == "arm" and PARTS[p].sensor in rec.sensors]
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 4.6), sharex=True)
+    t = rec.t - rec.t[0]
+    for s in wrists:
+        top.plot(t, np.linalg.norm(rec.sensor(s)[1], axis=-1), lw=0.5, label=s)
+    colours = {
+        "freestyle": "tab:blue",
+        "breaststroke": "tab:green",
+        "backstroke": "tab:orange",
+        "butterfly": "tab:red",
+    }
+    seen = set()
+    for b in report["bouts"]:
+        colour = colours.get(b.get("label"), "tab:purple")
+        name = b.get("label", "bout")
+        top.axvspan(b["t0"], b["t1"], color=colour, alpha=0.15, lw=0)
+        if b["stroke_rate_spm"] is not None:
+            bottom.plot(
+                [b["t0"], b["t1"]],
+                [b["stroke_rate_spm"]] * 2,
+                color=colour,
+                lw=3,
+                label=name if name not in seen else None,
+            )
+            seen.add(name)
+            strokes = f"{b['stroke_rate_spm']:.1f}/min, {b['strokes']} strokes"
+            bottom.annotate(
+                strokes,
+                ((b["t0"] + b["t1"]) / 2, b["stroke_rate_spm"]),
+                ha="center",
+                va="bottom",
+                xytext=(0, 3),
+                textcoords="offset points",
+                fontsize=7,
+            )
+    top.set_ylabel("wrist gyro |ω| (rad/s)")
+    top.legend(fontsize=7, loc="upper right")
+    bottom.set_ylabel("strokes per minute")
+    bottom.set_xlabel("time (s)")
+    if seen:
+        bottom.legend(fontsize=7, loc="upper right")
+    if title:
+        top.set_title(title, fontsize=9)
+    return _save(fig, path)
+
+
 def _plt():
     import matplotlib
 
@@ -184,20 +291,24 @@ def segmentation_figure(rec, path: str | Path, seconds: float | None = 8.0) -> P
 
 
 def error_bars(results: dict, path: str | Path, title: str = "") -> Path:
-    """Mean angle error per bone (deg) as grouped bars, one colour per method; ``results``
-    maps a method to an object with ``angle_deg`` (14,) (see :mod:`mocapdb.evaluate`)."""
+    """Mean angle error per bone (deg) as grouped bars, one colour per method, with the
+    spread over frames (± one sd, where known) as whiskers; ``results`` maps a method to
+    an object with ``angle_deg`` (14,) and ``angle_sd_deg`` (see :mod:`mocapdb.evaluate`)."""
     plt = _plt()
     path = Path(path)
     methods = list(results)
     x = np.arange(len(BONES))
     w = 0.8 / len(methods)
-    fig, ax = plt.subplots(figsize=(10, 3.5))
+    fig, ax = plt.subplots(figsize=(10, 3.8))
     for k, m in enumerate(methods):
-        ax.bar(x + (k - (len(methods) - 1) / 2) * w, results[m].angle_deg, w, label=m)
+        mean = np.asarray(results[m].angle_deg)
+        sd = getattr(results[m], "angle_sd_deg", None)
+        err = None if sd is None else np.stack([np.minimum(sd, mean), sd])  # whiskers stop at 0
+        ax.bar(x + (k - (len(methods) - 1) / 2) * w, mean, w, yerr=err, capsize=2, label=m, ecolor="grey")
     ax.set_xticks(x)
     ax.set_xticklabels(BONES, rotation=45, ha="right", fontsize=8)
-    ax.set_ylabel("mean angle error (°)")
-    ax.set_yscale("log")
+    ax.set_ylabel("angle error (°)\nmean, whisker ± 1 sd", fontsize=8)
+    ax.set_ylim(bottom=0)
     ax.legend(fontsize=8)
     if title:
         ax.set_title(title, fontsize=9)

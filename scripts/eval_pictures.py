@@ -1,31 +1,49 @@
 """Pictures of a demo run (``make demo`` first): the seed's Figs. 6–7 for the swim, error
-per bone for every method, and the truth / hybrid / action-capture strip.
+per bone with its spread for every method, truth / hybrid / action capture overlaid, and
+the stroke rate per bout of a real smartwatch recording (when ../shared/data is there).
 Run: ``python scripts/eval_pictures.py [DEMO_OUT] [OUT_DIR]``."""
 
 from __future__ import annotations
 
-import shutil
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from mocapdb.bvh import read_motion
 from mocapdb.evaluate import evaluate_methods
 from mocapdb.imu import read_recording
 from mocapdb.query import Library
-from mocapdb.viz import error_bars, segmentation_figure
+from mocapdb.viz import bouts_figure, error_bars, overlay_strip, segmentation_figure
+
+WATCH = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "swim-imu-brunner2019"
 
 
 def main(demo: Path, out: Path) -> None:
     rec = read_recording(demo / "swim" / "S04_crawl_underwater.imu.parquet")
     print(segmentation_figure(rec, out / "fig6_7_segmentation.png"))
     truth = read_motion(demo / "swim" / "S04_crawl_underwater.bvh")
-    results = evaluate_methods(Library(demo / "library"), truth, seed=1)
+    lib = Library(demo / "library")
+    results = evaluate_methods(lib, truth, seed=1)
+    title = "held-out S04, synthetic front crawl (a unit test, not a claim), WAA-006 noise and saturation"
+    print(error_bars(results, out / "error_per_bone.png", title))
+    hybrid = lib.reconstruct(rec, method="hybrid").motion
+    ac = lib.reconstruct(rec, method="action-capture").motion
+    period = 60.0 / lib.reconstruct(rec).report["cycle_rate_cpm"]
     print(
-        error_bars(
-            results, out / "error_per_bone.png", "held-out S04, front crawl, WAA-006 noise and saturation"
+        overlay_strip(
+            [("truth S04", truth), ("hybrid", hybrid), ("action capture", ac)],
+            np.linspace(4.0, 4.0 + period, 6, endpoint=False),
+            out / "truth_hybrid_action_capture.png",
+            "synthetic crawl over one arm cycle (our own generator: a unit test, not a claim)",
         )
     )
-    print(shutil.copy(demo / "demo_strip.png", out / "truth_hybrid_action_capture.png"))
+    watch_file = WATCH / "swimmer7" / "Freestyle_1527679104993.csv"  # four labelled laps
+    if watch_file.is_file():  # a real watch file: a swimmer's stroke rate lap by lap
+        watch = read_recording(watch_file, format="brunner2019")
+        report = lib.reconstruct(watch, pool_length=25.0).report
+        name = f"real smartwatch recording (Brunner et al. 2019) {watch_file.parent.name}/{watch_file.name}"
+        print(bouts_figure(watch, report, out / "stroke_rate_per_bout.png", name))
 
 
 if __name__ == "__main__":

@@ -151,3 +151,25 @@ def test_style_recognition_on_held_out_synthetic_swimmers(tmp_path: Path):
             pred += p
         c = confusion(truth, pred, clf.styles)
         assert c["accuracy"] > 0.75 and c["segments"] > 20
+
+
+def test_overlay_and_bout_pictures(tmp_path: Path, truth):
+    import matplotlib.image as mpimg
+
+    from mocapdb.imu import Recording
+    from mocapdb.simulate import simulate
+    from mocapdb.viz import bouts_figure, overlay_strip
+
+    path = overlay_strip(
+        [("truth", truth), ("shifted", truth.slice(5, truth.n_frames))], [0.0, 0.5], tmp_path / "o.png"
+    )
+    img = mpimg.imread(path)
+    assert img.shape[0] > 300 and img.shape[1] > 300
+    # the two motions differ, so both colours are drawn: black (truth) and blue
+    rgb = img[..., :3]
+    assert (rgb.max(axis=-1) < 0.15).sum() > 100  # black strokes
+    assert ((rgb[..., 2] > 0.6) & (rgb[..., 0] < 0.3)).sum() > 100  # tab:blue strokes
+    rec = simulate(truth, seed=0)
+    wrists = Recording(rec.t, ("l_wrist",), rec.acc[:, :1], rec.gyro[:, :1], rec.rate, rec.meta)
+    report = {"bouts": [{"t0": 0.0, "t1": 1.0, "stroke_rate_spm": 60.0, "strokes": 1}]}
+    assert mpimg.imread(bouts_figure(wrists, report, tmp_path / "b.png")).shape[1] > 500
