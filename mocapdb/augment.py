@@ -141,7 +141,11 @@ def _clip_motion(store: Store, clip: dict) -> Motion:
     frames = store.table("frames", columns=["frame", "t", "rotations"], where={"clip_id": clip["clip_id"]})
     frames = frames.sort_by("frame")
     rot = list_column(frames, "rotations", FRAME_WIDTH).reshape(-1, len(BONES), 4)
-    skeleton = Skeleton(np.asarray(clip["bone_lengths"]), np.asarray(clip["offsets"]).reshape(len(BONES), 3))
+    shape = store.table("clips", columns=["bone_lengths", "offsets"], where={"clip_id": clip["clip_id"]})
+    skeleton = Skeleton(
+        list_column(shape, "bone_lengths", len(BONES))[0],
+        list_column(shape, "offsets", 3 * len(BONES))[0].reshape(len(BONES), 3),
+    )
     t = frames.column("t").to_numpy()
     up = UP if clip["condition"] in HORIZONTAL else FORWARD
     return Motion(t, rot, skeleton, np.zeros((len(t), 3)), clip["fps"], clip["path"], clip["rig"], up=up)

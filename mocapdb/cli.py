@@ -671,7 +671,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     if not args.gif and not args.png:
         raise InputError("give --gif FILE and/or --png FILE")
     _check_outputs([Path(p) for p in (args.png, args.gif) if p], [args.motion])
-    m = read_motion(args.motion)
+    m = read_motion(args.motion, rig=args.rig, scale=args.scale)
     wrote = []
     if args.png:
         wrote.append(str(stick_strip([(Path(args.motion).stem, m)], None, args.png, phases=args.frames)))
@@ -721,7 +721,7 @@ _RIG = _shared(
     lambda p: p.add_argument(
         "--rig",
         default="auto",
-        help="rig profile: auto (default), cmu-mb, cmu-3dsmax, mocapdb or a .toml file",
+        help="rig profile: auto (default), cmu-mb, cmu-3dsmax, mixamo, mocapdb or a .toml file",
     )
 )
 _SCALE = _shared(
@@ -1178,10 +1178,11 @@ COMMANDS: tuple[Command, ...] = (
         "render",
         _cmd_render,
         "draw a BVH motion: stick-figure strip (PNG) or animation (GIF)",
-        "Render a BVH motion on the canonical skeleton as a PNG strip of stick figures (side and "
-        "front) or an animated GIF.",
+        "Render a BVH motion of any rig (mapped onto the canonical skeleton) as a PNG strip of "
+        "stick figures (side and front) or an animated GIF.",
         "mocapdb render swim.bvh --gif swim.gif --png swim.png",
         _render_args,
+        (_RIG, _SCALE),
     ),
     Command(
         "demo",

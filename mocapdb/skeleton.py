@@ -496,7 +496,7 @@ def load_profile(path: str | Path) -> RigProfile:
 
 
 def builtin_profiles() -> dict[str, RigProfile]:
-    """The built-in rig profiles by name: ``cmu-mb``, ``cmu-3dsmax``, ``mocapdb``."""
+    """The built-in rig profiles by name: ``cmu-mb``, ``cmu-3dsmax``, ``mixamo``, ``mocapdb``."""
     out = {}
     for item in sorted(resources.files("mocapdb.rigs").iterdir(), key=lambda p: p.name):
         if item.name.endswith(".toml"):

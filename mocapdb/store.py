@@ -39,7 +39,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.dataset as pads
-from deltalake import DeltaTable, write_deltalake
+from deltalake import CommitProperties, DeltaTable, write_deltalake
 from filelock import FileLock, Timeout
 from numpy.typing import NDArray
 
@@ -58,12 +58,16 @@ __all__ = [
     "Store",
     "VersionRecord",
     "check_name",
+    "conform",
     "fixed_list_array",
     "list_column",
 ]
 
 TABLES: tuple[str, ...] = ("frames", "segments", "clips")  # written in this order
-_FORMAT = 1
+#: Library layout written by this version: 2 names per-bone columns and types timestamps;
+#: 1 (flat lists, string timestamps) is still read and written in its own layout.
+_FORMAT = 2
+FORMATS: tuple[int, ...] = (1, 2)
 _PARTITIONS = {"clips": None, "frames": ["condition"], "segments": ["condition"]}
 #: The columns that identify a row of each table.
 CONTENT_KEYS = {"clips": ["clip_id"], "frames": ["clip_id", "frame"], "segments": ["segment_id"]}
@@ -81,7 +85,7 @@ def _f32_list() -> pa.DataType:
     return pa.list_(pa.float32())
 
 
-SCHEMAS: dict[str, pa.Schema] = {
+SCHEMAS_V1: dict[str, pa.Schema] = {
     "clips": pa.schema(
         [
             ("clip_id", pa.string()),
@@ -137,14 +141,95 @@ SCHEMAS: dict[str, pa.Schema] = {
 }
 
 
+def _per_bone(item: pa.DataType) -> pa.DataType:
+    return pa.struct([(b, item) for b in BONES])
+
+
+#: Format 2: per-bone columns are structs with one field per bone (fixed-size lists:
+#: rotations w, x, y, z; positions proximal x, y, z then distal x, y, z, m; offsets x, y,
+#: z, m), quaternions and points are fixed-size lists, ``ingested_at`` a UTC timestamp.
+#: ``features`` and ``gyro`` stay variable lists (the feature vector of the spec; gyro
+#: samples x, y, z interleaved, rad/s).
+_NAMED = {
+    "clips": {
+        "bone_lengths": _per_bone(pa.float64()),
+        "offsets": _per_bone(pa.list_(pa.float64(), 3)),
+        "alignment": pa.list_(pa.float64(), 4),
+        "ingested_at": pa.timestamp("us", tz="UTC"),
+    },
+    "frames": {
+        "rotations": _per_bone(pa.list_(pa.float64(), 4)),
+        "positions": _per_bone(pa.list_(pa.float32(), 6)),
+        "root": pa.list_(pa.float64(), 3),
+    },
+    "segments": {"init_rotation": pa.list_(pa.float64(), 4), "init_trunk": pa.list_(pa.float64(), 4)},
+}
+SCHEMAS: dict[str, pa.Schema] = {
+    name: pa.schema([(f.name, _NAMED[name].get(f.name, f.type)) for f in schema])
+    for name, schema in SCHEMAS_V1.items()
+}
+SCHEMAS_BY_FORMAT: dict[int, dict[str, pa.Schema]] = {1: SCHEMAS_V1, 2: SCHEMAS}
+
+
 #: Values per frame of the ``rotations`` column: 14 bones × (w, x, y, z).
 FRAME_WIDTH = 4 * len(BONES)
 
 
+def _fixed(values: np.ndarray, target: pa.DataType) -> pa.FixedSizeListArray:
+    """(n, w) values → a fixed-size-list column of type ``target``."""
+    flat = pa.array(np.ascontiguousarray(values).ravel(), type=target.value_type)
+    return pa.FixedSizeListArray.from_arrays(flat, target.list_size)
+
+
+def _named(column: pa.Array, target: pa.DataType) -> pa.Array:
+    """A flat list column in the named layout ``target``: a fixed-size list, or a struct of
+    one field per bone (each a fixed-size list or a scalar)."""
+    if pa.types.is_fixed_size_list(target):
+        return _fixed(np.asarray(column.flatten()).reshape(len(column), target.list_size), target)
+    item = target.field(0).type
+    width = item.list_size if pa.types.is_fixed_size_list(item) else 1
+    values = np.asarray(column.flatten()).reshape(len(column), len(BONES), width)
+    children = [
+        _fixed(values[:, b], item) if width > 1 else pa.array(values[:, b, 0], type=item)
+        for b in range(len(BONES))
+    ]
+    return pa.StructArray.from_arrays(children, fields=list(target))
+
+
+def conform(table: pa.Table, name: str, format: int = _FORMAT) -> pa.Table:
+    """``table`` (rows of table ``name`` as ingest builds them: flat lists, UTC
+    timestamps) in the layout of library ``format``."""
+    schema = SCHEMAS_BY_FORMAT[format][name]
+    table = table.select(schema.names)
+    for col, target in _NAMED[name].items():
+        current = table.column(col).combine_chunks()
+        if pa.types.is_timestamp(current.type) and format < 2:  # format 1: ISO text
+            current = pa.array([d.isoformat(timespec="seconds") for d in current.to_pylist()], pa.string())
+        elif format >= 2 and not pa.types.is_timestamp(target) and current.type != target:
+            current = _named(current, target)
+        table = table.set_column(table.schema.get_field_index(col), col, current)
+    return table.cast(schema)
+
+
+def _flat_values(col: pa.Array) -> np.ndarray:
+    """Every value of a list, fixed-size-list or per-bone struct column, row by row."""
+    if pa.types.is_struct(col.type):  # one field per bone, in bone order
+        parts = [_flat_values(col.field(i)).reshape(len(col), -1) for i in range(col.type.num_fields)]
+        return np.concatenate(parts, axis=1).ravel() if parts else np.zeros(0)
+    if (
+        pa.types.is_list(col.type)
+        or pa.types.is_fixed_size_list(col.type)
+        or pa.types.is_large_list(col.type)
+    ):
+        return np.asarray(col.flatten())
+    return np.asarray(col)
+
+
 def list_column(table: pa.Table, name: str, width: int) -> np.ndarray:
-    """A list column of equal-length rows as a 2-D array (rows, width)."""
+    """A list column of equal-length rows as a 2-D array (rows, width); per-bone struct
+    columns (format 2) give their bones' values in bone order."""
     col = table.column(name).combine_chunks()
-    values = np.asarray(col.flatten())
+    values = _flat_values(col)
     if values.size != len(table) * width:
         raise LibraryError(f"column {name!r} does not hold {width} values per row")
     return values.reshape(len(table), width)
@@ -197,7 +282,7 @@ class SegmentTable:
 
     def to_arrow(self) -> pa.Table:
         """The rows as an Arrow table of the ``segments`` schema."""
-        schema = SCHEMAS["segments"]
+        schema = SCHEMAS_V1["segments"]  # the flat layout ingest builds; the store conforms it
         cols: dict[str, pa.Array] = {}
         for f in fields(self):
             value = getattr(self, f.name)
@@ -325,6 +410,18 @@ def check_name(what: str, name: object, where: str | Path | None = None) -> str:
     return name
 
 
+def _commit_metadata(version: int, note: str, added: dict) -> CommitProperties:
+    """What a Delta commit of library version ``version`` says of itself (``DeltaTable.history()``)."""
+    what = {k: added[k] for k in ("subject", "condition", "stroke", "clips") if k in added}
+    return CommitProperties(
+        custom_metadata={
+            "mocapdb.library_version": str(version),
+            "mocapdb.note": note,
+            "mocapdb.added": json.dumps(what),
+        }
+    )
+
+
 def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="seconds")
 
@@ -351,11 +448,15 @@ class Store:
         self.path = Path(path)
         self.meta_dir = self.path / "_mocapdb"
         self._held = 0  # depth of this store's writer lock
+        self._format: int | None = None
 
     # ------------------------------------------------------------------ open / create
     @classmethod
-    def create(cls, path: str | Path, spec: FeatureSpec | None = None) -> Store:
-        """A new empty library at ``path`` (version 0); an existing one is opened."""
+    def create(cls, path: str | Path, spec: FeatureSpec | None = None, format: int = _FORMAT) -> Store:
+        """A new empty library at ``path`` (version 0) in layout ``format`` (default the
+        current one; 1 only to test old libraries); an existing one is opened."""
+        if format not in FORMATS:
+            raise LibraryError(f"unknown library format {format!r}; formats are {FORMATS}", path)
         store = cls(path)
         if (store.meta_dir / "library.json").is_file():
             return cls.open(path)
@@ -369,9 +470,10 @@ class Store:
             for name in TABLES:
                 write_deltalake(
                     store.path / name,
-                    SCHEMAS[name].empty_table(),
+                    SCHEMAS_BY_FORMAT[format][name].empty_table(),
                     mode="error",
                     partition_by=_PARTITIONS[name],
+                    commit_properties=_commit_metadata(0, "created", {}),
                 )
             _write_json_atomic(store.meta_dir / "tags.json", {})
             record = VersionRecord(
@@ -380,7 +482,7 @@ class Store:
             _write_json_atomic(store.meta_dir / "versions" / "000000.json", record.to_json(), exclusive=True)
             _write_json_atomic(
                 store.meta_dir / "library.json",
-                {"format": _FORMAT, "created": record.time, "feature_spec": spec.to_json()},
+                {"format": format, "created": record.time, "feature_spec": spec.to_json()},
             )
         return store
 
@@ -395,9 +497,20 @@ class Store:
             info = json.loads(meta.read_text())
         except json.JSONDecodeError as exc:
             raise LibraryError(f"library.json is corrupt ({exc})", store.path) from None
-        if info.get("format") != _FORMAT:
-            raise LibraryError(f"unsupported library format {info.get('format')!r}", store.path)
+        if info.get("format") not in FORMATS:
+            raise LibraryError(
+                f"unsupported library format {info.get('format')!r} (this mocapdb reads {FORMATS})",
+                store.path,
+            )
+        store._format = int(info["format"])
         return store
+
+    @property
+    def format(self) -> int:
+        """The library's layout (:data:`FORMATS`)."""
+        if self._format is None:
+            self._format = int(json.loads((self.meta_dir / "library.json").read_text())["format"])
+        return self._format
 
     @property
     def spec(self) -> FeatureSpec:
@@ -514,7 +627,7 @@ class Store:
                 f"e.g. {Path(missing[0]).name}",
                 self.path,
             )
-        schema = SCHEMAS[name]
+        schema = SCHEMAS_BY_FORMAT[self.format][name]
         parts = _PARTITIONS[name]
         partitioning = (
             pads.partitioning(pa.schema([schema.field(p) for p in parts]), flavor="hive") if parts else None
@@ -668,15 +781,26 @@ class Store:
                 ids = ", ".join("'" + c.replace("'", "''") + "'" for c in replace_clips)
                 for name in TABLES:
                     with _native_errors(f"table {name}: {failed}", self.path):
-                        self._delta(name).delete(f"clip_id IN ({ids})")
+                        self._delta(name).delete(
+                            f"clip_id IN ({ids})",
+                            commit_properties=_commit_metadata(
+                                last.version + 1, f"{note} (replaced clips)", added
+                            ),
+                        )
             versions = {}
             for name in TABLES:
                 rows = data.get(name)
                 if rows is not None and len(rows):
-                    rows = rows.select(SCHEMAS[name].names).cast(SCHEMAS[name])
+                    rows = conform(rows, name, self.format)
                     with warnings.catch_warnings(), _native_errors(f"table {name}: {failed}", self.path):
                         warnings.simplefilter("ignore", DeprecationWarning)
-                        write_deltalake(self.path / name, rows, mode="append", partition_by=_PARTITIONS[name])
+                        write_deltalake(
+                            self.path / name,
+                            rows,
+                            mode="append",
+                            partition_by=_PARTITIONS[name],
+                            commit_properties=_commit_metadata(last.version + 1, note, added),
+                        )
                 versions[name] = self._delta(name).version()
                 if fault == name:
                     os.kill(os.getpid(), 9)

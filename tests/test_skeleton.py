@@ -106,7 +106,7 @@ def test_skeleton_and_motion_validation():
 
 def test_builtin_profiles_cover_all_bones():
     profiles = builtin_profiles()
-    assert set(profiles) == {"cmu-mb", "cmu-3dsmax", "mocapdb"}
+    assert set(profiles) == {"cmu-mb", "cmu-3dsmax", "mixamo", "mocapdb"}
     for prof in profiles.values():
         assert tuple(m.bone for m in prof.bones) == BONES
 

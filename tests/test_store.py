@@ -312,3 +312,49 @@ def test_hnsw_recall_against_exact_search():
     assert kind == "hnsw" and params["M"] == 32
     assert recall_at_k(exact, exact, q, 5) == 1.0
     assert recall_at_k(approx, exact, q, 1) > 0.9
+
+
+def test_new_libraries_name_their_columns_and_old_ones_still_work(tmp_path: Path, ground: Path):
+    import pyarrow as pa
+    from deltalake import DeltaTable
+
+    from mocapdb.query import Library
+    from mocapdb.skeleton import BONES
+
+    f = files(ground, 4, "lying")[:1]
+    ingest(tmp_path / "new", f, "lying", "S04")
+    Store.create(tmp_path / "old", format=1)  # the layout of the libraries made before format 2
+    ingest(tmp_path / "old", f, "lying", "S04")
+    new, old = Store.open(tmp_path / "new"), Store.open(tmp_path / "old")
+    assert (new.format, old.format) == (2, 1)
+    frames = new.table("frames")
+    rot = frames.schema.field("rotations").type
+    assert pa.types.is_struct(rot) and [rot.field(i).name for i in range(rot.num_fields)] == list(BONES)
+    assert rot.field("l_forearm").type == pa.list_(pa.float64(), 4)
+    assert new.table("clips").schema.field("ingested_at").type == pa.timestamp("us", tz="UTC")
+    assert pa.types.is_list(old.table("frames").schema.field("rotations").type)
+    assert old.table("clips").schema.field("ingested_at").type == pa.string()
+    # the same numbers in either layout, and the same answers
+    for table, col, width in (
+        ("frames", "rotations", 56),
+        ("frames", "positions", 84),
+        ("clips", "offsets", 42),
+    ):
+        a = list_column(new.table(table).sort_by("clip_id"), col, width)
+        b = list_column(old.table(table).sort_by("clip_id"), col, width)
+        np.testing.assert_array_equal(a, b)
+    q = np.asarray(
+        frames.sort_by("frame").column("rotations").combine_chunks().field("l_forearm").to_pylist()[0]
+    )
+    np.testing.assert_array_equal(q, list_column(frames.sort_by("frame"), "rotations", 56)[0, 12:16])
+    seg_new = Library(tmp_path / "new").segments
+    seg_old = Library(tmp_path / "old").segments
+    rows = sorted(seg_new.values(), key=lambda r: r.segment_id)
+    rows_old = sorted(seg_old.values(), key=lambda r: r.segment_id)
+    for a, b in zip(rows, rows_old, strict=True):
+        np.testing.assert_array_equal(a.init_rotation, b.init_rotation)
+        np.testing.assert_array_equal(a.features, b.features)
+    # every Delta commit says which library version it belongs to
+    history = list(DeltaTable(tmp_path / "new" / "frames").history())
+    assert {h.get("mocapdb.library_version") for h in history} >= {"0", "1"}
+    assert new.verify() == [] and old.verify() == []

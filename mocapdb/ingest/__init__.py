@@ -86,7 +86,7 @@ def _tables(
 ) -> dict[str, pa.Table | None]:
     """The frames, segments and clips tables of one ingest from its accepted results, in
     input order; ``provenance`` (file path → dict) adds to a clip's ``params``."""
-    now = datetime.now(UTC).isoformat(timespec="seconds")
+    now = datetime.now(UTC).replace(microsecond=0)
     extra = provenance or {}
     clips = [
         {
