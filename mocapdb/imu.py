@@ -644,20 +644,29 @@ def _read_per_sensor(path: Path, cmap: ColumnMap):
     folder = path if path.is_dir() else path.parent
     if not folder.is_dir():
         raise InputError("recording folder not found", path)
-    files, times, blocks, labels = {}, [], [], None
+    files, times, blocks, labels, repairs = {}, [], [], None, []
     for name, cols in cmap.sensors.items():
         f = _sensor_file(folder, name, cols.file)
         table, _ = _read_table(f)
         if cmap.time not in table.column_names:
             raise InputError(f"missing time column {cmap.time!r} for format {cmap.name}", f)
         t = _numeric(table, cmap.time, f) * _TIME_UNITS[cmap.time_unit]
-        if t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-            raise InputError("timestamps must be finite and strictly increasing (at least two)", f)
+        if t.size < 2 or not np.all(np.isfinite(t)):
+            raise InputError("timestamps must be finite, at least two", f)
+        back = np.flatnonzero(np.diff(t) < 0)
+        if back.size:
+            i = int(back[0])
+            raise InputError(f"timestamps go backwards at data row {i + 2} ({t[i]:.6g} → {t[i + 1]:.6g})", f)
+        block = _sensor_block(table, name, cols, cmap, f)
+        keep = np.concatenate([[True], np.diff(t) > 0])
+        if not keep.all():  # a clock rounded coarser than the rate: keep each instant's first sample
+            repairs.append(f"{f.name}: dropped {int((~keep).sum())} samples with repeated timestamps")
+            t, block = t[keep], block[keep]
         files[name] = f
         times.append(t)
-        blocks.append(_sensor_block(table, name, cols, cmap, f))
+        blocks.append(block)
         if labels is None and cmap.label and cmap.label in table.column_names:
-            labels = (t, np.nan_to_num(_numeric(table, cmap.label, f), nan=-1).astype(np.int64))
+            labels = (t, np.nan_to_num(_numeric(table, cmap.label, f), nan=-1).astype(np.int64)[keep])
     starts = np.array([t[0] for t in times])
     ends = np.array([t[-1] for t in times])
     t0, t1 = float(starts.max()), float(ends.min())
@@ -693,6 +702,7 @@ def _read_per_sensor(path: Path, cmap: ColumnMap):
         "source": str(folder),
         "files": {n: f.name for n, f in files.items()},
         "clock_start_s": t0,
+        "repairs": repairs,
         "mounting": _map_mounting(cmap),
     }
     return grid, names, data, labels, meta, rate
@@ -815,7 +825,7 @@ def _check_mounting(path, meta: dict, sensors) -> None:
 
 def _validate(path, t, sensors, data, rate, meta, labels) -> Recording:
     """Check and repair samples; see the module doc."""
-    repairs = []
+    repairs = list(meta.get("repairs", []))
     if t.size < 2:
         raise InputError("a recording needs at least two samples", path)
     if not np.all(np.isfinite(t)):

@@ -79,11 +79,7 @@ def stick_strip(
 ) -> Path:
     """A PNG grid of stick figures: one row per (label, motion), side and front view at
     each of ``times`` (default: ``phases`` instants over the first second)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _plt()
     path = Path(path)
     n_t = len(times) if times is not None else phases
     fig, axes = plt.subplots(2 * len(motions), n_t, figsize=(1.9 * n_t, 3.6 * len(motions)), squeeze=False)
@@ -219,9 +215,8 @@ def bouts_figure(rec, report: dict, path: str | Path, title: str = "") -> Path:
 
 
 def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
+    """pyplot, leaving the backend as it is (headless, matplotlib picks Agg by itself; in a
+    notebook the inline backend stays, so the caller's own plots still show)."""
     import matplotlib.pyplot as plt
 
     return plt

@@ -329,3 +329,18 @@ def test_calibration_output_feeds_mounting_and_a_moving_start_is_refused(tmp_pat
         [sys.executable, "-m", "mocapdb", "calibrate", str(bad)], capture_output=True, text=True, cwd=REPO
     )
     assert proc.returncode == 2 and "no still period" in proc.stderr and len(proc.stderr.splitlines()) == 1
+
+
+def test_repeated_timestamps_of_a_coarse_clock_are_dropped_and_backwards_ones_refused(tmp_path: Path):
+    cmap = _two_files(tmp_path / "d", 0.0)
+    f = tmp_path / "d" / "l_wrist.csv"
+    rows = np.loadtxt(f, delimiter=",", skiprows=1)
+    rows[10, 0] = rows[9, 0]  # a clock that rounds: two samples at one instant
+    np.savetxt(f, rows, delimiter=",", header="t,ax,ay,az,gx,gy,gz", comments="")
+    r = read_recording(tmp_path / "d", format=cmap)
+    assert any("l_wrist.csv: dropped 1 samples with repeated timestamps" in x for x in r.meta["repairs"])
+    rows[10, 0] = rows[8, 0] - 0.001
+    np.savetxt(f, rows, delimiter=",", header="t,ax,ay,az,gx,gy,gz", comments="")
+    with pytest.raises(InputError, match="timestamps go backwards at data row 11") as info:
+        read_recording(tmp_path / "d", format=cmap)
+    assert "l_wrist.csv" in str(info.value)
