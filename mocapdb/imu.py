@@ -327,6 +327,8 @@ class ColumnMap:
             raise InputError("column map file not found", path) from None
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise InputError(f"not a valid TOML column map ({exc})", path) from None
+        except OSError as exc:
+            raise InputError(f"cannot read the column map ({exc.strerror or exc})", path) from None
         return _column_map(data, path)
 
 

@@ -492,6 +492,8 @@ def load_profile(path: str | Path) -> RigProfile:
         raise RigError("rig profile file not found", path) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise RigError(f"not a valid TOML rig profile ({exc})", path) from None
+    except OSError as exc:
+        raise RigError(f"cannot read the rig profile ({exc.strerror or exc})", path) from None
     return RigProfile.from_dict(data, str(path))
 
 

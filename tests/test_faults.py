@@ -586,3 +586,47 @@ def test_a_read_only_or_full_disk_library_is_one_line(lib: Path, capsys, monkeyp
         refused(capsys, "index", lib, says="No space left")
     monkeypatch.undo()
     same_content(before, lib)
+
+
+# ------------------------------------------------- column maps, mountings, manifests, rigs
+
+
+def test_bad_column_maps_mountings_manifests_and_rigs_are_refused(lib: Path, clips, tmp_path: Path, capsys):
+    rec = clips["rec"]
+    (tmp_path / "dir.toml").mkdir()
+    refused(capsys, "query", lib, rec, "--format", tmp_path / "dir.toml", says="dir.toml")
+    refused(capsys, "query", lib, rec, "--format", tmp_path / "none.toml", says="column map file not found")
+    refused(capsys, "query", lib, rec, "--format", "xsens", says="unknown format 'xsens'")
+    (tmp_path / "m.json").write_text("[1, 2]")
+    refused(capsys, "query", lib, rec, "--mounting", tmp_path / "m.json", says="mounting must map sensors")
+    (tmp_path / "m.json").write_text('{"l_elbow": [1, 0, 0, 0]}')
+    refused(capsys, "query", lib, rec, "--mounting", tmp_path / "m.json", says="unknown sensor 'l_elbow'")
+    (tmp_path / "m.json").write_text('{"l_wrist": [1, 1, 0, 0]}')
+    refused(capsys, "query", lib, rec, "--mounting", tmp_path / "m.json", says="not a unit quaternion")
+    refused(capsys, "query", lib, rec, "--mounting", tmp_path, says="mounting")
+    (tmp_path / "man.csv").mkdir()
+    before = content(lib)
+    refused(capsys, "ingest", lib, "--manifest", tmp_path / "man.csv", says="man.csv")
+    (tmp_path / "rig.toml").write_text('name = "x"\n[bones]\ntrunk = { from = "a", to = "b" }\n')
+    out = tmp_path / "o.bvh"
+    refused(
+        capsys, "reconstruct", lib, rec, "--out", out, "--rig", tmp_path / "rig.toml", says="missing bones"
+    )
+    refused(capsys, "reconstruct", lib, rec, "--out", out, "--distance-per-stroke", "-1", says="(0, 5] m")
+    assert not out.exists()
+    same_content(before, lib)
+
+
+def test_a_dataframe_or_an_object_that_is_not_a_recording(lib: Path, clips):
+    import pandas as pd
+
+    from mocapdb.errors import InputError
+    from mocapdb.query import Library
+
+    library = Library(lib)
+    with pytest.raises(InputError, match="no 't' column"):
+        library.reconstruct(pd.DataFrame({"x": [1.0, 2.0]}))
+    with pytest.raises(InputError, match="not int"):
+        library.reconstruct(42)
+    with pytest.raises(InputError, match="recording file not found"):
+        library.reconstruct(Path("/nonexistent.parquet"))
