@@ -40,7 +40,7 @@ VARIANTS = {
         ],
     )
 }
-OTHERS = ("bvh_read", "segmentation", "style")
+OTHERS = ("bvh_read", "bvh_info", "segmentation", "style")
 
 
 def _load(name: str) -> dict | None:
@@ -157,6 +157,26 @@ def _real_summary(data: dict) -> list[str]:
     return out
 
 
+def _bvh_info_summary(data: dict) -> list[str]:
+    rows = data["rows"]
+    out = [
+        f"`mocapdb info` on a long BVH (the real CMU take 126_11 repeated; a fresh process each, start-up "
+        f"{data['startup_s']:.2f} s included):",
+        "",
+        "| frames | file MB | s | peak MB |",
+        "|---:|---:|---:|---:|",
+    ]
+    out += [
+        f"| {r['frames']:,} | {r['mb_file']:.0f} | {r['seconds']:.2f} | {r['peak_mb']:.0f} |" for r in rows
+    ]
+    out += [
+        "",
+        f"Beyond start-up, time ∝ frames^{data['time_exponent']:.2f}; peak memory ∝ frames^"
+        f"{data['memory_exponent']:.2f} (both include a fixed part: the interpreter and imports).",
+    ]
+    return out
+
+
 def summary() -> str:
     """Markdown tables of the latest results of the scale benchmarks."""
     parts = []
@@ -166,6 +186,7 @@ def summary() -> str:
         ("index_scale_random", _random_summary),
         ("ingest", _ingest_summary),
         ("reconstruct", _reconstruct_summary),
+        ("bvh_info", _bvh_info_summary),
     ):
         data = _load(name)
         if data is not None:

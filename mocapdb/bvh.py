@@ -25,8 +25,10 @@ relative to the trunk is not kept.
 from __future__ import annotations
 
 import math
+import re
 import tempfile
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, replace
 from io import StringIO
 from pathlib import Path
 
@@ -134,6 +136,11 @@ class BVH:
         sizes = np.array([len(c) for c in self.channels], dtype=np.int64)
         return np.concatenate([[0], np.cumsum(sizes)[:-1]])
 
+    def head(self, n: int) -> BVH:
+        """The same file cut to its first ``n`` frames (the rest pose and skeleton are the
+        file's: what ``info`` needs without mapping every frame)."""
+        return replace(self, values=self.values[:n])
+
     def joint_names(self) -> list[str]:
         """Joint names plus ``<joint>.end`` for each end site (names a profile can use)."""
         ends = [f"{n}.end" for n, e in zip(self.names, self.end_sites, strict=True) if np.isfinite(e[0])]
@@ -225,17 +232,81 @@ def _parse_hierarchy(header: str, path: str) -> tuple[list, list[int]]:
     return joints, parents
 
 
-def _token_counts(block: str) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """(tokens per non-blank line, 0-based line index within ``block``) without a Python
-    loop over lines."""
-    b = np.frombuffer(block.encode("utf-8"), dtype=np.uint8)
-    newline = b == 10
-    space = newline | (b == 32) | (b == 9) | (b == 13) | (b == 11) | (b == 12)
-    starts = ~space & np.concatenate([[True], space[:-1]])
-    line_of = np.concatenate([[0], np.cumsum(newline)[:-1]])
-    counts = np.bincount(line_of[starts], minlength=int(newline.sum()) + 1)
+#: Byte values a BVH motion block separates numbers with (ASCII whitespace).
+_WHITESPACE = np.zeros(256, dtype=bool)
+_WHITESPACE[[9, 10, 11, 12, 13, 32]] = True
+
+
+def _token_counts(block: bytes) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """(tokens per non-blank line, 0-based line index within ``block``) of the motion
+    bytes, with no Python loop over lines and no per-byte index arrays."""
+    b = np.frombuffer(block, dtype=np.uint8)
+    if b.size == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    space = _WHITESPACE[b]
+    starts = np.empty(b.size, dtype=bool)  # a token starts where a space ends
+    starts[0] = not space[0]
+    np.greater(space[:-1], space[1:], out=starts[1:])
+    del space
+    tokens = np.flatnonzero(starts)  # where each token starts
+    del starts
+    line_starts = np.concatenate([[0], np.flatnonzero(b == 10) + 1])
+    line_starts = line_starts[line_starts < b.size]
+    counts = np.diff(np.searchsorted(tokens, np.append(line_starts, b.size)))
     nonblank = np.flatnonzero(counts)
     return counts[nonblank], nonblank
+
+
+_MOTION_LINE = re.compile(rb"^[ \t]*MOTION[ \t]*\r?$", re.M)
+
+
+def _split_header(raw: bytes, path: str) -> tuple[str, int]:
+    """(the text up to and including the ``Frame Time:`` line, with line ends made \\n;
+    the byte offset where the motion numbers start). Only the header is decoded: the
+    motion block stays bytes."""
+    match = _MOTION_LINE.search(raw)
+    if match is None:
+        return _decode(raw), len(raw)  # the guard names what is missing
+    end, found = match.end(), 0
+    while found < 2 and end < len(raw):  # the Frames: and Frame Time: lines
+        stop = raw.find(b"\n", end + 1)
+        stop = len(raw) if stop < 0 else stop
+        if raw[end + 1 : stop].strip():
+            found += 1
+        end = stop
+    return _decode(raw[:end]), min(end + 1, len(raw))
+
+
+def _decode(raw: bytes) -> str:
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        text = raw.decode("latin-1")
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
+
+def _parse_numbers(block, frames: int, n_channels: int, path: str, data_start: int, rows) -> Array:
+    """The motion numbers (frames, n_channels), parsed in C; the offending token named."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)  # numpy's "could not be read to its end"
+        try:
+            values = np.fromstring(block, dtype=np.float64, sep=" ")
+        except (DeprecationWarning, ValueError):
+            values = None
+    if values is not None and values.size == frames * n_channels:
+        return values.reshape(frames, n_channels)
+    tokens = block.split()  # error path only: find the offending token
+    for k, tok in enumerate(tokens):
+        try:
+            float(tok)
+        except ValueError:
+            frame = k // n_channels
+            raise BVHError(
+                f"non-numeric value {tok.decode('latin-1')!r} in frame {frame}",
+                path,
+                data_start + int(rows[frame]) + 1,
+            ) from None
+    raise BVHError("the motion numbers cannot be read", path)
 
 
 def read_limited(path: str | Path, limit: int = _MAX_BYTES) -> bytes:
@@ -280,11 +351,7 @@ def read_bvh(path: str | Path, data: bytes | None = None) -> BVH:
     raw = read_limited(path) if data is None else data
     if b"\x00" in raw:
         raise BVHError("not a BVH file: it holds binary data", path)
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        text = raw.decode("latin-1")
-    text = text.replace("\r\n", "\n").replace("\r", "\n")
+    text, offset = _split_header(raw, path)
     frames, frame_time, data_start = _header_guard(text, path)
     lines = text.split("\n")
     joints, parents = _parse_hierarchy("\n".join(lines[:data_start]) + "\n", path)
@@ -308,7 +375,10 @@ def read_bvh(path: str | Path, data: bytes | None = None) -> BVH:
     if not np.all(np.isfinite(offsets)):
         raise BVHError("a joint OFFSET is not finite", path)
     n_channels = sum(len(c) for c in channels)
-    block = "\n".join(lines[data_start:])
+    block = raw[offset:]
+    del raw  # the motion numbers are all that is left to read
+    if b"\n" not in block and b"\r" in block:  # old Mac line ends
+        block = block.replace(b"\r", b"\n")
     counts, rows = _token_counts(block)
     if len(counts) < frames:
         raise BVHError(
@@ -330,21 +400,7 @@ def read_bvh(path: str | Path, data: bytes | None = None) -> BVH:
             path,
             data_start + int(rows[k]) + 1,
         )
-    tokens = block.split()
-    try:
-        values = np.array(tokens, dtype=np.float64).reshape(frames, n_channels)
-    except ValueError:
-        for k, tok in enumerate(tokens):  # error path only: find the offending token
-            try:
-                float(tok)
-            except ValueError:
-                frame = k // n_channels
-                raise BVHError(
-                    f"non-numeric value {tok!r} in frame {frame}",
-                    path,
-                    data_start + int(rows[frame]) + 1,
-                ) from None
-        raise
+    values = _parse_numbers(block, frames, n_channels, path, data_start, rows)
     if not np.all(np.isfinite(values)):
         frame, col = (int(x[0]) for x in np.nonzero(~np.isfinite(values)))
         raise BVHError(

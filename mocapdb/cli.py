@@ -101,15 +101,15 @@ def _cmd_info(args: argparse.Namespace) -> int:
         scale, unit = UNITS[args.scale], args.scale
     else:
         scale, unit = float(args.scale), "given"
-    motion = to_motion(bvh, profile, scale)
+    motion = to_motion(bvh.head(1), profile, scale)  # the skeleton: every frame was read and checked
     info = {
         "file": str(args.file),
         "rig": profile.name,
         "rig_chosen_by": "auto" if args.rig == "auto" else "user",
         "joints": len(bvh.names),
-        "frames": motion.n_frames,
-        "fps": round(motion.fps, 6),
-        "duration_s": round(motion.duration, 6),
+        "frames": bvh.n_frames,
+        "fps": round(bvh.fps, 6),
+        "duration_s": round(bvh.n_frames * bvh.frame_time, 6),  # first to last frame plus one period
         "unit": unit,
         "metres_per_unit": scale,
         "height_m": round(motion.skeleton.height, 4),
@@ -123,7 +123,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
         return 0
     print(f"{info['file']}")
     print(f"  rig        {profile.name} ({'chosen automatically' if args.rig == 'auto' else 'as given'})")
-    print(f"  frames     {motion.n_frames} at {motion.fps:.3f} fps, {motion.duration:.3f} s")
+    print(f"  frames     {info['frames']} at {bvh.fps:.3f} fps, {info['duration_s']:.3f} s")
     print(f"  unit       {unit} ({scale:.6g} m per unit), height proxy {motion.skeleton.height:.3f} m")
     print("  bones (m)")
     for b, x in info["bone_lengths_m"].items():
