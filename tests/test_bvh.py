@@ -361,3 +361,27 @@ def test_synthetic_motion_on_cmu_mb_hierarchy_loads_as_that_rig(tmp_path: Path):
         expected = z.positions[0, BONE_INDEX[bone], 1] - z.positions[0, BONE_INDEX[bone], 0]
         np.testing.assert_allclose(d, expected / np.linalg.norm(expected), atol=1e-9)
         assert np.dot(d, REST_DIRECTIONS[BONE_INDEX[bone]]) > 0.9  # close to the canonical T-pose
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    seps=st.lists(st.sampled_from([" ", "  ", "\t", " \t ", "   "]), min_size=1, max_size=4),
+    end=st.sampled_from(["\n", "\r\n", "\r"]),
+    blank=st.booleans(),
+    trailing=st.sampled_from(["", " ", "\t", "  "]),
+)
+def test_motion_numbers_parse_alike_whatever_the_whitespace(tmp_path_factory, seps, end, blank, trailing):
+    """The C parser reads what a token-by-token reading of the same text gives: any run of
+    spaces and tabs, any line end, blank lines between frames, trailing blanks."""
+    m = random_motion(n_frames=7, seed=len(seps))
+    text = write_bvh(m, tmp_path_factory.mktemp("ws") / "m.bvh").read_text()
+    head, motion = text.split("MOTION\n", 1)
+    lines = motion.rstrip("\n").split("\n")
+    rows = [seps[i % len(seps)].join(line.split()) + trailing for i, line in enumerate(lines[2:])]
+    body = ("\n\n" if blank else "\n").join(rows)
+    mangled = (head + "MOTION\n" + "\n".join(lines[:2]) + "\n" + body + "\n").replace("\n", end)
+    path = tmp_path_factory.mktemp("ws") / "mangled.bvh"
+    path.write_bytes(mangled.encode())
+    got = read_bvh(path).values
+    want = np.array([[float(x) for x in line.split()] for line in lines[2:]])
+    np.testing.assert_array_equal(got, want)
