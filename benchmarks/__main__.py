@@ -40,7 +40,7 @@ VARIANTS = {
         ],
     )
 }
-OTHERS = ("bvh_read", "bvh_info", "segmentation", "style")
+OTHERS = ("bvh_read", "bvh_info", "analyse", "segmentation", "style")
 
 
 def _load(name: str) -> dict | None:
@@ -177,6 +177,18 @@ def _bvh_info_summary(data: dict) -> list[str]:
     return out
 
 
+def _analyse_summary(data: dict) -> list[str]:
+    s = data["summary"]
+    return [
+        f"Swim analysis (`mocapdb analyse`: laps, turns, per-lap style) of the {s['recordings']} real "
+        f"smartwatch recordings ({s['hours_of_recording']:.2f} h) against a library of all five swimmers' "
+        f"labelled recordings ({s['library_segments']:,} segments; opened and fitted in "
+        f"{s['library_open_and_fit_s']:.2f} s): "
+        f"{s['hours_per_second']:.1f} h of recording per second, {s['median_ms_per_recording']:.1f} ms per "
+        "recording (median).",
+    ]
+
+
 def summary() -> str:
     """Markdown tables of the latest results of the scale benchmarks."""
     parts = []
@@ -187,6 +199,7 @@ def summary() -> str:
         ("ingest", _ingest_summary),
         ("reconstruct", _reconstruct_summary),
         ("bvh_info", _bvh_info_summary),
+        ("analyse", _analyse_summary),
     ):
         data = _load(name)
         if data is not None:

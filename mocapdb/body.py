@@ -47,8 +47,10 @@ __all__ = [
     "DEFAULT_POLICY",
     "GROUND_CONDITIONS",
     "HORIZONTAL",
+    "LIBRARY_CONDITIONS",
     "PARTS",
     "PART_KINDS",
+    "RECORDED",
     "SENSORS",
     "STROKES",
     "TILT_SENSORS",
@@ -62,6 +64,12 @@ __all__ = [
 Quat = tuple[float, float, float, float]
 
 GROUND_CONDITIONS: tuple[str, ...] = ("lying", "hanging", "standing")
+#: The condition of sensor-only clips: labelled recordings with no motion of their own.
+#: Their segments carry stroke labels and features (style, laps: ``mocapdb analyse``) and
+#: never drive a pose: no policy may name it.
+RECORDED = "recorded"
+#: Every condition a library's clips may have.
+LIBRARY_CONDITIONS: tuple[str, ...] = (*GROUND_CONDITIONS, RECORDED)
 #: Every condition, in the order the synthetic swimmer lists them.
 CONDITIONS: tuple[str, ...] = ("underwater", *GROUND_CONDITIONS)
 #: Conditions in which the body is horizontal (the trunk runs along the ground).

@@ -26,6 +26,7 @@ import numpy as np
 
 from . import __version__
 from ._atomic import atomic_write_text
+from .analyse import analyse, recorded_study
 from .augment import augment_library, augmented_clips
 from .body import CLIP_STROKES, CONDITIONS, GROUND_CONDITIONS, PARTS, SENSORS, STROKES
 from .bvh import UNITS, detect_scale, named_profile, read_bvh, read_motion, resolve_profile, to_motion
@@ -40,7 +41,7 @@ from .evaluate import (
     table,
     truth_in_swim_frame,
 )
-from .imu import FORMATS, POSES, calibrate_mounting, read_recording, write_recording
+from .imu import FORMATS, POSES, calibrate_mounting, column_map, read_recording, write_recording
 from .index import KINDS, ensure_indexes, prune_indexes, verify_library
 from .ingest import EXECUTORS, ingest, read_manifest
 from .large import base_library, grow_library
@@ -243,7 +244,18 @@ def _version_arg(text: str | None) -> int | str | None:
     return int(text) if text.lstrip("-").isdigit() else text
 
 
+def _recording_format(args: argparse.Namespace):
+    """The column map of ``ingest --format/--labels``: None for BVH files."""
+    if args.format is None and args.labels is None:
+        return None
+    cmap = column_map(args.format or "contract")
+    if cmap is None:
+        raise InputError("labelled recordings need a column map: --format brunner2019 or FILE.toml")
+    return replace(cmap, label=args.labels) if args.labels else cmap
+
+
 def _cmd_ingest(args: argparse.Namespace) -> int:
+    recordings = _recording_format(args)
     labels, notes = read_manifest(args.manifest) if args.manifest else ({}, [])
     files = [*args.files, *(f for f in labels if f not in args.files)]
     if not files:
@@ -255,6 +267,8 @@ def _cmd_ingest(args: argparse.Namespace) -> int:
         subject=args.subject,
         stroke=args.stroke,
         labels=labels,
+        format=recordings,
+        wrist=args.wrist,
         rig=args.rig,
         jobs=args.jobs,
         force=args.force,
@@ -621,9 +635,32 @@ def _eval_one(args: argparse.Namespace, take, methods: tuple[str, ...]):
     return evaluate_methods(lib, truth, methods, args.device, args.seed, {"policy": policy}), truth
 
 
+def _cmd_analyse(args: argparse.Namespace) -> int:
+    lib = Library(args.library, version=_version_arg(args.version))
+    rec = _read_rec(args)
+    out = analyse(lib, rec, pool_length=args.pool_length)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(
+        f"{args.recording}: {len(out['laps'])} laps in {len(out['bouts'])} bouts, {len(out['turns'])} turns"
+    )
+    for i, lap in enumerate(out["laps"], 1):
+        rate = f"{lap['stroke_rate_spm']} strokes/min" if lap["stroke_rate_spm"] else "rate not measured"
+        dps = f", {lap['distance_per_stroke_m']} m a stroke" if lap.get("distance_per_stroke_m") else ""
+        share = f" ({100 * lap['vote_share']:.0f}% of its strokes)" if lap["vote_share"] else ""
+        span = f"{lap['t0']:.1f}–{lap['t1']:.1f} s"
+        print(f"  lap {i}: {span} {lap['style']}{share}: {lap['strokes']} strokes, {rate}{dps}")
+    info = out["library"]
+    print(f"  styles from {info['recorded_segments']} labelled strokes of {', '.join(info['subjects'])}")
+    return 0
+
+
 def _cmd_study(args: argparse.Namespace) -> int:
     if args.kind != "inter-person":
         raise InputError(f"unknown study {args.kind!r}; studies: inter-person")
+    if args.format:
+        return _recorded_study(args)
     if not (Path(args.directory) / "manifest.json").is_file():
         raise InputError("no manifest.json: give a directory written by `mocapdb synth`", args.directory)
     res = inter_person_study(
@@ -833,6 +870,17 @@ def _ingest_args(p: argparse.ArgumentParser) -> None:
         metavar="ADDRESS",
         help="Dask scheduler address, e.g. tcp://host:8786 (files must be readable there at the same paths)",
     )
+    p.add_argument(
+        "--format",
+        default=None,
+        metavar="FORMAT",
+        help=f"the files are labelled IMU recordings in this layout ({', '.join(FORMATS)} or a column map "
+        "FILE.toml with [labels]): sensor-only clips (condition recorded) for style and laps",
+    )
+    p.add_argument(
+        "--labels", default=None, metavar="COLUMN", help="the recordings' label column (default: the map's)"
+    )
+    p.add_argument("--wrist", default="left", choices=["left", "right"], help="wrist of a one-watch format")
     p.add_argument("--force", action="store_true", help="re-ingest files already in the library")
     p.add_argument("--strict", action="store_true", help="fail the whole ingest on any bad file")
 
@@ -951,13 +999,51 @@ def _eval_args(p: argparse.ArgumentParser) -> None:
 
 def _study_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("kind", choices=["inter-person"], help="the study")
-    p.add_argument("directory", help="a `mocapdb synth` directory with underwater swims")
+    p.add_argument(
+        "directory",
+        help="a `mocapdb synth` directory with underwater swims; with --format, a directory of labelled "
+        "recordings, one folder per swimmer",
+    )
+    p.add_argument(
+        "--format",
+        default=None,
+        metavar="FORMAT",
+        help="the study is on real labelled recordings in this layout (e.g. brunner2019): leave one swimmer "
+        "out, per-lap style, lap counts, library size",
+    )
     p.add_argument(
         "--real",
         default=None,
         metavar="TAKE.bvh",
         help="a real take (captured lying) as the real case: against the synthetic subjects and "
         "against its own other cycles",
+    )
+
+
+def _recorded_study(args: argparse.Namespace) -> int:
+    res = recorded_study(args.directory, format=args.format, progress=_progress(0, "study", "fold"))
+    if args.json:
+        print(json.dumps(res, indent=2))
+        return 0
+    print(f"leave one swimmer out over {len(res['swimmers'])} swimmers, {res['laps']} labelled laps")
+    print(f"  per-lap style accuracy {100 * res['per_lap_accuracy']:.1f}%")
+    print("  recall: " + ", ".join(f"{s} {100 * r:.0f}%" for s, r in res["recall"].items()))
+    c = res["confusion"]
+    print("  confusion (rows: labels; columns: found): " + " ".join(f"{x:>12}" for x in c["columns_found"]))
+    for s, row in zip(c["rows_truth"], c["matrix"], strict=True):
+        print(f"    {s:<12}" + " ".join(f"{x:>12}" for x in row))
+    print(
+        f"  lap count: exact in {100 * res['lap_count_exact']:.0f}% of recordings, within ±1 in "
+        f"{100 * res['lap_count_within_one']:.0f}%"
+    )
+    sizes = ", ".join(f"{k} swimmer(s) {100 * v:.1f}%" for k, v in res["library_size_accuracy"].items())
+    print(f"  library size → accuracy: {sizes}")
+    return 0
+
+
+def _analyse_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--pool-length", type=float, default=None, metavar="M", help="pool length, m: distance per stroke"
     )
 
 
@@ -1130,6 +1216,18 @@ COMMANDS: tuple[Command, ...] = (
         "  mocapdb reconstruct lib swim.csv --mounting mounting.json --out swim.bvh",
         _calibrate_args,
         (_JSON,),
+    ),
+    Command(
+        "analyse",
+        _cmd_analyse,
+        "laps, turns and per-lap style, strokes and rates of a recording",
+        "Find the swimming bouts, turns and laps of a recording from its wrist signal (not its "
+        "labels), and per lap its style (the vote of its strokes against the library's labelled "
+        "recordings), strokes and rates; with --pool-length the distance per stroke.",
+        "mocapdb ingest lib rec/*.csv --format brunner2019 --subject swimmer2\n"
+        "  mocapdb analyse lib swim.csv --format brunner2019 --pool-length 25 --json",
+        _analyse_args,
+        (_RECORDING, _VERSION, _JSON),
     ),
     Command(
         "query",

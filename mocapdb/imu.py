@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._atomic import atomic_write
-from .body import SENSORS
+from .body import SENSORS, STROKES
 from .errors import InputError
 from .rotations import quat_apply, quat_between, quat_conj, quat_mul
 from .skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS
@@ -279,7 +279,9 @@ class ColumnMap:
         time: the time column; ``time_unit`` its unit.
         sensors: our sensor name → :class:`SensorColumns`.
         acc_unit, gyro_unit: default units of every sensor.
-        label: an optional per-sample label column.
+        label: an optional per-sample label column; ``label_names`` (TOML ``[labels]``) says
+            what its integer values mean: a stroke of :data:`~mocapdb.body.STROKES`,
+            ``rest``, ``turn`` or ``kick`` (legs only: no arm stroke).
         tolerance_s: one file per sensor: largest disagreement of the files' start or end
             times, s. rate: one file per sensor: the common rate, Hz (default: the first
             file's).
@@ -296,6 +298,7 @@ class ColumnMap:
     tolerance_s: float = 1.0
     rate: float | None = None
     wrist_axes: dict[str, tuple[tuple[float, float, float], ...]] = field(default_factory=dict)
+    label_names: dict[int, str] = field(default_factory=dict)
 
     @property
     def per_sensor_files(self) -> bool:
@@ -406,10 +409,13 @@ _MAP_KEYS = {
     "acc_unit",
     "gyro_unit",
     "label",
+    "labels",
     "tolerance_s",
     "rate",
     "sensors",
 }
+#: What a label value may mean (``[labels]`` of a column map).
+LABEL_MEANINGS: tuple[str, ...] = (*STROKES, "rest", "turn", "kick")
 
 
 def _column_map(data: dict, where) -> ColumnMap:
@@ -441,7 +447,22 @@ def _column_map(data: dict, where) -> ColumnMap:
         raise InputError(f"tolerance_s {tol!r} must be a number of seconds >= 0", where)
     if rate is not None and not (isinstance(rate, int | float) and rate > 0):
         raise InputError(f"rate {rate!r} must be a positive number of Hz", where)
+    names = data.get("labels", {})
+    if not isinstance(names, dict):
+        raise InputError("[labels] must map label values to meanings", where)
+    label_names = {}
+    for value, meaning in names.items():
+        try:
+            key = int(value)
+        except ValueError:
+            raise InputError(f"[labels]: {value!r} is not an integer label value", where) from None
+        if meaning not in LABEL_MEANINGS:
+            raise InputError(
+                f"[labels] {value} = {meaning!r}: meanings are {', '.join(LABEL_MEANINGS)}", where
+            )
+        label_names[key] = meaning
     return ColumnMap(
+        label_names=label_names,
         name=name,
         time=time["column"],
         sensors=sensors,
@@ -567,6 +588,10 @@ def read_recording(
         else:
             t, sensors, data, labels = _read_mapped(table, cmap, path)
             meta = {"format": cmap.name, "source": str(path), "mounting": _map_mounting(cmap)}
+            if cmap.label and labels is None:
+                meta["label_column_missing"] = cmap.label
+            if cmap.label_names:
+                meta["label_names"] = {str(k): v for k, v in cmap.label_names.items()}
             t = t - t[0] if t.size else t
     if one_watch:
         meta["wrist"] = wrist
@@ -705,6 +730,7 @@ def _read_per_sensor(path: Path, cmap: ColumnMap):
         "files": {n: f.name for n, f in files.items()},
         "clock_start_s": t0,
         "repairs": repairs,
+        **({"label_names": {str(k): v for k, v in cmap.label_names.items()}} if cmap.label_names else {}),
         "mounting": _map_mounting(cmap),
     }
     return grid, names, data, labels, meta, rate

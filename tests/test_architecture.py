@@ -35,7 +35,7 @@ LAYERS = [
     ["parts", "store", "synth"],
     ["index"],
     ["ingest", "query"],
-    ["large", "evaluate", "viz", "augment"],
+    ["large", "evaluate", "viz", "augment", "analyse"],
     ["demo"],
     ["cli", "__main__"],
 ]

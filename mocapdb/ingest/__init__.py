@@ -30,12 +30,14 @@ from pathlib import Path
 
 import pyarrow as pa
 
-from ..body import CLIP_STROKES, GROUND_CONDITIONS
+from ..body import CLIP_STROKES, GROUND_CONDITIONS, LIBRARY_CONDITIONS, RECORDED
 from ..errors import InputError
 from ..features import FeatureSpec
+from ..imu import ColumnMap
 from ..index import ensure_indexes
 from ..store import LibraryError, Store, VersionRecord, check_name
 from .process import LIBRARY_DEVICE, ClipResult, FileError, FileResult, process_clip, process_file
+from .recorded import process_recording
 
 __all__ = [
     "EXECUTORS",
@@ -99,7 +101,9 @@ def _tables(
     ]
     segs = [r.segments for r in results if r.segments is not None]
     return {
-        "frames": pa.concat_tables([r.frames for r in results]) if results else None,
+        "frames": pa.concat_tables(frames)
+        if (frames := [r.frames for r in results if len(r.frames)])
+        else None,
         "segments": pa.concat_tables(segs) if segs else None,
         "clips": pa.Table.from_pylist(clips) if clips else None,
     }
@@ -127,18 +131,21 @@ def die_with_parent() -> None:
     threading.Thread(target=watch, daemon=True, name="mocapdb-parent-watch").start()
 
 
-def _run_local(args: list[tuple], jobs: int, progress) -> list[FileResult | FileError]:
-    """:func:`process_file` of every argument tuple, in order: here, or in a process pool."""
+def _run_local(
+    args: list[tuple], jobs: int, progress, work: Callable = process_file
+) -> list[FileResult | FileError]:
+    """``work`` (:func:`process_file`) of every argument tuple, in order: here, or in a
+    process pool."""
     results = []
     if jobs > 1 and len(args) > 1:
         with ProcessPoolExecutor(max_workers=min(jobs, len(args)), initializer=die_with_parent) as pool:
-            for i, r in enumerate(pool.map(process_file, *zip(*args, strict=True))):
+            for i, r in enumerate(pool.map(work, *zip(*args, strict=True))):
                 results.append(r)
                 if progress:
                     progress(i + 1, len(args), Path(r.path).name)
     else:
         for i, a in enumerate(args):
-            results.append(process_file(*a))
+            results.append(work(*a))
             if progress:
                 progress(i + 1, len(args), Path(a[0]).name)
     return results
@@ -162,11 +169,18 @@ def ingest(
     scheduler: str | None = None,
     provenance: dict[str, dict] | None = None,
     labels: dict[str, dict[str, str]] | None = None,
+    format: str | ColumnMap | None = None,
+    wrist: str = "left",
 ) -> IngestReport:
     """Ingest ``files`` of one subject and condition into ``library`` as one version.
 
     ``labels`` maps a file's path to its own ``subject``, ``condition`` and ``stroke``
     (any of them), over the arguments (:func:`read_manifest` makes it from a manifest).
+
+    With a recording ``format`` (``brunner2019``, a column map ``.toml``; ``wrist`` for a
+    one-watch format), ``files`` are labelled IMU recordings and become sensor-only clips
+    of condition :data:`~mocapdb.body.RECORDED` (:mod:`.recorded`): their segments carry
+    the labels' strokes, and no motion.
 
     The per-file work runs in this process (``jobs=1``), a local process pool
     (``jobs > 1``), or on Dask workers (``executor="dask"``: the cluster at ``scheduler``,
@@ -182,6 +196,10 @@ def ingest(
     :class:`~mocapdb.errors.InputError` on bad arguments, or with ``strict`` on the first
     rejected file (nothing is then committed).
     """
+    if format is not None:
+        if executor != "local":
+            raise InputError("recordings are ingested by local processes (executor='local')")
+        condition = RECORDED
     _check_arguments(condition, stroke, subject, jobs, files, executor, scheduler)
     default = {"subject": subject, "condition": condition, "stroke": stroke}
     per_file = {str(f): {**default, **(labels or {}).get(str(f), {})} for f in files}
@@ -193,7 +211,7 @@ def ingest(
     spec = store.spec if store is not None else FeatureSpec()
     todo = []
     for f in dict.fromkeys(str(x) for x in files):
-        if not Path(f).is_file():
+        if not Path(f).is_file() and not (format is not None and Path(f).is_dir()):
             why = "not a regular file" if Path(f).exists() else "file not found"
             report.rejected.append((f, f"{f}: {why}"))
             continue
@@ -210,7 +228,10 @@ def ingest(
         )
         for f in todo
     ]
-    if executor == "dask":
+    if format is not None:
+        args = [(f, per_file[f]["subject"], format, wrist, spec.to_json()) for f in todo]
+        results = _run_local(args, jobs, progress, process_recording)
+    elif executor == "dask":
         from .dask import run_dask  # optional: needs mocapdb[dask]
 
         results = run_dask(args, scheduler, jobs, progress)
@@ -311,7 +332,7 @@ def _check_labels(what: dict, where: str | None = None) -> None:
     for k in ("subject", "condition"):
         if what[k] is None:
             raise InputError(f"no {k} given for this file (--{k}, or a manifest entry)", where)
-    if what["condition"] not in GROUND_CONDITIONS:
+    if what["condition"] not in LIBRARY_CONDITIONS:
         raise InputError(
             f"condition must be one of {', '.join(GROUND_CONDITIONS)}, got {what['condition']!r}", where
         )
@@ -325,7 +346,7 @@ def _check_labels(what: dict, where: str | None = None) -> None:
 
 def _check_arguments(condition, stroke, subject, jobs, files, executor, scheduler) -> None:
     """Refuse bad arguments of :func:`ingest` with one line."""
-    if condition is not None and condition not in GROUND_CONDITIONS:
+    if condition is not None and condition not in LIBRARY_CONDITIONS:
         raise InputError(f"condition must be one of {', '.join(GROUND_CONDITIONS)}, got {condition!r}")
     if stroke not in CLIP_STROKES:
         raise InputError(f"stroke must be one of {', '.join(CLIP_STROKES)}, got {stroke!r}")

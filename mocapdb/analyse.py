@@ -1,0 +1,387 @@
+"""Swim analysis of a recording: bouts, turns and laps from the signal, and per lap its
+style, strokes and rates, with the evidence.
+
+Laps come from the wrist's activity, never from labels: the gyro norm (rad/s) of the
+arm sensors, averaged over :data:`WINDOW_S`, is *active* above :data:`ACTIVE_RAD_S` and
+above :data:`TURN_SHARE` of its median while active; a pause shorter than
+:data:`MIN_TURN_S` belongs to the stroke around it (a glide); an active span of at least
+:data:`MIN_LAP_S` is a lap; a pause between two laps shorter than
+:data:`REST_S` is a turn, a longer one a rest; a bout is a run of laps joined by turns. A
+rest is not a lap and a turn is not a stroke: strokes are counted inside laps only.
+
+A lap's style is the vote of its arm strokes, each classified by its ``k`` nearest
+library segments among the library's sensor-only clips (condition
+:data:`~mocapdb.body.RECORDED`, :mod:`mocapdb.ingest.recorded`) on
+:func:`style_features`. ``strokes`` counts the lap's arm cycles times the style's strokes
+per cycle (:data:`~mocapdb.query.report.STROKES_PER_CYCLE`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import tempfile
+from dataclasses import dataclass
+from itertools import pairwise
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+from numpy.typing import NDArray
+from sklearn.neighbors import KNeighborsClassifier
+from sklearn.preprocessing import StandardScaler
+
+from .body import PARTS, RECORDED
+from .errors import InputError
+from .imu import Recording, read_recording
+from .ingest import ingest
+from .ingest.recorded import sample_strokes
+from .parts import segment_part
+from .query import Library
+from .query.report import STROKES_PER_CYCLE
+
+__all__ = [
+    "ACTIVE_RAD_S",
+    "MIN_LAP_S",
+    "MIN_TURN_S",
+    "REST_S",
+    "STYLE_FEATURES",
+    "TURN_SHARE",
+    "WINDOW_S",
+    "StyleModel",
+    "analyse",
+    "detect_laps",
+    "label_laps",
+    "recorded_study",
+    "score_laps",
+    "style_features",
+]
+
+Array = NDArray[np.float64]
+
+WINDOW_S = 1.0  #: activity is the arm gyro norm averaged over this window, s
+ACTIVE_RAD_S = 1.0  #: activity above this may be swimming, rad/s
+TURN_SHARE = 0.3  #: activity below this share of the recording's median swimming activity pauses
+MIN_TURN_S = 1.5  #: a shorter pause is part of a stroke (a glide), s
+MIN_LAP_S = 8.0  #: the shortest lap, s (shorter active spans are not laps)
+REST_S = 10.0  #: a pause between laps at least this long is a rest, shorter a turn, s
+
+#: What :func:`style_features` computes; its hash goes into every analysis.
+STYLE_FEATURES = {"samples": 16, "profiles": ["|w|", "wx", "|wy|", "wz"], "duration": True, "k": 5}
+
+
+def style_features(gyro: Array, duration: float, samples: int = 16) -> Array:
+    """Features (4·samples + 1,) of one arm stroke for style: over the stroke resampled to
+    ``samples`` points, the gyro norm and the bone-frame components x, |y|, z (rad/s; |y|
+    because the two wrists' y axes are mirrored), then the duration (s)."""
+    g = np.asarray(gyro, dtype=np.float64)
+    src = np.linspace(0.0, 1.0, len(g))
+    dst = np.linspace(0.0, 1.0, samples)
+    profiles = [np.linalg.norm(g, axis=-1), g[:, 0], np.abs(g[:, 1]), g[:, 2]]
+    return np.concatenate([*(np.interp(dst, src, p) for p in profiles), [duration]])
+
+
+def _spec_hash() -> str:
+    return hashlib.sha256(json.dumps(STYLE_FEATURES, sort_keys=True).encode()).hexdigest()[:12]
+
+
+@dataclass(frozen=True, eq=False)
+class StyleModel:
+    """k-nearest-neighbour style of arm strokes over a library's sensor-only segments."""
+
+    knn: KNeighborsClassifier
+    scaler: StandardScaler
+    segments: int
+    subjects: tuple[str, ...]
+
+    @classmethod
+    def fit(cls, lib: Library) -> StyleModel:
+        """From every arm segment of ``lib``'s sensor-only clips (less ``lib.exclude``)."""
+        t = lib.store.table(
+            "segments",
+            lib.version,
+            columns=["segment_id", "clip_id", "subject", "stroke", "part", "duration", "gyro"],
+            where={"condition": RECORDED},
+        )
+        keep = [
+            i
+            for i, (s, c) in enumerate(
+                zip(t.column("segment_id").to_pylist(), t.column("clip_id").to_pylist(), strict=True)
+            )
+            if s not in lib.exclude and c not in lib.exclude
+        ]
+        t = t.take(pa.array(keep, type=pa.int64()))
+        if len(t) == 0:
+            raise InputError(
+                "the library has no sensor-only clips to tell styles by: ingest labelled recordings "
+                "(mocapdb ingest LIB REC... --format FORMAT)",
+                lib.store.path,
+            )
+        gyro = t.column("gyro").combine_chunks()
+        offsets = gyro.offsets.to_numpy()
+        flat = np.asarray(gyro.values)
+        durations = t.column("duration").to_numpy()
+        x = np.stack(
+            [
+                style_features(flat[offsets[i] : offsets[i + 1]].reshape(-1, 3), durations[i])
+                for i in range(len(t))
+            ]
+        )
+        scaler = StandardScaler().fit(x)
+        knn = KNeighborsClassifier(n_neighbors=min(STYLE_FEATURES["k"], len(t))).fit(
+            scaler.transform(x), t.column("stroke").to_pylist()
+        )
+        return cls(knn, scaler, len(t), tuple(sorted(set(t.column("subject").to_pylist()))))
+
+    def predict(self, x: Array) -> list[str]:
+        """The style of each row of features."""
+        return [str(s) for s in self.knn.predict(self.scaler.transform(np.atleast_2d(x)))]
+
+
+def _spans(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist(), strict=True))
+
+
+Laps = list[tuple[float, float]]
+
+
+def detect_laps(rec: Recording) -> tuple[Laps, Laps, list[list[int]]]:
+    """(laps, turns, bouts) from the arm sensors' activity (module doc): laps and turns as
+    (t0, t1) s from the recording's start, bouts as lists of lap indices."""
+    wrists = [PARTS[p].sensor for p in PARTS if PARTS[p].kind == "arm" and PARTS[p].sensor in rec.sensors]
+    if not wrists:
+        raise InputError("the recording has no wrist sensor: no laps to find")
+    act = np.max([np.linalg.norm(rec.sensor(s)[1], axis=-1) for s in wrists], axis=0)
+    win = max(int(WINDOW_S * rec.rate), 1)
+    level = np.convolve(act, np.ones(win) / win, mode="same")
+    moving = level[level > ACTIVE_RAD_S]
+    floor = max(ACTIVE_RAD_S, TURN_SHARE * float(np.median(moving))) if moving.size else ACTIVE_RAD_S
+    active = level > floor
+    for a, b in _spans(~active):  # a dip within a stroke (a glide) is not a turn
+        if 0 < a and b < active.size and (b - a) / rec.rate < MIN_TURN_S:
+            active[a:b] = True
+    t = rec.t - rec.t[0]
+    laps = [(float(t[a]), float(t[b - 1])) for a, b in _spans(active) if (b - a) / rec.rate >= MIN_LAP_S]
+    turns, bouts = [], []
+    for i, lap in enumerate(laps):
+        if i and lap[0] - laps[i - 1][1] < REST_S:
+            turns.append((laps[i - 1][1], lap[0]))
+            bouts[-1].append(i)
+        else:
+            bouts.append([i])
+    return laps, turns, bouts
+
+
+def _lap_entry(
+    t0: float, t1: float, strokes: list[tuple[float, float, str]], pool_length: float | None
+) -> dict:
+    """One lap's style vote, cycles, strokes and rates from its arm strokes (t0, duration, style)."""
+    inside = [(d, s) for start, d, s in strokes if start >= t0 and start + d <= t1 + 1e-9]
+    entry: dict = {"t0": round(t0, 2), "t1": round(t1, 2)}
+    if not inside:
+        return {
+            **entry,
+            "style": None,
+            "vote_share": None,
+            "cycles": 0,
+            "strokes": 0,
+            "cycle_rate_cpm": None,
+            "stroke_rate_spm": None,
+            "evidence": {},
+        }
+    styles, votes = np.unique([s for _, s in inside], return_counts=True)
+    style = str(styles[int(np.argmax(votes))])
+    d = np.array([x for x, _ in inside])
+    med = float(np.median(d))
+    cycles_d = d[np.abs(d - med) < 0.35 * med] if d.size >= 2 else d  # a glide or a turn is no cycle
+    per_cycle = STROKES_PER_CYCLE.get(style, 2)
+    rate = 60.0 / float(np.median(cycles_d)) if cycles_d.size else None
+    entry.update(
+        {
+            "style": style,
+            "vote_share": round(float(votes.max() / votes.sum()), 3),
+            "cycles": int(cycles_d.size),
+            "strokes": int(cycles_d.size * per_cycle),
+            "cycle_rate_cpm": round(rate, 2) if rate else None,
+            "stroke_rate_spm": round(rate * per_cycle, 2) if rate else None,
+            "evidence": {str(s): int(v) for s, v in zip(styles, votes, strict=True)},
+        }
+    )
+    if pool_length is not None:
+        entry["length_m"] = pool_length
+        entry["distance_per_stroke_m"] = (
+            round(pool_length / entry["strokes"], 3) if entry["strokes"] else None
+        )
+    return entry
+
+
+def analyse(
+    lib: Library, rec: Recording, pool_length: float | None = None, model: StyleModel | None = None
+) -> dict:
+    """Bouts, turns and laps of ``rec`` and, per lap, its style (the vote of its arm
+    strokes against ``lib``'s sensor-only clips), cycles, strokes, rates (and with
+    ``pool_length``, m, the distance per stroke): JSON-ready (see the module doc)."""
+    if pool_length is not None and not 5 <= pool_length <= 100:
+        raise InputError(f"pool length must be 5–100 m, got {pool_length:g}")
+    model = model or StyleModel.fit(lib)
+    laps, turns, bouts = detect_laps(rec)
+    strokes: list[tuple[float, float, str]] = []
+    t_start = float(rec.t[0])
+    for name, part in PARTS.items():
+        if part.kind != "arm" or part.sensor not in rec.sensors:
+            continue
+        cut = segment_part(rec, name)
+        if not cut.segments:
+            continue
+        full = rec.bone_gyro(part.sensor)
+        x = np.stack([style_features(full[s.start : s.stop], s.duration) for s in cut.segments])
+        for s, style in zip(cut.segments, model.predict(x), strict=True):
+            strokes.append((s.t0 - t_start, s.duration, style))
+    lap_rows = [_lap_entry(a, b, strokes, pool_length) for a, b in laps]
+    return {
+        "laps": lap_rows,
+        "turns": [{"t0": round(a, 2), "t1": round(b, 2)} for a, b in turns],
+        "bouts": [{"t0": lap_rows[b[0]]["t0"], "t1": lap_rows[b[-1]]["t1"], "laps": len(b)} for b in bouts],
+        "rests_s": round(
+            float(rec.t[-1] - rec.t[0]) - sum(b - a for a, b in laps) - sum(b - a for a, b in turns), 2
+        ),
+        "library": {
+            "path": str(lib.store.path),
+            "version": lib.version,
+            "recorded_segments": model.segments,
+            "subjects": list(model.subjects),
+            "style_features": {**STYLE_FEATURES, "hash": _spec_hash()},
+        },
+        "method": {
+            "window_s": WINDOW_S,
+            "active_rad_s": ACTIVE_RAD_S,
+            "turn_share": TURN_SHARE,
+            "min_turn_s": MIN_TURN_S,
+            "min_lap_s": MIN_LAP_S,
+            "rest_s": REST_S,
+        },
+    }
+
+
+# ------------------------------------------------------------ inter-person, real swimmers
+
+
+def label_laps(rec: Recording) -> list[tuple[float, float, str]]:
+    """The laps the labels say (for scoring only): runs of one stroke label of ≥ 5 s, as
+    (t0, t1, stroke), s from the recording's start."""
+    strokes = sample_strokes(rec, str(rec.meta.get("source", "<recording>")))
+    change = np.flatnonzero(strokes[1:] != strokes[:-1]) + 1
+    bounds = np.concatenate([[0], change, [strokes.size]])
+    t = rec.t - rec.t[0]
+    return [
+        (float(t[a]), float(t[b - 1]), str(strokes[a]))
+        for a, b in pairwise(bounds)
+        if strokes[a] and (t[b - 1] - t[a]) >= 5.0
+    ]
+
+
+def score_laps(found: list[dict], truth: list[tuple[float, float, str]]) -> list[tuple[str, str | None]]:
+    """(true style, found style) per labelled lap: the style of the found lap that covers
+    most of it, None when no found lap covers half of it (merged laps share a style)."""
+    out = []
+    for a, b, style in truth:
+        overlap = [max(0.0, min(b, lap["t1"]) - max(a, lap["t0"])) for lap in found]
+        best = int(np.argmax(overlap)) if overlap else -1
+        hit = best >= 0 and overlap[best] >= 0.5 * (b - a)
+        out.append((style, found[best]["style"] if hit else None))
+    return out
+
+
+def recorded_study(
+    directory: str | Path, format: str = "brunner2019", wrist: str = "left", progress=None
+) -> dict:
+    """Leave one swimmer out over a directory of labelled recordings (one folder per
+    swimmer): per-lap style accuracy, per-style recall and confusion, lap-count error per
+    recording, and the effect of library size (1…N−1 other swimmers, in name order)."""
+    directory = Path(directory)
+    swimmers = {
+        d.name: sorted(p for p in d.iterdir() if p.is_file())
+        for d in sorted(directory.iterdir())
+        if d.is_dir()
+    }
+    swimmers = {k: v for k, v in swimmers.items() if v}
+    if len(swimmers) < 2:
+        raise InputError("the study needs at least two swimmer folders of labelled recordings", directory)
+    tmp = Path(tempfile.mkdtemp(prefix="mocapdb-rstudy-"))
+    try:
+        for name, files in swimmers.items():
+            ingest(tmp / "lib", files, None, name, format=format, wrist=wrist)
+        lib = Library(tmp / "lib")
+        clips = lib.store.table("clips", lib.version, columns=["clip_id", "subject"]).to_pylist()
+        by_subject: dict[str, set[str]] = {}
+        for c in clips:
+            by_subject.setdefault(c["subject"], set()).add(c["clip_id"])
+        recs = {n: [read_recording(f, format=format, wrist=wrist) for f in fs] for n, fs in swimmers.items()}
+        names = list(swimmers)
+        total = len(names) * len(names)
+        step = iter(range(1, total + 1))
+
+        def run(held: str, library_of: list[str]) -> tuple[list, list]:
+            keep = set(library_of)
+            excluded = set().union(*(by_subject[s] for s in names if s not in keep))
+            sub = Library(tmp / "lib", exclude=excluded)
+            model = StyleModel.fit(sub)
+            pairs, counts = [], []
+            for rec in recs[held]:
+                found = analyse(sub, rec, model=model)["laps"]
+                truth = label_laps(rec)
+                pairs += score_laps(found, truth)
+                counts.append(
+                    {
+                        "recording": Path(str(rec.meta.get("source"))).name,
+                        "laps": len(truth),
+                        "found": len(found),
+                    }
+                )
+            if progress:
+                progress(min(next(step), total), total, held)
+            return pairs, counts
+
+        loo_pairs, loo_counts, sizes = [], [], {}
+        for held in names:
+            pairs, counts = run(held, [s for s in names if s != held])
+            loo_pairs += [(held, *p) for p in pairs]
+            loo_counts += [{"swimmer": held, **c} for c in counts]
+        for k in range(1, len(names) - 1):
+            right = total_laps = 0
+            for held in names:
+                pairs, _ = run(held, [s for s in names if s != held][:k])
+                right += sum(t == f for t, f in pairs)
+                total_laps += len(pairs)
+            sizes[str(k)] = round(right / total_laps, 4) if total_laps else None
+        sizes[str(len(names) - 1)] = (
+            round(float(np.mean([t == f for _, t, f in loo_pairs])), 4) if loo_pairs else None
+        )
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    styles = sorted({t for _, t, _ in loo_pairs})
+    cols = [*styles, "missed"]
+    matrix = [
+        [sum(1 for _, t, f in loo_pairs if t == s and (f or "missed") == c) for c in cols] for s in styles
+    ]
+    errors = [c["found"] - c["laps"] for c in loo_counts]
+    return {
+        "swimmers": names,
+        "laps": len(loo_pairs),
+        "per_lap_accuracy": round(float(np.mean([t == f for _, t, f in loo_pairs])), 4)
+        if loo_pairs
+        else None,
+        "recall": {s: round(float(np.mean([f == s for _, t, f in loo_pairs if t == s])), 4) for s in styles},
+        "confusion": {"rows_truth": styles, "columns_found": cols, "matrix": matrix},
+        "per_swimmer_accuracy": {
+            h: round(float(np.mean([t == f for s, t, f in loo_pairs if s == h])), 4)
+            for h in names
+            if any(s == h for s, _, _ in loo_pairs)
+        },
+        "lap_count": loo_counts,
+        "lap_count_within_one": round(float(np.mean(np.abs(errors) <= 1)), 4) if errors else None,
+        "lap_count_exact": round(float(np.mean(np.asarray(errors) == 0)), 4) if errors else None,
+        "library_size_accuracy": sizes,
+    }

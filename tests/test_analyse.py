@@ -1,0 +1,254 @@
+"""Libraries of labelled recordings: sensor-only clips, laps, turns and styles of a swim."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mocapdb.analyse import analyse, detect_laps, label_laps, recorded_study, score_laps
+from mocapdb.imu import read_recording
+from mocapdb.ingest import ingest
+from mocapdb.query import Library
+from mocapdb.simulate import simulate
+from mocapdb.skeleton import GRAVITY
+from mocapdb.store import Store
+from mocapdb.synth import random_subject, synthesize
+
+from .conftest import BRUNNER, need_data
+
+REPO = Path(__file__).resolve().parents[1]
+CODES = {"rest": 0, "crawl": 1, "breaststroke": 2, "backstroke": 3, "butterfly": 4, "turn": 5}
+RATE = 100.0
+MAP = """name = "session"
+time = { column = "t", unit = "s" }
+label = "label"
+[labels]
+0 = "rest"
+1 = "crawl"
+2 = "breaststroke"
+3 = "backstroke"
+4 = "butterfly"
+5 = "turn"
+[sensors.l_wrist]
+acc = ["ax", "ay", "az"]
+gyro = ["gx", "gy", "gz"]
+mounting = [1.0, 0.0, 0.0, 0.0]
+"""
+
+
+def _swim(style: str, seconds: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(acc, gyro) of the left wrist swimming ``style``, identity-mounted, RATE Hz."""
+    from mocapdb.body import SENSORS, Mount
+
+    m = synthesize(random_subject(style, seed=seed), "underwater", seconds=seconds, seed=seed).motion
+    mount = {"l_wrist": Mount(SENSORS["l_wrist"].mount.bone, SENSORS["l_wrist"].mount.along, (1.0, 0, 0, 0))}
+    rec = simulate(m, "waa006", sensors=("l_wrist",), mounts=mount, rate=RATE, seed=seed)
+    return rec.acc[:, 0], rec.gyro[:, 0]
+
+
+def _still(seconds: float, rng) -> tuple[np.ndarray, np.ndarray]:
+    n = int(seconds * RATE)
+    acc = np.tile([0.0, GRAVITY, 0.0], (n, 1)) + rng.normal(scale=0.05, size=(n, 3))
+    return acc, rng.normal(scale=0.05, size=(n, 3))
+
+
+def session(path: Path, plan: list[tuple[str, float]], seed: int) -> Path:
+    """A labelled CSV of one wrist following ``plan`` (meaning, seconds): swims, turns, rests."""
+    rng = np.random.default_rng(seed)
+    accs, gyros, labels = [], [], []
+    for k, (what, seconds) in enumerate(plan):
+        acc, gyro = (
+            _swim(what, seconds, seed * 10 + k)
+            if what in CODES and CODES[what] in (1, 2, 3, 4)
+            else _still(seconds, rng)
+        )
+        accs.append(acc)
+        gyros.append(gyro)
+        labels.append(np.full(len(acc), CODES[what]))
+    acc, gyro, label = np.concatenate(accs), np.concatenate(gyros), np.concatenate(labels)
+    t = np.arange(len(acc)) / RATE
+    rows = np.column_stack([t, acc, gyro, label])
+    np.savetxt(path, rows, delimiter=",", header="t,ax,ay,az,gx,gy,gz,label", comments="", fmt="%.8g")
+    return path
+
+
+PLAN = [
+    ("rest", 6),
+    ("crawl", 22),
+    ("turn", 3),
+    ("crawl", 22),
+    ("rest", 15),
+    ("breaststroke", 22),
+    ("rest", 5),
+]
+
+
+@pytest.fixture(scope="module")
+def labelled(tmp_path_factory) -> dict:
+    d = tmp_path_factory.mktemp("labelled")
+    (d / "session.toml").write_text(MAP)
+    lib = d / "lib"
+    for sw in (1, 2):
+        plan = [
+            ("rest", 4),
+            ("crawl", 25),
+            ("turn", 3),
+            ("breaststroke", 25),
+            ("rest", 4),
+            ("backstroke", 25),
+        ]
+        f = session(d / f"swimmer{sw}.csv", plan, seed=100 + sw)
+        r = ingest(lib, [f], None, f"swimmer{sw}", format=d / "session.toml")
+        assert r.added and not r.rejected, r.rejected
+    test = session(d / "held_out.csv", PLAN, seed=7)
+    return {"dir": d, "lib": lib, "map": d / "session.toml", "test": test}
+
+
+def test_labelled_recordings_become_sensor_only_clips(labelled):
+    store = Store.open(labelled["lib"])
+    clips = store.table("clips").to_pylist()
+    assert {c["condition"] for c in clips} == {"recorded"} and {c["frames"] for c in clips} == {0}
+    assert len(store.table("frames")) == 0
+    segs = store.table("segments", columns=["stroke", "condition"]).to_pylist()
+    assert {s["stroke"] for s in segs} == {"crawl", "breaststroke", "backstroke"}
+    assert store.verify() == []
+    # they never drive a pose: a swim reconstructed against this library has no ground to copy
+    from mocapdb.errors import InputError
+    from mocapdb.query import ReconstructOptions
+
+    with pytest.raises(InputError, match="unknown condition 'recorded'"):
+        ReconstructOptions(policy={"l_arm": "recorded"})
+
+
+def test_laps_turns_and_styles_of_a_known_session(labelled):
+    rec = read_recording(labelled["test"], format=labelled["map"])
+    laps, turns, bouts = detect_laps(rec)
+    truth = label_laps(rec)
+    assert [s for *_, s in truth] == ["crawl", "crawl", "breaststroke"]
+    assert len(laps) == 3 and len(turns) == 1 and [len(b) for b in bouts] == [2, 1]
+    for (a, b), (ta, tb, _) in zip(laps, truth, strict=True):  # within a second of the labels
+        assert abs(a - ta) < 1.5 and abs(b - tb) < 1.5
+    out = analyse(Library(labelled["lib"]), rec, pool_length=25.0)
+    assert [lap["style"] for lap in out["laps"]] == ["crawl", "crawl", "breaststroke"]
+    assert score_laps(out["laps"], truth) == [
+        ("crawl", "crawl"),
+        ("crawl", "crawl"),
+        ("breaststroke", "breaststroke"),
+    ]
+    for lap in out["laps"]:
+        assert lap["vote_share"] > 0.6 and lap["strokes"] > 0
+        assert lap["distance_per_stroke_m"] == pytest.approx(25.0 / lap["strokes"], abs=1e-3)
+    assert out["rests_s"] == pytest.approx(6 + 15 + 5, abs=3.0)
+
+
+def test_a_recording_of_rests_only_has_no_laps_and_is_no_library_clip(labelled, tmp_path: Path):
+    f = session(tmp_path / "rest.csv", [("rest", 30)], seed=3)
+    rec = read_recording(f, format=labelled["map"])
+    out = analyse(Library(labelled["lib"]), rec)
+    assert out["laps"] == [] and out["turns"] == [] and out["bouts"] == []
+    r = ingest(tmp_path / "lib", [f], None, "S1", format=labelled["map"])
+    assert r.version is None and "no labelled strokes" in r.rejected[0][1]
+
+
+def test_bad_label_columns_are_refused_with_the_file_named(labelled, tmp_path: Path):
+    f = session(tmp_path / "s.csv", [("crawl", 12)], seed=4)
+    no_labels = tmp_path / "nolabels.toml"
+    no_labels.write_text(MAP.split("[labels]")[0] + "[sensors.l_wrist]" + MAP.split("[sensors.l_wrist]")[1])
+    cases = [
+        (["--format", str(no_labels)], "no [labels] table"),
+        (["--format", str(labelled["map"]), "--labels", "style"], "no label column 'style' in the file"),
+    ]
+    text = f.read_text().replace(",1\n", ",9\n", 3)  # three samples of a label the map does not know
+    (tmp_path / "odd.csv").write_text(text)
+    for extra, says in cases:
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "mocapdb",
+                "ingest",
+                str(tmp_path / "lib"),
+                str(f),
+                "--subject",
+                "S1",
+                *extra,
+            ],
+            capture_output=True,
+            text=True,
+            cwd=REPO,
+        )
+        assert proc.returncode == 2 and says in proc.stderr and str(f) in proc.stderr, proc.stderr
+        assert len(proc.stderr.splitlines()) == 1
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mocapdb",
+            "ingest",
+            str(tmp_path / "lib"),
+            str(tmp_path / "odd.csv"),
+            "--subject",
+            "S1",
+            "--format",
+            str(labelled["map"]),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
+    assert proc.returncode == 2 and "label values 9 are not in the column map's [labels]" in proc.stderr
+    assert not (tmp_path / "lib").exists()
+
+
+def test_analyse_cli_gives_the_json_shape(labelled):
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mocapdb",
+            "analyse",
+            str(labelled["lib"]),
+            str(labelled["test"]),
+            "--format",
+            str(labelled["map"]),
+            "--pool-length",
+            "25",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert set(out) >= {"laps", "turns", "bouts"}
+    assert {"t0", "t1", "style", "strokes", "stroke_rate_spm", "evidence", "vote_share"} <= set(
+        out["laps"][0]
+    )
+
+
+def test_a_library_without_labelled_recordings_cannot_tell_styles(tmp_path: Path, labelled):
+    from mocapdb.errors import InputError
+    from mocapdb.synth import write_library
+
+    for e in write_library(tmp_path / "g", subjects=1, conditions=("standing",), seconds=8, seed=1):
+        ingest(tmp_path / "lib", [tmp_path / "g" / e["bvh"]], e["condition"], e["subject"])
+    rec = read_recording(labelled["test"], format=labelled["map"])
+    with pytest.raises(InputError, match="no sensor-only clips"):
+        analyse(Library(tmp_path / "lib"), rec)
+
+
+def test_leave_one_swimmer_out_on_the_real_watch_data():
+    res = recorded_study(need_data(BRUNNER))
+    assert res["swimmers"] == ["swimmer11", "swimmer2", "swimmer4", "swimmer6", "swimmer7"]
+    assert res["laps"] > 70
+    # measured, not the target: crawl and breaststroke laps are told apart; butterfly is not (README)
+    assert res["recall"]["crawl"] > 0.9 and res["recall"]["breaststroke"] > 0.9
+    assert 0.5 < res["per_lap_accuracy"] <= 1.0
+    sizes = res["library_size_accuracy"]
+    assert sizes["4"] >= sizes["1"]  # more swimmers in the library: no worse
