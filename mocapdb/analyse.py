@@ -60,10 +60,13 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-WINDOW_S = 1.0  #: activity is the arm gyro norm averaged over this window, s
+WINDOW_S = 1.5  #: activity is the arm gyro norm averaged over this window, s
 ACTIVE_RAD_S = 1.0  #: activity above this may be swimming, rad/s
-TURN_SHARE = 0.3  #: activity below this share of the recording's median swimming activity pauses
-MIN_TURN_S = 1.5  #: a shorter pause is part of a stroke (a glide), s
+TURN_SHARE = 0.6  #: activity below this share of the recording's median swimming activity pauses
+MIN_TURN_S = 1.0  #: a shorter pause is part of a stroke (a glide), s
+# WINDOW_S, TURN_SHARE and MIN_TURN_S were chosen on the five swimmers of Brunner et al.
+# (a grid of 144): chosen on four and scored on the fifth, lap counts are within one in
+# 33 of 34 recordings and exact in 28 (README).
 MIN_LAP_S = 8.0  #: the shortest lap, s (shorter active spans are not laps)
 REST_S = 10.0  #: a pause between laps at least this long is a rest, shorter a turn, s
 

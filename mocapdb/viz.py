@@ -13,7 +13,15 @@ from .parts import segment_parts
 from .rotations import quat_apply
 from .skeleton import BONE_INDEX, BONES, Motion
 
-__all__ = ["bouts_figure", "error_bars", "overlay_strip", "render_gif", "stick_strip", "view_axes"]
+__all__ = [
+    "bouts_figure",
+    "error_bars",
+    "overlay_strip",
+    "recorded_study_figure",
+    "render_gif",
+    "stick_strip",
+    "view_axes",
+]
 
 Array = NDArray[np.float64]
 
@@ -211,6 +219,37 @@ def bouts_figure(rec, report: dict, path: str | Path, title: str = "") -> Path:
         bottom.legend(fontsize=7, loc="upper right")
     if title:
         top.set_title(title, fontsize=9)
+    return _save(fig, path)
+
+
+def recorded_study_figure(res: dict, path: str | Path, title: str = "") -> Path:
+    """A PNG of a real-swimmer study (:func:`mocapdb.analyse.recorded_study`): the per-lap
+    confusion matrix (rows: labels) and per-lap style accuracy against library size."""
+    plt = _plt()
+    path = Path(path)
+    c = res["confusion"]
+    m = np.asarray(c["matrix"], dtype=float)
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.8), gridspec_kw={"width_ratios": [1.3, 1]})
+    left.imshow(m / np.maximum(m.sum(axis=1, keepdims=True), 1), cmap="Blues", vmin=0, vmax=1)
+    for i in range(m.shape[0]):
+        for j in range(m.shape[1]):
+            left.text(j, i, f"{int(m[i, j])}", ha="center", va="center", fontsize=8)
+    left.set_xticks(range(len(c["columns_found"])), c["columns_found"], rotation=30, ha="right", fontsize=8)
+    left.set_yticks(range(len(c["rows_truth"])), c["rows_truth"], fontsize=8)
+    left.set_xlabel("style found", fontsize=8)
+    left.set_ylabel("labelled style", fontsize=8)
+    left.set_title(f"laps, leave one swimmer out ({100 * res['per_lap_accuracy']:.0f}% right)", fontsize=9)
+    sizes = res["library_size_accuracy"]
+    k = [int(x) for x in sizes]
+    right.plot(k, [100 * sizes[str(x)] for x in k], "o-")
+    right.set_xticks(k)
+    right.set_xlabel("swimmers in the library", fontsize=8)
+    right.set_ylabel("laps with the right style (%)", fontsize=8)
+    right.set_ylim(0, 100)
+    right.axhline(95, color="grey", ls=":", lw=1)
+    right.text(k[0], 96, "target 95%", fontsize=7, color="grey")
+    if title:
+        fig.suptitle(title, fontsize=10)
     return _save(fig, path)
 
 

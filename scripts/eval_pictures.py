@@ -10,11 +10,12 @@ from pathlib import Path
 
 import numpy as np
 
+from mocapdb.analyse import recorded_study
 from mocapdb.bvh import read_motion
 from mocapdb.evaluate import evaluate_methods
 from mocapdb.imu import read_recording
 from mocapdb.query import Library
-from mocapdb.viz import bouts_figure, error_bars, overlay_strip, segmentation_figure
+from mocapdb.viz import bouts_figure, error_bars, overlay_strip, recorded_study_figure, segmentation_figure
 
 WATCH = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "swim-imu-brunner2019"
 
@@ -44,6 +45,9 @@ def main(demo: Path, out: Path) -> None:
         report = lib.reconstruct(watch, pool_length=25.0).report
         name = f"real smartwatch recording (Brunner et al. 2019) {watch_file.parent.name}/{watch_file.name}"
         print(bouts_figure(watch, report, out / "stroke_rate_per_bout.png", name))
+        study = recorded_study(WATCH)
+        title = "real smartwatch data, five swimmers (Brunner et al. 2019): style per lap"
+        print(recorded_study_figure(study, out / "real_swimmers_style.png", title))
 
 
 if __name__ == "__main__":

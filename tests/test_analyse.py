@@ -252,3 +252,20 @@ def test_leave_one_swimmer_out_on_the_real_watch_data():
     assert 0.5 < res["per_lap_accuracy"] <= 1.0
     sizes = res["library_size_accuracy"]
     assert sizes["4"] >= sizes["1"]  # more swimmers in the library: no worse
+
+
+def test_the_study_picture(tmp_path: Path):
+    import matplotlib.image as mpimg
+
+    from mocapdb.viz import recorded_study_figure
+
+    res = {
+        "per_lap_accuracy": 0.5,
+        "confusion": {
+            "rows_truth": ["crawl", "butterfly"],
+            "columns_found": ["crawl", "butterfly", "missed"],
+            "matrix": [[3, 0, 0], [2, 1, 0]],
+        },
+        "library_size_accuracy": {"1": 0.4, "2": 0.5},
+    }
+    assert mpimg.imread(recorded_study_figure(res, tmp_path / "s.png")).shape[1] > 600
