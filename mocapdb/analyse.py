@@ -37,7 +37,7 @@ from .errors import InputError
 from .imu import Recording, read_recording
 from .ingest import ingest
 from .ingest.recorded import sample_strokes
-from .parts import segment_part
+from .parts import segment_parts
 from .query import Library
 from .query.report import STROKES_PER_CYCLE
 
@@ -59,6 +59,7 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+ARMS = tuple(name for name, part in PARTS.items() if part.kind == "arm")
 
 WINDOW_S = 1.5  #: activity is the arm gyro norm averaged over this window, s
 ACTIVE_RAD_S = 1.0  #: activity above this may be swimming, rad/s
@@ -232,13 +233,10 @@ def analyse(
     laps, turns, bouts = detect_laps(rec)
     strokes: list[tuple[float, float, str]] = []
     t_start = float(rec.t[0])
-    for name, part in PARTS.items():
-        if part.kind != "arm" or part.sensor not in rec.sensors:
-            continue
-        cut = segment_part(rec, name)
+    for name, cut in segment_parts(rec, ARMS).items():
         if not cut.segments:
             continue
-        full = rec.bone_gyro(part.sensor)
+        full = rec.bone_gyro(PARTS[name].sensor)
         x = np.stack([style_features(full[s.start : s.stop], s.duration) for s in cut.segments])
         for s, style in zip(cut.segments, model.predict(x), strict=True):
             strokes.append((s.t0 - t_start, s.duration, style))

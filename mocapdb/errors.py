@@ -6,9 +6,10 @@ the CLI prints that line to stderr and exits with status 2.
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
-__all__ = ["BVHError", "InputError", "RigError"]
+__all__ = ["BVHError", "InputError", "RigError", "read_toml"]
 
 
 class InputError(ValueError):
@@ -30,3 +31,17 @@ class BVHError(InputError):
 
 class RigError(InputError):
     """A skeleton that no rig profile maps onto the canonical 14 bones, or a bad profile."""
+
+
+def read_toml(path: str | Path, what: str, error: type[InputError] = InputError) -> dict:
+    """The parsed TOML file ``path`` (a ``what``: "column map", "rig profile"), or an
+    ``error`` naming the file: missing, unreadable, or not TOML."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise error(f"{what} file not found", path) from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"not a valid TOML {what} ({exc})", path) from None
+    except OSError as exc:
+        raise error(f"cannot read the {what} ({exc.strerror or exc})", path) from None

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from ._atomic import atomic_write
 from .body import SENSORS, STROKES
-from .errors import InputError
+from .errors import InputError, read_toml
 from .rotations import quat_apply, quat_between, quat_conj, quat_mul
 from .skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS
 
@@ -323,16 +323,7 @@ class ColumnMap:
     @classmethod
     def from_toml(cls, path: str | Path) -> ColumnMap:
         """Read a column map from a TOML file (format in the class doc)."""
-        path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError("column map file not found", path) from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise InputError(f"not a valid TOML column map ({exc})", path) from None
-        except OSError as exc:
-            raise InputError(f"cannot read the column map ({exc.strerror or exc})", path) from None
-        return _column_map(data, path)
+        return _column_map(read_toml(path, "column map"), path)
 
 
 def _axes(spec, what: str, where) -> tuple[tuple[float, float, float], ...]:

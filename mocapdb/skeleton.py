@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import RigError
+from .errors import RigError, read_toml
 from .rotations import quat_apply, quat_mul, quat_normalize
 
 __all__ = [
@@ -485,16 +485,7 @@ class RigProfile:
 
 def load_profile(path: str | Path) -> RigProfile:
     """Read a user rig profile from a TOML file (same format as ``mocapdb/rigs/*.toml``)."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise RigError("rig profile file not found", path) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise RigError(f"not a valid TOML rig profile ({exc})", path) from None
-    except OSError as exc:
-        raise RigError(f"cannot read the rig profile ({exc.strerror or exc})", path) from None
-    return RigProfile.from_dict(data, str(path))
+    return RigProfile.from_dict(read_toml(path, "rig profile", RigError), str(path))
 
 
 def builtin_profiles() -> dict[str, RigProfile]:

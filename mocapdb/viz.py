@@ -78,6 +78,16 @@ def _draw(ax, pos: Array, a: Array, b: Array) -> None:
     ax.plot(*head, "o", color="black", ms=5)
 
 
+def _square(ax, reach: float) -> None:
+    """An equal-aspect view ±``reach`` m without ticks, the ground line faint."""
+    ax.set_xlim(-reach, reach)
+    ax.set_ylim(-reach, reach)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.axhline(0, color="lightgrey", lw=0.5, zorder=0)
+
+
 def stick_strip(
     motions: Sequence[tuple[str, Motion]],
     times: Sequence[float] | None = None,
@@ -100,12 +110,7 @@ def stick_strip(
             for k, (a, b, name) in enumerate(((h, up, "side"), (lat, up, "front"))):
                 ax = axes[2 * r + k, c]
                 _draw(ax, m.positions[f], a, b)
-                ax.set_xlim(-reach, reach)
-                ax.set_ylim(-reach, reach)
-                ax.set_aspect("equal")
-                ax.set_xticks([])
-                ax.set_yticks([])
-                ax.axhline(0, color="lightgrey", lw=0.5, zorder=0)
+                _square(ax, reach)
                 if c == 0:
                     ax.set_ylabel(f"{label}\n{name}", fontsize=8)
                 if r == 0 and k == 0:
@@ -145,12 +150,7 @@ def overlay_strip(
                 for i in range(len(BONES)):
                     p = m.positions[f, i] @ np.stack([a, b], axis=1)
                     ax.plot(p[:, 0], p[:, 1], color=colour, ls=style, lw=width, solid_capstyle="round")
-            ax.set_xlim(-reach, reach)
-            ax.set_ylim(-reach, reach)
-            ax.set_aspect("equal")
-            ax.set_xticks([])
-            ax.set_yticks([])
-            ax.axhline(0, color="lightgrey", lw=0.5, zorder=0)
+            _square(ax, reach)
             if c == 0:
                 ax.set_ylabel(name, fontsize=8)
                 x0, y0 = -0.9 * reach, -0.9 * reach  # the scale bar

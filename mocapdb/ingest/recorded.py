@@ -23,7 +23,7 @@ from ..body import PARTS, RECORDED, STROKES
 from ..errors import InputError
 from ..features import FeatureSpec
 from ..imu import ColumnMap, Recording, read_recording
-from ..parts import part_features, segment_part
+from ..parts import part_features, segment_parts
 from ..skeleton import BONES
 from ..store import SegmentTable
 from .process import FileError, FileResult
@@ -88,14 +88,12 @@ def process_recording(
         spec = FeatureSpec.from_json(spec_json)
         clip_id = sha[:16]
         rows, kept = [], {}
-        for name, part in PARTS.items():
-            if part.kind != "arm" or part.sensor not in rec.sensors:
-                continue
-            cut = segment_part(rec, name)
+        arms = [name for name, part in PARTS.items() if part.kind == "arm"]
+        for name, cut in segment_parts(rec, arms).items():
             if not cut.segments:
                 continue
             feats = part_features(cut, spec)
-            full = rec.bone_gyro(part.sensor)
+            full = rec.bone_gyro(PARTS[name].sensor)
             for k, seg in enumerate(cut.segments):
                 labels, counts = np.unique(strokes[seg.start : seg.stop], return_counts=True)
                 best = int(np.argmax(counts))
