@@ -72,17 +72,21 @@ MIN_LAP_S = 8.0  #: the shortest lap, s (shorter active spans are not laps)
 REST_S = 10.0  #: a pause between laps at least this long is a rest, shorter a turn, s
 
 #: What :func:`style_features` computes; its hash goes into every analysis.
-STYLE_FEATURES = {"samples": 16, "profiles": ["|w|", "wx", "|wy|", "wz"], "duration": True, "k": 5}
+STYLE_FEATURES = {"samples": 16, "profiles": ["|w|", "wx", "|wy|", "|wz|"], "duration": True, "k": 5}
 
 
 def style_features(gyro: Array, duration: float, samples: int = 16) -> Array:
     """Features (4·samples + 1,) of one arm stroke for style: over the stroke resampled to
-    ``samples`` points, the gyro norm and the bone-frame components x, |y|, z (rad/s; |y|
-    because the two wrists' y axes are mirrored), then the duration (s)."""
+    ``samples`` points, the gyro norm and the bone-frame components x, |y|, |z| (rad/s),
+    then the duration (s). A watch on the other wrist read with this wrist's map reads
+    (x, −y, −z) (a half turn about the forearm): these features do not change, so the
+    wrist side need not be known. Chosen by leave-one-swimmer-out on the real watch data,
+    voting over the labelled laps: 74.7 % of laps right with |z|, 73.5 % with z signed,
+    68.7 % with |x| too."""
     g = np.asarray(gyro, dtype=np.float64)
     src = np.linspace(0.0, 1.0, len(g))
     dst = np.linspace(0.0, 1.0, samples)
-    profiles = [np.linalg.norm(g, axis=-1), g[:, 0], np.abs(g[:, 1]), g[:, 2]]
+    profiles = [np.linalg.norm(g, axis=-1), g[:, 0], np.abs(g[:, 1]), np.abs(g[:, 2])]
     return np.concatenate([*(np.interp(dst, src, p) for p in profiles), [duration]])
 
 

@@ -60,6 +60,7 @@ __all__ = [
     "check_name",
     "conform",
     "fixed_list_array",
+    "flat_values",
     "list_column",
 ]
 
@@ -211,10 +212,11 @@ def conform(table: pa.Table, name: str, format: int = _FORMAT) -> pa.Table:
     return table.cast(schema)
 
 
-def _flat_values(col: pa.Array) -> np.ndarray:
-    """Every value of a list, fixed-size-list or per-bone struct column, row by row."""
+def flat_values(col: pa.Array) -> np.ndarray:
+    """Every value of a list, fixed-size-list or per-bone struct column, row by row (the
+    same numbers whichever library format holds them)."""
     if pa.types.is_struct(col.type):  # one field per bone, in bone order
-        parts = [_flat_values(col.field(i)).reshape(len(col), -1) for i in range(col.type.num_fields)]
+        parts = [flat_values(col.field(i)).reshape(len(col), -1) for i in range(col.type.num_fields)]
         return np.concatenate(parts, axis=1).ravel() if parts else np.zeros(0)
     if (
         pa.types.is_list(col.type)
@@ -229,7 +231,7 @@ def list_column(table: pa.Table, name: str, width: int) -> np.ndarray:
     """A list column of equal-length rows as a 2-D array (rows, width); per-bone struct
     columns (format 2) give their bones' values in bone order."""
     col = table.column(name).combine_chunks()
-    values = _flat_values(col)
+    values = flat_values(col)
     if values.size != len(table) * width:
         raise LibraryError(f"column {name!r} does not hold {width} values per row")
     return values.reshape(len(table), width)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from mocapdb.store import Store
+from mocapdb.store import Store, flat_values
 
 
 def _strip(report: dict) -> dict:
@@ -73,7 +73,13 @@ def main() -> int:
         ta, tb = ca[name].drop_columns(["path"]) if name == "clips" else ca[name], cb[name]
         if name == "clips":
             tb = tb.drop_columns(["path"])
-        same = ta.equals(tb)
+        same = ta.column_names == tb.column_names and len(ta) == len(tb)
+        for col in ta.column_names if same else ():
+            a, b = ta.column(col).combine_chunks(), tb.column(col).combine_chunks()
+            if a.type == b.type:
+                same &= a.equals(b)
+            else:  # another library format (named per-bone columns): the same numbers?
+                same &= bool(np.array_equal(flat_values(a), flat_values(b)))
         print(f"library table {name}: {'same' if same else 'DIFFERENT'} ({len(ta)} vs {len(tb)} rows)")
         ok &= same
     print("same" if ok else "DIFFERENT")
