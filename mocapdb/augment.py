@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from .body import HORIZONTAL, PARTS, part_of_bone
+from .body import HORIZONTAL, PARTS, RECORDED, part_of_bone
 from .bvh import write_bvh
 from .errors import InputError
 from .ingest import ingest
@@ -170,12 +170,15 @@ def augment_library(
     """Add ``copies`` augmented copies of each real clip of the latest version (or of
     ``clips``) to ``library``: one version per source clip, each copy a clip of subject
     ``<subject>-aug`` in the source's condition and stroke, with its provenance in its
-    ``params``. Returns the version records."""
+    ``params``. Sensor-only clips (condition recorded) are left alone. Returns the version
+    records."""
     store = Store.open(library)
     if copies < 1 or copies > 100:
         raise InputError(f"copies must be 1–100, got {copies}", store.path)
-    rows = [
-        r for r in store.table("clips").to_pylist() if "augmented_from" not in json.loads(r["params"] or "{}")
+    rows = [  # motion clips only: a sensor-only (recorded) clip has no motion to vary
+        r
+        for r in store.table("clips").to_pylist()
+        if "augmented_from" not in json.loads(r["params"] or "{}") and r["condition"] != RECORDED
     ]
     if clips is not None:
         unknown = sorted(set(clips) - {r["clip_id"] for r in rows})

@@ -269,3 +269,22 @@ def test_the_study_picture(tmp_path: Path):
         "library_size_accuracy": {"1": 0.4, "2": 0.5},
     }
     assert mpimg.imread(recorded_study_figure(res, tmp_path / "s.png")).shape[1] > 600
+
+
+def test_augment_and_reconstruct_leave_sensor_only_clips_alone(labelled, tmp_path: Path):
+    import shutil
+
+    from mocapdb.augment import augment_library
+    from mocapdb.errors import InputError
+
+    lib = tmp_path / "lib"
+    shutil.copytree(labelled["lib"], lib)
+    before = Store.open(lib).latest().version
+    with pytest.raises(InputError, match="no real clips to augment"):
+        augment_library(lib, copies=1)
+    assert Store.open(lib).latest().version == before
+    rec = read_recording(labelled["test"], format=labelled["map"])
+    with pytest.raises(
+        InputError, match=r"no l_arm segments from standing; it has \[\('l_arm', 'recorded'\)\]"
+    ):
+        Library(lib).reconstruct(rec)  # a pose needs ground clips: the labelled strokes never give one
