@@ -1128,11 +1128,13 @@ COMMANDS: tuple[Command, ...] = (
     Command(
         "ingest",
         _cmd_ingest,
-        "ingest BVH files of one subject and condition into a library",
+        "ingest BVH files (or labelled recordings: --format) into a library",
         "Read, align, simulate, segment and featurise BVH files, and commit them as one new "
-        "library version (created if absent); indexes are rebuilt.",
+        "library version (created if absent); indexes are rebuilt. With --format, the files are "
+        "labelled IMU recordings: sensor-only clips whose strokes carry the labels' styles.",
         "mocapdb ingest lib S01_lying.bvh --condition lying --subject S01 --stroke crawl\n"
         "  mocapdb ingest lib --manifest ground/manifest.json\n"
+        "  mocapdb ingest lib swimmer2/*.csv --format brunner2019 --subject swimmer2\n"
         "  mocapdb ingest lib clips/*.bvh --condition standing --subject S02 --executor dask "
         "--scheduler tcp://scheduler:8786",
         _ingest_args,
@@ -1264,11 +1266,13 @@ COMMANDS: tuple[Command, ...] = (
     Command(
         "study",
         _cmd_study,
-        "inter-person reuse study on synthetic subjects",
+        "inter-person reuse study on synthetic subjects or real labelled recordings",
         "Leave one subject out (library from the others, query the held-out swimmer), the effect "
-        "of library size, and the condition question.",
+        "of library size, and the condition question; with --format, on real labelled recordings "
+        "(one folder per swimmer): per-lap style, confusion, lap counts, library size.",
         "mocapdb synth --out subj --subjects 4 --conditions underwater,lying,hanging,standing\n"
-        "  mocapdb study inter-person subj",
+        "  mocapdb study inter-person subj\n"
+        "  mocapdb study inter-person ../shared/data/swim-imu-brunner2019 --format brunner2019",
         _study_args,
         (_DEVICE, _SEED, _JSON),
     ),
