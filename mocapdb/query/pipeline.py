@@ -26,6 +26,7 @@ from ..rotations import (
     quat_apply,
     quat_conj,
     quat_exp,
+    quat_identity,
     quat_mean,
     quat_mul,
     quat_slerp,
@@ -395,8 +396,7 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
         warnings += parts[name].notes
     timings["reconstruct"] = time.perf_counter() - t
     t = time.perf_counter()
-    q = R.assemble(trunk, head, parts)
-    out_t, q, owner, dist = _resample(rec, q, parts, opts.fps)
+    out_t, q, owner, dist = _resample(rec, trunk, head, parts, opts.fps)
     quality = {p: _per_sample_quality(o, matches.get(p, [])) for p, o in owner.items()}
     timings["resample"] = time.perf_counter() - t
     report = build_report(ground, rec, opts, cuts, matches, parts, roll, cal, warnings, timings)
@@ -420,18 +420,22 @@ def _per_sample_quality(owner: Array, matches: list[list[Match]]) -> Array:
 
 
 def _resample(
-    rec: Recording, q: Array, parts: dict[str, R.PartResult], fps: float | None
+    rec: Recording, trunk: Array, head: Array, parts: dict[str, R.PartResult], fps: float | None
 ) -> tuple[Array, Array, dict[str, Array], dict[str, Array]]:
     """Times, rotations (T, 14, 4) and per-part owner and distance at ``fps`` (None: the
-    recording's samples), by slerp between samples."""
+    recording's samples), by slerp between samples, bone by bone (14 steps, each
+    vectorised over frames: the recording-rate pose array is never built, so memory
+    follows the output)."""
     owner = {p: r.owner for p, r in parts.items()}
     dist = {p: r.distance for p, r in parts.items()}
     if fps is None or abs(fps - rec.rate) <= 1e-6:
-        return rec.t, q, owner, dist
+        return rec.t, R.assemble(trunk, head, parts), owner, dist
     out_t = np.arange(rec.t[0], rec.t[-1] + 1e-9, 1.0 / fps)
     pos = (out_t - rec.t[0]) * rec.rate
     lo = np.clip(np.floor(pos).astype(np.int64), 0, rec.n_samples - 1)
     hi = np.minimum(lo + 1, rec.n_samples - 1)
-    frac = np.broadcast_to((pos - lo)[:, None], (out_t.size, len(BONES)))
-    q = quat_slerp(q[lo], q[hi], frac)
+    frac = pos - lo
+    q = quat_identity((out_t.size, len(BONES)))
+    for b, track in R.bone_tracks(trunk, head, parts).items():
+        q[:, b] = quat_slerp(track[lo], track[hi], frac)
     return out_t, q, {p: o[lo] for p, o in owner.items()}, {p: d[lo] for p, d in dist.items()}

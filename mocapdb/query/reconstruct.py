@@ -449,14 +449,22 @@ def neutral_part(trunk: Array, bones: tuple[str, ...]) -> Array:
     return np.repeat(trunk[:, None, :], len(bones), axis=1)
 
 
+def bone_tracks(trunk: Array, head: Array, parts: dict[str, PartResult]) -> dict[int, Array]:
+    """Each driven bone's rotations (n, 4) by bone index, from the trunk, head and each
+    part's three bones (views: nothing is copied)."""
+    tracks = {BONES.index("trunk"): trunk, BONES.index("head"): head}
+    for part, res in parts.items():
+        for k, b in enumerate(PARTS[part].bone_indices):
+            tracks[b] = res.rotations[:, k]
+    return tracks
+
+
 def assemble(trunk: Array, head: Array, parts: dict[str, PartResult]) -> Array:
     """Global rotations (n, 14, 4) from the trunk, head and each part's three bones."""
     n = trunk.shape[0]
     q = quat_identity((n, len(BONES)))
-    q[:, BONES.index("trunk")] = trunk
-    q[:, BONES.index("head")] = head
-    for part, res in parts.items():
-        q[:, list(PARTS[part].bone_indices)] = res.rotations
+    for b, track in bone_tracks(trunk, head, parts).items():
+        q[:, b] = track
     return q
 
 
