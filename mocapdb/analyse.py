@@ -50,6 +50,7 @@ __all__ = [
     "TURN_SHARE",
     "WINDOW_S",
     "StyleModel",
+    "acc_features",
     "analyse",
     "detect_laps",
     "label_laps",
@@ -72,7 +73,13 @@ MIN_LAP_S = 8.0  #: the shortest lap, s (shorter active spans are not laps)
 REST_S = 10.0  #: a pause between laps at least this long is a rest, shorter a turn, s
 
 #: What :func:`style_features` computes; its hash goes into every analysis.
-STYLE_FEATURES = {"samples": 16, "profiles": ["|w|", "wx", "|wy|", "|wz|"], "duration": True, "k": 5}
+STYLE_FEATURES = {
+    "samples": 16,
+    "profiles": ["|w|", "wx", "|wy|", "|wz|"],
+    "duration": True,
+    "acc": ["|a| profile", "mean direction x, |y|, |z|"],
+    "k": 5,
+}
 
 
 def style_features(gyro: Array, duration: float, samples: int = 16) -> Array:
@@ -90,6 +97,20 @@ def style_features(gyro: Array, duration: float, samples: int = 16) -> Array:
     return np.concatenate([*(np.interp(dst, src, p) for p in profiles), [duration]])
 
 
+def acc_features(acc: Array, samples: int = 16) -> Array:
+    """Features (samples + 3,) of one arm stroke's accelerometer (m/s², bone frame): its
+    norm resampled to ``samples`` points, then the mean direction's x, |y|, |z| (the same
+    for a watch on either wrist). With them, leave-one-swimmer-out on the real watch data
+    gets 80.7 % of labelled laps right, 74.7 % without (``scripts/style_features.py``)."""
+    a = np.asarray(acc, dtype=np.float64)
+    norm = np.linalg.norm(a, axis=-1)
+    unit = a / np.maximum(norm, 1e-9)[:, None]
+    src, dst = np.linspace(0.0, 1.0, len(a)), np.linspace(0.0, 1.0, samples)
+    return np.concatenate(
+        [np.interp(dst, src, norm), [unit[:, 0].mean(), np.abs(unit[:, 1]).mean(), np.abs(unit[:, 2]).mean()]]
+    )
+
+
 def _spec_hash() -> str:
     return hashlib.sha256(json.dumps(STYLE_FEATURES, sort_keys=True).encode()).hexdigest()[:12]
 
@@ -102,14 +123,17 @@ class StyleModel:
     scaler: StandardScaler
     segments: int
     subjects: tuple[str, ...]
+    uses_acc: bool = False  #: the library holds every stroke's accelerometer (format 2)
 
     @classmethod
     def fit(cls, lib: Library) -> StyleModel:
         """From every arm segment of ``lib``'s sensor-only clips (less ``lib.exclude``)."""
+        columns = ["segment_id", "clip_id", "subject", "stroke", "part", "duration", "gyro"]
+        has_acc = lib.store.format >= 2
         t = lib.store.table(
             "segments",
             lib.version,
-            columns=["segment_id", "clip_id", "subject", "stroke", "part", "duration", "gyro"],
+            columns=[*columns, "acc"] if has_acc else columns,
             where={"condition": RECORDED},
         )
         keep = [
@@ -126,25 +150,29 @@ class StyleModel:
                 "(mocapdb ingest LIB REC... --format FORMAT)",
                 lib.store.path,
             )
-        gyro = t.column("gyro").combine_chunks()
-        offsets = gyro.offsets.to_numpy()
-        flat = np.asarray(gyro.values)
+        gyro = _per_row(t.column("gyro"))
         durations = t.column("duration").to_numpy()
-        x = np.stack(
-            [
-                style_features(flat[offsets[i] : offsets[i + 1]].reshape(-1, 3), durations[i])
-                for i in range(len(t))
-            ]
-        )
+        x = np.stack([style_features(g, d) for g, d in zip(gyro, durations, strict=True)])
+        acc = _per_row(t.column("acc")) if has_acc else []
+        uses_acc = bool(acc) and all(len(a) == len(g) and len(a) for a, g in zip(acc, gyro, strict=True))
+        if uses_acc:
+            x = np.hstack([x, np.stack([acc_features(a) for a in acc])])
         scaler = StandardScaler().fit(x)
         knn = KNeighborsClassifier(n_neighbors=min(STYLE_FEATURES["k"], len(t))).fit(
             scaler.transform(x), t.column("stroke").to_pylist()
         )
-        return cls(knn, scaler, len(t), tuple(sorted(set(t.column("subject").to_pylist()))))
+        return cls(knn, scaler, len(t), tuple(sorted(set(t.column("subject").to_pylist()))), uses_acc)
 
     def predict(self, x: Array) -> list[str]:
         """The style of each row of features."""
         return [str(s) for s in self.knn.predict(self.scaler.transform(np.atleast_2d(x)))]
+
+
+def _per_row(column: pa.ChunkedArray) -> list[Array]:
+    """A list column of x, y, z samples as one (m, 3) array per row."""
+    col = column.combine_chunks()
+    offsets, flat = col.offsets.to_numpy(), np.asarray(col.values)
+    return [flat[offsets[i] : offsets[i + 1]].reshape(-1, 3) for i in range(len(col))]
 
 
 def _spans(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
@@ -242,6 +270,9 @@ def analyse(
             continue
         full = rec.bone_gyro(PARTS[name].sensor)
         x = np.stack([style_features(full[s.start : s.stop], s.duration) for s in cut.segments])
+        if model.uses_acc:
+            acc = rec.bone_acc(PARTS[name].sensor)
+            x = np.hstack([x, np.stack([acc_features(acc[s.start : s.stop]) for s in cut.segments])])
         for s, style in zip(cut.segments, model.predict(x), strict=True):
             strokes.append((s.t0 - t_start, s.duration, style))
     lap_rows = [_lap_entry(a, b, strokes, pool_length) for a, b in laps]
@@ -257,7 +288,7 @@ def analyse(
             "version": lib.version,
             "recorded_segments": model.segments,
             "subjects": list(model.subjects),
-            "style_features": {**STYLE_FEATURES, "hash": _spec_hash()},
+            "style_features": {**STYLE_FEATURES, "hash": _spec_hash(), "uses_acc": model.uses_acc},
         },
         "method": {
             "window_s": WINDOW_S,

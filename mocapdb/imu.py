@@ -187,6 +187,11 @@ class Recording:
         info = _state_mounting(info, sensors, mounting, where)
         return _validate(where, t, sensors, data, rate or meta_rate, info, labels)
 
+    def bone_acc(self, name: str) -> Array:
+        """Specific force (N, 3) of sensor ``name`` in its bone's frame, m/s²: the
+        accelerometer turned back through the mounting rotation."""
+        return quat_apply(quat_conj(self.mount(name)), self.sensor(name)[0])
+
     def columns(self) -> dict[str, Array]:
         """The contract's columns, in order."""
         cols: dict[str, Array] = {"t": self.t}

@@ -165,8 +165,11 @@ _NAMED = {
     },
     "segments": {"init_rotation": pa.list_(pa.float64(), 4), "init_trunk": pa.list_(pa.float64(), 4)},
 }
+#: Columns format 2 adds: a sensor-only segment's accelerometer samples (m/s², the
+#: sensor's bone frame, x, y, z interleaved), empty for a segment of a motion clip.
+_ADDED = {"segments": [("acc", _f32_list())], "frames": [], "clips": []}
 SCHEMAS: dict[str, pa.Schema] = {
-    name: pa.schema([(f.name, _NAMED[name].get(f.name, f.type)) for f in schema])
+    name: pa.schema([(f.name, _NAMED[name].get(f.name, f.type)) for f in schema] + _ADDED[name])
     for name, schema in SCHEMAS_V1.items()
 }
 SCHEMAS_BY_FORMAT: dict[int, dict[str, pa.Schema]] = {1: SCHEMAS_V1, 2: SCHEMAS}
@@ -201,6 +204,9 @@ def conform(table: pa.Table, name: str, format: int = _FORMAT) -> pa.Table:
     """``table`` (rows of table ``name`` as ingest builds them: flat lists, UTC
     timestamps) in the layout of library ``format``."""
     schema = SCHEMAS_BY_FORMAT[format][name]
+    for col, kind in _ADDED[name]:  # rows built without an added column hold it empty
+        if col in schema.names and col not in table.column_names:
+            table = table.append_column(col, pa.array([[]] * len(table), type=kind))
     table = table.select(schema.names)
     for col, target in _NAMED[name].items():
         current = table.column(col).combine_chunks()
@@ -259,7 +265,8 @@ class SegmentTable:
     ``features`` (n, dim) raw feature vectors; ``gyro`` n arrays (m, 3), the segment's
     driving gyro in the bone frame, rad/s (empty for a segment with no motion of its
     own); ``init_rotation`` and ``init_trunk`` (n, 4) the driven bone's and the trunk's
-    global rotations at the segment's first frame (w-first, swim frame)."""
+    global rotations at the segment's first frame (w-first, swim frame); ``acc`` n arrays
+    (m, 3), a sensor-only segment's accelerometer in the bone frame, m/s² (None: none)."""
 
     segment_id: Sequence[str]
     clip_id: Sequence[str]
@@ -278,6 +285,7 @@ class SegmentTable:
     gyro_rate: NDArray[np.float64]
     init_rotation: NDArray[np.float64]
     init_trunk: NDArray[np.float64]
+    acc: Sequence[np.ndarray] | None = None
 
     def __len__(self) -> int:
         return len(self.segment_id)
@@ -288,6 +296,10 @@ class SegmentTable:
         cols: dict[str, pa.Array] = {}
         for f in fields(self):
             value = getattr(self, f.name)
+            if f.name == "acc":
+                empty = [np.zeros(0, np.float32)] * len(self)
+                cols["acc"] = _ragged_list_array(empty if value is None else value, pa.float32())
+                continue
             kind = schema.field(f.name).type
             if f.name in ("features", "init_rotation", "init_trunk"):
                 cols[f.name] = fixed_list_array(np.asarray(value), kind.value_type)
@@ -295,7 +307,8 @@ class SegmentTable:
                 cols[f.name] = _ragged_list_array(value, kind.value_type)
             else:
                 cols[f.name] = pa.array(value, type=kind)
-        return pa.table(cols).select(schema.names).cast(schema)
+        names = [*schema.names, "acc"]
+        return pa.table(cols).select(names).cast(pa.schema([*schema, pa.field("acc", _f32_list())]))
 
 
 @dataclass(frozen=True, eq=False)

@@ -73,8 +73,9 @@ def main() -> int:
         ta, tb = ca[name].drop_columns(["path"]) if name == "clips" else ca[name], cb[name]
         if name == "clips":
             tb = tb.drop_columns(["path"])
-        same = ta.column_names == tb.column_names and len(ta) == len(tb)
-        for col in ta.column_names if same else ():
+        common = [c for c in ta.column_names if c in tb.column_names]  # a newer format adds columns
+        same = len(ta) == len(tb) and bool(common)
+        for col in common if same else ():
             a, b = ta.column(col).combine_chunks(), tb.column(col).combine_chunks()
             if a.type == b.type:
                 same &= a.equals(b)

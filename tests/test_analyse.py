@@ -288,3 +288,20 @@ def test_augment_and_reconstruct_leave_sensor_only_clips_alone(labelled, tmp_pat
         InputError, match=r"no l_arm segments from standing; it has \[\('l_arm', 'recorded'\)\]"
     ):
         Library(lib).reconstruct(rec)  # a pose needs ground clips: the labelled strokes never give one
+
+
+def test_labelled_strokes_keep_their_accelerometer_and_old_libraries_do_without(labelled, tmp_path: Path):
+    from mocapdb.analyse import StyleModel
+
+    segs = Store.open(labelled["lib"]).table("segments", columns=["gyro", "acc"])
+    gyro, acc = (segs.column(c).combine_chunks().value_lengths().to_numpy() for c in ("gyro", "acc"))
+    assert (acc == gyro).all() and (acc > 0).all()
+    rec = read_recording(labelled["test"], format=labelled["map"])
+    assert analyse(Library(labelled["lib"]), rec)["library"]["style_features"]["uses_acc"]
+    Store.create(tmp_path / "old", format=1)  # a library made before the accelerometer was kept
+    f = session(tmp_path / "s.csv", [("crawl", 25), ("rest", 4), ("breaststroke", 25)], seed=11)
+    ingest(tmp_path / "old", [f], None, "S1", format=labelled["map"])
+    model = StyleModel.fit(Library(tmp_path / "old"))
+    assert not model.uses_acc
+    styles = [lap["style"] for lap in analyse(Library(tmp_path / "old"), rec, model=model)["laps"]]
+    assert styles == ["crawl", "crawl", "breaststroke"]

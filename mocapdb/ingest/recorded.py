@@ -94,12 +94,23 @@ def process_recording(
                 continue
             feats = part_features(cut, spec)
             full = rec.bone_gyro(PARTS[name].sensor)
+            acc = rec.bone_acc(PARTS[name].sensor)
             for k, seg in enumerate(cut.segments):
                 labels, counts = np.unique(strokes[seg.start : seg.stop], return_counts=True)
                 best = int(np.argmax(counts))
                 if labels[best] == "" or counts[best] < MIN_SHARE * counts.sum():
                     continue
-                rows.append((name, k, seg, feats[k], full[seg.start : seg.stop], str(labels[best])))
+                rows.append(
+                    (
+                        name,
+                        k,
+                        seg,
+                        feats[k],
+                        full[seg.start : seg.stop],
+                        str(labels[best]),
+                        acc[seg.start : seg.stop],
+                    )
+                )
                 kept[name] = kept.get(name, 0) + 1
         if not rows:
             raise InputError("no arm stroke whose samples are mostly one labelled stroke", where)
@@ -123,6 +134,7 @@ def process_recording(
             gyro_rate=np.full(n, rec.rate),
             init_rotation=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),  # no motion: no initial pose
             init_trunk=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
+            acc=[r[6].astype(np.float32) for r in rows],
         )
         styles, counts = np.unique([r[5] for r in rows], return_counts=True)
         clip = pa.Table.from_pylist(
