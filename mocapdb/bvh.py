@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from . import errors
 from ._atomic import atomic_write_text
 from .errors import BVHError, RigError
 from .rotations import (
@@ -309,32 +310,9 @@ def _parse_numbers(block, frames: int, n_channels: int, path: str, data_start: i
 
 
 def read_limited(path: str | Path, limit: int = _MAX_BYTES) -> bytes:
-    """The bytes of ``path`` read once, whatever kind of file it is (a pipe, a FIFO, a
-    device), refusing more than ``limit`` bytes or binary data (a NUL byte) as soon as
-    they are seen."""
-    path = str(path)
-    chunks, total = [], 0
-    try:
-        with open(path, "rb") as fh:
-            while True:
-                chunk = fh.read(1 << 20)
-                if not chunk:
-                    break
-                if b"\x00" in chunk:
-                    raise BVHError("not a BVH file: it holds binary data", path)
-                total += len(chunk)
-                if total > limit:
-                    raise BVHError(f"larger than the {limit} byte limit", path)
-                chunks.append(chunk)
-    except FileNotFoundError:
-        raise BVHError("file not found", path) from None
-    except IsADirectoryError:
-        raise BVHError("is a directory, not a BVH file", path) from None
-    except PermissionError:
-        raise BVHError("permission denied", path) from None
-    except OSError as exc:
-        raise BVHError(f"cannot read ({exc.strerror or exc})", path) from None
-    return b"".join(chunks)
+    """The bytes of a BVH file read once, whatever kind of file it is (a pipe, a FIFO, a
+    device), refusing more than ``limit`` bytes or binary data as soon as they are seen."""
+    return errors.read_limited(str(path), limit, "BVH file", BVHError)  # "BVH file not found", ...
 
 
 def read_bvh(path: str | Path, data: bytes | None = None) -> BVH:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-__all__ = ["BVHError", "InputError", "RigError", "read_toml"]
+__all__ = ["SMALL_FILE", "BVHError", "InputError", "RigError", "read_limited", "read_text", "read_toml"]
 
 
 class InputError(ValueError):
@@ -33,15 +33,54 @@ class RigError(InputError):
     """A skeleton that no rig profile maps onto the canonical 14 bones, or a bad profile."""
 
 
-def read_toml(path: str | Path, what: str, error: type[InputError] = InputError) -> dict:
-    """The parsed TOML file ``path`` (a ``what``: "column map", "rig profile"), or an
-    ``error`` naming the file: missing, unreadable, or not TOML."""
-    path = Path(path)
+#: The largest settings file (column map, rig profile, mounting, manifest) read, bytes.
+SMALL_FILE = 16 * 1024 * 1024
+
+
+def read_limited(
+    path: str | Path, limit: int, what: str = "file", error: type[InputError] = InputError
+) -> bytes:
+    """The bytes of ``path`` read once, whatever kind of file it is (a pipe, a FIFO, a
+    device), refusing more than ``limit`` bytes or binary data (a NUL byte) as soon as
+    they are seen; ``error`` names the file and says it is not a ``what``."""
+    chunks, total = [], 0
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        with open(path, "rb") as fh:
+            while True:
+                chunk = fh.read(1 << 20)
+                if not chunk:
+                    break
+                if b"\x00" in chunk:
+                    raise error(f"not a {what}: it holds binary data", path)
+                total += len(chunk)
+                if total > limit:
+                    raise error(f"larger than the {limit} byte limit for a {what}", path)
+                chunks.append(chunk)
     except FileNotFoundError:
-        raise error(f"{what} file not found", path) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise error(f"not a valid TOML {what} ({exc})", path) from None
+        raise error(f"{what} not found", path) from None
+    except IsADirectoryError:
+        raise error(f"is a directory, not a {what}", path) from None
+    except PermissionError:
+        raise error("permission denied", path) from None
     except OSError as exc:
         raise error(f"cannot read the {what} ({exc.strerror or exc})", path) from None
+    return b"".join(chunks)
+
+
+def read_text(path: str | Path, what: str, error: type[InputError] = InputError) -> str:
+    """A small text file (at most :data:`SMALL_FILE` bytes, UTF-8) read once, as
+    :func:`read_limited` reads it."""
+    try:
+        return read_limited(path, SMALL_FILE, what, error).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"not a UTF-8 {what} ({exc})", path) from None
+
+
+def read_toml(path: str | Path, what: str, error: type[InputError] = InputError) -> dict:
+    """The parsed TOML file ``path`` (a ``what``: "column map file", ...), or an
+    ``error`` naming the file: missing, unreadable, too large, or not TOML."""
+    text = read_text(path, what, error)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"not a valid TOML {what} ({exc})", path) from None

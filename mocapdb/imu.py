@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from ._atomic import atomic_write
 from .body import SENSORS, STROKES
-from .errors import InputError, read_toml
+from .errors import InputError, read_text, read_toml
 from .rotations import quat_apply, quat_between, quat_conj, quat_mul
 from .skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS
 
@@ -328,7 +328,7 @@ class ColumnMap:
     @classmethod
     def from_toml(cls, path: str | Path) -> ColumnMap:
         """Read a column map from a TOML file (format in the class doc)."""
-        return _column_map(read_toml(path, "column map"), path)
+        return _column_map(read_toml(path, "column map file"), path)
 
 
 def _axes(spec, what: str, where) -> tuple[tuple[float, float, float], ...]:
@@ -738,10 +738,8 @@ def read_mounting(source: str | Path | dict, where: str | Path = "") -> dict[str
     if not isinstance(source, dict):
         where = Path(source)
         try:
-            source = json.loads(where.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError("mounting file not found", where) from None
-        except (json.JSONDecodeError, UnicodeDecodeError, OSError) as exc:
+            source = json.loads(read_text(where, "mounting file"))
+        except json.JSONDecodeError as exc:
             raise InputError(f"not a JSON mounting file ({exc})", where) from None
     if isinstance(source, dict) and isinstance(source.get("mounting"), dict):
         source = source["mounting"]  # a calibration written by `mocapdb calibrate`

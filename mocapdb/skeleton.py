@@ -485,7 +485,7 @@ class RigProfile:
 
 def load_profile(path: str | Path) -> RigProfile:
     """Read a user rig profile from a TOML file (same format as ``mocapdb/rigs/*.toml``)."""
-    return RigProfile.from_dict(read_toml(path, "rig profile", RigError), str(path))
+    return RigProfile.from_dict(read_toml(path, "rig profile file", RigError), str(path))
 
 
 def builtin_profiles() -> dict[str, RigProfile]:

@@ -630,3 +630,43 @@ def test_a_dataframe_or_an_object_that_is_not_a_recording(lib: Path, clips):
         library.reconstruct(42)
     with pytest.raises(InputError, match="recording file not found"):
         library.reconstruct(Path("/nonexistent.parquet"))
+
+
+def test_settings_files_from_a_fifo_are_read_once_and_an_endless_device_is_refused(
+    lib: Path, clips, tmp_path: Path, capsys
+):
+    refused(
+        capsys,
+        "query",
+        lib,
+        clips["rec"],
+        "--mounting",
+        "/dev/zero",
+        says="not a mounting file: it holds binary data",
+    )
+    zero_map = tmp_path / "zero.toml"
+    zero_map.symlink_to("/dev/zero")
+    refused(
+        capsys,
+        "query",
+        lib,
+        clips["rec"],
+        "--format",
+        zero_map,
+        says="not a column map file: it holds binary data",
+    )
+    fifo = tmp_path / "m.json"
+    os.mkfifo(fifo)
+    writer = threading.Thread(target=lambda: fifo.write_text('{"l_wrist": [1, 0, 0, 0]}'))
+    writer.start()
+    code, _, err = cli(capsys, "query", lib, clips["rec"], "--mounting", fifo, "--part", "l_arm", "--json")
+    writer.join(timeout=10)
+    assert code == 0 and "warning" not in err, err
+
+
+def test_a_manifest_that_never_ends_is_refused(lib: Path, capsys):
+    before = content(lib)
+    refused(
+        capsys, "ingest", lib, "--manifest", "/dev/zero", says="not a manifest file: it holds binary data"
+    )
+    same_content(before, lib)

@@ -31,7 +31,7 @@ from pathlib import Path
 import pyarrow as pa
 
 from ..body import CLIP_STROKES, GROUND_CONDITIONS, LIBRARY_CONDITIONS, RECORDED
-from ..errors import InputError
+from ..errors import InputError, read_text
 from ..features import FeatureSpec
 from ..imu import ColumnMap
 from ..index import ensure_indexes
@@ -273,12 +273,7 @@ def read_manifest(path: str | Path) -> tuple[dict[str, dict[str, str]], list[str
     (truth, not ground captures) are left out, with a note; anything else bad is an error.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("manifest file not found", path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read the manifest ({exc})", path) from None
+    text = read_text(path, "manifest file")
     if path.suffix.lower() == ".csv":
         rows = list(csv.DictReader(io.StringIO(text)))
         missing = {"path", "subject", "condition"} - set(rows[0] if rows else {})
