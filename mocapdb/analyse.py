@@ -13,7 +13,8 @@ A lap's style is the vote of its arm strokes, each classified by its ``k`` neare
 library segments among the library's sensor-only clips (condition
 :data:`~mocapdb.body.RECORDED`, :mod:`mocapdb.ingest.recorded`) on
 :func:`style_features`. ``strokes`` counts the lap's arm cycles times the style's strokes
-per cycle (:data:`~mocapdb.query.report.STROKES_PER_CYCLE`).
+per cycle (:data:`~mocapdb.query.report.STROKES_PER_CYCLE`), the arms' cycles averaged as
+a reconstruction report's bouts count them.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from .ingest import ingest
 from .ingest.recorded import sample_strokes
 from .parts import segment_parts
 from .query import Library
-from .query.report import STROKES_PER_CYCLE
+from .query.report import STROKES_PER_CYCLE, span_rates
 
 __all__ = [
     "ACTIVE_RAD_S",
@@ -211,46 +212,23 @@ def detect_laps(rec: Recording) -> tuple[Laps, Laps, list[list[int]]]:
 
 
 def _lap_entry(
-    t0: float, t1: float, strokes: list[tuple[float, float, str]], pool_length: float | None
+    t0: float, t1: float, strokes: list[tuple[str, float, float, str]], pool_length: float | None
 ) -> dict:
-    """One lap's style vote, cycles, strokes and rates from its arm strokes (t0, duration, style)."""
-    inside = [(d, s) for start, d, s in strokes if start >= t0 and start + d <= t1 + 1e-9]
-    entry: dict = {"t0": round(t0, 2), "t1": round(t1, 2)}
-    if not inside:
-        return {
-            **entry,
-            "style": None,
-            "vote_share": None,
-            "cycles": 0,
-            "strokes": 0,
-            "cycle_rate_cpm": None,
-            "stroke_rate_spm": None,
-            "evidence": {},
-        }
-    styles, votes = np.unique([s for _, s in inside], return_counts=True)
-    style = str(styles[int(np.argmax(votes))])
-    d = np.array([x for x, _ in inside])
-    med = float(np.median(d))
-    cycles_d = d[np.abs(d - med) < 0.35 * med] if d.size >= 2 else d  # a glide or a turn is no cycle
-    per_cycle = STROKES_PER_CYCLE.get(style, 2)
-    rate = 60.0 / float(np.median(cycles_d)) if cycles_d.size else None
-    entry.update(
-        {
-            "style": style,
-            "vote_share": round(float(votes.max() / votes.sum()), 3),
-            "cycles": int(cycles_d.size),
-            "strokes": int(cycles_d.size * per_cycle),
-            "cycle_rate_cpm": round(rate, 2) if rate else None,
-            "stroke_rate_spm": round(rate * per_cycle, 2) if rate else None,
-            "evidence": {str(s): int(v) for s, v in zip(styles, votes, strict=True)},
-        }
-    )
-    if pool_length is not None:
-        entry["length_m"] = pool_length
-        entry["distance_per_stroke_m"] = (
-            round(pool_length / entry["strokes"], 3) if entry["strokes"] else None
-        )
-    return entry
+    """One lap's style vote, then its cycles, strokes and rates as a report's bouts count
+    them (:func:`~mocapdb.query.report.span_rates`), from its arm strokes (part, t0,
+    duration, style)."""
+    inside = [(p, d, s) for p, start, d, s in strokes if start >= t0 and start + d <= t1 + 1e-9]
+    entry: dict = {"t0": round(t0, 2), "t1": round(t1, 2), "style": None, "vote_share": None, "evidence": {}}
+    if inside:
+        styles, votes = np.unique([s for *_, s in inside], return_counts=True)
+        entry["style"] = str(styles[int(np.argmax(votes))])
+        entry["vote_share"] = round(float(votes.max() / votes.sum()), 3)
+        entry["evidence"] = {str(s): int(v) for s, v in zip(styles, votes, strict=True)}
+    durations = {
+        p: np.array([d for q, d, _ in inside if q == p]) for p in dict.fromkeys(q for q, *_ in inside)
+    }
+    per_cycle = STROKES_PER_CYCLE.get(entry["style"] or "crawl", 2)
+    return {**entry, **span_rates(durations, per_cycle, pool_length)}
 
 
 def analyse(
@@ -263,7 +241,7 @@ def analyse(
         raise InputError(f"pool length must be 5–100 m, got {pool_length:g}")
     model = model or StyleModel.fit(lib)
     laps, turns, bouts = detect_laps(rec)
-    strokes: list[tuple[float, float, str]] = []
+    strokes: list[tuple[str, float, float, str]] = []
     t_start = float(rec.t[0])
     for name, cut in segment_parts(rec, ARMS).items():
         if not cut.segments:
@@ -274,7 +252,7 @@ def analyse(
             acc = rec.bone_acc(PARTS[name].sensor)
             x = np.hstack([x, np.stack([acc_features(acc[s.start : s.stop]) for s in cut.segments])])
         for s, style in zip(cut.segments, model.predict(x), strict=True):
-            strokes.append((s.t0 - t_start, s.duration, style))
+            strokes.append((name, s.t0 - t_start, s.duration, style))
     lap_rows = [_lap_entry(a, b, strokes, pool_length) for a, b in laps]
     return {
         "laps": lap_rows,

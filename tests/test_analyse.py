@@ -305,3 +305,17 @@ def test_labelled_strokes_keep_their_accelerometer_and_old_libraries_do_without(
     assert not model.uses_acc
     styles = [lap["style"] for lap in analyse(Library(tmp_path / "old"), rec, model=model)["laps"]]
     assert styles == ["crawl", "crawl", "breaststroke"]
+
+
+def test_a_lap_seen_by_both_wrists_counts_each_cycle_once():
+    from mocapdb.analyse import _lap_entry
+
+    both = [
+        (p, 2.0 * k + (0.5 if p == "r_arm" else 0.0), 2.0, "crawl")
+        for p in ("l_arm", "r_arm")
+        for k in range(10)
+    ]
+    lap = _lap_entry(0.0, 21.0, both, pool_length=25.0)
+    assert lap["cycles"] == 10 and lap["strokes"] == 20  # two strokes a crawl cycle, not four
+    assert lap["cycle_rate_cpm"] == 30.0 and lap["stroke_rate_spm"] == 60.0
+    assert lap["distance_per_stroke_m"] == 1.25 and lap["style"] == "crawl" and lap["vote_share"] == 1.0

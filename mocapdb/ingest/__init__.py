@@ -322,31 +322,28 @@ def _what(labels) -> dict:
     return {k: next(iter(v)) if len(v) == 1 else sorted(v) for k, v in seen.items()}
 
 
-def _check_labels(what: dict, where: str | None = None) -> None:
-    """Refuse a bad subject, condition or stroke with one line."""
+def _check_labels(what: dict, where: str | None = None, given: bool = True) -> None:
+    """Refuse a bad subject, condition or stroke with one line; a missing subject or
+    condition is an error for a file (``given``), not for an argument left to a manifest."""
     for k in ("subject", "condition"):
-        if what[k] is None:
+        if what[k] is None and given:
             raise InputError(f"no {k} given for this file (--{k}, or a manifest entry)", where)
-    if what["condition"] not in LIBRARY_CONDITIONS:
+    if what["condition"] is not None and what["condition"] not in LIBRARY_CONDITIONS:
         raise InputError(
             f"condition must be one of {', '.join(GROUND_CONDITIONS)}, got {what['condition']!r}", where
         )
     if what["stroke"] not in CLIP_STROKES:
         raise InputError(f"stroke must be one of {', '.join(CLIP_STROKES)}, got {what['stroke']!r}", where)
-    try:
-        check_name("subject id", what["subject"])
-    except InputError as exc:
-        raise InputError(exc.problem, where) from None
+    if what["subject"] is not None:
+        try:
+            check_name("subject id", what["subject"])
+        except InputError as exc:
+            raise InputError(exc.problem, where) from None
 
 
 def _check_arguments(condition, stroke, subject, jobs, files, executor, scheduler) -> None:
     """Refuse bad arguments of :func:`ingest` with one line."""
-    if condition is not None and condition not in LIBRARY_CONDITIONS:
-        raise InputError(f"condition must be one of {', '.join(GROUND_CONDITIONS)}, got {condition!r}")
-    if stroke not in CLIP_STROKES:
-        raise InputError(f"stroke must be one of {', '.join(CLIP_STROKES)}, got {stroke!r}")
-    if subject is not None:
-        check_name("subject id", subject)
+    _check_labels({"condition": condition, "stroke": stroke, "subject": subject}, given=False)
     if jobs < 1:
         raise InputError(f"jobs must be at least 1, got {jobs}")
     if not files:

@@ -63,8 +63,11 @@ def _style(matches: dict[str, list[list[Match]]]) -> str | None:
     return max(set(votes), key=votes.count) if votes else None
 
 
-def _bout_rates(durations: dict[str, np.ndarray], per_cycle: int, pool_length: float | None) -> dict:
-    """Cycles, strokes and rates of one bout from each arm's cycle durations (s)."""
+def span_rates(durations: dict[str, np.ndarray], per_cycle: int, pool_length: float | None) -> dict:
+    """Cycles, strokes and rates of one span of swimming (a bout, a lap) from each arm's
+    cycle durations (s): per arm its cycles (those within 35 % of the median: a glide or a
+    turn is no cycle) and rate; the arms' mean cycles times ``per_cycle`` strokes; with
+    ``pool_length`` (m) the distance per stroke and per cycle, the span taken as one length."""
     entry: dict = {}
     rates, counts = [], []
     for part, d in durations.items():
@@ -130,7 +133,7 @@ def bouts(
             for part in _arms()
             if part in segments
         }
-        entry.update(_bout_rates(durations, per_cycle, pool_length))
+        entry.update(span_rates(durations, per_cycle, pool_length))
         out.append(entry)
     return out
 
