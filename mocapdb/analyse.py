@@ -1,13 +1,8 @@
 """Swim analysis of a recording: bouts, turns and laps from the signal, and per lap its
 style, strokes and rates, with the evidence.
 
-Laps come from the wrist's activity, never from labels: the gyro norm (rad/s) of the
-arm sensors, averaged over :data:`WINDOW_S`, is *active* above :data:`ACTIVE_RAD_S` and
-above :data:`TURN_SHARE` of its median while active; a pause shorter than
-:data:`MIN_TURN_S` belongs to the stroke around it (a glide); an active span of at least
-:data:`MIN_LAP_S` is a lap; a pause between two laps shorter than
-:data:`REST_S` is a turn, a longer one a rest; a bout is a run of laps joined by turns. A
-rest is not a lap and a turn is not a stroke: strokes are counted inside laps only.
+Laps, turns and bouts come from the wrist signal, never from labels
+(:func:`mocapdb.parts.detect_laps`, which a reconstruction report's laps use too).
 
 A lap's style is the vote of its arm strokes, each classified by its ``k`` nearest
 library segments among the library's sensor-only clips (condition
@@ -38,22 +33,24 @@ from .errors import InputError
 from .imu import Recording, read_recording
 from .ingest import ingest
 from .ingest.recorded import sample_strokes
-from .parts import segment_parts
+from .parts import (
+    ACTIVE_RAD_S,
+    MIN_LAP_S,
+    MIN_TURN_S,
+    REST_S,
+    TURN_SHARE,
+    WINDOW_S,
+    detect_laps,
+    segment_parts,
+)
 from .query import Library
 from .query.report import STROKES_PER_CYCLE, span_rates
 
 __all__ = [
-    "ACTIVE_RAD_S",
-    "MIN_LAP_S",
-    "MIN_TURN_S",
-    "REST_S",
     "STYLE_FEATURES",
-    "TURN_SHARE",
-    "WINDOW_S",
     "StyleModel",
     "acc_features",
     "analyse",
-    "detect_laps",
     "label_laps",
     "recorded_study",
     "score_laps",
@@ -62,16 +59,6 @@ __all__ = [
 
 Array = NDArray[np.float64]
 ARMS = tuple(name for name, part in PARTS.items() if part.kind == "arm")
-
-WINDOW_S = 1.5  #: activity is the arm gyro norm averaged over this window, s
-ACTIVE_RAD_S = 1.0  #: activity above this may be swimming, rad/s
-TURN_SHARE = 0.6  #: activity below this share of the recording's median swimming activity pauses
-MIN_TURN_S = 1.0  #: a shorter pause is part of a stroke (a glide), s
-# WINDOW_S, TURN_SHARE and MIN_TURN_S were chosen on the five swimmers of Brunner et al.
-# (a grid of 144): chosen on four and scored on the fifth, lap counts are within one in
-# 33 of 34 recordings and exact in 28 (README).
-MIN_LAP_S = 8.0  #: the shortest lap, s (shorter active spans are not laps)
-REST_S = 10.0  #: a pause between laps at least this long is a rest, shorter a turn, s
 
 #: What :func:`style_features` computes; its hash goes into every analysis.
 STYLE_FEATURES = {
@@ -174,41 +161,6 @@ def _per_row(column: pa.ChunkedArray) -> list[Array]:
     col = column.combine_chunks()
     offsets, flat = col.offsets.to_numpy(), np.asarray(col.values)
     return [flat[offsets[i] : offsets[i + 1]].reshape(-1, 3) for i in range(len(col))]
-
-
-def _spans(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist(), strict=True))
-
-
-Laps = list[tuple[float, float]]
-
-
-def detect_laps(rec: Recording) -> tuple[Laps, Laps, list[list[int]]]:
-    """(laps, turns, bouts) from the arm sensors' activity (module doc): laps and turns as
-    (t0, t1) s from the recording's start, bouts as lists of lap indices."""
-    wrists = [PARTS[p].sensor for p in PARTS if PARTS[p].kind == "arm" and PARTS[p].sensor in rec.sensors]
-    if not wrists:
-        raise InputError("the recording has no wrist sensor: no laps to find")
-    act = np.max([np.linalg.norm(rec.sensor(s)[1], axis=-1) for s in wrists], axis=0)
-    win = max(int(WINDOW_S * rec.rate), 1)
-    level = np.convolve(act, np.ones(win) / win, mode="same")
-    moving = level[level > ACTIVE_RAD_S]
-    floor = max(ACTIVE_RAD_S, TURN_SHARE * float(np.median(moving))) if moving.size else ACTIVE_RAD_S
-    active = level > floor
-    for a, b in _spans(~active):  # a dip within a stroke (a glide) is not a turn
-        if 0 < a and b < active.size and (b - a) / rec.rate < MIN_TURN_S:
-            active[a:b] = True
-    t = rec.t - rec.t[0]
-    laps = [(float(t[a]), float(t[b - 1])) for a, b in _spans(active) if (b - a) / rec.rate >= MIN_LAP_S]
-    turns, bouts = [], []
-    for i, lap in enumerate(laps):
-        if i and lap[0] - laps[i - 1][1] < REST_S:
-            turns.append((laps[i - 1][1], lap[0]))
-            bouts[-1].append(i)
-        else:
-            bouts.append([i])
-    return laps, turns, bouts
 
 
 def _lap_entry(

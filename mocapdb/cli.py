@@ -533,6 +533,15 @@ def _cmd_reconstruct(args: argparse.Namespace) -> int:
     return 0
 
 
+def _counts(r: dict) -> str:
+    """'4 laps in 1 bout, 3 turns' of a report or an analysis."""
+
+    def n(key: str, word: str) -> str:
+        return f"{len(r[key])} {word}{'' if len(r[key]) == 1 else 's'}"
+
+    return f"{n('laps', 'lap')} in {n('bouts', 'bout')}, {n('turns', 'turn')}"
+
+
 def report_lines(r: dict) -> list[str]:
     """The swim metrics of a reconstruction report as a coach reads them; unknown is said."""
     nm = "not measured"
@@ -547,11 +556,13 @@ def report_lines(r: dict) -> list[str]:
     roll = r["body_roll_deg"]
     roll_text = f"mean {roll['mean_abs']}° max {roll['max_abs']}°" if roll else f"{nm} (no waist sensor)"
     lines = [arms, f"kick: {kick}", f"body roll: {roll_text}"]
-    for b in r["bouts"]:
+    for i, b in enumerate(r["laps"], 1):
         rate = f"{b['stroke_rate_spm']} strokes/min" if b["stroke_rate_spm"] is not None else f"rate {nm}"
         dps = f", {b['distance_per_stroke_m']} m a stroke" if b.get("distance_per_stroke_m") else ""
         label = f" {b['label']}" if "label" in b else ""
-        lines.append(f"bout {b['t0']:.1f}–{b['t1']:.1f} s{label}: {b['strokes']} strokes, {rate}{dps}")
+        lines.append(f"lap {i} {b['t0']:.1f}–{b['t1']:.1f} s{label}: {b['strokes']} strokes, {rate}{dps}")
+    if r["laps"]:
+        lines.append(_counts(r))
     return lines
 
 
@@ -642,9 +653,7 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(
-        f"{args.recording}: {len(out['laps'])} laps in {len(out['bouts'])} bouts, {len(out['turns'])} turns"
-    )
+    print(f"{args.recording}: {_counts(out)}")
     for i, lap in enumerate(out["laps"], 1):
         rate = f"{lap['stroke_rate_spm']} strokes/min" if lap["stroke_rate_spm"] else "rate not measured"
         dps = f", {lap['distance_per_stroke_m']} m a stroke" if lap.get("distance_per_stroke_m") else ""

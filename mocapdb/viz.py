@@ -172,8 +172,9 @@ def overlay_strip(
 
 
 def bouts_figure(rec, report: dict, path: str | Path, title: str = "") -> Path:
-    """A PNG of a recording's swimming bouts: the wrist gyro norm with each bout shaded
-    (and its label, when labelled), and each bout's stroke rate (strokes per minute)."""
+    """A PNG of a recording's laps (``report["laps"]``, of a reconstruction report or an
+    analysis): the wrist gyro norm with each lap shaded, coloured by its label or style,
+    and each lap's stroke rate (strokes per minute)."""
     plt = _plt()
     path = Path(path)
     wrists = [PARTS[p].sensor for p in PARTS if PARTS[p].kind == "arm" and PARTS[p].sensor in rec.sensors]
@@ -182,15 +183,16 @@ def bouts_figure(rec, report: dict, path: str | Path, title: str = "") -> Path:
     for s in wrists:
         top.plot(t, np.linalg.norm(rec.sensor(s)[1], axis=-1), lw=0.5, label=s)
     colours = {
+        "crawl": "tab:blue",
         "freestyle": "tab:blue",
         "breaststroke": "tab:green",
         "backstroke": "tab:orange",
         "butterfly": "tab:red",
     }
     seen = set()
-    for b in report["bouts"]:
-        colour = colours.get(b.get("label"), "tab:purple")
-        name = b.get("label", "bout")
+    for b in report["laps"]:
+        name = b.get("label") or b.get("style") or "lap"
+        colour = colours.get(name, "tab:purple")
         top.axvspan(b["t0"], b["t1"], color=colour, alpha=0.15, lw=0)
         if b["stroke_rate_spm"] is not None:
             bottom.plot(

@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mocapdb.analyse import _spans, label_laps
+from mocapdb.analyse import label_laps
 from mocapdb.imu import read_recording
+from mocapdb.parts import spans
 from mocapdb.skeleton import GRAVITY
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "swim-imu-brunner2019"
@@ -29,10 +30,10 @@ def count_laps(rec, window: float, share: float, min_turn: float, weight: float,
     level = np.convolve(act, np.ones(win) / win, mode="same")
     moving = level[level > 1.0]
     active = level > (max(1.0, share * float(np.median(moving))) if moving.size else 1.0)
-    for a, b in _spans(~active):
+    for a, b in spans(~active):
         if 0 < a and b < active.size and (b - a) / rec.rate < min_turn:
             active[a:b] = True
-    return sum((b - a) / rec.rate >= min_lap for a, b in _spans(active))
+    return sum((b - a) / rec.rate >= min_lap for a, b in spans(active))
 
 
 def main() -> None:

@@ -10,9 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocapdb.analyse import analyse, detect_laps, label_laps, recorded_study, score_laps
+from mocapdb.analyse import analyse, label_laps, recorded_study, score_laps
 from mocapdb.imu import read_recording
 from mocapdb.ingest import ingest
+from mocapdb.parts import detect_laps
 from mocapdb.query import Library
 from mocapdb.simulate import simulate
 from mocapdb.skeleton import GRAVITY

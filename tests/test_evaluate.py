@@ -171,5 +171,5 @@ def test_overlay_and_bout_pictures(tmp_path: Path, truth):
     assert ((rgb[..., 2] > 0.6) & (rgb[..., 0] < 0.3)).sum() > 100  # tab:blue strokes
     rec = simulate(truth, seed=0)
     wrists = Recording(rec.t, ("l_wrist",), rec.acc[:, :1], rec.gyro[:, :1], rec.rate, rec.meta)
-    report = {"bouts": [{"t0": 0.0, "t1": 1.0, "stroke_rate_spm": 60.0, "strokes": 1}]}
+    report = {"laps": [{"t0": 0.0, "t1": 1.0, "stroke_rate_spm": 60.0, "strokes": 1}]}
     assert mpimg.imread(bouts_figure(wrists, report, tmp_path / "b.png")).shape[1] > 500

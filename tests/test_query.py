@@ -213,7 +213,8 @@ def test_a_wrist_only_report_says_what_it_did_not_measure(library: Path, swim):
     lines = report_lines(r)
     assert "kick: not measured" in lines and "body roll: not measured (no waist sensor)" in lines
     assert r["cycle_rate_cpm"] == pytest.approx(swim.params.stroke_rate, rel=0.05)
-    (bout,) = r["bouts"]  # one 20 s swim, no rests
+    (bout,) = r["laps"]  # one 20 s swim, no rests
+    assert r["bouts"] == [{"t0": bout["t0"], "t1": bout["t1"], "laps": 1}] and r["turns"] == []
     assert bout["strokes"] == round(bout["cycles"] * 2) and bout["strokes"] > 20
     assert bout["distance_per_stroke_m"] == pytest.approx(25.0 / bout["strokes"], abs=1e-3)
     assert bout["stroke_rate_spm"] == pytest.approx(2 * bout["cycle_rate_cpm"], rel=1e-3)
@@ -301,9 +302,9 @@ def test_smartwatch_recordings_reconstruct_with_plausible_stroke_rates(library: 
         rec = read_recording(f, format="brunner2019")
         res = lib.reconstruct(rec)
         assert res.report["parts"]["l_arm"]["segments"] > 0
-        for bout in res.report["bouts"]:
+        for bout in res.report["laps"]:
             r = bout.get("l_arm", {}).get("cycle_rate_cpm")
-            if bout.get("label") == "freestyle" and r:
+            if bout.get("label") == "crawl" and r:
                 rates.append(r)
     assert len(rates) >= 4
     assert 15 < np.median(rates) < 70

@@ -1,15 +1,14 @@
 """The report of a reconstruction: per part what drove it and how well it matched, and the
-swim metrics a coach reads (stroke and kick rates and counts, body roll, bouts)."""
+swim metrics a coach reads (stroke and kick rates and counts, body roll, and the laps,
+turns and bouts found in the wrist signal)."""
 
 from __future__ import annotations
-
-from itertools import pairwise
 
 import numpy as np
 
 from ..body import PARTS, SENSORS
 from ..imu import BRUNNER_LABELS, Calibration, Recording
-from ..parts import PartSegments
+from ..parts import PartSegments, detect_laps
 from . import reconstruct as R
 from .ground import GroundData
 from .match import Match
@@ -19,9 +18,9 @@ __all__ = [
     "DEFINITIONS",
     "NOVEL",
     "STROKES_PER_CYCLE",
-    "bouts",
     "build_report",
     "cycle_rates",
+    "laps",
     "quality_warnings",
 ]
 
@@ -93,49 +92,40 @@ def span_rates(durations: dict[str, np.ndarray], per_cycle: int, pool_length: fl
     return entry
 
 
-def bouts(
+def laps(
     rec: Recording, segments: dict[str, PartSegments], per_cycle: int = 2, pool_length: float | None = None
-) -> list[dict]:
-    """Swimming bouts (sustained wrist activity), per labelled lap when the recording
-    carries labels: their cycles and strokes (``per_cycle`` strokes an arm cycle), cycle
-    and stroke rates, and with ``pool_length`` (m) the distance per stroke and per cycle,
-    each bout taken as one length."""
-    wrists = [PARTS[p].sensor for p in _arms() if PARTS[p].sensor in rec.sensors]
-    if not wrists:
-        return []
-    act = np.max([np.linalg.norm(rec.gyro[:, rec.sensors.index(s)], axis=-1) for s in wrists], axis=0)
-    win = max(int(2.0 * rec.rate), 1)
-    level = np.convolve(act, np.ones(win) / win, mode="same")
-    active = level > 1.0
-    edges = np.diff(np.concatenate([[0], active.astype(np.int8), [0]]))
-    spans = [
-        (a, b)
-        for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True)
-        if (b - a) / rec.rate >= 8.0
-    ]
-    if rec.labels is not None:  # laps from the labels: runs of one style label of ≥ 5 s
-        lab = rec.labels
-        change = np.flatnonzero(np.diff(lab)) + 1
-        bounds = np.concatenate([[0], change, [lab.size]])
-        spans = [
-            (int(a), int(b))
-            for a, b in pairwise(bounds)
-            if lab[a] in (1, 2, 3, 4) and (b - a) / rec.rate >= 5.0
-        ]
-    out = []
-    for a, b in spans:
-        t0, t1 = float(rec.t[a]), float(rec.t[b - 1])
+) -> dict:
+    """The laps, turns and bouts of a recording from its wrist signal
+    (:func:`~mocapdb.parts.detect_laps`), and per lap its cycles and strokes (``per_cycle``
+    strokes an arm cycle), cycle and stroke rates, with ``pool_length`` (m) the distance
+    per stroke and per cycle, and its most common label when the recording is labelled."""
+    if not any(PARTS[p].sensor in rec.sensors for p in _arms()):
+        return {"laps": [], "turns": [], "bouts": []}
+    found, turns, bouts = detect_laps(rec)
+    names = {int(k): v for k, v in rec.meta.get("label_names", {}).items()} or BRUNNER_LABELS
+    t = rec.t - rec.t[0]
+    rows = []
+    for t0, t1 in found:
         entry: dict = {"t0": round(t0, 2), "t1": round(t1, 2)}
         if rec.labels is not None:
-            entry["label"] = BRUNNER_LABELS.get(int(rec.labels[a]), str(int(rec.labels[a])))
+            inside = rec.labels[(t >= t0) & (t <= t1)]
+            common = int(np.bincount(inside[inside >= 0]).argmax()) if (inside >= 0).any() else -1
+            entry["label"] = names.get(common, str(common))
+        start = float(rec.t[0])
         durations = {
-            part: np.array([s.duration for s in segments[part].segments if s.t0 >= t0 and s.t1 <= t1])
+            part: np.array(
+                [s.duration for s in segments[part].segments if s.t0 - start >= t0 and s.t1 - start <= t1]
+            )
             for part in _arms()
             if part in segments
         }
         entry.update(span_rates(durations, per_cycle, pool_length))
-        out.append(entry)
-    return out
+        rows.append(entry)
+    return {
+        "laps": rows,
+        "turns": [{"t0": round(a, 2), "t1": round(b, 2)} for a, b in turns],
+        "bouts": [{"t0": rows[b[0]]["t0"], "t1": rows[b[-1]]["t1"], "laps": len(b)} for b in bouts],
+    }
 
 
 def _part_entry(result: R.PartResult, cut: PartSegments | None, matches: list[list[Match]] | None) -> dict:
@@ -236,7 +226,7 @@ def build_report(
             "mean_abs": round(float(np.mean(np.abs(roll_deg))), 2),
             "max_abs": round(float(np.max(np.abs(roll_deg))), 2),
         },
-        "bouts": bouts(rec, cuts, per_cycle, opts.pool_length),
+        **laps(rec, cuts, per_cycle, opts.pool_length),
         "methods": opts.to_json(),
         "calibration": {"g": cal.g, "still": cal.still, "notes": list(cal.notes)},
         "warnings": [*warnings, *novel],
