@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +15,15 @@ from mocapdb.skeleton import BONES, Motion, Skeleton
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 CMU131 = SHARED_DATA / "bvh-cmu131"
 BRUNNER = SHARED_DATA / "swim-imu-brunner2019"
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run_cli(*args: object) -> subprocess.CompletedProcess:
+    """``mocapdb ARGS...`` in a fresh process from the repo: its exit code, stdout, stderr."""
+    argv = [sys.executable, "-m", "mocapdb", *map(str, args)]
+    return subprocess.run(argv, capture_output=True, text=True, cwd=REPO)
 
 
 def need_data(path: Path) -> Path:

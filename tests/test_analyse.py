@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +18,7 @@ from mocapdb.skeleton import GRAVITY
 from mocapdb.store import Store
 from mocapdb.synth import random_subject, synthesize
 
-from .conftest import BRUNNER, need_data
+from .conftest import BRUNNER, need_data, run_cli
 
 REPO = Path(__file__).resolve().parents[1]
 CODES = {"rest": 0, "crawl": 1, "breaststroke": 2, "backstroke": 3, "butterfly": 4, "turn": 5}
@@ -167,63 +165,32 @@ def test_bad_label_columns_are_refused_with_the_file_named(labelled, tmp_path: P
     text = f.read_text().replace(",1\n", ",9\n", 3)  # three samples of a label the map does not know
     (tmp_path / "odd.csv").write_text(text)
     for extra, says in cases:
-        proc = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "mocapdb",
-                "ingest",
-                str(tmp_path / "lib"),
-                str(f),
-                "--subject",
-                "S1",
-                *extra,
-            ],
-            capture_output=True,
-            text=True,
-            cwd=REPO,
-        )
+        proc = run_cli("ingest", str(tmp_path / "lib"), str(f), "--subject", "S1", *extra)
         assert proc.returncode == 2 and says in proc.stderr and str(f) in proc.stderr, proc.stderr
         assert len(proc.stderr.splitlines()) == 1
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "mocapdb",
-            "ingest",
-            str(tmp_path / "lib"),
-            str(tmp_path / "odd.csv"),
-            "--subject",
-            "S1",
-            "--format",
-            str(labelled["map"]),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
+    proc = run_cli(
+        "ingest",
+        str(tmp_path / "lib"),
+        str(tmp_path / "odd.csv"),
+        "--subject",
+        "S1",
+        "--format",
+        str(labelled["map"]),
     )
     assert proc.returncode == 2 and "label values 9 are not in the column map's [labels]" in proc.stderr
     assert not (tmp_path / "lib").exists()
 
 
 def test_analyse_cli_gives_the_json_shape(labelled):
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "mocapdb",
-            "analyse",
-            str(labelled["lib"]),
-            str(labelled["test"]),
-            "--format",
-            str(labelled["map"]),
-            "--pool-length",
-            "25",
-            "--json",
-        ],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
+    proc = run_cli(
+        "analyse",
+        str(labelled["lib"]),
+        str(labelled["test"]),
+        "--format",
+        str(labelled["map"]),
+        "--pool-length",
+        "25",
+        "--json",
     )
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +18,7 @@ from mocapdb.simulate import simulate
 from mocapdb.skeleton import GRAVITY
 from mocapdb.synth import random_subject, synthesize, write_library
 
-from .conftest import BRUNNER, need_data
+from .conftest import BRUNNER, need_data, run_cli
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -164,22 +162,7 @@ def test_the_cli_prints_the_mounting_warning_in_one_line(
 ):
     bare = Recording(swim.t, swim.sensors, swim.acc, swim.gyro, swim.rate, {})
     path = write_recording(bare, tmp_path / "bare.parquet")
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "mocapdb",
-            "query",
-            str(small_library),
-            str(path),
-            "--part",
-            "l_arm",
-            "--json",
-        ],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-    )
+    proc = run_cli("query", str(small_library), str(path), "--part", "l_arm", "--json")
     assert proc.returncode == 0, proc.stderr
     warn = [line for line in proc.stderr.splitlines() if "no mounting stated" in line]
     assert len(warn) == 1 and str(path) in warn[0]
@@ -314,7 +297,7 @@ def test_calibration_output_feeds_mounting_and_a_moving_start_is_refused(tmp_pat
     rec = write_recording(_still_recording(true, "still"), tmp_path / "still.parquet")
     out = tmp_path / "mounting.json"
     args = ["calibrate", str(rec), "--pose", "still", "--prior", "default", "--out", str(out)]
-    proc = subprocess.run([sys.executable, "-m", "mocapdb", *args], capture_output=True, text=True, cwd=REPO)
+    proc = run_cli(*args)
     assert proc.returncode == 0, proc.stderr
     r = read_recording(rec, mounting=out)
     assert r.meta["warnings"] == []
@@ -325,9 +308,7 @@ def test_calibration_output_feeds_mounting_and_a_moving_start_is_refused(tmp_pat
         np.arange(n) / 100.0, ("l_wrist",), np.tile([0, GRAVITY, 0], (n, 1, 1)), np.ones((n, 1, 3)), 100.0, {}
     )
     bad = write_recording(moving, tmp_path / "moving.parquet")
-    proc = subprocess.run(
-        [sys.executable, "-m", "mocapdb", "calibrate", str(bad)], capture_output=True, text=True, cwd=REPO
-    )
+    proc = run_cli("calibrate", str(bad))
     assert proc.returncode == 2 and "no still period" in proc.stderr and len(proc.stderr.splitlines()) == 1
 
 

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -14,11 +12,12 @@ from mocapdb.ingest import ingest, read_manifest
 from mocapdb.store import Store
 from mocapdb.synth import write_library
 
+from .conftest import run_cli
+
 REPO = Path(__file__).resolve().parents[1]
 
 
-def cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "mocapdb", *args], capture_output=True, text=True, cwd=REPO)
+cli = run_cli
 
 
 @pytest.fixture(scope="module")

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import bvhio
@@ -17,7 +15,7 @@ from mocapdb.errors import RigError
 from mocapdb.retarget import rig_layout, world_from_swim, write_rig_bvh
 from mocapdb.skeleton import BONE_INDEX, RigProfile, builtin_profiles
 
-from .conftest import random_motion
+from .conftest import random_motion, run_cli
 from .test_bvh import bvhio_world_positions
 
 RIGS = ("cmu-mb", "mixamo", "cmu-3dsmax")
@@ -130,21 +128,7 @@ def test_reconstruct_writes_a_mixamo_file(tmp_path: Path):
     out = tmp_path / "swim_mixamo.bvh"
     canonical = tmp_path / "swim.bvh"
     for target, extra in ((out, ["--rig", "mixamo"]), (canonical, [])):
-        proc = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "mocapdb",
-                "reconstruct",
-                str(tmp_path / "lib"),
-                str(rec),
-                "--out",
-                str(target),
-                *extra,
-            ],
-            capture_output=True,
-            text=True,
-        )
+        proc = run_cli("reconstruct", str(tmp_path / "lib"), str(rec), "--out", str(target), *extra)
         assert proc.returncode == 0, proc.stderr
     a = read_motion(canonical)
     b = read_motion(out, rig="mixamo", scale=1.0)
@@ -152,20 +136,5 @@ def test_reconstruct_writes_a_mixamo_file(tmp_path: Path):
     da = (a.positions[..., 1, :] - a.positions[..., 0, :]) @ turn.T
     db = b.positions[..., 1, :] - b.positions[..., 0, :]
     assert _angle_deg(da, db).max() < 1e-2
-    bad = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "mocapdb",
-            "reconstruct",
-            str(tmp_path / "lib"),
-            str(rec),
-            "--out",
-            str(out),
-            "--rig",
-            "nope",
-        ],
-        capture_output=True,
-        text=True,
-    )
+    bad = run_cli("reconstruct", str(tmp_path / "lib"), str(rec), "--out", str(out), "--rig", "nope")
     assert bad.returncode == 2 and "unknown rig 'nope'" in bad.stderr and len(bad.stderr.splitlines()) == 1
