@@ -287,3 +287,15 @@ def test_a_lap_seen_by_both_wrists_counts_each_cycle_once():
     assert lap["cycles"] == 10 and lap["strokes"] == 20  # two strokes a crawl cycle, not four
     assert lap["cycle_rate_cpm"] == 30.0 and lap["stroke_rate_spm"] == 60.0
     assert lap["distance_per_stroke_m"] == 1.25 and lap["style"] == "crawl" and lap["vote_share"] == 1.0
+
+
+def test_a_re_ingested_recording_is_not_said_to_change_its_labelled_strokes(labelled, tmp_path: Path):
+    import shutil
+
+    lib = tmp_path / "lib"
+    shutil.copytree(labelled["lib"], lib)
+    r = ingest(lib, [labelled["dir"] / "swimmer1.csv"], None, "swimmer1", format=labelled["map"])
+    assert r.skipped and r.warnings == []
+    r = ingest(lib, [labelled["dir"] / "swimmer1.csv"], None, "other", format=labelled["map"])
+    assert any("subject other (stored: swimmer1)" in w for w in r.warnings)
+    assert not any("stroke" in w for w in r.warnings)

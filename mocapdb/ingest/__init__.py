@@ -205,6 +205,8 @@ def ingest(
     per_file = {str(f): {**default, **(labels or {}).get(str(f), {})} for f in files}
     for f, what in per_file.items():
         _check_labels(what, f)
+        if format is not None:
+            what["stroke"] = None  # a recording's strokes are its labels', not an argument
     report = IngestReport()
     started = time.perf_counter()
     store = _existing(library)  # created only at the commit: a failed first ingest leaves none
@@ -247,7 +249,7 @@ def ingest(
         store = store if store is not None else Store.create(library, spec)
         with store.lock():  # check again under the lock: another writer may have added them
             accepted = _drop_known(accepted, replace_ids, _known_files(store), report)
-            what = _what(per_file[r.path] for r in accepted)
+            what = _what(r.clip.to_pylist()[0] for r in accepted)  # as stored
             rec = (
                 _commit(store, accepted, replace_ids, what, params, report, timings, fault, provenance)
                 if accepted
@@ -377,7 +379,7 @@ def _ignored_labels(path: str, known: dict[str, str], wanted: dict[str, str]) ->
     diff = [
         f"{k} {wanted[k]} (stored: {known[k]})"
         for k in ("subject", "condition", "stroke")
-        if known[k] != wanted[k]
+        if wanted[k] is not None and known[k] != wanted[k]  # None: not asked for (a recording's stroke)
     ]
     if not diff:
         return None
