@@ -325,3 +325,17 @@ def test_repeated_timestamps_of_a_coarse_clock_are_dropped_and_backwards_ones_re
     with pytest.raises(InputError, match="timestamps go backwards at data row 11") as info:
         read_recording(tmp_path / "d", format=cmap)
     assert "l_wrist.csv" in str(info.value)
+
+
+def test_a_column_map_with_the_wrong_units_is_refused_with_the_likely_cause(tmp_path: Path, swim: Recording):
+    cmap = write_vendor_export(swim, tmp_path / "export")
+    cmap.write_text(cmap.read_text().replace('gyro_unit = "deg/s"', 'gyro_unit = "rad/s"'))
+    with pytest.raises(InputError, match="looks like deg/s"):
+        read_recording(tmp_path / "export", format=cmap)
+    cmap.write_text(
+        cmap.read_text()
+        .replace('gyro_unit = "rad/s"', 'gyro_unit = "deg/s"')
+        .replace('acc_unit = "g"', 'acc_unit = "m/s2"')
+    )
+    with pytest.raises(InputError, match="looks like g"):
+        read_recording(tmp_path / "export", format=cmap)
