@@ -4,12 +4,15 @@ style, strokes and rates, with the evidence.
 Laps, turns and bouts come from the wrist signal, never from labels
 (:func:`mocapdb.parts.detect_laps`, which a reconstruction report's laps use too).
 
-A lap's style is the vote of its arm strokes, each classified by its ``k`` nearest
-library segments among the library's sensor-only clips (condition
-:data:`~mocapdb.body.RECORDED`, :mod:`mocapdb.ingest.recorded`) on
-:func:`style_features`. ``strokes`` counts the lap's arm cycles times the style's strokes
-per cycle (:data:`~mocapdb.query.report.STROKES_PER_CYCLE`), the arms' cycles averaged as
-a reconstruction report's bouts count them.
+A lap's style is the vote of its arm strokes, each classified on
+:func:`stroke_features` by gradient-boosted trees learnt from the library's sensor-only
+clips (condition :data:`~mocapdb.body.RECORDED`, :mod:`mocapdb.ingest.recorded`). A
+second classifier tells whether a wrist's strokes read as from the other wrist (a watch
+worn on the other side than its column map says), and if most do they are read so.
+
+``strokes`` counts the lap's arm cycles times the style's strokes per cycle
+(:data:`~mocapdb.query.report.STROKES_PER_CYCLE`), the arms' cycles averaged as a
+reconstruction report's bouts count them.
 """
 
 from __future__ import annotations
@@ -18,17 +21,16 @@ import hashlib
 import json
 import shutil
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 from numpy.typing import NDArray
-from sklearn.neighbors import KNeighborsClassifier
-from sklearn.preprocessing import StandardScaler
+from sklearn.ensemble import HistGradientBoostingClassifier
 
-from .body import PARTS, RECORDED
+from .body import MIRROR_ACC, MIRROR_GYRO, PARTS, RECORDED
 from .errors import InputError
 from .imu import Recording, read_recording
 from .ingest import ingest
@@ -45,73 +47,116 @@ from .parts import (
 )
 from .query import Library
 from .query.report import STROKES_PER_CYCLE, span_rates
+from .rotations import quat_to_matrix
 
 __all__ = [
     "STYLE_FEATURES",
     "StyleModel",
-    "acc_features",
     "analyse",
     "label_laps",
     "recorded_study",
     "score_laps",
-    "style_features",
+    "stroke_features",
 ]
 
 Array = NDArray[np.float64]
 ARMS = tuple(name for name, part in PARTS.items() if part.kind == "arm")
 
-#: What :func:`style_features` computes; its hash goes into every analysis.
+#: What :func:`stroke_features` computes and how strokes are classified; its hash goes
+#: into every analysis. Chosen by leave-one-swimmer-out on the real watch data
+#: (``python scripts/style_features.py``): 100 % of the 83 labelled laps right (94.7 % of
+#: strokes), against 80.7 % for the k-nearest vote on resampled gyro and accelerometer
+#: profiles it replaced, and 78.3 % without the accelerometer.
 STYLE_FEATURES = {
-    "samples": 16,
-    "profiles": ["|w|", "wx", "|wy|", "|wz|"],
+    "rate_hz": 30.0,
+    "signals": ["w x,y,z", "|w|", "a x,y,z", "|a|"],
+    "stats": ["mean", "std", "p10", "p50", "p90"],
+    "spectrum": {"n": 128, "bins": [1, 22], "normalised": True},
+    "correlations": "w and a components, pairwise",
     "duration": True,
-    "acc": ["|a| profile", "mean direction x, |y|, |z|"],
-    "k": 5,
+    "classifier": "HistGradientBoostingClassifier(min_samples_leaf=clip(n // 10, 1, 20), random_state=0)",
+    "side": "the other wrist reads (x, -y, -z); told apart by a second classifier",
 }
 
+#: How :func:`analyse` takes a one-watch recording's wrist: detected (the stroke
+#: classifier's side check), or as the column map read it.
+SIDES = ("auto", "as-read")
+_SIDE_NAME = {"l_arm": "left", "r_arm": "right"}
 
-def style_features(gyro: Array, duration: float, samples: int = 16) -> Array:
-    """Features (4·samples + 1,) of one arm stroke for style: over the stroke resampled to
-    ``samples`` points, the gyro norm and the bone-frame components x, |y|, |z| (rad/s),
-    then the duration (s). A watch on the other wrist read with this wrist's map reads
-    (x, −y, −z) (a half turn about the forearm): these features do not change, so the
-    wrist side need not be known. Chosen by leave-one-swimmer-out on the real watch data,
-    voting over the labelled laps: 74.7 % of laps right with |z|, 73.5 % with z signed,
-    68.7 % with |x| too."""
+
+def _canonical(part: str) -> tuple[Array, Array]:
+    """(gyro, acc) matrices taking ``part``'s bone-frame readings to a left arm's: a right
+    arm's strokes are read as the mirror image of a left arm's (:data:`~mocapdb.body.MIRROR_GYRO`)."""
+    if part == "l_arm":
+        return np.eye(3), np.eye(3)
+    return np.diag(MIRROR_GYRO), np.diag(MIRROR_ACC)
+
+
+def _turn(signals: list, m: Array) -> list:
+    """Each (k, 3) signal (or None) with its vectors times ``m``."""
+    return [None if x is None else x @ m.T for x in signals]
+
+
+def stroke_features(gyro: Array, acc: Array | None, duration: float) -> Array:
+    """Style features of one arm stroke: its gyro (rad/s) and accelerometer (m/s², with
+    gravity), both (m, 3) in the bone frame over the stroke, and its duration (s).
+
+    Each signal (the three components and the norm of each) is resampled to
+    ``rate_hz`` over the stroke; per signal: mean, standard deviation, the 10th, 50th and
+    90th percentiles, and the magnitude spectrum (``n``-point, bins 1–22, 0.23–5.2 Hz)
+    normalised to sum 1; then the correlation of every pair of the six components, and the
+    duration. Without an accelerometer (``acc`` None: a format-1 library) the gyro's alone.
+    """
+    spec = STYLE_FEATURES["spectrum"]
     g = np.asarray(gyro, dtype=np.float64)
-    src = np.linspace(0.0, 1.0, len(g))
-    dst = np.linspace(0.0, 1.0, samples)
-    profiles = [np.linalg.norm(g, axis=-1), g[:, 0], np.abs(g[:, 1]), np.abs(g[:, 2])]
-    return np.concatenate([*(np.interp(dst, src, p) for p in profiles), [duration]])
-
-
-def acc_features(acc: Array, samples: int = 16) -> Array:
-    """Features (samples + 3,) of one arm stroke's accelerometer (m/s², bone frame): its
-    norm resampled to ``samples`` points, then the mean direction's x, |y|, |z| (the same
-    for a watch on either wrist). With them, leave-one-swimmer-out on the real watch data
-    gets 80.7 % of labelled laps right, 74.7 % without (``scripts/style_features.py``)."""
-    a = np.asarray(acc, dtype=np.float64)
-    norm = np.linalg.norm(a, axis=-1)
-    unit = a / np.maximum(norm, 1e-9)[:, None]
-    src, dst = np.linspace(0.0, 1.0, len(a)), np.linspace(0.0, 1.0, samples)
-    return np.concatenate(
-        [np.interp(dst, src, norm), [unit[:, 0].mean(), np.abs(unit[:, 1]).mean(), np.abs(unit[:, 2]).mean()]]
-    )
+    signals = [g, np.linalg.norm(g, axis=-1, keepdims=True)]
+    if acc is not None:
+        a = np.asarray(acc, dtype=np.float64)
+        signals += [a, np.linalg.norm(a, axis=-1, keepdims=True)]
+    m = max(2, round(duration * STYLE_FEATURES["rate_hz"]))
+    src, dst = np.linspace(0.0, 1.0, len(g)), np.linspace(0.0, 1.0, m)
+    out = [np.array([duration])]
+    for x in signals:
+        x = np.stack([np.interp(dst, src, c) for c in x.T], axis=1)
+        out += [x.mean(0), x.std(0), np.percentile(x, [10, 50, 90], axis=0).ravel()]
+        f = np.abs(np.fft.rfft(x - x.mean(0), n=spec["n"], axis=0))[spec["bins"][0] : spec["bins"][1] + 1]
+        out.append((f / np.maximum(f.sum(0), 1e-12)).ravel())
+    if acc is not None:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            c = np.corrcoef(np.hstack([g, a]).T)
+        out.append(c[np.triu_indices(6, 1)])
+    return np.nan_to_num(np.concatenate(out))
 
 
 def _spec_hash() -> str:
     return hashlib.sha256(json.dumps(STYLE_FEATURES, sort_keys=True).encode()).hexdigest()[:12]
 
 
+def _classifier(n: int) -> HistGradientBoostingClassifier:
+    """Gradient-boosted trees for ``n`` training strokes: sklearn's defaults, but leaves of
+    fewer strokes in a small library (the default 20 would allow no split below 40)."""
+    return HistGradientBoostingClassifier(min_samples_leaf=int(np.clip(n // 10, 1, 20)), random_state=0)
+
+
+def _features(gyro: list[Array], acc: list[Array | None], durations) -> Array:
+    """:func:`stroke_features` of each stroke."""
+    return np.stack([stroke_features(g, a, float(d)) for g, a, d in zip(gyro, acc, durations, strict=True)])
+
+
 @dataclass(frozen=True, eq=False)
 class StyleModel:
-    """k-nearest-neighbour style of arm strokes over a library's sensor-only segments."""
+    """The style of arm strokes, learnt from a library's sensor-only segments (each read as
+    a left wrist reads it), and a check of which wrist a recording's watch is on."""
 
-    knn: KNeighborsClassifier
-    scaler: StandardScaler
+    classifier: HistGradientBoostingClassifier
     segments: int
     subjects: tuple[str, ...]
-    uses_acc: bool = False  #: the library holds every stroke's accelerometer (format 2)
+    uses_acc: bool  #: the library holds every stroke's accelerometer (format 2)
+    gyro: list[Array]  #: the library's strokes, rad/s, as a left wrist's bone frame reads them
+    acc: list[Array | None]  #: their accelerometer, m/s², the same frame (None: not stored)
+    durations: Array  #: s
+    features: Array  #: :func:`stroke_features` of each
+    _sides: dict = field(default_factory=dict, repr=False)
 
     @classmethod
     def fit(cls, lib: Library) -> StyleModel:
@@ -139,21 +184,33 @@ class StyleModel:
                 lib.store.path,
             )
         gyro = _per_row(t.column("gyro"))
-        durations = t.column("duration").to_numpy()
-        x = np.stack([style_features(g, d) for g, d in zip(gyro, durations, strict=True)])
         acc = _per_row(t.column("acc")) if has_acc else []
         uses_acc = bool(acc) and all(len(a) == len(g) and len(a) for a, g in zip(acc, gyro, strict=True))
-        if uses_acc:
-            x = np.hstack([x, np.stack([acc_features(a) for a in acc])])
-        scaler = StandardScaler().fit(x)
-        knn = KNeighborsClassifier(n_neighbors=min(STYLE_FEATURES["k"], len(t))).fit(
-            scaler.transform(x), t.column("stroke").to_pylist()
-        )
-        return cls(knn, scaler, len(t), tuple(sorted(set(t.column("subject").to_pylist()))), uses_acc)
+        accs: list = acc if uses_acc else [None] * len(gyro)
+        for i, part in enumerate(t.column("part").to_pylist()):
+            cg, ca = _canonical(part)
+            gyro[i], accs[i] = gyro[i] @ cg.T, None if accs[i] is None else accs[i] @ ca.T
+        durations = t.column("duration").to_numpy()
+        x = _features(gyro, accs, durations)
+        classifier = _classifier(len(x)).fit(x, np.asarray(t.column("stroke").to_pylist()))
+        subjects = tuple(sorted(set(t.column("subject").to_pylist())))
+        return cls(classifier, len(t), subjects, uses_acc, gyro, accs, durations, x)
 
     def predict(self, x: Array) -> list[str]:
-        """The style of each row of features."""
-        return [str(s) for s in self.knn.predict(self.scaler.transform(np.atleast_2d(x)))]
+        """The style of each row of :func:`stroke_features`."""
+        return [str(s) for s in self.classifier.predict(np.atleast_2d(x))]
+
+    def other_wrist_share(self, x: Array, gyro_turn: Array, acc_turn: Array) -> float:
+        """The share of strokes (rows of :func:`stroke_features`, as a left wrist reads
+        them) that look like the library's strokes with their gyro and accelerometer
+        vectors times ``gyro_turn`` and ``acc_turn`` (3×3): what a watch on the other
+        wrist gives. The classifier that tells the two apart is learnt once per turn."""
+        key = (np.round(gyro_turn, 9).tobytes(), np.round(acc_turn, 9).tobytes())
+        if key not in self._sides:
+            turned = _features(_turn(self.gyro, gyro_turn), _turn(self.acc, acc_turn), self.durations)
+            both = np.vstack([self.features, turned])
+            self._sides[key] = _classifier(len(both)).fit(both, np.repeat([0, 1], len(turned)))
+        return float(np.mean(self._sides[key].predict(np.atleast_2d(x))))
 
 
 def _per_row(column: pa.ChunkedArray) -> list[Array]:
@@ -184,30 +241,69 @@ def _lap_entry(
 
 
 def analyse(
-    lib: Library, rec: Recording, pool_length: float | None = None, model: StyleModel | None = None
+    lib: Library,
+    rec: Recording,
+    pool_length: float | None = None,
+    model: StyleModel | None = None,
+    side: str = "auto",
 ) -> dict:
     """Bouts, turns and laps of ``rec`` and, per lap, its style (the vote of its arm
     strokes against ``lib``'s sensor-only clips), cycles, strokes, rates (and with
-    ``pool_length``, m, the distance per stroke): JSON-ready (see the module doc)."""
+    ``pool_length``, m, the distance per stroke): JSON-ready (see the module doc).
+
+    ``side``: ``"auto"`` reads each wrist's strokes as from the other wrist when most of
+    them look so (a watch worn on the other wrist than ``--wrist`` said); ``"as-read"``
+    trusts the column map's side. ``wrists`` says, per arm, the side read, the side its
+    strokes look like and the share that look like the other (one-watch formats whose
+    map has axes per side), and the side whose reading gave the styles."""
     if pool_length is not None and not 5 <= pool_length <= 100:
         raise InputError(f"pool length must be 5–100 m, got {pool_length:g}")
+    if side not in SIDES:
+        raise InputError(f"side must be one of {', '.join(SIDES)}, got {side!r}")
     model = model or StyleModel.fit(lib)
     laps, turns, bouts = detect_laps(rec)
     strokes: list[tuple[str, float, float, str]] = []
+    sides: dict[str, dict] = {}
     t_start = float(rec.t[0])
+    other_axes = rec.meta.get("other_wrist_axes")
     for name, cut in segment_parts(rec, ARMS).items():
         if not cut.segments:
             continue
-        full = rec.bone_gyro(PARTS[name].sensor)
-        x = np.stack([style_features(full[s.start : s.stop], s.duration) for s in cut.segments])
-        if model.uses_acc:
-            acc = rec.bone_acc(PARTS[name].sensor)
-            x = np.hstack([x, np.stack([acc_features(acc[s.start : s.stop]) for s in cut.segments])])
+        sensor = PARTS[name].sensor
+        gyro, acc = rec.bone_gyro(sensor), rec.bone_acc(sensor) if model.uses_acc else None
+        cuts = [slice(s.start, s.stop) for s in cut.segments]
+        durations = [s.duration for s in cut.segments]
+
+        def features(part: str, frame: Array, gyro=gyro, acc=acc, cuts=cuts, durations=durations) -> Array:
+            """The strokes as ``part`` reads them, the bone-frame vectors times ``frame`` first."""
+            cg, ca = _canonical(part)
+            g, a = gyro @ (cg @ frame).T, None if acc is None else acc @ (ca @ frame).T
+            return _features([g[c] for c in cuts], [None if a is None else a[c] for c in cuts], durations)
+
+        x = features(name, np.eye(3))
+        wrist: dict = {"read_as": _SIDE_NAME[name], "looks_like": None, "other_wrist_share": None}
+        wrist["styles_from"] = wrist["read_as"]
+        if other_axes is not None and sum(p.sensor in rec.sensors for p in PARTS.values()) == 1:
+            # the other wrist's map, in the bone frame; its strokes' turn as a left arm reads them
+            m = quat_to_matrix(rec.mount(sensor))
+            d = m.T @ np.asarray(other_axes) @ m
+            other = "r_arm" if name == "l_arm" else "l_arm"
+            cg, ca = _canonical(name)
+            og, oa = _canonical(other)
+            share = model.other_wrist_share(x, cg @ d.T @ og, ca @ d.T @ oa)
+            flip = side == "auto" and share > 0.5
+            if flip:
+                x = features(other, d)
+            wrist["looks_like"] = _SIDE_NAME[other if share > 0.5 else name]
+            wrist["other_wrist_share"] = round(share, 3)
+            wrist["styles_from"] = _SIDE_NAME[other if flip else name]
+        sides[name] = wrist
         for s, style in zip(cut.segments, model.predict(x), strict=True):
             strokes.append((name, s.t0 - t_start, s.duration, style))
     lap_rows = [_lap_entry(a, b, strokes, pool_length) for a, b in laps]
     return {
         "laps": lap_rows,
+        "wrists": sides,
         "turns": [{"t0": round(a, 2), "t1": round(b, 2)} for a, b in turns],
         "bouts": [{"t0": lap_rows[b[0]]["t0"], "t1": lap_rows[b[-1]]["t1"], "laps": len(b)} for b in bouts],
         "rests_s": round(
@@ -221,6 +317,7 @@ def analyse(
             "style_features": {**STYLE_FEATURES, "hash": _spec_hash(), "uses_acc": model.uses_acc},
         },
         "method": {
+            "side": side,
             "window_s": WINDOW_S,
             "active_rad_s": ACTIVE_RAD_S,
             "turn_share": TURN_SHARE,

@@ -48,6 +48,8 @@ __all__ = [
     "GROUND_CONDITIONS",
     "HORIZONTAL",
     "LIBRARY_CONDITIONS",
+    "MIRROR_ACC",
+    "MIRROR_GYRO",
     "PARTS",
     "PART_KINDS",
     "RECORDED",
@@ -131,6 +133,13 @@ SENSORS: dict[str, Sensor] = {
         Sensor("waist", Mount("trunk", 0.1)),
     )
 }
+
+#: A right-limb bone's readings of the mirror image of a left-limb motion (mirrored
+#: through the body's sagittal plane), as factors on the left bone's: a right bone frame is
+#: the mirror of the left's with z (along the bone) reversed, so an accelerometer (a vector)
+#: keeps x and y and reverses z, and a gyro (an axial vector) the opposite.
+MIRROR_ACC: tuple[float, float, float] = (1.0, 1.0, -1.0)
+MIRROR_GYRO: tuple[float, float, float] = (-1.0, -1.0, 1.0)
 
 #: Bone → the sensor whose accelerometer gives that bone's tilt (roll and pitch).
 TILT_SENSORS: dict[str, str] = {"trunk": "waist", "head": "head"}

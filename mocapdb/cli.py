@@ -649,7 +649,7 @@ def _eval_one(args: argparse.Namespace, take, methods: tuple[str, ...]):
 def _cmd_analyse(args: argparse.Namespace) -> int:
     lib = Library(args.library, version=_version_arg(args.version))
     rec = _read_rec(args)
-    out = analyse(lib, rec, pool_length=args.pool_length)
+    out = analyse(lib, rec, pool_length=args.pool_length, side=args.side)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -660,6 +660,11 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
         share = f" ({100 * lap['vote_share']:.0f}% of its strokes)" if lap["vote_share"] else ""
         span = f"{lap['t0']:.1f}–{lap['t1']:.1f} s"
         print(f"  lap {i}: {span} {lap['style']}{share}: {lap['strokes']} strokes, {rate}{dps}")
+    for arm, w in out["wrists"].items():
+        if w["looks_like"] not in (None, w["read_as"]):
+            share = f"{100 * w['other_wrist_share']:.0f}%"
+            said = "styles read so" if w["styles_from"] != w["read_as"] else "styles read as --wrist said"
+            print(f"  {arm}: {share} of its strokes look like the {w['looks_like']} wrist's: {said}")
     info = out["library"]
     print(f"  styles from {info['recorded_segments']} labelled strokes of {', '.join(info['subjects'])}")
     return 0
@@ -1053,6 +1058,13 @@ def _recorded_study(args: argparse.Namespace) -> int:
 def _analyse_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--pool-length", type=float, default=None, metavar="M", help="pool length, m: distance per stroke"
+    )
+    p.add_argument(
+        "--side",
+        default="auto",
+        choices=["auto", "as-read"],
+        help="a one-watch recording's wrist: auto (default) reads strokes that look like the other "
+        "wrist's as such; as-read trusts --wrist",
     )
 
 

@@ -569,6 +569,7 @@ def read_recording(
         raise InputError(f"wrist must be left or right, got {wrist!r}", path)
     cmap = column_map(format)
     one_watch = cmap is not None and "wrist" in cmap.sensors
+    other_wrist = _other_wrist_axes(cmap, wrist) if one_watch else None
     cmap = cmap.for_wrist(wrist) if cmap is not None else None
     meta_rate = None
     if cmap is not None and cmap.per_sensor_files:
@@ -591,8 +592,22 @@ def read_recording(
             t = t - t[0] if t.size else t
     if one_watch:
         meta["wrist"] = wrist
+        if other_wrist is not None:
+            meta["other_wrist_axes"] = other_wrist
     meta = _state_mounting(meta, sensors, mounting, path)
     return _validate(path, t, sensors, data, rate or meta_rate, meta, labels)
+
+
+def _other_wrist_axes(cmap: ColumnMap, wrist: str) -> list[list[float]] | None:
+    """For a one-watch map with axes per side: the rotation (3×3, sensor frame) taking
+    what this ``wrist``'s axes read to what the other side's would read from the same
+    samples, as a list of rows; None when the map has one set of axes."""
+    other = "right" if wrist == "left" else "left"
+    sides = cmap.wrist_axes
+    if wrist not in sides or other not in sides:
+        return None
+    this, that = np.asarray(sides[wrist], dtype=np.float64), np.asarray(sides[other], dtype=np.float64)
+    return (that @ this.T).tolist()
 
 
 def _read_contract(table, path: Path) -> tuple[Array, list[str], Array]:

@@ -40,13 +40,13 @@ mounting = [1.0, 0.0, 0.0, 0.0]
 """
 
 
-def _swim(style: str, seconds: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """(acc, gyro) of the left wrist swimming ``style``, identity-mounted, RATE Hz."""
+def _swim(style: str, seconds: float, seed: int, wrist: str = "l_wrist") -> tuple[np.ndarray, np.ndarray]:
+    """(acc, gyro) of one wrist swimming ``style``, identity-mounted (bone axes), RATE Hz."""
     from mocapdb.body import SENSORS, Mount
 
     m = synthesize(random_subject(style, seed=seed), "underwater", seconds=seconds, seed=seed).motion
-    mount = {"l_wrist": Mount(SENSORS["l_wrist"].mount.bone, SENSORS["l_wrist"].mount.along, (1.0, 0, 0, 0))}
-    rec = simulate(m, "waa006", sensors=("l_wrist",), mounts=mount, rate=RATE, seed=seed)
+    mount = {wrist: Mount(SENSORS[wrist].mount.bone, SENSORS[wrist].mount.along, (1.0, 0, 0, 0))}
+    rec = simulate(m, "waa006", sensors=(wrist,), mounts=mount, rate=RATE, seed=seed)
     return rec.acc[:, 0], rec.gyro[:, 0]
 
 
@@ -56,13 +56,13 @@ def _still(seconds: float, rng) -> tuple[np.ndarray, np.ndarray]:
     return acc, rng.normal(scale=0.05, size=(n, 3))
 
 
-def session(path: Path, plan: list[tuple[str, float]], seed: int) -> Path:
+def session(path: Path, plan: list[tuple[str, float]], seed: int, wrist: str = "l_wrist") -> Path:
     """A labelled CSV of one wrist following ``plan`` (meaning, seconds): swims, turns, rests."""
     rng = np.random.default_rng(seed)
     accs, gyros, labels = [], [], []
     for k, (what, seconds) in enumerate(plan):
         acc, gyro = (
-            _swim(what, seconds, seed * 10 + k)
+            _swim(what, seconds, seed * 10 + k, wrist)
             if what in CODES and CODES[what] in (1, 2, 3, 4)
             else _still(seconds, rng)
         )
@@ -215,11 +215,91 @@ def test_leave_one_swimmer_out_on_the_real_watch_data():
     res = recorded_study(need_data(BRUNNER))
     assert res["swimmers"] == ["swimmer11", "swimmer2", "swimmer4", "swimmer6", "swimmer7"]
     assert res["laps"] > 70
-    # measured, not the target: crawl and breaststroke laps are told apart; butterfly is not (README)
-    assert res["recall"]["crawl"] > 0.9 and res["recall"]["breaststroke"] > 0.9
-    assert 0.5 < res["per_lap_accuracy"] <= 1.0
+    # the issue's target: 95 % of laps (98.8 % measured, README); every style well recalled
+    assert res["per_lap_accuracy"] >= 0.95
+    assert min(res["recall"].values()) >= 0.9
+    assert res["lap_count_within_one"] >= 0.95
     sizes = res["library_size_accuracy"]
     assert sizes["4"] >= sizes["1"]  # more swimmers in the library: no worse
+
+
+def test_the_skeleton_mirror_relates_the_two_wrists_of_a_symmetric_crawl():
+    """MIRROR_ACC / MIRROR_GYRO are what a right wrist reads of a left wrist's motion
+    mirrored: the synthetic crawl's arms are each other's mirror image half a cycle apart."""
+    from mocapdb.body import MIRROR_ACC, MIRROR_GYRO
+
+    m = synthesize(random_subject("crawl", seed=3), "underwater", seconds=20, seed=3).motion
+    rec = simulate(m, "waa006", seed=0)
+    for read, mirror in ((rec.bone_gyro, MIRROR_GYRO), (rec.bone_acc, MIRROR_ACC)):
+        left, right = read("l_wrist")[500:-500], read("r_wrist")
+        err = {}
+        for signs in np.array(np.meshgrid(*[[1, -1]] * 3)).T.reshape(-1, 3):
+            shifted = (right[500 + k : len(right) - 500 + k] for k in range(0, 400, 2))
+            err[tuple(signs)] = min(np.mean((left * signs - r) ** 2) for r in shifted)
+        best = min(err, key=err.get)
+        assert best == tuple(mirror)
+        assert err[best] < 0.25 * sorted(err.values())[1]  # and by far: no other sign pattern comes close
+
+
+SIDED_MAP = MAP.replace("[sensors.l_wrist]", "[sensors.wrist]") + (
+    'axes = { left = ["x", "y", "z"], right = ["x", "y", "z"] }\n'
+)
+
+
+def test_a_watch_on_the_other_wrist_is_told_and_read_so(labelled, tmp_path: Path):
+    """The library holds left wrists; a session swum with the watch on the right wrist but
+    read as the left: ``auto`` sees its strokes look like the right's and reads them so."""
+    sided = tmp_path / "sided.toml"
+    sided.write_text(SIDED_MAP)
+    f = session(tmp_path / "right.csv", PLAN, seed=7, wrist="r_wrist")
+    rec = read_recording(f, format=sided, wrist="left")
+    truth = ["crawl", "crawl", "breaststroke"]
+    out = analyse(Library(labelled["lib"]), rec)
+    w = out["wrists"]["l_arm"]
+    assert w["read_as"] == "left" and w["looks_like"] == "right" and w["styles_from"] == "right"
+    assert w["other_wrist_share"] > 0.8
+    assert [lap["style"] for lap in out["laps"]] == truth
+    as_read = analyse(Library(labelled["lib"]), rec, side="as-read")
+    assert as_read["wrists"]["l_arm"]["styles_from"] == "left"
+    # told correctly, it needs no turning
+    told = analyse(Library(labelled["lib"]), read_recording(f, format=sided, wrist="right"))
+    w = told["wrists"]["r_arm"]
+    assert w["looks_like"] == "right" and w["other_wrist_share"] < 0.2
+    assert [lap["style"] for lap in told["laps"]] == truth
+    with pytest.raises(Exception, match="side must be one of auto, as-read"):
+        analyse(Library(labelled["lib"]), rec, side="left")
+
+
+def test_a_real_watch_read_as_the_other_wrist_is_told_and_keeps_its_styles(tmp_path: Path):
+    """Real strokes of a held-out swimmer as a watch on the other wrist would read them
+    through the same map (the mirror image, then the map's other side): each recording is
+    seen as the other wrist's and its labelled laps keep their styles."""
+    import dataclasses
+
+    from mocapdb.analyse import StyleModel
+    from mocapdb.body import MIRROR_ACC, MIRROR_GYRO
+
+    data = need_data(BRUNNER)
+    for sw in ("swimmer2", "swimmer6", "swimmer7"):
+        ingest(tmp_path / "lib", sorted((data / sw).glob("*.csv")), None, sw, format="brunner2019")
+    lib = Library(tmp_path / "lib")
+    model = StyleModel.fit(lib)
+    right = total = 0
+    for f in sorted((data / "swimmer4").glob("*.csv"))[:4]:
+        rec = read_recording(f, format="brunner2019")
+        d = np.asarray(rec.meta["other_wrist_axes"])
+        other = dataclasses.replace(
+            rec,
+            acc=rec.acc @ (d.T @ np.diag(MIRROR_ACC)).T,
+            gyro=rec.gyro @ (d.T @ np.diag(MIRROR_GYRO)).T,
+        )
+        for r, side in ((rec, "left"), (other, "right")):
+            out = analyse(lib, r, model=model)
+            assert out["wrists"]["l_arm"]["looks_like"] == side, f.name
+            pairs = score_laps(out["laps"], label_laps(rec))
+            right += sum(t == found for t, found in pairs)
+            total += len(pairs)
+    assert right >= 0.9 * total
 
 
 def test_the_study_picture(tmp_path: Path):
