@@ -14,11 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._common import record, table
-from mocapdb.analyse import StyleModel, analyse
-from mocapdb.imu import read_recording
-from mocapdb.ingest import ingest
-from mocapdb.query import Library
+from benchmarks._common import one_thread, record, table
+
+one_thread()
+from mocapdb.analyse import StyleModel, analyse  # noqa: E402  (after one_thread)
+from mocapdb.imu import read_recording  # noqa: E402  (after one_thread)
+from mocapdb.ingest import ingest  # noqa: E402  (after one_thread)
+from mocapdb.query import Library  # noqa: E402  (after one_thread)
 
 HERE = Path(__file__).resolve().parent
 DATA = HERE.parents[1] / "shared" / "data" / "swim-imu-brunner2019"
@@ -41,6 +43,10 @@ def main() -> None:
         lib = Library(Path(tmp) / "lib")
         model = StyleModel.fit(lib)
         open_s = time.perf_counter() - t
+        # the wrist check's classifier is learnt at the first one-watch recording
+        t = time.perf_counter()
+        analyse(lib, read_recording(swimmers[next(iter(swimmers))][0], format="brunner2019"), model=model)
+        first_s = time.perf_counter() - t
         rows = []
         for name, files in swimmers.items():
             for f in files:
@@ -68,6 +74,7 @@ def main() -> None:
         "median_ms_per_recording": round(1e3 * float(np.median([r["seconds"] for r in rows])), 2),
         "library_segments": model.segments,
         "library_open_and_fit_s": round(open_s, 3),
+        "first_recording_with_wrist_check_fit_s": round(first_s, 3),
         "ingest_s": round(ingest_s, 3),
     }
     print(

@@ -57,6 +57,7 @@ __all__ = [
     "recorded_study",
     "score_laps",
     "stroke_features",
+    "strokes_features",
 ]
 
 Array = NDArray[np.float64]
@@ -107,25 +108,52 @@ def stroke_features(gyro: Array, acc: Array | None, duration: float) -> Array:
     normalised to sum 1; then the correlation of every pair of the six components, and the
     duration. Without an accelerometer (``acc`` None: a format-1 library) the gyro's alone.
     """
-    spec = STYLE_FEATURES["spectrum"]
-    g = np.asarray(gyro, dtype=np.float64)
-    signals = [g, np.linalg.norm(g, axis=-1, keepdims=True)]
-    if acc is not None:
-        a = np.asarray(acc, dtype=np.float64)
-        signals += [a, np.linalg.norm(a, axis=-1, keepdims=True)]
-    m = max(2, round(duration * STYLE_FEATURES["rate_hz"]))
-    src, dst = np.linspace(0.0, 1.0, len(g)), np.linspace(0.0, 1.0, m)
-    out = [np.array([duration])]
-    for x in signals:
-        x = np.stack([np.interp(dst, src, c) for c in x.T], axis=1)
-        out += [x.mean(0), x.std(0), np.percentile(x, [10, 50, 90], axis=0).ravel()]
-        f = np.abs(np.fft.rfft(x - x.mean(0), n=spec["n"], axis=0))[spec["bins"][0] : spec["bins"][1] + 1]
-        out.append((f / np.maximum(f.sum(0), 1e-12)).ravel())
-    if acc is not None:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            c = np.corrcoef(np.hstack([g, a]).T)
-        out.append(c[np.triu_indices(6, 1)])
-    return np.nan_to_num(np.concatenate(out))
+    return strokes_features([gyro], [acc], [duration])[0]
+
+
+def strokes_features(gyro: list[Array], acc: list[Array | None], durations) -> Array:
+    """:func:`stroke_features` of many strokes, (n, features): the strokes resampled to
+    one length are computed together. ``acc`` is all arrays or all None."""
+    spec, rate = STYLE_FEATURES["spectrum"], STYLE_FEATURES["rate_hz"]
+    durations = np.asarray(durations, dtype=np.float64)
+    with_acc = len(acc) > 0 and acc[0] is not None
+    resampled, corr = [], np.empty((len(gyro), 15))
+    for i, (g, a, d) in enumerate(zip(gyro, acc, durations, strict=True)):
+        x = np.asarray(g, dtype=np.float64)
+        x = np.hstack([x, np.linalg.norm(x, axis=-1, keepdims=True)])
+        if with_acc:
+            y = np.asarray(a, dtype=np.float64)
+            x = np.hstack([x, y, np.linalg.norm(y, axis=-1, keepdims=True)])
+            z = x[:, [0, 1, 2, 4, 5, 6]]
+            z = z - z.mean(0)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                c = (z.T @ z) / np.sqrt(np.outer((z * z).sum(0), (z * z).sum(0)))
+            corr[i] = c[np.triu_indices(6, 1)]
+        m = max(2, round(d * rate))
+        src, dst = np.linspace(0.0, 1.0, len(x)), np.linspace(0.0, 1.0, m)
+        resampled.append(np.stack([np.interp(dst, src, c) for c in x.T], axis=1))
+    blocks = [(0, 3), (3, 4), (4, 7), (7, 8)] if with_acc else [(0, 3), (3, 4)]
+    width = 1 + sum((b - a) * (5 + spec["bins"][1] - spec["bins"][0] + 1) for a, b in blocks)
+    out = np.empty((len(gyro), width + (15 if with_acc else 0)))
+    out[:, 0] = durations
+    lengths = np.array([len(x) for x in resampled])
+    for m in np.unique(lengths):
+        rows = np.flatnonzero(lengths == m)
+        x = np.stack([resampled[i] for i in rows])  # (strokes, m, channels)
+        mean = x.mean(1)
+        spectrum = np.abs(np.fft.rfft(x - mean[:, None], n=spec["n"], axis=1))
+        spectrum = spectrum[:, spec["bins"][0] : spec["bins"][1] + 1]
+        spectrum /= np.maximum(spectrum.sum(1, keepdims=True), 1e-12)
+        stats = [mean, x.std(1), *np.percentile(x, [10, 50, 90], axis=1)]
+        parts = []
+        for a, b in blocks:  # per signal: mean, std, percentiles (pct, channel), spectrum (bin, channel)
+            parts += [stats[0][:, a:b], stats[1][:, a:b]]
+            parts.append(np.stack([p[:, a:b] for p in stats[2:]], axis=1).reshape(len(rows), -1))
+            parts.append(spectrum[:, :, a:b].reshape(len(rows), -1))
+        out[rows, 1:width] = np.hstack(parts)
+    if with_acc:
+        out[:, width:] = corr
+    return np.nan_to_num(out)
 
 
 def _spec_hash() -> str:
@@ -136,11 +164,6 @@ def _classifier(n: int) -> HistGradientBoostingClassifier:
     """Gradient-boosted trees for ``n`` training strokes: sklearn's defaults, but leaves of
     fewer strokes in a small library (the default 20 would allow no split below 40)."""
     return HistGradientBoostingClassifier(min_samples_leaf=int(np.clip(n // 10, 1, 20)), random_state=0)
-
-
-def _features(gyro: list[Array], acc: list[Array | None], durations) -> Array:
-    """:func:`stroke_features` of each stroke."""
-    return np.stack([stroke_features(g, a, float(d)) for g, a, d in zip(gyro, acc, durations, strict=True)])
 
 
 @dataclass(frozen=True, eq=False)
@@ -191,7 +214,7 @@ class StyleModel:
             cg, ca = _canonical(part)
             gyro[i], accs[i] = gyro[i] @ cg.T, None if accs[i] is None else accs[i] @ ca.T
         durations = t.column("duration").to_numpy()
-        x = _features(gyro, accs, durations)
+        x = strokes_features(gyro, accs, durations)
         classifier = _classifier(len(x)).fit(x, np.asarray(t.column("stroke").to_pylist()))
         subjects = tuple(sorted(set(t.column("subject").to_pylist())))
         return cls(classifier, len(t), subjects, uses_acc, gyro, accs, durations, x)
@@ -207,7 +230,7 @@ class StyleModel:
         wrist gives. The classifier that tells the two apart is learnt once per turn."""
         key = (np.round(gyro_turn, 9).tobytes(), np.round(acc_turn, 9).tobytes())
         if key not in self._sides:
-            turned = _features(_turn(self.gyro, gyro_turn), _turn(self.acc, acc_turn), self.durations)
+            turned = strokes_features(_turn(self.gyro, gyro_turn), _turn(self.acc, acc_turn), self.durations)
             both = np.vstack([self.features, turned])
             self._sides[key] = _classifier(len(both)).fit(both, np.repeat([0, 1], len(turned)))
         return float(np.mean(self._sides[key].predict(np.atleast_2d(x))))
@@ -278,7 +301,8 @@ def analyse(
             """The strokes as ``part`` reads them, the bone-frame vectors times ``frame`` first."""
             cg, ca = _canonical(part)
             g, a = gyro @ (cg @ frame).T, None if acc is None else acc @ (ca @ frame).T
-            return _features([g[c] for c in cuts], [None if a is None else a[c] for c in cuts], durations)
+            accs = [None if a is None else a[c] for c in cuts]
+            return strokes_features([g[c] for c in cuts], accs, durations)
 
         x = features(name, np.eye(3))
         wrist: dict = {"read_as": _SIDE_NAME[name], "looks_like": None, "other_wrist_share": None}

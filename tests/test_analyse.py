@@ -379,3 +379,39 @@ def test_a_re_ingested_recording_is_not_said_to_change_its_labelled_strokes(labe
     r = ingest(lib, [labelled["dir"] / "swimmer1.csv"], None, "other", format=labelled["map"])
     assert any("subject other (stored: swimmer1)" in w for w in r.warnings)
     assert not any("stroke" in w for w in r.warnings)
+
+
+def test_stroke_features_of_known_signals():
+    """A 1.5 Hz sine on the gyro's x over a 2 s stroke at 30 Hz: its spectrum peaks in the
+    bin of 1.5 Hz, its mean is ~0 and its percentiles are the sine's; x and a copy of it on
+    the accelerometer's x correlate 1. Many strokes of mixed lengths give the same rows as
+    one at a time."""
+    from mocapdb.analyse import STYLE_FEATURES, stroke_features, strokes_features
+
+    t = np.arange(60) / 30.0
+    g = np.zeros((60, 3))
+    g[:, 0] = np.sin(2 * np.pi * 1.5 * t)
+    g[:, 1] = 0.3 * np.cos(2 * np.pi * 0.5 * t)
+    a = np.column_stack([g[:, 0], np.full(60, 9.81), 0.1 * t])
+    f = stroke_features(g, a, 2.0)
+    spec = STYLE_FEATURES["spectrum"]
+    nbins = spec["bins"][1] - spec["bins"][0] + 1
+    assert f[0] == 2.0
+    mean, std, pct = f[1:4], f[4:7], f[7:16].reshape(3, 3)
+    assert abs(mean[0]) < 0.05 and std[0] == pytest.approx(np.sqrt(0.5), rel=0.05)
+    assert pct[0, 0] == pytest.approx(-pct[2, 0], abs=0.05)  # 10th and 90th percentiles of a sine
+    spectrum = f[16 : 16 + 3 * nbins].reshape(nbins, 3)
+    peak_hz = (np.argmax(spectrum[:, 0]) + spec["bins"][0]) * STYLE_FEATURES["rate_hz"] / spec["n"]
+    assert abs(peak_hz - 1.5) < STYLE_FEATURES["rate_hz"] / spec["n"]
+    assert spectrum[:, 0].sum() == pytest.approx(1.0)
+    corr = f[-15:]  # gyro x, y, z, acc x, y, z pairwise: (gx, ax) is the 3rd
+    assert corr[2] == pytest.approx(1.0)
+    assert corr[1] == 0.0  # gz is flat: no correlation, not NaN
+    rng = np.random.default_rng(0)
+    strokes = [(rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), n / 30.0) for n in (20, 45, 45, 61)]
+    many = strokes_features(*zip(*strokes, strict=True))
+    one = np.stack([stroke_features(*s) for s in strokes])
+    np.testing.assert_array_equal(many, one)
+    per_channel = 5 + nbins  # mean, std, three percentiles, the spectrum
+    assert len(f) == 1 + 8 * per_channel + 15  # gyro x, y, z, |w|, acc x, y, z, |a|; correlations
+    assert strokes_features([g], [None], [2.0]).shape[1] == 1 + 4 * per_channel  # gyro alone
