@@ -182,8 +182,9 @@ def _analyse_summary(data: dict) -> list[str]:
     return [
         f"Swim analysis (`mocapdb analyse`: laps, turns, per-lap style) of the {s['recordings']} real "
         f"smartwatch recordings ({s['hours_of_recording']:.2f} h) against a library of all five swimmers' "
-        f"labelled recordings ({s['library_segments']:,} segments; opened and fitted in "
-        f"{s['library_open_and_fit_s']:.2f} s): "
+        f"labelled recordings ({s['library_segments']:,} segments; opened and the style classifier "
+        f"fitted in {s['library_open_and_fit_s']:.2f} s, the wrist check's at the first recording in "
+        f"{s.get('first_recording_with_wrist_check_fit_s', float('nan')):.2f} s; one thread): "
         f"{s['hours_per_second']:.1f} h of recording per second, {s['median_ms_per_recording']:.1f} ms per "
         "recording (median).",
     ]

@@ -83,6 +83,12 @@ STYLE_FEATURES = {
 #: classifier's side check), or as the column map read it.
 SIDES = ("auto", "as-read")
 _SIDE_NAME = {"l_arm": "left", "r_arm": "right"}
+#: ``side="auto"`` reads a wrist's strokes as the other wrist's when more than this share
+#: of them look so. On the real watch data, leave one swimmer out, the watches as worn gave
+#: at most 0.31 and the same strokes as the other wrist reads them at least 0.69 with four
+#: swimmers in the library; with one to three the two overlap (README), so a share between
+#: 0.5 and this is reported, not acted on.
+OTHER_WRIST_SHARE = 0.65
 
 
 def _canonical(part: str) -> tuple[Array, Array]:
@@ -274,8 +280,9 @@ def analyse(
     strokes against ``lib``'s sensor-only clips), cycles, strokes, rates (and with
     ``pool_length``, m, the distance per stroke): JSON-ready (see the module doc).
 
-    ``side``: ``"auto"`` reads each wrist's strokes as from the other wrist when most of
-    them look so (a watch worn on the other wrist than ``--wrist`` said); ``"as-read"``
+    ``side``: ``"auto"`` reads each wrist's strokes as from the other wrist when more than
+    :data:`OTHER_WRIST_SHARE` of them look so (a watch worn on the other wrist than
+    ``--wrist`` said); ``"as-read"``
     trusts the column map's side. ``wrists`` says, per arm, the side read, the side its
     strokes look like and the share that look like the other (one-watch formats whose
     map has axes per side), and the side whose reading gave the styles."""
@@ -315,7 +322,7 @@ def analyse(
             cg, ca = _canonical(name)
             og, oa = _canonical(other)
             share = model.other_wrist_share(x, cg @ d.T @ og, ca @ d.T @ oa)
-            flip = side == "auto" and share > 0.5
+            flip = side == "auto" and share > OTHER_WRIST_SHARE
             if flip:
                 x = features(other, d)
             wrist["looks_like"] = _SIDE_NAME[other if share > 0.5 else name]
@@ -382,11 +389,17 @@ def score_laps(found: list[dict], truth: list[tuple[float, float, str]]) -> list
 
 
 def recorded_study(
-    directory: str | Path, format: str = "brunner2019", wrist: str = "left", progress=None
+    directory: str | Path,
+    format: str = "brunner2019",
+    wrist: str = "left",
+    progress=None,
+    side: str = "auto",
 ) -> dict:
     """Leave one swimmer out over a directory of labelled recordings (one folder per
     swimmer): per-lap style accuracy, per-style recall and confusion, lap-count error per
-    recording, and the effect of library size (1…N−1 other swimmers, in name order)."""
+    recording, and the effect of library size (1…N−1 other swimmers, in name order).
+    ``side`` is :func:`analyse`'s; ``read_as_other_wrist`` counts, per library size, the
+    recordings its wrist check read as the other wrist's."""
     directory = Path(directory)
     swimmers = {
         d.name: sorted(p for p in d.iterdir() if p.is_file())
@@ -417,21 +430,24 @@ def recorded_study(
             model = StyleModel.fit(sub)
             pairs, counts = [], []
             for rec in recs[held]:
-                found = analyse(sub, rec, model=model)["laps"]
-                truth = label_laps(rec)
+                out = analyse(sub, rec, model=model, side=side)
+                found, truth = out["laps"], label_laps(rec)
                 pairs += score_laps(found, truth)
                 counts.append(
                     {
                         "recording": Path(str(rec.meta.get("source"))).name,
                         "laps": len(truth),
                         "found": len(found),
+                        "read_as_other_wrist": any(
+                            w["styles_from"] != w["read_as"] for w in out["wrists"].values()
+                        ),
                     }
                 )
             if progress:
                 progress(min(next(step), total), total, held)
             return pairs, counts
 
-        loo_pairs, loo_counts, sizes = [], [], {}
+        loo_pairs, loo_counts, sizes, flipped = [], [], {}, {}
         for held in names:
             pairs, counts = run(held, [s for s in names if s != held])
             loo_pairs += [(held, *p) for p in pairs]
@@ -439,9 +455,10 @@ def recorded_study(
         for k in range(1, len(names) - 1):
             right = total_laps = 0
             for held in names:
-                pairs, _ = run(held, [s for s in names if s != held][:k])
+                pairs, counts = run(held, [s for s in names if s != held][:k])
                 right += sum(t == f for t, f in pairs)
                 total_laps += len(pairs)
+                flipped[str(k)] = flipped.get(str(k), 0) + sum(c["read_as_other_wrist"] for c in counts)
             sizes[str(k)] = round(right / total_laps, 4) if total_laps else None
         sizes[str(len(names) - 1)] = (
             round(float(np.mean([t == f for _, t, f in loo_pairs])), 4) if loo_pairs else None
@@ -471,4 +488,9 @@ def recorded_study(
         "lap_count_within_one": round(float(np.mean(np.abs(errors) <= 1)), 4) if errors else None,
         "lap_count_exact": round(float(np.mean(np.asarray(errors) == 0)), 4) if errors else None,
         "library_size_accuracy": sizes,
+        # recordings the wrist check read as from the other wrist (all were worn as read)
+        "read_as_other_wrist": {
+            **flipped,
+            str(len(names) - 1): sum(c["read_as_other_wrist"] for c in loo_counts),
+        },
     }

@@ -1032,10 +1032,13 @@ def _study_args(p: argparse.ArgumentParser) -> None:
         help="a real take (captured lying) as the real case: against the synthetic subjects and "
         "against its own other cycles",
     )
+    _side_arg(p)
 
 
 def _recorded_study(args: argparse.Namespace) -> int:
-    res = recorded_study(args.directory, format=args.format, progress=_progress(0, "study", "fold"))
+    res = recorded_study(
+        args.directory, format=args.format, progress=_progress(0, "study", "fold"), side=args.side
+    )
     if args.json:
         print(json.dumps(res, indent=2))
         return 0
@@ -1052,13 +1055,12 @@ def _recorded_study(args: argparse.Namespace) -> int:
     )
     sizes = ", ".join(f"{k} swimmer(s) {100 * v:.1f}%" for k, v in res["library_size_accuracy"].items())
     print(f"  library size → accuracy: {sizes}")
+    flips = ", ".join(f"{k} swimmer(s) {v}" for k, v in res["read_as_other_wrist"].items())
+    print(f"  recordings read as the other wrist (--side {args.side}): {flips}")
     return 0
 
 
-def _analyse_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--pool-length", type=float, default=None, metavar="M", help="pool length, m: distance per stroke"
-    )
+def _side_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--side",
         default="auto",
@@ -1066,6 +1068,13 @@ def _analyse_args(p: argparse.ArgumentParser) -> None:
         help="a one-watch recording's wrist: auto (default) reads strokes that look like the other "
         "wrist's as such; as-read trusts --wrist",
     )
+
+
+def _analyse_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--pool-length", type=float, default=None, metavar="M", help="pool length, m: distance per stroke"
+    )
+    _side_arg(p)
 
 
 def _render_args(p: argparse.ArgumentParser) -> None:
