@@ -26,13 +26,12 @@ from ..rotations import (
     quat_apply,
     quat_conj,
     quat_exp,
-    quat_identity,
     quat_mean,
     quat_mul,
     quat_slerp,
     quat_to_matrix,
 )
-from ..skeleton import BONE_INDEX, BONES, GRAVITY, HINGE_AXIS, REST_DIRECTIONS, UP, Skeleton
+from ..skeleton import BONE_INDEX, GRAVITY, HINGE_AXIS, REST_DIRECTIONS, UP, Skeleton
 from . import reconstruct as R
 from .ground import GroundData
 from .match import Match, match_weights
@@ -304,9 +303,10 @@ RECONSTRUCTORS: dict[str, Callable[[PartInput], R.PartResult]] = {
 def _bias_corrected(rec: Recording, cal: Calibration) -> Array:
     """Gyro (N, S, 3) with the calibrated bias removed, turned into each sensor's bone
     frame (the frame every computation below works in)."""
-    bias = np.array([cal.gyro_bias[s] for s in rec.sensors])
-    raw = rec.gyro - bias[None]
-    return np.stack([rec.bone_gyro(s, raw[:, i]) for i, s in enumerate(rec.sensors)], axis=1)
+    out = np.empty_like(rec.gyro, dtype=np.float64)
+    for i, s in enumerate(rec.sensors):  # a sensor at a time: one copy of the samples
+        out[:, i] = rec.bone_gyro(s, rec.gyro[:, i] - np.asarray(cal.gyro_bias[s]))
+    return out
 
 
 #: Window (s) over which the trunk's and head's gyro yaw is centred (``trunk_yaw="gyro"``):
@@ -377,6 +377,7 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
     matches = ground.match({p: s for p, s in cuts.items() if s.segments}, max(opts.k, 1), opts.policy)
     timings["match"] = time.perf_counter() - t
     t = time.perf_counter()
+    grid = _output_grid(rec, opts.fps)
     parts: dict[str, R.PartResult] = {}
     for name, part in PARTS.items():
         cut = cuts.get(name)
@@ -384,19 +385,21 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
             still = "no kick" if part.kind == "leg" else f"no {name} cycles"  # e.g. still legs
             why = f"no {part.sensor} sensor" if cut is None else f"{still} in the {part.sensor} signal"
             warnings.append(f"{name}: {why}; neutral pose relative to the trunk")
-            parts[name] = R.PartResult(
+            res = R.PartResult(
                 R.neutral_part(trunk, part.bones),
                 np.full(rec.n_samples, -1),
                 np.full(rec.n_samples, np.nan),
                 f"neutral ({why})",
             )
-            continue
-        inp = PartInput(ground, rec, gyro, trunk, opts, part, cut, matches[name])
-        parts[name] = RECONSTRUCTORS[part.kind](inp)
-        warnings += parts[name].notes
+        else:
+            inp = PartInput(ground, rec, gyro, trunk, opts, part, cut, matches[name])
+            res = RECONSTRUCTORS[part.kind](inp)
+            warnings += res.notes
+        # at the output rate at once: no part keeps its recording-rate rotations
+        parts[name] = replace(res, rotations=_resampled(res.rotations, grid))
     timings["reconstruct"] = time.perf_counter() - t
     t = time.perf_counter()
-    out_t, q, owner, dist = _resample(rec, trunk, head, parts, opts.fps)
+    out_t, q, owner, dist = _resample(rec, trunk, head, parts, grid)
     quality = {p: _per_sample_quality(o, matches.get(p, [])) for p, o in owner.items()}
     timings["resample"] = time.perf_counter() - t
     report = build_report(ground, rec, opts, cuts, matches, parts, roll, cal, warnings, timings)
@@ -419,23 +422,41 @@ def _per_sample_quality(owner: Array, matches: list[list[Match]]) -> Array:
     return per_segment[np.where(owner >= 0, owner, len(per_segment) - 1)]
 
 
-def _resample(
-    rec: Recording, trunk: Array, head: Array, parts: dict[str, R.PartResult], fps: float | None
-) -> tuple[Array, Array, dict[str, Array], dict[str, Array]]:
-    """Times, rotations (T, 14, 4) and per-part owner and distance at ``fps`` (None: the
-    recording's samples), by slerp between samples, bone by bone (14 steps, each
-    vectorised over frames: the recording-rate pose array is never built, so memory
-    follows the output)."""
-    owner = {p: r.owner for p, r in parts.items()}
-    dist = {p: r.distance for p, r in parts.items()}
+#: Where output frames fall among the recording's samples: (times, lower sample, upper
+#: sample, fraction between them); None when the output is at the recording's rate.
+OutputGrid = tuple[Array, np.ndarray, np.ndarray, Array]
+
+
+def _output_grid(rec: Recording, fps: float | None) -> OutputGrid | None:
+    """The output frames at ``fps`` (None, or the recording's rate: its own samples)."""
     if fps is None or abs(fps - rec.rate) <= 1e-6:
-        return rec.t, R.assemble(trunk, head, parts), owner, dist
+        return None
     out_t = np.arange(rec.t[0], rec.t[-1] + 1e-9, 1.0 / fps)
     pos = (out_t - rec.t[0]) * rec.rate
     lo = np.clip(np.floor(pos).astype(np.int64), 0, rec.n_samples - 1)
     hi = np.minimum(lo + 1, rec.n_samples - 1)
-    frac = pos - lo
-    q = quat_identity((out_t.size, len(BONES)))
-    for b, track in R.bone_tracks(trunk, head, parts).items():
-        q[:, b] = quat_slerp(track[lo], track[hi], frac)
+    return out_t, lo, hi, pos - lo
+
+
+def _resampled(rotations: Array, grid: OutputGrid | None) -> Array:
+    """Rotations (N, ..., 4) at the recording's samples slerped onto ``grid``'s frames."""
+    if grid is None:
+        return rotations
+    _, lo, hi, frac = grid
+    frac = frac.reshape(-1, *([1] * (rotations.ndim - 2)))
+    return quat_slerp(rotations[lo], rotations[hi], frac)
+
+
+def _resample(
+    rec: Recording, trunk: Array, head: Array, parts: dict[str, R.PartResult], grid: OutputGrid | None
+) -> tuple[Array, Array, dict[str, Array], dict[str, Array]]:
+    """Times, rotations (T, 14, 4) and per-part owner and distance on ``grid`` (None: the
+    recording's samples). The parts' rotations are already on it; the trunk and head are
+    slerped between samples here."""
+    owner = {p: r.owner for p, r in parts.items()}
+    dist = {p: r.distance for p, r in parts.items()}
+    if grid is None:
+        return rec.t, R.assemble(trunk, head, parts), owner, dist
+    out_t, lo, _, _ = grid
+    q = R.assemble(_resampled(trunk, grid), _resampled(head, grid), parts)
     return out_t, q, {p: o[lo] for p, o in owner.items()}, {p: d[lo] for p, d in dist.items()}

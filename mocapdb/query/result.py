@@ -99,10 +99,9 @@ class Reconstruction:
                 for k, c in enumerate("xyz"):
                     cols[f"{bone}.{end}{c}"] = pos[:, b, j, k]
         for part, owner in self.owner.items():
-            ids = self.segment_ids.get(part, [])
-            cols[f"{part}.segment_id"] = pa.array(
-                [ids[o] if 0 <= o < len(ids) else None for o in owner], pa.string()
-            )
+            ids = pa.array(self.segment_ids.get(part, []), pa.string())
+            unowned = (owner < 0) | (owner >= len(ids))  # frames no segment drove: null
+            cols[f"{part}.segment_id"] = ids.take(pa.array(np.where(unowned, 0, owner), mask=unowned))
             cols[f"{part}.distance"] = self.distance[part]
             if part in self.quality:
                 cols[f"{part}.quality"] = self.quality[part]
