@@ -115,14 +115,20 @@ def _reconstruct_summary(data: dict) -> list[str]:
     out = [
         "Reconstruction of six sensors at 333 Hz (default options, library of 6 clips):",
         "",
-        "| recording | total s | ms per s of recording | × real time | peak MB |",
-        "|---:|---:|---:|---:|---:|",
+        "| recording | total s | ms per s of recording | × real time | peak MB | of it the recording's MB |",
+        "|---:|---:|---:|---:|---:|---:|",
     ]
     for r in data["sweep"]:
+        own = r.get("recording_peak_mb")
         out.append(
             f"| {r['seconds']:.0f} s | {r['total_s']:.2f} | {r['s_per_s'] * 1e3:.2f} | "
-            f"{r['x_real_time']:.0f} | {r['peak_mb']:.0f} |"
+            f"{r['x_real_time']:.0f} | {r['peak_mb']:.0f} | {'-' if own is None else f'{own:.0f}'} |"
         )
+    out.append(
+        "\nPeak MB is above the fresh process's start: the imports, the library's open and the "
+        "recording; the last column is what reading, reconstructing and writing the recording add "
+        "above the opened library."
+    )
     out.append(
         f"\nTime per second of recording varies {data['spread']:.2f}× from shortest to longest; "
         f"fitted, time ∝ length^{data.get('exponent', float('nan')):.2f} (1 is linear)."

@@ -4,7 +4,9 @@ cost.
 1. Length sweep: six WAA-006 sensors at 333 Hz, 10 s to 10 min of crawl, reconstructed
    with the default options (load, trunk, segment, match, reconstruct, resample, write
    BVH and Parquet), each length in a fresh process: seconds per second of recording
-   (should be constant: every stage is linear), multiple of real time, peak memory.
+   (should be constant: every stage is linear), multiple of real time, peak memory above
+   the process's start (imports and the library's open included), and of it what the
+   recording itself adds (read, reconstruct, write, above the opened library).
 2. Options at one length: the default (fusion trunk, exact integrator), the ``tilt``
    trunk (no filter loop) and the paper's first-order integrator (a loop per sample).
 3. The same recording against the library grown to a million arm segments
@@ -37,12 +39,17 @@ OPTIONS = {
 
 def case(work: str, recording: str, options: str) -> dict:
     """Reconstruct one recording against the library in ``work/lib``, timed by stage."""
+    from benchmarks._common import peak_rss_mb, reset_peak, rss_mb
     from mocapdb.imu import read_recording
     from mocapdb.query import Library
 
+    before = rss_mb()
     lib = Library(Path(work) / "lib")
     warm = read_recording(Path(work) / "warm.parquet")
     lib.reconstruct(warm)  # indexes and the library's clips read once, as in a long session
+    del warm
+    opened = rss_mb()
+    reset_peak()
     t0 = time.perf_counter()
     rec = read_recording(recording)
     load = time.perf_counter() - t0
@@ -53,7 +60,10 @@ def case(work: str, recording: str, options: str) -> dict:
     stages = {"load": load, **res.report["seconds"], "write": time.perf_counter() - t1}
     seconds = float(rec.t[-1] - rec.t[0])
     total = sum(stages.values())
+    recording_peak = peak_rss_mb() - opened
     return {
+        "library_open_mb": round(opened - before, 1),  # after the imports: the opened library
+        "recording_peak_mb": round(recording_peak, 1),  # read, reconstruct, write: above all that
         "seconds": round(seconds, 2),
         "samples": rec.n_samples,
         "options": options,
@@ -142,6 +152,7 @@ def main() -> None:
         ("s_per_s", "ms per s", ".2f"),
         ("x_real_time", "× real time", ".0f"),
         ("peak_mb", "peak MB", ".0f"),
+        ("recording_peak_mb", "of it the recording's", ".0f"),
     ]
     print(table([{**r, "s_per_s": r["s_per_s"] * 1e3} for r in sweep], cols))
     print(f"time per second of recording: max / min = {spread:.2f}; time ∝ length^{exponent:.2f}")
