@@ -66,8 +66,9 @@ def _measured(fn: Callable[..., dict], args: tuple) -> dict:
 
 def in_fresh_process(fn: Callable[..., dict], *args) -> dict:
     """``fn(*args)`` (a module-level function returning a dict) run in a new process, with
-    ``peak_mb``: its peak RSS above what the process held before the call (imports
-    included in neither), and ``children_peak_mb``: the largest child it waited for."""
+    ``peak_mb``: its peak RSS above what the process held before the call (so the imports
+    ``fn`` makes itself are included), and ``children_peak_mb``: the largest child it
+    waited for."""
     with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
         return pool.submit(_measured, fn, args).result()
 
