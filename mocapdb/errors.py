@@ -16,13 +16,14 @@ class InputError(ValueError):
     """Bad user input: a file that cannot be read as what it claims to be, or a bad value."""
 
     def __init__(self, problem: str, path: str | Path | None = None, line: int | None = None):
-        self.problem = problem
+        # one line, whatever a library's message inside it holds (e.g. a decoder's newlines)
+        self.problem = " ".join(str(problem).split())
         self.path = None if path is None else str(path)
         self.line = line
         where = ""
         if self.path is not None:
             where = f"{self.path}:{line}: " if line is not None else f"{self.path}: "
-        super().__init__(f"{where}{problem}")
+        super().__init__(f"{where}{self.problem}")
 
 
 class BVHError(InputError):

@@ -516,12 +516,18 @@ class _ParquetColumns:
     def __init__(self, path: Path) -> None:
         import pyarrow.parquet as pq
 
+        self._path = path
         self._file = pq.ParquetFile(path)
         self.schema = self._file.schema_arrow
         self.column_names = self.schema.names
 
     def column(self, name: str):
-        return self._file.read(columns=[name], use_threads=False).column(0)
+        import pyarrow as pa
+
+        try:
+            return self._file.read(columns=[name], use_threads=False).column(0)
+        except (pa.ArrowInvalid, OSError) as exc:  # a damaged page shows only when it is read
+            raise InputError(f"cannot read recording (column {name!r}: {exc})", self._path) from None
 
 
 def _read_table(path: Path):

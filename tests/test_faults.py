@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from mocapdb._atomic import file_mode
 from mocapdb.bvh import write_bvh
 from mocapdb.cli import main
-from mocapdb.imu import write_recording
+from mocapdb.imu import read_recording, write_recording
 from mocapdb.ingest import ingest
 from mocapdb.simulate import simulate
 from mocapdb.store import Store
@@ -670,3 +670,30 @@ def test_a_manifest_that_never_ends_is_refused(lib: Path, capsys):
         capsys, "ingest", lib, "--manifest", "/dev/zero", says="not a manifest file: it holds binary data"
     )
     same_content(before, lib)
+
+
+def test_a_damaged_page_of_a_recording_is_refused_not_a_traceback(clips, tmp_path: Path, capsys):
+    """Bytes overwritten inside a recording's Parquet pages: each read either gives a
+    recording (the pages decode; Parquet written without checksums cannot tell) or refuses
+    the file in one line; never another exception. Positions that break a page's stream
+    are among those tried."""
+    from mocapdb.errors import InputError
+
+    src = Path(clips["rec"]).read_bytes()
+    rng = np.random.default_rng(2)
+    refusals = []
+    for k, pos in enumerate(rng.integers(4, len(src) - 8, size=40)):
+        damaged = bytearray(src)
+        damaged[pos : pos + 256] = rng.integers(
+            0, 256, size=len(damaged[pos : pos + 256]), dtype=np.uint8
+        ).tobytes()
+        f = tmp_path / f"damaged{k}.parquet"
+        f.write_bytes(bytes(damaged))
+        try:
+            read_recording(f)
+        except InputError as exc:
+            refusals.append((f, str(exc)))
+    assert all(str(f) in why for f, why in refusals)
+    broken = [f for f, why in refusals if "cannot read recording" in why]  # a page's stream cut short
+    assert broken, "no page was broken: try other positions"
+    refused(capsys, "calibrate", broken[0], "--out", tmp_path / "m.json", says="cannot read recording")
