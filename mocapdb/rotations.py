@@ -270,10 +270,13 @@ def quat_cumprod(q: ArrayLike) -> Array:
 
 def quat_mean(q: ArrayLike, weights: ArrayLike | None = None, axis: int = 0) -> Array:
     """Weighted mean rotation along ``axis``: signs aligned to the first, then the
-    normalised weighted sum (accurate for rotations within a few tens of degrees)."""
+    normalised weighted sum (accurate for rotations within a few tens of degrees).
+
+    ``weights`` is (k,) for the k rotations along ``axis``, or (k, ...) with one weight
+    per rotation over the leading axes that follow it (e.g. per frame)."""
     q = np.moveaxis(_as_quat(q), axis, 0)
     w = np.ones(q.shape[0]) if weights is None else np.asarray(weights, dtype=np.float64)
-    w = w.reshape((q.shape[0],) + (1,) * (q.ndim - 1))
+    w = w.reshape(w.shape + (1,) * (q.ndim - w.ndim))
     sign = np.where(np.sum(q * q[:1], axis=-1, keepdims=True) < 0, -1.0, 1.0)
     return quat_normalize(np.sum(w * sign * q, axis=0))
 

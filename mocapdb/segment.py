@@ -26,10 +26,10 @@ note with the benchmark figures says how much).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from itertools import pairwise
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.fft import next_fast_len
 from scipy.ndimage import uniform_filter1d
 from scipy.signal import butter, find_peaks, sosfiltfilt
 
@@ -98,8 +98,9 @@ def estimate_period(signal: ArrayLike, rate: float, period_range: tuple[float, f
     lo, hi = int(period_range[0] * rate), min(int(period_range[1] * rate), (3 * n) // 4)
     if hi <= lo + 2 or not np.any(x):
         return float("nan")
-    f = np.fft.rfft(x, 2 * n)
-    ac = np.fft.irfft(f * np.conj(f))[:n]
+    size = next_fast_len(2 * n - 1, real=True)  # no wrap-around; a length the FFT is fast at
+    f = np.fft.rfft(x, size)
+    ac = np.fft.irfft(f * np.conj(f), size)[:n]
     ac /= ac[0]
     ac = ac / (1.0 - np.arange(n) / n)  # unbiased: longer lags average fewer products
     peaks, _ = find_peaks(ac[: hi + 1])
@@ -225,20 +226,34 @@ def segments_from_boundaries(
     boundaries are)."""
     b = np.asarray(boundaries, dtype=np.int64)
     t = np.asarray(t, dtype=np.float64)
-    out = []
-    span = None
+    if b.size < 2:
+        return []
+    a, z = b[:-1], b[1:]
+    dur = t[z] - t[a]
+    conf = np.exp(-((((dur / period) - 1.0) / 0.2) ** 2)) if np.isfinite(period) else np.zeros(a.size)
     if signal is not None:
         s = np.asarray(signal, dtype=np.float64)
         span = float(np.percentile(s, 95) - np.percentile(s, 5)) or 1.0
-    for a, z in pairwise(b):
-        dur = float(t[z] - t[a])
-        conf = float(np.exp(-((((dur / period) - 1.0) / 0.2) ** 2))) if np.isfinite(period) else 0.0
-        if span is not None:
-            inner = s[a:z]
-            clarity = (np.percentile(inner, 90) - 0.5 * (s[a] + s[z])) / span
-            conf *= float(np.clip(clarity, 0.0, 1.0))
-        out.append(Segment(part, int(a), int(z), float(t[a]), float(t[z]), round(conf, 4)))
-    return out
+        clarity = (_percentile_of_runs(s[b[0] : b[-1]], z - a, 90) - 0.5 * (s[a] + s[z])) / span
+        conf = conf * np.clip(clarity, 0.0, 1.0)
+    return [
+        Segment(part, int(i), int(j), float(t[i]), float(t[j]), round(float(c), 4))
+        for i, j, c in zip(a, z, conf, strict=True)
+    ]
+
+
+def _percentile_of_runs(x: Array, lengths: NDArray[np.int64], q: float) -> Array:
+    """The ``q``-th percentile (numpy's linear method) of each of the consecutive runs of
+    ``x`` of ``lengths`` (each ≥ 1), in one sort."""
+    run = np.repeat(np.arange(lengths.size), lengths)
+    ranked = x[np.lexsort((x, run))]  # each run's values in order, runs in order
+    first = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    pos = q / 100 * (lengths - 1)
+    lo = np.floor(pos).astype(np.int64)
+    frac = pos - lo
+    below, above = ranked[first + lo], ranked[first + np.minimum(lo + 1, lengths - 1)]
+    step = above - below
+    return np.where(frac >= 0.5, above - step * (1 - frac), below + step * frac)
 
 
 def boundary_accuracy(found: ArrayLike, truth: ArrayLike, period: float, tol: float = 0.03) -> dict:

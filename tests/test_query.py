@@ -134,6 +134,63 @@ def test_blending_removes_the_jump_at_a_boundary():
     assert owner[99] == 0 and owner[100] == 1
 
 
+def test_stitching_many_tracks_at_once_is_stitching_them_one_by_one():
+    """The batched stitch against a plain per-segment reference: each segment owns
+    [start, next start), and each boundary fades from the previous track into the next."""
+    rng = np.random.default_rng(3)
+    n, rate, blend = 400, 100.0, 0.1
+    starts = np.array([0, 37, 90, 150, 151, 260, 390])
+    width = int(round(blend * rate))
+    tracks = []
+    for k, st_ in enumerate(starts):
+        a = 0 if k == 0 else st_
+        b = n if k == len(starts) - 1 else min(starts[k + 1] + width, n)
+        rot = quat_exp(rng.normal(size=(b - a, 3, 3)) * 0.3)
+        tracks.append(R.Track(a, b, st_, rot, float(k), f"s{k}"))
+    out, owner, dist = R.stitch(tracks, n, rate, blend)
+    want = np.empty_like(out)
+    for k, tr in enumerate(tracks):
+        hi = n if k == len(tracks) - 1 else tracks[k + 1].start
+        want[tr.start if k else 0 : hi] = tr.rotations[(tr.start if k else 0) - tr.a : hi - tr.a]
+        assert (owner[tr.start if k else 0 : hi] == k).all() and (dist[tr.start if k else 0 : hi] == k).all()
+    for k in range(1, len(tracks)):
+        prev, cur = tracks[k - 1], tracks[k]
+        hi = min(cur.start + width, prev.b, n, cur.b)
+        for i in range(cur.start, hi):
+            x = (i - cur.start + 1) / width
+            ramp = x * x * (3 - 2 * x)
+            want[i] = R.quat_slerp(prev.rotations[i - prev.a], cur.rotations[i - cur.a], ramp)
+    np.testing.assert_allclose(quat_angle(out, want), 0.0, atol=1e-12)
+
+
+def test_sampling_and_filling_several_clips_at_once_is_one_clip_at_a_time():
+    """``sample_frames`` and ``fill_saturated`` on clips laid one after another (with
+    ``first`` and ``count``) give what each clip gives alone, clamped at its own ends."""
+    rng = np.random.default_rng(5)
+    clips = [quat_exp(rng.normal(size=(m, 2, 3))) for m in (5, 9, 2)]
+    bank = np.concatenate(clips)
+    first, count = np.array([0, 5, 14]), np.array([5, 9, 2])
+    f = rng.uniform(-2, 11, size=(3, 20))
+    which = np.repeat(np.arange(3), 20)
+    got = R.sample_frames(bank, f.ravel(), first[which], count[which])
+    want = np.concatenate([R.sample_frames(c, fk) for c, fk in zip(clips, f, strict=True)])
+    np.testing.assert_allclose(got, want, atol=1e-12)
+
+    grounds = [rng.normal(size=(m, 3)) * 20 for m in (7, 12, 4)]
+    gb, gf, gc = np.concatenate(grounds), np.array([0, 7, 19]), np.array([7, 12, 4])
+    t = np.linspace(0, 3, 90)
+    gyro = rng.normal(size=(90, 3)) * 5
+    pinned = rng.random((90, 3)) < 0.4
+    seg = np.repeat(np.arange(3), 30)
+    t0, t1, dur = np.array([0.1, 1.0, 2.05]), np.array([0.9, 2.0, 2.9]), np.array([0.7, 1.2, 0.8])
+    got = R.fill_saturated(gyro, pinned, t, t0[seg], t1[seg], gb, dur[seg], gf[seg], gc[seg])
+    for k in range(3):
+        rows = seg == k
+        one = R.fill_saturated(gyro[rows], pinned[rows], t[rows], t0[k], t1[k], grounds[k], dur[k])
+        np.testing.assert_allclose(got[rows], one, atol=1e-12)
+    assert not np.allclose(got, gyro)  # something was filled
+
+
 # ------------------------------------------------------------------- the pipeline
 
 

@@ -173,3 +173,13 @@ def test_bad_shapes_and_zero_norm_raise():
         R.quat_from_euler([0, 0, 0], "ZZY")
     with pytest.raises(ValueError, match="Euler order"):
         R.quat_from_euler([0, 0, 0], "zyx")
+
+
+@settings(max_examples=40, deadline=None)
+@given(unit_quats(n=12), arrays(np.float64, (3, 4), elements=st.floats(0.01, 1.0)))
+def test_mean_with_per_frame_weights_is_the_mean_of_each_frame(q, w):
+    """Weights (k, frames): each frame's mean is the mean of that frame alone."""
+    q = q.reshape(3, 4, 4)  # 3 rotations per frame, 4 frames
+    batched = R.quat_mean(q, w)
+    for f in range(4):
+        np.testing.assert_allclose(batched[f], R.quat_mean(q[:, f], w[:, f]), atol=1e-12)

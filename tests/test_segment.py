@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mocapdb.segment import (
+    _percentile_of_runs,
     arm_boundaries,
     boundary_accuracy,
     estimate_period,
@@ -133,3 +138,26 @@ def test_breaststroke_finds_one_boundary_per_cycle():
         b, _, _ = arm_boundaries(g, rec.rate) if sensor == "l_wrist" else leg_boundaries(g, rec.rate)
         acc = boundary_accuracy(rec.t[b], truth, 60 / clip.params.stroke_rate, tol=0.05)
         assert acc["recall"] >= 0.9 and acc["precision"] >= 0.9
+
+
+@pytest.mark.parametrize("n", [9989, 10007, 12288])  # prime-ish, prime, smooth lengths
+def test_period_of_a_sine_whatever_the_length(n: int):
+    """The autocorrelation is padded to a length the FFT is fast at: the period of a sine
+    comes out the same for any number of samples."""
+    t = np.arange(n) / RATE
+    est = estimate_period(np.sin(2 * np.pi * t / 1.3), RATE, (0.5, 5.0))
+    assert est == pytest.approx(1.3, rel=2e-3)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.integers(1, 40), min_size=1, max_size=12),
+    st.integers(0, 2**31 - 1),
+    st.sampled_from([5, 50, 90, 95]),
+)
+def test_percentile_of_runs_is_numpys_percentile_of_each_run(lengths, seed, q):
+    x = np.random.default_rng(seed).normal(size=sum(lengths)).round(1)  # with ties
+    got = _percentile_of_runs(x, np.asarray(lengths), q)
+    edges = np.concatenate([[0], np.cumsum(lengths)])
+    want = [np.percentile(x[a:b], q) for a, b in pairwise(edges)]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -32,6 +33,7 @@ from ..rotations import (
     quat_to_matrix,
 )
 from ..skeleton import BONE_INDEX, GRAVITY, HINGE_AXIS, REST_DIRECTIONS, UP, Skeleton
+from ..store import SegmentRow
 from . import reconstruct as R
 from .ground import GroundData
 from .match import Match, match_weights
@@ -80,67 +82,138 @@ class PartInput:
         """The part's sensor's gyro (N, 3), bias-corrected, bone frame, rad/s."""
         return self.gyro[:, self.rec.sensors.index(self.part.sensor)]
 
-    def span(self, k: int) -> tuple[int, int]:
-        """Samples [a, b) that segment ``k``'s track covers: from its start (the first
-        from the recording's) to the next segment's start plus the blend width (the last
-        to the recording's end)."""
-        segs = self.cut.segments
+    @cached_property
+    def spans(self) -> R.Spans:
+        """Samples that each segment's track covers: from its start (the first from the
+        recording's) to the next segment's start plus the blend width (the last to the
+        recording's end)."""
         n = self.rec.n_samples
         width = int(round(self.opts.blend * self.rec.rate))
-        a = 0 if k == 0 else segs[k].start
-        b = n if k == len(segs) - 1 else min(segs[k + 1].start + width, n)
-        return a, b
+        start = np.array([s.start for s in self.cut.segments], dtype=np.int64)
+        a = np.concatenate([[0], start[1:]])
+        b = np.minimum(np.append(start[1:] + width, n), n)
+        return R.Spans(a, b, start)
 
-    def best(self, k: int) -> list[Match]:
-        """The ``opts.k`` best matches of segment ``k``."""
-        return self.matches[k][: self.opts.k]
+    @cached_property
+    def ranked(self) -> tuple[list[list[Match]], Array]:
+        """The ``opts.k`` best matches by rank: per rank, one match per segment (a
+        segment with fewer repeats its best, weighted 0), and their inverse-distance
+        weights (ranks, segments)."""
+        best = [row[: self.opts.k] for row in self.matches]
+        ranks = max(len(row) for row in best)
+        weights = np.zeros((ranks, len(best)))
+        for k, row in enumerate(best):
+            weights[: len(row), k] = match_weights([m.distance for m in row])
+        return [[row[j] if j < len(row) else row[0] for row in best] for j in range(ranks)], weights
 
-    def warped_frames(self, m: Match, samples: Array) -> Array:
-        """Fractional frames of match ``m``'s clip for the recording ``samples``: linear in
-        phase, or by DTW of the two segments' gyro."""
-        q = m.query
-        t = self.rec.t[samples]
-        f0, f1 = float(m.start_frame), float(m.stop_frame)
-        ground_gyro = self.ground.segments.gyro(m.segment_id) if self.opts.warp == "dtw" else None
-        if ground_gyro is not None and len(ground_gyro) >= 2:  # grown segments hold no gyro
-            return R.warp_dtw(self.sensor_gyro[q.start : q.stop], ground_gyro, t, q.t0, q.t1, f0, f1)
-        return R.warp_linear(t, q.t0, q.t1, f0, f1)
+    def warped_frames(self, ms: list[Match]) -> Array:
+        """Fractional frames, per track row, of each segment's match ``ms[k]`` (its clip
+        counted from the clip's first frame): linear in phase, or by DTW of the two
+        segments' gyro."""
+        sp = self.spans
+        t = self.rec.t[sp.sample]
+        if self.opts.warp == "dtw":
+            parts = []
+            for k, m in enumerate(ms):
+                q, rows = m.query, slice(sp.offset[k], sp.offset[k + 1])
+                ground_gyro = self.ground.segments.gyro(m.segment_id)
+                if len(ground_gyro) >= 2:  # grown segments hold no gyro
+                    g = self.sensor_gyro[q.start : q.stop]
+                    f = R.warp_dtw(g, ground_gyro, t[rows], q.t0, q.t1, m.start_frame, m.stop_frame)
+                else:
+                    f = R.warp_linear(t[rows], q.t0, q.t1, m.start_frame, m.stop_frame)
+                parts.append(f)
+            return np.concatenate(parts)
+        per = np.array([(m.query.t0, m.query.t1, m.start_frame, m.stop_frame) for m in ms], dtype=np.float64)
+        t0, t1, f0, f1 = per[sp.owner].T
+        return R.warp_linear(t, t0, t1, f0, f1)
+
+    def rows(self, ms: list[Match]) -> list[SegmentRow]:
+        """The library rows of matches ``ms``."""
+        return [self.ground.segments[m.segment_id] for m in ms]
+
+
+def _bank(tables: dict[str, Array], clips: list[str]) -> tuple[Array, Array, Array]:
+    """Per-clip tables (each (F, ...)) one after another, and each of ``clips``' first row
+    in it and row count: what :func:`~.reconstruct.sample_frames` reads several clips
+    from."""
+    names = list(dict.fromkeys(clips))
+    sizes = np.array([tables[c].shape[0] for c in names], dtype=np.int64)
+    firsts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    at = {c: i for i, c in enumerate(names)}
+    which = np.array([at[c] for c in clips])
+    return np.concatenate([tables[c] for c in names]), firsts[which], sizes[which]
 
 
 # ----------------------------------------------------------------------------- arms
 
 
-def _forearm(inp: PartInput, k: int, best: list[Match], a: int, b: int, sat: Array | None) -> Array:
-    """The hybrid forearm over samples [a, b) of segment ``k``: the matches' initial
-    forearm (their inverse-distance mean), then the wrist gyro integrated (eqs 3–5)."""
-    opts, rec, seg = inp.opts, inp.rec, inp.cut.segments[k]
-    rows = [inp.ground.segments[m.segment_id] for m in best]
-    inits = np.stack([r.init_rotation for r in rows])
+def _forearms(inp: PartInput, sat: Array | None) -> Array:
+    """The hybrid forearm, per track row: each segment's matches' initial forearm (their
+    inverse-distance mean), then the wrist gyro integrated (eqs 3–5) from the segment's
+    start, forwards and backwards over its track."""
+    opts, rec, sp = inp.opts, inp.rec, inp.spans
+    ranks, weights = inp.ranked
+    rows = [inp.rows(ms) for ms in ranks]
+    inits = np.array([[r.init_rotation for r in rr] for rr in rows])  # (ranks, segments, 4)
     if opts.init_frame == "trunk":
         # the match's forearm relative to its own trunk, on the swimmer's trunk
-        trunks = np.stack([r.init_trunk for r in rows])
-        inits = quat_mul(inp.trunk[seg.start], quat_mul(quat_conj(trunks), inits))
-    q0 = quat_mean(inits, match_weights([m.distance for m in best])) if len(best) > 1 else inits[0]
+        trunks = np.array([[r.init_trunk for r in rr] for rr in rows])
+        inits = quat_mul(inp.trunk[sp.start], quat_mul(quat_conj(trunks), inits))
+    q0 = quat_mean(inits, weights) if len(ranks) > 1 else inits[0]
     if opts.forearm_start == "gravity":
-        up = _still_up(inp, seg.start)
-        if up is not None:
-            q0 = R.tilt_to_gravity(q0, up)
-    g_track = inp.sensor_gyro[a:b]
-    wants_fill = opts.fill_saturated and sat is not None and sat[a:b].any()
-    if wants_fill and len(inp.ground.segments.gyro(best[0].segment_id)) >= 2:
-        # fill in the sensor frame, axis by axis, then back to the bone frame
-        mount = rec.mount(inp.part.sensor)
-        raw = quat_apply(mount, g_track)
-        ground = quat_apply(mount, inp.ground.segments.gyro(best[0].segment_id))
-        filled = R.fill_saturated(raw, sat[a:b], rec.t[a:b], seg.t0, seg.t1, ground, rows[0].duration)
-        g_track = quat_apply(quat_conj(mount), filled)
-    products = R.integrate_exact(g_track, rec.rate)
-    samples = np.arange(a, b)
-    if opts.integrator == "exact":
-        return R.segment_orientation(products, seg.start - a, q0, samples - a)
-    after = matrix_to_quat(R.integrate_paper(g_track[seg.start - a :], rec.rate, quat_to_matrix(q0)))
-    before = R.segment_orientation(products, seg.start - a, q0, np.arange(0, seg.start - a))
-    return np.concatenate([before, after])
+        up, still = _still_up(inp, sp.start)
+        q0[still] = R.tilt_to_gravity(q0[still], up[still])
+    g = inp.sensor_gyro[sp.sample]
+    if opts.fill_saturated and sat is not None:
+        g = _filled(inp, g, sat, ranks[0], rows[0])
+    products = R.integrate_exact(g, rec.rate)  # across tracks too: only relative products are read
+    owner = sp.owner
+    fore = R.segment_orientation(
+        products, sp.row(sp.start, np.arange(sp.a.size))[owner], q0[owner], np.arange(g.shape[0])
+    )
+    if opts.integrator == "paper":  # eqs (3)–(5) from each start on, sequential by definition
+        for k in range(sp.a.size):
+            r0, r1 = sp.row(sp.start[k], k), sp.offset[k + 1]
+            fore[r0:r1] = matrix_to_quat(R.integrate_paper(g[r0:r1], rec.rate, quat_to_matrix(q0[k])))
+    return fore
+
+
+def _filled(inp: PartInput, g: Array, sat: Array, best: list[Match], rows: list[SegmentRow]) -> Array:
+    """Track rows' gyro ``g`` (bone frame) with the saturated samples of each segment
+    filled from its best match's gyro, in the sensor frame axis by axis (segments with
+    nothing saturated, or whose match holds no gyro, are left as they are)."""
+    sp, rec = inp.spans, inp.rec
+    pinned = sat[sp.sample]
+    ground = [inp.ground.segments.gyro(m.segment_id) for m in best]
+    wants = np.array([len(gg) >= 2 for gg in ground]) & (
+        np.add.reduceat(pinned.any(axis=1), sp.offset[:-1]) > 0
+    )
+    if not wants.any():
+        return g
+    use = wants[sp.owner]
+    mount = rec.mount(inp.part.sensor)
+    bank, first, count = _bank(
+        {m.segment_id: gg for m, gg in zip(best, ground, strict=True)}, [m.segment_id for m in best]
+    )
+    per = np.array([(m.query.t0, m.query.t1, r.duration) for m, r in zip(best, rows, strict=True)])[
+        sp.owner[use]
+    ]
+    raw = quat_apply(mount, g[use])
+    filled = R.fill_saturated(
+        raw,
+        pinned[use],
+        rec.t[sp.sample[use]],
+        per[:, 0],
+        per[:, 1],
+        quat_apply(mount, bank),
+        per[:, 2],
+        first[sp.owner[use]],
+        count[sp.owner[use]],
+    )
+    g = g.copy()
+    g[use] = quat_apply(quat_conj(mount), filled)
+    return g
 
 
 #: Half-width of the window around a segment's start whose wrist accelerometer gives the
@@ -148,18 +221,35 @@ def _forearm(inp: PartInput, k: int, best: list[Match], a: int, b: int, sat: Arr
 STILL_WINDOW, STILL_TOLERANCE = 0.04, 0.1
 
 
-def _still_up(inp: PartInput, start: int) -> Array | None:
-    """Up (unit, bone frame) read by the part's accelerometer around sample ``start`` (the
-    glide, when the wrist is nearly still), or None when it is not near 1 g there."""
+def _still_up(inp: PartInput, starts: Array) -> tuple[Array, Array]:
+    """Up (unit, bone frame) read by the part's accelerometer around each of samples
+    ``starts`` (the glide, when the wrist is nearly still), and whether it is near 1 g
+    there (where not, up is meaningless)."""
     rec = inp.rec
     half = max(int(round(STILL_WINDOW * rec.rate)), 1)
-    lo, hi = max(start - half, 0), min(start + half + 1, rec.n_samples)
-    acc = rec.sensor(inp.part.sensor)[0][lo:hi]
-    mean = quat_apply(quat_conj(rec.mount(inp.part.sensor)), acc.mean(axis=0))
-    norm = float(np.linalg.norm(mean))
-    if abs(norm - GRAVITY) > STILL_TOLERANCE * GRAVITY:
-        return None
-    return mean / norm
+    window = starts[:, None] + np.arange(-half, half + 1)
+    inside = (window >= 0) & (window < rec.n_samples)
+    acc = rec.sensor(inp.part.sensor)[0][np.clip(window, 0, rec.n_samples - 1)]
+    mean = (acc * inside[..., None]).sum(axis=1) / inside.sum(axis=1)[:, None]
+    mean = quat_apply(quat_conj(rec.mount(inp.part.sensor)), mean)
+    norm = np.linalg.norm(mean, axis=1)
+    still = np.abs(norm - GRAVITY) <= STILL_TOLERANCE * GRAVITY
+    return mean / np.where(norm > 0, norm, 1.0)[:, None], still
+
+
+def _ground_rotations(inp: PartInput, bones: list[int]) -> Array:
+    """The matches' rotations of ``bones`` (M, len(bones), 4) per track row, time-warped
+    onto the segments and blended with the match weights."""
+    ranks, weights = inp.ranked
+    clips = [m.clip_id for ms in ranks for m in ms]
+    tables = {c: inp.ground.clip_rotations(c)[:, bones] for c in dict.fromkeys(clips)}
+    bank, first, count = _bank(tables, clips)
+    n_seg, owner = len(ranks[0]), inp.spans.owner
+    per_rank = [
+        R.sample_frames(bank, inp.warped_frames(ms), first[j * n_seg + owner], count[j * n_seg + owner])
+        for j, ms in enumerate(ranks)
+    ]
+    return R.weighted_ground(per_rank, weights[:, owner])
 
 
 def reconstruct_chain(inp: PartInput) -> R.PartResult:
@@ -168,9 +258,8 @@ def reconstruct_chain(inp: PartInput) -> R.PartResult:
     sensor, from its gyro integrated from the matched start pose (hybrid) or from the
     match (action capture); the first bone and the last from the time-warped matches
     (relative to the trunk and to the middle bone, with ``arm_frame="trunk"``)."""
-    opts = inp.opts
+    opts, sp = inp.opts, inp.spans
     ua, fa, hd = inp.part.bone_indices
-    tr = BONE_INDEX["trunk"]
     raw = inp.rec.sensor(inp.part.sensor)[1]
     sat = R.saturated(raw)
     notes = []
@@ -180,34 +269,26 @@ def reconstruct_chain(inp: PartInput) -> R.PartResult:
             f"{inp.part.sensor}: {100 * sat.any(axis=1).mean():.1f}% of samples saturated"
             + ("; filled from the matched segments" if fill else "")
         )
-    tracks = []
-    for k, seg in enumerate(inp.cut.segments):
-        a, b = inp.span(k)
-        samples = np.arange(a, b)
-        best = inp.best(k)
-        grounds = [
-            R.sample_frames(
-                inp.ground.clip_rotations(m.clip_id)[:, [ua, fa, hd, tr]], inp.warped_frames(m, samples)
-            )
-            for m in best
-        ]
-        dists = [m.distance for m in best]
-        g = R.weighted_ground(grounds, match_weights(dists))
-        g_ua, g_fa, g_hd, g_tr = g[:, 0], g[:, 1], g[:, 2], g[:, 3]
-        fore = _forearm(inp, k, best, a, b, sat) if opts.method == "hybrid" else g_fa
-        if opts.arm_frame == "global":
-            upper, hand = g_ua, g_hd
-        else:
-            upper = quat_mul(inp.trunk[samples], quat_mul(quat_conj(g_tr), g_ua))
-            hand = quat_mul(fore, quat_mul(quat_conj(g_fa), g_hd))
-        if opts.upper_arm == "elbow" and opts.method == "hybrid":
-            upper = R.upper_arm_on_elbow(upper, fore, g_ua, g_fa, REST_DIRECTIONS[ua])
-        tracks.append(
-            R.Track(a, b, seg.start, np.stack([upper, fore, hand], axis=1), dists[0], best[0].segment_id)
-        )
+    g = _ground_rotations(inp, [ua, fa, hd, BONE_INDEX["trunk"]])
+    g_ua, g_fa, g_hd, g_tr = g[:, 0], g[:, 1], g[:, 2], g[:, 3]
+    fore = _forearms(inp, sat if sat.any() else None) if opts.method == "hybrid" else g_fa
+    if opts.arm_frame == "global":
+        upper, hand = g_ua, g_hd
+    else:
+        upper = quat_mul(inp.trunk[sp.sample], quat_mul(quat_conj(g_tr), g_ua))
+        hand = quat_mul(fore, quat_mul(quat_conj(g_fa), g_hd))
+    if opts.upper_arm == "elbow" and opts.method == "hybrid":
+        upper = R.upper_arm_on_elbow(upper, fore, g_ua, g_fa, REST_DIRECTIONS[ua])
+    best = inp.ranked[0][0]
+    tracks = R.Tracks(
+        sp,
+        np.stack([upper, fore, hand], axis=1),
+        np.array([m.distance for m in best]),
+        [m.segment_id for m in best],
+    )
     rot, owner, dist = R.stitch(tracks, inp.rec.n_samples, inp.rec.rate, opts.blend)
     source = f"{opts.method} from {opts.policy[inp.part.name]}"
-    return R.PartResult(rot, owner, dist, source, [t.segment_id for t in tracks], tuple(notes))
+    return R.PartResult(rot, owner, dist, source, tracks.segment_ids, tuple(notes))
 
 
 # ----------------------------------------------------------------------------- legs
@@ -226,68 +307,76 @@ def reconstruct_leg(inp: PartInput) -> R.PartResult:
     the leg is a free chain (:func:`reconstruct_chain`)."""
     if inp.opts.legs == "free":  # started relative to the trunk, as the hinge legs are
         return reconstruct_chain(replace(inp, opts=replace(inp.opts, init_frame="trunk")))
-    opts, rec = inp.opts, inp.rec
+    opts, rec, sp = inp.opts, inp.rec, inp.spans
     rate_h = inp.sensor_gyro @ HINGE_AXIS
     if TILT_SENSORS["trunk"] in rec.sensors:  # the calf angle is relative to the trunk
         rate_h = rate_h - inp.gyro[:, rec.sensors.index(TILT_SENSORS["trunk"])] @ HINGE_AXIS
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (rate_h[1:] + rate_h[:-1]) / rec.rate)])
-    tracks = []
-    for k, seg in enumerate(inp.cut.segments):
-        a, b = inp.span(k)
-        samples = np.arange(a, b)
-        best = inp.best(k)
-        dists = [m.distance for m in best]
-        w = match_weights(dists)
-        # hinge angles (thigh, calf to the trunk; foot to the calf) of the matches, warped
-        angles = sum(wi * _ground_angles(inp, m, samples) for wi, m in zip(w, best, strict=True))
-        inside = (samples >= seg.start) & (samples < seg.stop)
-        if opts.kick_scale == "gyro":
-            ratio = _kick_ratio(inp, seg, best[0])
-            if ratio is not None:
-                for col in (0, 2):  # thigh and foot swing about their mean over the segment
-                    mean = angles[inside, col].mean()
-                    angles[:, col] = mean + ratio * (angles[:, col] - mean)
-        if opts.method == "hybrid":
-            rows = [inp.ground.segments[m.segment_id] for m in best]
-            starts = [R.hinge_angle(r.init_trunk[None], r.init_rotation[None])[0] for r in rows]
-            calf = float(np.sum(w * np.asarray(starts))) + cum[samples] - cum[seg.start]
-            if opts.calf_offset == "mean":
-                # the offset that best fits the whole matched segment, not just its first frame
-                calf = calf + float(np.mean((angles[:, 1] - calf)[inside]))
-            angles[:, 1] = calf
-        tracks.append(R.Track(a, b, seg.start, angles, dists[0], best[0].segment_id))
+    ranks, weights = inp.ranked
+    owner, n_seg = sp.owner, sp.a.size
+    # hinge angles (thigh, calf to the trunk; foot to the calf) of the matches, warped
+    angles = sum(weights[j, owner, None] * _ground_angles(inp, ms) for j, ms in enumerate(ranks))
+    stop = np.array([s.stop for s in inp.cut.segments])
+    inside = (sp.sample >= sp.start[owner]) & (sp.sample < stop[owner])
+    counts = np.bincount(owner[inside], minlength=n_seg)
+
+    def segment_mean(x: Array) -> Array:  # per segment, over its own samples
+        return np.bincount(owner[inside], weights=x[inside], minlength=n_seg) / counts
+
+    if opts.kick_scale == "gyro":
+        ratio = np.array(
+            [_kick_ratio(inp, seg, m) for seg, m in zip(inp.cut.segments, ranks[0], strict=True)]
+        )
+        scaled = ~np.isnan(ratio[owner])
+        for col in (0, 2):  # thigh and foot swing about their mean over the segment
+            mean = segment_mean(angles[:, col])[owner]
+            angles[scaled, col] = (mean + ratio[owner] * (angles[:, col] - mean))[scaled]
+    if opts.method == "hybrid":
+        rows = [inp.rows(ms) for ms in ranks]
+        init = [
+            R.hinge_angle(np.array([r.init_trunk for r in rr]), np.array([r.init_rotation for r in rr]))
+            for rr in rows
+        ]
+        calf = np.sum(weights * np.array(init), axis=0)[owner] + cum[sp.sample] - cum[sp.start[owner]]
+        if opts.calf_offset == "mean":
+            # the offset that best fits the whole matched segment, not just its first frame
+            calf = calf + segment_mean(angles[:, 1] - calf)[owner]
+        angles[:, 1] = calf
+    tracks = R.Tracks(sp, angles, np.array([m.distance for m in ranks[0]]), [m.segment_id for m in ranks[0]])
     angles, owner, dist = R.stitch(tracks, rec.n_samples, rec.rate, opts.blend)
     thigh = quat_mul(inp.trunk, R.hinge_rotation(angles[:, 0]))
     calf = quat_mul(inp.trunk, R.hinge_rotation(angles[:, 1]))
     foot = quat_mul(calf, R.hinge_rotation(angles[:, 2]))
     source = f"{opts.method} from {opts.policy[inp.part.name]}"
-    return R.PartResult(
-        np.stack([thigh, calf, foot], axis=1), owner, dist, source, [t.segment_id for t in tracks]
-    )
+    return R.PartResult(np.stack([thigh, calf, foot], axis=1), owner, dist, source, tracks.segment_ids)
 
 
 #: The largest factor by which a matched kick is scaled up to the swimmer's.
 MAX_KICK_RATIO = 1.5
 
 
-def _kick_ratio(inp: PartInput, seg, m: Match) -> float | None:
+def _kick_ratio(inp: PartInput, seg, m: Match) -> float:
     """RMS hinge rate of the swimmer's ankle over the segment over that of the matched
-    ground segment (None when the match holds no gyro)."""
+    ground segment (NaN when the match holds no gyro)."""
     ground = inp.ground.segments.gyro(m.segment_id)
     if len(ground) < 2:
-        return None
+        return float("nan")
     mine = float(np.sqrt(np.mean((inp.sensor_gyro[seg.start : seg.stop] @ HINGE_AXIS) ** 2)))
     theirs = float(np.sqrt(np.mean((ground @ HINGE_AXIS) ** 2)))
-    return float(np.clip(mine / theirs, 0.0, MAX_KICK_RATIO)) if theirs > 1e-9 else None
+    return float(np.clip(mine / theirs, 0.0, MAX_KICK_RATIO)) if theirs > 1e-9 else float("nan")
 
 
-def _ground_angles(inp: PartInput, m: Match, samples: Array) -> Array:
-    """Hinge angles (len(samples), 3) of match ``m``'s leg — thigh and calf to the trunk,
-    foot to the calf — time-warped onto the query segment (linear in angle)."""
-    table = inp.ground.clip_hinge_angles(m.clip_id, inp.part.name)
-    f = np.clip(inp.warped_frames(m, samples), 0, table.shape[0] - 1)
-    frames = np.arange(table.shape[0])
-    return np.stack([np.interp(f, frames, table[:, k]) for k in range(3)], axis=1)
+def _ground_angles(inp: PartInput, ms: list[Match]) -> Array:
+    """Hinge angles (M, 3) per track row of each segment's match ``ms[k]``'s leg — thigh
+    and calf to the trunk, foot to the calf — time-warped onto the segment (linear in
+    angle)."""
+    clips = [m.clip_id for m in ms]
+    tables = {c: inp.ground.clip_hinge_angles(c, inp.part.name) for c in dict.fromkeys(clips)}
+    bank, first, count = _bank(tables, clips)
+    owner = inp.spans.owner
+    f = np.clip(inp.warped_frames(ms), 0, count[owner] - 1) + first[owner]
+    frames = np.arange(bank.shape[0])
+    return np.stack([np.interp(f, frames, bank[:, k]) for k in range(3)], axis=1)
 
 
 #: Part kind → reconstructor (:class:`PartInput` → :class:`~.reconstruct.PartResult`).

@@ -34,9 +34,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import uniform_filter1d
 
 from ..body import PARTS
@@ -57,7 +58,9 @@ from ..skeleton import BONES, FORWARD, GRAVITY, HINGE_AXIS, LATERAL, UP
 
 __all__ = [
     "PartResult",
+    "Spans",
     "Track",
+    "Tracks",
     "assemble",
     "fill_saturated",
     "hinge_angle",
@@ -363,13 +366,18 @@ def warp_dtw(
     return f0 + mapped * (f1 - f0)
 
 
-def sample_frames(frames: Array, f: Array) -> Array:
-    """Rotations (len(f), B, 4) at fractional frame numbers ``f`` (clamped), by slerp."""
-    n = frames.shape[0]
-    f = np.clip(np.asarray(f, dtype=np.float64), 0, n - 1)
+def sample_frames(frames: Array, f: Array, first: ArrayLike = 0, count: ArrayLike | None = None) -> Array:
+    """Rotations (len(f), B, 4) at fractional frame numbers ``f`` (clamped), by slerp.
+
+    ``frames`` (F, B, 4) is one clip, or several clips one after another: then ``first``
+    and ``count`` (per element of ``f``) say where its clip starts in ``frames`` and how
+    many frames it has, and ``f`` counts from that clip's first frame."""
+    count = frames.shape[0] if count is None else np.asarray(count)
+    f = np.clip(np.asarray(f, dtype=np.float64), 0, count - 1)
     lo = np.floor(f).astype(np.int64)
-    hi = np.minimum(lo + 1, n - 1)
+    hi = np.minimum(lo + 1, count - 1)
     frac = (f - lo)[:, None]
+    lo, hi = lo + first, hi + first
     return quat_slerp(frames[lo], frames[hi], np.broadcast_to(frac, frames[lo].shape[:-1]))
 
 
@@ -401,35 +409,81 @@ class Track:
     segment_id: str
 
 
-def stitch(tracks: list[Track], n: int, rate: float, blend: float) -> tuple[Array, Array, Array]:
+@dataclass(frozen=True)
+class Spans:
+    """Where the tracks of a part's segments run, all segments at once: segment k's track
+    covers recording samples ``[a[k], b[k])`` and its segment starts at ``start[k]``
+    (increasing). Concatenated, the tracks' rows are ``[offset[k], offset[k + 1])``; per
+    row, ``owner`` is its segment and ``sample`` its recording sample."""
+
+    a: NDArray[np.int64]
+    b: NDArray[np.int64]
+    start: NDArray[np.int64]
+
+    @cached_property
+    def offset(self) -> NDArray[np.int64]:
+        return np.concatenate([[0], np.cumsum(self.b - self.a)]).astype(np.int64)
+
+    @cached_property
+    def owner(self) -> NDArray[np.int64]:
+        return np.repeat(np.arange(self.a.size), self.b - self.a)
+
+    @cached_property
+    def sample(self) -> NDArray[np.int64]:
+        return np.arange(self.offset[-1]) - self.offset[self.owner] + self.a[self.owner]
+
+    def row(self, sample: ArrayLike, k: ArrayLike) -> NDArray[np.int64]:
+        """Rows of recording ``sample`` in the tracks of segments ``k``."""
+        return self.offset[k] + np.asarray(sample) - self.a[k]
+
+
+@dataclass
+class Tracks:
+    """Every segment's track of a part, concatenated as ``spans`` says: ``values`` (M, 3,
+    4) rotations or (M, 3) hinge angles; per segment the best match's distance and id."""
+
+    spans: Spans
+    values: Array
+    distance: Array
+    segment_ids: list[str]
+
+    @classmethod
+    def of(cls, tracks: list[Track]) -> Tracks:
+        """The same tracks, concatenated."""
+        spans = Spans(
+            *(np.array([getattr(t, k) for t in tracks], dtype=np.int64) for k in ("a", "b", "start"))
+        )
+        values = np.concatenate([t.rotations for t in tracks])
+        return cls(spans, values, np.array([t.distance for t in tracks]), [t.segment_id for t in tracks])
+
+
+def stitch(tracks: Tracks | list[Track], n: int, rate: float, blend: float) -> tuple[Array, Array, Array]:
     """Combine segment tracks (rotations (m, 3, 4) or hinge angles (m, 3)) into one array
     over n samples, the owning segment per sample and its match distance; cross-fade
-    (slerp, or linear for angles) for ``blend`` seconds after each boundary."""
-    out = np.empty((n, *tracks[0].rotations.shape[1:]))
-    owner = np.full(n, -1, dtype=np.int64)
-    dist = np.full(n, np.nan)
-    for k, tr in enumerate(tracks):
-        lo = 0 if k == 0 else tr.start
-        hi = n if k == len(tracks) - 1 else tracks[k + 1].start
-        out[lo:hi] = tr.rotations[lo - tr.a : hi - tr.a]
-        owner[lo:hi] = k
-        dist[lo:hi] = tr.distance
+    (slerp, or linear for angles) for ``blend`` seconds after each boundary. Segment k
+    owns the samples from its start to the next one's (the first from 0, the last to n)."""
+    if not isinstance(tracks, Tracks):
+        tracks = Tracks.of(tracks)
+    sp, values = tracks.spans, tracks.values
+    i = np.arange(n)
+    owner = np.searchsorted(sp.start[1:], i, side="right")
+    out = values[sp.row(i, owner)]
     width = int(round(blend * rate))
-    if width > 1:
-        for k in range(1, len(tracks)):
-            prev, cur = tracks[k - 1], tracks[k]
-            lo = cur.start
-            hi = min(cur.start + width, prev.b, n, cur.b)
-            if hi <= lo:
-                continue
-            ramp = smoothstep((np.arange(lo, hi) - lo + 1) / width)
-            a = prev.rotations[lo - prev.a : hi - prev.a]
-            b = cur.rotations[lo - cur.a : hi - cur.a]
-            if out.shape[-1] == 4:  # rotations: slerp
-                out[lo:hi] = quat_slerp(a, b, ramp[:, None])
-            else:  # hinge angles: linear
-                out[lo:hi] = a + (b - a) * ramp[:, None]
-    return out, owner, dist
+    if width > 1 and sp.a.size > 1:
+        k = np.arange(1, sp.a.size)
+        lo = sp.start[k]
+        hi = np.minimum.reduce([lo + width, sp.b[k - 1], np.full(k.size, n), sp.b[k]])
+        length = np.maximum(hi - lo, 0)
+        kk = np.repeat(k, length)
+        j = np.arange(length.sum()) - np.repeat(np.cumsum(length) - length, length)  # within each fade
+        at = lo[kk - 1] + j
+        ramp = smoothstep((j + 1) / width)
+        a, b = values[sp.row(at, kk - 1)], values[sp.row(at, kk)]
+        if values.shape[-1] == 4:  # rotations: slerp
+            out[at] = quat_slerp(a, b, ramp[:, None])
+        else:  # hinge angles: linear
+            out[at] = a + (b - a) * ramp[:, None]
+    return out, owner.astype(np.int64), tracks.distance[owner]
 
 
 @dataclass
@@ -489,28 +543,37 @@ def fill_saturated(
     gyro: Array,
     pinned: NDArray[np.bool_],
     t: Array,
-    t0: float,
-    t1: float,
+    t0: ArrayLike,
+    t1: ArrayLike,
     ground: Array,
-    ground_duration: float,
+    ground_duration: ArrayLike,
+    first: ArrayLike = 0,
+    count: ArrayLike | None = None,
 ) -> Array:
     """A sensor-frame ``gyro`` (n, 3) whose pinned samples (n, 3) are replaced, axis by
     axis, by the larger of the range limit and the matched ground segment's unclipped
     rate ``ground`` (m, 3, same sensor frame) time-warped linearly onto [t0, t1] and
     rescaled by the ratio of durations, keeping the measured sign. Samples outside the
-    segment stay as measured."""
+    segment stay as measured.
+
+    Several segments at once: ``t0``, ``t1`` and ``ground_duration`` per sample, and
+    ``ground`` the ground segments one after another, each sample's starting at
+    ``first`` with ``count`` rows."""
     out = np.array(gyro, dtype=np.float64, copy=True)
+    t0, t1 = np.asarray(t0, dtype=np.float64), np.asarray(t1, dtype=np.float64)
     phase = (np.asarray(t) - t0) / (t1 - t0)
     inside = (phase >= 0) & (phase <= 1)
-    use = pinned & inside[:, None]
-    if not use.any() or ground.shape[0] < 2:
+    count = ground.shape[0] if count is None else np.asarray(count)
+    use = pinned & (inside & (count >= 2))[:, None]  # a ground segment of < 2 rows holds no gyro
+    if not use.any():
         return out
-    pos = np.clip(phase, 0, 1) * (ground.shape[0] - 1)
+    pos = np.clip(phase, 0, 1) * (count - 1) + first
     src = np.arange(ground.shape[0])
-    scale = ground_duration / (t1 - t0)
+    scale = np.broadcast_to(np.asarray(ground_duration) / (t1 - t0), phase.shape)
+    pos = np.broadcast_to(pos, phase.shape)
     for k in range(3):
         rows = use[:, k]
         if rows.any():
-            g = np.interp(pos[rows], src, ground[:, k]) * scale
+            g = np.interp(pos[rows], src, ground[:, k]) * scale[rows]
             out[rows, k] = np.sign(out[rows, k]) * np.maximum(np.abs(out[rows, k]), np.abs(g))
     return out
