@@ -163,39 +163,39 @@ def tilt_fusion(
     unit = a / np.where(norm > 1e-9, norm, 1.0)[:, None]
     counts = np.diff(np.append(starts, n))
     mean_unit = (np.add.reduceat(unit, starts, axis=0) / counts[:, None]).tolist()
-    mean_trust = (np.add.reduceat(trust, starts) / counts).tolist()
     gam0, bet0 = roll_pitch_full(a[:1], UP * GRAVITY)
     qw, qx, qy, qz = roll_pitch_rotation(gam0, bet0)[0].tolist()
-    q_start = np.empty((starts.size, 4))
-
-    def mul(p, r):
-        return (
-            p[0] * r[0] - p[1] * r[1] - p[2] * r[2] - p[3] * r[3],
-            p[0] * r[1] + p[1] * r[0] + p[2] * r[3] - p[3] * r[2],
-            p[0] * r[2] - p[1] * r[3] + p[2] * r[0] + p[3] * r[1],
-            p[0] * r[3] + p[1] * r[2] - p[2] * r[1] + p[3] * r[0],
-        )
-
-    # sequential over correction blocks, on plain floats (measured in
-    # benchmarks/reconstruct.py); the samples inside a block are filled in afterwards
-    for k in range(starts.size):
-        q_start[k] = (qw, qx, qy, qz)
-        lw, lx, ly, lz = mul((qw, qx, qy, qz), within[k])
-        # predicted up in the sensor frame: R^T Y
+    pull = (np.add.reduceat(trust, starts) / counts * (counts / rate)).tolist()  # mean gain × block length
+    q_start = []
+    # sequential over correction blocks, on plain floats with the products written out
+    # (measured in benchmarks/reconstruct.py); the samples inside a block are filled in after
+    for (bw, bx, by, bz), (ux, uy, uz), k, (cw, cx, cy, cz) in zip(
+        within, mean_unit, pull, between, strict=True
+    ):
+        q_start.append((qw, qx, qy, qz))
+        # l = q ⊗ within: the block's gyro on the estimate at its start
+        lw = qw * bw - qx * bx - qy * by - qz * bz
+        lx = qw * bx + qx * bw + qy * bz - qz * by
+        ly = qw * by - qx * bz + qy * bw + qz * bx
+        lz = qw * bz + qx * by - qy * bx + qz * bw
+        # predicted up in the sensor frame: R^T Y; the error to the accelerometer's, × gain
         vx, vy, vz = 2 * (lx * ly + lw * lz), lw * lw - lx * lx + ly * ly - lz * lz, 2 * (ly * lz - lw * lx)
-        ux, uy, uz = mean_unit[k]
-        dt = counts[k] / rate
-        ex, ey, ez = (
-            (uy * vz - uz * vy) * mean_trust[k] * dt,
-            (uz * vx - ux * vz) * mean_trust[k] * dt,
-            (ux * vy - uy * vx) * mean_trust[k] * dt,
-        )
+        ex, ey, ez = (uy * vz - uz * vy) * k, (uz * vx - ux * vz) * k, (ux * vy - uy * vx) * k
         th = math.sqrt(ex * ex + ey * ey + ez * ez)
         sk = 0.5 if th < 1e-9 else math.sin(th / 2) / th
-        corr = (math.cos(th / 2), ex * sk, ey * sk, ez * sk)
-        qw, qx, qy, qz = mul(mul((lw, lx, ly, lz), corr), between[k])
+        dw, dx, dy, dz = math.cos(th / 2), ex * sk, ey * sk, ez * sk
+        # m = l ⊗ correction, then q = m ⊗ between (on to the next block's first sample)
+        mw = lw * dw - lx * dx - ly * dy - lz * dz
+        mx = lw * dx + lx * dw + ly * dz - lz * dy
+        my = lw * dy - lx * dz + ly * dw + lz * dx
+        mz = lw * dz + lx * dy - ly * dx + lz * dw
+        qw = mw * cw - mx * cx - my * cy - mz * cz
+        qx = mw * cx + mx * cw + my * cz - mz * cy
+        qy = mw * cy - mx * cz + my * cw + mz * cx
+        qz = mw * cz + mx * cy - my * cx + mz * cw
         inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
         qw, qx, qy, qz = qw * inv, qx * inv, qy * inv, qz * inv
+    q_start = np.array(q_start)
     owner = np.repeat(np.arange(starts.size), counts)
     rel = quat_mul(quat_conj(products[starts[owner]]), products)
     out = quat_mul(q_start[owner], rel)
