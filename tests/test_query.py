@@ -217,6 +217,25 @@ def errors(res, truth) -> dict[str, float]:
     return dict(zip(BONES, err, strict=True))
 
 
+@pytest.mark.parametrize(
+    "options", [{}, {"fps": None}, {"integrator": "paper", "k": 3}, {"legs": "free", "blend": 0.3}]
+)
+def test_segments_rebuilt_in_blocks_give_the_same_swim(library: Path, swim, monkeypatch, options):
+    """Blocks of one or two segments (each with its neighbour's track for the fade) give
+    what one block of all segments gives: the blocks only bound the memory."""
+    from mocapdb.query import pipeline
+
+    rec = simulate(swim.motion, "waa006", seed=3)
+    lib = Library(library)
+    whole = lib.reconstruct(rec, **options)
+    for size in (1, 2):
+        monkeypatch.setattr(pipeline, "BLOCK_SEGMENTS", size)
+        blocks = lib.reconstruct(rec, **options)
+        np.testing.assert_allclose(quat_angle(blocks.rotations, whole.rotations), 0.0, atol=1e-9)
+        for part, owner in whole.owner.items():
+            np.testing.assert_array_equal(blocks.owner[part], owner)
+
+
 def test_hybrid_beats_action_capture_on_forearms_and_calves(library: Path, swim):
     rec = simulate(swim.motion, "waa006", seed=3)
     lib = Library(library)

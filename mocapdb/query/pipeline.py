@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..body import PARTS, TILT_SENSORS, BodyPart
 from ..imu import Calibration, Recording, calibrate
@@ -66,6 +67,9 @@ class PartInput:
         part: the body part.
         cut: its segments in the recording.
         matches: per segment, its best library matches (best first).
+        at: the recording samples the part is wanted at (sorted; None: every sample).
+        block: the segments ``[lo, hi)`` this input covers (None: all); the
+            reconstructors run over blocks of :data:`BLOCK_SEGMENTS` (:func:`blockwise`).
     """
 
     ground: GroundData
@@ -76,6 +80,14 @@ class PartInput:
     part: BodyPart
     cut: PartSegments
     matches: list[list[Match]]
+    at: NDArray[np.int64] | None = None
+    block: tuple[int, int] | None = None
+
+    @property
+    def segments(self) -> tuple:
+        """The segments of this input's block."""
+        lo, hi = self.block or (0, len(self.cut.segments))
+        return self.cut.segments[lo:hi]
 
     @property
     def sensor_gyro(self) -> Array:
@@ -84,33 +96,35 @@ class PartInput:
 
     @cached_property
     def spans(self) -> R.Spans:
-        """Samples that each segment's track covers: from its start (the first from the
-        recording's) to the next segment's start plus the blend width (the last to the
-        recording's end)."""
+        """Samples that each segment's track covers (evaluated at ``at``): from its start
+        (the first from the recording's) to the next segment's start plus the blend
+        width (the last to the recording's end)."""
         n = self.rec.n_samples
         width = int(round(self.opts.blend * self.rec.rate))
         start = np.array([s.start for s in self.cut.segments], dtype=np.int64)
         a = np.concatenate([[0], start[1:]])
         b = np.minimum(np.append(start[1:] + width, n), n)
-        return R.Spans(a, b, start)
+        lo, hi = self.block or (0, start.size)
+        return R.Spans(a[lo:hi], b[lo:hi], start[lo:hi], self.at)
 
     @cached_property
     def ranked(self) -> tuple[list[list[Match]], Array]:
         """The ``opts.k`` best matches by rank: per rank, one match per segment (a
         segment with fewer repeats its best, weighted 0), and their inverse-distance
         weights (ranks, segments)."""
-        best = [row[: self.opts.k] for row in self.matches]
+        lo, hi = self.block or (0, len(self.matches))
+        best = [row[: self.opts.k] for row in self.matches[lo:hi]]
         ranks = max(len(row) for row in best)
         weights = np.zeros((ranks, len(best)))
         for k, row in enumerate(best):
             weights[: len(row), k] = match_weights([m.distance for m in row])
         return [[row[j] if j < len(row) else row[0] for row in best] for j in range(ranks)], weights
 
-    def warped_frames(self, ms: list[Match]) -> Array:
-        """Fractional frames, per track row, of each segment's match ``ms[k]`` (its clip
-        counted from the clip's first frame): linear in phase, or by DTW of the two
-        segments' gyro."""
-        sp = self.spans
+    def warped_frames(self, ms: list[Match], spans: R.Spans | None = None) -> Array:
+        """Fractional frames, per track row (of ``spans``, default :attr:`spans`), of each
+        segment's match ``ms[k]`` (its clip counted from the clip's first frame): linear in
+        phase, or by DTW of the two segments' gyro."""
+        sp = self.spans if spans is None else spans
         t = self.rec.t[sp.sample]
         if self.opts.warp == "dtw":
             parts = []
@@ -164,26 +178,30 @@ def _forearms(inp: PartInput, sat: Array | None) -> Array:
     if opts.forearm_start == "gravity":
         up, still = _still_up(inp, sp.start)
         q0[still] = R.tilt_to_gravity(q0[still], up[still])
-    g = inp.sensor_gyro[sp.sample]
+    every = R.Spans(sp.a, sp.b, sp.start)  # the gyro is integrated over every sample
+    g = inp.sensor_gyro[every.sample]
     if opts.fill_saturated and sat is not None:
-        g = _filled(inp, g, sat, ranks[0], rows[0])
+        g = _filled(inp, every, g, sat, ranks[0], rows[0])
     products = R.integrate_exact(g, rec.rate)  # across tracks too: only relative products are read
-    owner = sp.owner
-    fore = R.segment_orientation(
-        products, sp.row(sp.start, np.arange(sp.a.size))[owner], q0[owner], np.arange(g.shape[0])
-    )
+    segment = np.arange(sp.a.size)
+    at = every.row(sp.sample, sp.owner)
+    fore = R.segment_orientation(products, every.row(sp.start, segment)[sp.owner], q0[sp.owner], at)
     if opts.integrator == "paper":  # eqs (3)–(5) from each start on, sequential by definition
-        for k in range(sp.a.size):
-            r0, r1 = sp.row(sp.start[k], k), sp.offset[k + 1]
-            fore[r0:r1] = matrix_to_quat(R.integrate_paper(g[r0:r1], rec.rate, quat_to_matrix(q0[k])))
+        for k in segment:
+            r0, r1 = every.row(sp.start[k], k), every.offset[k + 1]
+            rows_k = np.flatnonzero((sp.owner == k) & (at >= r0))
+            mats = R.integrate_paper(g[r0:r1], rec.rate, quat_to_matrix(q0[k]))
+            fore[rows_k] = matrix_to_quat(mats[at[rows_k] - r0])
     return fore
 
 
-def _filled(inp: PartInput, g: Array, sat: Array, best: list[Match], rows: list[SegmentRow]) -> Array:
-    """Track rows' gyro ``g`` (bone frame) with the saturated samples of each segment
-    filled from its best match's gyro, in the sensor frame axis by axis (segments with
-    nothing saturated, or whose match holds no gyro, are left as they are)."""
-    sp, rec = inp.spans, inp.rec
+def _filled(
+    inp: PartInput, sp: R.Spans, g: Array, sat: Array, best: list[Match], rows: list[SegmentRow]
+) -> Array:
+    """Track rows' gyro ``g`` (bone frame, rows as ``sp``) with the saturated samples of
+    each segment filled from its best match's gyro, in the sensor frame axis by axis
+    (segments with nothing saturated, or whose match holds no gyro, are left as they are)."""
+    rec = inp.rec
     pinned = sat[sp.sample]
     ground = [inp.ground.segments.gyro(m.segment_id) for m in best]
     wants = np.array([len(gg) >= 2 for gg in ground]) & (
@@ -252,16 +270,39 @@ def _ground_rotations(inp: PartInput, bones: list[int]) -> Array:
     return R.weighted_ground(per_rank, weights[:, owner])
 
 
+#: Segments rebuilt at a time: the transient arrays grow with a block, not the recording.
+BLOCK_SEGMENTS = 64
+
+
+def blockwise(inp: PartInput, tracks_of: Callable[[PartInput], R.Tracks]) -> tuple[Array, Array, Array]:
+    """A part's values at ``inp.at`` (every sample if None), the owning segment and its
+    match distance per sample: ``tracks_of`` run on blocks of :data:`BLOCK_SEGMENTS`
+    segments (each with the segment before it, whose track fades into its first) and
+    stitched (:func:`~.reconstruct.stitch`) into one array."""
+    rec, segs = inp.rec, inp.cut.segments
+    at = np.arange(rec.n_samples) if inp.at is None else inp.at
+    out, owner, dist = None, np.empty(at.size, dtype=np.int64), np.empty(at.size)
+    for k0 in range(0, len(segs), BLOCK_SEGMENTS):
+        k1 = min(k0 + BLOCK_SEGMENTS, len(segs))
+        lead = max(k0 - 1, 0)
+        lo = 0 if k0 == 0 else int(np.searchsorted(at, segs[k0].start))  # the block's own samples
+        hi = at.size if k1 == len(segs) else int(np.searchsorted(at, segs[k1].start))
+        tracks = tracks_of(replace(inp, block=(lead, k1)))
+        v, o, d = R.stitch(tracks, rec.n_samples, rec.rate, inp.opts.blend, at[lo:hi])
+        if out is None:
+            out = np.empty((at.size, *v.shape[1:]))
+        out[lo:hi], owner[lo:hi], dist[lo:hi] = v, o + lead, d
+    return out, owner, dist
+
+
 def reconstruct_chain(inp: PartInput) -> R.PartResult:
     """The three bones of a part as a free chain — an arm (upper arm, forearm, hand), or a
     leg with ``legs="free"`` (thigh, calf, foot): the middle bone, which carries the
     sensor, from its gyro integrated from the matched start pose (hybrid) or from the
     match (action capture); the first bone and the last from the time-warped matches
     (relative to the trunk and to the middle bone, with ``arm_frame="trunk"``)."""
-    opts, sp = inp.opts, inp.spans
-    ua, fa, hd = inp.part.bone_indices
-    raw = inp.rec.sensor(inp.part.sensor)[1]
-    sat = R.saturated(raw)
+    opts = inp.opts
+    sat = R.saturated(inp.rec.sensor(inp.part.sensor)[1])
     notes = []
     if sat.any():
         fill = opts.fill_saturated and opts.method == "hybrid"
@@ -269,9 +310,18 @@ def reconstruct_chain(inp: PartInput) -> R.PartResult:
             f"{inp.part.sensor}: {100 * sat.any(axis=1).mean():.1f}% of samples saturated"
             + ("; filled from the matched segments" if fill else "")
         )
+    rot, owner, dist = blockwise(inp, lambda block: _chain_tracks(block, sat if sat.any() else None))
+    source = f"{opts.method} from {opts.policy[inp.part.name]}"
+    return R.PartResult(rot, owner, dist, source, [row[0].segment_id for row in inp.matches], tuple(notes))
+
+
+def _chain_tracks(inp: PartInput, sat: Array | None) -> R.Tracks:
+    """The chain's three bones (upper, middle, last) over the tracks of ``inp``'s block."""
+    opts, sp = inp.opts, inp.spans
+    ua, fa, hd = inp.part.bone_indices
     g = _ground_rotations(inp, [ua, fa, hd, BONE_INDEX["trunk"]])
     g_ua, g_fa, g_hd, g_tr = g[:, 0], g[:, 1], g[:, 2], g[:, 3]
-    fore = _forearms(inp, sat if sat.any() else None) if opts.method == "hybrid" else g_fa
+    fore = _forearms(inp, sat) if opts.method == "hybrid" else g_fa
     if opts.arm_frame == "global":
         upper, hand = g_ua, g_hd
     else:
@@ -280,15 +330,8 @@ def reconstruct_chain(inp: PartInput) -> R.PartResult:
     if opts.upper_arm == "elbow" and opts.method == "hybrid":
         upper = R.upper_arm_on_elbow(upper, fore, g_ua, g_fa, REST_DIRECTIONS[ua])
     best = inp.ranked[0][0]
-    tracks = R.Tracks(
-        sp,
-        np.stack([upper, fore, hand], axis=1),
-        np.array([m.distance for m in best]),
-        [m.segment_id for m in best],
-    )
-    rot, owner, dist = R.stitch(tracks, inp.rec.n_samples, inp.rec.rate, opts.blend)
-    source = f"{opts.method} from {opts.policy[inp.part.name]}"
-    return R.PartResult(rot, owner, dist, source, tracks.segment_ids, tuple(notes))
+    values = np.stack([upper, fore, hand], axis=1)
+    return R.Tracks(sp, values, np.array([m.distance for m in best]), [m.segment_id for m in best])
 
 
 # ----------------------------------------------------------------------------- legs
@@ -307,26 +350,41 @@ def reconstruct_leg(inp: PartInput) -> R.PartResult:
     the leg is a free chain (:func:`reconstruct_chain`)."""
     if inp.opts.legs == "free":  # started relative to the trunk, as the hinge legs are
         return reconstruct_chain(replace(inp, opts=replace(inp.opts, init_frame="trunk")))
-    opts, rec, sp = inp.opts, inp.rec, inp.spans
+    opts, rec = inp.opts, inp.rec
     rate_h = inp.sensor_gyro @ HINGE_AXIS
     if TILT_SENSORS["trunk"] in rec.sensors:  # the calf angle is relative to the trunk
         rate_h = rate_h - inp.gyro[:, rec.sensors.index(TILT_SENSORS["trunk"])] @ HINGE_AXIS
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (rate_h[1:] + rate_h[:-1]) / rec.rate)])
+    angles, owner, dist = blockwise(inp, lambda block: _leg_tracks(block, cum))
+    trunk = inp.trunk if inp.at is None else inp.trunk[inp.at]
+    thigh = quat_mul(trunk, R.hinge_rotation(angles[:, 0]))
+    calf = quat_mul(trunk, R.hinge_rotation(angles[:, 1]))
+    foot = quat_mul(calf, R.hinge_rotation(angles[:, 2]))
+    source = f"{opts.method} from {opts.policy[inp.part.name]}"
+    ids = [row[0].segment_id for row in inp.matches]
+    return R.PartResult(np.stack([thigh, calf, foot], axis=1), owner, dist, source, ids)
+
+
+def _leg_tracks(inp: PartInput, cum: Array) -> R.Tracks:
+    """Hinge angles (thigh, calf, foot) over the tracks of ``inp``'s block; ``cum`` is
+    the integrated hinge rate (rad) at every sample. The angles are found at every
+    sample of the tracks (the segment means below are over all of them), then kept at
+    the tracks' rows."""
+    opts, sp = inp.opts, inp.spans
+    every = R.Spans(sp.a, sp.b, sp.start)
     ranks, weights = inp.ranked
-    owner, n_seg = sp.owner, sp.a.size
+    owner, n_seg = every.owner, sp.a.size
     # hinge angles (thigh, calf to the trunk; foot to the calf) of the matches, warped
-    angles = sum(weights[j, owner, None] * _ground_angles(inp, ms) for j, ms in enumerate(ranks))
-    stop = np.array([s.stop for s in inp.cut.segments])
-    inside = (sp.sample >= sp.start[owner]) & (sp.sample < stop[owner])
+    angles = sum(weights[j, owner, None] * _ground_angles(inp, ms, every) for j, ms in enumerate(ranks))
+    stop = np.array([s.stop for s in inp.segments])
+    inside = (every.sample >= sp.start[owner]) & (every.sample < stop[owner])
     counts = np.bincount(owner[inside], minlength=n_seg)
 
     def segment_mean(x: Array) -> Array:  # per segment, over its own samples
         return np.bincount(owner[inside], weights=x[inside], minlength=n_seg) / counts
 
     if opts.kick_scale == "gyro":
-        ratio = np.array(
-            [_kick_ratio(inp, seg, m) for seg, m in zip(inp.cut.segments, ranks[0], strict=True)]
-        )
+        ratio = np.array([_kick_ratio(inp, seg, m) for seg, m in zip(inp.segments, ranks[0], strict=True)])
         scaled = ~np.isnan(ratio[owner])
         for col in (0, 2):  # thigh and foot swing about their mean over the segment
             mean = segment_mean(angles[:, col])[owner]
@@ -337,18 +395,13 @@ def reconstruct_leg(inp: PartInput) -> R.PartResult:
             R.hinge_angle(np.array([r.init_trunk for r in rr]), np.array([r.init_rotation for r in rr]))
             for rr in rows
         ]
-        calf = np.sum(weights * np.array(init), axis=0)[owner] + cum[sp.sample] - cum[sp.start[owner]]
+        calf = np.sum(weights * np.array(init), axis=0)[owner] + cum[every.sample] - cum[sp.start[owner]]
         if opts.calf_offset == "mean":
             # the offset that best fits the whole matched segment, not just its first frame
             calf = calf + segment_mean(angles[:, 1] - calf)[owner]
         angles[:, 1] = calf
-    tracks = R.Tracks(sp, angles, np.array([m.distance for m in ranks[0]]), [m.segment_id for m in ranks[0]])
-    angles, owner, dist = R.stitch(tracks, rec.n_samples, rec.rate, opts.blend)
-    thigh = quat_mul(inp.trunk, R.hinge_rotation(angles[:, 0]))
-    calf = quat_mul(inp.trunk, R.hinge_rotation(angles[:, 1]))
-    foot = quat_mul(calf, R.hinge_rotation(angles[:, 2]))
-    source = f"{opts.method} from {opts.policy[inp.part.name]}"
-    return R.PartResult(np.stack([thigh, calf, foot], axis=1), owner, dist, source, tracks.segment_ids)
+    values = angles[every.row(sp.sample, sp.owner)]
+    return R.Tracks(sp, values, np.array([m.distance for m in ranks[0]]), [m.segment_id for m in ranks[0]])
 
 
 #: The largest factor by which a matched kick is scaled up to the swimmer's.
@@ -366,15 +419,15 @@ def _kick_ratio(inp: PartInput, seg, m: Match) -> float:
     return float(np.clip(mine / theirs, 0.0, MAX_KICK_RATIO)) if theirs > 1e-9 else float("nan")
 
 
-def _ground_angles(inp: PartInput, ms: list[Match]) -> Array:
-    """Hinge angles (M, 3) per track row of each segment's match ``ms[k]``'s leg — thigh
-    and calf to the trunk, foot to the calf — time-warped onto the segment (linear in
-    angle)."""
+def _ground_angles(inp: PartInput, ms: list[Match], spans: R.Spans) -> Array:
+    """Hinge angles (M, 3) per row of ``spans`` of each segment's match ``ms[k]``'s leg —
+    thigh and calf to the trunk, foot to the calf — time-warped onto the segment (linear
+    in angle)."""
     clips = [m.clip_id for m in ms]
     tables = {c: inp.ground.clip_hinge_angles(c, inp.part.name) for c in dict.fromkeys(clips)}
     bank, first, count = _bank(tables, clips)
-    owner = inp.spans.owner
-    f = np.clip(inp.warped_frames(ms), 0, count[owner] - 1) + first[owner]
+    owner = spans.owner
+    f = np.clip(inp.warped_frames(ms, spans), 0, count[owner] - 1) + first[owner]
     frames = np.arange(bank.shape[0])
     return np.stack([np.interp(f, frames, bank[:, k]) for k in range(3)], axis=1)
 
@@ -467,6 +520,9 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
     timings["match"] = time.perf_counter() - t
     t = time.perf_counter()
     grid = _output_grid(rec, opts.fps)
+    # the parts are wanted only at the samples the output frames fall between
+    at = None if grid is None else np.unique(np.concatenate(grid[1:3]))
+    part_grid = None if grid is None else (grid[0], *(np.searchsorted(at, x) for x in grid[1:3]), grid[3])
     parts: dict[str, R.PartResult] = {}
     for name, part in PARTS.items():
         cut = cuts.get(name)
@@ -474,21 +530,22 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
             still = "no kick" if part.kind == "leg" else f"no {name} cycles"  # e.g. still legs
             why = f"no {part.sensor} sensor" if cut is None else f"{still} in the {part.sensor} signal"
             warnings.append(f"{name}: {why}; neutral pose relative to the trunk")
+            n = rec.n_samples if at is None else at.size
             res = R.PartResult(
-                R.neutral_part(trunk, part.bones),
-                np.full(rec.n_samples, -1),
-                np.full(rec.n_samples, np.nan),
+                R.neutral_part(trunk if at is None else trunk[at], part.bones),
+                np.full(n, -1),
+                np.full(n, np.nan),
                 f"neutral ({why})",
             )
         else:
-            inp = PartInput(ground, rec, gyro, trunk, opts, part, cut, matches[name])
+            inp = PartInput(ground, rec, gyro, trunk, opts, part, cut, matches[name], at)
             res = RECONSTRUCTORS[part.kind](inp)
             warnings += res.notes
-        # at the output rate at once: no part keeps its recording-rate rotations
-        parts[name] = replace(res, rotations=_resampled(res.rotations, grid))
+        # at the output rate at once: no part keeps its rotations at the recording's samples
+        parts[name] = replace(res, rotations=_resampled(res.rotations, part_grid))
     timings["reconstruct"] = time.perf_counter() - t
     t = time.perf_counter()
-    out_t, q, owner, dist = _resample(rec, trunk, head, parts, grid)
+    out_t, q, owner, dist = _resample(rec, trunk, head, parts, grid, part_grid)
     quality = {p: _per_sample_quality(o, matches.get(p, [])) for p, o in owner.items()}
     timings["resample"] = time.perf_counter() - t
     report = build_report(ground, rec, opts, cuts, matches, parts, roll, cal, warnings, timings)
@@ -537,15 +594,21 @@ def _resampled(rotations: Array, grid: OutputGrid | None) -> Array:
 
 
 def _resample(
-    rec: Recording, trunk: Array, head: Array, parts: dict[str, R.PartResult], grid: OutputGrid | None
+    rec: Recording,
+    trunk: Array,
+    head: Array,
+    parts: dict[str, R.PartResult],
+    grid: OutputGrid | None,
+    part_grid: OutputGrid | None,
 ) -> tuple[Array, Array, dict[str, Array], dict[str, Array]]:
     """Times, rotations (T, 14, 4) and per-part owner and distance on ``grid`` (None: the
-    recording's samples). The parts' rotations are already on it; the trunk and head are
+    recording's samples). The parts' rotations are already on it, and their owner and
+    distance are at the samples ``part_grid`` counts among; the trunk and head are
     slerped between samples here."""
     owner = {p: r.owner for p, r in parts.items()}
     dist = {p: r.distance for p, r in parts.items()}
-    if grid is None:
+    if grid is None or part_grid is None:
         return rec.t, R.assemble(trunk, head, parts), owner, dist
-    out_t, lo, _, _ = grid
+    out_t, lo = grid[0], part_grid[1]
     q = R.assemble(_resampled(trunk, grid), _resampled(head, grid), parts)
     return out_t, q, {p: o[lo] for p, o in owner.items()}, {p: d[lo] for p, d in dist.items()}

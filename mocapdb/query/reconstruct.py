@@ -411,30 +411,41 @@ class Track:
 
 @dataclass(frozen=True)
 class Spans:
-    """Where the tracks of a part's segments run, all segments at once: segment k's track
-    covers recording samples ``[a[k], b[k])`` and its segment starts at ``start[k]``
-    (increasing). Concatenated, the tracks' rows are ``[offset[k], offset[k + 1])``; per
-    row, ``owner`` is its segment and ``sample`` its recording sample."""
+    """Where the tracks of a part's segments run, many segments at once: segment k's
+    track covers recording samples ``[a[k], b[k])`` and its segment starts at
+    ``start[k]`` (increasing). Tracks are evaluated at the samples ``at`` (sorted; None:
+    every sample). Concatenated, the tracks' rows are ``[offset[k], offset[k + 1])``;
+    per row, ``owner`` is its segment and ``sample`` its recording sample."""
 
     a: NDArray[np.int64]
     b: NDArray[np.int64]
     start: NDArray[np.int64]
+    at: NDArray[np.int64] | None = None
+
+    def _index(self, sample: ArrayLike) -> NDArray[np.int64]:
+        """Position of recording samples among ``at`` (samples that are in it)."""
+        return np.asarray(sample) if self.at is None else np.searchsorted(self.at, sample)
+
+    @cached_property
+    def first(self) -> NDArray[np.int64]:
+        return self._index(self.a)
 
     @cached_property
     def offset(self) -> NDArray[np.int64]:
-        return np.concatenate([[0], np.cumsum(self.b - self.a)]).astype(np.int64)
+        return np.concatenate([[0], np.cumsum(self._index(self.b) - self.first)]).astype(np.int64)
 
     @cached_property
     def owner(self) -> NDArray[np.int64]:
-        return np.repeat(np.arange(self.a.size), self.b - self.a)
+        return np.repeat(np.arange(self.a.size), np.diff(self.offset))
 
     @cached_property
     def sample(self) -> NDArray[np.int64]:
-        return np.arange(self.offset[-1]) - self.offset[self.owner] + self.a[self.owner]
+        i = np.arange(self.offset[-1]) - self.offset[self.owner] + self.first[self.owner]
+        return i if self.at is None else self.at[i]
 
     def row(self, sample: ArrayLike, k: ArrayLike) -> NDArray[np.int64]:
-        """Rows of recording ``sample`` in the tracks of segments ``k``."""
-        return self.offset[k] + np.asarray(sample) - self.a[k]
+        """Rows of recording ``sample`` (among ``at``) in the tracks of segments ``k``."""
+        return self.offset[k] + self._index(sample) - self.first[k]
 
 
 @dataclass
@@ -457,32 +468,33 @@ class Tracks:
         return cls(spans, values, np.array([t.distance for t in tracks]), [t.segment_id for t in tracks])
 
 
-def stitch(tracks: Tracks | list[Track], n: int, rate: float, blend: float) -> tuple[Array, Array, Array]:
+def stitch(
+    tracks: Tracks | list[Track], n: int, rate: float, blend: float, samples: ArrayLike | None = None
+) -> tuple[Array, Array, Array]:
     """Combine segment tracks (rotations (m, 3, 4) or hinge angles (m, 3)) into one array
-    over n samples, the owning segment per sample and its match distance; cross-fade
-    (slerp, or linear for angles) for ``blend`` seconds after each boundary. Segment k
-    owns the samples from its start to the next one's (the first from 0, the last to n)."""
+    over the recording's n samples (or over ``samples``, where the tracks were evaluated),
+    the owning segment per sample and its match distance; cross-fade (slerp, or linear
+    for angles) for ``blend`` seconds after each boundary. Segment k owns the samples from
+    its start to the next one's (the first from 0, the last to n)."""
     if not isinstance(tracks, Tracks):
         tracks = Tracks.of(tracks)
     sp, values = tracks.spans, tracks.values
-    i = np.arange(n)
+    i = np.arange(n) if samples is None else np.asarray(samples, dtype=np.int64)
     owner = np.searchsorted(sp.start[1:], i, side="right")
     out = values[sp.row(i, owner)]
     width = int(round(blend * rate))
     if width > 1 and sp.a.size > 1:
-        k = np.arange(1, sp.a.size)
-        lo = sp.start[k]
-        hi = np.minimum.reduce([lo + width, sp.b[k - 1], np.full(k.size, n), sp.b[k]])
-        length = np.maximum(hi - lo, 0)
-        kk = np.repeat(k, length)
-        j = np.arange(length.sum()) - np.repeat(np.cumsum(length) - length, length)  # within each fade
-        at = lo[kk - 1] + j
-        ramp = smoothstep((j + 1) / width)
-        a, b = values[sp.row(at, kk - 1)], values[sp.row(at, kk)]
+        # the fade after boundary k: [start k, start k + width), within both tracks
+        k = owner[owner > 0]
+        hi = np.minimum.reduce([sp.start[k] + width, sp.b[k - 1], sp.b[k]])
+        fading = np.flatnonzero(owner > 0)[i[owner > 0] < hi]
+        k, at = owner[fading], i[fading]
+        ramp = smoothstep((at - sp.start[k] + 1) / width)
+        a, b = values[sp.row(at, k - 1)], values[sp.row(at, k)]
         if values.shape[-1] == 4:  # rotations: slerp
-            out[at] = quat_slerp(a, b, ramp[:, None])
+            out[fading] = quat_slerp(a, b, ramp[:, None])
         else:  # hinge angles: linear
-            out[at] = a + (b - a) * ramp[:, None]
+            out[fading] = a + (b - a) * ramp[:, None]
     return out, owner.astype(np.int64), tracks.distance[owner]
 
 
