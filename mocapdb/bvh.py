@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import errors
-from ._atomic import atomic_write_text
+from ._atomic import atomic_write
 from .errors import BVHError, RigError
 from .rotations import (
     matrix_to_quat,
@@ -673,12 +673,34 @@ def write_bvh(motion: Motion, path: str | Path, precision: int = 6) -> Path:
         out.write(f"{pad}}}\n")
 
     joint(0, 0)
-    q = motion.rotations
-    parent_q = q[:, np.maximum(np.asarray(PARENTS), 0)]
-    local = quat_mul(quat_conj(parent_q), q)
-    local[:, 0] = q[:, 0]
-    euler = quat_to_euler(local, _ROT_ORDER, degrees=True)  # (T, 14, 3)
-    values = np.concatenate([motion.root, euler.reshape(motion.n_frames, -1)], axis=1)
-    out.write(f"MOTION\nFrames: {motion.n_frames}\nFrame Time: {1.0 / motion.fps:.9g}\n")
-    np.savetxt(out, values, fmt=fmt, delimiter=" ")
-    return atomic_write_text(path, out.getvalue())
+
+    def rows(frames: slice) -> Array:
+        q = motion.rotations[frames]
+        local = quat_mul(quat_conj(q[:, np.maximum(np.asarray(PARENTS), 0)]), q)
+        local[:, 0] = q[:, 0]
+        euler = quat_to_euler(local, _ROT_ORDER, degrees=True)  # (frames, 14, 3)
+        return np.concatenate([motion.root[frames], euler.reshape(len(q), -1)], axis=1)
+
+    return write_motion_text(path, out.getvalue(), motion.n_frames, motion.fps, rows, precision)
+
+
+#: Frames formatted at a time when a BVH file is written.
+WRITE_BLOCK = 4096
+
+
+def write_motion_text(
+    path: str | Path, hierarchy: str, n_frames: int, fps: float, rows, precision: int = 6
+) -> Path:
+    """Write a BVH file atomically: ``hierarchy`` (the text up to ``MOTION``), then the
+    motion section, whose channel values ``rows(frames)`` gives for a slice of frames;
+    :data:`WRITE_BLOCK` frames at a time, so the text is never all in memory."""
+    fmt = f"%.{precision}f"
+
+    def write(tmp: str) -> None:
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(hierarchy)
+            f.write(f"MOTION\nFrames: {n_frames}\nFrame Time: {1.0 / fps:.9g}\n")
+            for a in range(0, n_frames, WRITE_BLOCK):
+                np.savetxt(f, rows(slice(a, min(a + WRITE_BLOCK, n_frames))), fmt=fmt, delimiter=" ")
+
+    return atomic_write(Path(path), write)

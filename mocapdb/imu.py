@@ -930,15 +930,19 @@ def _validate(path, t, sensors, data, rate, meta, labels) -> Recording:
         raise InputError(f"the recording spans {span / 3600:.1f} h, more than {LIMITS['hours']:g} h", path)
     _check_plausible(path, t, sensors, data)
     # single non-physical samples are glitches: treated as missing (repaired below if short)
-    spike = (np.abs(data[..., 3:]) > LIMITS["gyro_spike_rad_s"]).any(axis=-1) | (
-        np.abs(data[..., :3]) > LIMITS["acc_spike_m_s2"]
-    ).any(axis=-1)
+    spike = np.zeros(data.shape[:2], dtype=bool)
+    for s in range(data.shape[1]):  # a sensor at a time: no recording-sized temporaries
+        spike[:, s] = (np.abs(data[:, s, 3:]) > LIMITS["gyro_spike_rad_s"]).any(axis=-1) | (
+            np.abs(data[:, s, :3]) > LIMITS["acc_spike_m_s2"]
+        ).any(axis=-1)
     if spike.any():
         data = data.copy()
         data[spike] = np.nan
         repairs.append(f"{int(spike.any(axis=1).sum())} samples with non-physical values treated as missing")
     # NaN runs: short ones interpolated, long ones are an error
-    bad = ~np.all(np.isfinite(data), axis=(1, 2))
+    bad = np.zeros(t.size, dtype=bool)
+    for s in range(data.shape[1]):
+        bad |= ~np.all(np.isfinite(data[:, s]), axis=1)
     if bad.any():
         edges = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
         starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
@@ -979,7 +983,8 @@ def _validate(path, t, sensors, data, rate, meta, labels) -> Recording:
                 f"{name}: gyro saturated (pinned at its maximum) in {100 * run.mean():.1f}% of samples"
             )
     meta = {**meta, "repairs": repairs}
-    return Recording(t, tuple(sensors), data[..., :3].copy(), data[..., 3:].copy(), rate, meta, labels)
+    # acc and gyro are views of the one read buffer (read-only): no second copy of the samples
+    return Recording(t, tuple(sensors), data[..., :3], data[..., 3:], rate, meta, labels)
 
 
 @dataclass(frozen=True)
@@ -1003,7 +1008,9 @@ def calibrate(
     norm below ``gyro_still`` rad/s for ``still_seconds``), or given ``g``; nominal
     (+9.81 on Y, zero bias) when the recording has no still period."""
     n = max(int(still_seconds * rec.rate), 2)
-    norm = np.linalg.norm(rec.gyro, axis=-1).max(axis=1)
+    norm = np.zeros(rec.n_samples)  # the largest gyro norm of any sensor, a sensor at a time
+    for i in range(len(rec.sensors)):
+        np.maximum(norm, np.linalg.norm(rec.gyro[:, i], axis=-1), out=norm)
     quiet = norm < gyro_still
     run = np.convolve(quiet.astype(float), np.ones(n), mode="valid") >= n - 0.5
     notes = []

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ._atomic import atomic_write_text
+from .bvh import write_motion_text
 from .errors import RigError
 from .rotations import matrix_to_quat, quat_conj, quat_mul, quat_to_euler
 from .skeleton import ATTACHED, BONES, PARENTS, REST_DIRECTIONS, Motion, RigProfile, Skeleton
@@ -168,15 +168,18 @@ def write_rig_bvh(
 
     out.write("HIERARCHY\n")
     write(0, 0)
-    # G = W · Q · T per bone (module doc), then each joint's rotation relative to its parent's
-    g = quat_mul(quat_mul(matrix_to_quat(w), motion.rotations), matrix_to_quat(t_rest))  # (T, 14, 4)
     bone = np.array([j.bone for j in joints])
     parent_bone = np.array([joints[j.parent].bone if j.parent >= 0 else -1 for j in joints])
-    local = quat_mul(quat_conj(g[:, np.maximum(parent_bone, 0)]), g[:, bone])
-    local[:, parent_bone < 0] = g[:, bone[parent_bone < 0]]
-    euler = quat_to_euler(local, ROTATION_ORDER, degrees=True)
-    root = motion.root + np.outer(motion.t - motion.t[0], [speed, 0.0, 0.0])
-    values = np.concatenate([root @ w.T, euler.reshape(motion.n_frames, -1)], axis=1)
-    out.write(f"MOTION\nFrames: {motion.n_frames}\nFrame Time: {1.0 / motion.fps:.9g}\n")
-    np.savetxt(out, values, fmt=fmt, delimiter=" ")
-    return atomic_write_text(Path(path), out.getvalue())
+    w_q, t_q = matrix_to_quat(w), matrix_to_quat(t_rest)
+
+    def rows(frames: slice) -> np.ndarray:
+        # G = W · Q · T per bone (module doc), then each joint's rotation relative to its parent's
+        g = quat_mul(quat_mul(w_q, motion.rotations[frames]), t_q)  # (frames, 14, 4)
+        local = quat_mul(quat_conj(g[:, np.maximum(parent_bone, 0)]), g[:, bone])
+        local[:, parent_bone < 0] = g[:, bone[parent_bone < 0]]
+        euler = quat_to_euler(local, ROTATION_ORDER, degrees=True)
+        t = motion.t[frames]
+        root = motion.root[frames] + np.outer(t - motion.t[0], [speed, 0.0, 0.0])
+        return np.concatenate([root @ w.T, euler.reshape(len(t), -1)], axis=1)
+
+    return write_motion_text(Path(path), out.getvalue(), motion.n_frames, motion.fps, rows, precision)

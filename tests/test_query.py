@@ -98,6 +98,15 @@ def test_constant_rate_integrates_to_the_known_angle(rate: float):
     assert np.degrees(quat_angle(paper[-1], quat_exp([0.0, 0.0, 2.0]))) < 0.5  # first-order error
 
 
+def test_a_constant_rate_integrates_to_its_angle_across_chunks():
+    """Longer than the chunks integrate_exact works in: each chunk carries the last one's
+    orientation on, so a constant rate still ends at rate × time, and every sample on the way."""
+    rate, n = 1000.0, 3 * R.CHUNK + 7
+    q = R.integrate_exact(np.tile([0.0, 0.0, 0.5], (n, 1)), rate)
+    angles = 0.5 * np.arange(n) / rate
+    np.testing.assert_allclose(quat_angle(q, quat_exp(angles[:, None] * [0.0, 0.0, 1.0])), 0.0, atol=1e-9)
+
+
 def test_segment_orientation_runs_backwards_too():
     rate = 100.0
     gyro = np.tile([0.5, 0.0, 0.0], (201, 1))

@@ -33,7 +33,7 @@ from ..rotations import (
     quat_slerp,
     quat_to_matrix,
 )
-from ..skeleton import BONE_INDEX, GRAVITY, HINGE_AXIS, REST_DIRECTIONS, UP, Skeleton
+from ..skeleton import BONE_INDEX, BONES, GRAVITY, HINGE_AXIS, REST_DIRECTIONS, UP, Skeleton
 from ..store import SegmentRow
 from . import reconstruct as R
 from .ground import GroundData
@@ -61,7 +61,7 @@ class PartInput:
     Attributes:
         ground: the library version matched against.
         rec: the recording.
-        gyro: every sensor's bias-corrected gyro (N, S, 3), rad/s, each in its bone frame.
+        gyro: every sensor's bias-corrected gyro in its bone frame (:class:`BoneGyro`).
         trunk: the reconstructed trunk (N, 4), swim frame.
         opts: the options.
         part: the body part.
@@ -74,7 +74,7 @@ class PartInput:
 
     ground: GroundData
     rec: Recording
-    gyro: Array
+    gyro: BoneGyro
     trunk: Array
     opts: ReconstructOptions
     part: BodyPart
@@ -92,7 +92,7 @@ class PartInput:
     @property
     def sensor_gyro(self) -> Array:
         """The part's sensor's gyro (N, 3), bias-corrected, bone frame, rad/s."""
-        return self.gyro[:, self.rec.sensors.index(self.part.sensor)]
+        return self.gyro(self.part.sensor)
 
     @cached_property
     def spans(self) -> R.Spans:
@@ -132,7 +132,7 @@ class PartInput:
                 q, rows = m.query, slice(sp.offset[k], sp.offset[k + 1])
                 ground_gyro = self.ground.segments.gyro(m.segment_id)
                 if len(ground_gyro) >= 2:  # grown segments hold no gyro
-                    g = self.sensor_gyro[q.start : q.stop]
+                    g = self.gyro(self.part.sensor, slice(q.start, q.stop))
                     f = R.warp_dtw(g, ground_gyro, t[rows], q.t0, q.t1, m.start_frame, m.stop_frame)
                 else:
                     f = R.warp_linear(t[rows], q.t0, q.t1, m.start_frame, m.stop_frame)
@@ -179,7 +179,7 @@ def _forearms(inp: PartInput, sat: Array | None) -> Array:
         up, still = _still_up(inp, sp.start)
         q0[still] = R.tilt_to_gravity(q0[still], up[still])
     every = R.Spans(sp.a, sp.b, sp.start)  # the gyro is integrated over every sample
-    g = inp.sensor_gyro[every.sample]
+    g = inp.gyro(inp.part.sensor, every.sample)
     if opts.fill_saturated and sat is not None:
         g = _filled(inp, every, g, sat, ranks[0], rows[0])
     products = R.integrate_exact(g, rec.rate)  # across tracks too: only relative products are read
@@ -353,7 +353,7 @@ def reconstruct_leg(inp: PartInput) -> R.PartResult:
     opts, rec = inp.opts, inp.rec
     rate_h = inp.sensor_gyro @ HINGE_AXIS
     if TILT_SENSORS["trunk"] in rec.sensors:  # the calf angle is relative to the trunk
-        rate_h = rate_h - inp.gyro[:, rec.sensors.index(TILT_SENSORS["trunk"])] @ HINGE_AXIS
+        rate_h = rate_h - inp.gyro(TILT_SENSORS["trunk"]) @ HINGE_AXIS
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (rate_h[1:] + rate_h[:-1]) / rec.rate)])
     angles, owner, dist = blockwise(inp, lambda block: _leg_tracks(block, cum))
     trunk = inp.trunk if inp.at is None else inp.trunk[inp.at]
@@ -414,7 +414,7 @@ def _kick_ratio(inp: PartInput, seg, m: Match) -> float:
     ground = inp.ground.segments.gyro(m.segment_id)
     if len(ground) < 2:
         return float("nan")
-    mine = float(np.sqrt(np.mean((inp.sensor_gyro[seg.start : seg.stop] @ HINGE_AXIS) ** 2)))
+    mine = float(np.sqrt(np.mean((inp.gyro(inp.part.sensor, slice(seg.start, seg.stop)) @ HINGE_AXIS) ** 2)))
     theirs = float(np.sqrt(np.mean((ground @ HINGE_AXIS) ** 2)))
     return float(np.clip(mine / theirs, 0.0, MAX_KICK_RATIO)) if theirs > 1e-9 else float("nan")
 
@@ -442,13 +442,18 @@ RECONSTRUCTORS: dict[str, Callable[[PartInput], R.PartResult]] = {
 # ------------------------------------------------------------------ trunk and head
 
 
-def _bias_corrected(rec: Recording, cal: Calibration) -> Array:
-    """Gyro (N, S, 3) with the calibrated bias removed, turned into each sensor's bone
-    frame (the frame every computation below works in)."""
-    out = np.empty_like(rec.gyro, dtype=np.float64)
-    for i, s in enumerate(rec.sensors):  # a sensor at a time: one copy of the samples
-        out[:, i] = rec.bone_gyro(s, rec.gyro[:, i] - np.asarray(cal.gyro_bias[s]))
-    return out
+@dataclass(frozen=True, eq=False)
+class BoneGyro:
+    """Every sensor's gyro with the calibrated bias removed, turned into its bone's frame
+    (the frame every computation below works in), rad/s: ``gyro(sensor, rows)`` gives
+    (len(rows), 3), computed when asked for rather than held for all sensors at once."""
+
+    rec: Recording
+    cal: Calibration
+
+    def __call__(self, sensor: str, rows: slice | NDArray[np.int64] = slice(None)) -> Array:
+        i = self.rec.sensors.index(sensor)
+        return self.rec.bone_gyro(sensor, self.rec.gyro[rows, i] - np.asarray(self.cal.gyro_bias[sensor]))
 
 
 #: Window (s) over which the trunk's and head's gyro yaw is centred (``trunk_yaw="gyro"``):
@@ -457,7 +462,7 @@ YAW_WINDOW = 4.0
 
 
 def _tilt(
-    rec: Recording, gyro: Array, cal: Calibration, sensor: str, method: str, yaw: str = "zero"
+    rec: Recording, gyro: BoneGyro, cal: Calibration, sensor: str, method: str, yaw: str = "zero"
 ) -> tuple[Array, Array]:
     """Tilt rotation (N, 4) and roll (N,) rad of ``sensor``'s bone by eqs (1)–(2), the
     full-range solver, or the fusion filter; with ``yaw="gyro"`` (fusion only) the swing
@@ -471,15 +476,15 @@ def _tilt(
     elif method == "tilt":
         gamma, beta = R.roll_pitch_full(acc, g)
     elif yaw == "gyro":
-        gamma, beta, psi = R.tilt_fusion(acc, gyro[:, i], rec.rate, g, yaw_window=YAW_WINDOW)
+        gamma, beta, psi = R.tilt_fusion(acc, gyro(sensor), rec.rate, g, yaw_window=YAW_WINDOW)
         return quat_mul(quat_exp(psi[:, None] * UP), R.roll_pitch_rotation(gamma, beta)), gamma
     else:
-        gamma, beta = R.tilt_fusion(acc, gyro[:, i], rec.rate, g)
+        gamma, beta = R.tilt_fusion(acc, gyro(sensor), rec.rate, g)
     return R.roll_pitch_rotation(gamma, beta), gamma
 
 
 def _trunk_head(
-    rec: Recording, gyro: Array, cal: Calibration, method: str, warnings: list[str], yaw: str = "zero"
+    rec: Recording, gyro: BoneGyro, cal: Calibration, method: str, warnings: list[str], yaw: str = "zero"
 ) -> tuple[Array, Array, Array]:
     """Trunk (N, 4), head (N, 4) and the trunk's roll (N,) rad; a missing sensor is
     replaced (trunk prone, head with the trunk) with a warning."""
@@ -509,7 +514,7 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
     warnings: list[str] = [w for w in rec.meta.get("repairs", []) if "saturated" not in w]
     cal = calibrate(rec)
     warnings += [n for n in cal.notes if n.startswith("no still")]
-    gyro = _bias_corrected(rec, cal)
+    gyro = BoneGyro(rec, cal)
     trunk, head, roll = _trunk_head(rec, gyro, cal, opts.trunk, warnings, opts.trunk_yaw)
     timings["trunk"] = time.perf_counter() - t
     t = time.perf_counter()
@@ -520,6 +525,10 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
     timings["match"] = time.perf_counter() - t
     t = time.perf_counter()
     grid = _output_grid(rec, opts.fps)
+    # the output's rotations, filled as each body part is done: trunk and head now
+    q = np.empty((rec.n_samples if grid is None else grid[0].size, len(BONES), 4))
+    q[:, BONE_INDEX["trunk"]], q[:, BONE_INDEX["head"]] = _resampled(trunk, grid), _resampled(head, grid)
+    del head
     # the parts are wanted only at the samples the output frames fall between
     at = None if grid is None else np.unique(np.concatenate(grid[1:3]))
     part_grid = None if grid is None else (grid[0], *(np.searchsorted(at, x) for x in grid[1:3]), grid[3])
@@ -541,11 +550,13 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
             inp = PartInput(ground, rec, gyro, trunk, opts, part, cut, matches[name], at)
             res = RECONSTRUCTORS[part.kind](inp)
             warnings += res.notes
-        # at the output rate at once: no part keeps its rotations at the recording's samples
-        parts[name] = replace(res, rotations=_resampled(res.rotations, part_grid))
+        # at the output rate at once, into the output: no part keeps rotations of its own
+        bones = slice(part.bone_indices[0], part.bone_indices[-1] + 1)  # a part's bones are consecutive
+        q[:, bones] = _resampled(res.rotations, part_grid)
+        parts[name] = replace(res, rotations=q[:, bones])
     timings["reconstruct"] = time.perf_counter() - t
     t = time.perf_counter()
-    out_t, q, owner, dist = _resample(rec, trunk, head, parts, grid, part_grid)
+    out_t, owner, dist = _resample(rec, parts, grid, part_grid)
     quality = {p: _per_sample_quality(o, matches.get(p, [])) for p, o in owner.items()}
     timings["resample"] = time.perf_counter() - t
     report = build_report(ground, rec, opts, cuts, matches, parts, roll, cal, warnings, timings)
@@ -594,21 +605,13 @@ def _resampled(rotations: Array, grid: OutputGrid | None) -> Array:
 
 
 def _resample(
-    rec: Recording,
-    trunk: Array,
-    head: Array,
-    parts: dict[str, R.PartResult],
-    grid: OutputGrid | None,
-    part_grid: OutputGrid | None,
-) -> tuple[Array, Array, dict[str, Array], dict[str, Array]]:
-    """Times, rotations (T, 14, 4) and per-part owner and distance on ``grid`` (None: the
-    recording's samples). The parts' rotations are already on it, and their owner and
-    distance are at the samples ``part_grid`` counts among; the trunk and head are
-    slerped between samples here."""
+    rec: Recording, parts: dict[str, R.PartResult], grid: OutputGrid | None, part_grid: OutputGrid | None
+) -> tuple[Array, dict[str, Array], dict[str, Array]]:
+    """Times and per-part owner and distance on ``grid`` (None: the recording's samples);
+    the parts' owner and distance are at the samples ``part_grid`` counts among."""
     owner = {p: r.owner for p, r in parts.items()}
     dist = {p: r.distance for p, r in parts.items()}
     if grid is None or part_grid is None:
-        return rec.t, R.assemble(trunk, head, parts), owner, dist
-    out_t, lo = grid[0], part_grid[1]
-    q = R.assemble(_resampled(trunk, grid), _resampled(head, grid), parts)
-    return out_t, q, {p: o[lo] for p, o in owner.items()}, {p: d[lo] for p, d in dist.items()}
+        return rec.t, owner, dist
+    lo = part_grid[1]
+    return grid[0], {p: o[lo] for p, o in owner.items()}, {p: d[lo] for p, d in dist.items()}

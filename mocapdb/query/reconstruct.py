@@ -148,24 +148,31 @@ def tilt_fusion(
     sequential loop runs over blocks, not samples.
     """
     fix = _mount_fix(g)
-    a = quat_apply(fix, np.asarray(acc, dtype=np.float64))
-    w = quat_apply(fix, np.asarray(gyro, dtype=np.float64))
-    n = a.shape[0]
+    acc = np.asarray(acc, dtype=np.float64)
+    n = acc.shape[0]
     block = max(int(round(rate / correct_hz)), 1)
-    products = integrate_exact(w, rate)  # running products of the gyro alone
+    products = integrate_exact(quat_apply(fix, np.asarray(gyro, dtype=np.float64)), rate)  # the gyro alone
     starts = np.arange(0, n, block)
     ends = np.minimum(starts + block, n) - 1
     within = quat_mul(quat_conj(products[starts]), products[ends]).tolist()  # over each block
     nxt = np.minimum(ends + 1, n - 1)
     between = quat_mul(quat_conj(products[ends]), products[nxt]).tolist()  # to the next block
-    norm = np.linalg.norm(a, axis=1)
-    trust = gain * np.exp(-(((norm - GRAVITY) / (0.15 * GRAVITY)) ** 2))
-    unit = a / np.where(norm > 1e-9, norm, 1.0)[:, None]
     counts = np.diff(np.append(starts, n))
-    mean_unit = (np.add.reduceat(unit, starts, axis=0) / counts[:, None]).tolist()
-    gam0, bet0 = roll_pitch_full(a[:1], UP * GRAVITY)
+    # per block, the accelerometer's mean direction and the gain it earns (rows in chunks
+    # of whole blocks: no recording-long temporaries)
+    mean_unit, trust_sum = np.empty((starts.size, 3)), np.empty(starts.size)
+    for rows, blocks in _chunks(n, block):
+        a = quat_apply(fix, acc[rows])
+        norm = np.linalg.norm(a, axis=1)
+        trust = gain * np.exp(-(((norm - GRAVITY) / (0.15 * GRAVITY)) ** 2))
+        unit = a / np.where(norm > 1e-9, norm, 1.0)[:, None]
+        local = starts[blocks] - rows.start
+        mean_unit[blocks] = np.add.reduceat(unit, local, axis=0) / counts[blocks, None]
+        trust_sum[blocks] = np.add.reduceat(trust, local)
+    mean_unit = mean_unit.tolist()
+    gam0, bet0 = roll_pitch_full(quat_apply(fix, acc[:1]), UP * GRAVITY)
     qw, qx, qy, qz = roll_pitch_rotation(gam0, bet0)[0].tolist()
-    pull = (np.add.reduceat(trust, starts) / counts * (counts / rate)).tolist()  # mean gain × block length
+    pull = (trust_sum / counts * (counts / rate)).tolist()  # mean gain × block length
     q_start = []
     # sequential over correction blocks, on plain floats with the products written out
     # (measured in benchmarks/reconstruct.py); the samples inside a block are filled in after
@@ -196,14 +203,31 @@ def tilt_fusion(
         inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
         qw, qx, qy, qz = qw * inv, qx * inv, qy * inv, qz * inv
     q_start = np.array(q_start)
-    owner = np.repeat(np.arange(starts.size), counts)
-    rel = quat_mul(quat_conj(products[starts[owner]]), products)
-    out = quat_mul(q_start[owner], rel)
-    up = quat_apply(quat_conj(out), UP)
-    gamma, beta = roll_pitch_full(up, UP)
-    if yaw_window is None:
+    # every sample: its block's start estimate, then the gyro on from there (in chunks)
+    gamma, beta = np.empty(n), np.empty(n)
+    out = np.empty((n, 4)) if yaw_window is not None else None
+    for rows, blocks in _chunks(n, block):
+        owner = np.repeat(blocks, counts[blocks])
+        q = quat_mul(q_start[owner], quat_mul(quat_conj(products[starts[owner]]), products[rows]))
+        gamma[rows], beta[rows] = roll_pitch_full(quat_apply(quat_conj(q), UP), UP)
+        if out is not None:
+            out[rows] = q
+    if out is None:
         return gamma, beta
     return gamma, beta, swing_yaw(out, rate, yaw_window)
+
+
+#: Samples a time-chunked step handles at once.
+CHUNK = 1 << 15
+
+
+def _chunks(n: int, block: int):
+    """Sample slices of at most about :data:`CHUNK` samples made of whole ``block``-sample
+    blocks, with the slice of block numbers each covers."""
+    per = max(CHUNK // block, 1) * block
+    for a in range(0, n, per):
+        b = min(a + per, n)
+        yield slice(a, b), np.arange(a // block, -(-b // block))
 
 
 def swing_yaw(q: Array, rate: float, window: float) -> Array:
@@ -253,11 +277,12 @@ def integrate_exact(gyro: Array, rate: float) -> Array:
     with ω̄ the mean body rate of samples j−1 and j. The orientation of a segment that
     starts at sample i with rotation q0 is ``q0 ⊗ Q[i]* ⊗ Q[j]`` (also for j < i)."""
     w = np.asarray(gyro, dtype=np.float64)
-    steps = quat_exp(0.5 * (w[1:] + w[:-1]) / rate)
     q = np.empty((w.shape[0], 4))
     q[0] = (1.0, 0.0, 0.0, 0.0)
-    if len(steps):
-        q[1:] = quat_cumprod(steps)
+    for a in range(0, w.shape[0] - 1, CHUNK):  # in chunks, each carried on from the last
+        b = min(a + CHUNK, w.shape[0] - 1)
+        run = quat_cumprod(quat_exp(0.5 * (w[a + 1 : b + 1] + w[a:b]) / rate))
+        q[a + 1 : b + 1] = run if a == 0 else quat_normalize(quat_mul(q[a], run))
     return q
 
 

@@ -15,7 +15,8 @@ from .._atomic import atomic_write
 from ..bvh import named_profile, write_bvh
 from ..errors import InputError
 from ..retarget import write_rig_bvh
-from ..skeleton import BONES, Motion, RigProfile, Skeleton
+from ..rotations import quat_normalize
+from ..skeleton import BONES, Motion, RigProfile, Skeleton, forward_kinematics
 
 __all__ = ["Reconstruction"]
 
@@ -85,24 +86,44 @@ class Reconstruction:
     def to_parquet(self, path: str | Path) -> Path:
         """Write the reconstruction contract: ``t``, per bone ``qw..qz`` and joint
         positions ``p0x..p1z`` (m, root at the origin), per part ``segment_id`` and
-        ``distance``."""
-        table = self._table().replace_schema_metadata({b"mocapdb": json.dumps(self.report).encode()})
-        return atomic_write(Path(path), lambda tmp: pq.write_table(table, tmp))
+        ``distance`` (one row group per :data:`WRITE_BLOCK` frames, each built as it is
+        written)."""
+        meta = {b"mocapdb": json.dumps(self.report).encode()}
 
-    def _table(self) -> pa.Table:
-        cols: dict[str, object] = {"t": self.t}
-        pos = self.motion.positions
+        def write(tmp: str) -> None:
+            writer = None
+            try:
+                for a in range(0, max(self.t.size, 1), WRITE_BLOCK):
+                    block = self._table(slice(a, a + WRITE_BLOCK)).replace_schema_metadata(meta)
+                    writer = writer or pq.ParquetWriter(tmp, block.schema)
+                    writer.write_table(block)
+            finally:
+                if writer is not None:
+                    writer.close()
+
+        return atomic_write(Path(path), write)
+
+    def _table(self, frames: slice = slice(None)) -> pa.Table:
+        """The contract's columns for ``frames``."""
+        q = self.rotations[frames]
+        cols: dict[str, object] = {"t": self.t[frames]}
+        pos = forward_kinematics(quat_normalize(q), self.skeleton)  # as :attr:`motion` has them
         for b, bone in enumerate(BONES):
             for k, c in enumerate("wxyz"):
-                cols[f"{bone}.q{c}"] = self.rotations[:, b, k]
+                cols[f"{bone}.q{c}"] = q[:, b, k]
             for j, end in enumerate(("p0", "p1")):
                 for k, c in enumerate("xyz"):
                     cols[f"{bone}.{end}{c}"] = pos[:, b, j, k]
         for part, owner in self.owner.items():
             ids = pa.array(self.segment_ids.get(part, []), pa.string())
+            owner = owner[frames]
             unowned = (owner < 0) | (owner >= len(ids))  # frames no segment drove: null
             cols[f"{part}.segment_id"] = ids.take(pa.array(np.where(unowned, 0, owner), mask=unowned))
-            cols[f"{part}.distance"] = self.distance[part]
+            cols[f"{part}.distance"] = self.distance[part][frames]
             if part in self.quality:
-                cols[f"{part}.quality"] = self.quality[part]
+                cols[f"{part}.quality"] = self.quality[part][frames]
         return pa.table(cols)
+
+
+#: Frames built and written at a time (one Parquet row group each).
+WRITE_BLOCK = 8192
