@@ -42,6 +42,7 @@ from .rotations import (
     matrix_to_quat,
     quat_apply,
     quat_between,
+    quat_canonical,
     quat_conj,
     quat_mul,
     quat_to_euler,
@@ -419,23 +420,17 @@ def _check_ranges(values: Array, channels: list, path: str, data_start: int, row
 
 
 def _axis_rotations(axis: str, radians: Array) -> Array:
-    """Elementary rotation matrices (T, 3, 3) about ``axis`` by ``radians`` (T,)."""
-    c, s = np.cos(radians), np.sin(radians)
-    m = np.zeros((radians.shape[0], 3, 3))
-    i = "XYZ".index(axis)
-    j, k = (i + 1) % 3, (i + 2) % 3
-    m[:, i, i] = 1.0
-    m[:, j, j] = c
-    m[:, k, k] = c
-    m[:, j, k] = -s
-    m[:, k, j] = s
-    return m
+    """Elementary rotations (T, 4) about ``axis`` by ``radians`` (T,), right-handed."""
+    q = np.zeros((radians.shape[0], 4))
+    q[:, 0] = np.cos(0.5 * radians)
+    q[:, 1 + "XYZ".index(axis)] = np.sin(0.5 * radians)
+    return q
 
 
 def rig_forward_kinematics(bvh: BVH, scale: float = 1.0, rest: bool = False) -> tuple[Array, Array, Array]:
-    """Global joint rotations (T, J, 3, 3), joint positions (T, J, 3) and end-site
-    positions (T, J, 3) (NaN where none) of the rig, in the file's world axes, with
-    lengths multiplied by ``scale``.
+    """Global joint rotations (T, J, 4) (unit quaternions, w first), joint positions
+    (T, J, 3) and end-site positions (T, J, 3) (NaN where none) of the rig, in the file's
+    world axes, with lengths multiplied by ``scale``.
 
     Position channels replace the matching offset component (as bvhio reads them).
     With ``rest=True`` the single zero pose is returned (T = 1): every channel zero,
@@ -444,7 +439,7 @@ def rig_forward_kinematics(bvh: BVH, scale: float = 1.0, rest: bool = False) -> 
     values = np.zeros((1, bvh.values.shape[1])) if rest else bvh.values
     n = values.shape[0]
     n_joints = len(bvh.names)
-    rot = np.empty((n, n_joints, 3, 3))
+    rot = np.empty((n, n_joints, 4))
     pos = np.empty((n, n_joints, 3))
     starts = bvh.channel_starts
     for j in range(n_joints):  # loop over joints; every step is vectorised over frames
@@ -454,20 +449,20 @@ def rig_forward_kinematics(bvh: BVH, scale: float = 1.0, rest: bool = False) -> 
             col = values[:, starts[j] + c]
             if label.endswith("rotation"):
                 step = _axis_rotations(label[0], np.radians(col))
-                local = step if local is None else local @ step
+                local = step if local is None else quat_mul(local, step)
             elif not rest:
                 trans[:, "XYZ".index(label[0])] = col
         if local is None:
-            local = np.broadcast_to(np.eye(3), (n, 3, 3))
+            local = np.broadcast_to(np.array([1.0, 0.0, 0.0, 0.0]), (n, 4))
         trans *= scale
         p = bvh.parents[j]
         if p < 0:
             rot[:, j] = local
             pos[:, j] = trans
         else:
-            rot[:, j] = rot[:, p] @ local
-            pos[:, j] = pos[:, p] + np.matmul(rot[:, p], trans[:, :, None])[:, :, 0]
-    ends = pos + np.einsum("tjik,jk->tji", rot, np.nan_to_num(bvh.end_sites, nan=0.0) * scale)
+            rot[:, j] = quat_mul(rot[:, p], local)
+            pos[:, j] = pos[:, p] + quat_apply(rot[:, p], trans)
+    ends = pos + quat_apply(rot, np.nan_to_num(bvh.end_sites, nan=0.0) * scale)
     ends[:, ~np.isfinite(bvh.end_sites[:, 0])] = np.nan
     return rot, pos, ends
 
@@ -552,9 +547,10 @@ def to_motion(bvh: BVH, profile: RigProfile, scale: float = 1.0) -> Motion:
 
     frames = [_lookup(bvh, m.frame)[0] for m in profile.bones]
     # frame joint rotation relative to its zero pose, expressed in swim axes
-    rel = rot[:, frames] @ np.swapaxes(rot0[:, frames], -1, -2)
-    rel = to_swim @ rel @ to_swim.T
-    twist = quat_mul(matrix_to_quat(rel), rest_fix)
+    q_swim = matrix_to_quat(to_swim)
+    rel = quat_mul(rot[:, frames], quat_conj(rot0[:, frames]))
+    rel = quat_mul(quat_mul(q_swim, rel), quat_conj(q_swim))
+    twist = quat_mul(quat_canonical(rel), rest_fix)
     d = (dist - prox) @ to_swim.T
     swing = quat_between(quat_apply(twist, REST_DIRECTIONS), d)
     rotations = quat_mul(swing, twist)

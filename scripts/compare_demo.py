@@ -75,13 +75,25 @@ def main() -> int:
             tb = tb.drop_columns(["path"])
         common = [c for c in ta.column_names if c in tb.column_names]  # a newer format adds columns
         same = len(ta) == len(tb) and bool(common)
+        worst, where = 0.0, ""
         for col in common if same else ():
             a, b = ta.column(col).combine_chunks(), tb.column(col).combine_chunks()
-            if a.type == b.type:
-                same &= a.equals(b)
-            else:  # another library format (named per-bone columns): the same numbers?
-                same &= bool(np.array_equal(flat_values(a), flat_values(b)))
-        print(f"library table {name}: {'same' if same else 'DIFFERENT'} ({len(ta)} vs {len(tb)} rows)")
+            if a.type == b.type and a.equals(b):
+                continue
+            try:  # numbers (also in another library format, named per-bone columns): how far apart?
+                x, y = flat_values(a).astype(float), flat_values(b).astype(float)
+            except (TypeError, ValueError, AttributeError):
+                same = False
+                continue
+            if x.shape != y.shape or not np.array_equal(np.isnan(x), np.isnan(y)):
+                same = False
+                continue
+            d = float(np.nanmax(np.abs(x - y))) if x.size else 0.0
+            if d > worst:
+                worst, where = d, col
+        same &= worst <= args.tol
+        exact = f"largest difference {worst:.3g} ({where})" if worst else "identical"
+        print(f"library table {name}: {'same' if same else 'DIFFERENT'} ({len(ta)} vs {len(tb)} rows; {exact})")
         ok &= same
     print("same" if ok else "DIFFERENT")
     return 0 if ok else 1
