@@ -22,7 +22,14 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["FeatureScaler", "FeatureSpec", "norm_features", "norm_groups", "segment_features"]
+__all__ = [
+    "FeatureScaler",
+    "FeatureSpec",
+    "norm_features",
+    "norm_groups",
+    "segment_features",
+    "segments_features",
+]
 
 Array = NDArray[np.float64]
 
@@ -78,10 +85,27 @@ def segment_features(gyro: ArrayLike, duration: float, spec: FeatureSpec) -> Arr
     g = np.asarray(gyro, dtype=np.float64)
     if g.ndim != 2 or g.shape[1] != 3 or g.shape[0] < 2:
         raise ValueError(f"segment gyro must have shape (m >= 2, 3), got {g.shape}")
-    src = np.linspace(0.0, 1.0, g.shape[0])
-    dst = np.linspace(0.0, 1.0, spec.n_samples)
-    resampled = np.stack([np.interp(dst, src, g[:, k]) for k in range(3)])  # (3, n)
-    return np.concatenate([resampled.ravel(), [float(duration)]])
+    return segments_features(g, np.array([0]), np.array([g.shape[0]]), np.array([duration]), spec)[0]
+
+
+def segments_features(
+    gyro: ArrayLike, starts: ArrayLike, stops: ArrayLike, durations: ArrayLike, spec: FeatureSpec
+) -> Array:
+    """Raw feature vectors (n, spec.dim) of the segments ``[starts[k], stops[k])`` (each of
+    at least 2 samples) of one gyro signal (N, 3), rad/s, with their ``durations`` (s):
+    each segment's samples resampled linearly to ``spec.n_samples`` points, all at once."""
+    g = np.asarray(gyro, dtype=np.float64)
+    a, b = np.asarray(starts, dtype=np.int64), np.asarray(stops, dtype=np.int64)
+    if np.any(b - a < 2):
+        raise ValueError("every segment needs at least 2 gyro samples")
+    # the n points of segment k, as fractional sample numbers of the whole signal
+    pos = a[:, None] + np.linspace(0.0, 1.0, spec.n_samples) * (b - a - 1)[:, None]
+    samples = np.arange(g.shape[0])
+    out = np.empty((a.size, spec.dim))
+    for k in range(3):  # axis-major: all x, then all y, then all z
+        out[:, k * spec.n_samples : (k + 1) * spec.n_samples] = np.interp(pos, samples, g[:, k])
+    out[:, -1] = np.asarray(durations, dtype=np.float64)
+    return out
 
 
 def norm_features(gyro: ArrayLike, duration: float, n_samples: int = 32) -> Array:

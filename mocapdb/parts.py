@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from .body import PARTS, SENSORS
 from .errors import InputError
-from .features import FeatureSpec, segment_features
+from .features import FeatureSpec, segments_features
 from .imu import Recording
 from .rotations import quat_apply, quat_conj, quat_mul
 from .segment import Segment, arm_boundaries, leg_boundaries, segments_from_boundaries
@@ -148,7 +148,10 @@ def part_features(ps: PartSegments, spec: FeatureSpec) -> Array:
     """Raw feature vectors (len(ps.segments), spec.dim) of a part's segments."""
     if not ps.segments:
         return np.zeros((0, spec.dim))
-    return np.stack([segment_features(ps.gyro[s.start : s.stop], s.duration, spec) for s in ps.segments])
+    bounds = np.array([(s.start, s.stop, s.duration) for s in ps.segments])
+    return segments_features(
+        ps.gyro, bounds[:, 0].astype(np.int64), bounds[:, 1].astype(np.int64), bounds[:, 2], spec
+    )
 
 
 def clip_hinge_axes(motion: Motion) -> dict[str, Array]:

@@ -130,7 +130,7 @@ def quat_apply(q: ArrayLike, v: ArrayLike) -> Array:
     vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
     # v + w t + u × t with t = 2 u × v (u the vector part), the cross products written out
     tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
-    out = np.empty(np.broadcast_shapes(q.shape[:-1], v.shape[:-1]) + (3,))
+    out = np.empty((*np.broadcast_shapes(q.shape[:-1], v.shape[:-1]), 3))
     out[..., 0] = vx + w * tx + (y * tz - z * ty)
     out[..., 1] = vy + w * ty + (z * tx - x * tz)
     out[..., 2] = vz + w * tz + (x * ty - y * tx)

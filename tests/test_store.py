@@ -15,7 +15,7 @@ import pytest
 
 from mocapdb.cli import main
 from mocapdb.errors import InputError
-from mocapdb.features import FeatureScaler, FeatureSpec, segment_features
+from mocapdb.features import FeatureScaler, FeatureSpec, segment_features, segments_features
 from mocapdb.index import load_index
 from mocapdb.ingest import ingest
 from mocapdb.ingest.align import align
@@ -270,6 +270,22 @@ def test_real_cmu_files_ingest(tmp_path: Path):
     assert store.verify() == []
     clips = store.table("clips")
     assert set(clips.column("rig").to_pylist()) == {"cmu-3dsmax"}
+
+
+def test_features_of_many_segments_at_once_are_each_segments_own():
+    """Segments of one signal featurised together give each segment's own vector, and a
+    ramp resamples to the ramp (linear interpolation is exact on it)."""
+    spec = FeatureSpec(n_samples=8)
+    rng = np.random.default_rng(2)
+    g = rng.normal(size=(300, 3))
+    starts, stops = np.array([0, 40, 41, 250]), np.array([40, 43, 200, 300])
+    many = segments_features(g, starts, stops, np.array([0.4, 0.02, 1.6, 0.5]), spec)
+    for k, (a, b) in enumerate(zip(starts, stops, strict=True)):
+        np.testing.assert_allclose(many[k], segment_features(g[a:b], many[k, -1], spec), atol=1e-12)
+    ramp = np.stack([np.arange(11.0)] * 3, axis=1)
+    np.testing.assert_allclose(segment_features(ramp, 1.0, spec)[:8], np.linspace(0, 10, 8), atol=1e-12)
+    with pytest.raises(ValueError, match="at least 2"):
+        segments_features(g, np.array([5]), np.array([6]), np.array([0.1]), spec)
 
 
 def test_feature_spec_hash_and_scaler():
