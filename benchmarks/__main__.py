@@ -112,27 +112,62 @@ def _ingest_summary(data: dict) -> list[str]:
 
 
 def _reconstruct_summary(data: dict) -> list[str]:
+    before = {r["seconds"]: r for r in data.get("before") or []}
+    rev = data.get("before_rev")
+    head = (
+        "| recording | total s | ms per s of recording | × real time | × real time warm | peak MB "
+        "| of it the recording's MB |"
+    )
+    if before:
+        head += f" {rev}: × real time warm | {rev}: of it the recording's MB |"
     out = [
         "Reconstruction of six sensors at 333 Hz (default options, library of 6 clips):",
         "",
-        "| recording | total s | ms per s of recording | × real time | peak MB | of it the recording's MB |",
-        "|---:|---:|---:|---:|---:|---:|",
+        head,
+        "|---:" * (head.count("|") - 1) + "|",
     ]
     for r in data["sweep"]:
         own = r.get("recording_peak_mb")
-        out.append(
+        warm = r.get("x_warm")
+        line = (
             f"| {r['seconds']:.0f} s | {r['total_s']:.2f} | {r['s_per_s'] * 1e3:.2f} | "
-            f"{r['x_real_time']:.0f} | {r['peak_mb']:.0f} | {'-' if own is None else f'{own:.0f}'} |"
+            f"{r['x_real_time']:.0f} | {'-' if warm is None else f'{warm:.0f}'} | {r['peak_mb']:.0f} | "
+            f"{'-' if own is None else f'{own:.0f}'} |"
         )
+        b = before.get(r["seconds"])
+        if before:
+            line += f" {b['x_warm']:.0f} | {b['recording_peak_mb']:.0f} |" if b else " - | - |"
+        out.append(line)
     out.append(
         "\nPeak MB is above the fresh process's start: the imports, the library's open and the "
-        "recording; the last column is what reading, reconstructing and writing the recording add "
-        "above the opened library."
+        'recording; "of it the recording\'s" is what reading, reconstructing and writing the recording '
+        "add above the opened library. Warm is the reconstruction alone, repeated in a process that has "
+        "done one (the median of three)"
+        + (
+            f"; the {rev} columns are the same cases on that revision's code, in the same run."
+            if before
+            else "."
+        )
     )
     out.append(
         f"\nTime per second of recording varies {data['spread']:.2f}× from shortest to longest; "
-        f"fitted, time ∝ length^{data.get('exponent', float('nan')):.2f} (1 is linear)."
+        f"fitted, time ∝ length^{data.get('exponent', float('nan')):.2f}"
+        + (f", warm ∝ length^{data['warm_exponent']:.2f}" if "warm_exponent" in data else "")
+        + (
+            f"; the recording's memory ∝ length^{data['memory_exponent']:.2f}, growing "
+            f"{data['memory_mb_per_minute']:.1f} MB per minute of recording (the output's rotations alone: "
+            f"{data['output_mb_per_minute']:.1f} MB per minute)"
+            if "memory_exponent" in data
+            else ""
+        )
+        + " (1 is linear)."
     )
+    for c in data.get("cli") or []:
+        out.append(
+            f"From the shell (`mocapdb reconstruct`, {c['seconds']:.0f} s, BVH written; "
+            f"{'this code' if c['tree'] == 'this' else rev}): {c['wall_s']:.2f} s = {c['x_real_time']:.0f}× "
+            f"real time, of it {c['startup_s']:.2f} s start-up (interpreter and imports)."
+        )
     g = data.get("grown")
     if g:
         out.append(

@@ -1,19 +1,24 @@
 """Reconstruction speed and memory vs recording length, and what the sequential options
 cost.
 
-1. Length sweep: six WAA-006 sensors at 333 Hz, 10 s to 10 min of crawl, reconstructed
+1. Length sweep: six WAA-006 sensors at 333 Hz, 10 s to 30 min of crawl, reconstructed
    with the default options (load, trunk, segment, match, reconstruct, resample, write
    BVH and Parquet), each length in a fresh process: seconds per second of recording
-   (should be constant: every stage is linear), multiple of real time, peak memory above
-   the process's start (imports and the library's open included), and of it what the
-   recording itself adds (read, reconstruct, write, above the opened library).
+   (should be constant: every stage is linear), multiple of real time, warm (the
+   reconstruction alone, again in the same process: the median of three), peak memory
+   above the process's start (imports and the library's open included), and of it what
+   the recording itself adds (read, reconstruct, write, above the opened library); time
+   and memory fitted against length (exponent; 1 is linear). With ``--before REV`` the
+   same cases run on the code of git revision REV too (its tree exported beside), one
+   after the other in this run, and the CLI end to end (start-up, read, reconstruct,
+   write BVH) of the options length on both.
 2. Options at one length: the default (fusion trunk, exact integrator), the ``tilt``
    trunk (no filter loop) and the paper's first-order integrator (a loop per sample).
 3. The same recording against the library grown to a million arm segments
    (:mod:`mocapdb.large`), indexes memory-mapped: the first call and a second one.
 
-Run: ``python benchmarks/reconstruct.py [--lengths 10,30,60,180,600]``. Prints tables,
-writes ``benchmarks/results/reconstruct.json``.
+Run: ``python benchmarks/reconstruct.py [--lengths 10,30,60,180,600,1800] [--before REV]``.
+Prints tables, writes ``benchmarks/results/reconstruct.json``.
 """
 
 from __future__ import annotations
@@ -37,8 +42,11 @@ OPTIONS = {
 }
 
 
-def case(work: str, recording: str, options: str) -> dict:
-    """Reconstruct one recording against the library in ``work/lib``, timed by stage."""
+def case(work: str, recording: str, options: str, tree: str = "") -> dict:
+    """Reconstruct one recording against the library in ``work/lib``, timed by stage (with
+    the mocapdb of source ``tree``, default this one)."""
+    if tree:
+        sys.path.insert(0, tree)
     from benchmarks._common import peak_rss_mb, reset_peak, rss_mb
     from mocapdb.imu import read_recording
     from mocapdb.query import Library
@@ -61,7 +69,20 @@ def case(work: str, recording: str, options: str) -> dict:
     seconds = float(rec.t[-1] - rec.t[0])
     total = sum(stages.values())
     recording_peak = peak_rss_mb() - opened
+    del res
+    again = []
+    for _ in range(3):  # warm: the reconstruction alone, in a process that has done one
+        t2 = time.perf_counter()
+        lib.reconstruct(rec, **OPTIONS[options])
+        again.append(time.perf_counter() - t2)
+    warm = sorted(again)[1]
+    import mocapdb
+
     return {
+        "tree": "before" if tree else "this",
+        "code": str(Path(mocapdb.__file__).parent),
+        "warm_s": warm,
+        "x_warm": seconds / warm,
         "library_open_mb": round(opened - before, 1),  # after the imports: the opened library
         "recording_peak_mb": round(recording_peak, 1),  # read, reconstruct, write: above all that
         "seconds": round(seconds, 2),
@@ -72,6 +93,48 @@ def case(work: str, recording: str, options: str) -> dict:
         "s_per_s": total / seconds,
         "x_real_time": seconds / total,
     }
+
+
+def case_cli(work: str, recording: str, tree: str = "") -> dict:
+    """``python -m mocapdb reconstruct`` of one recording, wall time from the shell's view:
+    start-up, imports, read, reconstruct, BVH written (the best of three)."""
+    import os
+    import subprocess
+
+    env = {**os.environ, "PYTHONPATH": tree or str(Path(__file__).resolve().parents[1])}
+    cmd = [sys.executable, "-m", "mocapdb", "reconstruct", str(Path(work) / "lib"), recording]
+    walls = []
+    for _ in range(3):
+        t = time.perf_counter()
+        # run from the work folder: a checkout's own package must not shadow ``tree``
+        subprocess.run(
+            [*cmd, "--out", str(Path(work) / "cli.bvh")], check=True, env=env, cwd=work, capture_output=True
+        )
+        walls.append(time.perf_counter() - t)
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import mocapdb.cli, mocapdb.query"], check=True, env=env, cwd=work)
+    startup = time.perf_counter() - t
+    return {"tree": "before" if tree else "this", "wall_s": min(walls), "startup_s": startup}
+
+
+def _export(rev: str, into: Path) -> str:
+    """The source tree of git revision ``rev``, exported into ``into``."""
+    import subprocess
+
+    into.mkdir(parents=True)
+    root = Path(__file__).resolve().parents[1]
+    archive = subprocess.run(["git", "-C", str(root), "archive", rev], check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    return str(into)
+
+
+def _fit(x: list[float], y: list[float]) -> float:
+    """Exponent p of y ∝ x^p (least squares in log–log; NaN with fewer than two points)."""
+    import numpy as np
+
+    if len(x) < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(x), np.log(np.maximum(y, 1e-9)), 1)[0])
 
 
 def case_grown(library: str, recording: str) -> dict:
@@ -108,7 +171,10 @@ def main() -> None:
     from mocapdb.synth import random_subject, synthesize, write_library
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--lengths", default="10,30,60,180,600", help="recording lengths, s (comma-separated)")
+    ap.add_argument(
+        "--lengths", default="10,30,60,180,600,1800", help="recording lengths, s (comma-separated)"
+    )
+    ap.add_argument("--before", default=None, help="also run the sweep on this git revision's code")
     ap.add_argument("--options-at", type=float, default=60.0, help="length of the options comparison, s")
     ap.add_argument(
         "--grown",
@@ -128,22 +194,41 @@ def main() -> None:
         swim = synthesize(random_subject("crawl", seed=77), "underwater", seconds=s, seed=7)
         name = "warm" if s == 5.0 else f"swim_{s:g}"
         files[s] = write_recording(simulate(swim.motion, "waa006", seed=1), work / f"{name}.parquet")
-    sweep = []
+    before_tree = _export(args.before, work / "before") if args.before else ""
+    sweep, before = [], []
     for s in lengths:
         r = in_fresh_process(case, str(work), str(files[s]), "default (fusion trunk, exact)")
         sweep.append(r)
-        print(
-            f"  {s:>6g} s: {r['total_s']:.2f} s, {r['x_real_time']:.0f}× real time, "
-            f"peak {r['peak_mb']:.0f} MB"
+        line = (
+            f"  {s:>6g} s: {r['total_s']:.2f} s, {r['x_real_time']:.0f}× real time, warm "
+            f"{r['x_warm']:.0f}×, peak {r['peak_mb']:.0f} MB (the recording's {r['recording_peak_mb']:.0f})"
         )
+        if before_tree:
+            b = in_fresh_process(case, str(work), str(files[s]), "default (fusion trunk, exact)", before_tree)
+            before.append(b)
+            line += (
+                f"; {args.before}: {b['total_s']:.2f} s, warm {b['x_warm']:.0f}×, peak {b['peak_mb']:.0f} MB"
+            )
+        print(line)
+    cli = [case_cli(str(work), str(files[args.options_at]))]
+    if before_tree:
+        cli.append(case_cli(str(work), str(files[args.options_at]), before_tree))
+    for c in cli:
+        c["seconds"] = args.options_at
+        c["x_real_time"] = args.options_at / c["wall_s"]
     options = [in_fresh_process(case, str(work), str(files[args.options_at]), o) for o in OPTIONS]
     spread = max(r["s_per_s"] for r in sweep) / min(r["s_per_s"] for r in sweep)
-    import numpy as np
-
-    length = np.array([r["seconds"] for r in sweep])
-    total = np.array([r["total_s"] for r in sweep])
-    # time ∝ length^p: p = 1 is linear growth
-    exponent = float(np.polyfit(np.log(length), np.log(total), 1)[0]) if len(sweep) > 1 else float("nan")
+    length = [r["seconds"] for r in sweep]
+    exponent = _fit(length, [r["total_s"] for r in sweep])  # time ∝ length^p: p = 1 is linear growth
+    warm_exponent = _fit(length, [r["warm_s"] for r in sweep])
+    memory_exponent = _fit(length, [r["recording_peak_mb"] for r in sweep])
+    # memory growth per minute of recording (the two longest), against the output's own size
+    # per minute: rotations (14 bones × 4 × 8 bytes) at 100 frames a second
+    long = sorted(sweep, key=lambda r: r["seconds"])[-2:]
+    growth = (long[1]["recording_peak_mb"] - long[0]["recording_peak_mb"]) / (
+        (long[1]["seconds"] - long[0]["seconds"]) / 60
+    )
+    output_per_minute = 100 * 60 * 14 * 4 * 8 / 1e6
     print("length sweep (default options):")
     cols = [
         ("seconds", "recording s", ".0f"),
@@ -151,11 +236,30 @@ def main() -> None:
         ("total_s", "total s", ".3f"),
         ("s_per_s", "ms per s", ".2f"),
         ("x_real_time", "× real time", ".0f"),
+        ("x_warm", "× real time warm", ".0f"),
         ("peak_mb", "peak MB", ".0f"),
         ("recording_peak_mb", "of it the recording's", ".0f"),
     ]
     print(table([{**r, "s_per_s": r["s_per_s"] * 1e3} for r in sweep], cols))
-    print(f"time per second of recording: max / min = {spread:.2f}; time ∝ length^{exponent:.2f}")
+    if before:
+        print(f"the same on {args.before}:")
+        print(table([{**r, "s_per_s": r["s_per_s"] * 1e3} for r in before], cols))
+    print(
+        f"time per second of recording: max / min = {spread:.2f}; time ∝ length^{exponent:.2f}, warm "
+        f"∝ length^{warm_exponent:.2f}; the recording's memory ∝ length^{memory_exponent:.2f}, "
+        f"{growth:.1f} MB per minute (the output's rotations: {output_per_minute:.1f} MB per minute)"
+    )
+    print(
+        table(
+            cli,
+            [
+                ("tree", "code", "s"),
+                ("wall_s", "CLI wall s", ".2f"),
+                ("startup_s", "of it start-up s", ".2f"),
+                ("x_real_time", "× real time", ".0f"),
+            ],
+        )
+    )
     names = list(options[0]["stages_s"])
     print(f"options at {args.options_at:g} s (stage seconds):")
     print(
@@ -183,7 +287,20 @@ def main() -> None:
             f"({grown['x_real_time']:.0f}× real time), {grown['rows_read']} segment rows read, "
             f"peak {grown['peak_mb']:.0f} MB; {grown['matches_grown']} l_arm matches are grown segments"
         )
-    data = {"sweep": sweep, "spread": spread, "exponent": exponent, "options": options, "grown": grown}
+    data = {
+        "sweep": sweep,
+        "before": before,
+        "before_rev": args.before,
+        "cli": cli,
+        "spread": spread,
+        "exponent": exponent,
+        "warm_exponent": warm_exponent,
+        "memory_exponent": memory_exponent,
+        "memory_mb_per_minute": growth,
+        "output_mb_per_minute": output_per_minute,
+        "options": options,
+        "grown": grown,
+    }
     record("reconstruct", data, args.out)
 
 
