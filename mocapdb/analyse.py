@@ -24,11 +24,14 @@ import tempfile
 from dataclasses import dataclass, field
 from itertools import pairwise
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow as pa
 from numpy.typing import NDArray
-from sklearn.ensemble import HistGradientBoostingClassifier
+
+if TYPE_CHECKING:
+    from sklearn.ensemble import HistGradientBoostingClassifier
 
 from .body import MIRROR_ACC, MIRROR_GYRO, PARTS, RECORDED
 from .errors import InputError
@@ -169,6 +172,9 @@ def _spec_hash() -> str:
 def _classifier(n: int) -> HistGradientBoostingClassifier:
     """Gradient-boosted trees for ``n`` training strokes: sklearn's defaults, but leaves of
     fewer strokes in a small library (the default 20 would allow no split below 40)."""
+    # imported here: scikit-learn's import (~0.9 s) is paid only by the commands that classify
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
     return HistGradientBoostingClassifier(min_samples_leaf=int(np.clip(n // 10, 1, 20)), random_state=0)
 
 

@@ -26,11 +26,13 @@ import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
-from sklearn.metrics import confusion_matrix
-from sklearn.neighbors import KNeighborsClassifier
+
+if TYPE_CHECKING:
+    from sklearn.neighbors import KNeighborsClassifier
 
 from .body import GROUND_CONDITIONS, HORIZONTAL, PARTS, SENSORS, check_policy, part_of_bone
 from .bvh import read_motion, write_bvh
@@ -482,7 +484,7 @@ class StyleClassifier:
     group-weighted features (:class:`~mocapdb.features.FeatureScaler`)."""
 
     styles: tuple[str, ...]
-    knn: KNeighborsClassifier
+    knn: KNeighborsClassifier  # scikit-learn's (imported when fitted)
     scaler: object
     invariant: bool
     k: int
@@ -512,6 +514,8 @@ class StyleClassifier:
             spec = lib.spec
             x = np.stack([r.features for r in rows])
             scaler = FeatureScaler.fit(x, spec)
+        from sklearn.neighbors import KNeighborsClassifier  # here: scikit-learn's import is slow
+
         knn = KNeighborsClassifier(n_neighbors=min(k, len(rows)), algorithm="brute")
         knn.fit(scaler.transform(x), [r.stroke for r in rows])
         return cls(styles, knn, scaler, invariant, k, spec)
@@ -540,6 +544,8 @@ def confusion(truth: list[str], predicted: list[str], styles: tuple[str, ...]) -
     idx = {s: i for i, s in enumerate(styles)}
     pairs = [(t, p) for t, p in zip(truth, predicted, strict=True) if t in idx and p in idx]
     if pairs:
+        from sklearn.metrics import confusion_matrix  # here: its import is slow (~0.9 s)
+
         m = confusion_matrix([t for t, _ in pairs], [p for _, p in pairs], labels=list(styles))
     else:
         m = np.zeros((len(styles), len(styles)), dtype=np.int64)
