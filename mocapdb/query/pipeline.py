@@ -525,10 +525,8 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
     timings["match"] = time.perf_counter() - t
     t = time.perf_counter()
     grid = _output_grid(rec, opts.fps)
-    # the output's rotations, filled as each body part is done: trunk and head now
+    # the output's rotations, filled as each body part is done (trunk and head at the end)
     q = np.empty((rec.n_samples if grid is None else grid[0].size, len(BONES), 4))
-    q[:, BONE_INDEX["trunk"]], q[:, BONE_INDEX["head"]] = _resampled(trunk, grid), _resampled(head, grid)
-    del head
     # the parts are wanted only at the samples the output frames fall between
     at = None if grid is None else np.unique(np.concatenate(grid[1:3]))
     part_grid = None if grid is None else (grid[0], *(np.searchsorted(at, x) for x in grid[1:3]), grid[3])
@@ -556,6 +554,7 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
         parts[name] = replace(res, rotations=q[:, bones])
     timings["reconstruct"] = time.perf_counter() - t
     t = time.perf_counter()
+    q[:, BONE_INDEX["trunk"]], q[:, BONE_INDEX["head"]] = _resampled(trunk, grid), _resampled(head, grid)
     out_t, owner, dist = _resample(rec, parts, grid, part_grid)
     quality = {p: _per_sample_quality(o, matches.get(p, [])) for p, o in owner.items()}
     timings["resample"] = time.perf_counter() - t
