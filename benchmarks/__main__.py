@@ -162,6 +162,14 @@ def _reconstruct_summary(data: dict) -> list[str]:
         )
         + " (1 is linear)."
     )
+    opts = data.get("options") or []
+    if opts:
+        r = opts[0]
+        split = ", ".join(f"{k} {v:.3f}" for k, v in r["stages_s"].items())
+        out.append(
+            f"Stage split of {r['seconds']:.0f} s ({r['options']}; first call in a fresh process), "
+            f"s: {split}."
+        )
     for c in data.get("cli") or []:
         out.append(
             f"From the shell (`mocapdb reconstruct`, {c['seconds']:.0f} s, BVH written; "
