@@ -93,7 +93,9 @@ def main() -> int:
                 worst, where = d, col
         same &= worst <= args.tol
         exact = f"largest difference {worst:.3g} ({where})" if worst else "identical"
-        print(f"library table {name}: {'same' if same else 'DIFFERENT'} ({len(ta)} vs {len(tb)} rows; {exact})")
+        print(
+            f"library table {name}: {'same' if same else 'DIFFERENT'} ({len(ta)} vs {len(tb)} rows; {exact})"
+        )
         ok &= same
     print("same" if ok else "DIFFERENT")
     return 0 if ok else 1
