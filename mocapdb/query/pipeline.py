@@ -516,17 +516,22 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
     warnings += [n for n in cal.notes if n.startswith("no still")]
     gyro = BoneGyro(rec, cal)
     trunk, head, roll = _trunk_head(rec, gyro, cal, opts.trunk, warnings, opts.trunk_yaw)
+    # the output's rotations: the head's on the output frames now (the trunk is read at the
+    # recording's samples by the limbs), each body part's as it is done
+    grid = _output_grid(rec, opts.fps)
+    q = np.empty((rec.n_samples if grid is None else grid[0].size, len(BONES), 4))
+    q[:, BONE_INDEX["head"]] = _resampled(head, grid)
+    del head
     timings["trunk"] = time.perf_counter() - t
     t = time.perf_counter()
     cuts = segment_parts(rec)
     timings["segment"] = time.perf_counter() - t
     t = time.perf_counter()
     matches = ground.match({p: s for p, s in cuts.items() if s.segments}, max(opts.k, 1), opts.policy)
+    # the features' gyro is read by matching only: not kept beside the limbs
+    cuts = {p: replace(c, gyro=np.empty((0, 3))) for p, c in cuts.items()}
     timings["match"] = time.perf_counter() - t
     t = time.perf_counter()
-    grid = _output_grid(rec, opts.fps)
-    # the output's rotations, filled as each body part is done (trunk and head at the end)
-    q = np.empty((rec.n_samples if grid is None else grid[0].size, len(BONES), 4))
     # the parts are wanted only at the samples the output frames fall between
     at = None if grid is None else np.unique(np.concatenate(grid[1:3]))
     part_grid = None if grid is None else (grid[0], *(np.searchsorted(at, x) for x in grid[1:3]), grid[3])
@@ -554,7 +559,7 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
         parts[name] = replace(res, rotations=q[:, bones])
     timings["reconstruct"] = time.perf_counter() - t
     t = time.perf_counter()
-    q[:, BONE_INDEX["trunk"]], q[:, BONE_INDEX["head"]] = _resampled(trunk, grid), _resampled(head, grid)
+    q[:, BONE_INDEX["trunk"]] = _resampled(trunk, grid)
     out_t, owner, dist = _resample(rec, parts, grid, part_grid)
     quality = {p: _per_sample_quality(o, matches.get(p, [])) for p, o in owner.items()}
     timings["resample"] = time.perf_counter() - t
