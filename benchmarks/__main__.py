@@ -254,8 +254,14 @@ def summary() -> str:
         data = _load(name)
         if data is not None:
             parts.append("\n".join(fn(data)))
-    machine = next((d["machine"] for d in map(_load, SCALE) if d), "unknown")
-    return "\n\n".join(parts) + f"\n\n(one run, {machine}; JSON in `benchmarks/results/`)\n"
+    machines: dict[str, list[str]] = {}  # the machine each result was measured on
+    for name in (*ACCURACY, *SCALE, *OTHERS):
+        data = _load(name)
+        if data is not None:
+            machine = data.get("machine", "unknown") if isinstance(data, dict) else "unknown"
+            machines.setdefault(machine, []).append(name)
+    where = "; ".join(f"{m}: {', '.join(names)}" for m, names in machines.items()) or "unknown"
+    return "\n\n".join(parts) + f"\n\n(one run each; machines {where}; JSON in `benchmarks/results/`)\n"
 
 
 def update_readme(text: str) -> None:
