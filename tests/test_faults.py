@@ -697,3 +697,48 @@ def test_a_damaged_page_of_a_recording_is_refused_not_a_traceback(clips, tmp_pat
     broken = [f for f, why in refusals if "cannot read recording" in why]  # a page's stream cut short
     assert broken, "no page was broken: try other positions"
     refused(capsys, "calibrate", broken[0], "--out", tmp_path / "m.json", says="cannot read recording")
+
+
+def test_a_disk_full_in_the_middle_of_a_streamed_output_keeps_the_old_file(
+    lib: Path, clips, tmp_path: Path, capsys, monkeypatch
+):
+    """BVH and Parquet are written a block of frames at a time: a write that fails after
+    some blocks exits 2 with one line, leaves the previous file as it was and no
+    temporary file beside it."""
+    import errno
+
+    import mocapdb.bvh as bvh_module
+    from mocapdb.query import result
+
+    monkeypatch.setattr(bvh_module, "WRITE_BLOCK", 50)
+    monkeypatch.setattr(result, "WRITE_BLOCK", 50)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "swim.bvh").write_text("OLD BVH")
+    (out / "swim.parquet").write_text("OLD PARQUET")
+    savetxt, blocks = np.savetxt, []
+
+    def full_disk(*args, **kwargs):  # the third block of frames finds the disk full
+        blocks.append(1)
+        if len(blocks) == 3:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return savetxt(*args, **kwargs)
+
+    monkeypatch.setattr(bvh_module.np, "savetxt", full_disk)
+    args = ("reconstruct", lib, clips["rec"], "--out", out / "swim.bvh")
+    refused(capsys, *args, says="No space left")
+    monkeypatch.setattr(bvh_module.np, "savetxt", savetxt)
+    table, parts = result.Reconstruction._table, []
+
+    def full_disk_table(self, frames=slice(None)):
+        parts.append(1)
+        if len(parts) == 3:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return table(self, frames)
+
+    monkeypatch.setattr(result.Reconstruction, "_table", full_disk_table)
+    refused(capsys, *args[:-1], out / "new.bvh", "--parquet", out / "swim.parquet", says="No space left")
+    assert len(blocks) >= 3 and len(parts) == 3  # the failures came after blocks were written
+    assert (out / "swim.bvh").read_text() == "OLD BVH"
+    assert (out / "swim.parquet").read_text() == "OLD PARQUET"
+    assert sorted(p.name for p in out.iterdir()) == ["new.bvh", "swim.bvh", "swim.parquet"]
