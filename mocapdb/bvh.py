@@ -28,6 +28,7 @@ import io
 import math
 import re
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from io import StringIO
 from pathlib import Path
@@ -685,7 +686,12 @@ WRITE_BLOCK = 4096
 
 
 def write_motion_text(
-    path: str | Path, hierarchy: str, n_frames: int, fps: float, rows, precision: int = 6
+    path: str | Path,
+    hierarchy: str,
+    n_frames: int,
+    fps: float,
+    rows: Callable[[slice], Array],
+    precision: int = 6,
 ) -> Path:
     """Write a BVH file atomically: ``hierarchy`` (the text up to ``MOTION``), then the
     motion section, whose channel values ``rows(frames)`` gives for a slice of frames;

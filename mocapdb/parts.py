@@ -148,10 +148,9 @@ def part_features(ps: PartSegments, spec: FeatureSpec) -> Array:
     """Raw feature vectors (len(ps.segments), spec.dim) of a part's segments."""
     if not ps.segments:
         return np.zeros((0, spec.dim))
-    bounds = np.array([(s.start, s.stop, s.duration) for s in ps.segments])
-    return segments_features(
-        ps.gyro, bounds[:, 0].astype(np.int64), bounds[:, 1].astype(np.int64), bounds[:, 2], spec
-    )
+    starts = [s.start for s in ps.segments]
+    stops = [s.stop for s in ps.segments]
+    return segments_features(ps.gyro, starts, stops, [s.duration for s in ps.segments], spec)
 
 
 def clip_hinge_axes(motion: Motion) -> dict[str, Array]:

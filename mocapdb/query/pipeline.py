@@ -178,7 +178,7 @@ def _forearms(inp: PartInput, sat: Array | None) -> Array:
     if opts.forearm_start == "gravity":
         up, still = _still_up(inp, sp.start)
         q0[still] = R.tilt_to_gravity(q0[still], up[still])
-    every = R.Spans(sp.a, sp.b, sp.start)  # the gyro is integrated over every sample
+    every = sp.dense  # the gyro is integrated over every sample
     g = inp.gyro(inp.part.sensor, every.sample)
     if opts.fill_saturated and sat is not None:
         g = _filled(inp, every, g, sat, ranks[0], rows[0])
@@ -331,7 +331,7 @@ def _chain_tracks(inp: PartInput, sat: Array | None) -> R.Tracks:
         upper = R.upper_arm_on_elbow(upper, fore, g_ua, g_fa, REST_DIRECTIONS[ua])
     best = inp.ranked[0][0]
     values = np.stack([upper, fore, hand], axis=1)
-    return R.Tracks(sp, values, np.array([m.distance for m in best]), [m.segment_id for m in best])
+    return R.Tracks(sp, values, np.array([m.distance for m in best]))
 
 
 # ----------------------------------------------------------------------------- legs
@@ -371,7 +371,7 @@ def _leg_tracks(inp: PartInput, cum: Array) -> R.Tracks:
     sample of the tracks (the segment means below are over all of them), then kept at
     the tracks' rows."""
     opts, sp = inp.opts, inp.spans
-    every = R.Spans(sp.a, sp.b, sp.start)
+    every = sp.dense
     ranks, weights = inp.ranked
     owner, n_seg = every.owner, sp.a.size
     # hinge angles (thigh, calf to the trunk; foot to the calf) of the matches, warped
@@ -401,7 +401,7 @@ def _leg_tracks(inp: PartInput, cum: Array) -> R.Tracks:
             calf = calf + segment_mean(angles[:, 1] - calf)[owner]
         angles[:, 1] = calf
     values = angles[every.row(sp.sample, sp.owner)]
-    return R.Tracks(sp, values, np.array([m.distance for m in ranks[0]]), [m.segment_id for m in ranks[0]])
+    return R.Tracks(sp, values, np.array([m.distance for m in ranks[0]]))
 
 
 #: The largest factor by which a matched kick is scaled up to the swimmer's.

@@ -472,16 +472,20 @@ class Spans:
         """Rows of recording ``sample`` (among ``at``) in the tracks of segments ``k``."""
         return self.offset[k] + self._index(sample) - self.first[k]
 
+    @property
+    def dense(self) -> Spans:
+        """The same tracks at every sample."""
+        return Spans(self.a, self.b, self.start)
+
 
 @dataclass
 class Tracks:
     """Every segment's track of a part, concatenated as ``spans`` says: ``values`` (M, 3,
-    4) rotations or (M, 3) hinge angles; per segment the best match's distance and id."""
+    4) rotations or (M, 3) hinge angles; per segment the best match's distance."""
 
     spans: Spans
     values: Array
     distance: Array
-    segment_ids: list[str]
 
     @classmethod
     def of(cls, tracks: list[Track]) -> Tracks:
@@ -489,8 +493,9 @@ class Tracks:
         spans = Spans(
             *(np.array([getattr(t, k) for t in tracks], dtype=np.int64) for k in ("a", "b", "start"))
         )
-        values = np.concatenate([t.rotations for t in tracks])
-        return cls(spans, values, np.array([t.distance for t in tracks]), [t.segment_id for t in tracks])
+        return cls(
+            spans, np.concatenate([t.rotations for t in tracks]), np.array([t.distance for t in tracks])
+        )
 
 
 def stitch(
