@@ -169,8 +169,17 @@ def quat_exp(v: ArrayLike) -> Array:
 
 def quat_log(q: ArrayLike) -> Array:
     """Logarithm map: unit quaternions to rotation vectors ``(..., 3)`` with angle in [0, π]."""
+    # scipy's as_rotvec written out (the same series below 1e-3 rad): it runs on every
+    # interval of every sensor bone when a clip is ingested, where building a scipy
+    # Rotation cost more than the maths
     q = _as_quat(q)
-    return _scipy(q).as_rotvec().reshape((*q.shape[:-1], 3))
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    q = np.where(q[..., :1] < 0.0, -q, q)
+    angle = 2.0 * np.arctan2(np.linalg.norm(q[..., 1:], axis=-1, keepdims=True), q[..., :1])
+    small = angle <= 1e-3
+    a2 = angle * angle
+    scale = np.where(small, 2.0 + a2 / 12.0 + 7.0 * a2 * a2 / 2880.0, angle / (np.sin(0.5 * angle) + small))
+    return scale * q[..., 1:]
 
 
 def _check_order(order: str) -> str:

@@ -9,9 +9,10 @@ rotating sensor vectors into the motion's frame:
 * accelerometer: specific force ``Rᵀ (p̈ + g·up)`` (m/s²), ``g`` = 9.81 and ``up`` the
   motion's direction against gravity; motionless in the rest pose it reads +9.81 on Y.
 
-Rotations are resampled to the output rate with a C² rotation spline (scipy's
-``RotationSpline``, which also gives the angular rate analytically) and sensor positions
-with a cubic spline, so no frame is repeated. A :class:`Device` adds range limits with
+Rotations are resampled to the output rate with a C² rotation spline
+(:class:`~mocapdb.spline.RotationSplines`, scipy's ``RotationSpline`` for every sensor bone
+at once, which also gives the angular rate analytically) and sensor positions with a cubic
+spline, so no frame is repeated. A :class:`Device` adds range limits with
 saturation, white noise, bias and bias drift, mounting misalignment and dropped
 samples, each switchable, all seeded.
 """
@@ -23,12 +24,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
-from scipy.spatial.transform import Rotation, RotationSpline
 
 from .body import SENSORS, Mount
 from .imu import Recording
 from .rotations import quat_apply, quat_conj, quat_exp, quat_mul
 from .skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS, Motion
+from .spline import RotationSplines
 
 __all__ = ["DEVICES", "WAA006", "Device", "bone_angular_velocity", "simulate"]
 
@@ -116,9 +117,7 @@ def bone_angular_velocity(motion: Motion, bone: str, t: Array | None = None) -> 
     the motion's frames), from a C² rotation spline through the frames."""
     if motion.n_frames < 2:
         raise ValueError("angular velocity needs at least two frames")
-    q = motion.bone(bone)
-    spline = RotationSpline(motion.t, Rotation.from_quat(q, scalar_first=True))
-    return spline(motion.t if t is None else t, 1)
+    return RotationSplines(motion.t, motion.bone(bone)).rates(motion.t if t is None else t)
 
 
 def _sensor_positions(motion: Motion, mount: Mount) -> Array:
@@ -161,25 +160,21 @@ def simulate(
     rng = np.random.default_rng(seed)
     t = _uniform_times(motion, device.rate)
     n, s = t.shape[0], len(sensors)
-    acc = np.empty((n, s, 3))
-    gyro = np.empty((n, s, 3))
     gravity_up = GRAVITY * motion.up
-    for i, name in enumerate(sensors):  # six sensors; each step is vectorised over samples
-        mount = mounts[name]
-        b = BONE_INDEX[mount.bone]
-        spline = RotationSpline(motion.t, Rotation.from_quat(motion.rotations[:, b], scalar_first=True))
-        q_bone = spline(t).as_quat(scalar_first=True)
-        w_bone = spline(t, 1)
-        mount_q = np.asarray(mount.rotation, dtype=np.float64)
-        if device.misalignment_deg > 0:
-            axis = rng.normal(size=3)
-            axis /= np.linalg.norm(axis)
-            mount_q = quat_mul(quat_exp(np.radians(device.misalignment_deg) * axis), mount_q)
-        q_sensor = quat_mul(q_bone, quat_conj(mount_q))  # sensor → motion frame
-        pos = CubicSpline(motion.t, _sensor_positions(motion, mount), axis=0)
-        specific = pos(t, 2) + gravity_up
-        acc[:, i] = quat_apply(quat_conj(q_sensor), specific)
-        gyro[:, i] = quat_apply(mount_q, w_bone)
+    bones = [BONE_INDEX[mounts[name].bone] for name in sensors]
+    spline = RotationSplines(motion.t, motion.rotations[:, bones])
+    q_bone = spline.rotations(t)
+    w_bone = spline.rates(t)
+    mount_q = np.array([mounts[name].rotation for name in sensors], dtype=np.float64)
+    if device.misalignment_deg > 0:
+        axes = rng.normal(size=(s, 3))  # one random axis per sensor
+        axes /= np.linalg.norm(axes, axis=-1, keepdims=True)
+        mount_q = quat_mul(quat_exp(np.radians(device.misalignment_deg) * axes), mount_q)
+    q_sensor = quat_mul(q_bone, quat_conj(mount_q))  # sensor → motion frame
+    positions = np.stack([_sensor_positions(motion, mounts[name]) for name in sensors], axis=1)
+    specific = CubicSpline(motion.t, positions, axis=0)(t, 2) + gravity_up
+    acc = quat_apply(quat_conj(q_sensor), specific)
+    gyro = quat_apply(mount_q, w_bone)
     acc, gyro = _device_effects(acc, gyro, t, device, rng)
     keep = np.ones(n, dtype=bool)
     if device.drop_rate > 0:

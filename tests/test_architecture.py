@@ -27,7 +27,7 @@ LAZY_OK = {"mocapdb.ingest.dask"}
 #: The layers, bottom first: a module may import only from its own layer's siblings
 #: named before it or from lower layers.
 LAYERS = [
-    ["errors", "_atomic", "params", "rotations", "rigs", "formats"],
+    ["errors", "_atomic", "params", "rotations", "spline", "rigs", "formats"],
     ["skeleton"],
     ["body", "bvh", "features", "retarget"],
     ["imu"],
