@@ -39,7 +39,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.dataset as pads
-from deltalake import CommitProperties, DeltaTable, write_deltalake
+from deltalake import ColumnProperties, CommitProperties, DeltaTable, WriterProperties, write_deltalake
 from filelock import FileLock, Timeout
 from numpy.typing import NDArray
 
@@ -140,6 +140,17 @@ SCHEMAS_V1: dict[str, pa.Schema] = {
         ]
     ),
 }
+
+
+def _writer_properties(schema: pa.Schema) -> WriterProperties:
+    """Parquet settings of a table's data files: dictionary encoding for its text columns
+    only. (On by default, it made the frames table's quaternions 30 % larger and their
+    writing 2.4 times slower: no two floats repeat.)"""
+    text = [f.name for f in schema if pa.types.is_string(f.type)]
+    return WriterProperties(
+        default_column_properties=ColumnProperties(dictionary_enabled=False),
+        column_properties={name: ColumnProperties(dictionary_enabled=True) for name in text},
+    )
 
 
 def _per_bone(item: pa.DataType) -> pa.DataType:
@@ -798,6 +809,7 @@ class Store:
                     with _native_errors(f"table {name}: {failed}", self.path):
                         self._delta(name).delete(
                             f"clip_id IN ({ids})",
+                            writer_properties=_writer_properties(SCHEMAS_BY_FORMAT[self.format][name]),
                             commit_properties=_commit_metadata(
                                 last.version + 1, f"{note} (replaced clips)", added
                             ),
@@ -814,6 +826,7 @@ class Store:
                             rows,
                             mode="append",
                             partition_by=_PARTITIONS[name],
+                            writer_properties=_writer_properties(rows.schema),
                             commit_properties=_commit_metadata(last.version + 1, note, added),
                         )
                 versions[name] = self._delta(name).version()
