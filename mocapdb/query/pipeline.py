@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from ..body import PARTS, TILT_SENSORS, BodyPart
 from ..imu import Calibration, Recording, calibrate
-from ..parts import PartSegments, segment_parts
+from ..parts import PartSegments, segment_part
 from ..rotations import (
     matrix_to_quat,
     quat_apply,
@@ -356,13 +356,17 @@ def reconstruct_leg(inp: PartInput) -> R.PartResult:
         rate_h = rate_h - inp.gyro(TILT_SENSORS["trunk"]) @ HINGE_AXIS
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (rate_h[1:] + rate_h[:-1]) / rec.rate)])
     angles, owner, dist = blockwise(inp, lambda block: _leg_tracks(block, cum))
-    trunk = inp.trunk if inp.at is None else inp.trunk[inp.at]
-    thigh = quat_mul(trunk, R.hinge_rotation(angles[:, 0]))
-    calf = quat_mul(trunk, R.hinge_rotation(angles[:, 1]))
-    foot = quat_mul(calf, R.hinge_rotation(angles[:, 2]))
+    at = np.arange(rec.n_samples) if inp.at is None else inp.at
+    legs = np.empty((at.size, 3, 4))  # thigh, calf, foot; a block of rows at a time
+    for a in range(0, at.size, R.CHUNK):
+        rows = slice(a, a + R.CHUNK)
+        trunk = inp.trunk[at[rows]]
+        legs[rows, 0] = quat_mul(trunk, R.hinge_rotation(angles[rows, 0]))
+        legs[rows, 1] = quat_mul(trunk, R.hinge_rotation(angles[rows, 1]))
+        legs[rows, 2] = quat_mul(legs[rows, 1], R.hinge_rotation(angles[rows, 2]))
     source = f"{opts.method} from {opts.policy[inp.part.name]}"
     ids = [row[0].segment_id for row in inp.matches]
-    return R.PartResult(np.stack([thigh, calf, foot], axis=1), owner, dist, source, ids)
+    return R.PartResult(legs, owner, dist, source, ids)
 
 
 def _leg_tracks(inp: PartInput, cum: Array) -> R.Tracks:
@@ -520,17 +524,10 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
     # recording's samples by the limbs), each body part's as it is done
     grid = _output_grid(rec, opts.fps)
     q = np.empty((rec.n_samples if grid is None else grid[0].size, len(BONES), 4))
-    q[:, BONE_INDEX["head"]] = _resampled(head, grid)
+    _resample_into(q[:, BONE_INDEX["head"]], head, grid)
     del head
     timings["trunk"] = time.perf_counter() - t
-    t = time.perf_counter()
-    cuts = segment_parts(rec)
-    timings["segment"] = time.perf_counter() - t
-    t = time.perf_counter()
-    matches = ground.match({p: s for p, s in cuts.items() if s.segments}, max(opts.k, 1), opts.policy)
-    # the features' gyro is read by matching only: not kept beside the limbs
-    cuts = {p: replace(c, gyro=np.empty((0, 3))) for p, c in cuts.items()}
-    timings["match"] = time.perf_counter() - t
+    cuts, matches = _segmented_and_matched(ground, rec, opts, timings)
     t = time.perf_counter()
     # the parts are wanted only at the samples the output frames fall between
     at = None if grid is None else np.unique(np.concatenate(grid[1:3]))
@@ -550,16 +547,18 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
                 f"neutral ({why})",
             )
         else:
-            inp = PartInput(ground, rec, gyro, trunk, opts, part, cut, matches[name], at)
-            res = RECONSTRUCTORS[part.kind](inp)
+            res = RECONSTRUCTORS[part.kind](
+                PartInput(ground, rec, gyro, trunk, opts, part, cut, matches[name], at)
+            )
             warnings += res.notes
         # at the output rate at once, into the output: no part keeps rotations of its own
         bones = slice(part.bone_indices[0], part.bone_indices[-1] + 1)  # a part's bones are consecutive
-        q[:, bones] = _resampled(res.rotations, part_grid)
+        _resample_into(q[:, bones], res.rotations, part_grid)
         parts[name] = replace(res, rotations=q[:, bones])
+        del res  # the part's rotations at the recording's samples go before the next part's come
     timings["reconstruct"] = time.perf_counter() - t
     t = time.perf_counter()
-    q[:, BONE_INDEX["trunk"]] = _resampled(trunk, grid)
+    _resample_into(q[:, BONE_INDEX["trunk"]], trunk, grid)
     out_t, owner, dist = _resample(rec, parts, grid, part_grid)
     quality = {p: _per_sample_quality(o, matches.get(p, [])) for p, o in owner.items()}
     timings["resample"] = time.perf_counter() - t
@@ -574,6 +573,27 @@ def reconstruct(ground: GroundData, rec: Recording, opts: ReconstructOptions) ->
         report,
         quality,
     )
+
+
+def _segmented_and_matched(
+    ground: GroundData, rec: Recording, opts: ReconstructOptions, timings: dict[str, float]
+) -> tuple[dict[str, PartSegments], dict[str, list[list[Match]]]]:
+    """Every part's cycles in ``rec`` and their library matches, a part at a time: its
+    features' gyro is read by matching only, and goes before the next part is cut."""
+    cuts, matches = {}, {}
+    timings["segment"] = timings["match"] = 0.0
+    for name, part in PARTS.items():
+        if part.sensor not in rec.sensors:
+            continue
+        t = time.perf_counter()
+        cut = segment_part(rec, name)
+        timings["segment"] += time.perf_counter() - t
+        t = time.perf_counter()
+        if cut.segments:
+            matches.update(ground.match({name: cut}, max(opts.k, 1), opts.policy))
+        cuts[name] = replace(cut, gyro=np.empty((0, 3)))
+        timings["match"] += time.perf_counter() - t
+    return cuts, matches
 
 
 def _per_sample_quality(owner: Array, matches: list[list[Match]]) -> Array:
@@ -599,13 +619,22 @@ def _output_grid(rec: Recording, fps: float | None) -> OutputGrid | None:
     return out_t, lo, hi, pos - lo
 
 
-def _resampled(rotations: Array, grid: OutputGrid | None) -> Array:
-    """Rotations (N, ..., 4) at the recording's samples slerped onto ``grid``'s frames."""
+def _resample_into(out: Array, rotations: Array, grid: OutputGrid | None) -> None:
+    """Rotations (N, ..., 4) at the recording's samples slerped onto ``grid``'s frames,
+    written into ``out`` (frames, ..., 4) a block of frames at a time (no output-long
+    temporaries)."""
     if grid is None:
-        return rotations
+        out[:] = rotations
+        return
     _, lo, hi, frac = grid
     frac = frac.reshape(-1, *([1] * (rotations.ndim - 2)))
-    return quat_slerp(rotations[lo], rotations[hi], frac)
+    for a in range(0, lo.size, RESAMPLE_BLOCK):
+        f = slice(a, a + RESAMPLE_BLOCK)
+        out[f] = quat_slerp(rotations[lo[f]], rotations[hi[f]], frac[f])
+
+
+#: Output frames slerped at a time.
+RESAMPLE_BLOCK = 8192
 
 
 def _resample(
