@@ -43,6 +43,13 @@ class Reconstruction:
     @cached_property
     def motion(self) -> Motion:
         """The reconstruction as a :class:`~mocapdb.skeleton.Motion` (root fixed)."""
+        return self._motion()
+
+    def _motion(self) -> Motion:
+        """:attr:`motion`, made again unless it is kept already (writing a file does not
+        keep a normalised copy of every rotation beside the reconstruction)."""
+        if "motion" in self.__dict__:
+            return self.__dict__["motion"]
         fps = 1.0 / float(np.median(np.diff(self.t))) if self.t.size > 1 else 1.0
         return Motion(
             self.t, self.rotations, self.skeleton, np.zeros((self.t.size, 3)), fps, "reconstruction"
@@ -63,12 +70,12 @@ class Reconstruction:
                 raise InputError("no stroke rate was measured: cannot travel by the distance per stroke")
             speed = float(distance_per_stroke) * rate / 60.0
         if rig is None or rig == "mocapdb":
-            motion = self.motion
+            motion = self._motion()
             if speed:
                 motion = replace(motion, root=np.outer(motion.t - motion.t[0], [speed, 0.0, 0.0]))
             return write_bvh(motion, path)
         profile = rig if isinstance(rig, RigProfile) else named_profile(str(rig))
-        return write_rig_bvh(self.motion, path, profile, speed=speed)
+        return write_rig_bvh(self._motion(), path, profile, speed=speed)
 
     def __repr__(self) -> str:
         r = self.report
@@ -95,7 +102,9 @@ class Reconstruction:
             try:
                 for a in range(0, max(self.t.size, 1), WRITE_BLOCK):
                     block = self._table(slice(a, a + WRITE_BLOCK)).replace_schema_metadata(meta)
-                    writer = writer or pq.ParquetWriter(tmp, block.schema)
+                    # dictionary-encoded: the segment ids only (no two floats repeat)
+                    ids = [c for c in block.column_names if c.endswith(".segment_id")]
+                    writer = writer or pq.ParquetWriter(tmp, block.schema, use_dictionary=ids)
                     writer.write_table(block)
             finally:
                 if writer is not None:
