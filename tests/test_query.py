@@ -352,6 +352,11 @@ def test_cli_query_and_reconstruct(library: Path, swim, tmp_path: Path, capsys):
     assert {"t", "l_forearm.qw", "r_calf.p1z", "l_arm.segment_id", "r_leg.distance"} <= set(
         table.column_names
     )
+    meta = pq.ParquetFile(tmp_path / "r.parquet").metadata.row_group(0)
+    encodings = {meta.column(c).path_in_schema: meta.column(c).encodings for c in range(meta.num_columns)}
+    # a dictionary for the repeating segment ids only: no two floats repeat
+    assert any("DICTIONARY" in e for e in encodings["l_arm.segment_id"])
+    assert not any("DICTIONARY" in e for e in encodings["l_forearm.qw"] + encodings["r_leg.distance"])
     from mocapdb.bvh import read_motion
 
     assert read_motion(tmp_path / "r.bvh").rig == "mocapdb"

@@ -101,6 +101,32 @@ def test_tables_are_plain_delta_and_partitioned(library: Path):
     np.testing.assert_allclose(np.linalg.norm(rot.reshape(-1, 14, 4), axis=-1), 1.0, atol=1e-9)
 
 
+def _encodings(parquet_file: Path) -> dict[str, set[str]]:
+    """Encodings of each column (dotted path) over a Parquet file's row groups."""
+    import pyarrow.parquet as pq
+
+    meta = pq.ParquetFile(parquet_file).metadata
+    out: dict[str, set[str]] = {}
+    for g in range(meta.num_row_groups):
+        for c in range(meta.num_columns):
+            col = meta.row_group(g).column(c)
+            out.setdefault(col.path_in_schema, set()).update(col.encodings)
+    return out
+
+
+def test_only_text_columns_are_dictionary_encoded(library: Path):
+    # a float never repeats: a dictionary of them is larger and slower than the values
+    for table in ("frames", "segments", "clips"):
+        for f in (library / table).rglob("*.parquet"):
+            for path, enc in _encodings(f).items():
+                dictionary = any("DICTIONARY" in e for e in enc)
+                text = path in {"clip_id", "segment_id", "subject", "stroke", "part", "path", "sha256", "rig"}
+                if path.split(".")[0] in {"rotations", "positions", "root", "features", "gyro", "t"}:
+                    assert not dictionary, (table, path, enc)
+                elif text:
+                    assert dictionary, (table, path, enc)
+
+
 def test_reingest_is_a_no_op_and_force_replaces(library: Path, ground: Path):
     f = files(ground, 1, "lying")
     before = Store.open(library).latest().version
