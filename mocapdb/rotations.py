@@ -49,6 +49,7 @@ __all__ = [
     "quat_to_euler",
     "quat_to_matrix",
     "quat_twist_angle",
+    "vec_cross",
 ]
 
 Array = NDArray[np.float64]
@@ -254,16 +255,28 @@ def quat_between(u: ArrayLike, v: ArrayLike) -> Array:
     if np.any(nu < _EPS) or np.any(nv < _EPS):
         raise ValueError("quat_between needs non-zero directions")
     u, v = np.broadcast_arrays(u / nu, v / nv)
-    cross = np.cross(u, v)
+    cross = vec_cross(u, v)
     sin = np.linalg.norm(cross, axis=-1, keepdims=True)
     angle = np.arctan2(sin, np.sum(u * v, axis=-1, keepdims=True))
     # axis from the cross product (accurate even near ±180°); where the directions are
     # (anti)parallel any axis perpendicular to u: cross u with its least-aligned basis vector
-    basis = np.eye(3)[np.argmin(np.abs(u), axis=-1)]
-    perp = np.cross(u, basis)
-    perp /= np.linalg.norm(perp, axis=-1, keepdims=True)
-    axis = np.where(sin > 1e-15, cross / np.where(sin > 1e-15, sin, 1.0), perp)
+    parallel = sin[..., 0] <= 1e-15
+    axis = cross / np.where(parallel[..., None], 1.0, sin)
+    if parallel.any():
+        w = u[parallel]
+        perp = vec_cross(w, np.eye(3)[np.argmin(np.abs(w), axis=-1)])
+        axis[parallel] = perp / np.linalg.norm(perp, axis=-1, keepdims=True)
     return np.concatenate([np.cos(angle / 2), np.sin(angle / 2) * axis], axis=-1)
+
+
+def vec_cross(a: Array, b: Array) -> Array:
+    """``a × b`` over the last axis (..., 3), broadcasting, written out (np.cross
+    moves axes and checks shapes on every call)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
 
 
 def quat_cumprod(q: ArrayLike) -> Array:

@@ -33,7 +33,7 @@ from __future__ import annotations
 import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
-from functools import cached_property
+from functools import cache, cached_property
 from importlib import resources
 from pathlib import Path
 
@@ -490,6 +490,12 @@ def load_profile(path: str | Path) -> RigProfile:
 
 def builtin_profiles() -> dict[str, RigProfile]:
     """The built-in rig profiles by name: ``cmu-mb``, ``cmu-3dsmax``, ``mixamo``, ``mocapdb``."""
+    return dict(_builtin_profiles())
+
+
+@cache
+def _builtin_profiles() -> dict[str, RigProfile]:
+    """The package's profile files, read once per process (every BVH read consults them)."""
     out = {}
     for item in sorted(resources.files("mocapdb.rigs").iterdir(), key=lambda p: p.name):
         if item.name.endswith(".toml"):

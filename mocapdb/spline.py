@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
-from .rotations import quat_exp, quat_log, quat_mul
+from .rotations import quat_exp, quat_log, quat_mul, vec_cross
 
 __all__ = ["RotationSplines"]
 
@@ -31,14 +31,6 @@ Array = NDArray[np.float64]
 MAX_ITER = 10
 TOL = 1e-9
 _BAND = 5  # the block-tridiagonal system has 5 sub- and 5 super-diagonals
-
-
-def _cross(a: Array, b: Array) -> Array:
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
 
 
 def _skew_squared(r: Array) -> tuple[Array, Array]:
@@ -69,8 +61,8 @@ def _rotvec_dot_to_rate_coefs(norm: Array) -> tuple[Array, Array]:
 def _rotvec_dot_to_rate(r: Array, r_dot: Array) -> Array:
     """Angular rate ω (..., 3) of rotation vectors ``r`` changing at ``r_dot``."""
     k1, k2 = _rotvec_dot_to_rate_coefs(np.linalg.norm(r, axis=-1))
-    c = _cross(r, r_dot)
-    return r_dot - k1[..., None] * c + k2[..., None] * _cross(r, c)
+    c = vec_cross(r, r_dot)
+    return r_dot - k1[..., None] * c + k2[..., None] * vec_cross(r, c)
 
 
 def _nonlinear_term(r: Array, r_dot: Array) -> Array:
@@ -83,8 +75,8 @@ def _nonlinear_term(r: Array, r_dot: Array) -> Array:
     k2 = np.where(small, -1 / 60 + norm**2 / 12604, (-2 * nm + 3 * s - nm * c) / nm**5)
     k3 = np.where(small, 1 / 6 - norm**2 / 120, (nm - s) / nm**3)
     dp = np.sum(r * r_dot, axis=-1)[..., None]
-    cp = _cross(r, r_dot)
-    return dp * (k1[..., None] * cp + k2[..., None] * _cross(r, cp)) + k3[..., None] * _cross(r_dot, cp)
+    cp = vec_cross(r, r_dot)
+    return dp * (k1[..., None] * cp + k2[..., None] * vec_cross(r, cp)) + k3[..., None] * vec_cross(r_dot, cp)
 
 
 def _banded(lower: Array, upper: Array, diag: Array) -> Array:

@@ -164,6 +164,23 @@ def test_between_opposite_directions():
     )
 
 
+def test_between_mixes_parallel_and_general_rows():
+    u = np.array([[1.0, 0, 0], [0, 3.0, 0], [0.3, -0.2, 0.9], [0, 0, 1.0]])
+    v = np.array([[-2.0, 0, 0], [0, 1.0, 0], [0.1, 0.8, -0.2], [0, 1.0, 0]])
+    q = R.quat_between(u, v)
+    unit = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    np.testing.assert_allclose(
+        R.quat_apply(q, u / np.linalg.norm(u, axis=-1, keepdims=True)), unit, atol=1e-12
+    )
+    np.testing.assert_allclose(R.quat_angle(q), [np.pi, 0.0, R.quat_angle(q[2]), np.pi / 2], atol=1e-12)
+
+
+@given(arrays(np.float64, (6, 3), elements=finite), arrays(np.float64, (6, 3), elements=finite))
+def test_vec_cross_is_numpys(a, b):
+    np.testing.assert_array_equal(R.vec_cross(a, b), np.cross(a, b))
+    np.testing.assert_array_equal(R.vec_cross(a[:1], b), np.cross(a[:1], b))  # broadcasting
+
+
 def test_bad_shapes_and_zero_norm_raise():
     with pytest.raises(ValueError, match="length 4"):
         R.quat_mul(np.zeros(3), np.zeros(4))
