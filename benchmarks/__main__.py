@@ -111,15 +111,19 @@ def _ingest_summary(data: dict) -> list[str]:
     return out
 
 
+def _mb(x: float | None) -> str:
+    return "-" if x is None else f"{x:.0f}"
+
+
 def _reconstruct_summary(data: dict) -> list[str]:
     before = {r["seconds"]: r for r in data.get("before") or []}
     rev = data.get("before_rev")
     head = (
         "| recording | total s | ms per s of recording | × real time | × real time warm | peak MB "
-        "| of it the recording's MB |"
+        "| of it the recording's MB | traced heap peak MB |"
     )
     if before:
-        head += f" {rev}: × real time warm | {rev}: of it the recording's MB |"
+        head += f" {rev}: × real time warm | {rev}: of it the recording's MB | {rev}: traced heap peak MB |"
     out = [
         "Reconstruction of six sensors at 333 Hz (default options, library of 6 clips):",
         "",
@@ -132,17 +136,24 @@ def _reconstruct_summary(data: dict) -> list[str]:
         line = (
             f"| {r['seconds']:.0f} s | {r['total_s']:.2f} | {r['s_per_s'] * 1e3:.2f} | "
             f"{r['x_real_time']:.0f} | {'-' if warm is None else f'{warm:.0f}'} | {r['peak_mb']:.0f} | "
-            f"{'-' if own is None else f'{own:.0f}'} |"
+            f"{'-' if own is None else f'{own:.0f}'} | {_mb(r.get('traced_peak_mb'))} |"
         )
         b = before.get(r["seconds"])
         if before:
-            line += f" {b['x_warm']:.0f} | {b['recording_peak_mb']:.0f} |" if b else " - | - |"
+            line += (
+                f" {b['x_warm']:.0f} | {b['recording_peak_mb']:.0f} | {_mb(b.get('traced_peak_mb'))} |"
+                if b
+                else " - | - | - |"
+            )
         out.append(line)
     out.append(
         "\nPeak MB is above the fresh process's start: the imports, the library's open and the "
         'recording; "of it the recording\'s" is what reading, reconstructing and writing the recording '
-        "add above the opened library. Warm is the reconstruction alone, repeated in a process that has "
-        "done one (the median of three)"
+        "add above the opened library, as resident memory (it holds the allocator's free memory too, "
+        "and moves by ±10 MB between runs); the traced heap peak is the same read, reconstruction and "
+        "writes counted by tracemalloc (numpy's arrays and Python's objects, the recording's own "
+        "arrays included; not Arrow's buffers), which does not move between runs. Warm is the "
+        "reconstruction alone, repeated in a process that has done one (the median of three)"
         + (
             f"; the {rev} columns are the same cases on that revision's code, in the same run."
             if before
@@ -158,6 +169,12 @@ def _reconstruct_summary(data: dict) -> list[str]:
             f"{data['memory_mb_per_minute']:.1f} MB per minute of recording (the output's rotations alone: "
             f"{data['output_mb_per_minute']:.1f} MB per minute)"
             if "memory_exponent" in data
+            else ""
+        )
+        + (
+            f"; the traced heap peak ∝ length^{data['traced_exponent']:.2f}, growing "
+            f"{data['traced_mb_per_minute']:.1f} MB per minute"
+            if "traced_exponent" in data
             else ""
         )
         + " (1 is linear)."

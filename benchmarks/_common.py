@@ -59,7 +59,8 @@ def _measured(fn: Callable[..., dict], args: tuple) -> dict:
     base = rss_mb()
     reset_peak()
     out = fn(*args)
-    out["peak_mb"] = round(peak_rss_mb() - base, 1)
+    # a case that measures more after its own run (e.g. traced) hands over its peak before that
+    out["peak_mb"] = round(out.pop("process_peak_mb", peak_rss_mb()) - base, 1)
     out["children_peak_mb"] = round(children_peak_mb(), 1)
     return out
 

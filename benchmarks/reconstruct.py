@@ -35,6 +35,9 @@ from benchmarks._common import in_fresh_process, one_thread, record, table
 
 one_thread()
 
+#: Longest recording (s) whose heap peak is also traced.
+TRACED_UP_TO = 600.0
+
 OPTIONS = {
     "default (fusion trunk, exact)": {},
     "tilt trunk, exact": {"trunk": "tilt"},
@@ -76,6 +79,12 @@ def case(work: str, recording: str, options: str, tree: str = "") -> dict:
         lib.reconstruct(rec, **OPTIONS[options])
         again.append(time.perf_counter() - t2)
     warm = sorted(again)[1]
+    process_peak = peak_rss_mb()  # the process's peak: before the traced pass below adds its own
+    samples = rec.n_samples
+    del rec
+    # traced (tracemalloc slows every allocation: two minutes for 30 min of recording) up to
+    # TRACED_UP_TO seconds of recording
+    traced = _traced_peak_mb(lib, recording, options, Path(work)) if seconds <= TRACED_UP_TO else None
     import mocapdb
 
     return {
@@ -85,14 +94,37 @@ def case(work: str, recording: str, options: str, tree: str = "") -> dict:
         "x_warm": seconds / warm,
         "library_open_mb": round(opened - before, 1),  # after the imports: the opened library
         "recording_peak_mb": round(recording_peak, 1),  # read, reconstruct, write: above all that
+        "traced_peak_mb": None
+        if traced is None
+        else round(traced, 1),  # the same, as the heap's peak (no allocator slack)
+        "process_peak_mb": process_peak,
         "seconds": round(seconds, 2),
-        "samples": rec.n_samples,
+        "samples": samples,
         "options": options,
         "stages_s": {k: round(v, 4) for k, v in stages.items()},
         "total_s": total,
         "s_per_s": total / seconds,
         "x_real_time": seconds / total,
     }
+
+
+def _traced_peak_mb(lib, recording: str, options: str, work: Path) -> float:
+    """Peak of what Python and numpy hold (tracemalloc: arrays and objects, not Arrow's own
+    buffers or the allocator's free memory) while reading, reconstructing and writing the
+    recording once more, MB; the recording's own arrays included."""
+    import tracemalloc
+
+    from mocapdb.imu import read_recording
+
+    tracemalloc.start()
+    try:
+        rec = read_recording(recording)
+        res = lib.reconstruct(rec, **OPTIONS[options])
+        res.to_bvh(work / "out.bvh")
+        res.to_parquet(work / "out.parquet")
+        return tracemalloc.get_traced_memory()[1] / 1e6
+    finally:
+        tracemalloc.stop()
 
 
 def case_cli(work: str, recording: str, tree: str = "") -> dict:
@@ -228,6 +260,14 @@ def main() -> None:
     growth = (long[1]["recording_peak_mb"] - long[0]["recording_peak_mb"]) / (
         (long[1]["seconds"] - long[0]["seconds"]) / 60
     )
+    traced = sorted((r for r in sweep if r["traced_peak_mb"] is not None), key=lambda r: r["seconds"])
+    traced_exponent = _fit([r["seconds"] for r in traced], [r["traced_peak_mb"] for r in traced])
+    traced_growth = (
+        (traced[-1]["traced_peak_mb"] - traced[-2]["traced_peak_mb"])
+        / ((traced[-1]["seconds"] - traced[-2]["seconds"]) / 60)
+        if len(traced) > 1
+        else float("nan")
+    )
     output_per_minute = 100 * 60 * 14 * 4 * 8 / 1e6
     print("length sweep (default options):")
     cols = [
@@ -239,6 +279,7 @@ def main() -> None:
         ("x_warm", "× real time warm", ".0f"),
         ("peak_mb", "peak MB", ".0f"),
         ("recording_peak_mb", "of it the recording's", ".0f"),
+        ("traced_peak_mb", "traced heap peak", ".0f"),
     ]
     print(table([{**r, "s_per_s": r["s_per_s"] * 1e3} for r in sweep], cols))
     if before:
@@ -247,7 +288,8 @@ def main() -> None:
     print(
         f"time per second of recording: max / min = {spread:.2f}; time ∝ length^{exponent:.2f}, warm "
         f"∝ length^{warm_exponent:.2f}; the recording's memory ∝ length^{memory_exponent:.2f}, "
-        f"{growth:.1f} MB per minute (the output's rotations: {output_per_minute:.1f} MB per minute)"
+        f"{growth:.1f} MB per minute (the output's rotations: {output_per_minute:.1f} MB per minute); "
+        f"the traced heap peak ∝ length^{traced_exponent:.2f}, {traced_growth:.1f} MB per minute"
     )
     print(
         table(
@@ -297,6 +339,8 @@ def main() -> None:
         "warm_exponent": warm_exponent,
         "memory_exponent": memory_exponent,
         "memory_mb_per_minute": growth,
+        "traced_exponent": traced_exponent,
+        "traced_mb_per_minute": traced_growth,
         "output_mb_per_minute": output_per_minute,
         "options": options,
         "grown": grown,
