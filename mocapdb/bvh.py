@@ -32,6 +32,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from io import StringIO
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 from numpy.typing import NDArray
@@ -288,25 +289,73 @@ def _decode(raw: bytes) -> str:
     return text.replace("\r\n", "\n").replace("\r", "\n")
 
 
-def _parse_numbers(block, frames: int, n_channels: int, path: str, data_start: int, rows) -> Array:
+def _loaded(block: bytes, frames: int, n_channels: int) -> Array | None:
     """The motion numbers (frames, n_channels), parsed in C (``np.loadtxt``: 1.5× faster
-    than ``np.fromstring`` here, the same values); else the offending token named."""
-    try:  # numpy's C reader; the line counts were checked already
+    than ``np.fromstring`` here, the same values), or None unless they are exactly that
+    table. Blank lines are skipped; every other line must hold ``n_channels`` numbers."""
+    try:
         values = np.loadtxt(io.BytesIO(block), dtype=np.float64, comments=None, ndmin=2)
     except ValueError:
-        values = None
-    if values is not None and values.shape == (frames, n_channels):
-        return values
-    tokens = block.split()  # error path only: find the offending token
+        return None
+    return values if values.shape == (frames, n_channels) else None
+
+
+class _MotionLines:
+    """The 1-based file line of each frame's motion line (blank lines skipped), counted
+    when first asked for."""
+
+    def __init__(self, block: bytes, data_start: int) -> None:
+        self.block, self.data_start = block, data_start
+        self._rows: NDArray[np.int64] | None = None
+
+    @property
+    def counts(self) -> NDArray[np.int64]:
+        """Numbers on each non-blank motion line."""
+        return self._count()[0]
+
+    def __call__(self, frame: int) -> int:
+        return self.data_start + int(self._count()[1][frame]) + 1
+
+    def _count(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        if self._rows is None:
+            self._counts, self._rows = _token_counts(self.block)
+        return self._counts, self._rows
+
+
+def _explain_motion(block: bytes, frames: int, n_channels: int, path: str, line: _MotionLines) -> None:
+    """Raise the first problem of the motion lines' count or of the numbers on a line."""
+    counts = line.counts
+    if len(counts) < frames:
+        raise BVHError(
+            f"truncated file: 'Frames: {frames}' declared but only {len(counts)} motion lines present",
+            path,
+        )
+    if len(counts) > frames:
+        raise BVHError(
+            f"'Frames: {frames}' declared but {len(counts)} motion lines present", path, line(frames)
+        )
+    bad = np.flatnonzero(counts != n_channels)
+    if bad.size:
+        k = int(bad[0])
+        how = "few" if counts[k] < n_channels else "many"
+        raise BVHError(
+            f"motion line for frame {k} has too {how} numbers: {counts[k]}, expected {n_channels}",
+            path,
+            line(k),
+        )
+
+
+def _refuse_numbers(block: bytes, n_channels: int, path: str, line: _MotionLines) -> NoReturn:
+    """Every line holds the right count but numpy's reader refused the numbers: raise,
+    naming the offending token."""
+    tokens = block.split()
     for k, tok in enumerate(tokens):
         try:
             float(tok)
         except ValueError:
             frame = k // n_channels
             raise BVHError(
-                f"non-numeric value {tok.decode('latin-1')!r} in frame {frame}",
-                path,
-                data_start + int(rows[frame]) + 1,
+                f"non-numeric value {tok.decode('latin-1')!r} in frame {frame}", path, line(frame)
             ) from None
     raise BVHError("the motion numbers cannot be read", path)
 
@@ -358,36 +407,17 @@ def read_bvh(path: str | Path, data: bytes | None = None) -> BVH:
     n_channels = sum(len(c) for c in channels)
     block = raw[offset:]
     del raw  # the motion numbers are all that is left to read
-    counts, rows = _token_counts(block)
-    if len(counts) < frames:
-        raise BVHError(
-            f"truncated file: 'Frames: {frames}' declared but only {len(counts)} motion lines present",
-            path,
-        )
-    if len(counts) > frames:
-        raise BVHError(
-            f"'Frames: {frames}' declared but {len(counts)} motion lines present",
-            path,
-            data_start + int(rows[frames]) + 1,
-        )
-    bad = np.flatnonzero(counts != n_channels)
-    if bad.size:
-        k = int(bad[0])
-        how = "few" if counts[k] < n_channels else "many"
-        raise BVHError(
-            f"motion line for frame {k} has too {how} numbers: {counts[k]}, expected {n_channels}",
-            path,
-            data_start + int(rows[k]) + 1,
-        )
-    values = _parse_numbers(block, frames, n_channels, path, data_start, rows)
+    values = _loaded(block, frames, n_channels)
+    line = _MotionLines(block, data_start)  # a frame's file line: counted only to name a problem
+    if values is None:  # the numbers do not make the declared table: say where and why
+        _explain_motion(block, frames, n_channels, path, line)
+        _refuse_numbers(block, n_channels, path, line)
     if not np.all(np.isfinite(values)):
         frame, col = (int(x[0]) for x in np.nonzero(~np.isfinite(values)))
         raise BVHError(
-            f"non-finite value {values[frame, col]} in frame {frame}, channel {col}",
-            path,
-            data_start + int(rows[frame]) + 1,
+            f"non-finite value {values[frame, col]} in frame {frame}, channel {col}", path, line(frame)
         )
-    _check_ranges(values, channels, path, data_start, rows)
+    _check_ranges(values, channels, path, line)
     return BVH(
         path=path,
         names=tuple(names),
@@ -400,7 +430,7 @@ def read_bvh(path: str | Path, data: bytes | None = None) -> BVH:
     )
 
 
-def _check_ranges(values: Array, channels: list, path: str, data_start: int, rows: NDArray[np.int64]) -> None:
+def _check_ranges(values: Array, channels: list, path: str, line: _MotionLines) -> None:
     """Refuse rotation channels beyond :data:`MAX_ANGLE_DEG` and positions beyond
     :data:`MAX_POSITION`, naming the frame and channel."""
     labels = [c for joint in channels for c in joint]
@@ -413,7 +443,7 @@ def _check_ranges(values: Array, channels: list, path: str, data_start: int, row
         raise BVHError(
             f"channel {col} ({labels[col]}) holds {values[frame, col]:.3g} in frame {frame} ({what})",
             path,
-            data_start + int(rows[frame]) + 1,
+            line(frame),
         )
 
 
