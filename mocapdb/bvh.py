@@ -30,6 +30,7 @@ import re
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from functools import cached_property
 from io import StringIO
 from pathlib import Path
 from typing import NoReturn
@@ -306,23 +307,21 @@ class _MotionLines:
 
     def __init__(self, block: bytes, data_start: int) -> None:
         self.block, self.data_start = block, data_start
-        self._rows: NDArray[np.int64] | None = None
+
+    @cached_property
+    def _counted(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        return _token_counts(self.block)
 
     @property
     def counts(self) -> NDArray[np.int64]:
         """Numbers on each non-blank motion line."""
-        return self._count()[0]
+        return self._counted[0]
 
     def __call__(self, frame: int) -> int:
-        return self.data_start + int(self._count()[1][frame]) + 1
-
-    def _count(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        if self._rows is None:
-            self._counts, self._rows = _token_counts(self.block)
-        return self._counts, self._rows
+        return self.data_start + int(self._counted[1][frame]) + 1
 
 
-def _explain_motion(block: bytes, frames: int, n_channels: int, path: str, line: _MotionLines) -> None:
+def _explain_motion(frames: int, n_channels: int, path: str, line: _MotionLines) -> None:
     """Raise the first problem of the motion lines' count or of the numbers on a line."""
     counts = line.counts
     if len(counts) < frames:
@@ -410,7 +409,7 @@ def read_bvh(path: str | Path, data: bytes | None = None) -> BVH:
     values = _loaded(block, frames, n_channels)
     line = _MotionLines(block, data_start)  # a frame's file line: counted only to name a problem
     if values is None:  # the numbers do not make the declared table: say where and why
-        _explain_motion(block, frames, n_channels, path, line)
+        _explain_motion(frames, n_channels, path, line)
         _refuse_numbers(block, n_channels, path, line)
     if not np.all(np.isfinite(values)):
         frame, col = (int(x[0]) for x in np.nonzero(~np.isfinite(values)))

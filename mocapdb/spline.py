@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
-from .rotations import quat_exp, quat_log, quat_mul, vec_cross
+from .rotations import quat_conj, quat_exp, quat_log, quat_mul, vec_cross
 
 __all__ = ["RotationSplines"]
 
@@ -118,23 +118,21 @@ class RotationSplines:
         if np.any(dt <= 0):
             raise ValueError("spline times must increase strictly")
         self.times = times
-        self.keys = q
-        shape = q.shape[1:-1]
-        qs = q.reshape(q.shape[0], -1, 4)
+        self._shape = q.shape[1:-1]
+        self._keys = q.reshape(q.shape[0], -1, 4)  # (T, S, 4): one sequence per column
         # rotation vector of each interval, relative to its first key: q_k* ⊗ q_{k+1}
-        conj = qs[:-1] * np.array([1.0, -1.0, -1.0, -1.0])
-        rotvecs = quat_log(quat_mul(conj, qs[1:]))
+        rotvecs = quat_log(quat_mul(quat_conj(self._keys[:-1]), self._keys[1:]))
         dtc = dt[:, None, None]
         rates = rotvecs / dtc
-        rotvecs_dot = rates if len(times) == 2 else None
-        if rotvecs_dot is None:
+        if len(times) == 2:
+            rotvecs_dot = rates
+        else:
             rates, rotvecs_dot = self._solve_for_angular_rates(dt, rates, rotvecs)
         self._coeff = (
             (-2 * rotvecs + dtc * rates + dtc * rotvecs_dot) / dtc**3,
             (3 * rotvecs - 2 * dtc * rates - dtc * rotvecs_dot) / dtc**2,
             rates,
         )
-        self._shape = shape
 
     @staticmethod
     def _solve_for_angular_rates(dt: Array, rates: Array, rotvecs: Array) -> tuple[Array, Array]:
@@ -177,24 +175,24 @@ class RotationSplines:
         rotvecs_dot = np.einsum("tsij,tsj->tsi", a, rates)
         return np.concatenate([first[None], rates[:-1]]), rotvecs_dot
 
-    def _at(self, t: ArrayLike) -> tuple[Array, Array]:
+    def _at(self, t: ArrayLike) -> tuple[NDArray[np.int64], Array, tuple[Array, Array, Array], Array]:
+        """Interval k of each time, the time into it s, its cubic's coefficients and the
+        rotation vector r(s) (N, S, 3)."""
         t = np.asarray(t, dtype=np.float64)
         k = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, self.times.shape[0] - 2)
-        return k, (t - self.times[k])[:, None, None]
+        s = (t - self.times[k])[:, None, None]
+        c0, c1, c2 = (c[k] for c in self._coeff)
+        return k, s, (c0, c1, c2), ((c0 * s + c1) * s + c2) * s
 
     def rotations(self, t: ArrayLike) -> Array:
         """Unit quaternions (N, ..., 4) at times ``t`` (N,), s."""
-        k, s = self._at(t)
-        c0, c1, c2 = (c[k] for c in self._coeff)
-        r = ((c0 * s + c1) * s + c2) * s
-        q = quat_mul(self.keys.reshape(self.keys.shape[0], -1, 4)[k], quat_exp(r))
+        k, _, _, r = self._at(t)
+        q = quat_mul(self._keys[k], quat_exp(r))
         return q.reshape(q.shape[0], *self._shape, 4)
 
     def rates(self, t: ArrayLike) -> Array:
         """Body-frame angular rates (N, ..., 3), rad/s, at times ``t`` (N,), s."""
-        k, s = self._at(t)
-        c0, c1, c2 = (c[k] for c in self._coeff)
-        r = ((c0 * s + c1) * s + c2) * s
+        _, s, (c0, c1, c2), r = self._at(t)
         r_dot = (3 * c0 * s + 2 * c1) * s + c2
         w = _rotvec_dot_to_rate(r, r_dot)
         return w.reshape(w.shape[0], *self._shape, 3)

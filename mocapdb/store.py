@@ -826,7 +826,7 @@ class Store:
                             rows,
                             mode="append",
                             partition_by=_PARTITIONS[name],
-                            writer_properties=_writer_properties(rows.schema),
+                            writer_properties=_writer_properties(SCHEMAS_BY_FORMAT[self.format][name]),
                             commit_properties=_commit_metadata(last.version + 1, note, added),
                         )
                 versions[name] = self._delta(name).version()
