@@ -26,33 +26,13 @@ import numpy as np
 
 from . import __version__
 from ._atomic import atomic_write_text
-from .analyse import analyse, recorded_study
-from .augment import augment_library, augmented_clips
 from .body import CLIP_STROKES, CONDITIONS, GROUND_CONDITIONS, PARTS, SENSORS, STROKES
 from .bvh import UNITS, detect_scale, named_profile, read_bvh, read_motion, resolve_profile, to_motion
-from .demo import run_demo
 from .errors import InputError
-from .evaluate import (
-    METHODS,
-    evaluate_methods,
-    inter_person_study,
-    leave_cycle_out,
-    split_library,
-    table,
-    truth_in_swim_frame,
-)
 from .imu import FORMATS, POSES, calibrate_mounting, column_map, read_recording, write_recording
-from .index import KINDS, ensure_indexes, prune_indexes, verify_library
-from .ingest import EXECUTORS, ingest, read_manifest
-from .large import base_library, grow_library
 from .params import add_arguments
-from .query import RECONSTRUCT_PARAMS, Library, ReconstructOptions
 from .retarget import rig_layout
-from .simulate import DEVICES, simulate
 from .skeleton import BONES
-from .store import Store
-from .synth import SPREADS, write_library
-from .viz import render_gif, stick_strip
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
@@ -157,6 +137,8 @@ def _progress(total: int, desc: str, unit: str = "clip"):
 
 
 def _cmd_synth(args: argparse.Namespace) -> int:
+    from .synth import write_library
+
     styles, conditions = _csv_list(args.styles), _csv_list(args.conditions)
     for value, allowed, what in ((styles, STROKES, "style"), (conditions, CONDITIONS, "condition")):
         bad = [v for v in value if v not in allowed]
@@ -191,6 +173,8 @@ def _cmd_synth(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .simulate import DEVICES, simulate
+
     out = Path(args.out)
     if out.suffix not in (".parquet", ".csv"):
         raise InputError("output must end in .parquet or .csv", out)
@@ -255,6 +239,8 @@ def _recording_format(args: argparse.Namespace):
 
 
 def _cmd_ingest(args: argparse.Namespace) -> int:
+    from .ingest import ingest, read_manifest
+
     recordings = _recording_format(args)
     labels, notes = read_manifest(args.manifest) if args.manifest else ({}, [])
     files = [*args.files, *(f for f in labels if f not in args.files)]
@@ -303,6 +289,9 @@ def _cmd_ingest(args: argparse.Namespace) -> int:
 
 
 def _cmd_augment(args: argparse.Namespace) -> int:
+    from .augment import augment_library, augmented_clips
+    from .store import Store
+
     records = augment_library(
         args.library,
         copies=args.copies,
@@ -321,6 +310,8 @@ def _cmd_augment(args: argparse.Namespace) -> int:
 
 
 def _cmd_versions(args: argparse.Namespace) -> int:
+    from .store import Store
+
     store = Store.open(args.library)
     tags: dict[int, list[str]] = {}
     for name, v in store.tags().items():
@@ -352,12 +343,17 @@ def _cmd_versions(args: argparse.Namespace) -> int:
 
 
 def _cmd_tag(args: argparse.Namespace) -> int:
+    from .store import Store
+
     v = Store.open(args.library).tag(args.name, _version_arg(args.version), force=args.force)
     print(f"{args.library}: tagged version {v} as {args.name!r}")
     return 0
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
+    from .index import verify_library
+    from .store import Store
+
     store = Store.open(args.library)
     problems = verify_library(store)
     if args.json:
@@ -376,6 +372,9 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_index(args: argparse.Namespace) -> int:
+    from .index import ensure_indexes, prune_indexes
+    from .store import Store
+
     if args.prune:
         done = prune_indexes(Store.open(args.library))
         if args.json:
@@ -423,6 +422,8 @@ def _cmd_index(args: argparse.Namespace) -> int:
 
 
 def _cmd_grow(args: argparse.Namespace) -> int:
+    from .large import base_library, grow_library
+
     if not Path(args.library).exists():
         styles = _csv_list(args.base_styles)
         conditions = _csv_list(args.conditions) if args.conditions else GROUND_CONDITIONS
@@ -473,6 +474,8 @@ def _policy(args: argparse.Namespace) -> dict:
 
 
 def _cmd_query(args: argparse.Namespace) -> int:
+    from .query import Library
+
     lib = Library(args.library, version=_version_arg(args.version), mmap=args.mmap)
     rec = _read_rec(args)
     matches = lib.query(rec, part=args.part, k=args.k, policy=_policy(args))
@@ -497,6 +500,8 @@ def _cmd_query(args: argparse.Namespace) -> int:
 
 
 def _cmd_reconstruct(args: argparse.Namespace) -> int:
+    from .query import RECONSTRUCT_PARAMS, Library, ReconstructOptions
+
     lib = Library(args.library, version=_version_arg(args.version), mmap=args.mmap)
     rec = _read_rec(args)
     values = {name: getattr(args, name) for name in RECONSTRUCT_PARAMS}
@@ -588,6 +593,8 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
+    from .evaluate import METHODS, table
+
     methods = _csv_list(args.methods)
     bad = [m for m in methods if m not in METHODS]
     if bad or not methods:
@@ -629,6 +636,9 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 def _eval_one(args: argparse.Namespace, take, methods: tuple[str, ...]):
     """The metrics of one truth: against LIB, a library of its first part (--split), or
     of its other cycles (--leave-cycle-out); and the truth scored."""
+    from .evaluate import evaluate_methods, leave_cycle_out, split_library, truth_in_swim_frame
+    from .query import RECONSTRUCT_PARAMS, Library
+
     if args.leave_cycle_out:  # the methods that match (the baselines need no library)
         matched = tuple(m for m in methods if m in RECONSTRUCT_PARAMS["method"].choices)
         if not matched:
@@ -647,6 +657,9 @@ def _eval_one(args: argparse.Namespace, take, methods: tuple[str, ...]):
 
 
 def _cmd_analyse(args: argparse.Namespace) -> int:
+    from .analyse import analyse
+    from .query import Library
+
     lib = Library(args.library, version=_version_arg(args.version))
     rec = _read_rec(args)
     out = analyse(lib, rec, pool_length=args.pool_length, side=args.side)
@@ -671,6 +684,8 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
+    from .evaluate import inter_person_study
+
     if args.kind != "inter-person":
         raise InputError(f"unknown study {args.kind!r}; studies: inter-person")
     if args.format:
@@ -719,6 +734,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
+    from .viz import render_gif, stick_strip
+
     if not args.gif and not args.png:
         raise InputError("give --gif FILE and/or --png FILE")
     _check_outputs([Path(p) for p in (args.png, args.gif) if p], [args.motion])
@@ -734,6 +751,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
     result = run_demo(Path(args.out), seed=args.seed, log=print if not args.json else None)
     if args.json:
         print(json.dumps(result, indent=2))
@@ -743,20 +762,27 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------------------ parser
 
 
-def _shared(build: Callable[[argparse.ArgumentParser], None]) -> argparse.ArgumentParser:
-    """A parent parser holding options that several commands share."""
-    p = argparse.ArgumentParser(add_help=False)
-    build(p)
-    return p
+#: Adds options to a parser.
+Options = Callable[[argparse.ArgumentParser], None]
+
+
+def _shared(build: Options) -> Options:
+    """Options that several commands share, declared once (added to a command's parser only
+    when that command's options are built)."""
+    return build
 
 
 _JSON = _shared(lambda p: p.add_argument("--json", action="store_true", help="print machine-readable JSON"))
 _SEED = _shared(lambda p: p.add_argument("--seed", type=int, default=0, help="random seed (default 0)"))
-_DEVICE = _shared(
-    lambda p: p.add_argument(
-        "--device", default="waa006", choices=list(DEVICES), help="sensor model (default waa006)"
-    )
-)
+
+
+def _device_option(p: argparse.ArgumentParser) -> None:
+    from .simulate import DEVICES
+
+    p.add_argument("--device", default="waa006", choices=list(DEVICES), help="sensor model (default waa006)")
+
+
+_DEVICE = _shared(_device_option)
 _VERSION = _shared(
     lambda p: p.add_argument("--version", default=None, help="library version number or tag (default latest)")
 )
@@ -820,6 +846,8 @@ def _info_args(p: argparse.ArgumentParser) -> None:
 
 
 def _synth_args(p: argparse.ArgumentParser) -> None:
+    from .synth import SPREADS
+
     p.add_argument("--out", required=True, type=Path, help="output directory")
     p.add_argument("--subjects", type=int, default=3, help="number of subjects (default 3)")
     p.add_argument("--styles", default="crawl", help=f"comma list of {', '.join(STROKES)} (default crawl)")
@@ -851,6 +879,8 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
 
 
 def _ingest_args(p: argparse.ArgumentParser) -> None:
+    from .ingest import EXECUTORS
+
     p.add_argument("library", help="library directory")
     p.add_argument("files", nargs="*", help="BVH files")
     p.add_argument(
@@ -920,6 +950,8 @@ def _tag_args(p: argparse.ArgumentParser) -> None:
 
 
 def _index_args(p: argparse.ArgumentParser) -> None:
+    from .index import KINDS
+
     p.add_argument("library", help="library directory")
     p.add_argument("--kind", choices=list(KINDS), default="auto", help="index kind (default auto: by size)")
     p.add_argument(
@@ -965,6 +997,8 @@ def _query_args(p: argparse.ArgumentParser) -> None:
 
 
 def _reconstruct_args(p: argparse.ArgumentParser) -> None:
+    from .query import RECONSTRUCT_PARAMS
+
     p.add_argument("--out", required=True, help="output BVH")
     p.add_argument(
         "--rig",
@@ -986,6 +1020,8 @@ def _reconstruct_args(p: argparse.ArgumentParser) -> None:
 
 
 def _eval_args(p: argparse.ArgumentParser) -> None:
+    from .evaluate import METHODS
+
     p.add_argument("library", help="library directory (with --split: made from the take)")
     p.add_argument("truth", nargs="+", help="truth motions (BVH of any rig)")
     p.add_argument("--methods", default=",".join(METHODS), help=f"comma list of {', '.join(METHODS)}")
@@ -1036,6 +1072,8 @@ def _study_args(p: argparse.ArgumentParser) -> None:
 
 
 def _recorded_study(args: argparse.Namespace) -> int:
+    from .analyse import recorded_study
+
     res = recorded_study(
         args.directory, format=args.format, progress=_progress(0, "study", "fold"), side=args.side
     )
@@ -1122,8 +1160,14 @@ class Command:
     help: str
     description: str
     example: str
-    options: Callable[[argparse.ArgumentParser], None]
-    shared: tuple[argparse.ArgumentParser, ...] = ()
+    options: Options
+    shared: tuple[Options, ...] = ()
+
+    def add_options(self, p: argparse.ArgumentParser) -> None:
+        """Add the shared options, then the command's own, to its parser ``p``."""
+        for build in self.shared:
+            build(p)
+        self.options(p)
 
 
 COMMANDS: tuple[Command, ...] = (
@@ -1329,8 +1373,11 @@ COMMANDS: tuple[Command, ...] = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``mocapdb`` command (one subcommand per :data:`COMMANDS`)."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser of the ``mocapdb`` command (one subcommand per :data:`COMMANDS`);
+    with ``command``, only that subcommand gets its options (the others, and all of them
+    when ``command`` is ``""``, are listed by name and help), so a run imports only what its
+    command needs."""
     parser = _Parser(
         prog="mocapdb", description="Motion-matching database for swimming.", formatter_class=_formatter
     )
@@ -1344,16 +1391,19 @@ def build_parser() -> argparse.ArgumentParser:
             description=c.description,
             epilog=f"example{'s' if chr(10) in c.example else ''}:\n  {c.example}",
             formatter_class=_formatter,
-            parents=list(c.shared),
         )
-        c.options(p)
+        if command is None or c.name == command:
+            c.add_options(p)
         p.set_defaults(func=c.run)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # the command is the first word that is not an option (the top level's only options,
+    # --help and --version, take no value)
+    parser = build_parser(next((a for a in argv if not a.startswith("-")), ""))
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # usage error (one line on stderr, exit 2), --help or --version

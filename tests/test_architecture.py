@@ -23,6 +23,10 @@ PACKAGE = Path(mocapdb.__file__).parent
 SOURCES = sorted(PACKAGE.rglob("*.py"))
 #: Optional heavy parts imported where they are used (DESIGN.md): Dask.
 LAZY_OK = {"mocapdb.ingest.dask"}
+#: Modules whose functions may import project modules: the command line, whose commands
+#: each import the layer they run, so that a command starts without loading the others
+#: (``test_a_command_imports_only_what_it_runs``).
+LAZY_IMPORTERS = {"cli.py"}
 
 #: The layers, bottom first: a module may import only from its own layer's siblings
 #: named before it or from lower layers.
@@ -85,6 +89,8 @@ def _functions(tree: ast.AST):
 def test_project_imports_sit_at_the_top_of_modules():
     inside = []
     for path in SOURCES:
+        if str(path.relative_to(PACKAGE)) in LAZY_IMPORTERS:
+            continue
         tree = ast.parse(path.read_text())
         for fn in _functions(tree):
             for node in ast.walk(fn):

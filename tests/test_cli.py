@@ -132,3 +132,34 @@ def test_demo_runs_end_to_end(tmp_path: Path, capsys):
     # the seed's claim on the built-in data: hybrid forearms beat action capture
     for side in ("l", "r"):
         assert err["hybrid"][f"{side}_forearm"] < err["action-capture"][f"{side}_forearm"]
+
+
+_IMPORTED = (
+    "import sys\n"
+    "from mocapdb.cli import main\n"
+    "main(sys.argv[1:])\n"
+    "heavy = ('mocapdb.query', 'mocapdb.ingest', 'mocapdb.store', 'mocapdb.evaluate', 'scipy.signal',"
+    " 'faiss', 'deltalake', 'matplotlib')\n"
+    "print('imported:', *(m for m in heavy if m in sys.modules), file=sys.__stderr__)\n"
+)
+
+
+@pytest.mark.parametrize(
+    ("argv", "needs"),
+    [
+        (["--help"], set()),
+        (["info", "{bvh}"], set()),
+        (["versions", "{missing}"], {"mocapdb.store", "deltalake"}),
+        (["reconstruct", "--help"], {"mocapdb.query", "mocapdb.store", "scipy.signal", "deltalake"}),
+    ],
+)
+def test_a_command_imports_only_what_it_runs(tmp_path: Path, argv: list[str], needs: set[str]):
+    """Each command loads its own layer on first use: the listing and ``info`` load no
+    library, query or signal code; ``versions`` the store but not the query layer."""
+    bvh = write_bvh(random_motion(10, fps=50.0), tmp_path / "m.bvh")
+    args = [a.format(bvh=bvh, missing=tmp_path / "none") for a in argv]
+    out = subprocess.run(
+        [sys.executable, "-c", _IMPORTED, *args], capture_output=True, text=True, cwd=tmp_path, check=True
+    )
+    last = out.stderr.strip().splitlines()[-1].split()
+    assert last[0] == "imported:" and set(last[1:]) == needs
