@@ -279,20 +279,44 @@ def vec_cross(a: Array, b: Array) -> Array:
     return out
 
 
-def quat_cumprod(q: ArrayLike) -> Array:
-    """Running products along the first axis: ``out[k] = q[0] ⊗ q[1] ⊗ … ⊗ q[k]``.
+#: Rotations per block of :func:`quat_cumprod`'s scan (measured fastest of 8–64).
+_SCAN_BLOCK = 8
 
-    A log-depth (Hillis–Steele) scan of vectorised products, so integrating N gyro steps
-    costs ⌈log₂ N⌉ array operations rather than N Python iterations; the result is
+
+def quat_cumprod(q: ArrayLike) -> Array:
+    """Running products along the first axis: ``out[k] = q[0] ⊗ q[1] ⊗ … ⊗ q[k]``,
     renormalised.
+
+    A blocked scan of vectorised products: each block of :data:`_SCAN_BLOCK` rotations is
+    scanned in ⌈log₂ B⌉ array operations, the block totals are scanned the same way
+    (recursively), and each block then takes its predecessors' product in one more; about
+    five passes over N rotations in all, where a plain log-depth scan takes ⌈log₂ N⌉.
     """
-    out = np.array(_as_quat(q), dtype=np.float64, copy=True)
-    n = out.shape[0]
+    return quat_normalize(_scan(np.array(_as_quat(q), dtype=np.float64, copy=True)))
+
+
+def _scan(x: Array) -> Array:
+    """:func:`quat_cumprod` of ``x`` (N, ..., 4) without the renormalisation, in place."""
+    n = x.shape[0]
+    if n <= 2 * _SCAN_BLOCK:  # a log-depth (Hillis–Steele) scan
+        step = 1
+        while step < n:
+            x[step:] = quat_mul(x[:-step], x[step:])
+            step *= 2
+        return x
+    blocks = -(-n // _SCAN_BLOCK)
+    padded = np.empty((blocks * _SCAN_BLOCK, *x.shape[1:]))
+    padded[:n] = x
+    padded[n:] = (1.0, 0.0, 0.0, 0.0)  # identities fill the last block
+    b = padded.reshape(blocks, _SCAN_BLOCK, *x.shape[1:])
     step = 1
-    while step < n:
-        out[step:] = quat_mul(out[:-step], out[step:])
+    while step < _SCAN_BLOCK:  # within every block at once
+        b[:, step:] = quat_mul(b[:, :-step], b[:, step:])
         step *= 2
-    return quat_normalize(out)
+    before = _scan(b[:-1, -1].copy())  # the product of all blocks before each block
+    b[1:] = quat_mul(before[:, None], b[1:])
+    x[:] = padded[:n]
+    return x
 
 
 def quat_mean(q: ArrayLike, weights: ArrayLike | None = None, axis: int = 0) -> Array:

@@ -200,3 +200,19 @@ def test_mean_with_per_frame_weights_is_the_mean_of_each_frame(q, w):
     batched = R.quat_mean(q, w)
     for f in range(4):
         np.testing.assert_allclose(batched[f], R.quat_mean(q[:, f], w[:, f]), atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 300), st.integers(1, 3), st.integers(0, 2**32 - 1))
+def test_quat_cumprod_is_the_running_product(n, width, seed):
+    """Every length around the scan's block size and its multiples, with a trailing axis
+    of ``width`` independent sequences: the running product taken one step at a time."""
+    steps = R.quat_exp(np.random.default_rng(seed).normal(scale=0.8, size=(n, width, 3)))
+    want = np.empty_like(steps)
+    want[0] = steps[0]
+    for k in range(1, n):
+        want[k] = R.quat_mul(want[k - 1], steps[k])
+    got = R.quat_cumprod(steps)
+    assert got.shape == steps.shape
+    assert np.max(R.quat_angle(got, want)) < 1e-12
+    np.testing.assert_allclose(np.linalg.norm(got, axis=-1), 1.0, atol=1e-15)
