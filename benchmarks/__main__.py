@@ -6,8 +6,9 @@ vectors as a control, ``index_scale_random``), ingest per executor (``ingest``),
 reconstruction vs recording length (``reconstruct``) — each in its own
 process, printing its tables and writing ``benchmarks/results/<name>.json``; then prints a
 summary and writes it to ``benchmarks/results/summary.md``. ``--all`` adds the BVH reader,
-segmentation and style benchmarks; ``--quick`` stops at 10⁵ segments and 3 min of
-recording; ``--readme`` puts the summary into README.md between its benchmark markers.
+command start-up, segmentation and style benchmarks; ``--quick`` stops at 10⁵ segments and
+3 min of recording; ``--readme`` puts the summary into README.md between its benchmark
+markers.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ VARIANTS = {
         ],
     )
 }
-OTHERS = ("bvh_read", "bvh_info", "analyse", "segmentation", "style")
+OTHERS = ("bvh_read", "bvh_info", "cli_startup", "analyse", "segmentation", "style")
 
 
 def _load(name: str) -> dict | None:
@@ -243,6 +244,21 @@ def _bvh_info_summary(data: dict) -> list[str]:
     return out
 
 
+def _cli_startup_summary(data: dict) -> list[str]:
+    rev = data.get("before_rev")
+    out = [
+        f"Commands from the shell (wall s, best of {data['repeat']}; start-up, imports, the work and exit; "
+        "`benchmarks/cli_startup.py`):",
+        "",
+        "| command | s |" + (f" {rev} s | × faster |" if rev else ""),
+        "|---|---:|" + ("---:|---:|" if rev else ""),
+    ]
+    for r in data["rows"]:
+        was = f" {r['before_s']:.3f} | {r['x_faster']:.2f} |" if rev else ""
+        out.append(f"| {r['command']} | {r['this_s']:.3f} |{was}")
+    return out
+
+
 def _analyse_summary(data: dict) -> list[str]:
     s = data["summary"]
     return [
@@ -266,6 +282,7 @@ def summary() -> str:
         ("ingest", _ingest_summary),
         ("reconstruct", _reconstruct_summary),
         ("bvh_info", _bvh_info_summary),
+        ("cli_startup", _cli_startup_summary),
         ("analyse", _analyse_summary),
     ):
         data = _load(name)
@@ -293,7 +310,9 @@ def update_readme(text: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
-    ap.add_argument("--all", action="store_true", help="also the BVH, segmentation and style benchmarks")
+    ap.add_argument(
+        "--all", action="store_true", help="also the BVH, command start-up, segmentation and style benchmarks"
+    )
     ap.add_argument("--quick", action="store_true", help="up to 10⁵ segments and 3 min of recording")
     ap.add_argument("--only", default=None, help="run just these (comma-separated names)")
     ap.add_argument("--readme", action="store_true", help="write the summary into README.md")

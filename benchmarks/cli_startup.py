@@ -1,0 +1,122 @@
+"""Wall time of ``mocapdb`` commands from the shell's view (interpreter start-up, imports,
+the work, exit), best of ``--repeat`` runs each, on this tree and with ``--before REV`` on
+git revision REV's code too (its tree exported beside, run one after the other in this
+run), so that what a command costs before it does anything is measured, not guessed.
+
+The commands: the listing (``--help``) and ``--version``, which do nothing; ``info`` of a
+10-s synthetic clip; ``versions`` and ``verify`` of a small library; ``reconstruct`` of a
+60-s six-sensor recording against it. Two floors beside them: the bare interpreter, and
+importing the third-party libraries that ``reconstruct`` needs (numpy, scipy's signal,
+ndimage and rotations, pyarrow's datasets, Delta Lake, faiss) and nothing of ours.
+
+Run: ``python -m benchmarks.cli_startup [--before REV] [--repeat 5]``. Prints a table,
+writes ``benchmarks/results/cli_startup.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._common import one_thread, record, table
+
+one_thread()
+
+#: What ``reconstruct`` imports from other projects: the floor under its start-up.
+THIRD_PARTY = (
+    "import numpy, scipy.signal, scipy.ndimage, scipy.spatial.transform, pyarrow.dataset, "
+    "pyarrow.parquet, deltalake, faiss"
+)
+
+
+def commands(work: Path) -> dict[str, list[str]]:
+    """Name → argv after ``python``, run in ``work``."""
+    cli = ["-m", "mocapdb"]
+    return {
+        "python -c pass": ["-c", "pass"],
+        "third-party imports of reconstruct": ["-c", THIRD_PARTY],
+        "mocapdb --help": [*cli, "--help"],
+        "mocapdb --version": [*cli, "--version"],
+        "mocapdb info (10-s clip)": [*cli, "info", "clip.bvh"],
+        "mocapdb versions": [*cli, "versions", "lib"],
+        "mocapdb verify": [*cli, "verify", "lib"],
+        "mocapdb reconstruct (60 s)": [*cli, "reconstruct", "lib", "swim.parquet", "--out", "out.bvh"],
+    }
+
+
+def best_wall(argv: list[str], work: Path, tree: str, repeat: int) -> float:
+    """The shortest of ``repeat`` wall times (s) of ``python argv`` in ``work``."""
+    env = {**os.environ, "PYTHONPATH": tree}
+    walls = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        # run from the work folder: a checkout's own package must not shadow ``tree``
+        subprocess.run([sys.executable, *argv], check=True, env=env, cwd=work, capture_output=True)
+        walls.append(time.perf_counter() - t)
+    return min(walls)
+
+
+def _export(rev: str, into: Path) -> str:
+    """The source tree of git revision ``rev``, exported into ``into``."""
+    into.mkdir(parents=True)
+    root = Path(__file__).resolve().parents[1]
+    archive = subprocess.run(["git", "-C", str(root), "archive", rev], check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    return str(into)
+
+
+def _prepare(work: Path) -> None:
+    """A small library (two subjects, lying and standing), a 10-s clip and a 60-s swim."""
+    from mocapdb.bvh import write_bvh
+    from mocapdb.imu import write_recording
+    from mocapdb.ingest import ingest
+    from mocapdb.simulate import simulate
+    from mocapdb.synth import random_subject, synthesize, write_library
+
+    entries = write_library(work / "ground", subjects=2, conditions=("lying", "standing"), seconds=20)
+    for e in entries:
+        ingest(work / "lib", [work / "ground" / e["bvh"]], e["condition"], e["subject"])
+    write_bvh(
+        synthesize(random_subject("crawl", seed=3), "lying", seconds=10, seed=3).motion, work / "clip.bvh"
+    )
+    swim = synthesize(random_subject("crawl", seed=77), "underwater", seconds=60, seed=7)
+    write_recording(simulate(swim.motion, "waa006", seed=1), work / "swim.parquet")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--before", default=None, help="also time the commands on this git revision's code")
+    ap.add_argument("--repeat", type=int, default=5, help="runs per command and tree (the best is kept)")
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args()
+    work = Path(tempfile.mkdtemp())
+    _prepare(work)
+    this = str(Path(__file__).resolve().parents[1])
+    before = _export(args.before, work / "before") if args.before else None
+    rows = []
+    for name, argv in commands(work).items():
+        row = {"command": name, "this_s": best_wall(argv, work, this, args.repeat)}
+        if before:
+            row["before_s"] = best_wall(argv, work, before, args.repeat)
+            row["x_faster"] = row["before_s"] / row["this_s"]
+        rows.append(row)
+        print(
+            f"  {name}: {row['this_s']:.3f} s"
+            + (f" ({args.before}: {row['before_s']:.3f} s)" if before else "")
+        )
+    columns = [("command", "command", ""), ("this_s", "this tree s", ".3f")]
+    if before:
+        columns += [("before_s", f"{args.before} s", ".3f"), ("x_faster", "× faster", ".2f")]
+    print(table(rows, columns))
+    record("cli_startup", {"before_rev": args.before, "repeat": args.repeat, "rows": rows}, args.out)
+
+
+if __name__ == "__main__":
+    main()
