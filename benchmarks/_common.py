@@ -1,5 +1,6 @@
 """What every benchmark shares: running one case in a fresh process to measure its peak
-memory, one thread for numerical libraries, a plain-text table, and the JSON record."""
+memory, one thread for numerical libraries, a plain-text table, the JSON record, and a git
+revision's tree exported to run the same case on its code."""
 
 from __future__ import annotations
 
@@ -99,3 +100,14 @@ def record(name: str, data: dict, out: Path | None = None) -> Path:
     path.write_text(json.dumps({**info, **data}, indent=2))
     print(f"wrote {path}")
     return path
+
+
+def export_tree(rev: str, into: Path) -> str:
+    """The source tree of git revision ``rev`` of this checkout, exported into ``into``."""
+    import subprocess
+
+    into.mkdir(parents=True)
+    root = Path(__file__).resolve().parents[1]
+    archive = subprocess.run(["git", "-C", str(root), "archive", rev], check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    return str(into)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks._common import one_thread, record, table
+from benchmarks._common import export_tree, one_thread, record, table
 
 one_thread()
 
@@ -63,15 +63,6 @@ def best_wall(argv: list[str], work: Path, tree: str, repeat: int) -> float:
     return min(walls)
 
 
-def _export(rev: str, into: Path) -> str:
-    """The source tree of git revision ``rev``, exported into ``into``."""
-    into.mkdir(parents=True)
-    root = Path(__file__).resolve().parents[1]
-    archive = subprocess.run(["git", "-C", str(root), "archive", rev], check=True, capture_output=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
-    return str(into)
-
-
 def _prepare(work: Path) -> None:
     """A small library (two subjects, lying and standing), a 10-s clip and a 60-s swim."""
     from mocapdb.bvh import write_bvh
@@ -99,7 +90,7 @@ def main() -> None:
     work = Path(tempfile.mkdtemp())
     _prepare(work)
     this = str(Path(__file__).resolve().parents[1])
-    before = _export(args.before, work / "before") if args.before else None
+    before = export_tree(args.before, work / "before") if args.before else None
     rows = []
     for name, argv in commands(work).items():
         row = {"command": name, "this_s": best_wall(argv, work, this, args.repeat)}

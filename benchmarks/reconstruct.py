@@ -31,7 +31,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks._common import in_fresh_process, one_thread, record, table
+from benchmarks._common import export_tree, in_fresh_process, one_thread, record, table
 
 one_thread()
 
@@ -149,17 +149,6 @@ def case_cli(work: str, recording: str, tree: str = "") -> dict:
     return {"tree": "before" if tree else "this", "wall_s": min(walls), "startup_s": startup}
 
 
-def _export(rev: str, into: Path) -> str:
-    """The source tree of git revision ``rev``, exported into ``into``."""
-    import subprocess
-
-    into.mkdir(parents=True)
-    root = Path(__file__).resolve().parents[1]
-    archive = subprocess.run(["git", "-C", str(root), "archive", rev], check=True, capture_output=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
-    return str(into)
-
-
 def _fit(x: list[float], y: list[float]) -> float:
     """Exponent p of y ∝ x^p (least squares in log–log; NaN with fewer than two points)."""
     import numpy as np
@@ -226,7 +215,7 @@ def main() -> None:
         swim = synthesize(random_subject("crawl", seed=77), "underwater", seconds=s, seed=7)
         name = "warm" if s == 5.0 else f"swim_{s:g}"
         files[s] = write_recording(simulate(swim.motion, "waa006", seed=1), work / f"{name}.parquet")
-    before_tree = _export(args.before, work / "before") if args.before else ""
+    before_tree = export_tree(args.before, work / "before") if args.before else ""
     sweep, before = [], []
     for s in lengths:
         r = in_fresh_process(case, str(work), str(files[s]), "default (fusion trunk, exact)")
