@@ -6,8 +6,9 @@ run), so that what a command costs before it does anything is measured, not gues
 The commands: the listing (``--help``) and ``--version``, which do nothing; ``info`` of a
 10-s synthetic clip; ``versions`` and ``verify`` of a small library; ``reconstruct`` of a
 60-s six-sensor recording against it. Two floors beside them: the bare interpreter, and
-importing the third-party libraries that ``reconstruct`` needs (numpy, scipy's signal,
-ndimage and rotations, pyarrow's datasets, Delta Lake, faiss) and nothing of ours.
+importing the third-party libraries that ``reconstruct`` needs (numpy, scipy's FFT, linear
+algebra, ndimage and rotations, pyarrow's datasets, which load pandas, Delta Lake, faiss,
+filelock) and nothing of ours.
 
 Run: ``python -m benchmarks.cli_startup [--before REV] [--repeat 5]``. Prints a table,
 writes ``benchmarks/results/cli_startup.json``.
@@ -31,8 +32,8 @@ one_thread()
 
 #: What ``reconstruct`` imports from other projects: the floor under its start-up.
 THIRD_PARTY = (
-    "import numpy, scipy.signal, scipy.ndimage, scipy.spatial.transform, pyarrow.dataset, "
-    "pyarrow.parquet, deltalake, faiss"
+    "import numpy, scipy.fft, scipy.linalg, scipy.ndimage, scipy.spatial.transform, pyarrow.dataset, "
+    "pyarrow.parquet, deltalake, faiss, filelock"
 )
 
 

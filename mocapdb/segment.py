@@ -31,8 +31,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.fft import next_fast_len
 from scipy.ndimage import uniform_filter1d
-from scipy.signal import butter, find_peaks, sosfiltfilt
 
+from .filters import butter_lowpass, find_peaks, sosfiltfilt
 from .skeleton import HINGE_AXIS
 
 __all__ = [
@@ -81,7 +81,7 @@ def _lowpass(x: Array, cutoff: float, rate: float) -> Array:
         return x
     # even padding over a second keeps the ends from bending towards zero
     pad = min(x.shape[0] - 1, int(rate))
-    return sosfiltfilt(butter(4, cutoff, fs=rate, output="sos"), x, axis=0, padtype="even", padlen=pad)
+    return sosfiltfilt(butter_lowpass(4, cutoff, rate), x, pad)
 
 
 def estimate_period(signal: ArrayLike, rate: float, period_range: tuple[float, float]) -> float:
@@ -103,7 +103,7 @@ def estimate_period(signal: ArrayLike, rate: float, period_range: tuple[float, f
     ac = np.fft.irfft(f * np.conj(f), size)[:n]
     ac /= ac[0]
     ac = ac / (1.0 - np.arange(n) / n)  # unbiased: longer lags average fewer products
-    peaks, _ = find_peaks(ac[: hi + 1])
+    peaks = find_peaks(ac[: hi + 1])
     peaks = peaks[(peaks >= lo) & (peaks <= hi)]
     if peaks.size == 0:
         return float("nan")
@@ -142,7 +142,7 @@ def arm_boundaries(
     # 0.15 period, one per cycle, then the exact minimum of the finely filtered norm
     broad = uniform_filter1d(smooth, max(int(0.15 * period * rate), 1), mode="nearest")
     span = float(np.ptp(broad)) if broad.size else 0.0
-    minima, _ = find_peaks(-broad, distance=max(int(0.7 * period * rate), 1), prominence=0.1 * span)
+    minima = find_peaks(-broad, distance=max(int(0.7 * period * rate), 1), prominence=0.1 * span)
     refine = max(int(0.1 * period * rate), 1)
     found = []
     for m in minima:

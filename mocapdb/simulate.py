@@ -23,7 +23,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
 
 from .body import SENSORS, Mount
 from .imu import Recording
@@ -172,6 +171,10 @@ def simulate(
         mount_q = quat_mul(quat_exp(np.radians(device.misalignment_deg) * axes), mount_q)
     q_sensor = quat_mul(q_bone, quat_conj(mount_q))  # sensor → motion frame
     positions = np.stack([_sensor_positions(motion, mounts[name]) for name in sensors], axis=1)
+    # imported here: the query layer takes the device models from this module but never
+    # simulates, and scipy.interpolate would add 0.06 s to every command's start-up
+    from scipy.interpolate import CubicSpline
+
     specific = CubicSpline(motion.t, positions, axis=0)(t, 2) + gravity_up
     acc = quat_apply(quat_conj(q_sensor), specific)
     gyro = quat_apply(mount_q, w_bone)

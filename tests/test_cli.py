@@ -150,12 +150,13 @@ _IMPORTED = (
         (["--help"], set()),
         (["info", "{bvh}"], set()),
         (["versions", "{missing}"], {"mocapdb.store", "deltalake"}),
-        (["reconstruct", "--help"], {"mocapdb.query", "mocapdb.store", "scipy.signal", "deltalake"}),
+        (["reconstruct", "--help"], {"mocapdb.query", "mocapdb.store", "deltalake"}),
     ],
 )
 def test_a_command_imports_only_what_it_runs(tmp_path: Path, argv: list[str], needs: set[str]):
     """Each command loads its own layer on first use: the listing and ``info`` load no
-    library, query or signal code; ``versions`` the store but not the query layer."""
+    library or query code; ``versions`` the store but not the query layer; nothing loads
+    scipy.signal (0.32 s of start-up: segmentation has its own filters)."""
     bvh = write_bvh(random_motion(10, fps=50.0), tmp_path / "m.bvh")
     args = [a.format(bvh=bvh, missing=tmp_path / "none") for a in argv]
     out = subprocess.run(

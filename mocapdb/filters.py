@@ -1,0 +1,182 @@
+"""The three signal-processing steps segmentation takes from scipy.signal, written here.
+
+* :func:`butter_lowpass`: a digital Butterworth low-pass as second-order sections, the
+  same design as ``scipy.signal.butter(order, cutoff, fs=rate, output="sos")`` (analog
+  prototype, pre-warped bilinear transform, pole pairs ordered nearest the unit circle
+  last, the gain in the first section).
+* :func:`sosfiltfilt`: zero-phase filtering as ``scipy.signal.sosfiltfilt(sos, x, axis=0,
+  padtype="even", padlen=pad)``: the signal mirrored evenly at both ends, filtered forwards
+  and then backwards, each pass starting from the steady state of its first sample.
+* :func:`find_peaks`: local maxima (the middle of a flat top), thinned to a minimum
+  ``distance`` (higher peaks first) and kept by ``prominence``, as
+  ``scipy.signal.find_peaks``.
+
+Why by hand: importing scipy.signal takes 0.32 s on our 2-core machine (it loads
+scipy.stats and rewrites several hundred docstrings on import), a fifth of a 60-s
+reconstruction from the command line, for three functions (``benchmarks/cli_startup.py``).
+Each function here is tested against scipy's (``tests/test_filters.py``). A pass of a
+second-order section is the recurrence ``y[n] = b·(x[n], x[n−1], x[n−2]) − a₁y[n−1] −
+a₂y[n−2]``: a lower-triangular banded system, solved by LAPACK's ``dtbtrs`` (forward
+substitution in compiled code), not a Python loop over samples.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import lapack
+
+__all__ = ["butter_lowpass", "find_peaks", "sosfiltfilt"]
+
+Array = NDArray[np.float64]
+
+
+def butter_lowpass(order: int, cutoff: float, rate: float) -> Array:
+    """Second-order sections (order/2, 6) ``[b0, b1, b2, 1, a1, a2]`` of a digital
+    Butterworth low-pass of even ``order`` with −3 dB at ``cutoff`` Hz for samples at
+    ``rate`` Hz (``0 < cutoff < rate / 2``); unit gain at 0 Hz."""
+    if order < 2 or order % 2 or not 0.0 < cutoff < rate / 2:
+        raise ValueError(f"need an even order ≥ 2 and 0 < cutoff < rate/2; got {order}, {cutoff}, {rate} Hz")
+    # analog prototype poles on the left half of the unit circle, moved to the pre-warped
+    # cutoff; the bilinear transform (sample rate 2 after normalising to Nyquist, as scipy)
+    # maps them into the unit disc and puts every zero at z = −1
+    warped = 4.0 * math.tan(math.pi * (2.0 * cutoff / rate) / 2.0)
+    p = warped * -np.exp(1j * np.pi * np.arange(-order + 1, order, 2) / (2 * order))
+    pz = (4.0 + p) / (4.0 - p)
+    gain = warped**order * float(np.real(1.0 / np.prod(4.0 - p)))
+    # one section per conjugate pair, z² + a1 z + a2 = (z − q)(z − q̄) over two zeros at −1;
+    # the pair nearest the unit circle last
+    upper = sorted(pz[np.imag(pz) > 0], key=abs)
+    sos = np.array([(1.0, 2.0, 1.0, 1.0, -2.0 * q.real, (q * np.conj(q)).real) for q in upper])
+    sos[0, :3] *= gain
+    return sos
+
+
+def _bands(sos: Array, n: int) -> list[Array]:
+    """Each section's recurrence over ``n`` samples as LAPACK's lower band storage (3, n),
+    column-major: 1 on the diagonal (not read), a1 and a2 on the two below it."""
+    out = []
+    for a1, a2 in sos[:, 4:6]:
+        band = np.zeros((3, n), order="F")
+        band[0] = 1.0
+        band[1, :-1] = a1
+        band[2, :-2] = a2
+        out.append(band)
+    return out
+
+
+def _section(b: Array, a: Array, band: Array, x: Array, past: Array) -> Array:
+    """One second-order section over ``x`` (N, C) from rest at the constant input
+    ``past`` (C,) held since forever (its steady state); ``band`` from :func:`_bands`."""
+    held = past * (b.sum() / a.sum())  # the steady output of that input
+    rhs = np.asfortranarray(b[0] * x)
+    rhs[1:] += b[1] * x[:-1]
+    rhs[2:] += b[2] * x[:-2]
+    # the samples before the first: input ``past``, output ``held``
+    rhs[0] += (b[1] + b[2]) * past - (a[1] + a[2]) * held
+    if x.shape[0] > 1:
+        rhs[1] += b[2] * past - a[2] * held
+    y, info = lapack.dtbtrs(band, rhs, uplo="L", diag="U", overwrite_b=1)
+    if info != 0:  # cannot happen with a unit diagonal
+        raise np.linalg.LinAlgError(f"dtbtrs failed ({info})")
+    return y
+
+
+def _causal(sos: Array, bands: list[Array], x: Array) -> Array:
+    """``sos`` over ``x`` (N, C) forwards, every section starting in the steady state of
+    the first sample (scipy's ``sosfilt`` with ``zi = sosfilt_zi(sos) · x[0]``)."""
+    past = x[0].copy()
+    for b, a, band in zip(sos[:, :3], sos[:, 3:], bands, strict=True):
+        x = _section(b, a, band, x, past)
+        past = past * (b.sum() / a.sum())
+    return x
+
+
+def sosfiltfilt(sos: Array, x: ArrayLike, padlen: int) -> Array:
+    """Zero-phase filtering of ``x`` (N,) or (N, C) along its first axis by second-order
+    sections ``sos`` (S, 6): ``padlen`` samples mirrored evenly onto each end (``0 ≤
+    padlen < N``), filtered forwards, then backwards, the padding cut off again."""
+    x = np.asarray(x, dtype=np.float64)
+    flat = x.ndim == 1
+    y = x[:, None] if flat else x.reshape(x.shape[0], -1)
+    if not 0 <= padlen < y.shape[0]:
+        raise ValueError(f"padlen must be in [0, {y.shape[0]}), got {padlen}")
+    if padlen:
+        y = np.concatenate([y[padlen:0:-1], y, y[-2 : -padlen - 2 : -1]])
+    bands = _bands(sos, y.shape[0])
+    y = _causal(sos, bands, y)
+    y = _causal(sos, bands, y[::-1])[::-1]
+    y = y[padlen : y.shape[0] - padlen]
+    return np.ascontiguousarray(y[:, 0] if flat else y.reshape(x.shape))
+
+
+def _local_maxima(x: Array) -> NDArray[np.int64]:
+    """Indices of the local maxima of ``x`` (N,): the middle (rounded down) of each run of
+    equal values with a lower value on both sides; the two ends are never maxima."""
+    change = np.flatnonzero(np.diff(x) != 0)  # x[k] != x[k + 1]
+    up = x[change + 1] > x[change]
+    top = up[:-1] & ~up[1:]  # a rise into a run, then a fall out of it
+    left, right = change[:-1][top] + 1, change[1:][top]
+    return (left + right) // 2
+
+
+def _thinned(peaks: NDArray[np.int64], height: Array, distance: float) -> NDArray[np.bool_]:
+    """Which ``peaks`` (sorted) to keep so that no two are closer than ``distance``
+    samples: the highest first, each removing the lower ones near it (scipy's order,
+    ties included)."""
+    distance = math.ceil(distance)
+    keep = np.ones(peaks.size, dtype=bool)
+    # a loop over peaks, not samples: each removes its neighbours within ``distance``
+    for j in np.argsort(height)[::-1].tolist():
+        if not keep[j]:
+            continue
+        lo = np.searchsorted(peaks, peaks[j] - distance, side="right")
+        hi = np.searchsorted(peaks, peaks[j] + distance, side="left")
+        keep[lo:j] = False
+        keep[j + 1 : hi] = False
+    return keep
+
+
+def _lowest_before_higher(run: Array, top: float) -> float:
+    """The lowest value of ``run`` (which starts at a peak of height ``top``) before its
+    first value above ``top``: the base on that side of the peak."""
+    width = 1024
+    while True:  # look a cycle or two away first: the higher value is usually near
+        seen = run[:width]
+        above = np.flatnonzero(seen > top)
+        if above.size:
+            return float(seen[: above[0]].min())
+        if width >= run.size:
+            return float(seen.min())
+        width *= 4
+
+
+def _prominences(x: Array, peaks: NDArray[np.int64]) -> Array:
+    """How far each peak rises above the higher of its two bases (the lowest points
+    between it and the nearest higher value on each side, or the signal's end)."""
+    out = np.empty(peaks.size)
+    for i, p in enumerate(peaks.tolist()):  # a loop over peaks, each search vectorised
+        top = float(x[p])
+        out[i] = top - max(_lowest_before_higher(x[p::-1], top), _lowest_before_higher(x[p:], top))
+    return out
+
+
+def find_peaks(
+    x: ArrayLike, distance: float | None = None, prominence: float | None = None
+) -> NDArray[np.int64]:
+    """Indices of the peaks of ``x`` (N,): local maxima, then (with ``distance`` ≥ 1)
+    thinned so none are closer than ``distance`` samples, then (with ``prominence``) those
+    rising at least that far above their bases."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim != 1:
+        raise ValueError(f"find_peaks takes a 1-D signal, got shape {x.shape}")
+    peaks = _local_maxima(x) if x.size >= 3 else np.zeros(0, dtype=np.int64)
+    if distance is not None:
+        if distance < 1:
+            raise ValueError(f"distance must be at least 1 sample, got {distance}")
+        peaks = peaks[_thinned(peaks, x[peaks], distance)]
+    if prominence is not None:
+        peaks = peaks[_prominences(x, peaks) >= prominence]
+    return peaks
