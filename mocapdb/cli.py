@@ -9,6 +9,10 @@ options several commands share (``--json``, ``--version``, ``--seed``, ``--devic
 choices come from the vocabulary (:mod:`mocapdb.body`) and the parameter tables
 (:data:`mocapdb.query.RECONSTRUCT_PARAMS`, :data:`mocapdb.index.KINDS`), so ``--help``
 lists the values a flag takes.
+
+A run builds the options of its own command only, and each command imports the layer it
+runs when it runs: ``mocapdb --help`` or ``info`` does not load the store, the query layer
+or faiss (``benchmarks/cli_startup.py`` times every command from the shell).
 """
 
 from __future__ import annotations
@@ -767,8 +771,8 @@ Options = Callable[[argparse.ArgumentParser], None]
 
 
 def _shared(build: Options) -> Options:
-    """Options that several commands share, declared once (added to a command's parser only
-    when that command's options are built)."""
+    """Marks options that several commands share, declared once here and added to a
+    command's parser (:meth:`Command.add_options`) only when that command is built."""
     return build
 
 
