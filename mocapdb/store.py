@@ -34,11 +34,11 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field, fields
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
-import pyarrow.dataset as pads
 from deltalake import ColumnProperties, CommitProperties, DeltaTable, WriterProperties, write_deltalake
 from filelock import FileLock, Timeout
 from numpy.typing import NDArray
@@ -47,6 +47,9 @@ from ._atomic import atomic_write_text
 from .errors import InputError
 from .features import FeatureSpec
 from .skeleton import BONES
+
+if TYPE_CHECKING:
+    import pyarrow.dataset as pads
 
 __all__ = [
     "FRAME_WIDTH",
@@ -645,6 +648,10 @@ class Store:
         return self._dataset(name, rec.tables[name])
 
     def _dataset(self, name: str, table_version: int) -> pads.Dataset:
+        # imported here: pyarrow's datasets load pandas (0.2 s), which commands that read
+        # no table (versions, tag) never need
+        import pyarrow.dataset as pads
+
         files = self._delta(name, table_version).file_uris()
         missing = [f for f in files if not os.path.isfile(f)]
         if missing:
