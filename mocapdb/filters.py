@@ -67,10 +67,10 @@ def _bands(sos: Array, n: int) -> list[Array]:
     return out
 
 
-def _section(b: Array, a: Array, band: Array, x: Array, past: Array) -> Array:
-    """One second-order section over ``x`` (N, C) from rest at the constant input
-    ``past`` (C,) held since forever (its steady state); ``band`` from :func:`_bands`."""
-    held = past * (b.sum() / a.sum())  # the steady output of that input
+def _section(b: Array, a: Array, band: Array, x: Array, past: Array, held: Array) -> Array:
+    """One second-order section over ``x`` (N, C) in the steady state of the constant
+    input ``past`` (C,) held since forever, whose output is ``held``; ``band`` from
+    :func:`_bands`."""
     rhs = np.asfortranarray(b[0] * x)
     rhs[1:] += b[1] * x[:-1]
     rhs[2:] += b[2] * x[:-2]
@@ -89,8 +89,9 @@ def _causal(sos: Array, bands: list[Array], x: Array) -> Array:
     the first sample (scipy's ``sosfilt`` with ``zi = sosfilt_zi(sos) · x[0]``)."""
     past = x[0].copy()
     for b, a, band in zip(sos[:, :3], sos[:, 3:], bands, strict=True):
-        x = _section(b, a, band, x, past)
-        past = past * (b.sum() / a.sum())
+        held = past * (b.sum() / a.sum())  # the section's steady output: the next one's input
+        x = _section(b, a, band, x, past, held)
+        past = held
     return x
 
 
