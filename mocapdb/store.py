@@ -647,6 +647,16 @@ class Store:
         rec = self.resolve(version)
         return self._dataset(name, rec.tables[name])
 
+    def read(self, name: str, dataset: pads.Dataset, **scan) -> pa.Table:
+        """``dataset.to_table(**scan)`` of table ``name`` (from :meth:`dataset`); a data
+        file found damaged only now, when it is read, is one :class:`LibraryError` line
+        naming the file."""
+        try:
+            return dataset.to_table(**scan)
+        except (OSError, pa.ArrowException) as exc:
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise LibraryError(f"table {name} cannot be read ({first[:300]})", self.path) from None
+
     def _dataset(self, name: str, table_version: int) -> pads.Dataset:
         # imported here: pyarrow's datasets load pandas (0.2 s), which commands that read
         # no table (versions, tag) never need
@@ -686,7 +696,7 @@ class Store:
         """Table ``name`` as of library ``version``: ``columns`` (default all) of the rows
         whose columns equal the values of ``where`` (a value that is a list, set or tuple:
         any of them)."""
-        return self.dataset(name, version).to_table(columns=columns, filter=_filter(where))
+        return self.read(name, self.dataset(name, version), columns=columns, filter=_filter(where))
 
     def content(self, version: int | str | None = None) -> dict[str, pa.Table]:
         """What a library version holds, comparable across libraries: each table sorted by

@@ -287,6 +287,21 @@ def test_damaged_library_files_are_named(lib: Path, capsys, damage: str, command
     refused(capsys, command, lib, says=says)
 
 
+@pytest.mark.parametrize("table", ["segments", "frames"])
+def test_a_truncated_data_file_stops_a_reconstruction_with_one_line(
+    lib: Path, clips, tmp_path: Path, capsys, table: str
+):
+    """A table's data files cut short are named when a reconstruction reads them (the
+    matched clips' rotations, the stored gyro): exit 2, not an internal error."""
+    for f in (lib / table).rglob("*.parquet"):
+        f.write_bytes(f.read_bytes()[:1000])
+    err = refused(
+        capsys, "reconstruct", lib, clips["rec"], "--out", tmp_path / "out.bvh", says=f"table {table}"
+    )
+    assert "cannot be read" in err and ".parquet" in err
+    assert not (tmp_path / "out.bvh").exists()
+
+
 def test_a_damaged_flat_index_is_rebuilt_on_request(lib: Path, clips, capsys):
     f = next((lib / "indexes").glob("*_flat.faiss"))
     data = bytearray(f.read_bytes())

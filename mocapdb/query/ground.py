@@ -44,13 +44,17 @@ class SegmentCache(Mapping[str, SegmentRow]):
 
     def __init__(self, store: Store, version: int, dim: int):
         self._dim = dim
+        self._store = store
         self._dataset = store.dataset("segments", version)
         self._rows: dict[str, SegmentRow] = {}
         self._gyro: dict[str, np.ndarray] = {}
 
     @cached_property
     def _ids(self) -> frozenset[str]:
-        return frozenset(self._dataset.to_table(columns=["segment_id"]).column("segment_id").to_pylist())
+        return frozenset(self._read(columns=["segment_id"]).column("segment_id").to_pylist())
+
+    def _read(self, **scan) -> pa.Table:
+        return self._store.read("segments", self._dataset, **scan)
 
     def __len__(self) -> int:
         return len(self._ids)
@@ -99,11 +103,11 @@ class SegmentCache(Mapping[str, SegmentRow]):
         if ids is not None and not self._rows and len(self) <= self.EAGER:
             ids = None
         if ids is None:
-            self._keep(self._dataset.to_table())
+            self._keep(self._read())
             return
         todo = [s for s in ids if s not in self._rows or self._rows[s].features is None]
         if todo:
-            self._keep(self._dataset.to_table(filter=pc.field("segment_id").isin(todo)))
+            self._keep(self._read(filter=pc.field("segment_id").isin(todo)))
 
     def gyro(self, sid: str) -> np.ndarray:
         """The stored gyro (m, 3) of segment ``sid``, rad/s in the bone frame (empty for
@@ -112,9 +116,7 @@ class SegmentCache(Mapping[str, SegmentRow]):
         if sid not in self._gyro:
             missing = [s for s in self._rows if s not in self._gyro]
             self._keep_gyro(
-                self._dataset.to_table(
-                    columns=["segment_id", "gyro"], filter=pc.field("segment_id").isin(missing)
-                )
+                self._read(columns=["segment_id", "gyro"], filter=pc.field("segment_id").isin(missing))
             )
         return self._gyro[sid]
 
