@@ -41,7 +41,7 @@ VARIANTS = {
         ],
     )
 }
-OTHERS = ("bvh_read", "bvh_info", "cli_startup", "analyse", "segmentation", "style")
+OTHERS = ("bvh_read", "bvh_info", "cli_startup", "rotations", "analyse", "segmentation", "style")
 
 
 def _load(name: str) -> dict | None:

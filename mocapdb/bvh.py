@@ -49,6 +49,7 @@ from .rotations import (
     quat_conj,
     quat_mul,
     quat_to_euler,
+    vec_norm,
 )
 from .skeleton import (
     BONE_INDEX,
@@ -569,7 +570,7 @@ def to_motion(bvh: BVH, profile: RigProfile, scale: float = 1.0) -> Motion:
     prox, dist = _bone_endpoints(bvh, profile, pos, ends)
     prox0, dist0 = _bone_endpoints(bvh, profile, pos0, ends0)
     d0 = (dist0[0] - prox0[0]) @ to_swim.T  # zero-pose bone vectors, swim axes (14, 3)
-    lengths = np.linalg.norm(d0, axis=-1)
+    lengths = vec_norm(d0)
     if np.any(lengths < 1e-6):
         short = [BONES[i] for i in np.flatnonzero(lengths < 1e-6)]
         raise RigError(f"zero-length bones under profile {profile.name!r}: {', '.join(short)}", bvh.path)

@@ -22,6 +22,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .rotations import vec_norm
+
 __all__ = [
     "FeatureScaler",
     "FeatureSpec",
@@ -112,7 +114,7 @@ def norm_features(gyro: ArrayLike, duration: float, n_samples: int = 32) -> Arra
     """Rotation-invariant features (n_samples + 1,) of one segment: the gyro norm (rad/s)
     resampled to ``n_samples`` points, then the duration (s). They survive unknown sensor
     axes and wrist side."""
-    norm = np.linalg.norm(np.asarray(gyro, dtype=np.float64), axis=-1)
+    norm = vec_norm(gyro)
     src = np.linspace(0.0, 1.0, norm.size)
     return np.concatenate([np.interp(np.linspace(0.0, 1.0, n_samples), src, norm), [duration]])
 

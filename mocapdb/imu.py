@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 from ._atomic import atomic_write
 from .body import SENSORS, STROKES
 from .errors import InputError, read_text, read_toml
-from .rotations import quat_apply, quat_between, quat_conj, quat_mul
+from .rotations import quat_apply, quat_between, quat_conj, quat_mul, vec_norm
 from .skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS
 
 __all__ = [
@@ -833,8 +833,8 @@ def _check_plausible(path, t, sensors, data) -> None:
     """Refuse readings no human swim gives, naming the column and the likely cause."""
     for s, name in enumerate(sensors):
         with np.errstate(over="ignore", invalid="ignore"):  # absurd samples are judged below
-            gyro = np.linalg.norm(data[:, s, 3:], axis=-1)
-            acc = np.linalg.norm(data[:, s, :3], axis=-1)
+            gyro = vec_norm(data[:, s, 3:])
+            acc = vec_norm(data[:, s, :3])
         ok = np.isfinite(gyro) & np.isfinite(acc) & (gyro < LIMITS["gyro_spike_rad_s"])
         if ok.sum() < 2:
             continue
@@ -1010,7 +1010,7 @@ def calibrate(
     n = max(int(still_seconds * rec.rate), 2)
     norm = np.zeros(rec.n_samples)  # the largest gyro norm of any sensor, a sensor at a time
     for i in range(len(rec.sensors)):
-        np.maximum(norm, np.linalg.norm(rec.gyro[:, i], axis=-1), out=norm)
+        np.maximum(norm, vec_norm(rec.gyro[:, i]), out=norm)
     quiet = norm < gyro_still
     run = np.convolve(quiet.astype(float), np.ones(n), mode="valid") >= n - 0.5
     notes = []

@@ -31,7 +31,7 @@ from .body import PARTS, SENSORS
 from .errors import InputError
 from .features import FeatureSpec, segments_features
 from .imu import Recording
-from .rotations import quat_apply, quat_conj, quat_mul
+from .rotations import quat_apply, quat_conj, quat_mul, vec_norm
 from .segment import Segment, arm_boundaries, leg_boundaries, segments_from_boundaries
 from .simulate import WAA006
 from .skeleton import HINGE_AXIS, Motion
@@ -203,7 +203,7 @@ def detect_laps(rec: Recording) -> tuple[Laps, Laps, list[list[int]]]:
     wrists = [PARTS[p].sensor for p in PARTS if PARTS[p].kind == "arm" and PARTS[p].sensor in rec.sensors]
     if not wrists:
         raise InputError("the recording has no wrist sensor: no laps to find")
-    act = np.max([np.linalg.norm(rec.sensor(s)[1], axis=-1) for s in wrists], axis=0)
+    act = np.max([vec_norm(rec.sensor(s)[1]) for s in wrists], axis=0)
     win = max(int(WINDOW_S * rec.rate), 1)
     level = np.convolve(act, np.ones(win) / win, mode="same")
     moving = level[level > ACTIVE_RAD_S]

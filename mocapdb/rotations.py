@@ -23,7 +23,9 @@ needs numpy broadcasting (e.g. one parent rotation against many frames).
 
 from __future__ import annotations
 
+import math
 import warnings
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -50,6 +52,8 @@ __all__ = [
     "quat_to_matrix",
     "quat_twist_angle",
     "vec_cross",
+    "vec_dot",
+    "vec_norm",
 ]
 
 Array = NDArray[np.float64]
@@ -85,7 +89,7 @@ def quat_identity(shape: tuple[int, ...] = ()) -> Array:
 def quat_normalize(q: ArrayLike) -> Array:
     """Unit quaternions in the direction of ``q``; raises ``ValueError`` on a zero norm."""
     q = _as_quat(q)
-    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    n = vec_norm(q, keepdims=True)
     if np.any(n < _EPS):
         raise ValueError("cannot normalise a quaternion of zero norm")
     return q / n
@@ -106,35 +110,57 @@ def quat_conj(q: ArrayLike) -> Array:
 def quat_inv(q: ArrayLike) -> Array:
     """Multiplicative inverse ``q* / |q|²`` (equals the conjugate for unit quaternions)."""
     q = _as_quat(q)
-    return quat_conj(q) / np.sum(q * q, axis=-1, keepdims=True)
+    return quat_conj(q) / vec_dot(q, q, keepdims=True)
 
 
 def quat_mul(a: ArrayLike, b: ArrayLike) -> Array:
     """Hamilton product ``a ⊗ b`` (rotation ``b`` first, then ``a``), broadcasting."""
-    a = _as_quat(a)
-    b = _as_quat(b)
+    return _blockwise(_mul_into, 4, _as_quat(a), _as_quat(b))
+
+
+def _mul_into(a: Array, b: Array, out: Array) -> None:
     aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
     out[..., 0] = aw * bw - ax * bx - ay * by - az * bz
     out[..., 1] = aw * bx + ax * bw + ay * bz - az * by
     out[..., 2] = aw * by - ax * bz + ay * bw + az * bx
     out[..., 3] = aw * bz + ax * by - ay * bx + az * bw
-    return out
 
 
 def quat_apply(q: ArrayLike, v: ArrayLike) -> Array:
     """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4), broadcasting."""
-    q = _as_quat(q)
-    v = _as_vec3(v)
+    return _blockwise(_apply_into, 3, _as_quat(q), _as_vec3(v))
+
+
+def _apply_into(q: Array, v: Array, out: Array) -> None:
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
     # v + w t + u × t with t = 2 u × v (u the vector part), the cross products written out
     tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
-    out = np.empty((*np.broadcast_shapes(q.shape[:-1], v.shape[:-1]), 3))
     out[..., 0] = vx + w * tx + (y * tz - z * ty)
     out[..., 1] = vy + w * ty + (z * tx - x * tz)
     out[..., 2] = vz + w * tz + (x * ty - y * tx)
+
+
+#: Rotations (or vectors) per block of the written-out products. Each product makes some
+#: thirty temporaries the size of its operands; blocks of this many keep them within a
+#: core's L2 cache, where whole arrays of a long recording spill to memory (2–3× slower
+#: from about 50k rotations; ``python -m benchmarks.rotations``).
+BLOCK = 8192
+
+
+def _blockwise(kernel: Callable[..., None], width: int, *xs: Array) -> Array:
+    """``kernel(*xs, out)`` into a new ``out`` (broadcast leading shape, ``width``), run
+    over slices of the first axis of about :data:`BLOCK` elements each when larger."""
+    lead = np.broadcast_shapes(*(x.shape[:-1] for x in xs))
+    out = np.empty((*lead, width))
+    rows = max(1, BLOCK // max(math.prod(lead[1:]), 1))
+    if not lead or lead[0] <= rows:
+        kernel(*xs, out)
+        return out
+    xs = tuple(x.reshape((1,) * (len(lead) + 1 - x.ndim) + x.shape) for x in xs)
+    for s in range(0, lead[0], rows):  # a loop over blocks, not over rotations
+        kernel(*(x if x.shape[0] == 1 else x[s : s + rows] for x in xs), out[s : s + rows])
     return out
 
 
@@ -158,7 +184,7 @@ def quat_exp(v: ArrayLike) -> Array:
     # written out rather than through scipy: it runs once per segment in reconstruction,
     # where scipy's per-call overhead dominated; the small-angle branch keeps it exact
     v = _as_vec3(v, "rotation vectors")
-    theta = np.linalg.norm(v, axis=-1, keepdims=True)
+    theta = vec_norm(v, keepdims=True)
     half = 0.5 * theta
     small = theta < 1e-6
     k = np.where(small, 0.5 - theta**2 / 48.0, np.sin(half) / np.where(small, 1.0, theta))
@@ -174,9 +200,9 @@ def quat_log(q: ArrayLike) -> Array:
     # interval of every sensor bone when a clip is ingested, where building a scipy
     # Rotation cost more than the maths
     q = _as_quat(q)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    q = q / vec_norm(q, keepdims=True)
     q = np.where(q[..., :1] < 0.0, -q, q)
-    angle = 2.0 * np.arctan2(np.linalg.norm(q[..., 1:], axis=-1, keepdims=True), q[..., :1])
+    angle = 2.0 * np.arctan2(vec_norm(q[..., 1:], keepdims=True), q[..., :1])
     small = angle <= 1e-3
     a2 = angle * angle
     scale = np.where(small, 2.0 + a2 / 12.0 + 7.0 * a2 * a2 / 2880.0, angle / (np.sin(0.5 * angle) + small))
@@ -220,7 +246,7 @@ def quat_angle(a: ArrayLike, b: ArrayLike | None = None) -> Array:
     """Geodesic angle in radians, in [0, π]: of ``a`` alone, or between ``a`` and ``b``."""
     a = _as_quat(a)
     d = a if b is None else quat_mul(quat_conj(a), _as_quat(b))
-    return 2.0 * np.arctan2(np.linalg.norm(d[..., 1:], axis=-1), np.abs(d[..., 0]))
+    return 2.0 * np.arctan2(vec_norm(d[..., 1:]), np.abs(d[..., 0]))
 
 
 def quat_slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> Array:
@@ -231,7 +257,7 @@ def quat_slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> Array:
     a = _as_quat(a)
     b = _as_quat(b)
     t = np.asarray(t, dtype=np.float64)[..., None]
-    dot = np.sum(a * b, axis=-1, keepdims=True)
+    dot = vec_dot(a, b, keepdims=True)
     b = np.where(dot < 0.0, -b, b)
     dot = np.abs(dot)
     theta = np.arccos(np.clip(dot, -1.0, 1.0))
@@ -250,14 +276,14 @@ def quat_between(u: ArrayLike, v: ArrayLike) -> Array:
     """
     u = _as_vec3(u)
     v = _as_vec3(v)
-    nu = np.linalg.norm(u, axis=-1, keepdims=True)
-    nv = np.linalg.norm(v, axis=-1, keepdims=True)
+    nu = vec_norm(u, keepdims=True)
+    nv = vec_norm(v, keepdims=True)
     if np.any(nu < _EPS) or np.any(nv < _EPS):
         raise ValueError("quat_between needs non-zero directions")
     u, v = np.broadcast_arrays(u / nu, v / nv)
     cross = vec_cross(u, v)
-    sin = np.linalg.norm(cross, axis=-1, keepdims=True)
-    angle = np.arctan2(sin, np.sum(u * v, axis=-1, keepdims=True))
+    sin = vec_norm(cross, keepdims=True)
+    angle = np.arctan2(sin, vec_dot(u, v, keepdims=True))
     # axis from the cross product (accurate even near ±180°); where the directions are
     # (anti)parallel any axis perpendicular to u: cross u with its least-aligned basis vector
     parallel = sin[..., 0] <= 1e-15
@@ -265,18 +291,40 @@ def quat_between(u: ArrayLike, v: ArrayLike) -> Array:
     if parallel.any():
         w = u[parallel]
         perp = vec_cross(w, np.eye(3)[np.argmin(np.abs(w), axis=-1)])
-        axis[parallel] = perp / np.linalg.norm(perp, axis=-1, keepdims=True)
+        axis[parallel] = perp / vec_norm(perp, keepdims=True)
     return np.concatenate([np.cos(angle / 2), np.sin(angle / 2) * axis], axis=-1)
 
 
 def vec_cross(a: Array, b: Array) -> Array:
     """``a × b`` over the last axis (..., 3), broadcasting, written out (np.cross
     moves axes and checks shapes on every call)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    return _blockwise(_cross_into, 3, a, b)
+
+
+def _cross_into(a: Array, b: Array, out: Array) -> None:
     out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
     out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
     out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
+
+
+def vec_dot(a: ArrayLike, b: ArrayLike, keepdims: bool = False) -> Array:
+    """Dot products over the last axis, broadcasting: ``np.sum(a * b, axis=-1)`` bit for
+    bit (the products summed left to right, as numpy does for so few terms), written out
+    because numpy's reduction over a last axis of 3 or 4 is 3–5 times slower."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    if a.shape[-1:] != b.shape[-1:] or not a.shape[-1:] or a.shape[-1] > 7:
+        raise ValueError(f"need two stacks of 1–7 components, got {a.shape} and {b.shape}")
+    s = a[..., 0] * b[..., 0]
+    for i in range(1, a.shape[-1]):  # over the components (left to right, as numpy sums)
+        s += a[..., i] * b[..., i]
+    return s[..., None] if keepdims else s
+
+
+def vec_norm(v: ArrayLike, keepdims: bool = False) -> Array:
+    """Euclidean norms over the last axis: ``np.linalg.norm(v, axis=-1)`` bit for bit
+    (see :func:`vec_dot`)."""
+    return np.sqrt(vec_dot(v, v, keepdims))
 
 
 #: Rotations per block of :func:`quat_cumprod`'s scan (measured fastest of 8–64).
@@ -328,7 +376,7 @@ def quat_mean(q: ArrayLike, weights: ArrayLike | None = None, axis: int = 0) -> 
     q = np.moveaxis(_as_quat(q), axis, 0)
     w = np.ones(q.shape[0]) if weights is None else np.asarray(weights, dtype=np.float64)
     w = w.reshape(w.shape + (1,) * (q.ndim - w.ndim))
-    sign = np.where(np.sum(q * q[:1], axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    sign = np.where(vec_dot(q, q[:1], keepdims=True) < 0, -1.0, 1.0)
     return quat_normalize(np.sum(w * sign * q, axis=0))
 
 
@@ -337,7 +385,7 @@ def quat_twist_angle(q: ArrayLike, axis: ArrayLike) -> Array:
     decomposition): for a pure rotation about ``axis`` it is that rotation's angle."""
     q = _as_quat(q)
     a = np.asarray(axis, dtype=np.float64)
-    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
-    proj = np.sum(q[..., 1:] * a, axis=-1)
+    a = a / vec_norm(a, keepdims=True)
+    proj = vec_dot(q[..., 1:], a)
     angle = 2.0 * np.arctan2(proj, q[..., 0])
     return (angle + np.pi) % (2 * np.pi) - np.pi

@@ -33,6 +33,7 @@ from scipy.fft import next_fast_len
 from scipy.ndimage import uniform_filter1d
 
 from .filters import butter_lowpass, find_peaks, sosfiltfilt
+from .rotations import vec_norm
 from .skeleton import HINGE_AXIS
 
 __all__ = [
@@ -129,7 +130,7 @@ def arm_boundaries(
     Returns (boundaries, period in s, filtered gyro norm). ``period`` skips estimation.
     """
     g = np.asarray(gyro, dtype=np.float64)
-    norm = np.linalg.norm(g, axis=-1)
+    norm = vec_norm(g)
     if norm.size == 0 or float(np.percentile(norm, 95)) < STILL_ARM:  # a still arm has no strokes
         return np.zeros(0, dtype=np.int64), float("nan"), norm
     if period is None:

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from .body import SENSORS, Mount
 from .imu import Recording
-from .rotations import quat_apply, quat_conj, quat_exp, quat_mul
+from .rotations import quat_apply, quat_conj, quat_exp, quat_mul, vec_norm
 from .skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS, Motion
 from .spline import RotationSplines
 
@@ -167,7 +167,7 @@ def simulate(
     mount_q = np.array([mounts[name].rotation for name in sensors], dtype=np.float64)
     if device.misalignment_deg > 0:
         axes = rng.normal(size=(s, 3))  # one random axis per sensor
-        axes /= np.linalg.norm(axes, axis=-1, keepdims=True)
+        axes /= vec_norm(axes, keepdims=True)
         mount_q = quat_mul(quat_exp(np.radians(device.misalignment_deg) * axes), mount_q)
     q_sensor = quat_mul(q_bone, quat_conj(mount_q))  # sensor → motion frame
     positions = np.stack([_sensor_positions(motion, mounts[name]) for name in sensors], axis=1)

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
-from .rotations import quat_conj, quat_exp, quat_log, quat_mul, vec_cross
+from .rotations import quat_conj, quat_exp, quat_log, quat_mul, vec_cross, vec_dot, vec_norm
 
 __all__ = ["RotationSplines"]
 
@@ -60,21 +60,21 @@ def _rotvec_dot_to_rate_coefs(norm: Array) -> tuple[Array, Array]:
 
 def _rotvec_dot_to_rate(r: Array, r_dot: Array) -> Array:
     """Angular rate ω (..., 3) of rotation vectors ``r`` changing at ``r_dot``."""
-    k1, k2 = _rotvec_dot_to_rate_coefs(np.linalg.norm(r, axis=-1))
+    k1, k2 = _rotvec_dot_to_rate_coefs(vec_norm(r))
     c = vec_cross(r, r_dot)
     return r_dot - k1[..., None] * c + k2[..., None] * vec_cross(r, c)
 
 
 def _nonlinear_term(r: Array, r_dot: Array) -> Array:
     """The part of the angular acceleration quadratic in ``r_dot`` (the reference's Δβ)."""
-    norm = np.linalg.norm(r, axis=-1)
+    norm = vec_norm(r)
     small = norm <= 1e-4
     nm = np.where(small, 1.0, norm)
     s, c = np.sin(nm), np.cos(nm)
     k1 = np.where(small, 1 / 12 - norm**2 / 180, (-nm * s - 2 * (c - 1)) / nm**4)
     k2 = np.where(small, -1 / 60 + norm**2 / 12604, (-2 * nm + 3 * s - nm * c) / nm**5)
     k3 = np.where(small, 1 / 6 - norm**2 / 120, (nm - s) / nm**3)
-    dp = np.sum(r * r_dot, axis=-1)[..., None]
+    dp = vec_dot(r, r_dot, keepdims=True)
     cp = vec_cross(r, r_dot)
     return dp * (k1[..., None] * cp + k2[..., None] * vec_cross(r, cp)) + k3[..., None] * vec_cross(r_dot, cp)
 
@@ -141,7 +141,7 @@ class RotationSplines:
         iteration on a block-tridiagonal system, per sequence until it converges)."""
         rates = rates.copy()
         first = rates[0].copy()
-        norm = np.linalg.norm(rotvecs, axis=-1)
+        norm = vec_norm(rotvecs)
         s, s2 = _skew_squared(rotvecs)
         eye = np.eye(3)
         a = eye + 0.5 * s + _rate_to_rotvec_dot_coef(norm)[..., None, None] * s2  # ω → ṙ

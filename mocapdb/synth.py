@@ -47,7 +47,16 @@ from scipy.ndimage import uniform_filter1d
 
 from .body import CONDITIONS, GROUND_CONDITIONS, STROKES
 from .bvh import write_bvh
-from .rotations import quat_apply, quat_between, quat_conj, quat_exp, quat_identity, quat_mul
+from .rotations import (
+    quat_apply,
+    quat_between,
+    quat_conj,
+    quat_exp,
+    quat_identity,
+    quat_mul,
+    vec_dot,
+    vec_norm,
+)
 from .segment import kick_up_starts
 from .simulate import bone_angular_velocity
 from .skeleton import BONE_INDEX, BONES, FORWARD, HINGE_AXIS, LATERAL, UP, Motion, Skeleton
@@ -573,7 +582,7 @@ def _labels(motion: Motion, theta: Array, params: SwimParams, condition: str, ki
     arms: dict[str, list[float]] = {}
     for side in ("l", "r"):
         u = theta + (0.5 if (_ALTERNATING[params.style] and side == "r") else 0.0)
-        speed = np.linalg.norm(bone_angular_velocity(motion, f"{side}_forearm"), axis=-1)
+        speed = vec_norm(bone_angular_velocity(motion, f"{side}_forearm"))
         # "stretched out for a short while": the minimum of the speed averaged over 40 ms,
         # so a momentary notch at the end of the entry does not count as the glide
         speed = uniform_filter1d(speed, max(int(round(0.04 * motion.fps)), 1), mode="nearest")
@@ -593,7 +602,7 @@ def _labels(motion: Motion, theta: Array, params: SwimParams, condition: str, ki
         w = bone_angular_velocity(motion, f"{side}_calf")
         # hinge axis in the calf frame: the trunk's hinge axis seen from the calf
         rel = quat_mul(quat_conj(motion.bone(f"{side}_calf")), motion.bone("trunk"))
-        hinge = np.sum(w * quat_apply(rel, HINGE_AXIS), axis=-1)
+        hinge = vec_dot(w, quat_apply(rel, HINGE_AXIS))
         period = 60.0 / (params.stroke_rate * kick_cycles)
         starts = kick_up_starts(
             hinge, 0.25 * np.percentile(np.abs(hinge), 90), int(0.5 * period * motion.fps)

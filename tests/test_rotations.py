@@ -216,3 +216,87 @@ def test_quat_cumprod_is_the_running_product(n, width, seed):
     assert got.shape == steps.shape
     assert np.max(R.quat_angle(got, want)) < 1e-12
     np.testing.assert_allclose(np.linalg.norm(got, axis=-1), 1.0, atol=1e-15)
+
+
+#: leading shapes that broadcast together, including size-1 and missing axes
+_BROADCASTING = st.sampled_from(
+    [
+        ((37,), (37,)),
+        ((37, 5), (37, 5)),
+        ((37, 1), (1, 5)),
+        ((1, 5), (37, 5)),
+        ((5,), (37, 5)),
+        ((), (37, 2)),
+        ((37, 2, 3), (2, 3)),
+        ((0, 3), (0, 3)),
+    ]
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(_BROADCASTING, st.integers(1, 40), st.integers(0, 2**32 - 1))
+def test_products_in_blocks_equal_the_whole_array_products(shapes, block, seed):
+    """The products run over slices of the first axis once an array holds more than
+    :data:`R.BLOCK` elements; with a small block every shape takes that path, and the
+    result is the whole-array product bit for bit (the same operations on each element)."""
+    sa, sb = shapes
+    rng = np.random.default_rng(seed)
+    a, b = rng.normal(size=(*sa, 4)), rng.normal(size=(*sb, 4))
+    va, vb = rng.normal(size=(*sa, 3)), rng.normal(size=(*sb, 3))
+    whole = R.quat_mul(a, b), R.quat_apply(a, vb), R.vec_cross(va, vb)
+    saved = R.BLOCK
+    R.BLOCK = block
+    try:
+        blocked = R.quat_mul(a, b), R.quat_apply(a, vb), R.vec_cross(va, vb)
+    finally:
+        R.BLOCK = saved
+    for w, g in zip(whole, blocked, strict=True):
+        assert g.shape == w.shape
+        np.testing.assert_array_equal(g, w)
+    # and the whole-array product is the definition, written per element
+    if a.size and b.size:
+        x, y = np.broadcast_arrays(a, b)
+        i = np.unravel_index(rng.integers(x[..., 0].size), x.shape[:-1])
+        aw, ax, ay, az = x[i]
+        bw, bx, by, bz = y[i]
+        want = [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+        np.testing.assert_allclose(whole[0][i], want, rtol=1e-15, atol=1e-15)
+
+
+@given(
+    st.integers(1, 7),
+    st.sampled_from([(), (1,), (9,), (4, 3)]),
+    st.sampled_from(["contiguous", "sliced", "transposed"]),
+    st.integers(0, 2**32 - 1),
+)
+def test_vec_dot_and_norm_are_numpys_bit_for_bit(width, lead, layout, seed):
+    rng = np.random.default_rng(seed)
+    scale = 10.0 ** rng.integers(-8, 9, size=(*lead, width + 1))
+    x = rng.normal(size=(*lead, width + 1)) * scale
+    y = rng.normal(size=(*lead, width + 1))
+    if layout == "sliced":  # a strided view, as q[..., 1:] is
+        x, y = x[..., 1:], y[..., 1:]
+    else:
+        x, y = x[..., :width], y[..., :width]
+        if layout == "transposed" and x.ndim > 1:
+            x, y = np.asfortranarray(x), np.asfortranarray(y)
+    np.testing.assert_array_equal(R.vec_dot(x, y), np.sum(x * y, axis=-1))
+    np.testing.assert_array_equal(R.vec_norm(x), np.linalg.norm(x, axis=-1))
+    np.testing.assert_array_equal(R.vec_norm(x, keepdims=True), np.linalg.norm(x, axis=-1, keepdims=True))
+    if lead:  # broadcasting
+        np.testing.assert_array_equal(R.vec_dot(x[:1], y), np.sum(x[:1] * y, axis=-1))
+
+
+def test_vec_dot_known_answers_and_refusals():
+    assert R.vec_dot([1.0, 2.0, 3.0], [4.0, -5.0, 6.0]) == 12.0
+    assert R.vec_norm([3.0, 4.0]) == 5.0
+    np.testing.assert_array_equal(R.vec_norm([[3.0, 4.0, 12.0]], keepdims=True), [[13.0]])
+    with pytest.raises(ValueError, match="components"):
+        R.vec_dot(np.zeros(3), np.zeros(4))
+    with pytest.raises(ValueError, match="components"):
+        R.vec_dot(np.zeros(8), np.zeros(8))

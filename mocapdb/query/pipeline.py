@@ -32,6 +32,7 @@ from ..rotations import (
     quat_mul,
     quat_slerp,
     quat_to_matrix,
+    vec_norm,
 )
 from ..skeleton import BONE_INDEX, BONES, GRAVITY, HINGE_AXIS, REST_DIRECTIONS, UP, Skeleton
 from ..store import SegmentRow
@@ -250,7 +251,7 @@ def _still_up(inp: PartInput, starts: Array) -> tuple[Array, Array]:
     acc = rec.sensor(inp.part.sensor)[0][np.clip(window, 0, rec.n_samples - 1)]
     mean = (acc * inside[..., None]).sum(axis=1) / inside.sum(axis=1)[:, None]
     mean = quat_apply(quat_conj(rec.mount(inp.part.sensor)), mean)
-    norm = np.linalg.norm(mean, axis=1)
+    norm = vec_norm(mean)
     still = np.abs(norm - GRAVITY) <= STILL_TOLERANCE * GRAVITY
     return mean / np.where(norm > 0, norm, 1.0)[:, None], still
 

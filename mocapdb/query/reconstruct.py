@@ -53,6 +53,8 @@ from ..rotations import (
     quat_normalize,
     quat_slerp,
     quat_twist_angle,
+    vec_dot,
+    vec_norm,
 )
 from ..skeleton import BONES, FORWARD, GRAVITY, HINGE_AXIS, LATERAL, UP
 
@@ -163,7 +165,7 @@ def tilt_fusion(
     mean_unit, trust_sum = np.empty((starts.size, 3)), np.empty(starts.size)
     for rows, blocks in _chunks(n, block):
         a = quat_apply(fix, acc[rows])
-        norm = np.linalg.norm(a, axis=1)
+        norm = vec_norm(a)
         trust = gain * np.exp(-(((norm - GRAVITY) / (0.15 * GRAVITY)) ** 2))
         unit = a / np.where(norm > 1e-9, norm, 1.0)[:, None]
         local = starts[blocks] - rows.start
@@ -258,10 +260,10 @@ def upper_arm_on_elbow(
     reconstructed ``fore``). ``rest`` (3,) is both bones' direction in the rest pose."""
     u = quat_apply(upper, rest)
     f = quat_apply(fore, rest)
-    cos_elbow = np.clip(np.sum(quat_apply(match_upper, rest) * quat_apply(match_fore, rest), axis=-1), -1, 1)
+    cos_elbow = np.clip(vec_dot(quat_apply(match_upper, rest), quat_apply(match_fore, rest)), -1, 1)
     sin_elbow = np.sqrt(1.0 - cos_elbow**2)
-    side = u - np.sum(u * f, axis=-1, keepdims=True) * f
-    norm = np.linalg.norm(side, axis=-1, keepdims=True)
+    side = u - vec_dot(u, f, keepdims=True) * f
+    norm = vec_norm(side, keepdims=True)
     ok = norm[:, 0] > 1e-6
     w = np.where(ok[:, None], side / np.where(norm > 1e-6, norm, 1.0), 0.0)
     target = cos_elbow[:, None] * f + sin_elbow[:, None] * w
