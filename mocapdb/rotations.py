@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
 __all__ = [
+    "in_blocks",
     "matrix_to_quat",
     "quat_angle",
     "quat_apply",
@@ -115,7 +116,7 @@ def quat_inv(q: ArrayLike) -> Array:
 
 def quat_mul(a: ArrayLike, b: ArrayLike) -> Array:
     """Hamilton product ``a ⊗ b`` (rotation ``b`` first, then ``a``), broadcasting."""
-    return _blockwise(_mul_into, 4, _as_quat(a), _as_quat(b))
+    return in_blocks(_mul_into, 4, _as_quat(a), _as_quat(b))
 
 
 def _mul_into(a: Array, b: Array, out: Array) -> None:
@@ -129,7 +130,7 @@ def _mul_into(a: Array, b: Array, out: Array) -> None:
 
 def quat_apply(q: ArrayLike, v: ArrayLike) -> Array:
     """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4), broadcasting."""
-    return _blockwise(_apply_into, 3, _as_quat(q), _as_vec3(v))
+    return in_blocks(_apply_into, 3, _as_quat(q), _as_vec3(v))
 
 
 def _apply_into(q: Array, v: Array, out: Array) -> None:
@@ -149,9 +150,11 @@ def _apply_into(q: Array, v: Array, out: Array) -> None:
 BLOCK = 8192
 
 
-def _blockwise(kernel: Callable[..., None], width: int, *xs: Array) -> Array:
-    """``kernel(*xs, out)`` into a new ``out`` (broadcast leading shape, ``width``), run
-    over slices of the first axis of about :data:`BLOCK` elements each when larger."""
+def in_blocks(kernel: Callable[..., None], width: int, *xs: Array) -> Array:
+    """``kernel(*xs, out)`` into a new ``out`` (the broadcast leading shape of ``xs``,
+    then ``width``), run over slices of the first axis of about :data:`BLOCK` elements
+    each when larger. ``kernel`` must compute each element from the same elements of
+    ``xs`` (no reductions along the first axis)."""
     lead = np.broadcast_shapes(*(x.shape[:-1] for x in xs))
     out = np.empty((*lead, width))
     rows = max(1, BLOCK // max(math.prod(lead[1:]), 1))
@@ -183,15 +186,16 @@ def quat_exp(v: ArrayLike) -> Array:
     """Exponential map: rotation vectors ``(..., 3)`` (radians) to unit quaternions."""
     # written out rather than through scipy: it runs once per segment in reconstruction,
     # where scipy's per-call overhead dominated; the small-angle branch keeps it exact
-    v = _as_vec3(v, "rotation vectors")
+    return in_blocks(_exp_into, 4, _as_vec3(v, "rotation vectors"))
+
+
+def _exp_into(v: Array, out: Array) -> None:
     theta = vec_norm(v, keepdims=True)
     half = 0.5 * theta
     small = theta < 1e-6
     k = np.where(small, 0.5 - theta**2 / 48.0, np.sin(half) / np.where(small, 1.0, theta))
-    out = np.empty((*v.shape[:-1], 4))
     out[..., :1] = np.cos(half)
     out[..., 1:] = k * v
-    return out
 
 
 def quat_log(q: ArrayLike) -> Array:
@@ -199,14 +203,17 @@ def quat_log(q: ArrayLike) -> Array:
     # scipy's as_rotvec written out (the same series below 1e-3 rad): it runs on every
     # interval of every sensor bone when a clip is ingested, where building a scipy
     # Rotation cost more than the maths
-    q = _as_quat(q)
+    return in_blocks(_log_into, 3, _as_quat(q))
+
+
+def _log_into(q: Array, out: Array) -> None:
     q = q / vec_norm(q, keepdims=True)
     q = np.where(q[..., :1] < 0.0, -q, q)
     angle = 2.0 * np.arctan2(vec_norm(q[..., 1:], keepdims=True), q[..., :1])
     small = angle <= 1e-3
     a2 = angle * angle
     scale = np.where(small, 2.0 + a2 / 12.0 + 7.0 * a2 * a2 / 2880.0, angle / (np.sin(0.5 * angle) + small))
-    return scale * q[..., 1:]
+    out[...] = scale * q[..., 1:]
 
 
 def _check_order(order: str) -> str:
@@ -254,9 +261,11 @@ def quat_slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> Array:
 
     ``t`` broadcasts against the leading axes of ``a`` and ``b``.
     """
-    a = _as_quat(a)
-    b = _as_quat(b)
     t = np.asarray(t, dtype=np.float64)[..., None]
+    return in_blocks(_slerp_into, 4, _as_quat(a), _as_quat(b), t)
+
+
+def _slerp_into(a: Array, b: Array, t: Array, out: Array) -> None:
     dot = vec_dot(a, b, keepdims=True)
     b = np.where(dot < 0.0, -b, b)
     dot = np.abs(dot)
@@ -266,7 +275,7 @@ def quat_slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> Array:
     safe = np.where(small, 1.0, sin_theta)
     wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
     wb = np.where(small, t, np.sin(t * theta) / safe)
-    return quat_normalize(wa * a + wb * b)
+    out[...] = quat_normalize(wa * a + wb * b)
 
 
 def quat_between(u: ArrayLike, v: ArrayLike) -> Array:
@@ -288,17 +297,23 @@ def quat_between(u: ArrayLike, v: ArrayLike) -> Array:
     # (anti)parallel any axis perpendicular to u: cross u with its least-aligned basis vector
     parallel = sin[..., 0] <= 1e-15
     axis = cross / np.where(parallel[..., None], 1.0, sin)
-    if parallel.any():
-        w = u[parallel]
+    # only opposite directions need the axis: where they agree the angle is 0 (or below
+    # 1e-15 rad), and the rotation the same whatever the axis
+    opposite = parallel & (angle[..., 0] > 1.0)
+    if opposite.any():
+        w = u[opposite]
         perp = vec_cross(w, np.eye(3)[np.argmin(np.abs(w), axis=-1)])
-        axis[parallel] = perp / vec_norm(perp, keepdims=True)
-    return np.concatenate([np.cos(angle / 2), np.sin(angle / 2) * axis], axis=-1)
+        axis[opposite] = perp / vec_norm(perp, keepdims=True)
+    out = np.empty((*angle.shape[:-1], 4))
+    out[..., :1] = np.cos(angle / 2)
+    out[..., 1:] = np.sin(angle / 2) * axis
+    return out
 
 
 def vec_cross(a: Array, b: Array) -> Array:
     """``a × b`` over the last axis (..., 3), broadcasting, written out (np.cross
     moves axes and checks shapes on every call)."""
-    return _blockwise(_cross_into, 3, a, b)
+    return in_blocks(_cross_into, 3, a, b)
 
 
 def _cross_into(a: Array, b: Array, out: Array) -> None:

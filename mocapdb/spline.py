@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
-from .rotations import quat_conj, quat_exp, quat_log, quat_mul, vec_cross, vec_dot, vec_norm
+from .rotations import in_blocks, quat_conj, quat_exp, quat_log, quat_mul, vec_cross, vec_dot, vec_norm
 
 __all__ = ["RotationSplines"]
 
@@ -60,13 +60,21 @@ def _rotvec_dot_to_rate_coefs(norm: Array) -> tuple[Array, Array]:
 
 def _rotvec_dot_to_rate(r: Array, r_dot: Array) -> Array:
     """Angular rate ω (..., 3) of rotation vectors ``r`` changing at ``r_dot``."""
+    return in_blocks(_rate_into, 3, r, r_dot)
+
+
+def _rate_into(r: Array, r_dot: Array, out: Array) -> None:
     k1, k2 = _rotvec_dot_to_rate_coefs(vec_norm(r))
     c = vec_cross(r, r_dot)
-    return r_dot - k1[..., None] * c + k2[..., None] * vec_cross(r, c)
+    out[...] = r_dot - k1[..., None] * c + k2[..., None] * vec_cross(r, c)
 
 
 def _nonlinear_term(r: Array, r_dot: Array) -> Array:
     """The part of the angular acceleration quadratic in ``r_dot`` (the reference's Δβ)."""
+    return in_blocks(_nonlinear_into, 3, r, r_dot)
+
+
+def _nonlinear_into(r: Array, r_dot: Array, out: Array) -> None:
     norm = vec_norm(r)
     small = norm <= 1e-4
     nm = np.where(small, 1.0, norm)
@@ -76,7 +84,9 @@ def _nonlinear_term(r: Array, r_dot: Array) -> Array:
     k3 = np.where(small, 1 / 6 - norm**2 / 120, (nm - s) / nm**3)
     dp = vec_dot(r, r_dot, keepdims=True)
     cp = vec_cross(r, r_dot)
-    return dp * (k1[..., None] * cp + k2[..., None] * vec_cross(r, cp)) + k3[..., None] * vec_cross(r_dot, cp)
+    out[...] = dp * (k1[..., None] * cp + k2[..., None] * vec_cross(r, cp)) + k3[..., None] * vec_cross(
+        r_dot, cp
+    )
 
 
 def _banded(lower: Array, upper: Array, diag: Array) -> Array:

@@ -236,18 +236,31 @@ _BROADCASTING = st.sampled_from(
 @settings(max_examples=60, deadline=None)
 @given(_BROADCASTING, st.integers(1, 40), st.integers(0, 2**32 - 1))
 def test_products_in_blocks_equal_the_whole_array_products(shapes, block, seed):
-    """The products run over slices of the first axis once an array holds more than
+    """The products (and slerp, exp and log) run over slices of the first axis once an array holds more than
     :data:`R.BLOCK` elements; with a small block every shape takes that path, and the
     result is the whole-array product bit for bit (the same operations on each element)."""
     sa, sb = shapes
     rng = np.random.default_rng(seed)
     a, b = rng.normal(size=(*sa, 4)), rng.normal(size=(*sb, 4))
     va, vb = rng.normal(size=(*sa, 3)), rng.normal(size=(*sb, 3))
-    whole = R.quat_mul(a, b), R.quat_apply(a, vb), R.vec_cross(va, vb)
+    ua, ub = a / np.linalg.norm(a, axis=-1, keepdims=True), b / np.linalg.norm(b, axis=-1, keepdims=True)
+    t = rng.uniform(size=np.broadcast_shapes(sa, sb))
+
+    def products():
+        return (
+            R.quat_mul(a, b),
+            R.quat_apply(a, vb),
+            R.vec_cross(va, vb),
+            R.quat_slerp(ua, ub, t),
+            R.quat_exp(va),
+            R.quat_log(ua),
+        )
+
+    whole = products()
     saved = R.BLOCK
     R.BLOCK = block
     try:
-        blocked = R.quat_mul(a, b), R.quat_apply(a, vb), R.vec_cross(va, vb)
+        blocked = products()
     finally:
         R.BLOCK = saved
     for w, g in zip(whole, blocked, strict=True):

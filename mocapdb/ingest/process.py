@@ -24,7 +24,7 @@ from ..features import FeatureSpec
 from ..parts import clip_hinge_axes, part_features, segment_part
 from ..simulate import WAA006, simulate
 from ..skeleton import BONE_INDEX, Motion
-from ..store import SegmentTable
+from ..store import SegmentTable, fixed_list_array
 from .align import Alignment, align
 
 __all__ = [
@@ -222,8 +222,8 @@ def frames_table(m: Motion, clip_id: str, condition: str) -> pa.Table:
             "condition": pa.array([condition] * n),
             "frame": pa.array(np.arange(n, dtype=np.int32)),
             "t": pa.array(m.t - m.t[0]),
-            "rotations": pa.array(list(m.rotations.reshape(n, -1))),
-            "positions": pa.array(list(m.positions.reshape(n, -1).astype(np.float32))),
-            "root": pa.array(list(m.root)),
+            "rotations": fixed_list_array(m.rotations.reshape(n, -1), pa.float64()),
+            "positions": fixed_list_array(m.positions.reshape(n, -1).astype(np.float32), pa.float32()),
+            "root": fixed_list_array(m.root, pa.float64()),
         }
     )
