@@ -15,21 +15,21 @@ Convention (stated once, obeyed everywhere in mocapdb)
   ``degrees=True``.
 * Every function broadcasts over leading axes; none loops over them in Python.
 
-scipy.spatial.transform does the matrix, rotation-vector and Euler conversions. The
-quaternion product, slerp and geodesic angle are written here because scipy composes
-only equal-length stacks and interpolates only along one key-frame axis, whereas mocapdb
-needs numpy broadcasting (e.g. one parent rotation against many frames).
+Everything here is written on numpy, not taken from ``scipy.spatial.transform``: scipy
+composes only equal-length stacks and interpolates only along one key-frame axis, where
+mocapdb needs numpy broadcasting (e.g. one parent rotation against many frames); and
+importing ``scipy.spatial`` loads its k-d trees, sparse matrices and convex hulls (0.2 s
+of every command's start-up, for four conversions). The matrix and Euler conversions
+follow the methods scipy uses and agree with it to 1e-12 (``tests/test_rotations.py``).
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial.transform import Rotation
 
 __all__ = [
     "in_blocks",
@@ -73,11 +73,6 @@ def _as_vec3(v: ArrayLike, what: str = "vectors") -> Array:
     if v.shape[-1:] != (3,):
         raise ValueError(f"{what} must have a last axis of length 3, got {v.shape}")
     return v
-
-
-def _scipy(q: Array) -> Rotation:
-    """A flat scipy Rotation of the quaternions ``q`` (..., 4), scalar first."""
-    return Rotation.from_quat(q.reshape(-1, 4), scalar_first=True)
 
 
 def quat_identity(shape: tuple[int, ...] = ()) -> Array:
@@ -168,18 +163,70 @@ def in_blocks(kernel: Callable[..., None], width: int, *xs: Array) -> Array:
 
 
 def quat_to_matrix(q: ArrayLike) -> Array:
-    """Rotation matrices ``(..., 3, 3)`` of unit quaternions ``(..., 4)``."""
+    """Rotation matrices ``(..., 3, 3)`` of quaternions ``(..., 4)`` (normalised first)."""
     q = _as_quat(q)
-    return _scipy(q).as_matrix().reshape((*q.shape[:-1], 3, 3))
+    q = q / vec_norm(q, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    ww, xx, yy, zz = w * w, x * x, y * y, z * z
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    m = np.empty((*q.shape[:-1], 3, 3))
+    m[..., 0, 0], m[..., 0, 1], m[..., 0, 2] = ww + xx - yy - zz, 2 * (xy - zw), 2 * (xz + yw)
+    m[..., 1, 0], m[..., 1, 1], m[..., 1, 2] = 2 * (xy + zw), ww - xx + yy - zz, 2 * (yz - xw)
+    m[..., 2, 0], m[..., 2, 1], m[..., 2, 2] = 2 * (xz - yw), 2 * (yz + xw), ww - xx - yy + zz
+    return m
 
 
 def matrix_to_quat(m: ArrayLike) -> Array:
-    """Unit quaternions ``(..., 4)`` with ``w >= 0`` of rotation matrices ``(..., 3, 3)``."""
-    m = np.asarray(m, dtype=np.float64)
+    """Unit quaternions ``(..., 4)`` with ``w >= 0`` of rotation matrices ``(..., 3, 3)``.
+
+    A matrix that is not orthogonal (to 1e-12) is first replaced by the nearest
+    orthogonal one (``U Vᵀ`` of its SVD); a determinant ≤ 0 (a reflection or a
+    degenerate frame) raises ``ValueError``.
+    """
+    m = np.array(m, dtype=np.float64)  # a copy: rows may be orthogonalised in place
     if m.shape[-2:] != (3, 3):
         raise ValueError(f"rotation matrices must end in (3, 3), got {m.shape}")
-    q = Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat(scalar_first=True)
-    return quat_canonical(q.reshape((*m.shape[:-2], 4)))
+    bad = np.linalg.det(m) <= 0
+    if np.any(bad):
+        raise ValueError(f"not a rotation matrix (determinant <= 0): {m[bad][0].tolist()}")
+    off = ~np.all(np.isclose(m @ np.swapaxes(m, -1, -2), np.eye(3), rtol=0, atol=1e-12), axis=(-2, -1))
+    if np.any(off):
+        u, _, vt = np.linalg.svd(m[off])
+        m[off] = u @ vt
+    return quat_canonical(_orthogonal_to_quat(m))
+
+
+def _orthogonal_to_quat(m: Array) -> Array:
+    """Quaternions (..., 4) of orthogonal matrices: from whichever of 4w², 4x², 4y², 4z²
+    is largest (the best conditioned), then normalised (Markley, "Unit quaternion from
+    rotation matrix", J. Guidance 31(2), 2008)."""
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    pick = np.argmax(np.stack([m[..., 0, 0], m[..., 1, 1], m[..., 2, 2], trace], axis=-1), axis=-1)
+    q = np.empty((*m.shape[:-2], 4))
+    # w-largest: (1 + tr, m21 − m12, m02 − m20, m10 − m01)
+    rows = pick == 3
+    q[rows] = np.stack(
+        [
+            1 + trace[rows],
+            m[rows][..., 2, 1] - m[rows][..., 1, 2],
+            m[rows][..., 0, 2] - m[rows][..., 2, 0],
+            m[rows][..., 1, 0] - m[rows][..., 0, 1],
+        ],
+        axis=-1,
+    )
+    for i in range(3):  # axis i largest: its own component from the diagonal
+        rows = pick == i
+        if not rows.any():
+            continue
+        j, k = (i + 1) % 3, (i + 2) % 3
+        r = m[rows]
+        out = np.empty((r.shape[0], 4))
+        out[:, 0] = r[:, k, j] - r[:, j, k]
+        out[:, 1 + i] = 1 - trace[rows] + 2 * r[:, i, i]
+        out[:, 1 + j] = r[:, j, i] + r[:, i, j]
+        out[:, 1 + k] = r[:, k, i] + r[:, i, k]
+        q[rows] = out
+    return q / vec_norm(q, keepdims=True)
 
 
 def quat_exp(v: ArrayLike) -> Array:
@@ -231,22 +278,63 @@ def quat_from_euler(angles: ArrayLike, order: str, degrees: bool = False) -> Arr
     """
     _check_order(order)
     a = _as_vec3(angles, "Euler angles")
-    q = Rotation.from_euler(order, a.reshape(-1, 3), degrees=degrees).as_quat(scalar_first=True)
-    return q.reshape((*a.shape[:-1], 4))
+    a = np.radians(a) if degrees else a
+    q = _elementary(order[0], a[..., 0])
+    for c in (1, 2):  # intrinsic: each rotation about the axis the ones before it moved
+        q = quat_mul(q, _elementary(order[c], a[..., c]))
+    return q
+
+
+def _elementary(axis: str, radians: Array) -> Array:
+    """Rotations (..., 4) by ``radians`` (...) about the basis ``axis`` "X", "Y" or "Z"."""
+    q = np.zeros((*np.shape(radians), 4))
+    q[..., 0] = np.cos(0.5 * radians)
+    q[..., 1 + "XYZ".index(axis)] = np.sin(0.5 * radians)
+    return q
+
+
+#: Middle angles (rad) this close to 0 or π (their nominal values, for orders whose first
+#: and last axes differ: ±π/2) are gimbal lock (scipy's threshold).
+_GIMBAL = 1e-7
 
 
 def quat_to_euler(q: ArrayLike, order: str, degrees: bool = False) -> Array:
-    """Intrinsic Euler angles ``(..., 3)`` in channel ``order`` of unit quaternions.
+    """Intrinsic Euler angles ``(..., 3)`` in channel ``order`` of unit quaternions, each
+    in [−π, π] (the middle one in [−π/2, π/2] for orders of three different axes).
 
-    At gimbal lock the decomposition is not unique; the returned angles still compose
-    back to the same rotation.
+    At gimbal lock the decomposition is not unique: the last angle is set to 0, and the
+    returned angles still compose back to the same rotation. Written here from Bernardes
+    and Viollet, "Quaternion to Euler angles conversion: a direct, general and
+    computationally efficient method", PLoS ONE 17(11), 2022 (the method scipy uses), so
+    that reading rotations needs no ``scipy.spatial`` (0.2 s to import: it loads the
+    k-d trees, sparse matrices and convex hulls).
     """
     _check_order(order)
     q = _as_quat(q)
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="Gimbal lock detected")
-        e = _scipy(q).as_euler(order, degrees=degrees)
-    return e.reshape((*q.shape[:-1], 3))
+    # the intrinsic order is the extrinsic one reversed: axes i (first applied), j, k
+    i, j, k = ("XYZ".index(c) for c in reversed(order))
+    proper = i == k  # e.g. ZXZ: the first and last axes are one
+    if proper:
+        k = 3 - i - j
+    sign = (i - j) * (j - k) * (k - i) // 2  # +1 for an even permutation of XYZ, −1 odd
+    w, qi, qj, qk = q[..., 0], q[..., 1 + i], q[..., 1 + j], sign * q[..., 1 + k]
+    if proper:
+        a, b, c, d = w, qi, qj, qk
+    else:  # a quarter turn about j makes the sequence proper
+        a, b, c, d = w - qj, qi + qk, qj + w, qk - qi
+    middle = 2 * np.arctan2(np.hypot(c, d), np.hypot(a, b))
+    half_sum, half_diff = np.arctan2(b, a), np.arctan2(d, c)
+    first = half_sum - half_diff  # about i
+    last = half_sum + half_diff  # about k
+    at_zero, at_pi = np.abs(middle) <= _GIMBAL, np.abs(middle - np.pi) <= _GIMBAL
+    first = np.where(at_zero | at_pi, 0.0, first)
+    last = np.where(at_zero, 2 * half_sum, np.where(at_pi, 2 * half_diff, last))
+    if not proper:
+        last = sign * last
+        middle = middle - np.pi / 2
+    e = np.stack([last, middle, first], axis=-1)  # back in the intrinsic order
+    e = np.where(e < -np.pi, e + 2 * np.pi, np.where(e > np.pi, e - 2 * np.pi, e))
+    return np.degrees(e) if degrees else e
 
 
 def quat_angle(a: ArrayLike, b: ArrayLike | None = None) -> Array:

@@ -313,3 +313,79 @@ def test_vec_dot_known_answers_and_refusals():
         R.vec_dot(np.zeros(3), np.zeros(4))
     with pytest.raises(ValueError, match="components"):
         R.vec_dot(np.zeros(8), np.zeros(8))
+
+
+# The conversions are written by hand (no scipy.spatial at import); scipy's Rotation, the
+# reference they were written against, checks them here.
+def _scipy_rotation(q):
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_quat(np.asarray(q).reshape(-1, 4), scalar_first=True)
+
+
+@settings(max_examples=60)
+@given(unit_quats(16))
+def test_matrix_conversions_are_scipys(q):
+    from scipy.spatial.transform import Rotation
+
+    m = _scipy_rotation(q).as_matrix()
+    np.testing.assert_allclose(R.quat_to_matrix(q), m, rtol=0, atol=2e-15)
+    np.testing.assert_allclose(R.quat_to_matrix(3.0 * q), m, rtol=0, atol=2e-15)  # normalised first
+    want = R.quat_canonical(Rotation.from_matrix(m).as_quat(scalar_first=True))
+    np.testing.assert_allclose(R.matrix_to_quat(m), want, rtol=0, atol=2e-15)
+    assert np.all(R.matrix_to_quat(m)[:, 0] >= 0)
+
+
+@settings(max_examples=30)
+@given(unit_quats(8), st.integers(0, 2**32 - 1))
+def test_a_nearly_orthogonal_matrix_is_orthogonalised_as_scipy_does(q, seed):
+    from scipy.spatial.transform import Rotation
+
+    m = _scipy_rotation(q).as_matrix() + np.random.default_rng(seed).normal(scale=1e-5, size=(8, 3, 3))
+    want = R.quat_canonical(Rotation.from_matrix(m).as_quat(scalar_first=True))
+    np.testing.assert_allclose(R.matrix_to_quat(m), want, rtol=0, atol=1e-14)
+
+
+def test_matrix_to_quat_known_answers_and_refusals():
+    quarter_z = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    np.testing.assert_allclose(R.matrix_to_quat(quarter_z), [np.sqrt(0.5), 0, 0, np.sqrt(0.5)], atol=1e-15)
+    half_x = np.diag([1.0, -1.0, -1.0])  # w = 0: taken from the x diagonal
+    np.testing.assert_allclose(R.matrix_to_quat(half_x), [0, 1, 0, 0], atol=1e-15)
+    with pytest.raises(ValueError, match="determinant"):
+        R.matrix_to_quat(np.diag([1.0, 1.0, -1.0]))  # a reflection
+    with pytest.raises(ValueError, match="determinant"):
+        R.matrix_to_quat(np.zeros((2, 3, 3)))
+    with pytest.raises(ValueError, match="3, 3"):
+        R.matrix_to_quat(np.eye(4))
+
+
+@pytest.mark.parametrize("order", ORDERS)
+@pytest.mark.filterwarnings("ignore:Gimbal lock detected")
+@settings(max_examples=40)
+@given(q=unit_quats(12))
+def test_euler_conversions_are_scipys(order, q):
+    from scipy.spatial.transform import Rotation
+
+    e = R.quat_to_euler(q, order)
+    assert np.all(np.abs(e) <= np.pi)
+    turns = (e - _scipy_rotation(q).as_euler(order)) / (2 * np.pi)  # −π and π are one angle
+    np.testing.assert_allclose(turns, np.round(turns), rtol=0, atol=1e-12)
+    middle = e[:, 1]
+    assert np.all(np.abs(middle) <= np.pi / 2 + 1e-12) if order[0] != order[2] else np.all(middle >= 0)
+    want = Rotation.from_euler(order, e).as_quat(scalar_first=True)
+    np.testing.assert_allclose(
+        R.quat_canonical(R.quat_from_euler(e, order)), R.quat_canonical(want), atol=1e-15
+    )
+    np.testing.assert_allclose(R.quat_to_euler(q, order, degrees=True), np.degrees(e), rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("order", ORDERS)
+@pytest.mark.parametrize("lock", [0.0, np.pi, np.pi / 2, -np.pi / 2])
+def test_euler_at_gimbal_lock_sets_the_last_angle_to_zero(order, lock):
+    proper = order[0] == order[2]
+    if proper != (lock in (0.0, np.pi)):
+        return  # a proper order locks at 0 and π, the others at ±π/2
+    q = R.quat_from_euler([[0.4, lock, -0.2], [-2.5, lock, 1.0]], order)
+    e = R.quat_to_euler(q, order)
+    np.testing.assert_array_equal(e[:, 2], 0.0)
+    assert np.all(R.quat_angle(R.quat_from_euler(e, order), q) < 1e-12)
