@@ -6,9 +6,9 @@ vectors as a control, ``index_scale_random``), ingest per executor (``ingest``),
 reconstruction vs recording length (``reconstruct``) — each in its own
 process, printing its tables and writing ``benchmarks/results/<name>.json``; then prints a
 summary and writes it to ``benchmarks/results/summary.md``. ``--all`` adds the BVH reader,
-command start-up, segmentation and style benchmarks; ``--quick`` stops at 10⁵ segments and
-3 min of recording; ``--readme`` puts the summary into README.md between its benchmark
-markers.
+command start-up, rotation kernel, segmentation and style benchmarks; ``--quick`` stops at
+10⁵ segments and 3 min of recording; ``--readme`` puts the summary into README.md between
+its benchmark markers.
 """
 
 from __future__ import annotations
@@ -259,6 +259,24 @@ def _cli_startup_summary(data: dict) -> list[str]:
     return out
 
 
+def _rotations_summary(data: dict) -> list[str]:
+    out = [
+        f"Rotation kernels on stacks of n rotations (median ms, one thread; mocapdb in blocks of "
+        f"{data['block']:,} along the first axis against the same code over the whole array, and "
+        "scipy's `Rotation`, objects built in the timing; `benchmarks/rotations.py`):",
+        "",
+        "| op | n | ours ms | whole array ms | × | scipy ms | × |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in data["rows"]:
+        sc = f"{r['scipy_ms']:.3f} | {r['x_scipy']:.1f}×" if r.get("scipy_ms") is not None else "- | -"
+        ours = f"{r['ours_ms']:.3f} | {r['whole_ms']:.3f} | {r['x_whole']:.2f}×"
+        out.append(f"| {r['op']} | {r['n']:,} | {ours} | {sc} |")
+    out.append("")
+    out.append("(`vec_norm`'s whole-array column is `np.linalg.norm(v, axis=-1)`.)")
+    return out
+
+
 def _analyse_summary(data: dict) -> list[str]:
     s = data["summary"]
     return [
@@ -283,6 +301,7 @@ def summary() -> str:
         ("reconstruct", _reconstruct_summary),
         ("bvh_info", _bvh_info_summary),
         ("cli_startup", _cli_startup_summary),
+        ("rotations", _rotations_summary),
         ("analyse", _analyse_summary),
     ):
         data = _load(name)
