@@ -1,4 +1,5 @@
-"""The three signal-processing steps segmentation takes from scipy.signal, written here.
+"""The signal-processing steps segmentation takes from scipy.signal (and scipy.fft),
+written here.
 
 * :func:`butter_lowpass`: a digital Butterworth low-pass as second-order sections, the
   same design as ``scipy.signal.butter(order, cutoff, fs=rate, output="sos")`` (analog
@@ -10,6 +11,9 @@
 * :func:`find_peaks`: local maxima (the middle of a flat top), thinned to a minimum
   ``distance`` (higher peaks first) and kept by ``prominence``, as
   ``scipy.signal.find_peaks``.
+* :func:`next_fast_len`: the smallest length of only the factors 2, 3 and 5 at least as
+  long as asked, as ``scipy.fft.next_fast_len(n, real=True)`` (importing scipy.fft takes
+  0.03–0.05 s beyond the scipy that segmentation loads anyway, for this one function).
 
 Why by hand: importing scipy.signal takes 0.32 s on our 2-core machine (it loads
 scipy.stats and rewrites several hundred docstrings on import), a fifth of a 60-s
@@ -28,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
-__all__ = ["butter_lowpass", "find_peaks", "sosfiltfilt"]
+__all__ = ["butter_lowpass", "find_peaks", "next_fast_len", "sosfiltfilt"]
 
 Array = NDArray[np.float64]
 
@@ -181,3 +185,20 @@ def find_peaks(
     if prominence is not None:
         peaks = peaks[_prominences(x, peaks) >= prominence]
     return peaks
+
+
+def next_fast_len(n: int) -> int:
+    """The smallest ``2^a · 3^b · 5^c ≥ n`` (``n ≥ 1``): a length at which a real FFT
+    (numpy's pocketfft) runs fast."""
+    if n < 1:
+        raise ValueError(f"need a length of at least 1, got {n}")
+    best = 1 << (n - 1).bit_length()  # the next power of two
+    f5 = 1
+    while f5 < best:  # over 5^c, then 3^b, each topped up by the least power of two
+        f35 = f5
+        while f35 < best:
+            need = -(-n // f35)  # ⌈n / f35⌉
+            best = min(best, f35 << (need - 1).bit_length())
+            f35 *= 3
+        f5 *= 5
+    return best

@@ -29,10 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.fft import next_fast_len
 from scipy.ndimage import uniform_filter1d
 
-from .filters import butter_lowpass, find_peaks, sosfiltfilt
+from .filters import butter_lowpass, find_peaks, next_fast_len, sosfiltfilt
 from .rotations import vec_norm
 from .skeleton import HINGE_AXIS
 
@@ -99,7 +98,7 @@ def estimate_period(signal: ArrayLike, rate: float, period_range: tuple[float, f
     lo, hi = int(period_range[0] * rate), min(int(period_range[1] * rate), (3 * n) // 4)
     if hi <= lo + 2 or not np.any(x):
         return float("nan")
-    size = next_fast_len(2 * n - 1, real=True)  # no wrap-around; a length the FFT is fast at
+    size = next_fast_len(2 * n - 1)  # no wrap-around; a length the FFT is fast at
     f = np.fft.rfft(x, size)
     ac = np.fft.irfft(f * np.conj(f), size)[:n]
     ac /= ac[0]

@@ -139,7 +139,7 @@ _IMPORTED = (
     "from mocapdb.cli import main\n"
     "main(sys.argv[1:])\n"
     "heavy = ('mocapdb.query', 'mocapdb.ingest', 'mocapdb.store', 'mocapdb.evaluate', 'scipy.signal',"
-    " 'scipy.spatial', 'faiss', 'deltalake', 'matplotlib', 'pandas')\n"
+    " 'scipy.spatial', 'scipy.fft', 'faiss', 'deltalake', 'matplotlib', 'pandas')\n"
     "print('imported:', *(m for m in heavy if m in sys.modules), file=sys.__stderr__)\n"
 )
 
@@ -157,8 +157,8 @@ def test_a_command_imports_only_what_it_runs(tmp_path: Path, argv: list[str], ne
     """Each command loads its own layer on first use: the listing and ``info`` load no
     library or query code; ``versions`` the store but not the query layer, nor pandas
     (which pyarrow's datasets load: only reading a table needs them); nothing loads
-    scipy.signal (0.32 s of start-up: segmentation has its own filters) nor scipy.spatial
-    (0.2 s: the rotation conversions are our own)."""
+    scipy.signal (0.32 s of start-up: segmentation has its own filters), scipy.spatial
+    (0.2 s: the rotation conversions are our own) nor scipy.fft."""
     bvh = write_bvh(random_motion(10, fps=50.0), tmp_path / "m.bvh")
     args = [a.format(bvh=bvh, missing=tmp_path / "none") for a in argv]
     out = subprocess.run(

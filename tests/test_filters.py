@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from mocapdb.filters import butter_lowpass, find_peaks, sosfiltfilt
+from mocapdb.filters import butter_lowpass, find_peaks, next_fast_len, sosfiltfilt
 
 
 @given(st.sampled_from([2, 4, 6, 8]), st.floats(0.001, 0.499), st.sampled_from([50.0, 100.0, 120.0, 333.0]))
@@ -101,3 +101,32 @@ def test_find_peaks_on_a_long_smooth_signal_is_scipys():
     x = sosfiltfilt(butter_lowpass(4, 3.0, 333.0), x, 333)
     for kw in ({}, {"distance": 300}, {"distance": 300, "prominence": 0.2}):
         np.testing.assert_array_equal(find_peaks(-x, **kw), ss.find_peaks(-x, **kw)[0])
+
+
+@given(st.integers(1, 10**9))
+def test_next_fast_len_is_scipys(n):
+    from scipy.fft import next_fast_len as scipys
+
+    got = next_fast_len(n)
+    assert got == scipys(n, real=True)
+    assert got >= n
+    m = got
+    for p in (2, 3, 5):
+        while m % p == 0:
+            m //= p
+    assert m == 1  # only the factors 2, 3 and 5
+
+
+def test_next_fast_len_known_answers():
+    assert [next_fast_len(n) for n in (1, 7, 11, 13, 17, 97, 1000, 1025)] == [
+        1,
+        8,
+        12,
+        15,
+        18,
+        100,
+        1000,
+        1080,
+    ]
+    with pytest.raises(ValueError, match="at least 1"):
+        next_fast_len(0)
