@@ -116,7 +116,9 @@ def resample_to(t_src: Array, q_src: Array, t_dst: Array) -> Array:
 def discontinuity(rotations: Array, owners: dict[str, Array] | None) -> float:
     """Largest frame-to-frame rotation at a segment boundary over the median one."""
     step = quat_angle(rotations[1:], rotations[:-1])  # (T−1, 14)
-    median = float(np.median(step)) or 1e-9
+    # a still estimate (the mean pose) has steps of rounding noise only: over a floor of
+    # 1e-9 rad they are 0, not a ratio of two noises
+    median = max(float(np.median(step)), 1e-9)
     if not owners:
         return float(step.max() / median)
     worst = 0.0

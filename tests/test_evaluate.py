@@ -173,3 +173,20 @@ def test_overlay_and_bout_pictures(tmp_path: Path, truth):
     wrists = Recording(rec.t, ("l_wrist",), rec.acc[:, :1], rec.gyro[:, :1], rec.rate, rec.meta)
     report = {"laps": [{"t0": 0.0, "t1": 1.0, "stroke_rate_spm": 60.0, "strokes": 1}]}
     assert mpimg.imread(bouts_figure(wrists, report, tmp_path / "b.png")).shape[1] > 500
+
+
+def test_a_still_estimate_has_no_discontinuity_and_a_jump_is_counted():
+    """The largest boundary step over the median step: a constant pose (the mean-pose
+    baseline, whose steps are rounding noise) scores 0, not noise over noise; a jump of
+    0.3 rad at an owner change among steps of 0.01 rad scores 30."""
+    from mocapdb.evaluate import discontinuity
+    from mocapdb.rotations import quat_exp, quat_normalize
+
+    pose = quat_normalize(np.random.default_rng(0).normal(size=(14, 4)))
+    still = np.repeat(pose[None], 500, axis=0)
+    assert discontinuity(still, None) < 1e-6
+    angles = 0.01 * np.arange(200.0)
+    angles[100:] += 0.3 - 0.01  # one step of 0.3 rad between frames 99 and 100
+    moving = np.repeat(quat_exp(angles[:, None] * np.array([0.0, 0.0, 1.0]))[:, None], 14, axis=1)
+    owner = np.where(np.arange(200) < 100, 0, 1)
+    assert discontinuity(moving, {"l_arm": owner}) == pytest.approx(30.0, rel=1e-6)
