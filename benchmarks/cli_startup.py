@@ -32,8 +32,7 @@ one_thread()
 
 #: What ``reconstruct`` imports from other projects: the floor under its start-up.
 THIRD_PARTY = (
-    "import numpy, scipy.linalg, scipy.ndimage, pyarrow.dataset, "
-    "pyarrow.parquet, deltalake, faiss, filelock"
+    "import numpy, scipy.linalg, scipy.ndimage, pyarrow.dataset, pyarrow.parquet, deltalake, faiss, filelock"
 )
 
 

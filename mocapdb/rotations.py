@@ -165,15 +165,17 @@ def in_blocks(kernel: Callable[..., None], width: int, *xs: Array) -> Array:
 def quat_to_matrix(q: ArrayLike) -> Array:
     """Rotation matrices ``(..., 3, 3)`` of quaternions ``(..., 4)`` (normalised first)."""
     q = _as_quat(q)
+    return in_blocks(_matrix_into, 9, q).reshape((*q.shape[:-1], 3, 3))
+
+
+def _matrix_into(q: Array, out: Array) -> None:
     q = q / vec_norm(q, keepdims=True)
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     ww, xx, yy, zz = w * w, x * x, y * y, z * z
     xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
-    m = np.empty((*q.shape[:-1], 3, 3))
-    m[..., 0, 0], m[..., 0, 1], m[..., 0, 2] = ww + xx - yy - zz, 2 * (xy - zw), 2 * (xz + yw)
-    m[..., 1, 0], m[..., 1, 1], m[..., 1, 2] = 2 * (xy + zw), ww - xx + yy - zz, 2 * (yz - xw)
-    m[..., 2, 0], m[..., 2, 1], m[..., 2, 2] = 2 * (xz - yw), 2 * (yz + xw), ww - xx - yy + zz
-    return m
+    out[..., 0], out[..., 1], out[..., 2] = ww + xx - yy - zz, 2 * (xy - zw), 2 * (xz + yw)
+    out[..., 3], out[..., 4], out[..., 5] = 2 * (xy + zw), ww - xx + yy - zz, 2 * (yz - xw)
+    out[..., 6], out[..., 7], out[..., 8] = 2 * (xz - yw), 2 * (yz + xw), ww - xx - yy + zz
 
 
 def matrix_to_quat(m: ArrayLike) -> Array:
@@ -186,10 +188,17 @@ def matrix_to_quat(m: ArrayLike) -> Array:
     m = np.array(m, dtype=np.float64)  # a copy: rows may be orthogonalised in place
     if m.shape[-2:] != (3, 3):
         raise ValueError(f"rotation matrices must end in (3, 3), got {m.shape}")
-    bad = np.linalg.det(m) <= 0
+    a, b, c, d, e, f, g, h, i = np.moveaxis(m.reshape(*m.shape[:-2], 9), -1, 0)
+    bad = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) <= 0  # the determinant
     if np.any(bad):
         raise ValueError(f"not a rotation matrix (determinant <= 0): {m[bad][0].tolist()}")
-    off = ~np.all(np.isclose(m @ np.swapaxes(m, -1, -2), np.eye(3), rtol=0, atol=1e-12), axis=(-2, -1))
+    # how far m mᵀ is from the identity: its three diagonal and three upper entries
+    worst = np.abs(a * a + b * b + c * c - 1)
+    for x in (d * d + e * e + f * f - 1, g * g + h * h + i * i - 1, a * d + b * e + c * f):
+        worst = np.maximum(worst, np.abs(x))
+    for x in (a * g + b * h + c * i, d * g + e * h + f * i):
+        worst = np.maximum(worst, np.abs(x))
+    off = worst > 1e-12
     if np.any(off):
         u, _, vt = np.linalg.svd(m[off])
         m[off] = u @ vt
@@ -200,33 +209,30 @@ def _orthogonal_to_quat(m: Array) -> Array:
     """Quaternions (..., 4) of orthogonal matrices: from whichever of 4w², 4x², 4y², 4z²
     is largest (the best conditioned), then normalised (Markley, "Unit quaternion from
     rotation matrix", J. Guidance 31(2), 2008)."""
-    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    pick = np.argmax(np.stack([m[..., 0, 0], m[..., 1, 1], m[..., 2, 2], trace], axis=-1), axis=-1)
-    q = np.empty((*m.shape[:-2], 4))
-    # w-largest: (1 + tr, m21 − m12, m02 − m20, m10 − m01)
-    rows = pick == 3
-    q[rows] = np.stack(
-        [
-            1 + trace[rows],
-            m[rows][..., 2, 1] - m[rows][..., 1, 2],
-            m[rows][..., 0, 2] - m[rows][..., 2, 0],
-            m[rows][..., 1, 0] - m[rows][..., 0, 1],
-        ],
-        axis=-1,
-    )
-    for i in range(3):  # axis i largest: its own component from the diagonal
-        rows = pick == i
-        if not rows.any():
+    flat = m.reshape(-1, 3, 3)
+    trace = flat[:, 0, 0] + flat[:, 1, 1] + flat[:, 2, 2]
+    pick = np.argmax(np.stack([flat[:, 0, 0], flat[:, 1, 1], flat[:, 2, 2], trace], axis=-1), axis=-1)
+    q = np.empty((flat.shape[0], 4))
+    for case in range(4):  # over the four cases, each on its own rows
+        rows = np.flatnonzero(pick == case)
+        if not rows.size:
             continue
-        j, k = (i + 1) % 3, (i + 2) % 3
-        r = m[rows]
-        out = np.empty((r.shape[0], 4))
-        out[:, 0] = r[:, k, j] - r[:, j, k]
-        out[:, 1 + i] = 1 - trace[rows] + 2 * r[:, i, i]
-        out[:, 1 + j] = r[:, j, i] + r[:, i, j]
-        out[:, 1 + k] = r[:, k, i] + r[:, i, k]
+        r, tr = flat[rows], trace[rows]
+        out = np.empty((rows.size, 4))
+        if case == 3:  # w largest: (1 + tr, m21 − m12, m02 − m20, m10 − m01)
+            out[:, 0] = 1 + tr
+            out[:, 1] = r[:, 2, 1] - r[:, 1, 2]
+            out[:, 2] = r[:, 0, 2] - r[:, 2, 0]
+            out[:, 3] = r[:, 1, 0] - r[:, 0, 1]
+        else:  # axis i largest: its own component from the diagonal
+            i = case
+            j, k = (i + 1) % 3, (i + 2) % 3
+            out[:, 0] = r[:, k, j] - r[:, j, k]
+            out[:, 1 + i] = 1 - tr + 2 * r[:, i, i]
+            out[:, 1 + j] = r[:, j, i] + r[:, i, j]
+            out[:, 1 + k] = r[:, k, i] + r[:, i, k]
         q[rows] = out
-    return q / vec_norm(q, keepdims=True)
+    return (q / vec_norm(q, keepdims=True)).reshape((*m.shape[:-2], 4))
 
 
 def quat_exp(v: ArrayLike) -> Array:
