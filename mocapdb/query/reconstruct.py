@@ -156,9 +156,9 @@ def tilt_fusion(
     products = integrate_exact(quat_apply(fix, np.asarray(gyro, dtype=np.float64)), rate)  # the gyro alone
     starts = np.arange(0, n, block)
     ends = np.minimum(starts + block, n) - 1
-    within = quat_mul(quat_conj(products[starts]), products[ends]).tolist()  # over each block
+    within = quat_mul(quat_conj(products[starts]), products[ends])  # over each block
     nxt = np.minimum(ends + 1, n - 1)
-    between = quat_mul(quat_conj(products[ends]), products[nxt]).tolist()  # to the next block
+    between = quat_mul(quat_conj(products[ends]), products[nxt])  # to the next block
     counts = np.diff(np.append(starts, n))
     # per block, the accelerometer's mean direction and the gain it earns (rows in chunks
     # of whole blocks: no recording-long temporaries)
@@ -171,16 +171,15 @@ def tilt_fusion(
         local = starts[blocks] - rows.start
         mean_unit[blocks] = np.add.reduceat(unit, local, axis=0) / counts[blocks, None]
         trust_sum[blocks] = np.add.reduceat(trust, local)
-    mean_unit = mean_unit.tolist()
     gam0, bet0 = roll_pitch_full(quat_apply(fix, acc[:1]), UP * GRAVITY)
     qw, qx, qy, qz = roll_pitch_rotation(gam0, bet0)[0].tolist()
-    pull = (trust_sum / counts * (counts / rate)).tolist()  # mean gain × block length
+    pull = trust_sum / counts * (counts / rate)  # mean gain × block length
+    # one row of plain floats per block: within (4), mean_unit (3), pull, between (4)
+    steps = np.concatenate([within, mean_unit, pull[:, None], between], axis=1).tolist()
     q_start = []
     # sequential over correction blocks, on plain floats with the products written out
     # (measured in benchmarks/reconstruct.py); the samples inside a block are filled in after
-    for (bw, bx, by, bz), (ux, uy, uz), k, (cw, cx, cy, cz) in zip(
-        within, mean_unit, pull, between, strict=True
-    ):
+    for bw, bx, by, bz, ux, uy, uz, k, cw, cx, cy, cz in steps:
         q_start.append((qw, qx, qy, qz))
         # l = q ⊗ within: the block's gyro on the estimate at its start
         lw = qw * bw - qx * bx - qy * by - qz * bz
