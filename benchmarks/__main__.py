@@ -101,13 +101,16 @@ def _ingest_summary(data: dict) -> list[str]:
         f"Ingest of {data['clips']} clips × {data['seconds_per_clip']:g} s at 120 fps "
         f"({data['frames']} frames):",
         "",
-        "| executor | frames/s | × 1 process | peak MB (worker) | same tables as 1 process |",
-        "|---|---:|---:|---:|---|",
+        "| executor | frames/s | × 1 process | peak MB (worker) | same tables as 1 process "
+        "| start-up s, outside the clock |",
+        "|---|---:|---:|---:|---|---:|",
     ]
     for r in data["rows"]:
         same = "yes" if r["same_library"] else "**no**"
+        start = "-" if r.get("startup_s") is None else f"{r['startup_s']:.2f}"
         out.append(
-            f"| {r['mode']} | {r['frames_per_s']:,.0f} | {r['speedup']:.2f} | {r['memory_mb']:.0f} | {same} |"
+            f"| {r['mode']} | {r['frames_per_s']:,.0f} | {r['speedup']:.2f} | {r['memory_mb']:.0f} | {same} "
+            f"| {start} |"
         )
     return out
 

@@ -5,6 +5,10 @@ library (clips, frames and segments tables compared, ingest ids and times aside)
 
 Each executor runs in a fresh process. The Dask cluster is started, and its workers import
 mocapdb, before the clock runs (start-up is reported apart: a lab's cluster is already up).
+In one process, and on the Dask workers, what ingest imports only on first use (bvhio,
+scipy.interpolate, pyarrow's pandas) is imported before the clock too, and reported as
+start-up: the target is per process with start-up excluded. The pool of two processes
+starts its workers itself, so they import inside the clock.
 
 Run: ``python benchmarks/ingest.py [--clips N] [--seconds S]``. Prints a table, writes
 ``benchmarks/results/ingest.json``.
@@ -32,11 +36,27 @@ def _worker_peak_mb() -> float:
     return peak_rss_mb()
 
 
+def _first_use_imports() -> float:
+    """Import what ingest loads only on first use, s: bvhio (the BVH hierarchy),
+    scipy.interpolate (the sensor simulation) and pandas (which pyarrow imports on its first
+    array). Start-up that a process pays once, before its first clip: the issue's target
+    excludes it."""
+    t = time.perf_counter()
+    import bvhio  # noqa: F401
+    import pyarrow as pa
+    import scipy.interpolate  # noqa: F401
+
+    pa.array([0.0])
+    return time.perf_counter() - t
+
+
 def _worker_warm() -> None:
     import mocapdb.bvh
     import mocapdb.ingest
     import mocapdb.segment
     import mocapdb.simulate  # noqa: F401
+
+    _first_use_imports()
 
 
 def _worker_reset() -> None:
@@ -71,6 +91,8 @@ def case(work: str, mode: str) -> dict:
         cluster.close()
     else:
         jobs = int(mode.split()[0])
+        if jobs == 1:  # the pool's workers of the other mode import inside the clock
+            out["startup_s"] = round(_first_use_imports(), 2)
         t = time.perf_counter()
         report = ingest(lib, files, "lying", "S", jobs=jobs)
         out["wall_s"] = time.perf_counter() - t
@@ -115,7 +137,7 @@ def main() -> None:
         ("speedup", "× 1 process", ".2f"),
         ("peak_mb", "client peak MB", ".0f"),
         ("memory_mb", "worker peak MB", ".0f"),
-        ("startup_s", "cluster start s", ".1f"),
+        ("startup_s", "start-up s", ".2f"),
         ("same_library", "same tables", ""),
     ]
     print(table(rows, cols))
