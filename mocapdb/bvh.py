@@ -43,6 +43,7 @@ from ._atomic import atomic_write
 from .errors import BVHError, RigError
 from .rotations import (
     matrix_to_quat,
+    quat_about_axis,
     quat_apply,
     quat_between,
     quat_canonical,
@@ -450,14 +451,6 @@ def _check_ranges(values: Array, channels: list, path: str, line: _MotionLines) 
 # ------------------------------------------------------------------- forward kinematics
 
 
-def _axis_rotations(axis: str, radians: Array) -> Array:
-    """Elementary rotations (T, 4) about ``axis`` by ``radians`` (T,), right-handed."""
-    q = np.zeros((radians.shape[0], 4))
-    q[:, 0] = np.cos(0.5 * radians)
-    q[:, 1 + "XYZ".index(axis)] = np.sin(0.5 * radians)
-    return q
-
-
 def rig_forward_kinematics(bvh: BVH, scale: float = 1.0, rest: bool = False) -> tuple[Array, Array, Array]:
     """Global joint rotations (T, J, 4) (unit quaternions, w first), joint positions
     (T, J, 3) and end-site positions (T, J, 3) (NaN where none) of the rig, in the file's
@@ -479,7 +472,7 @@ def rig_forward_kinematics(bvh: BVH, scale: float = 1.0, rest: bool = False) -> 
         for c, label in enumerate(bvh.channels[j]):
             col = values[:, starts[j] + c]
             if label.endswith("rotation"):
-                step = _axis_rotations(label[0], np.radians(col))
+                step = quat_about_axis(label[0], np.radians(col))
                 local = step if local is None else quat_mul(local, step)
             elif not rest:
                 trans[:, "XYZ".index(label[0])] = col

@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = [
     "in_blocks",
     "matrix_to_quat",
+    "quat_about_axis",
     "quat_angle",
     "quat_apply",
     "quat_between",
@@ -285,14 +286,16 @@ def quat_from_euler(angles: ArrayLike, order: str, degrees: bool = False) -> Arr
     _check_order(order)
     a = _as_vec3(angles, "Euler angles")
     a = np.radians(a) if degrees else a
-    q = _elementary(order[0], a[..., 0])
+    q = quat_about_axis(order[0], a[..., 0])
     for c in (1, 2):  # intrinsic: each rotation about the axis the ones before it moved
-        q = quat_mul(q, _elementary(order[c], a[..., c]))
+        q = quat_mul(q, quat_about_axis(order[c], a[..., c]))
     return q
 
 
-def _elementary(axis: str, radians: Array) -> Array:
-    """Rotations (..., 4) by ``radians`` (...) about the basis ``axis`` "X", "Y" or "Z"."""
+def quat_about_axis(axis: str, radians: ArrayLike) -> Array:
+    """Rotations (..., 4) by ``radians`` (...) about the basis ``axis`` "X", "Y" or "Z",
+    right-handed (an elementary rotation: one BVH rotation channel)."""
+    radians = np.asarray(radians, dtype=np.float64)
     q = np.zeros((*np.shape(radians), 4))
     q[..., 0] = np.cos(0.5 * radians)
     q[..., 1 + "XYZ".index(axis)] = np.sin(0.5 * radians)

@@ -389,3 +389,13 @@ def test_euler_at_gimbal_lock_sets_the_last_angle_to_zero(order, lock):
     e = R.quat_to_euler(q, order)
     np.testing.assert_array_equal(e[:, 2], 0.0)
     assert np.all(R.quat_angle(R.quat_from_euler(e, order), q) < 1e-12)
+
+
+@pytest.mark.parametrize("axis", ["X", "Y", "Z"])
+def test_quat_about_axis_is_the_elementary_rotation(axis):
+    angles = np.array([[0.3, -1.2], [2.0, np.pi]])
+    q = R.quat_about_axis(axis, angles)
+    assert q.shape == (2, 2, 4)
+    np.testing.assert_allclose(R.quat_to_matrix(q[0, 0]), ELEMENTARY[axis](0.3), atol=1e-15)
+    np.testing.assert_allclose(R.quat_angle(q), np.abs(angles), atol=1e-15)
+    assert R.quat_about_axis(axis, 0.5).shape == (4,)
