@@ -1,5 +1,5 @@
-"""The signal-processing steps segmentation takes from scipy.signal (and scipy.fft),
-written here.
+"""The signal-processing steps segmentation takes from scipy.signal (and scipy.fft and
+scipy.ndimage), written here.
 
 * :func:`butter_lowpass`: a digital Butterworth low-pass as second-order sections, the
   same design as ``scipy.signal.butter(order, cutoff, fs=rate, output="sos")`` (analog
@@ -14,14 +14,21 @@ written here.
 * :func:`next_fast_len`: the smallest length of only the factors 2, 3 and 5 at least as
   long as asked, as ``scipy.fft.next_fast_len(n, real=True)`` (importing scipy.fft takes
   0.03–0.05 s beyond the scipy that segmentation loads anyway, for this one function).
+* :func:`moving_average`: the centred moving average of ``scipy.ndimage.uniform_filter1d(x,
+  width, mode="nearest")``, bit for bit (importing scipy.ndimage takes 0.09–0.14 s beyond
+  scipy.linalg, for this one function).
 
 Why by hand: importing scipy.signal takes 0.32 s on our 2-core machine (it loads
 scipy.stats and rewrites several hundred docstrings on import), a fifth of a 60-s
-reconstruction from the command line, for three functions (``benchmarks/cli_startup.py``).
-Each function here is tested against scipy's (``tests/test_filters.py``). A pass of a
-second-order section is the recurrence ``y[n] = b·(x[n], x[n−1], x[n−2]) − a₁y[n−1] −
-a₂y[n−2]``: a lower-triangular banded system, solved by LAPACK's ``dtbtrs`` (forward
-substitution in compiled code), not a Python loop over samples.
+reconstruction from the command line, for three functions (``benchmarks/cli_startup.py``);
+with these, a reconstruction imports no scipy at all (scipy.linalg alone is 0.15–0.2 s).
+Each function here is tested against scipy's (``tests/test_filters.py``). A pass of the
+filter is the recurrence of its sections, ``y[n] = b·(x[n], x[n−1], x[n−2]) − a₁y[n−1] −
+a₂y[n−2]``, a linear map of the signal: it is applied as what it is, a convolution with the
+cascade's impulse response, by numpy's FFT (the response multiplied in the frequency
+domain over enough samples that the impulse response has died away, by e^−50, before it
+could wrap around), not a Python loop over samples. Within 1.3·10⁻¹³ of scipy's
+recurrence (relative to the signal), as close as that recurrence solved by LAPACK was.
 """
 
 from __future__ import annotations
@@ -30,9 +37,8 @@ import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import lapack
 
-__all__ = ["butter_lowpass", "find_peaks", "next_fast_len", "sosfiltfilt"]
+__all__ = ["butter_lowpass", "find_peaks", "moving_average", "next_fast_len", "sosfiltfilt"]
 
 Array = NDArray[np.float64]
 
@@ -58,45 +64,44 @@ def butter_lowpass(order: int, cutoff: float, rate: float) -> Array:
     return sos
 
 
-def _bands(sos: Array, n: int) -> list[Array]:
-    """Each section's recurrence over ``n`` samples as LAPACK's lower band storage (3, n),
-    column-major: 1 on the diagonal (not read), a1 and a2 on the two below it."""
-    out = []
+#: A pass's impulse response is cut where it has fallen by e^−50 (2·10⁻²²) from its start.
+_DECAY = 50.0
+
+
+def _settling(sos: Array) -> int:
+    """Samples after which the impulse response of every section of ``sos`` has fallen by
+    e^−:data:`_DECAY`: its slowest pole's radius ``r`` raised to that power."""
+    r = 0.0
     for a1, a2 in sos[:, 4:6]:
-        band = np.zeros((3, n), order="F")
-        band[0] = 1.0
-        band[1, :-1] = a1
-        band[2, :-2] = a2
-        out.append(band)
-    return out
+        disc = a1 * a1 - 4.0 * a2
+        if disc < 0:  # a complex pair: |p|² = a2
+            r = max(r, math.sqrt(a2))
+        else:
+            r = max(r, abs(-a1 + math.copysign(math.sqrt(disc), -a1)) / 2.0)
+    if not r < 1.0:
+        raise ValueError(f"the filter is not stable (a pole of radius {r:.6g})")
+    return 1 if r == 0.0 else math.ceil(_DECAY / -math.log(r))
 
 
-def _section(b: Array, a: Array, band: Array, x: Array, past: Array, held: Array) -> Array:
-    """One second-order section over ``x`` (N, C) in the steady state of the constant
-    input ``past`` (C,) held since forever, whose output is ``held``; ``band`` from
-    :func:`_bands`."""
-    rhs = np.asfortranarray(b[0] * x)
-    rhs[1:] += b[1] * x[:-1]
-    rhs[2:] += b[2] * x[:-2]
-    # the samples before the first: input ``past``, output ``held``
-    rhs[0] += (b[1] + b[2]) * past - (a[1] + a[2]) * held
-    if x.shape[0] > 1:
-        rhs[1] += b[2] * past - a[2] * held
-    y, info = lapack.dtbtrs(band, rhs, uplo="L", diag="U", overwrite_b=1)
-    if info != 0:  # cannot happen with a unit diagonal
-        raise np.linalg.LinAlgError(f"dtbtrs failed ({info})")
-    return y
+def _response(sos: Array, length: int) -> NDArray[np.complex128]:
+    """The cascade's frequency response ``∏ b(z)/a(z)``, ``z = e^(−iω)``, at the
+    ``length // 2 + 1`` frequencies of a real FFT of ``length`` samples."""
+    z = np.exp(-2j * np.pi * np.arange(length // 2 + 1) / length)
+    h = np.ones(z.size, dtype=np.complex128)
+    for b0, b1, b2, a0, a1, a2 in sos:
+        h *= (b0 + z * (b1 + z * b2)) / (a0 + z * (a1 + z * a2))
+    return h
 
 
-def _causal(sos: Array, bands: list[Array], x: Array) -> Array:
-    """``sos`` over ``x`` (N, C) forwards, every section starting in the steady state of
-    the first sample (scipy's ``sosfilt`` with ``zi = sosfilt_zi(sos) · x[0]``)."""
-    past = x[0].copy()
-    for b, a, band in zip(sos[:, :3], sos[:, 3:], bands, strict=True):
-        held = past * (b.sum() / a.sum())  # the section's steady output: the next one's input
-        x = _section(b, a, band, x, past, held)
-        past = held
-    return x
+def _causal(response: NDArray[np.complex128], length: int, gain: float, x: Array) -> Array:
+    """The cascade over ``x`` (N, C) forwards, started in the steady state of the first
+    sample (scipy's ``sosfilt`` with ``zi = sosfilt_zi(sos) · x[0]``): that state's
+    constant output ``gain · x[0]`` plus the response to ``x − x[0]`` from rest, a
+    convolution with the impulse response (``response`` over ``length ≥ N`` plus its
+    settling time, so nothing wraps around)."""
+    first = x[0]
+    spectrum = np.fft.rfft(x - first, length, axis=0) * response[:, None]
+    return gain * first + np.fft.irfft(spectrum, length, axis=0)[: x.shape[0]]
 
 
 def sosfiltfilt(sos: Array, x: ArrayLike, padlen: int) -> Array:
@@ -110,11 +115,32 @@ def sosfiltfilt(sos: Array, x: ArrayLike, padlen: int) -> Array:
         raise ValueError(f"padlen must be in [0, {y.shape[0]}), got {padlen}")
     if padlen:
         y = np.concatenate([y[padlen:0:-1], y, y[-2 : -padlen - 2 : -1]])
-    bands = _bands(sos, y.shape[0])
-    y = _causal(sos, bands, y)
-    y = _causal(sos, bands, y[::-1])[::-1]
+    length = next_fast_len(y.shape[0] + _settling(sos))
+    response = _response(sos, length)
+    gain = math.prod(float(s[:3].sum() / s[3:].sum()) for s in sos)  # at 0 Hz
+    y = _causal(response, length, gain, y)
+    y = _causal(response, length, gain, y[::-1])[::-1]
     y = y[padlen : y.shape[0] - padlen]
     return np.ascontiguousarray(y[:, 0] if flat else y.reshape(x.shape))
+
+
+def moving_average(x: ArrayLike, width: int) -> Array:
+    """The mean of ``x`` (N,) over ``width`` samples centred on each sample (the extra one
+    of an even width before it), the ends extended by repeating the first and last
+    values; the same numbers as ``scipy.ndimage.uniform_filter1d(x, width,
+    mode="nearest")``, which keeps a running sum: the first window's sum, then each step
+    adds the sample entering and subtracts the one leaving (in that order, sequentially:
+    ``np.cumsum`` accumulates left to right), divided by ``width`` at every sample."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim != 1 or width < 1:
+        raise ValueError(f"need a 1-D signal and a width ≥ 1; got shape {x.shape}, width {width}")
+    if x.size == 0:
+        return x.copy()
+    before = width // 2
+    padded = np.concatenate([np.full(before, x[0]), x, np.full(width - before - 1, x[-1])])
+    first = np.cumsum(padded[:width])[-1]
+    steps = padded[width:] - padded[: x.size - 1]  # entering minus leaving, per step
+    return np.cumsum(np.concatenate([[first], steps])) / width
 
 
 def _local_maxima(x: Array) -> NDArray[np.int64]:

@@ -29,9 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.ndimage import uniform_filter1d
 
-from .filters import butter_lowpass, find_peaks, next_fast_len, sosfiltfilt
+from .filters import butter_lowpass, find_peaks, moving_average, next_fast_len, sosfiltfilt
 from .rotations import vec_norm
 from .skeleton import HINGE_AXIS
 
@@ -140,7 +139,7 @@ def arm_boundaries(
     fine = _lowpass(norm, 25.0, rate)
     # the glide is the broadest slow stretch of the cycle: minima of a moving average over
     # 0.15 period, one per cycle, then the exact minimum of the finely filtered norm
-    broad = uniform_filter1d(smooth, max(int(0.15 * period * rate), 1), mode="nearest")
+    broad = moving_average(smooth, max(int(0.15 * period * rate), 1))
     span = float(np.ptp(broad)) if broad.size else 0.0
     minima = find_peaks(-broad, distance=max(int(0.7 * period * rate), 1), prominence=0.1 * span)
     refine = max(int(0.1 * period * rate), 1)

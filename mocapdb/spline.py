@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import lapack
 
 from .rotations import in_blocks, quat_conj, quat_exp, quat_log, quat_mul, vec_cross, vec_dot, vec_norm
 
@@ -149,6 +148,10 @@ class RotationSplines:
         """Key angular rates (T−1, S, 3) that make the angular acceleration continuous, and
         the rotation-vector rates at the ends of the intervals (the reference's fixed-point
         iteration on a block-tridiagonal system, per sequence until it converges)."""
+        # imported here: only ingest fits splines, and scipy.linalg is 0.15–0.2 s of start-up
+        # that a reconstruction (which loads this module for the sensor models) never needs
+        from scipy.linalg import lapack
+
         rates = rates.copy()
         first = rates[0].copy()
         norm = vec_norm(rotvecs)

@@ -43,10 +43,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import PchipInterpolator
-from scipy.ndimage import uniform_filter1d
 
 from .body import CONDITIONS, GROUND_CONDITIONS, STROKES
 from .bvh import write_bvh
+from .filters import moving_average
 from .rotations import (
     quat_apply,
     quat_between,
@@ -585,7 +585,7 @@ def _labels(motion: Motion, theta: Array, params: SwimParams, condition: str, ki
         speed = vec_norm(bone_angular_velocity(motion, f"{side}_forearm"))
         # "stretched out for a short while": the minimum of the speed averaged over 40 ms,
         # so a momentary notch at the end of the entry does not count as the glide
-        speed = uniform_filter1d(speed, max(int(round(0.04 * motion.fps)), 1), mode="nearest")
+        speed = moving_average(speed, max(int(round(0.04 * motion.fps)), 1))
         times = []
         for k in range(int(np.floor(u.min())), int(np.ceil(u.max())) + 1):
             win = np.flatnonzero((u > k - 0.2) & (u < k + 0.25))

@@ -138,8 +138,8 @@ _IMPORTED = (
     "import sys\n"
     "from mocapdb.cli import main\n"
     "main(sys.argv[1:])\n"
-    "heavy = ('mocapdb.query', 'mocapdb.ingest', 'mocapdb.store', 'mocapdb.evaluate', 'scipy.signal',"
-    " 'scipy.spatial', 'scipy.fft', 'faiss', 'deltalake', 'matplotlib', 'pandas')\n"
+    "heavy = ('mocapdb.query', 'mocapdb.ingest', 'mocapdb.store', 'mocapdb.evaluate', 'scipy', 'faiss',"
+    " 'deltalake', 'matplotlib', 'pandas')\n"
     "print('imported:', *(m for m in heavy if m in sys.modules), file=sys.__stderr__)\n"
 )
 
@@ -156,9 +156,9 @@ _IMPORTED = (
 def test_a_command_imports_only_what_it_runs(tmp_path: Path, argv: list[str], needs: set[str]):
     """Each command loads its own layer on first use: the listing and ``info`` load no
     library or query code; ``versions`` the store but not the query layer, nor pandas
-    (which pyarrow's datasets load: only reading a table needs them); nothing loads
-    scipy.signal (0.32 s of start-up: segmentation has its own filters), scipy.spatial
-    (0.2 s: the rotation conversions are our own) nor scipy.fft."""
+    (which pyarrow's conversions and datasets load, 0.2 s); nothing loads scipy (0.15–0.5 s
+    of start-up, by the modules: segmentation's filters and moving average, and the rotation
+    conversions, are our own; only ingest's spline fit and the synthetic swimmer use it)."""
     bvh = write_bvh(random_motion(10, fps=50.0), tmp_path / "m.bvh")
     args = [a.format(bvh=bvh, missing=tmp_path / "none") for a in argv]
     out = subprocess.run(

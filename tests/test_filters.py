@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from mocapdb.filters import butter_lowpass, find_peaks, next_fast_len, sosfiltfilt
+from mocapdb.filters import butter_lowpass, find_peaks, moving_average, next_fast_len, sosfiltfilt
 
 
 @given(st.sampled_from([2, 4, 6, 8]), st.floats(0.001, 0.499), st.sampled_from([50.0, 100.0, 120.0, 333.0]))
@@ -45,23 +45,46 @@ def test_a_constant_passes_unchanged_and_a_tone_loses_the_square_of_the_response
         np.testing.assert_allclose(y[mid], h2 * np.sin(2 * np.pi * f * t[mid]), atol=2e-3)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(
-    st.integers(2, 400),
+    st.integers(2, 3000),
     st.integers(1, 3),
-    st.floats(0.01, 0.45),
+    st.sampled_from([2, 4, 6]),
+    st.floats(0.004, 0.45),
     st.floats(0.0, 1.0),
     st.integers(0, 2**32 - 1),
 )
-def test_sosfiltfilt_is_scipys_with_even_padding(n, channels, fraction, pad_share, seed):
+def test_sosfiltfilt_is_scipys_with_even_padding(n, channels, order, fraction, pad_share, seed):
+    """Signals shorter than the filter's settling time included (a cutoff of 0.004 of the
+    rate rings for thousands of samples): the convolution must not wrap around."""
     rng = np.random.default_rng(seed)
-    x = np.cumsum(rng.normal(size=(n, channels)), axis=0) + rng.normal(size=(n, channels))
-    sos = butter_lowpass(4, fraction * 100.0, 100.0)
+    x = np.cumsum(rng.normal(size=(n, channels)), axis=0) + rng.normal(size=(n, channels)) + 5.0
+    sos = butter_lowpass(order, fraction * 100.0, 100.0)
     pad = int(pad_share * (n - 1))
     want = ss.sosfiltfilt(sos, x, axis=0, padtype="even", padlen=pad)
-    scale = max(float(np.abs(want).max()), 1.0)
-    np.testing.assert_allclose(sosfiltfilt(sos, x, pad), want, rtol=0, atol=1e-9 * scale)
-    np.testing.assert_allclose(sosfiltfilt(sos, x[:, 0], pad), want[:, 0], rtol=0, atol=1e-9 * scale)
+    scale = float(np.abs(want).max())
+    np.testing.assert_allclose(sosfiltfilt(sos, x, pad), want, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(sosfiltfilt(sos, x[:, 0], pad), want[:, 0], rtol=0, atol=1e-12 * scale)
+
+
+def test_sosfiltfilt_of_an_impulse_is_the_filters_own_response_both_ways():
+    """Forwards alone (padlen 0, a signal starting at rest) the pass is the recurrence;
+    forwards and backwards an impulse comes out as the impulse response's autocorrelation
+    (symmetric about the impulse)."""
+    sos = butter_lowpass(4, 2.0, 333.0)
+    x = np.zeros(6001)
+    x[3000] = 1.0
+    y = sosfiltfilt(sos, x, 0)
+    np.testing.assert_allclose(y, y[::-1], rtol=0, atol=1e-15)
+    h = ss.sosfilt(sos, np.eye(1, 3001)[0])  # scipy's recurrence from rest
+    np.testing.assert_allclose(y[3000:], np.correlate(h, h, "full")[3000:], rtol=0, atol=1e-15)
+
+
+def test_sosfiltfilt_refuses_an_unstable_filter():
+    sos = butter_lowpass(2, 5.0, 100.0)
+    sos[0, 5] = 1.2  # |p|² = a2 > 1
+    with pytest.raises(ValueError, match="not stable"):
+        sosfiltfilt(sos, np.zeros(10), 0)
 
 
 def test_sosfiltfilt_refuses_padding_as_long_as_the_signal():
@@ -130,3 +153,27 @@ def test_next_fast_len_known_answers():
     ]
     with pytest.raises(ValueError, match="at least 1"):
         next_fast_len(0)
+
+
+@settings(max_examples=300)
+@given(
+    arrays(np.float64, st.integers(1, 300), elements=st.floats(-1e6, 1e6, allow_subnormal=False)),
+    st.integers(1, 400),
+)
+def test_moving_average_is_scipys_bit_for_bit(x, width):
+    """Widths longer than the signal included (the ends then repeat past the far end)."""
+    from scipy.ndimage import uniform_filter1d
+
+    np.testing.assert_array_equal(moving_average(x, width), uniform_filter1d(x, width, mode="nearest"))
+
+
+def test_moving_average_known_answers():
+    x = np.array([0.0, 0.0, 3.0, 0.0, 0.0, 6.0])
+    np.testing.assert_allclose(moving_average(x, 3), [0, 1, 1, 1, 2, 4])  # the last: (0 + 6 + 6) / 3
+    np.testing.assert_allclose(moving_average(x, 2), [0, 0, 1.5, 1.5, 0, 3])  # the extra sample before
+    np.testing.assert_array_equal(moving_average(x, 1), x)
+    assert moving_average(np.zeros(0), 5).size == 0
+    with pytest.raises(ValueError, match="width"):
+        moving_average(x, 0)
+    with pytest.raises(ValueError, match="1-D"):
+        moving_average(np.zeros((3, 2)), 2)

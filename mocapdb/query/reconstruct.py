@@ -38,9 +38,9 @@ from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.ndimage import uniform_filter1d
 
 from ..body import PARTS
+from ..filters import moving_average
 from ..rotations import (
     quat_apply,
     quat_between,
@@ -238,7 +238,7 @@ def swing_yaw(q: Array, rate: float, window: float) -> Array:
     x = quat_apply(q, FORWARD)
     psi = np.unwrap(np.arctan2(-x[:, 2], x[:, 0]))
     width = max(int(round(window * rate)), 1)
-    return psi - uniform_filter1d(psi, width, mode="nearest")
+    return psi - moving_average(psi, width)
 
 
 def tilt_to_gravity(q0: Array, up_bone: Array) -> Array:
