@@ -5,10 +5,11 @@ run), so that what a command costs before it does anything is measured, not gues
 
 The commands: the listing (``--help``) and ``--version``, which do nothing; ``info`` of a
 10-s synthetic clip; ``versions`` and ``verify`` of a small library; ``reconstruct`` of a
-60-s six-sensor recording against it. Two floors beside them: the bare interpreter, and
-importing the third-party libraries that ``reconstruct`` needs (numpy, scipy's FFT, linear
-algebra, ndimage and rotations, pyarrow's datasets, which load pandas, Delta Lake, faiss,
-filelock) and nothing of ours.
+60-s six-sensor recording against it. Floors beside them: the bare interpreter, and
+importing the third-party libraries that ``reconstruct`` needs (numpy, pyarrow's Parquet
+reader and compute functions, Delta Lake, faiss, filelock) and nothing of ours; and those
+it needed until c7e0abd (scipy's linear algebra and ndimage, pyarrow's datasets, which load
+pandas, besides).
 
 Run: ``python -m benchmarks.cli_startup [--before REV] [--repeat 5]``. Prints a table,
 writes ``benchmarks/results/cli_startup.json``.
@@ -31,7 +32,10 @@ from benchmarks._common import export_tree, one_thread, record, table
 one_thread()
 
 #: What ``reconstruct`` imports from other projects: the floor under its start-up.
-THIRD_PARTY = (
+THIRD_PARTY = "import numpy, pyarrow.parquet, pyarrow.compute, deltalake, faiss, filelock"
+#: What a reconstruction imported until c7e0abd: scipy's linear algebra and ndimage, and
+#: pyarrow's datasets, which load pandas.
+THIRD_PARTY_BEFORE = (
     "import numpy, scipy.linalg, scipy.ndimage, pyarrow.dataset, pyarrow.parquet, deltalake, faiss, filelock"
 )
 
@@ -42,6 +46,7 @@ def commands(work: Path) -> dict[str, list[str]]:
     return {
         "python -c pass": ["-c", "pass"],
         "third-party imports of reconstruct": ["-c", THIRD_PARTY],
+        "the same until c7e0abd (scipy, pandas)": ["-c", THIRD_PARTY_BEFORE],
         "mocapdb --help": [*cli, "--help"],
         "mocapdb --version": [*cli, "--version"],
         "mocapdb info (10-s clip)": [*cli, "info", "clip.bvh"],

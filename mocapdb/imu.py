@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from ._arrow import to_numpy
 from ._atomic import atomic_write
 from .body import SENSORS, STROKES
 from .errors import InputError, read_text, read_toml
@@ -561,7 +562,7 @@ def _numeric(table, name: str, path: Path) -> Array:
     import pyarrow as pa
 
     try:
-        return np.asarray(table.column(name).to_numpy(), dtype=np.float64)
+        return np.asarray(to_numpy(table.column(name)), dtype=np.float64)
     except (pa.ArrowInvalid, ValueError, TypeError):
         raise InputError(f"column {name!r} is not numeric", path) from None
 

@@ -25,6 +25,7 @@ lock timeout).
 
 from __future__ import annotations
 
+import bisect
 import json
 import os
 import re
@@ -34,7 +35,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field, fields
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING
+from urllib.parse import unquote
 
 import numpy as np
 import pyarrow as pa
@@ -43,13 +44,11 @@ from deltalake import ColumnProperties, CommitProperties, DeltaTable, WriterProp
 from filelock import FileLock, Timeout
 from numpy.typing import NDArray
 
+from ._arrow import array_of, from_numpy, strings, to_numpy
 from ._atomic import atomic_write_text
 from .errors import InputError
 from .features import FeatureSpec
 from .skeleton import BONES
-
-if TYPE_CHECKING:
-    import pyarrow.dataset as pads
 
 __all__ = [
     "FRAME_WIDTH",
@@ -79,6 +78,119 @@ CONTENT_KEYS = {"clips": ["clip_id"], "frames": ["clip_id", "frame"], "segments"
 
 class LibraryError(InputError):
     """A library that is missing, corrupt, busy, or asked for a version it does not have."""
+
+
+@dataclass(frozen=True, eq=False)
+class TableFiles:
+    """The data files of one version of a table, as its Delta log lists them, each with
+    its partition values (column → text, from its hive-style directories), and the
+    table's schema, of the library at ``library``."""
+
+    name: str
+    files: tuple[tuple[str, dict[str, str]], ...]
+    schema: pa.Schema
+    library: Path
+
+    def count_rows(self) -> int:
+        """Rows in all the files (from their footers)."""
+        import pyarrow.parquet as pq
+
+        return sum(pq.ParquetFile(f).metadata.num_rows for f, _ in self.files)
+
+    def read(self, columns: Sequence[str] | None = None, where: dict[str, object] | None = None) -> pa.Table:
+        """``columns`` (default all) of the rows whose columns equal the values of
+        ``where`` (a value that is a list, set or tuple: any of them), in the table's
+        schema; files and row groups that cannot hold such rows (by their partition values
+        and column statistics) are not read. A data file found damaged only now, when it
+        is read, is one :class:`LibraryError` line naming it."""
+        parts = []
+        for path, partition in self.files:
+            try:
+                part = self._read_file(path, partition, columns, where)
+            except (OSError, pa.ArrowException) as exc:
+                first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+                raise LibraryError(
+                    f"table {self.name} cannot be read ({Path(path).name}: {first[:300]})", self.library
+                ) from None
+            if part is not None:
+                parts.append(part)
+        return pa.concat_tables(parts) if parts else self._schema(columns).empty_table()
+
+    def _schema(self, columns: Sequence[str] | None) -> pa.Schema:
+        return pa.schema([self.schema.field(c) for c in (columns or self.schema.names)])
+
+    def _read_file(
+        self,
+        path: str,
+        partition: dict[str, str],
+        columns: Sequence[str] | None,
+        where: dict[str, object] | None,
+    ) -> pa.Table | None:
+        """The rows of one data file that :meth:`read` asks for (None: the file cannot
+        hold any)."""
+        import pyarrow.parquet as pq
+
+        want = self._schema(columns)
+        keys = {
+            c: sorted(set(v)) if isinstance(v, list | set | tuple | frozenset) else [v]
+            for c, v in (where or {}).items()
+        }
+        if any(c in partition and partition[c] not in {str(v) for v in vs} for c, vs in keys.items()):
+            return None
+        pf = pq.ParquetFile(path)
+        stored = {c: vs for c, vs in keys.items() if c not in partition}
+        groups = _row_groups_holding(pf, stored)
+        if not groups:
+            return None
+        names = set(pf.schema_arrow.names)
+        read = [c for c in dict.fromkeys([*want.names, *stored]) if c in names]
+        t = pf.read_row_groups(groups, columns=read)
+        if stored:
+            keep = [
+                pc.is_in(t.column(c), value_set=array_of(vs, t.schema.field(c).type))
+                if c in names
+                else pa.nulls(t.num_rows, pa.bool_())  # a column the file lacks is null: no match
+                for c, vs in stored.items()
+            ]
+            mask = keep[0]
+            for k in keep[1:]:
+                mask = pc.and_kleene(mask, k)
+            t = t.filter(mask)
+        every = from_numpy(np.zeros(t.num_rows, dtype=np.int32))
+        cols = [
+            strings([partition[f.name]]).take(every)
+            if f.name in partition
+            else t.column(f.name)
+            if f.name in names
+            else pa.nulls(t.num_rows, f.type)
+            for f in want
+        ]
+        return pa.Table.from_arrays(cols, names=want.names).cast(want)
+
+
+def _row_groups_holding(pf, keys: dict[str, list]) -> list[int]:
+    """The row groups of Parquet file ``pf`` whose column statistics (min and max) allow
+    a row with each column of ``keys`` equal to one of its values (sorted); a column
+    without statistics, or whose values are not of its statistics' type, rules none out."""
+    meta = pf.metadata
+    leaf = {meta.schema.column(j).path: j for j in range(meta.num_columns)}
+    out = []
+    for i in range(meta.num_row_groups):
+        group = meta.row_group(i)
+        possible = True
+        for c, values in keys.items():
+            stats = group.column(leaf[c]).statistics if c in leaf else None
+            if stats is None or not stats.has_min_max or not values:
+                continue
+            if not all(type(v) is type(stats.min) for v in values):
+                continue
+            at = bisect.bisect_left(values, stats.min)  # the first value ≥ min; is it ≤ max?
+            if at == len(values) or values[at] > stats.max:
+                possible = False
+                break
+        if possible:
+            out.append(i)
+    return out
 
 
 def _f64_list() -> pa.DataType:
@@ -243,8 +355,8 @@ def flat_values(col: pa.Array) -> np.ndarray:
         or pa.types.is_fixed_size_list(col.type)
         or pa.types.is_large_list(col.type)
     ):
-        return np.asarray(col.flatten())
-    return np.asarray(col)
+        return to_numpy(col.flatten())
+    return to_numpy(col)
 
 
 def list_column(table: pa.Table, name: str, width: int) -> np.ndarray:
@@ -636,32 +748,20 @@ class Store:
         return rec.version
 
     # ------------------------------------------------------------------------- reads
-    def dataset(self, name: str, version: int | str | None = None) -> pads.Dataset:
-        """Table ``name`` as of library ``version``, as a lazily read Arrow dataset.
+    def files(self, name: str, version: int | str | None = None) -> TableFiles:
+        """Table ``name`` as of library ``version``: the data files its Delta log lists for
+        that version, each with its partition values, to read from.
 
-        Built by pyarrow over the files the Delta log lists for that version (with the
-        ``condition`` partition from their paths), not by ``DeltaTable.to_pyarrow_dataset``:
-        that one reads through a Python filesystem handler whose threads outlive the
-        interpreter and abort it at exit (SIGABRT, "terminate called without an active
-        exception") in about half of the runs of a plain read script, measured here."""
+        Read by pyarrow's Parquet reader file by file, not through pyarrow's datasets
+        (importing them loads pandas: 0.2 s of every command that reads a table) nor
+        ``DeltaTable.to_pyarrow_dataset`` (it reads through a Python filesystem handler
+        whose threads outlive the interpreter and abort it at exit, SIGABRT, in about half
+        of the runs of a plain read script, measured here)."""
         rec = self.resolve(version)
-        return self._dataset(name, rec.tables[name])
+        return self._files(name, rec.tables[name])
 
-    def read(self, name: str, dataset: pads.Dataset, **scan) -> pa.Table:
-        """``dataset.to_table(**scan)`` of table ``name`` (from :meth:`dataset`); a data
-        file found damaged only now, when it is read, is one :class:`LibraryError` line
-        naming the file."""
-        try:
-            return dataset.to_table(**scan)
-        except (OSError, pa.ArrowException) as exc:
-            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-            raise LibraryError(f"table {name} cannot be read ({first[:300]})", self.path) from None
-
-    def _dataset(self, name: str, table_version: int) -> pads.Dataset:
-        # imported here: pyarrow's datasets load pandas (0.2 s), which commands that read
-        # no table (versions, tag) never need
-        import pyarrow.dataset as pads
-
+    def _files(self, name: str, table_version: int) -> TableFiles:
+        base = (self.path / name).resolve()
         files = self._delta(name, table_version).file_uris()
         missing = [f for f in files if not os.path.isfile(f)]
         if missing:
@@ -670,21 +770,11 @@ class Store:
                 f"e.g. {Path(missing[0]).name}",
                 self.path,
             )
-        schema = SCHEMAS_BY_FORMAT[self.format][name]
-        parts = _PARTITIONS[name]
-        partitioning = (
-            pads.partitioning(pa.schema([schema.field(p) for p in parts]), flavor="hive") if parts else None
-        )
-        try:
-            return pads.dataset(
-                files,
-                schema=schema,
-                format="parquet",
-                partitioning=partitioning,
-                partition_base_dir=str(self.path / name),
-            )
-        except (OSError, pa.ArrowException) as exc:
-            raise LibraryError(f"table {name} v{table_version} cannot be read ({exc})", self.path) from None
+        listed = []
+        for f in files:  # partition values from the hive-style directories (key=value)
+            rel = Path(f).resolve().relative_to(base).parts[:-1]
+            listed.append((f, dict(unquote(p).split("=", 1) for p in rel if "=" in p)))
+        return TableFiles(name, tuple(listed), SCHEMAS_BY_FORMAT[self.format][name], self.path)
 
     def table(
         self,
@@ -696,7 +786,7 @@ class Store:
         """Table ``name`` as of library ``version``: ``columns`` (default all) of the rows
         whose columns equal the values of ``where`` (a value that is a list, set or tuple:
         any of them)."""
-        return self.read(name, self.dataset(name, version), columns=columns, filter=_filter(where))
+        return self.files(name, version).read(columns, where)
 
     def content(self, version: int | str | None = None) -> dict[str, pa.Table]:
         """What a library version holds, comparable across libraries: each table sorted by
@@ -797,7 +887,7 @@ class Store:
         out = {}
         for n, v in versions.items():
             try:
-                out[n] = self._dataset(n, v).count_rows()
+                out[n] = self._files(n, v).count_rows()
             except (OSError, pa.ArrowException) as exc:
                 raise LibraryError(f"table {n} v{v} cannot be read ({exc})", self.path) from None
         return out
@@ -914,7 +1004,7 @@ class Store:
             if have.get(cid, 0) != n:
                 problems.append(f"clip {cid} has {have.get(cid, 0)} frames rows, expected {n}")
         dim = self.spec.dim
-        lengths = segs.column("features").combine_chunks().value_lengths().to_numpy(zero_copy_only=False)
+        lengths = to_numpy(segs.column("features").combine_chunks().value_lengths())
         if lengths.size and np.any(lengths != dim):
             problems.append(f"segment feature vectors are not all of length {dim}")
         return problems
@@ -951,15 +1041,3 @@ def _native_errors(what: str, where: Path) -> Iterator[None]:
         text = str(exc).strip()
         first = text.splitlines()[0] if text else type(exc).__name__
         raise LibraryError(f"{what} ({first[:200]})", where) from None
-
-
-def _filter(where: dict[str, object] | None) -> pc.Expression | None:
-    """An Arrow filter: every column of ``where`` equals its value (or is in it)."""
-    expr = None
-    for column, value in (where or {}).items():
-        if isinstance(value, list | set | tuple | frozenset):
-            term = pc.field(column).isin(list(value))
-        else:
-            term = pc.field(column) == value
-        expr = term if expr is None else expr & term
-    return expr

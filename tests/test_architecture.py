@@ -31,7 +31,7 @@ LAZY_IMPORTERS = {"cli.py"}
 #: The layers, bottom first: a module may import only from its own layer's siblings
 #: named before it or from lower layers.
 LAYERS = [
-    ["errors", "_atomic", "params", "rotations", "spline", "filters", "rigs", "formats"],
+    ["errors", "_atomic", "_arrow", "params", "rotations", "spline", "filters", "rigs", "formats"],
     ["skeleton"],
     ["body", "bvh", "features", "retarget"],
     ["imu"],

@@ -166,3 +166,28 @@ def test_a_command_imports_only_what_it_runs(tmp_path: Path, argv: list[str], ne
     )
     last = out.stderr.strip().splitlines()[-1].split()
     assert last[0] == "imported:" and set(last[1:]) == needs
+
+
+def test_a_reconstruction_loads_neither_pandas_nor_scipy(tmp_path: Path):
+    """Reading the recording and the library's tables goes around pyarrow's conversions
+    and datasets, which import pandas (0.2 s of start-up; mocapdb._arrow); segmentation's
+    filters are numpy's FFT and the spline fit's LAPACK is ingest's alone, so no scipy
+    (0.15–0.2 s for scipy.linalg alone)."""
+    from mocapdb.imu import write_recording
+    from mocapdb.ingest import ingest
+    from mocapdb.simulate import simulate
+    from mocapdb.synth import random_subject, synthesize
+
+    for cond in ("standing", "lying"):
+        clip = synthesize(random_subject("crawl", seed=1), cond, seconds=8, fps=60, seed=1)
+        ingest(tmp_path / "lib", [write_bvh(clip.motion, tmp_path / f"{cond}.bvh")], cond, "S1")
+    swim = synthesize(random_subject("crawl", seed=9), "underwater", seconds=8, seed=9)
+    rec = write_recording(simulate(swim.motion, "waa006"), tmp_path / "swim.parquet")
+    argv = ["reconstruct", str(tmp_path / "lib"), str(rec), "--out", str(tmp_path / "out.bvh")]
+    out = subprocess.run(
+        [sys.executable, "-c", _IMPORTED, *argv], capture_output=True, text=True, cwd=tmp_path, check=True
+    )
+    assert (tmp_path / "out.bvh").stat().st_size > 1000
+    last = out.stderr.strip().splitlines()[-1].split()
+    assert last[0] == "imported:"
+    assert set(last[1:]) == {"mocapdb.query", "mocapdb.store", "deltalake", "faiss"}

@@ -17,6 +17,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from .._arrow import from_numpy, strings
 from ..body import PARTS, check_policy
 from ..index import PartIndex, load_index
 from ..parts import PartSegments, part_features
@@ -45,7 +46,7 @@ class SegmentCache(Mapping[str, SegmentRow]):
     def __init__(self, store: Store, version: int, dim: int):
         self._dim = dim
         self._store = store
-        self._dataset = store.dataset("segments", version)
+        self._files = store.files("segments", version)
         self._rows: dict[str, SegmentRow] = {}
         self._gyro: dict[str, np.ndarray] = {}
 
@@ -53,8 +54,8 @@ class SegmentCache(Mapping[str, SegmentRow]):
     def _ids(self) -> frozenset[str]:
         return frozenset(self._read(columns=["segment_id"]).column("segment_id").to_pylist())
 
-    def _read(self, **scan) -> pa.Table:
-        return self._store.read("segments", self._dataset, **scan)
+    def _read(self, columns: list[str] | None = None, where: dict[str, object] | None = None) -> pa.Table:
+        return self._files.read(columns, where)
 
     def __len__(self) -> int:
         return len(self._ids)
@@ -86,7 +87,7 @@ class SegmentCache(Mapping[str, SegmentRow]):
         """Rows (:data:`~mocapdb.index.ROW_COLUMNS`) taken from an index's row file."""
         new = [i for i, sid in enumerate(rows.column("segment_id").to_pylist()) if sid not in self._rows]
         if new:
-            self._keep(rows.take(pa.array(new, pa.int64())))
+            self._keep(rows.take(from_numpy(np.asarray(new, dtype=np.int64))))
 
     def _keep(self, t: pa.Table) -> None:
         for row in SegmentRow.from_arrow(t, self._dim):
@@ -107,7 +108,7 @@ class SegmentCache(Mapping[str, SegmentRow]):
             return
         todo = [s for s in ids if s not in self._rows or self._rows[s].features is None]
         if todo:
-            self._keep(self._read(filter=pc.field("segment_id").isin(todo)))
+            self._keep(self._read(where={"segment_id": todo}))
 
     def gyro(self, sid: str) -> np.ndarray:
         """The stored gyro (m, 3) of segment ``sid``, rad/s in the bone frame (empty for
@@ -115,9 +116,7 @@ class SegmentCache(Mapping[str, SegmentRow]):
         self[sid]
         if sid not in self._gyro:
             missing = [s for s in self._rows if s not in self._gyro]
-            self._keep_gyro(
-                self._read(columns=["segment_id", "gyro"], filter=pc.field("segment_id").isin(missing))
-            )
+            self._keep_gyro(self._read(["segment_id", "gyro"], {"segment_id": missing}))
         return self._gyro[sid]
 
 
@@ -200,18 +199,20 @@ class GroundData:
                 continue
             index = self.index(part, policy[part])
             d, p = self._search(index, part_features(ps, self.spec), k)
-            self.segments.add(index.rows.take(pa.array(np.unique(p[p >= 0]))))
+            self.segments.add(index.rows.take(from_numpy(np.unique(p[p >= 0]))))
             out[part] = as_matches(part, ps.segments, d, p, index, self.segments)
         return out
 
     def _search(self, index: PartIndex, features: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         """The ``k`` nearest segments of ``index`` that are not excluded."""
         key = (index.part, index.condition)
+        if key not in self._excluded and not self.exclude:
+            self._excluded[key] = np.zeros(0, dtype=np.int64)
         if key not in self._excluded:
             rows = index.rows
             hit = pc.or_(
-                pc.is_in(rows.column("segment_id"), pa.array(sorted(self.exclude), pa.string())),
-                pc.is_in(rows.column("clip_id"), pa.array(sorted(self.exclude), pa.string())),
+                pc.is_in(rows.column("segment_id"), strings(sorted(self.exclude))),
+                pc.is_in(rows.column("clip_id"), strings(sorted(self.exclude))),
             )
             self._excluded[key] = np.flatnonzero(hit.to_numpy(zero_copy_only=False))
         gone = self._excluded[key]

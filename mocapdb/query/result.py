@@ -11,6 +11,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from .._arrow import from_numpy, strings
 from .._atomic import atomic_write
 from ..bvh import named_profile, write_bvh
 from ..errors import InputError
@@ -115,22 +116,23 @@ class Reconstruction:
     def _table(self, frames: slice = slice(None)) -> pa.Table:
         """The contract's columns for ``frames``."""
         q = self.rotations[frames]
-        cols: dict[str, object] = {"t": self.t[frames]}
+        cols: dict[str, pa.Array] = {"t": from_numpy(self.t[frames], pa.float64())}
         pos = forward_kinematics(quat_normalize(q), self.skeleton)  # as :attr:`motion` has them
         for b, bone in enumerate(BONES):
             for k, c in enumerate("wxyz"):
-                cols[f"{bone}.q{c}"] = q[:, b, k]
+                cols[f"{bone}.q{c}"] = from_numpy(q[:, b, k], pa.float64())
             for j, end in enumerate(("p0", "p1")):
                 for k, c in enumerate("xyz"):
-                    cols[f"{bone}.{end}{c}"] = pos[:, b, j, k]
+                    cols[f"{bone}.{end}{c}"] = from_numpy(pos[:, b, j, k], pa.float64())
         for part, owner in self.owner.items():
-            ids = pa.array(self.segment_ids.get(part, []), pa.string())
+            ids = strings(self.segment_ids.get(part, []))
             owner = owner[frames]
             unowned = (owner < 0) | (owner >= len(ids))  # frames no segment drove: null
-            cols[f"{part}.segment_id"] = ids.take(pa.array(np.where(unowned, 0, owner), mask=unowned))
-            cols[f"{part}.distance"] = self.distance[part][frames]
+            at = from_numpy(np.where(unowned, 0, owner), pa.int64(), null=unowned)
+            cols[f"{part}.segment_id"] = ids.take(at)
+            cols[f"{part}.distance"] = from_numpy(self.distance[part][frames], pa.float64())
             if part in self.quality:
-                cols[f"{part}.quality"] = self.quality[part][frames]
+                cols[f"{part}.quality"] = from_numpy(self.quality[part][frames], pa.float64())
         return pa.table(cols)
 
 
