@@ -38,9 +38,9 @@ def _worker_peak_mb() -> float:
 
 def _first_use_imports() -> float:
     """Import what ingest loads only on first use, s: bvhio (the BVH hierarchy),
-    scipy.interpolate (the sensor simulation) and pandas (which pyarrow imports on its first
-    array). Start-up that a process pays once, before its first clip: the issue's target
-    excludes it."""
+    scipy.interpolate and with it scipy.linalg (the sensor simulation and its spline fit)
+    and pandas (which pyarrow imports on its first array). Start-up that a process pays
+    once, before its first clip: the issue's target excludes it."""
     t = time.perf_counter()
     import bvhio  # noqa: F401
     import pyarrow as pa
