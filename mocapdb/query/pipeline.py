@@ -580,7 +580,9 @@ def _segmented_and_matched(
     ground: GroundData, rec: Recording, opts: ReconstructOptions, timings: dict[str, float]
 ) -> tuple[dict[str, PartSegments], dict[str, list[list[Match]]]]:
     """Every part's cycles in ``rec`` and their library matches, a part at a time: its
-    features' gyro is read by matching only, and goes before the next part is cut."""
+    features' gyro is read by matching only, and goes before the next part is cut, with
+    the filtered signal it was cut on (a plot's, :mod:`mocapdb.viz`; nothing here reads
+    it again)."""
     cuts, matches = {}, {}
     timings["segment"] = timings["match"] = 0.0
     for name, part in PARTS.items():
@@ -592,7 +594,7 @@ def _segmented_and_matched(
         t = time.perf_counter()
         if cut.segments:
             matches.update(ground.match({name: cut}, max(opts.k, 1), opts.policy))
-        cuts[name] = replace(cut, gyro=np.empty((0, 3)))
+        cuts[name] = replace(cut, gyro=np.empty((0, 3)), signal=np.empty(0))
         timings["match"] += time.perf_counter() - t
     return cuts, matches
 

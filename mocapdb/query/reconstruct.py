@@ -175,35 +175,44 @@ def tilt_fusion(
     qw, qx, qy, qz = roll_pitch_rotation(gam0, bet0)[0].tolist()
     pull = trust_sum / counts * (counts / rate)  # mean gain × block length
     # one row of plain floats per block: within (4), mean_unit (3), pull, between (4)
-    steps = np.concatenate([within, mean_unit, pull[:, None], between], axis=1).tolist()
-    q_start = []
+    table = np.concatenate([within, mean_unit, pull[:, None], between], axis=1)
+    q_start = np.empty((starts.size, 4))
     # sequential over correction blocks, on plain floats with the products written out
-    # (measured in benchmarks/reconstruct.py); the samples inside a block are filled in after
-    for bw, bx, by, bz, ux, uy, uz, k, cw, cx, cy, cz in steps:
-        q_start.append((qw, qx, qy, qz))
-        # l = q ⊗ within: the block's gyro on the estimate at its start
-        lw = qw * bw - qx * bx - qy * by - qz * bz
-        lx = qw * bx + qx * bw + qy * bz - qz * by
-        ly = qw * by - qx * bz + qy * bw + qz * bx
-        lz = qw * bz + qx * by - qy * bx + qz * bw
-        # predicted up in the sensor frame: R^T Y; the error to the accelerometer's, × gain
-        vx, vy, vz = 2 * (lx * ly + lw * lz), lw * lw - lx * lx + ly * ly - lz * lz, 2 * (ly * lz - lw * lx)
-        ex, ey, ez = (uy * vz - uz * vy) * k, (uz * vx - ux * vz) * k, (ux * vy - uy * vx) * k
-        th = math.sqrt(ex * ex + ey * ey + ez * ez)
-        sk = 0.5 if th < 1e-9 else math.sin(th / 2) / th
-        dw, dx, dy, dz = math.cos(th / 2), ex * sk, ey * sk, ez * sk
-        # m = l ⊗ correction, then q = m ⊗ between (on to the next block's first sample)
-        mw = lw * dw - lx * dx - ly * dy - lz * dz
-        mx = lw * dx + lx * dw + ly * dz - lz * dy
-        my = lw * dy - lx * dz + ly * dw + lz * dx
-        mz = lw * dz + lx * dy - ly * dx + lz * dw
-        qw = mw * cw - mx * cx - my * cy - mz * cz
-        qx = mw * cx + mx * cw + my * cz - mz * cy
-        qy = mw * cy - mx * cz + my * cw + mz * cx
-        qz = mw * cz + mx * cy - my * cx + mz * cw
-        inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-        qw, qx, qy, qz = qw * inv, qx * inv, qy * inv, qz * inv
-    q_start = np.array(q_start)
+    # (measured in benchmarks/reconstruct.py); the samples inside a block are filled in
+    # after. The rows become Python floats :data:`LOOP_ROWS` at a time: all at once, their
+    # objects' memory outlived the loop (Python's allocator keeps an arena while any object
+    # in it lives), some 6 MB for 10 minutes of two sensors, held through the limbs
+    for a in range(0, starts.size, LOOP_ROWS):
+        done: list[tuple[float, float, float, float]] = []
+        for bw, bx, by, bz, ux, uy, uz, k, cw, cx, cy, cz in table[a : a + LOOP_ROWS].tolist():
+            done.append((qw, qx, qy, qz))
+            # l = q ⊗ within: the block's gyro on the estimate at its start
+            lw = qw * bw - qx * bx - qy * by - qz * bz
+            lx = qw * bx + qx * bw + qy * bz - qz * by
+            ly = qw * by - qx * bz + qy * bw + qz * bx
+            lz = qw * bz + qx * by - qy * bx + qz * bw
+            # predicted up in the sensor frame: R^T Y; the error to the accelerometer's, × gain
+            vx, vy, vz = (
+                2 * (lx * ly + lw * lz),
+                lw * lw - lx * lx + ly * ly - lz * lz,
+                2 * (ly * lz - lw * lx),
+            )
+            ex, ey, ez = (uy * vz - uz * vy) * k, (uz * vx - ux * vz) * k, (ux * vy - uy * vx) * k
+            th = math.sqrt(ex * ex + ey * ey + ez * ez)
+            sk = 0.5 if th < 1e-9 else math.sin(th / 2) / th
+            dw, dx, dy, dz = math.cos(th / 2), ex * sk, ey * sk, ez * sk
+            # m = l ⊗ correction, then q = m ⊗ between (on to the next block's first sample)
+            mw = lw * dw - lx * dx - ly * dy - lz * dz
+            mx = lw * dx + lx * dw + ly * dz - lz * dy
+            my = lw * dy - lx * dz + ly * dw + lz * dx
+            mz = lw * dz + lx * dy - ly * dx + lz * dw
+            qw = mw * cw - mx * cx - my * cy - mz * cz
+            qx = mw * cx + mx * cw + my * cz - mz * cy
+            qy = mw * cy - mx * cz + my * cw + mz * cx
+            qz = mw * cz + mx * cy - my * cx + mz * cw
+            inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            qw, qx, qy, qz = qw * inv, qx * inv, qy * inv, qz * inv
+        q_start[a : a + len(done)] = done
     # every sample: its block's start estimate, then the gyro on from there (in chunks)
     gamma, beta = np.empty(n), np.empty(n)
     out = np.empty((n, 4)) if yaw_window is not None else None
@@ -220,6 +229,8 @@ def tilt_fusion(
 
 #: Samples a time-chunked step handles at once.
 CHUNK = 1 << 15
+#: Correction blocks of the fusion filter's loop turned into Python floats at a time.
+LOOP_ROWS = 4096
 
 
 def _chunks(n: int, block: int):
