@@ -296,6 +296,8 @@ def _loaded(block: bytes, frames: int, n_channels: int) -> Array | None:
     """The motion numbers (frames, n_channels), parsed in C (``np.loadtxt``: 1.5× faster
     than ``np.fromstring`` here, the same values), or None unless they are exactly that
     table. Blank lines are skipped; every other line must hold ``n_channels`` numbers."""
+    if not block.strip():  # no motion lines (``frames`` ≥ 1): loadtxt would warn on stderr
+        return None
     try:
         values = np.loadtxt(io.BytesIO(block), dtype=np.float64, comments=None, ndmin=2)
     except ValueError:

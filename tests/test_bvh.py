@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import bvhio
@@ -16,7 +17,7 @@ from mocapdb.errors import BVHError, RigError
 from mocapdb.rotations import quat_angle, quat_apply
 from mocapdb.skeleton import BONE_INDEX, REST_DIRECTIONS, Motion
 
-from .conftest import CMU131, TINY_RIG, need_data, random_motion
+from .conftest import CMU131, TINY_RIG, need_data, random_motion, run_cli
 
 
 def bvhio_world_positions(path: Path, frames: list[int]) -> dict[str, np.ndarray]:
@@ -215,6 +216,22 @@ def test_bad_bvh_gives_one_clear_error_naming_the_file(tmp_path: Path, case: str
         read_motion(path)
     assert str(path) in str(info.value)
     assert "\n" not in str(info.value)
+
+
+def test_a_motion_section_without_lines_is_one_line_on_stderr(tmp_path: Path):
+    """Cut right after ``Frame Time``: refused as truncated, without numpy's warning about
+    empty input beside the error (found by the fuzz test of tests/test_faults.py)."""
+    lines = good_text(tmp_path).splitlines()
+    path = tmp_path / "no_lines.bvh"
+    path.write_text(
+        "\n".join(lines[: next(i for i, ln in enumerate(lines) if ln.startswith("Frame Time")) + 1])
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(BVHError, match="'Frames: 5' declared but only 0 motion lines"):
+            read_bvh(path)
+    p = run_cli("info", path)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "declared but only 0" in p.stderr
 
 
 def test_binary_file_and_missing_file_and_directory(tmp_path: Path):
