@@ -18,7 +18,6 @@ writes ``benchmarks/results/cli_startup.json``.
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import sys
 import tempfile
@@ -27,7 +26,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks._common import export_tree, one_thread, record, table
+from benchmarks._common import command_env, export_tree, one_thread, record, table
 
 one_thread()
 
@@ -57,8 +56,10 @@ def commands(work: Path) -> dict[str, list[str]]:
 
 
 def best_wall(argv: list[str], work: Path, tree: str, repeat: int) -> float:
-    """The shortest of ``repeat`` wall times (s) of ``python argv`` in ``work``."""
-    env = {**os.environ, "PYTHONPATH": tree}
+    """The shortest of ``repeat`` wall times (s) of ``python argv`` in ``work``, after one
+    run that caches the modules' bytecode (:func:`~benchmarks._common.command_env`)."""
+    env = command_env(tree)
+    subprocess.run([sys.executable, *argv], check=True, env=env, cwd=work, capture_output=True)
     walls = []
     for _ in range(repeat):
         t = time.perf_counter()

@@ -129,20 +129,23 @@ def _traced_peak_mb(lib, recording: str, options: str, work: Path) -> float:
 
 def case_cli(work: str, recording: str, tree: str = "") -> dict:
     """``python -m mocapdb reconstruct`` of one recording, wall time from the shell's view:
-    start-up, imports, read, reconstruct, BVH written (the best of three)."""
-    import os
+    start-up, imports, read, reconstruct, BVH written (the best of three, bytecode cached:
+    :func:`~benchmarks._common.command_env`)."""
     import subprocess
 
-    env = {**os.environ, "PYTHONPATH": tree or str(Path(__file__).resolve().parents[1])}
+    from benchmarks._common import command_env
+
+    env = command_env(tree or str(Path(__file__).resolve().parents[1]))
     cmd = [sys.executable, "-m", "mocapdb", "reconstruct", str(Path(work) / "lib"), recording]
     walls = []
-    for _ in range(3):
+    for _ in range(4):  # the first writes the bytecode cache: not counted
         t = time.perf_counter()
         # run from the work folder: a checkout's own package must not shadow ``tree``
         subprocess.run(
             [*cmd, "--out", str(Path(work) / "cli.bvh")], check=True, env=env, cwd=work, capture_output=True
         )
         walls.append(time.perf_counter() - t)
+    walls = walls[1:]
     t = time.perf_counter()
     subprocess.run([sys.executable, "-c", "import mocapdb.cli, mocapdb.query"], check=True, env=env, cwd=work)
     startup = time.perf_counter() - t
