@@ -772,7 +772,12 @@ class Store:
             )
         listed = []
         for f in files:  # partition values from the hive-style directories (key=value)
-            rel = Path(f).resolve().relative_to(base).parts[:-1]
+            path = Path(f).resolve()
+            if not path.is_relative_to(base):
+                raise LibraryError(
+                    f"table {name} v{table_version} lists a data file outside the table: {f}", self.path
+                )
+            rel = path.relative_to(base).parts[:-1]
             listed.append((f, dict(unquote(p).split("=", 1) for p in rel if "=" in p)))
         return TableFiles(name, tuple(listed), SCHEMAS_BY_FORMAT[self.format][name], self.path)
 

@@ -110,3 +110,23 @@ def test_a_damaged_file_is_one_line_naming_it(tmp_path: Path):
     with pytest.raises(LibraryError, match=r"table t cannot be read \(part-0\.parquet: .*magic"):
         tf.read()
     np.testing.assert_equal(tf.files[0][1], {"condition": "lying"})
+
+
+def test_the_files_of_a_library_version_and_one_listed_outside_its_table(tmp_path: Path, monkeypatch):
+    from mocapdb.bvh import write_bvh
+    from mocapdb.ingest import ingest
+    from mocapdb.store import Store
+    from mocapdb.synth import random_subject, synthesize
+
+    clip = synthesize(random_subject("crawl", seed=1), "lying", seconds=8, fps=60, seed=1)
+    ingest(tmp_path / "lib", [write_bvh(clip.motion, tmp_path / "c.bvh")], "lying", "S1")
+    store = Store(tmp_path / "lib")
+    frames = store.files("frames")
+    assert [p for _, p in frames.files] == [{"condition": "lying"}]
+    assert frames.count_rows() == clip.motion.n_frames == frames.read(["frame"]).num_rows
+    outside = tmp_path / "elsewhere.parquet"
+    outside.write_bytes(Path(frames.files[0][0]).read_bytes())
+    delta = type(store._delta("frames"))
+    monkeypatch.setattr(delta, "file_uris", lambda self: [str(outside)])
+    with pytest.raises(LibraryError, match="lists a data file outside the table"):
+        store.files("frames")
