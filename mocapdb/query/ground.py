@@ -203,18 +203,20 @@ class GroundData:
             out[part] = as_matches(part, ps.segments, d, p, index, self.segments)
         return out
 
+    def _excluded_rows(self, index: PartIndex) -> np.ndarray:
+        """The rows of ``index`` whose segment or clip is excluded."""
+        rows = index.rows
+        hit = pc.or_(
+            pc.is_in(rows.column("segment_id"), strings(sorted(self.exclude))),
+            pc.is_in(rows.column("clip_id"), strings(sorted(self.exclude))),
+        )
+        return np.flatnonzero(hit.to_numpy(zero_copy_only=False))
+
     def _search(self, index: PartIndex, features: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         """The ``k`` nearest segments of ``index`` that are not excluded."""
         key = (index.part, index.condition)
-        if key not in self._excluded and not self.exclude:
-            self._excluded[key] = np.zeros(0, dtype=np.int64)
         if key not in self._excluded:
-            rows = index.rows
-            hit = pc.or_(
-                pc.is_in(rows.column("segment_id"), strings(sorted(self.exclude))),
-                pc.is_in(rows.column("clip_id"), strings(sorted(self.exclude))),
-            )
-            self._excluded[key] = np.flatnonzero(hit.to_numpy(zero_copy_only=False))
+            self._excluded[key] = self._excluded_rows(index) if self.exclude else np.zeros(0, dtype=np.int64)
         gone = self._excluded[key]
         if gone.size >= len(index):
             raise LibraryError(
