@@ -103,10 +103,15 @@ class TableFiles:
         schema; files and row groups that cannot hold such rows (by their partition values
         and column statistics) are not read. A data file found damaged only now, when it
         is read, is one :class:`LibraryError` line naming it."""
+        want = pa.schema([self.schema.field(c) for c in (columns or self.schema.names)])
+        keys = {
+            c: sorted(set(v)) if isinstance(v, list | set | tuple | frozenset) else [v]
+            for c, v in (where or {}).items()
+        }
         parts = []
         for path, partition in self.files:
             try:
-                part = self._read_file(path, partition, columns, where)
+                part = self._read_file(path, partition, want, keys)
             except (OSError, pa.ArrowException) as exc:
                 first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
                 raise LibraryError(
@@ -114,27 +119,20 @@ class TableFiles:
                 ) from None
             if part is not None:
                 parts.append(part)
-        return pa.concat_tables(parts) if parts else self._schema(columns).empty_table()
-
-    def _schema(self, columns: Sequence[str] | None) -> pa.Schema:
-        return pa.schema([self.schema.field(c) for c in (columns or self.schema.names)])
+        return pa.concat_tables(parts) if parts else want.empty_table()
 
     def _read_file(
         self,
         path: str,
         partition: dict[str, str],
-        columns: Sequence[str] | None,
-        where: dict[str, object] | None,
+        want: pa.Schema,
+        keys: dict[str, list],
     ) -> pa.Table | None:
-        """The rows of one data file that :meth:`read` asks for (None: the file cannot
+        """The rows of one data file that :meth:`read` asks for: the columns of ``want``,
+        each column of ``keys`` equal to one of its (sorted) values (None: the file cannot
         hold any)."""
         import pyarrow.parquet as pq
 
-        want = self._schema(columns)
-        keys = {
-            c: sorted(set(v)) if isinstance(v, list | set | tuple | frozenset) else [v]
-            for c, v in (where or {}).items()
-        }
         if any(c in partition and partition[c] not in {str(v) for v in vs} for c, vs in keys.items()):
             return None
         pf = pq.ParquetFile(path)
