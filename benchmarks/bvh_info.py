@@ -28,8 +28,8 @@ TAKE = HERE.parents[1] / "shared" / "data" / "bvh-cmu126" / "126_11_first_half.b
 def source_text() -> str:
     if TAKE.is_file():
         return TAKE.read_text()
-    from mocapdb.bvh import write_bvh
-    from mocapdb.synth import SwimParams, synthesize
+    from mocapdb.io.bvh import write_bvh
+    from mocapdb.synth.swimmer import SwimParams, synthesize
 
     with tempfile.TemporaryDirectory() as tmp:
         clip = synthesize(SwimParams(), "lying", seconds=8, seed=0)

@@ -21,8 +21,8 @@ from pathlib import Path
 import bvhio
 import numpy as np
 
-from mocapdb.bvh import read_bvh, read_motion, rig_forward_kinematics, write_bvh
-from mocapdb.synth import SwimParams, synthesize
+from mocapdb.io.bvh import read_bvh, read_motion, rig_forward_kinematics, write_bvh
+from mocapdb.synth.swimmer import SwimParams, synthesize
 
 HERE = Path(__file__).resolve().parent
 DATA = HERE.parents[1] / "shared" / "data" / "bvh-cmu131"

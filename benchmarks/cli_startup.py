@@ -71,11 +71,11 @@ def best_wall(argv: list[str], work: Path, tree: str, repeat: int) -> float:
 
 def _prepare(work: Path) -> None:
     """A small library (two subjects, lying and standing), a 10-s clip and a 60-s swim."""
-    from mocapdb.bvh import write_bvh
-    from mocapdb.imu import write_recording
     from mocapdb.ingest import ingest
-    from mocapdb.simulate import simulate
-    from mocapdb.synth import random_subject, synthesize, write_library
+    from mocapdb.io.bvh import write_bvh
+    from mocapdb.io.recording import write_recording
+    from mocapdb.signals.simulate import simulate
+    from mocapdb.synth.swimmer import random_subject, synthesize, write_library
 
     entries = write_library(work / "ground", subjects=2, conditions=("lying", "standing"), seconds=20)
     for e in entries:

@@ -6,7 +6,7 @@ queries in one run; plus the recall/latency trade-off of HNSW ``efSearch`` and I
 ``nprobe`` at the largest size.
 
 Library vectors: ``l_arm`` standing segments of a real ingested library (6 synthetic
-subjects × 4 strokes) grown to 10⁶ by :func:`mocapdb.large.vary_features`, standardised as
+subjects × 4 strokes) grown to 10⁶ by :func:`mocapdb.ingest.grow.vary_features`, standardised as
 the library does. Queries: ``l_arm`` segments of held-out subjects swimming underwater,
 through the WAA-006 sensor model — the real query, not a perturbed library vector.
 Each (size, method) runs in a fresh process so its peak memory is its own.
@@ -52,13 +52,13 @@ def make_random_data(work: Path, n_max: int, dim: int = 97, seed: int = 0) -> di
 
 def make_data(work: Path, n_max: int, seed: int = 0) -> dict:
     """Write library vectors ``x.npy`` (n_max, d) and queries ``q.npy`` into ``work``."""
-    from mocapdb.features import FeatureScaler
     from mocapdb.ingest import ingest
-    from mocapdb.large import vary_features
-    from mocapdb.parts import part_features, segment_part
-    from mocapdb.simulate import simulate
-    from mocapdb.store import Store, list_column
-    from mocapdb.synth import STYLES, random_subject, synthesize, write_library
+    from mocapdb.ingest.grow import vary_features
+    from mocapdb.library.store import Store, list_column
+    from mocapdb.signals.features import FeatureScaler
+    from mocapdb.signals.parts import part_features, segment_part
+    from mocapdb.signals.simulate import simulate
+    from mocapdb.synth.swimmer import STYLES, random_subject, synthesize, write_library
 
     entries = write_library(
         work / "g", subjects=6, styles=STYLES, conditions=("standing",), seconds=30, seed=seed
@@ -104,7 +104,7 @@ def case(work: str, n: int, method: str) -> dict:
     import faiss
     from threadpoolctl import threadpool_limits
 
-    from mocapdb.index import build_index
+    from mocapdb.library.index import build_index
 
     faiss.omp_set_num_threads(1)
     x = np.array(np.load(Path(work) / "x.npy", mmap_mode="r")[:n])
@@ -142,7 +142,7 @@ def case(work: str, n: int, method: str) -> dict:
             settings.append(("tuned", None))
         for name, value in settings:
             if name == "tuned":  # what an auto index does: raise the effort to 0.95 recall
-                from mocapdb.index import tune_search
+                from mocapdb.library.index import tune_search
 
                 knob = SWEEP[method][0]
                 params, _ = tune_search(index, kind, x, {**params, knob: params[knob]})
@@ -182,7 +182,7 @@ def _mapped_footprint(index, q: np.ndarray, path: Path) -> dict:
     import faiss
 
     from benchmarks._common import status_mb
-    from mocapdb.index import read_index
+    from mocapdb.library.index import read_index
 
     faiss.write_index(index, str(path))
     out = {}

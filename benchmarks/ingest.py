@@ -51,10 +51,10 @@ def _first_use_imports() -> float:
 
 
 def _worker_warm() -> None:
-    import mocapdb.bvh
     import mocapdb.ingest
-    import mocapdb.segment
-    import mocapdb.simulate  # noqa: F401
+    import mocapdb.io.bvh
+    import mocapdb.signals.segment
+    import mocapdb.signals.simulate  # noqa: F401
 
     _first_use_imports()
 
@@ -102,7 +102,7 @@ def case(work: str, mode: str) -> dict:
 
 
 def main() -> None:
-    from mocapdb.synth import write_library
+    from mocapdb.synth.swimmer import write_library
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--clips", type=int, default=8, help="clips per run (default 8)")
@@ -122,7 +122,7 @@ def main() -> None:
         )
         r["memory_mb"] = r.get("workers_peak_mb") or r["children_peak_mb"] or r["peak_mb"]
         rows.append(r)
-    from mocapdb.store import Store
+    from mocapdb.library.store import Store
 
     reference = Store.open(rows[0]["library"]).content()
     for r in rows:

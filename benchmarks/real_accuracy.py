@@ -9,7 +9,7 @@ seeds and folds):
 1. ``synthetic library → real``: the built-in demo library (3 synthetic subjects × lying,
    hanging, standing × crawl) queried with the real take, default policy;
 2. ``real, other cycles``: each cycle of the take reconstructed from a library of the
-   take's other cycles (lying, every part from it; :func:`mocapdb.evaluate.leave_cycle_out`,
+   take's other cycles (lying, every part from it; :func:`mocapdb.analysis.evaluate.leave_cycle_out`,
    2 folds). A split in halves is degenerate here: a 3.8-s half of this take holds no
    complete arm cycle (measured: 0 arm segments), so the library would have no arms;
 3. ``self, ideal``: the whole take in the library and as the truth, ideal sensors (what
@@ -66,7 +66,7 @@ CONFIGS = {
 
 def groups(m) -> dict[str, float]:
     """Mean bone-direction error (deg) per group of bones, and over all 14 bones."""
-    from mocapdb.skeleton import BONE_INDEX
+    from mocapdb.core.skeleton import BONE_INDEX
 
     out = {g: float(np.mean([m.direction_deg[BONE_INDEX[b]] for b in bones])) for g, bones in GROUPS.items()}
     out["all bones"] = float(np.mean(m.direction_deg))
@@ -89,12 +89,12 @@ def summarise(rows: list[dict]) -> dict:
 
 
 def run(seeds: tuple[int, ...], options: dict) -> dict:
-    from mocapdb.augment import augment_library
-    from mocapdb.bvh import read_motion
-    from mocapdb.evaluate import evaluate_methods, leave_cycle_out, truth_in_swim_frame
+    from mocapdb.analysis.augment import augment_library
+    from mocapdb.analysis.evaluate import evaluate_methods, leave_cycle_out, truth_in_swim_frame
     from mocapdb.ingest import ingest
+    from mocapdb.io.bvh import read_motion
     from mocapdb.query import Library
-    from mocapdb.synth import write_library
+    from mocapdb.synth.swimmer import write_library
 
     take = read_motion(TAKE)
     truth = truth_in_swim_frame(take, "lying")

@@ -15,7 +15,7 @@ cost.
 2. Options at one length: the default (fusion trunk, exact integrator), the ``tilt``
    trunk (no filter loop) and the paper's first-order integrator (a loop per sample).
 3. The same recording against the library grown to a million arm segments
-   (:mod:`mocapdb.large`), indexes memory-mapped: the first call and a second one.
+   (:mod:`mocapdb.ingest.grow`), indexes memory-mapped: the first call and a second one.
 
 Run: ``python benchmarks/reconstruct.py [--lengths 10,30,60,180,600,1800] [--before REV]``.
 Prints tables, writes ``benchmarks/results/reconstruct.json``.
@@ -51,7 +51,7 @@ def case(work: str, recording: str, options: str, tree: str = "") -> dict:
     if tree:
         sys.path.insert(0, tree)
     from benchmarks._common import peak_rss_mb, reset_peak, rss_mb
-    from mocapdb.imu import read_recording
+    from mocapdb.io.recording import read_recording
     from mocapdb.query import Library
 
     before = rss_mb()
@@ -114,7 +114,7 @@ def _traced_peak_mb(lib, recording: str, options: str, work: Path) -> float:
     recording once more, MB; the recording's own arrays included."""
     import tracemalloc
 
-    from mocapdb.imu import read_recording
+    from mocapdb.io.recording import read_recording
 
     tracemalloc.start()
     try:
@@ -164,7 +164,7 @@ def _fit(x: list[float], y: list[float]) -> float:
 def case_grown(library: str, recording: str) -> dict:
     """Reconstruct one recording against a grown library, memory-mapped: the first call
     (opens the indexes, reads the segment ids) and a second one."""
-    from mocapdb.imu import read_recording
+    from mocapdb.io.recording import read_recording
     from mocapdb.query import Library
 
     rec = read_recording(recording)
@@ -189,10 +189,10 @@ def case_grown(library: str, recording: str) -> dict:
 
 
 def main() -> None:
-    from mocapdb.imu import write_recording
     from mocapdb.ingest import ingest
-    from mocapdb.simulate import simulate
-    from mocapdb.synth import random_subject, synthesize, write_library
+    from mocapdb.io.recording import write_recording
+    from mocapdb.signals.simulate import simulate
+    from mocapdb.synth.swimmer import random_subject, synthesize, write_library
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -306,7 +306,7 @@ def main() -> None:
     if args.grown:
         import shutil
 
-        from mocapdb.large import grow_library
+        from mocapdb.ingest.grow import grow_library
 
         shutil.copytree(work / "lib", work / "grown")
         t = time.perf_counter()

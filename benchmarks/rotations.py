@@ -2,7 +2,7 @@
 
 For stacks of 3.6k to 1M rotations (a 30-s clip of one bone to a long recording of all
 bones), the median time of: the quaternion product and the rotation of vectors as mocapdb
-runs them (in blocks of :data:`mocapdb.rotations.BLOCK` along the first axis), the same
+runs them (in blocks of :data:`mocapdb.core.rotations.BLOCK` along the first axis), the same
 written-out products over the whole array at once (mocapdb's code before, and what a numpy
 user writes), and scipy's ``Rotation`` composition and ``apply`` (what a user would pick
 instead; the time includes building the ``Rotation`` objects, which normalise). And the
@@ -29,7 +29,7 @@ one_thread()
 import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
-from mocapdb import rotations as R  # noqa: E402
+from mocapdb.core import rotations as R  # noqa: E402
 
 SIZES = (3_600, 50_400, 200_000, 1_000_000)
 

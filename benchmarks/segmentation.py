@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from mocapdb.body import PARTS
-from mocapdb.parts import segment_part
-from mocapdb.segment import boundary_accuracy
-from mocapdb.simulate import Device, simulate
-from mocapdb.synth import CONDITIONS, STYLES, random_subject, synthesize
+from mocapdb.core.body import PARTS
+from mocapdb.signals.parts import segment_part
+from mocapdb.signals.segment import boundary_accuracy
+from mocapdb.signals.simulate import Device, simulate
+from mocapdb.synth.swimmer import CONDITIONS, STYLES, random_subject, synthesize
 
 HERE = Path(__file__).resolve().parent
 

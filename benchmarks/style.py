@@ -14,12 +14,12 @@ import json
 import tempfile
 from pathlib import Path
 
-from mocapdb.evaluate import STYLE_OF_LABEL, StyleClassifier, confusion, recognise_styles
-from mocapdb.imu import read_recording
+from mocapdb.analysis.evaluate import STYLE_OF_LABEL, StyleClassifier, confusion, recognise_styles
 from mocapdb.ingest import ingest
+from mocapdb.io.recording import read_recording
 from mocapdb.query import Library
-from mocapdb.simulate import simulate
-from mocapdb.synth import STYLES, random_subject, synthesize, write_library
+from mocapdb.signals.simulate import simulate
+from mocapdb.synth.swimmer import STYLES, random_subject, synthesize, write_library
 
 HERE = Path(__file__).resolve().parent
 BRUNNER = HERE.parents[1] / "shared" / "data" / "swim-imu-brunner2019"

@@ -5,9 +5,9 @@ swimmer come in as a query; out comes a full-body animation in the swim frame. S
 ``DESIGN.md`` for the conventions (swim frame, skeleton, sensors).
 """
 
-from .bvh import read_bvh, read_motion, write_bvh
-from .errors import BVHError, InputError, RigError
-from .skeleton import BONES, Motion, RigProfile, Skeleton, detect_profile, load_profile
+from .core.errors import BVHError, InputError, RigError
+from .core.skeleton import BONES, Motion, RigProfile, Skeleton, detect_profile, load_profile
+from .io.bvh import read_bvh, read_motion, write_bvh
 
 __version__ = "0.1.0"
 
@@ -17,10 +17,10 @@ _LAZY = {
     "Library": "mocapdb.query",
     "ReconstructOptions": "mocapdb.query",
     "Reconstruction": "mocapdb.query",
-    "Recording": "mocapdb.imu",
-    "ColumnMap": "mocapdb.imu",
-    "read_recording": "mocapdb.imu",
-    "write_recording": "mocapdb.imu",
+    "Recording": "mocapdb.io.recording",
+    "ColumnMap": "mocapdb.io.recording",
+    "read_recording": "mocapdb.io.recording",
+    "write_recording": "mocapdb.io.recording",
     "ingest": "mocapdb.ingest",
 }
 

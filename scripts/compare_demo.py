@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from mocapdb.store import Store, flat_values
+from mocapdb.library.store import Store, flat_values
 
 
 def _strip(report: dict) -> dict:

@@ -10,12 +10,18 @@ from pathlib import Path
 
 import numpy as np
 
-from mocapdb.analyse import recorded_study
-from mocapdb.bvh import read_motion
-from mocapdb.evaluate import evaluate_methods
-from mocapdb.imu import read_recording
+from mocapdb.analysis.analyse import recorded_study
+from mocapdb.analysis.evaluate import evaluate_methods
+from mocapdb.io.bvh import read_motion
+from mocapdb.io.recording import read_recording
 from mocapdb.query import Library
-from mocapdb.viz import bouts_figure, error_bars, overlay_strip, recorded_study_figure, segmentation_figure
+from mocapdb.viz.figures import (
+    bouts_figure,
+    error_bars,
+    overlay_strip,
+    recorded_study_figure,
+    segmentation_figure,
+)
 
 WATCH = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "swim-imu-brunner2019"
 

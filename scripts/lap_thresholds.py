@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mocapdb.analyse import label_laps
-from mocapdb.imu import read_recording
-from mocapdb.parts import spans
-from mocapdb.skeleton import GRAVITY
+from mocapdb.analysis.analyse import label_laps
+from mocapdb.core.skeleton import GRAVITY
+from mocapdb.io.recording import read_recording
+from mocapdb.signals.parts import spans
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "swim-imu-brunner2019"
 GRID = list(itertools.product([0.5, 1.0, 1.5], [0.3, 0.4, 0.5, 0.6], [0.3, 0.6, 1.0], [0.0, 0.3, 0.6, 1.0]))
@@ -52,7 +52,7 @@ def main() -> None:
     print(
         f"best on all five: within ±1 {top[0]:.0%}, exact {top[1]:.0%}, for (window, share, min_turn, weight)"
     )
-    print(f"  {tied} (mocapdb.analyse uses (1.5, 0.6, 1.0, 0.0))")
+    print(f"  {tied} (mocapdb.analysis.analyse uses (1.5, 0.6, 1.0, 0.0))")
     held = []
     for name in sorted(set(names)):
         p = max(GRID, key=lambda p: score(p, names != name))

@@ -50,7 +50,7 @@ def _worker(work: Path, out: Path) -> None:
     """Reconstruct every swim with every option set, with the mocapdb first on sys.path."""
     import numpy as np
 
-    from mocapdb.imu import read_recording
+    from mocapdb.io.recording import read_recording
     from mocapdb.query import Library
 
     lib = Library(work / "lib")
@@ -65,10 +65,10 @@ def _worker(work: Path, out: Path) -> None:
 
 
 def _build(work: Path, seconds: float) -> None:
-    from mocapdb.imu import write_recording
     from mocapdb.ingest import ingest
-    from mocapdb.simulate import simulate
-    from mocapdb.synth import random_subject, synthesize, write_library
+    from mocapdb.io.recording import write_recording
+    from mocapdb.signals.simulate import simulate
+    from mocapdb.synth.swimmer import random_subject, synthesize, write_library
 
     for e in write_library(work / "ground", subjects=3, conditions=("lying", "standing"), seconds=20):
         ingest(work / "lib", [work / "ground" / e["bvh"]], e["condition"], e["subject"])
@@ -94,7 +94,7 @@ def main() -> int:
     args = ap.parse_args()
     import numpy as np
 
-    from mocapdb.rotations import quat_angle
+    from mocapdb.core.rotations import quat_angle
 
     work = Path(tempfile.mkdtemp())
     _build(work, args.seconds)

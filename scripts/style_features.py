@@ -7,7 +7,7 @@ Rows:
 * ``profiles, kNN``: what ``mocapdb analyse`` used before (the gyro norm and x, |y|, |z|,
   resampled to 16 points over the stroke, the duration, the accelerometer norm profile and
   mean direction; the 5 nearest strokes vote);
-* ``stroke_features, kNN``: :func:`mocapdb.analyse.stroke_features` (statistics, spectra
+* ``stroke_features, kNN``: :func:`mocapdb.analysis.analyse.stroke_features` (statistics, spectra
   and cross-correlations of the gyro and accelerometer), 5 nearest strokes;
 * ``stroke_features, trees``: the same, gradient-boosted trees (what ``analyse`` uses);
 * ``gyro only, trees``: without the accelerometer (a format-1 library).
@@ -28,11 +28,11 @@ from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
-from mocapdb.analyse import _classifier, label_laps, stroke_features
-from mocapdb.body import MIRROR_ACC, MIRROR_GYRO
-from mocapdb.imu import read_recording
+from mocapdb.analysis.analyse import _classifier, label_laps, stroke_features
+from mocapdb.core.body import MIRROR_ACC, MIRROR_GYRO
 from mocapdb.ingest.recorded import MIN_SHARE, sample_strokes
-from mocapdb.parts import segment_part
+from mocapdb.io.recording import read_recording
+from mocapdb.signals.parts import segment_part
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "swim-imu-brunner2019"
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mocapdb.synth import CONDITIONS, STYLES, SwimParams, synthesize
-from mocapdb.viz import stick_strip
+from mocapdb.synth.swimmer import CONDITIONS, STYLES, SwimParams, synthesize
+from mocapdb.viz.figures import stick_strip
 
 
 def main(out: Path) -> None:

@@ -12,13 +12,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from mocapdb.body import SENSORS, Mount
-from mocapdb.bvh import read_motion
-from mocapdb.evaluate import frame_errors, resample_to, truth_in_swim_frame
-from mocapdb.imu import Recording
+from mocapdb.analysis.evaluate import frame_errors, resample_to, truth_in_swim_frame
+from mocapdb.core.body import SENSORS, Mount
+from mocapdb.core.skeleton import BONE_INDEX
+from mocapdb.io.bvh import read_motion
+from mocapdb.io.recording import Recording
 from mocapdb.query import Library
-from mocapdb.simulate import simulate
-from mocapdb.skeleton import BONE_INDEX
+from mocapdb.signals.simulate import simulate
 
 TAKE = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh-cmu126" / "126_11_first_half.bvh"
 

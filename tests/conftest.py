@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocapdb.rotations import quat_exp, quat_mul
-from mocapdb.skeleton import BONES, Motion, Skeleton
+from mocapdb.core.rotations import quat_exp, quat_mul
+from mocapdb.core.skeleton import BONES, Motion, Skeleton
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 CMU131 = SHARED_DATA / "bvh-cmu131"

@@ -8,15 +8,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocapdb.analyse import analyse, label_laps, recorded_study, score_laps
-from mocapdb.imu import read_recording
+from mocapdb.analysis.analyse import analyse, label_laps, recorded_study, score_laps
+from mocapdb.core.skeleton import GRAVITY
 from mocapdb.ingest import ingest
-from mocapdb.parts import detect_laps
+from mocapdb.io.recording import read_recording
+from mocapdb.library.store import Store
 from mocapdb.query import Library
-from mocapdb.simulate import simulate
-from mocapdb.skeleton import GRAVITY
-from mocapdb.store import Store
-from mocapdb.synth import random_subject, synthesize
+from mocapdb.signals.parts import detect_laps
+from mocapdb.signals.simulate import simulate
+from mocapdb.synth.swimmer import random_subject, synthesize
 
 from .conftest import BRUNNER, need_data, run_cli
 
@@ -42,7 +42,7 @@ mounting = [1.0, 0.0, 0.0, 0.0]
 
 def _swim(style: str, seconds: float, seed: int, wrist: str = "l_wrist") -> tuple[np.ndarray, np.ndarray]:
     """(acc, gyro) of one wrist swimming ``style``, identity-mounted (bone axes), RATE Hz."""
-    from mocapdb.body import SENSORS, Mount
+    from mocapdb.core.body import SENSORS, Mount
 
     m = synthesize(random_subject(style, seed=seed), "underwater", seconds=seconds, seed=seed).motion
     mount = {wrist: Mount(SENSORS[wrist].mount.bone, SENSORS[wrist].mount.along, (1.0, 0, 0, 0))}
@@ -117,7 +117,7 @@ def test_labelled_recordings_become_sensor_only_clips(labelled):
     assert {s["stroke"] for s in segs} == {"crawl", "breaststroke", "backstroke"}
     assert store.verify() == []
     # they never drive a pose: a swim reconstructed against this library has no ground to copy
-    from mocapdb.errors import InputError
+    from mocapdb.core.errors import InputError
     from mocapdb.query import ReconstructOptions
 
     with pytest.raises(InputError, match="unknown condition 'recorded'"):
@@ -201,8 +201,8 @@ def test_analyse_cli_gives_the_json_shape(labelled):
 
 
 def test_a_library_without_labelled_recordings_cannot_tell_styles(tmp_path: Path, labelled):
-    from mocapdb.errors import InputError
-    from mocapdb.synth import write_library
+    from mocapdb.core.errors import InputError
+    from mocapdb.synth.swimmer import write_library
 
     for e in write_library(tmp_path / "g", subjects=1, conditions=("standing",), seconds=8, seed=1):
         ingest(tmp_path / "lib", [tmp_path / "g" / e["bvh"]], e["condition"], e["subject"])
@@ -226,7 +226,7 @@ def test_leave_one_swimmer_out_on_the_real_watch_data():
 def test_the_skeleton_mirror_relates_the_two_wrists_of_a_symmetric_crawl():
     """MIRROR_ACC / MIRROR_GYRO are what a right wrist reads of a left wrist's motion
     mirrored: the synthetic crawl's arms are each other's mirror image half a cycle apart."""
-    from mocapdb.body import MIRROR_ACC, MIRROR_GYRO
+    from mocapdb.core.body import MIRROR_ACC, MIRROR_GYRO
 
     m = synthesize(random_subject("crawl", seed=3), "underwater", seconds=20, seed=3).motion
     rec = simulate(m, "waa006", seed=0)
@@ -276,8 +276,8 @@ def test_a_real_watch_read_as_the_other_wrist_is_told_and_keeps_its_styles(tmp_p
     seen as the other wrist's and its labelled laps keep their styles."""
     import dataclasses
 
-    from mocapdb.analyse import StyleModel
-    from mocapdb.body import MIRROR_ACC, MIRROR_GYRO
+    from mocapdb.analysis.analyse import StyleModel
+    from mocapdb.core.body import MIRROR_ACC, MIRROR_GYRO
 
     data = need_data(BRUNNER)
     for sw in ("swimmer2", "swimmer6", "swimmer7"):
@@ -305,7 +305,7 @@ def test_a_real_watch_read_as_the_other_wrist_is_told_and_keeps_its_styles(tmp_p
 def test_the_study_picture(tmp_path: Path):
     import matplotlib.image as mpimg
 
-    from mocapdb.viz import recorded_study_figure
+    from mocapdb.viz.figures import recorded_study_figure
 
     res = {
         "per_lap_accuracy": 0.5,
@@ -322,8 +322,8 @@ def test_the_study_picture(tmp_path: Path):
 def test_augment_and_reconstruct_leave_sensor_only_clips_alone(labelled, tmp_path: Path):
     import shutil
 
-    from mocapdb.augment import augment_library
-    from mocapdb.errors import InputError
+    from mocapdb.analysis.augment import augment_library
+    from mocapdb.core.errors import InputError
 
     lib = tmp_path / "lib"
     shutil.copytree(labelled["lib"], lib)
@@ -339,7 +339,7 @@ def test_augment_and_reconstruct_leave_sensor_only_clips_alone(labelled, tmp_pat
 
 
 def test_labelled_strokes_keep_their_accelerometer_and_old_libraries_do_without(labelled, tmp_path: Path):
-    from mocapdb.analyse import StyleModel
+    from mocapdb.analysis.analyse import StyleModel
 
     segs = Store.open(labelled["lib"]).table("segments", columns=["gyro", "acc"])
     gyro, acc = (segs.column(c).combine_chunks().value_lengths().to_numpy() for c in ("gyro", "acc"))
@@ -356,7 +356,7 @@ def test_labelled_strokes_keep_their_accelerometer_and_old_libraries_do_without(
 
 
 def test_a_lap_seen_by_both_wrists_counts_each_cycle_once():
-    from mocapdb.analyse import _lap_entry
+    from mocapdb.analysis.analyse import _lap_entry
 
     both = [
         (p, 2.0 * k + (0.5 if p == "r_arm" else 0.0), 2.0, "crawl")
@@ -386,7 +386,7 @@ def test_stroke_features_of_known_signals():
     bin of 1.5 Hz, its mean is ~0 and its percentiles are the sine's; x and a copy of it on
     the accelerometer's x correlate 1. Many strokes of mixed lengths give the same rows as
     one at a time."""
-    from mocapdb.analyse import STYLE_FEATURES, stroke_features, strokes_features
+    from mocapdb.analysis.analyse import STYLE_FEATURES, stroke_features, strokes_features
 
     t = np.arange(60) / 30.0
     g = np.zeros((60, 3))

@@ -11,13 +11,15 @@ import numpy as np
 import pytest
 
 import mocapdb
-from mocapdb import body, index, parts
-from mocapdb.body import CLIP_STROKES, DEFAULT_POLICY, GROUND_CONDITIONS, PARTS, SENSORS, TILT_SENSORS
 from mocapdb.cli import build_parser
+from mocapdb.core import body
+from mocapdb.core.body import CLIP_STROKES, DEFAULT_POLICY, GROUND_CONDITIONS, PARTS, SENSORS, TILT_SENSORS
+from mocapdb.core.skeleton import BONE_INDEX, BONES
+from mocapdb.library import index
 from mocapdb.query import RECONSTRUCT_PARAMS, ReconstructOptions
-from mocapdb.simulate import simulate
-from mocapdb.skeleton import BONE_INDEX, BONES
-from mocapdb.synth import synthesize
+from mocapdb.signals import parts
+from mocapdb.signals.simulate import simulate
+from mocapdb.synth.swimmer import synthesize
 
 PACKAGE = Path(mocapdb.__file__).parent
 SOURCES = sorted(PACKAGE.rglob("*.py"))
@@ -26,21 +28,19 @@ LAZY_OK = {"mocapdb.ingest.dask"}
 #: Modules whose functions may import project modules: the command line, whose commands
 #: each import the layer they run, so that a command starts without loading the others
 #: (``test_a_command_imports_only_what_it_runs``).
-LAZY_IMPORTERS = {"cli.py"}
+LAZY_IMPORTERS = {"cli/__init__.py"}
 
-#: The layers, bottom first: a module may import only from its own layer's siblings
-#: named before it or from lower layers.
+#: The layers, bottom first: each is a folder of the package; a module may import from its
+#: own folder (no cycles) or from a folder of a lower layer, never from a higher one.
 LAYERS = [
-    ["errors", "_atomic", "_arrow", "params", "rotations", "spline", "filters", "rigs", "formats"],
-    ["skeleton"],
-    ["body", "bvh", "features", "retarget"],
-    ["imu"],
-    ["simulate", "segment"],
-    ["parts", "store", "synth"],
-    ["index"],
-    ["ingest", "query"],
-    ["large", "evaluate", "viz", "augment", "analyse"],
-    ["demo"],
+    ["core"],
+    ["io"],
+    ["signals"],
+    ["synth"],
+    ["library"],
+    ["ingest"],
+    ["query"],
+    ["analysis", "viz"],
     ["cli", "__main__"],
 ]
 
@@ -78,6 +78,11 @@ def test_modules_import_only_downwards(graph):
     assert not wrong, wrong
     unknown = {".".join(m.split(".")[:2]) for m in graph.modules} - set(rank) - {"mocapdb"}
     assert not unknown, f"modules missing from LAYERS: {unknown}"
+
+
+def test_every_module_sits_in_a_layer_folder():
+    flat = sorted(p.name for p in PACKAGE.glob("*.py") if p.name not in ("__init__.py", "__main__.py"))
+    assert not flat, f"modules outside the layer folders: {flat}"
 
 
 def _functions(tree: ast.AST):
@@ -156,12 +161,12 @@ def test_every_module_takes_its_names_from_the_vocabulary():
 def test_a_seventh_sensor_is_one_entry_in_the_vocabulary(tmp_path, monkeypatch):
     """A sacrum-mounted second trunk sensor: declared in body.SENSORS only, it is simulated,
     written and read in the contract layout, and a reconstruction runs with it present."""
-    from mocapdb.body import Mount, Sensor
-    from mocapdb.bvh import write_bvh
-    from mocapdb.imu import read_recording, write_recording
+    from mocapdb.core.body import Mount, Sensor
     from mocapdb.ingest import ingest
+    from mocapdb.io.bvh import write_bvh
+    from mocapdb.io.recording import read_recording, write_recording
     from mocapdb.query import Library
-    from mocapdb.synth import random_subject
+    from mocapdb.synth.swimmer import random_subject
 
     monkeypatch.setitem(SENSORS, "sacrum", Sensor("sacrum", Mount("trunk", 0.0)))
     for cond in ("standing", "lying"):

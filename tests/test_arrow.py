@@ -1,4 +1,4 @@
-"""numpy ↔ Arrow without pyarrow's conversions (mocapdb._arrow), against pyarrow's own."""
+"""numpy ↔ Arrow without pyarrow's conversions (mocapdb.core.arrow), against pyarrow's own."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mocapdb._arrow import array_of, from_numpy, strings, to_numpy
+from mocapdb.core.arrow import array_of, from_numpy, strings, to_numpy
 
 NUMERIC = [pa.int8(), pa.int32(), pa.int64(), pa.uint16(), pa.uint64(), pa.float32(), pa.float64()]
 
@@ -76,7 +76,7 @@ def test_array_of_takes_pyarrows_path_for_the_rest():
 def test_none_of_it_loads_pandas():
     code = (
         "import sys, numpy as np\n"
-        "from mocapdb._arrow import array_of, from_numpy, strings, to_numpy\n"
+        "from mocapdb.core.arrow import array_of, from_numpy, strings, to_numpy\n"
         "a = from_numpy(np.arange(5.0)); to_numpy(a); to_numpy(a.slice(1))\n"
         "strings(['a', 'b']); array_of([1, 2], a.type)\n"
         "print('pandas' in sys.modules)\n"

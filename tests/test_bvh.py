@@ -12,10 +12,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import mocapdb
-from mocapdb.bvh import UNITS, read_bvh, read_motion, rig_forward_kinematics, write_bvh
-from mocapdb.errors import BVHError, RigError
-from mocapdb.rotations import quat_angle, quat_apply
-from mocapdb.skeleton import BONE_INDEX, REST_DIRECTIONS, Motion
+from mocapdb.core.errors import BVHError, RigError
+from mocapdb.core.rotations import quat_angle, quat_apply
+from mocapdb.core.skeleton import BONE_INDEX, REST_DIRECTIONS, Motion
+from mocapdb.io.bvh import UNITS, read_bvh, read_motion, rig_forward_kinematics, write_bvh
 
 from .conftest import CMU131, TINY_RIG, need_data, random_motion, run_cli
 
@@ -272,7 +272,7 @@ def test_user_rig_profile_maps_a_renamed_skeleton(tmp_path: Path, motion: Motion
     renamed.write_text(text)
     with pytest.raises(RigError, match="unknown rig"):
         read_motion(renamed)
-    prof = Path(mocapdb.__file__).parent.joinpath("rigs", "mocapdb.toml").read_text()
+    prof = Path(mocapdb.__file__).parent.joinpath("io", "rigs", "mocapdb.toml").read_text()
     for b in mocapdb.BONES:
         prof = prof.replace(f'"{b}"', f'"X_{b}"').replace(f'"{b}.end"', f'"X_{b}.end"')
     toml = tmp_path / "renamed.toml"
@@ -326,7 +326,7 @@ def test_canonical_bones_point_where_the_rig_puts_them():
     m = read_motion(path)
     bvh = read_bvh(path)
     _, pos, _ = rig_forward_kinematics(bvh)
-    to_swim = mocapdb.skeleton.builtin_profiles()["cmu-3dsmax"].to_swim
+    to_swim = mocapdb.core.skeleton.builtin_profiles()["cmu-3dsmax"].to_swim
     rig = {j: pos[:, bvh.names.index(j)] @ to_swim.T for j in bvh.names}
     world = m.positions + m.root[:, None, None, :]
     # every bone vector (proximal -> distal) is the rig's, exactly

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 import mocapdb
-from mocapdb.bvh import write_bvh
 from mocapdb.cli import main
+from mocapdb.io.bvh import write_bvh
 
 from .conftest import CMU131, need_data, random_motion
 
@@ -138,8 +138,8 @@ _IMPORTED = (
     "import sys\n"
     "from mocapdb.cli import main\n"
     "main(sys.argv[1:])\n"
-    "heavy = ('mocapdb.query', 'mocapdb.ingest', 'mocapdb.store', 'mocapdb.evaluate', 'scipy', 'faiss',"
-    " 'deltalake', 'matplotlib', 'pandas')\n"
+    "heavy = ('mocapdb.query', 'mocapdb.ingest', 'mocapdb.library.store', 'mocapdb.analysis.evaluate',"
+    " 'scipy', 'faiss', 'deltalake', 'matplotlib', 'pandas')\n"
     "print('imported:', *(m for m in heavy if m in sys.modules), file=sys.__stderr__)\n"
 )
 
@@ -149,8 +149,8 @@ _IMPORTED = (
     [
         (["--help"], set()),
         (["info", "{bvh}"], set()),
-        (["versions", "{missing}"], {"mocapdb.store", "deltalake"}),
-        (["reconstruct", "--help"], {"mocapdb.query", "mocapdb.store", "deltalake"}),
+        (["versions", "{missing}"], {"mocapdb.library.store", "deltalake"}),
+        (["reconstruct", "--help"], {"mocapdb.query", "mocapdb.library.store", "deltalake"}),
     ],
 )
 def test_a_command_imports_only_what_it_runs(tmp_path: Path, argv: list[str], needs: set[str]):
@@ -170,13 +170,13 @@ def test_a_command_imports_only_what_it_runs(tmp_path: Path, argv: list[str], ne
 
 def test_a_reconstruction_loads_neither_pandas_nor_scipy(tmp_path: Path):
     """Reading the recording and the library's tables goes around pyarrow's conversions
-    and datasets, which import pandas (0.2 s of start-up; mocapdb._arrow); segmentation's
+    and datasets, which import pandas (0.2 s of start-up; mocapdb.core.arrow); segmentation's
     filters are numpy's FFT and the spline fit's LAPACK is ingest's alone, so no scipy
     (0.15–0.2 s for scipy.linalg alone)."""
-    from mocapdb.imu import write_recording
     from mocapdb.ingest import ingest
-    from mocapdb.simulate import simulate
-    from mocapdb.synth import random_subject, synthesize
+    from mocapdb.io.recording import write_recording
+    from mocapdb.signals.simulate import simulate
+    from mocapdb.synth.swimmer import random_subject, synthesize
 
     for cond in ("standing", "lying"):
         clip = synthesize(random_subject("crawl", seed=1), cond, seconds=8, fps=60, seed=1)
@@ -190,4 +190,4 @@ def test_a_reconstruction_loads_neither_pandas_nor_scipy(tmp_path: Path):
     assert (tmp_path / "out.bvh").stat().st_size > 1000
     last = out.stderr.strip().splitlines()[-1].split()
     assert last[0] == "imported:"
-    assert set(last[1:]) == {"mocapdb.query", "mocapdb.store", "deltalake", "faiss"}
+    assert set(last[1:]) == {"mocapdb.query", "mocapdb.library.store", "deltalake", "faiss"}

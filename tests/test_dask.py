@@ -10,11 +10,11 @@ import pytest
 from distributed import LocalCluster
 
 from mocapdb.cli import main
-from mocapdb.errors import InputError
+from mocapdb.core.errors import InputError
 from mocapdb.ingest import ingest
 from mocapdb.ingest.dask import local_cluster
-from mocapdb.store import TABLES, Store
-from mocapdb.synth import write_library
+from mocapdb.library.store import TABLES, Store
+from mocapdb.synth.swimmer import write_library
 
 
 @pytest.fixture(scope="module")

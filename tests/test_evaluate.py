@@ -8,13 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocapdb.bvh import write_bvh
+from mocapdb.analysis.evaluate import gyro_only, inter_person_study, metrics
 from mocapdb.cli import main
-from mocapdb.evaluate import gyro_only, inter_person_study, metrics
-from mocapdb.rotations import quat_exp, quat_mul
-from mocapdb.simulate import simulate
-from mocapdb.skeleton import BONE_INDEX
-from mocapdb.synth import SwimParams, random_subject, synthesize, write_library
+from mocapdb.core.rotations import quat_exp, quat_mul
+from mocapdb.core.skeleton import BONE_INDEX
+from mocapdb.io.bvh import write_bvh
+from mocapdb.signals.simulate import simulate
+from mocapdb.synth.swimmer import SwimParams, random_subject, synthesize, write_library
 
 from .conftest import SHARED_DATA
 
@@ -46,8 +46,8 @@ def test_gyro_only_drifts_more_over_a_longer_swim():
     clip = synthesize(SwimParams(), "underwater", seconds=60, seed=8)
     rec = simulate(clip.motion, "waa006", seed=2)
     est = gyro_only(rec, clip.motion)
-    from mocapdb.evaluate import resample_to
-    from mocapdb.rotations import quat_angle
+    from mocapdb.analysis.evaluate import resample_to
+    from mocapdb.core.rotations import quat_angle
 
     err = np.degrees(quat_angle(resample_to(rec.t, est, clip.motion.t), clip.motion.rotations))
     fa = BONE_INDEX["l_forearm"]
@@ -120,7 +120,7 @@ def test_render_png_and_gif(tmp_path: Path, capsys, truth):
     assert (tmp_path / "m.png").stat().st_size > 5000
     assert (tmp_path / "m.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
     assert main(["render", str(path)]) == 2
-    from mocapdb.viz import render_gif
+    from mocapdb.viz.figures import render_gif
 
     ticks = []
     render_gif(
@@ -130,10 +130,10 @@ def test_render_png_and_gif(tmp_path: Path, capsys, truth):
 
 
 def test_style_recognition_on_held_out_synthetic_swimmers(tmp_path: Path):
-    from mocapdb.evaluate import StyleClassifier, confusion, recognise_styles
+    from mocapdb.analysis.evaluate import StyleClassifier, confusion, recognise_styles
     from mocapdb.ingest import ingest
     from mocapdb.query import Library
-    from mocapdb.synth import STYLES
+    from mocapdb.synth.swimmer import STYLES
 
     entries = write_library(
         tmp_path / "g", subjects=2, styles=STYLES, conditions=("standing",), seconds=12, seed=2
@@ -156,9 +156,9 @@ def test_style_recognition_on_held_out_synthetic_swimmers(tmp_path: Path):
 def test_overlay_and_bout_pictures(tmp_path: Path, truth):
     import matplotlib.image as mpimg
 
-    from mocapdb.imu import Recording
-    from mocapdb.simulate import simulate
-    from mocapdb.viz import bouts_figure, overlay_strip
+    from mocapdb.io.recording import Recording
+    from mocapdb.signals.simulate import simulate
+    from mocapdb.viz.figures import bouts_figure, overlay_strip
 
     path = overlay_strip(
         [("truth", truth), ("shifted", truth.slice(5, truth.n_frames))], [0.0, 0.5], tmp_path / "o.png"
@@ -179,8 +179,8 @@ def test_a_still_estimate_has_no_discontinuity_and_a_jump_is_counted():
     """The largest boundary step over the median step: a constant pose (the mean-pose
     baseline, whose steps are rounding noise) scores 0, not noise over noise; a jump of
     0.3 rad at an owner change among steps of 0.01 rad scores 30."""
-    from mocapdb.evaluate import discontinuity
-    from mocapdb.rotations import quat_exp, quat_normalize
+    from mocapdb.analysis.evaluate import discontinuity
+    from mocapdb.core.rotations import quat_exp, quat_normalize
 
     pose = quat_normalize(np.random.default_rng(0).normal(size=(14, 4)))
     still = np.repeat(pose[None], 500, axis=0)

@@ -18,14 +18,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mocapdb._atomic import file_mode
-from mocapdb.bvh import write_bvh
 from mocapdb.cli import main
-from mocapdb.imu import read_recording, write_recording
+from mocapdb.core.atomic import file_mode
 from mocapdb.ingest import ingest
-from mocapdb.simulate import simulate
-from mocapdb.store import Store
-from mocapdb.synth import random_subject, synthesize
+from mocapdb.io.bvh import write_bvh
+from mocapdb.io.recording import read_recording, write_recording
+from mocapdb.library.store import Store
+from mocapdb.signals.simulate import simulate
+from mocapdb.synth.swimmer import random_subject, synthesize
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -442,8 +442,8 @@ def test_implausible_recordings_are_refused_with_the_likely_cause(
 
 
 def test_a_single_absurd_gyro_sample_is_a_repaired_glitch(lib: Path, clips, tmp_path: Path):
-    from mocapdb.imu import read_recording
-    from mocapdb.parts import segment_parts
+    from mocapdb.io.recording import read_recording
+    from mocapdb.signals.parts import segment_parts
 
     clean = segment_parts(read_recording(clips["rec"]))
     path = _recording(clips, tmp_path, lambda c, m: c["l_wrist.gx"].__setitem__(1000, 1e300))
@@ -500,7 +500,9 @@ def test_a_walk_is_not_a_crawl(tmp_path: Path, capsys):
 
 def test_a_sidecar_that_is_not_an_object(lib: Path, clips, tmp_path: Path, capsys):
     rec = tmp_path / "r.csv"
-    write_recording(__import__("mocapdb.imu", fromlist=["read_recording"]).read_recording(clips["rec"]), rec)
+    write_recording(
+        __import__("mocapdb.io.recording", fromlist=["read_recording"]).read_recording(clips["rec"]), rec
+    )
     (tmp_path / "r.csv.json").write_text("[1, 2, 3]")
     refused(capsys, "query", lib, rec, says="must be a JSON object")
 
@@ -536,7 +538,7 @@ def test_one_unreadable_file_does_not_stop_a_multi_file_ingest(lib: Path, clips,
 
 
 def test_a_native_panic_becomes_one_line(lib: Path, capsys, monkeypatch):
-    import mocapdb.store as store_module
+    import mocapdb.library.store as store_module
 
     class PanicException(BaseException):  # what pyo3 raises for a Rust panic
         pass
@@ -635,7 +637,7 @@ def test_bad_column_maps_mountings_manifests_and_rigs_are_refused(lib: Path, cli
 def test_a_dataframe_or_an_object_that_is_not_a_recording(lib: Path, clips):
     import pandas as pd
 
-    from mocapdb.errors import InputError
+    from mocapdb.core.errors import InputError
     from mocapdb.query import Library
 
     library = Library(lib)
@@ -692,7 +694,7 @@ def test_a_damaged_page_of_a_recording_is_refused_not_a_traceback(clips, tmp_pat
     recording (the pages decode; Parquet written without checksums cannot tell) or refuses
     the file in one line; never another exception. Positions that break a page's stream
     are among those tried."""
-    from mocapdb.errors import InputError
+    from mocapdb.core.errors import InputError
 
     src = Path(clips["rec"]).read_bytes()
     rng = np.random.default_rng(2)
@@ -722,7 +724,7 @@ def test_a_disk_full_in_the_middle_of_a_streamed_output_keeps_the_old_file(
     temporary file beside it."""
     import errno
 
-    import mocapdb.bvh as bvh_module
+    import mocapdb.io.bvh as bvh_module
     from mocapdb.query import result
 
     monkeypatch.setattr(bvh_module, "WRITE_BLOCK", 50)

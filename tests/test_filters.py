@@ -1,4 +1,4 @@
-"""Segmentation's filters and peak picking (mocapdb.filters) against scipy.signal's, and
+"""Segmentation's filters and peak picking (mocapdb.core.filters) against scipy.signal's, and
 against known answers."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from mocapdb.filters import butter_lowpass, find_peaks, moving_average, next_fast_len, sosfiltfilt
+from mocapdb.core.filters import butter_lowpass, find_peaks, moving_average, next_fast_len, sosfiltfilt
 
 
 @given(st.sampled_from([2, 4, 6, 8]), st.floats(0.001, 0.499), st.sampled_from([50.0, 100.0, 120.0, 333.0]))

@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
-from mocapdb.errors import InputError
-from mocapdb.imu import FORMATS, ColumnMap, Recording, read_recording, write_recording
+from mocapdb.core.errors import InputError
+from mocapdb.core.rotations import quat_angle
+from mocapdb.core.skeleton import GRAVITY
 from mocapdb.ingest import ingest
+from mocapdb.io.recording import FORMATS, ColumnMap, Recording, read_recording, write_recording
 from mocapdb.query import Library
-from mocapdb.rotations import quat_angle
-from mocapdb.simulate import simulate
-from mocapdb.skeleton import GRAVITY
-from mocapdb.synth import random_subject, synthesize, write_library
+from mocapdb.signals.simulate import simulate
+from mocapdb.synth.swimmer import random_subject, synthesize, write_library
 
 from .conftest import BRUNNER, need_data, run_cli
 
@@ -180,7 +180,7 @@ def test_the_brunner_map_is_a_shipped_toml_file():
 def test_a_brunner_file_reads_the_same_through_a_copy_of_its_toml(tmp_path: Path):
     f = sorted(need_data(BRUNNER).glob("*/*.csv"))[0]
     copy = tmp_path / "copy.toml"
-    copy.write_text((REPO / "mocapdb" / "formats" / "brunner2019.toml").read_text())
+    copy.write_text((REPO / "mocapdb" / "io" / "formats" / "brunner2019.toml").read_text())
     a = read_recording(f, format="brunner2019", wrist="right")
     b = read_recording(f, format=copy, wrist="right")
     np.testing.assert_array_equal(a.gyro, b.gyro)
@@ -252,9 +252,9 @@ def _still_recording(
     mount: dict[str, np.ndarray], pose: str, seconds: float = 2.0, seed: int = 0
 ) -> Recording:
     """A recording of a held ``pose``: each sensor reads gravity through its ``mount``."""
-    from mocapdb.body import SENSORS
-    from mocapdb.imu import POSES
-    from mocapdb.rotations import quat_apply
+    from mocapdb.core.body import SENSORS
+    from mocapdb.core.rotations import quat_apply
+    from mocapdb.io.recording import POSES
 
     rng = np.random.default_rng(seed)
     rate = 100.0
@@ -273,9 +273,9 @@ def _still_recording(
 def test_calibration_recovers_the_two_axes_gravity_shows(pose: str):
     from scipy.spatial.transform import Rotation as Rot
 
-    from mocapdb.body import SENSORS
-    from mocapdb.imu import POSES, calibrate_mounting
-    from mocapdb.rotations import quat_apply, quat_conj, quat_mul
+    from mocapdb.core.body import SENSORS
+    from mocapdb.core.rotations import quat_apply, quat_conj, quat_mul
+    from mocapdb.io.recording import POSES, calibrate_mounting
 
     true = {s: Rot.random(random_state=k).as_quat(scalar_first=True) for k, s in enumerate(SENSORS)}
     cal = calibrate_mounting(_still_recording(true, pose), pose=pose)
@@ -291,7 +291,7 @@ def test_calibration_recovers_the_two_axes_gravity_shows(pose: str):
 
 
 def test_calibration_output_feeds_mounting_and_a_moving_start_is_refused(tmp_path: Path):
-    from mocapdb.body import SENSORS
+    from mocapdb.core.body import SENSORS
 
     true = {s: np.asarray(SENSORS[s].mount.rotation) for s in ("l_wrist", "waist")}
     rec = write_recording(_still_recording(true, "still"), tmp_path / "still.parquet")

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocapdb.errors import InputError
-from mocapdb.imu import Recording, calibrate, read_recording, write_recording
-from mocapdb.skeleton import GRAVITY
+from mocapdb.core.errors import InputError
+from mocapdb.core.skeleton import GRAVITY
+from mocapdb.io.recording import Recording, calibrate, read_recording, write_recording
 
 from .conftest import BRUNNER, need_data
 

@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocapdb import index as ix
-from mocapdb.index import (
+from mocapdb.ingest import ingest
+from mocapdb.library import index as ix
+from mocapdb.library.index import (
     build_index,
     choose_kind,
     ensure_indexes,
@@ -20,9 +21,8 @@ from mocapdb.index import (
     recall_at_k,
     verify_library,
 )
-from mocapdb.ingest import ingest
-from mocapdb.store import Store
-from mocapdb.synth import write_library
+from mocapdb.library.store import Store
+from mocapdb.synth.swimmer import write_library
 
 
 def clustered(n: int, d: int = 97, centres: int = 200, seed: int = 0) -> np.ndarray:
@@ -185,7 +185,7 @@ def test_an_ingest_rebuilds_only_the_indexes_whose_segments_changed(tmp_path: Pa
 
 
 def test_tuning_raises_search_effort_only_where_recall_needs_it():
-    from mocapdb.index import tune_search
+    from mocapdb.library.index import tune_search
 
     easy = clustered(20_000)
     index, kind, params = build_index(easy, "hnsw")
@@ -206,7 +206,7 @@ def test_tuning_raises_search_effort_only_where_recall_needs_it():
 
 def test_prune_keeps_latest_and_tagged_indexes_and_others_rebuild_on_use(tmp_path: Path, capsys):
     from mocapdb.cli import main
-    from mocapdb.index import prune_indexes
+    from mocapdb.library.index import prune_indexes
 
     g = tmp_path / "g"
     entries = write_library(g, subjects=3, conditions=("standing",), seconds=10, fps=60, seed=4)

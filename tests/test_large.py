@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 
 from mocapdb.cli import main
-from mocapdb.errors import InputError
-from mocapdb.features import FeatureSpec
-from mocapdb.imu import read_recording, write_recording
+from mocapdb.core.errors import InputError
 from mocapdb.ingest import ingest
-from mocapdb.large import _warp, grow_library, vary_features
+from mocapdb.ingest.grow import _warp, grow_library, vary_features
+from mocapdb.io.recording import read_recording, write_recording
+from mocapdb.library.store import Store
 from mocapdb.query import Library
-from mocapdb.simulate import simulate
-from mocapdb.store import Store
-from mocapdb.synth import random_subject, synthesize, write_library
+from mocapdb.signals.features import FeatureSpec
+from mocapdb.signals.simulate import simulate
+from mocapdb.synth.swimmer import random_subject, synthesize, write_library
 
 SPEC = FeatureSpec()
 

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from mocapdb.errors import InputError
+from mocapdb.core.errors import InputError
 from mocapdb.ingest import ingest, read_manifest
-from mocapdb.store import Store
-from mocapdb.synth import write_library
+from mocapdb.library.store import Store
+from mocapdb.synth.swimmer import write_library
 
 from .conftest import run_cli
 

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mocapdb.errors import InputError
-from mocapdb.params import Param, add_arguments, validate
+from mocapdb.core.errors import InputError
+from mocapdb.core.params import Param, add_arguments, validate
 from mocapdb.query import RECONSTRUCT_PARAMS, ReconstructOptions
 
 TABLE = (

@@ -7,17 +7,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocapdb.body import PARTS, SENSORS
-from mocapdb.bvh import read_motion, write_bvh
-from mocapdb.imu import Recording
+from mocapdb.core.body import PARTS, SENSORS
+from mocapdb.core.rotations import quat_apply, quat_conj, quat_exp
 from mocapdb.ingest import LIBRARY_DEVICE, ingest
 from mocapdb.ingest.align import align
-from mocapdb.parts import FEATURE_RANGE, feature_gyro, part_features, reference_clip, segment_parts
+from mocapdb.io.bvh import read_motion, write_bvh
+from mocapdb.io.recording import Recording
+from mocapdb.library.store import Store, list_column
 from mocapdb.query import Library
-from mocapdb.rotations import quat_apply, quat_conj, quat_exp
-from mocapdb.simulate import simulate
-from mocapdb.store import Store, list_column
-from mocapdb.synth import random_subject, synthesize
+from mocapdb.signals.parts import FEATURE_RANGE, feature_gyro, part_features, reference_clip, segment_parts
+from mocapdb.signals.simulate import simulate
+from mocapdb.synth.swimmer import random_subject, synthesize
 
 from .conftest import SHARED_DATA, need_data
 

@@ -12,15 +12,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mocapdb.cli import main, report_lines
-from mocapdb.errors import InputError
-from mocapdb.imu import Recording, read_recording, write_recording
+from mocapdb.core.errors import InputError
+from mocapdb.core.rotations import matrix_to_quat, quat_angle, quat_apply, quat_conj, quat_exp
+from mocapdb.core.skeleton import BONE_INDEX, BONES, GRAVITY
 from mocapdb.ingest import ingest
+from mocapdb.io.recording import Recording, read_recording, write_recording
 from mocapdb.query import Library, ReconstructOptions
 from mocapdb.query import reconstruct as R
-from mocapdb.rotations import matrix_to_quat, quat_angle, quat_apply, quat_conj, quat_exp
-from mocapdb.simulate import simulate
-from mocapdb.skeleton import BONE_INDEX, BONES, GRAVITY
-from mocapdb.synth import SwimParams, random_subject, synthesize, write_library
+from mocapdb.signals.simulate import simulate
+from mocapdb.synth.swimmer import SwimParams, random_subject, synthesize, write_library
 
 from .conftest import BRUNNER, need_data
 
@@ -79,7 +79,7 @@ def test_eq3_to_eq5_world_frame_rate_from_a_rotated_start():
     """Eq (3) turns the body rate into the swim frame through A: a rate about the
     forearm's own x axis, with the forearm turned 90° about z, moves A about swim y."""
     a0 = R.quat_exp(np.array([0.0, 0.0, np.pi / 2]))
-    from mocapdb.rotations import quat_to_matrix
+    from mocapdb.core.rotations import quat_to_matrix
 
     out = R.integrate_paper(np.array([[1.0, 0.0, 0.0]] * 2), 1000.0, quat_to_matrix(a0))
     step = out[1] @ np.linalg.inv(out[0])
@@ -261,7 +261,7 @@ def test_same_motion_in_library_noise_off_reproduces_it(tmp_path: Path):
     sensors, comes back within a stated bound."""
     params = SwimParams(speed=0.0, period_jitter=0.0, amp_jitter=0.0)  # no root accelerations
     clip = synthesize(params, "underwater", seconds=16, seed=2)
-    from mocapdb.bvh import write_bvh
+    from mocapdb.io.bvh import write_bvh
 
     path = write_bvh(clip.motion, tmp_path / "swim.bvh")
     ingest(tmp_path / "self", [path], "lying", "S00")
@@ -314,7 +314,7 @@ def test_pinned_version_answers_as_before(library: Path, swim, tmp_path: Path):
     before = Library(lib_copy).query(rec, part="l_arm", k=3)
     v = Library(lib_copy).version
     extra = synthesize(random_subject("crawl", seed=99), "standing", seconds=12, seed=9)
-    from mocapdb.bvh import write_bvh
+    from mocapdb.io.bvh import write_bvh
 
     ingest(lib_copy, [write_bvh(extra.motion, tmp_path / "x.bvh")], "standing", "S99")
     again = Library(lib_copy, version=v).query(rec, part="l_arm", k=3)
@@ -357,7 +357,7 @@ def test_cli_query_and_reconstruct(library: Path, swim, tmp_path: Path, capsys):
     # a dictionary for the repeating segment ids only: no two floats repeat
     assert any("DICTIONARY" in e for e in encodings["l_arm.segment_id"])
     assert not any("DICTIONARY" in e for e in encodings["l_forearm.qw"] + encodings["r_leg.distance"])
-    from mocapdb.bvh import read_motion
+    from mocapdb.io.bvh import read_motion
 
     assert read_motion(tmp_path / "r.bvh").rig == "mocapdb"
 

@@ -10,18 +10,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mocapdb.body import PARTS
-from mocapdb.bvh import read_motion, write_bvh
+from mocapdb.analysis.evaluate import evaluate_methods, leave_cycle_out, truth_in_swim_frame
 from mocapdb.cli import main
-from mocapdb.evaluate import evaluate_methods, leave_cycle_out, truth_in_swim_frame
-from mocapdb.index import neighbour_spread
+from mocapdb.core.body import PARTS
+from mocapdb.core.rotations import quat_angle, quat_apply, quat_conj, quat_exp, quat_mul
+from mocapdb.core.skeleton import BONE_INDEX, UP
 from mocapdb.ingest import ingest
+from mocapdb.io.bvh import read_motion, write_bvh
+from mocapdb.library.index import neighbour_spread
 from mocapdb.query import Library
 from mocapdb.query import reconstruct as R
-from mocapdb.rotations import quat_angle, quat_apply, quat_conj, quat_exp, quat_mul
-from mocapdb.simulate import simulate
-from mocapdb.skeleton import BONE_INDEX, UP
-from mocapdb.synth import random_subject, synthesize
+from mocapdb.signals.simulate import simulate
+from mocapdb.synth.swimmer import random_subject, synthesize
 
 from .conftest import SHARED_DATA, need_data
 
@@ -206,7 +206,7 @@ def test_a_smaller_kick_is_scaled_down_to_the_swimmers_own(tmp_path: Path):
 
 
 def test_a_split_take_of_identical_cycles_is_recovered(tmp_path: Path):
-    from mocapdb.evaluate import split_evaluation
+    from mocapdb.analysis.evaluate import split_evaluation
 
     rows = split_evaluation(_repeating_take(tmp_path), "lying", 0.5, ("hybrid",), "ideal", (0,))
     assert [r["fold"] for r in rows] == [0, 1] and all(r["truth_s"] > 6 for r in rows)
@@ -221,7 +221,7 @@ def test_a_split_take_of_identical_cycles_is_recovered(tmp_path: Path):
 
 
 def test_the_identity_augmentation_changes_nothing_and_tempo_scales_the_gyro(tmp_path: Path):
-    from mocapdb.augment import Augmentation, augment_motion
+    from mocapdb.analysis.augment import Augmentation, augment_motion
 
     take = truth_in_swim_frame(_repeating_take(tmp_path), "lying")
     same = augment_motion(take, Augmentation(), 1.5)
@@ -234,7 +234,7 @@ def test_the_identity_augmentation_changes_nothing_and_tempo_scales_the_gyro(tmp
 
 
 def test_amplitude_and_elbow_scale_the_bend_about_its_mean(tmp_path: Path):
-    from mocapdb.augment import Augmentation, augment_motion
+    from mocapdb.analysis.augment import Augmentation, augment_motion
 
     take = truth_in_swim_frame(_repeating_take(tmp_path), "lying")
 
@@ -250,8 +250,8 @@ def test_amplitude_and_elbow_scale_the_bend_about_its_mean(tmp_path: Path):
 
 
 def test_augment_library_records_provenance_and_can_be_left_out(tmp_path: Path):
-    from mocapdb.augment import augment_library, augmented_clips
-    from mocapdb.store import Store
+    from mocapdb.analysis.augment import augment_library, augmented_clips
+    from mocapdb.library.store import Store
 
     take = _repeating_take(tmp_path)
     ingest(tmp_path / "lib", [write_bvh(take, tmp_path / "t.bvh")], "lying", "S1")

@@ -10,10 +10,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mocapdb.bvh import read_motion
-from mocapdb.errors import RigError
-from mocapdb.retarget import rig_layout, world_from_swim, write_rig_bvh
-from mocapdb.skeleton import BONE_INDEX, RigProfile, builtin_profiles
+from mocapdb.core.errors import RigError
+from mocapdb.core.skeleton import BONE_INDEX, RigProfile, builtin_profiles
+from mocapdb.io.bvh import read_motion
+from mocapdb.io.retarget import rig_layout, world_from_swim, write_rig_bvh
 
 from .conftest import random_motion, run_cli
 from .test_bvh import bvhio_world_positions
@@ -116,10 +116,10 @@ def test_a_profile_that_cannot_be_written_is_refused():
 
 def test_reconstruct_writes_a_mixamo_file(tmp_path: Path):
     """End to end through the CLI on the demo-sized path: a library, a swim, --rig mixamo."""
-    from mocapdb.imu import write_recording
     from mocapdb.ingest import ingest
-    from mocapdb.simulate import simulate
-    from mocapdb.synth import random_subject, synthesize, write_library
+    from mocapdb.io.recording import write_recording
+    from mocapdb.signals.simulate import simulate
+    from mocapdb.synth.swimmer import random_subject, synthesize, write_library
 
     for e in write_library(tmp_path / "ground", subjects=1, seconds=10, seed=1):
         ingest(tmp_path / "lib", [tmp_path / "ground" / e["bvh"]], e["condition"], e["subject"])

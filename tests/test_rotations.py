@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from mocapdb import rotations as R
+from mocapdb.core import rotations as R
 
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
 

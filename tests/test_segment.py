@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mocapdb.segment import (
+from mocapdb.core.skeleton import HINGE_AXIS
+from mocapdb.signals.segment import (
     _percentile_of_runs,
     arm_boundaries,
     boundary_accuracy,
@@ -18,9 +19,8 @@ from mocapdb.segment import (
     leg_boundaries,
     segments_from_boundaries,
 )
-from mocapdb.simulate import Device, simulate
-from mocapdb.skeleton import HINGE_AXIS
-from mocapdb.synth import SwimParams, random_subject, synthesize
+from mocapdb.signals.simulate import Device, simulate
+from mocapdb.synth.swimmer import SwimParams, random_subject, synthesize
 
 RATE = 200.0
 

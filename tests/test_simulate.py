@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocapdb.body import SENSORS, Mount
-from mocapdb.bvh import read_motion
-from mocapdb.imu import read_recording, write_recording
-from mocapdb.rotations import quat_angle, quat_apply, quat_exp, quat_identity, quat_mul
-from mocapdb.simulate import DEVICES, Device, simulate
-from mocapdb.skeleton import BONE_INDEX, BONES, GRAVITY, Motion, Skeleton
+from mocapdb.core.body import SENSORS, Mount
+from mocapdb.core.rotations import quat_angle, quat_apply, quat_exp, quat_identity, quat_mul
+from mocapdb.core.skeleton import BONE_INDEX, BONES, GRAVITY, Motion, Skeleton
+from mocapdb.io.bvh import read_motion
+from mocapdb.io.recording import read_recording, write_recording
+from mocapdb.signals.simulate import DEVICES, Device, simulate
 
 from .conftest import CMU131, need_data
 
@@ -91,7 +91,7 @@ def test_sensor_on_a_circle_reads_the_centripetal_acceleration():
 
 
 def test_integrating_the_simulated_gyro_reproduces_the_orientation():
-    from mocapdb.synth import SwimParams, synthesize
+    from mocapdb.synth.swimmer import SwimParams, synthesize
 
     clip = synthesize(SwimParams(), "underwater", seconds=6.0, fps=120.0, seed=4)
     rec = simulate(clip.motion, "ideal")

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocapdb.errors import RigError
-from mocapdb.rotations import quat_exp, quat_identity
-from mocapdb.skeleton import (
+from mocapdb.core.errors import RigError
+from mocapdb.core.rotations import quat_exp, quat_identity
+from mocapdb.core.skeleton import (
     BONE_INDEX,
     BONES,
     PARENTS,
@@ -122,7 +122,7 @@ def test_detect_profile_by_joint_names_and_error_lists_unmapped_bones():
 
 
 def test_user_profile_from_toml(tmp_path: Path):
-    text = Path(__file__).resolve().parents[1].joinpath("mocapdb", "rigs", "mocapdb.toml").read_text()
+    text = Path(__file__).resolve().parents[1].joinpath("mocapdb", "io", "rigs", "mocapdb.toml").read_text()
     path = tmp_path / "mine.toml"
     path.write_text(text.replace('name = "mocapdb"', 'name = "mine"'))
     assert load_profile(path).name == "mine"

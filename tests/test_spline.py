@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation, RotationSpline
 
-from mocapdb.rotations import quat_cumprod, quat_exp
-from mocapdb.spline import RotationSplines
+from mocapdb.core.rotations import quat_cumprod, quat_exp
+from mocapdb.core.spline import RotationSplines
 
 
 def _random_sequences(

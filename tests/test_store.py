@@ -14,14 +14,14 @@ import numpy as np
 import pytest
 
 from mocapdb.cli import main
-from mocapdb.errors import InputError
-from mocapdb.features import FeatureScaler, FeatureSpec, segment_features, segments_features
-from mocapdb.index import load_index
+from mocapdb.core.errors import InputError
+from mocapdb.core.rotations import quat_apply
 from mocapdb.ingest import ingest
 from mocapdb.ingest.align import align
-from mocapdb.rotations import quat_apply
-from mocapdb.store import LibraryError, Store, list_column
-from mocapdb.synth import SwimParams, synthesize, write_library
+from mocapdb.library.index import load_index
+from mocapdb.library.store import LibraryError, Store, list_column
+from mocapdb.signals.features import FeatureScaler, FeatureSpec, segment_features, segments_features
+from mocapdb.synth.swimmer import SwimParams, synthesize, write_library
 
 from .conftest import CMU131, need_data
 
@@ -342,7 +342,7 @@ def test_library_copy_is_self_contained(library: Path, tmp_path: Path):
 
 
 def test_hnsw_recall_against_exact_search():
-    from mocapdb.index import build_index, recall_at_k
+    from mocapdb.library.index import build_index, recall_at_k
 
     rng = np.random.default_rng(0)
     centres = rng.normal(size=(50, 16)).astype(np.float32)
@@ -360,8 +360,8 @@ def test_new_libraries_name_their_columns_and_old_ones_still_work(tmp_path: Path
     import pyarrow as pa
     from deltalake import DeltaTable
 
+    from mocapdb.core.skeleton import BONES
     from mocapdb.query import Library
-    from mocapdb.skeleton import BONES
 
     f = files(ground, 4, "lying")[:1]
     ingest(tmp_path / "new", f, "lying", "S04")

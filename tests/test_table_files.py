@@ -1,4 +1,4 @@
-"""Reading a table version's data files (mocapdb.store.TableFiles): partition values from
+"""Reading a table version's data files (mocapdb.library.store.TableFiles): partition values from
 the directories, rows chosen by ``where``, row groups skipped by their statistics."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mocapdb.store import LibraryError, TableFiles, _row_groups_holding
+from mocapdb.library.store import LibraryError, TableFiles, _row_groups_holding
 
 SCHEMA = pa.schema(
     [("clip_id", pa.string()), ("condition", pa.string()), ("frame", pa.int64()), ("t", pa.float64())]
@@ -113,10 +113,10 @@ def test_a_damaged_file_is_one_line_naming_it(tmp_path: Path):
 
 
 def test_the_files_of_a_library_version_and_one_listed_outside_its_table(tmp_path: Path, monkeypatch):
-    from mocapdb.bvh import write_bvh
     from mocapdb.ingest import ingest
-    from mocapdb.store import Store
-    from mocapdb.synth import random_subject, synthesize
+    from mocapdb.io.bvh import write_bvh
+    from mocapdb.library.store import Store
+    from mocapdb.synth.swimmer import random_subject, synthesize
 
     clip = synthesize(random_subject("crawl", seed=1), "lying", seconds=8, fps=60, seed=1)
     ingest(tmp_path / "lib", [write_bvh(clip.motion, tmp_path / "c.bvh")], "lying", "S1")

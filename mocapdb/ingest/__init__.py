@@ -3,8 +3,8 @@
 The per-file work (:mod:`.process`: read, align, simulate, segment and featurise with the
 same per-part pipeline as a query) runs here, in worker processes with ``jobs > 1``, or on
 Dask workers with ``executor="dask"`` (:mod:`.dask`). This client then commits every
-accepted file in one library version (:mod:`mocapdb.store`) and rebuilds the indexes
-(:mod:`mocapdb.index`).
+accepted file in one library version (:mod:`mocapdb.library.store`) and rebuilds the indexes
+(:mod:`mocapdb.library.index`).
 
 A file already in the library (same sha256) is skipped unless ``force``; a bad file is
 reported and skipped, unless ``strict``, when nothing is committed.
@@ -30,12 +30,12 @@ from pathlib import Path
 
 import pyarrow as pa
 
-from ..body import CLIP_STROKES, GROUND_CONDITIONS, LIBRARY_CONDITIONS, RECORDED
-from ..errors import InputError, read_text
-from ..features import FeatureSpec
-from ..imu import ColumnMap
-from ..index import ensure_indexes
-from ..store import LibraryError, Store, VersionRecord, check_name
+from ..core.body import CLIP_STROKES, GROUND_CONDITIONS, LIBRARY_CONDITIONS, RECORDED
+from ..core.errors import InputError, read_text
+from ..io.recording import ColumnMap
+from ..library.index import ensure_indexes
+from ..library.store import LibraryError, Store, VersionRecord, check_name
+from ..signals.features import FeatureSpec
 from .process import LIBRARY_DEVICE, ClipResult, FileError, FileResult, process_clip, process_file
 from .recorded import process_recording
 
@@ -179,7 +179,7 @@ def ingest(
 
     With a recording ``format`` (``brunner2019``, a column map ``.toml``; ``wrist`` for a
     one-watch format), ``files`` are labelled IMU recordings and become sensor-only clips
-    of condition :data:`~mocapdb.body.RECORDED` (:mod:`.recorded`): their segments carry
+    of condition :data:`~mocapdb.core.body.RECORDED` (:mod:`.recorded`): their segments carry
     the labels' strokes, and no motion.
 
     The per-file work runs in this process (``jobs=1``), a local process pool
@@ -193,7 +193,7 @@ def ingest(
     (e.g. the source and parameters of an augmented copy).
 
     Creates the library if it does not exist. Returns an :class:`IngestReport`; raises
-    :class:`~mocapdb.errors.InputError` on bad arguments, or with ``strict`` on the first
+    :class:`~mocapdb.core.errors.InputError` on bad arguments, or with ``strict`` on the first
     rejected file (nothing is then committed).
     """
     if format is not None:

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..body import HORIZONTAL
-from ..rotations import matrix_to_quat, quat_apply
-from ..skeleton import FORWARD, UP, Motion
+from ..core.body import HORIZONTAL
+from ..core.rotations import matrix_to_quat, quat_apply
+from ..core.skeleton import FORWARD, UP, Motion
 
 __all__ = ["Alignment", "align", "estimate_alignment"]
 

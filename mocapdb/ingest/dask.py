@@ -12,7 +12,7 @@ import logging
 from collections.abc import Callable
 from pathlib import Path
 
-from ..errors import InputError
+from ..core.errors import InputError
 from .process import FileError, FileResult, process_file
 
 __all__ = ["WORKER_ENVIRON", "local_cluster", "run_dask"]

@@ -1,9 +1,9 @@
 """Per-file ingest work: one BVH file → its clip, frames and segments rows.
 
-:func:`process_file` reads a BVH onto the canonical skeleton (:mod:`mocapdb.bvh`),
+:func:`process_file` reads a BVH onto the canonical skeleton (:mod:`mocapdb.io.bvh`),
 :func:`process_clip` aligns it into the swim frame by condition (:mod:`.align`),
 simulates its wrist and ankle sensors with :data:`LIBRARY_DEVICE`, and runs the per-part
-pipeline that a query runs too (:mod:`mocapdb.parts`: segments and features). The result
+pipeline that a query runs too (:mod:`mocapdb.signals.parts`: segments and features). The result
 holds only Arrow tables and plain values, so it runs in a worker process or on a Dask
 worker and goes back cheaply to the client that commits it (:func:`mocapdb.ingest.ingest`).
 """
@@ -17,14 +17,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pyarrow as pa
 
-from ..body import PARTS, STROKES
-from ..bvh import read_limited, read_motion
-from ..errors import InputError
-from ..features import FeatureSpec
-from ..parts import clip_hinge_axes, part_features, segment_part
-from ..simulate import WAA006, simulate
-from ..skeleton import BONE_INDEX, Motion
-from ..store import SegmentTable, fixed_list_array
+from ..core.body import PARTS, STROKES
+from ..core.errors import InputError
+from ..core.skeleton import BONE_INDEX, Motion
+from ..io.bvh import read_limited, read_motion
+from ..library.store import SegmentTable, fixed_list_array
+from ..signals.features import FeatureSpec
+from ..signals.parts import clip_hinge_axes, part_features, segment_part
+from ..signals.simulate import WAA006, simulate
 from .align import Alignment, align
 
 __all__ = [
@@ -39,7 +39,7 @@ __all__ = [
 
 #: The device simulated on ground clips: the WAA-006's 333 Hz with no noise, bias,
 #: misalignment or range limit. Segmentation and features see the gyro clipped at the
-#: WAA-006 ranges (:func:`mocapdb.parts.feature_gyro`), as a query's gyro is; the stored
+#: WAA-006 ranges (:func:`mocapdb.signals.parts.feature_gyro`), as a query's gyro is; the stored
 #: segment gyro is unclipped, so reconstruction can fill a query's saturated spans from
 #: its match.
 LIBRARY_DEVICE = replace(WAA006.ideal(), name="library")
@@ -108,7 +108,7 @@ def _check_in_place(motion: Motion, stroke: str, where: str) -> None:
 def process_clip(
     motion: Motion, condition: str, spec: FeatureSpec, clip_id: str, subject: str, stroke: str
 ) -> ClipResult:
-    """Align, simulate, segment and featurise one motion (:mod:`mocapdb.parts`)."""
+    """Align, simulate, segment and featurise one motion (:mod:`mocapdb.signals.parts`)."""
     timings = {}
     t = time.perf_counter()
     aligned, alignment = align(motion, condition)

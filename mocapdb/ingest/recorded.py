@@ -3,11 +3,11 @@ segments rows, no frames.
 
 A club, a watch vendor or a study often has labelled recordings and no motion capture.
 Such a recording is cut per arm stroke by the same per-part pipeline as a query
-(:mod:`mocapdb.parts`); each segment takes the stroke its samples' labels say (the column
+(:mod:`mocapdb.signals.parts`); each segment takes the stroke its samples' labels say (the column
 map's ``[labels]``; a segment most of whose samples are not one stroke is left out) and
 the features of the library's spec. The clip's condition is
-:data:`~mocapdb.body.RECORDED`: it sits in the same versioned store and indexes, answers
-style and lap questions (:mod:`mocapdb.analyse`), and never drives a pose.
+:data:`~mocapdb.core.body.RECORDED`: it sits in the same versioned store and indexes, answers
+style and lap questions (:mod:`mocapdb.analysis.analyse`), and never drives a pose.
 """
 
 from __future__ import annotations
@@ -19,13 +19,13 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from ..body import PARTS, RECORDED, STROKES
-from ..errors import InputError
-from ..features import FeatureSpec
-from ..imu import ColumnMap, Recording, read_recording
-from ..parts import part_features, segment_parts
-from ..skeleton import BONES
-from ..store import SegmentTable
+from ..core.body import PARTS, RECORDED, STROKES
+from ..core.errors import InputError
+from ..core.skeleton import BONES
+from ..io.recording import ColumnMap, Recording, read_recording
+from ..library.store import SegmentTable
+from ..signals.features import FeatureSpec
+from ..signals.parts import part_features, segment_parts
 from .process import FileError, FileResult
 
 __all__ = ["MIN_SHARE", "process_recording", "sample_strokes"]

@@ -5,10 +5,10 @@ for matching), :mod:`.match` (matches and their weights), :mod:`.pipeline` (the 
 reconstructor per part kind), :mod:`.reconstruct` (the seed's equations), :mod:`.report`
 (swim metrics), :mod:`.result` (the reconstruction and its files); :mod:`.options` (the
 parameter table) and :mod:`.library` (the :class:`Library` API). Segments and features come
-from :mod:`mocapdb.parts`, the same code as ingest.
+from :mod:`mocapdb.signals.parts`, the same code as ingest.
 """
 
-from ..body import DEFAULT_POLICY
+from ..core.body import DEFAULT_POLICY
 from .library import Library
 from .match import Match
 from .options import RECONSTRUCT_PARAMS, ReconstructOptions

@@ -17,12 +17,12 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from .._arrow import from_numpy, strings
-from ..body import PARTS, check_policy
-from ..index import PartIndex, load_index
-from ..parts import PartSegments, part_features
-from ..skeleton import BONE_INDEX, BONES
-from ..store import FRAME_WIDTH, LibraryError, SegmentRow, Store, list_column
+from ..core.arrow import from_numpy, strings
+from ..core.body import PARTS, check_policy
+from ..core.skeleton import BONE_INDEX, BONES
+from ..library.index import PartIndex, load_index
+from ..library.store import FRAME_WIDTH, LibraryError, SegmentRow, Store, list_column
+from ..signals.parts import PartSegments, part_features
 from .match import Match, as_matches
 from .reconstruct import hinge_angle
 
@@ -30,7 +30,7 @@ __all__ = ["GroundData", "SegmentCache"]
 
 
 class SegmentCache(Mapping[str, SegmentRow]):
-    """Segment rows of one library version by segment id (:class:`~mocapdb.store.SegmentRow`).
+    """Segment rows of one library version by segment id (:class:`~mocapdb.library.store.SegmentRow`).
 
     Rows of matched segments come from their index's row file (:meth:`add`: no read of the
     segments table); a segment's stored gyro ((m, 3) rad/s in the bone frame) is read only
@@ -84,7 +84,7 @@ class SegmentCache(Mapping[str, SegmentRow]):
         return [self._rows[s] for s in sorted(self._rows)]
 
     def add(self, rows: pa.Table) -> None:
-        """Rows (:data:`~mocapdb.index.ROW_COLUMNS`) taken from an index's row file."""
+        """Rows (:data:`~mocapdb.library.index.ROW_COLUMNS`) taken from an index's row file."""
         new = [i for i, sid in enumerate(rows.column("segment_id").to_pylist()) if sid not in self._rows]
         if new:
             self._keep(rows.take(from_numpy(np.asarray(new, dtype=np.int64))))

@@ -4,9 +4,9 @@
 >>> res = lib.reconstruct("demo-out/swim/S04_crawl_underwater.imu.parquet")  # doctest: +SKIP
 >>> res.to_bvh("swim.bvh", rig="mixamo"); res.report["stroke_rate_spm"]      # doctest: +SKIP
 
-A recording may be a :class:`~mocapdb.imu.Recording`, a path (read with
-:func:`~mocapdb.imu.read_recording`, ``format``/``wrist``/``mounting`` as there) or a
-pandas DataFrame in the contract's columns (:meth:`~mocapdb.imu.Recording.from_pandas`).
+A recording may be a :class:`~mocapdb.io.recording.Recording`, a path (read with
+:func:`~mocapdb.io.recording.read_recording`, ``format``/``wrist``/``mounting`` as there) or a
+pandas DataFrame in the contract's columns (:meth:`~mocapdb.io.recording.Recording.from_pandas`).
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from ..body import PARTS
-from ..errors import InputError
-from ..imu import Recording, read_recording
-from ..parts import segment_parts
+from ..core.body import PARTS
+from ..core.errors import InputError
+from ..io.recording import Recording, read_recording
+from ..signals.parts import segment_parts
 from .ground import GroundData
 from .match import Match
 from .options import ReconstructOptions
@@ -69,7 +69,7 @@ class Library(GroundData):
 def as_recording(
     rec, format: str = "contract", wrist: str = "left", mounting: str | Path | dict | None = None
 ) -> Recording:
-    """``rec`` as a :class:`~mocapdb.imu.Recording`: itself, read from a path, or from a
+    """``rec`` as a :class:`~mocapdb.io.recording.Recording`: itself, read from a path, or from a
     pandas DataFrame in the contract's columns."""
     if isinstance(rec, Recording):
         return rec

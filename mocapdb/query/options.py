@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..body import check_policy
-from ..params import Param, validate
+from ..core.body import check_policy
+from ..core.params import Param, validate
 
 __all__ = ["RECONSTRUCT_PARAMS", "ReconstructOptions"]
 
@@ -160,7 +160,7 @@ _P = RECONSTRUCT_PARAMS
 class ReconstructOptions:
     """How to reconstruct, validated against :data:`RECONSTRUCT_PARAMS` (which says what
     each value means). ``policy`` maps a body part to the ground condition it is matched
-    from (default :data:`~mocapdb.body.DEFAULT_POLICY`: arms standing, legs lying);
+    from (default :data:`~mocapdb.core.body.DEFAULT_POLICY`: arms standing, legs lying);
     ``fps`` None keeps the recording's rate."""
 
     method: str = _P["method"].default  # type: ignore[assignment]

@@ -2,8 +2,8 @@
 one swim (seed §III.D; the equations are in :mod:`.reconstruct`).
 
 1. calibration (neutral pose, gyro bias) and the gyro turned into each bone's frame;
-2. trunk and head tilt from the waist and head sensors (:data:`~mocapdb.body.TILT_SENSORS`);
-3. every part cut by the per-part pipeline (:mod:`mocapdb.parts`) and matched
+2. trunk and head tilt from the waist and head sensors (:data:`~mocapdb.core.body.TILT_SENSORS`);
+3. every part cut by the per-part pipeline (:mod:`mocapdb.signals.parts`) and matched
    (:meth:`~mocapdb.query.ground.GroundData.match`);
 4. every part rebuilt by its kind's reconstructor (:data:`RECONSTRUCTORS`:
    :func:`reconstruct_arm`, :func:`reconstruct_leg`) from its segments and matches;
@@ -20,10 +20,8 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
-from ..body import PARTS, TILT_SENSORS, BodyPart
-from ..imu import Calibration, Recording, calibrate
-from ..parts import PartSegments, segment_part
-from ..rotations import (
+from ..core.body import PARTS, TILT_SENSORS, BodyPart
+from ..core.rotations import (
     matrix_to_quat,
     quat_apply,
     quat_conj,
@@ -34,8 +32,10 @@ from ..rotations import (
     quat_to_matrix,
     vec_norm,
 )
-from ..skeleton import BONE_INDEX, BONES, GRAVITY, HINGE_AXIS, REST_DIRECTIONS, UP, Skeleton
-from ..store import SegmentRow
+from ..core.skeleton import BONE_INDEX, BONES, GRAVITY, HINGE_AXIS, REST_DIRECTIONS, UP, Skeleton
+from ..io.recording import Calibration, Recording, calibrate
+from ..library.store import SegmentRow
+from ..signals.parts import PartSegments, segment_part
 from . import reconstruct as R
 from .ground import GroundData
 from .match import Match, match_weights
@@ -581,7 +581,7 @@ def _segmented_and_matched(
 ) -> tuple[dict[str, PartSegments], dict[str, list[list[Match]]]]:
     """Every part's cycles in ``rec`` and their library matches, a part at a time: its
     features' gyro is read by matching only, and goes before the next part is cut, with
-    the filtered signal it was cut on (a plot's, :mod:`mocapdb.viz`; nothing here reads
+    the filtered signal it was cut on (a plot's, :mod:`mocapdb.viz.figures`; nothing here reads
     it again)."""
     cuts, matches = {}, {}
     timings["segment"] = timings["match"] = 0.0

@@ -27,7 +27,7 @@ Every equation of the seed lives here under its name:
 * blending: each segment's result runs on past its end; a cross-fade (slerp) over
   ``blend`` seconds after each boundary removes the jumps the seed names as future work.
 
-Rotations are global bone rotations in the swim frame (:mod:`mocapdb.rotations`).
+Rotations are global bone rotations in the swim frame (:mod:`mocapdb.core.rotations`).
 """
 
 from __future__ import annotations
@@ -39,9 +39,9 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..body import PARTS
-from ..filters import moving_average
-from ..rotations import (
+from ..core.body import PARTS
+from ..core.filters import moving_average
+from ..core.rotations import (
     quat_apply,
     quat_between,
     quat_conj,
@@ -56,7 +56,7 @@ from ..rotations import (
     vec_dot,
     vec_norm,
 )
-from ..skeleton import BONES, FORWARD, GRAVITY, HINGE_AXIS, LATERAL, UP
+from ..core.skeleton import BONES, FORWARD, GRAVITY, HINGE_AXIS, LATERAL, UP
 
 __all__ = [
     "PartResult",

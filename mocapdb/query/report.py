@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..body import PARTS, SENSORS
-from ..imu import BRUNNER_LABELS, Calibration, Recording
-from ..parts import PartSegments, detect_laps
+from ..core.body import PARTS, SENSORS
+from ..io.recording import BRUNNER_LABELS, Calibration, Recording
+from ..signals.parts import PartSegments, detect_laps
 from . import reconstruct as R
 from .ground import GroundData
 from .match import Match
@@ -96,7 +96,7 @@ def laps(
     rec: Recording, segments: dict[str, PartSegments], per_cycle: int = 2, pool_length: float | None = None
 ) -> dict:
     """The laps, turns and bouts of a recording from its wrist signal
-    (:func:`~mocapdb.parts.detect_laps`), and per lap its cycles and strokes (``per_cycle``
+    (:func:`~mocapdb.signals.parts.detect_laps`), and per lap its cycles and strokes (``per_cycle``
     strokes an arm cycle), cycle and stroke rates, with ``pool_length`` (m) the distance
     per stroke and per cycle, and its most common label when the recording is labelled."""
     if not any(PARTS[p].sensor in rec.sensors for p in _arms()):

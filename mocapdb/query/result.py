@@ -11,13 +11,13 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .._arrow import from_numpy, strings
-from .._atomic import atomic_write
-from ..bvh import named_profile, write_bvh
-from ..errors import InputError
-from ..retarget import write_rig_bvh
-from ..rotations import quat_normalize
-from ..skeleton import BONES, Motion, RigProfile, Skeleton, forward_kinematics
+from ..core.arrow import from_numpy, strings
+from ..core.atomic import atomic_write
+from ..core.errors import InputError
+from ..core.rotations import quat_normalize
+from ..core.skeleton import BONES, Motion, RigProfile, Skeleton, forward_kinematics
+from ..io.bvh import named_profile, write_bvh
+from ..io.retarget import write_rig_bvh
 
 __all__ = ["Reconstruction"]
 
@@ -43,7 +43,7 @@ class Reconstruction:
 
     @cached_property
     def motion(self) -> Motion:
-        """The reconstruction as a :class:`~mocapdb.skeleton.Motion` (root fixed)."""
+        """The reconstruction as a :class:`~mocapdb.core.skeleton.Motion` (root fixed)."""
         return self._motion()
 
     def _motion(self) -> Motion:
@@ -61,7 +61,7 @@ class Reconstruction:
     ) -> Path:
         """Write BVH: on the canonical skeleton (``rig`` None or ``"mocapdb"``), or on a rig
         profile's joint names and standing rest pose (``"cmu-mb"``, ``"mixamo"``, a
-        profile or its ``.toml`` file; see :mod:`mocapdb.retarget`). With
+        profile or its ``.toml`` file; see :mod:`mocapdb.io.retarget`). With
         ``distance_per_stroke`` (m) the root travels forward at that distance times the
         report's stroke rate (strokes per minute / 60)."""
         speed = 0.0

@@ -1,6 +1,6 @@
 """A parametric swimmer: strokes × conditions × subjects → motion with true labels.
 
-Kinematics on the canonical skeleton (see :mod:`mocapdb.skeleton`), at any frame rate:
+Kinematics on the canonical skeleton (see :mod:`mocapdb.core.skeleton`), at any frame rate:
 
 * **Arms** follow a cycle phase ``u`` in [0, 1) that starts at the glide (arm stretched
   forward, the slowest moment, where the seed segments). Per style, periodic splines
@@ -12,7 +12,7 @@ Kinematics on the canonical skeleton (see :mod:`mocapdb.skeleton`), at any frame
   backstroke), pitch undulation (breaststroke, butterfly). Supine for backstroke.
 * **Head**: breathing turns every ``breath_every`` strokes (crawl), lifts (breaststroke,
   butterfly).
-* **Legs**: hinge angles about the hip axis (:data:`~mocapdb.skeleton.HINGE_AXIS`):
+* **Legs**: hinge angles about the hip axis (:data:`~mocapdb.core.skeleton.HINGE_AXIS`):
   flutter kick with ``kick_beats`` beats per arm cycle (crawl, backstroke), dolphin
   kick (butterfly), whip kick with hip abduction (breaststroke).
 * **Variability**: per-cycle jitter in period and amplitude, left/right asymmetry,
@@ -44,10 +44,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import PchipInterpolator
 
-from .body import CONDITIONS, GROUND_CONDITIONS, STROKES
-from .bvh import write_bvh
-from .filters import moving_average
-from .rotations import (
+from ..core.body import CONDITIONS, GROUND_CONDITIONS, STROKES
+from ..core.filters import moving_average
+from ..core.rotations import (
     quat_apply,
     quat_between,
     quat_conj,
@@ -57,9 +56,10 @@ from .rotations import (
     vec_dot,
     vec_norm,
 )
-from .segment import kick_up_starts
-from .simulate import bone_angular_velocity
-from .skeleton import BONE_INDEX, BONES, FORWARD, HINGE_AXIS, LATERAL, UP, Motion, Skeleton
+from ..core.skeleton import BONE_INDEX, BONES, FORWARD, HINGE_AXIS, LATERAL, UP, Motion, Skeleton
+from ..io.bvh import write_bvh
+from ..signals.segment import kick_up_starts
+from ..signals.simulate import bone_angular_velocity
 
 __all__ = [
     "CONDITIONS",

@@ -11,7 +11,7 @@ Written here rather than called per sequence because scipy's spline takes one se
 a time, and its ``Rotation`` products and per-call checks cost more than the maths
 (three quarters of ingesting a clip's sensors). Its results agree with scipy's to
 rounding (``tests/test_spline.py``). Quaternions are (w, x, y, z), as in
-:mod:`mocapdb.rotations`.
+:mod:`mocapdb.core.rotations`.
 """
 
 from __future__ import annotations

@@ -29,14 +29,22 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from .body import HORIZONTAL, PARTS, RECORDED, part_of_bone
-from .bvh import write_bvh
-from .errors import InputError
-from .ingest import ingest
-from .query.reconstruct import sample_frames
-from .rotations import quat_between, quat_conj, quat_exp, quat_log, quat_mean, quat_mul, quat_twist_angle
-from .skeleton import BONES, FORWARD, PARENTS, UP, Motion, Skeleton
-from .store import FRAME_WIDTH, Store, VersionRecord, list_column
+from ..core.body import HORIZONTAL, PARTS, RECORDED, part_of_bone
+from ..core.errors import InputError
+from ..core.rotations import (
+    quat_between,
+    quat_conj,
+    quat_exp,
+    quat_log,
+    quat_mean,
+    quat_mul,
+    quat_twist_angle,
+)
+from ..core.skeleton import BONES, FORWARD, PARENTS, UP, Motion, Skeleton
+from ..ingest import ingest
+from ..io.bvh import write_bvh
+from ..library.store import FRAME_WIDTH, Store, VersionRecord, list_column
+from ..query.reconstruct import sample_frames
 
 __all__ = ["RANGES", "Augmentation", "augment_library", "augment_motion", "augmented_clips"]
 

@@ -15,7 +15,7 @@ bone ``b`` runs from its proximal joint along ``REST_DIRECTIONS[b]`` for ``lengt
 metres. Each bone's proximal joint sits at ``offsets[b]`` in its parent's frame,
 measured from the parent's proximal joint (for the trunk: the origin). A pose is the
 array of 14 global rotations (unit quaternions, w first, bone-local → swim frame; see
-:mod:`mocapdb.rotations`) plus bone lengths.
+:mod:`mocapdb.core.rotations`) plus bone lengths.
 
 Rig profiles
 ------------
@@ -497,7 +497,7 @@ def builtin_profiles() -> dict[str, RigProfile]:
 def _builtin_profiles() -> dict[str, RigProfile]:
     """The package's profile files, read once per process (every BVH read consults them)."""
     out = {}
-    for item in sorted(resources.files("mocapdb.rigs").iterdir(), key=lambda p: p.name):
+    for item in sorted(resources.files("mocapdb.io.rigs").iterdir(), key=lambda p: p.name):
         if item.name.endswith(".toml"):
             prof = RigProfile.from_dict(tomllib.loads(item.read_text("utf-8")), item.name)
             out[prof.name] = prof

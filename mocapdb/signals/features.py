@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .rotations import vec_norm
+from ..core.rotations import vec_norm
 
 __all__ = [
     "FeatureScaler",

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from .body import PARTS, part_of_bone
-from .parts import segment_parts
-from .rotations import quat_apply
-from .skeleton import BONE_INDEX, BONES, Motion
+from ..core.body import PARTS, part_of_bone
+from ..core.rotations import quat_apply
+from ..core.skeleton import BONE_INDEX, BONES, Motion
+from ..signals.parts import segment_parts
 
 __all__ = [
     "bouts_figure",
@@ -225,7 +225,7 @@ def bouts_figure(rec, report: dict, path: str | Path, title: str = "") -> Path:
 
 
 def recorded_study_figure(res: dict, path: str | Path, title: str = "") -> Path:
-    """A PNG of a real-swimmer study (:func:`mocapdb.analyse.recorded_study`): the per-lap
+    """A PNG of a real-swimmer study (:func:`mocapdb.analysis.analyse.recorded_study`): the per-lap
     confusion matrix (rows: labels) and per-lap style accuracy against library size."""
     plt = _plt()
     path = Path(path)
@@ -329,7 +329,7 @@ def segmentation_figure(rec, path: str | Path, seconds: float | None = 8.0) -> P
 def error_bars(results: dict, path: str | Path, title: str = "") -> Path:
     """Mean angle error per bone (deg) as grouped bars, one colour per method, with the
     spread over frames (± one sd, where known) as whiskers; ``results`` maps a method to
-    an object with ``angle_deg`` (14,) and ``angle_sd_deg`` (see :mod:`mocapdb.evaluate`)."""
+    an object with ``angle_deg`` (14,) and ``angle_sd_deg`` (see :mod:`mocapdb.analysis.evaluate`)."""
     plt = _plt()
     path = Path(path)
     methods = list(results)

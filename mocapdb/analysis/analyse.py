@@ -2,11 +2,11 @@
 style, strokes and rates, with the evidence.
 
 Laps, turns and bouts come from the wrist signal, never from labels
-(:func:`mocapdb.parts.detect_laps`, which a reconstruction report's laps use too).
+(:func:`mocapdb.signals.parts.detect_laps`, which a reconstruction report's laps use too).
 
 A lap's style is the vote of its arm strokes, each classified on
 :func:`stroke_features` by gradient-boosted trees learnt from the library's sensor-only
-clips (condition :data:`~mocapdb.body.RECORDED`, :mod:`mocapdb.ingest.recorded`). A
+clips (condition :data:`~mocapdb.core.body.RECORDED`, :mod:`mocapdb.ingest.recorded`). A
 second classifier tells whether a wrist's strokes read as from the other wrist (a watch
 worn on the other side than its column map says), and if most do they are read so.
 
@@ -33,12 +33,15 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from sklearn.ensemble import HistGradientBoostingClassifier
 
-from .body import MIRROR_ACC, MIRROR_GYRO, PARTS, RECORDED
-from .errors import InputError
-from .imu import Recording, read_recording
-from .ingest import ingest
-from .ingest.recorded import sample_strokes
-from .parts import (
+from ..core.body import MIRROR_ACC, MIRROR_GYRO, PARTS, RECORDED
+from ..core.errors import InputError
+from ..core.rotations import quat_to_matrix
+from ..ingest import ingest
+from ..ingest.recorded import sample_strokes
+from ..io.recording import Recording, read_recording
+from ..query import Library
+from ..query.report import STROKES_PER_CYCLE, span_rates
+from ..signals.parts import (
     ACTIVE_RAD_S,
     MIN_LAP_S,
     MIN_TURN_S,
@@ -48,9 +51,6 @@ from .parts import (
     detect_laps,
     segment_parts,
 )
-from .query import Library
-from .query.report import STROKES_PER_CYCLE, span_rates
-from .rotations import quat_to_matrix
 
 __all__ = [
     "STYLE_FEATURES",
@@ -96,7 +96,7 @@ OTHER_WRIST_SHARE = 0.65
 
 def _canonical(part: str) -> tuple[Array, Array]:
     """(gyro, acc) matrices taking ``part``'s bone-frame readings to a left arm's: a right
-    arm's strokes are read as the mirror image of a left arm's (:data:`~mocapdb.body.MIRROR_GYRO`)."""
+    arm's strokes are read as the mirror image of a left arm's (:data:`~mocapdb.core.body.MIRROR_GYRO`)."""
     if part == "l_arm":
         return np.eye(3), np.eye(3)
     return np.diag(MIRROR_GYRO), np.diag(MIRROR_ACC)

@@ -1,8 +1,8 @@
-"""Virtual inertial sensors on a :class:`~mocapdb.skeleton.Motion`.
+"""Virtual inertial sensors on a :class:`~mocapdb.core.skeleton.Motion`.
 
-Each sensor of :data:`~mocapdb.body.SENSORS` is attached to a bone at a fraction of the
+Each sensor of :data:`~mocapdb.core.body.SENSORS` is attached to a bone at a fraction of the
 bone's length from its proximal joint, with a mounting rotation (sensor frame ← bone
-frame): its default :class:`~mocapdb.body.Mount`, or one given per sensor. With ``R``
+frame): its default :class:`~mocapdb.core.body.Mount`, or one given per sensor. With ``R``
 rotating sensor vectors into the motion's frame:
 
 * gyro: body-frame angular velocity ``ω`` (rad/s) with ``dR/dt = R [ω]×``;
@@ -10,7 +10,7 @@ rotating sensor vectors into the motion's frame:
   motion's direction against gravity; motionless in the rest pose it reads +9.81 on Y.
 
 Rotations are resampled to the output rate with a C² rotation spline
-(:class:`~mocapdb.spline.RotationSplines`, scipy's ``RotationSpline`` for every sensor bone
+(:class:`~mocapdb.core.spline.RotationSplines`, scipy's ``RotationSpline`` for every sensor bone
 at once, which also gives the angular rate analytically) and sensor positions with a cubic
 spline, so no frame is repeated. A :class:`Device` adds range limits with
 saturation, white noise, bias and bias drift, mounting misalignment and dropped
@@ -24,11 +24,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from .body import SENSORS, Mount
-from .imu import Recording
-from .rotations import quat_apply, quat_conj, quat_exp, quat_mul, vec_norm
-from .skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS, Motion
-from .spline import RotationSplines
+from ..core.body import SENSORS, Mount
+from ..core.rotations import quat_apply, quat_conj, quat_exp, quat_mul, vec_norm
+from ..core.skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS, Motion
+from ..core.spline import RotationSplines
+from ..io.recording import Recording
 
 __all__ = ["DEVICES", "WAA006", "Device", "bone_angular_velocity", "simulate"]
 
@@ -140,9 +140,9 @@ def simulate(
         motion: the motion; its ``up`` gives the direction of gravity.
         device: a :class:`Device` or a name from :data:`DEVICES`.
         sensors: which sensors to simulate (default every one of
-            :data:`~mocapdb.body.SENSORS`).
-        mounts: per-sensor :class:`~mocapdb.body.Mount` overrides (default: each sensor's
-            own, :data:`~mocapdb.body.SENSORS`).
+            :data:`~mocapdb.core.body.SENSORS`).
+        mounts: per-sensor :class:`~mocapdb.core.body.Mount` overrides (default: each sensor's
+            own, :data:`~mocapdb.core.body.SENSORS`).
         rate: output rate in Hz (default: the device's).
         seed: seed of every random effect.
     """

@@ -2,7 +2,7 @@
 
 Contract (DESIGN.md): column ``t`` (s), then for each sensor present
 ``<sensor>.ax .ay .az`` (specific force, m/s², sensor frame) and ``<sensor>.gx .gy .gz``
-(body-frame angular velocity, rad/s). Any subset of :data:`~mocapdb.body.SENSORS` is allowed. Parquet
+(body-frame angular velocity, rad/s). Any subset of :data:`~mocapdb.core.body.SENSORS` is allowed. Parquet
 keeps the metadata (rate, device, mounting) in its schema; a CSV may carry it in a
 sidecar ``<file>.json``.
 
@@ -31,12 +31,12 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ._arrow import to_numpy
-from ._atomic import atomic_write
-from .body import SENSORS, STROKES
-from .errors import InputError, read_text, read_toml
-from .rotations import quat_apply, quat_between, quat_conj, quat_mul, vec_norm
-from .skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS
+from ..core.arrow import to_numpy
+from ..core.atomic import atomic_write
+from ..core.body import SENSORS, STROKES
+from ..core.errors import InputError, read_text, read_toml
+from ..core.rotations import quat_apply, quat_between, quat_conj, quat_mul, vec_norm
+from ..core.skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS
 
 __all__ = [
     "AXES",
@@ -69,7 +69,7 @@ class Recording:
 
     Attributes:
         t: sample times (N,), seconds, strictly increasing.
-        sensors: sensor names, a subset of :data:`~mocapdb.body.SENSORS`, in the order of
+        sensors: sensor names, a subset of :data:`~mocapdb.core.body.SENSORS`, in the order of
             the arrays.
         acc: specific force (N, S, 3), m/s², each sensor's own frame.
         gyro: angular velocity (N, S, 3), rad/s, each sensor's own frame.
@@ -286,7 +286,7 @@ class ColumnMap:
         sensors: our sensor name → :class:`SensorColumns`.
         acc_unit, gyro_unit: default units of every sensor.
         label: an optional per-sample label column; ``label_names`` (TOML ``[labels]``) says
-            what its integer values mean: a stroke of :data:`~mocapdb.body.STROKES`,
+            what its integer values mean: a stroke of :data:`~mocapdb.core.body.STROKES`,
             ``rest``, ``turn`` or ``kick`` (legs only: no arm stroke).
         tolerance_s: one file per sensor: largest disagreement of the files' start or end
             times, s. rate: one file per sensor: the common rate, Hz (default: the first
@@ -477,7 +477,7 @@ def _column_map(data: dict, where) -> ColumnMap:
 def builtin_formats() -> dict[str, ColumnMap]:
     """The built-in column maps by name (``mocapdb/formats/*.toml``)."""
     out = {}
-    for item in sorted(resources.files("mocapdb.formats").iterdir(), key=lambda p: p.name):
+    for item in sorted(resources.files("mocapdb.io.formats").iterdir(), key=lambda p: p.name):
         if item.name.endswith(".toml"):
             cmap = _column_map(tomllib.loads(item.read_text("utf-8")), item.name)
             out[cmap.name] = cmap
@@ -1078,7 +1078,7 @@ def calibrate_mounting(
     freedom: the estimate is the rotation nearest to the ``prior`` (``identity``, or the
     sensor's ``default`` mount) that takes the pose's up axis onto the measured gravity;
     the turn about that axis is the prior's, and says so. Raises
-    :class:`~mocapdb.errors.InputError` without a still period."""
+    :class:`~mocapdb.core.errors.InputError` without a still period."""
     where = Path(str(rec.meta.get("source", "<recording>")))
     if pose not in POSES:
         raise InputError(f"pose must be one of {', '.join(POSES)}, got {pose!r}", where)

@@ -1,5 +1,5 @@
 """BVH files: read (any rig, channel order, unit and frame rate), forward kinematics,
-mapping onto the canonical skeleton, and writing a :class:`~mocapdb.skeleton.Motion`.
+mapping onto the canonical skeleton, and writing a :class:`~mocapdb.core.skeleton.Motion`.
 
 Reading is in two layers:
 
@@ -8,7 +8,7 @@ Reading is in two layers:
   a guard that makes sure it cannot run past the end of the file (bvhio loops forever on
   a truncated file); the motion block is parsed and validated here with numpy, because
   bvhio builds Python objects per joint per frame.
-* :func:`to_motion` maps a :class:`BVH` through a :class:`~mocapdb.skeleton.RigProfile`
+* :func:`to_motion` maps a :class:`BVH` through a :class:`~mocapdb.core.skeleton.RigProfile`
   onto the 14 canonical bones in the swim frame, in metres. :func:`read_motion` does
   both, choosing the rig and the unit when asked to.
 
@@ -38,10 +38,10 @@ from typing import NoReturn
 import numpy as np
 from numpy.typing import NDArray
 
-from . import errors
-from ._atomic import atomic_write
-from .errors import BVHError, RigError
-from .rotations import (
+from ..core import errors
+from ..core.atomic import atomic_write
+from ..core.errors import BVHError, RigError
+from ..core.rotations import (
     matrix_to_quat,
     quat_about_axis,
     quat_apply,
@@ -52,7 +52,7 @@ from .rotations import (
     quat_to_euler,
     vec_norm,
 )
-from .skeleton import (
+from ..core.skeleton import (
     BONE_INDEX,
     BONES,
     PARENTS,
@@ -373,7 +373,7 @@ def read_bvh(path: str | Path, data: bytes | None = None) -> BVH:
     """Parse a BVH file (or its bytes ``data``, already read), validating its structure
     and values.
 
-    Raises :class:`~mocapdb.errors.BVHError` naming the file (and line) for: an empty or
+    Raises :class:`~mocapdb.core.errors.BVHError` naming the file (and line) for: an empty or
     non-BVH file, a truncated hierarchy, bad channel declarations, a ``Frames:`` count
     that does not match the motion lines, a motion line with too few or too many
     numbers, non-numeric values, NaN or infinite values.
@@ -550,7 +550,7 @@ def to_motion(bvh: BVH, profile: RigProfile, scale: float = 1.0) -> Motion:
     """Map a parsed BVH onto the canonical skeleton in the swim frame, in metres.
 
     ``scale`` is metres per file unit. The rig's up axis goes to +X and its forward axis
-    to −Y (see :class:`~mocapdb.skeleton.RigProfile`).
+    to −Y (see :class:`~mocapdb.core.skeleton.RigProfile`).
     """
     if not (math.isfinite(scale) and scale > 0):
         raise BVHError(f"scale must be a positive number of metres per unit, got {scale}", bvh.path)

@@ -2,7 +2,7 @@
 
 An index is built for one library version and feature spec from that version's
 segments of one part (``l_arm``, ``r_arm``, ``l_leg``, ``r_leg``) and condition, on features
-standardised and weighted by a :class:`~mocapdb.features.FeatureScaler` fitted on the same
+standardised and weighted by a :class:`~mocapdb.signals.features.FeatureScaler` fitted on the same
 segments. Files live in ``LIB/indexes/``, named
 ``<spec hash>_<part>_<condition>_<digest of the segment ids>_<kind>`` (so versions with the
 same segments share an index): ``.faiss`` (the index), ``.rows.arrow`` (its segments'
@@ -43,9 +43,9 @@ import numpy as np
 import pyarrow as pa
 from numpy.typing import NDArray
 
-from ._atomic import atomic_write, atomic_write_text
-from .body import PARTS
-from .features import FeatureScaler, FeatureSpec
+from ..core.atomic import atomic_write, atomic_write_text
+from ..core.body import PARTS
+from ..signals.features import FeatureScaler, FeatureSpec
 from .store import LibraryError, SegmentRow, Store, list_column
 
 __all__ = [
@@ -83,7 +83,7 @@ TARGET_RECALL = 0.95
 
 
 #: Columns of a segment kept beside its index, in index order (``.rows.arrow``): what a
-#: match needs (a :class:`~mocapdb.store.SegmentRow`), readable by position without
+#: match needs (a :class:`~mocapdb.library.store.SegmentRow`), readable by position without
 #: touching the segments table.
 ROW_COLUMNS: tuple[str, ...] = SegmentRow.COLUMNS
 

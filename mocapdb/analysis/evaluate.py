@@ -34,20 +34,20 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from sklearn.neighbors import KNeighborsClassifier
 
-from .body import GROUND_CONDITIONS, HORIZONTAL, PARTS, SENSORS, check_policy, part_of_bone
-from .bvh import read_motion, write_bvh
-from .errors import InputError
-from .features import FeatureScaler, norm_features, norm_groups
-from .imu import Recording
-from .ingest import ingest
-from .ingest.align import align
-from .parts import part_features, reference_clip, segment_part
-from .query import Library
-from .query.reconstruct import integrate_exact
-from .rotations import quat_angle, quat_apply, quat_conj, quat_mean, quat_mul, quat_slerp
-from .simulate import simulate
-from .skeleton import BONE_INDEX, BONES, PARENTS, REST_DIRECTIONS, Motion, forward_kinematics
-from .store import FRAME_WIDTH, Store, list_column
+from ..core.body import GROUND_CONDITIONS, HORIZONTAL, PARTS, SENSORS, check_policy, part_of_bone
+from ..core.errors import InputError
+from ..core.rotations import quat_angle, quat_apply, quat_conj, quat_mean, quat_mul, quat_slerp
+from ..core.skeleton import BONE_INDEX, BONES, PARENTS, REST_DIRECTIONS, Motion, forward_kinematics
+from ..ingest import ingest
+from ..ingest.align import align
+from ..io.bvh import read_motion, write_bvh
+from ..io.recording import Recording
+from ..library.store import FRAME_WIDTH, Store, list_column
+from ..query import Library
+from ..query.reconstruct import integrate_exact
+from ..signals.features import FeatureScaler, norm_features, norm_groups
+from ..signals.parts import part_features, reference_clip, segment_part
+from ..signals.simulate import simulate
 
 __all__ = [
     "METHODS",
@@ -483,7 +483,7 @@ STYLE_OF_LABEL = {1: "crawl", 2: "breaststroke", 3: "backstroke", 4: "butterfly"
 class StyleClassifier:
     """k-nearest-neighbour vote (scikit-learn's ``KNeighborsClassifier``, exact search)
     over a library's arm segments of one condition, on the library's standardised and
-    group-weighted features (:class:`~mocapdb.features.FeatureScaler`)."""
+    group-weighted features (:class:`~mocapdb.signals.features.FeatureScaler`)."""
 
     styles: tuple[str, ...]
     knn: KNeighborsClassifier  # scikit-learn's (imported when fitted)
@@ -495,7 +495,7 @@ class StyleClassifier:
     @classmethod
     def fit(cls, lib, condition: str = "standing", invariant: bool = False, k: int = 5) -> StyleClassifier:
         """From the arm segments of ``condition`` in library ``lib``: their features
-        (``invariant``: :func:`~mocapdb.features.norm_features` of their gyro as the
+        (``invariant``: :func:`~mocapdb.signals.features.norm_features` of their gyro as the
         reference device reads it)."""
         rows = [r for r in lib.segments.values() if PARTS[r.part].kind == "arm" and r.condition == condition]
         if not rows:

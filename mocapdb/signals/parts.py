@@ -2,7 +2,7 @@
 
 Ingest runs it on a ground clip's simulated sensors, a query on a swimmer's recording,
 so the two sides of a match are computed by the same code (DESIGN.md). For a body part
-(:data:`~mocapdb.body.PARTS`):
+(:data:`~mocapdb.core.body.PARTS`):
 
 1. :func:`feature_gyro`: the driving sensor's gyro as the library's reference device
    (the WAA-006 on its default mount) reads it — clipped at that device's ranges on the
@@ -10,13 +10,13 @@ so the two sides of a match are computed by the same code (DESIGN.md). For a bod
    default mount is unchanged by the clipping; a ground clip (simulated without range
    limits) and any other device are brought to the same reading.
 2. :func:`segment_part`: the part kind's segmenter (:data:`SEGMENTERS`) cuts that gyro
-   into cycles (:mod:`mocapdb.segment`: arm glide minima, leg kick-up starts about the
+   into cycles (:mod:`mocapdb.signals.segment`: arm glide minima, leg kick-up starts about the
    hinge axis).
-3. :func:`part_features`: each segment's feature vector (:mod:`mocapdb.features`).
+3. :func:`part_features`: each segment's feature vector (:mod:`mocapdb.signals.features`).
 
 The one input that differs between the sides is a leg's hinge axis in the calf frame: a
 ground clip's is measured from its motion (:func:`clip_hinge_axes`, the seed's fixed axis
-per capture), a recording's is the canonical :data:`~mocapdb.skeleton.HINGE_AXIS`.
+per capture), a recording's is the canonical :data:`~mocapdb.core.skeleton.HINGE_AXIS`.
 """
 
 from __future__ import annotations
@@ -27,14 +27,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .body import PARTS, SENSORS
-from .errors import InputError
+from ..core.body import PARTS, SENSORS
+from ..core.errors import InputError
+from ..core.rotations import quat_apply, quat_conj, quat_mul, vec_norm
+from ..core.skeleton import HINGE_AXIS, Motion
+from ..io.recording import Recording
 from .features import FeatureSpec, segments_features
-from .imu import Recording
-from .rotations import quat_apply, quat_conj, quat_mul, vec_norm
 from .segment import Segment, arm_boundaries, leg_boundaries, segments_from_boundaries
 from .simulate import WAA006
-from .skeleton import HINGE_AXIS, Motion
 
 __all__ = [
     "ACTIVE_RAD_S",
@@ -125,7 +125,7 @@ def feature_gyro(rec: Recording, sensor: str) -> Array:
 def segment_part(rec: Recording, part: str, hinge_axis: Array | None = None) -> PartSegments:
     """The cycles of ``part`` in ``rec`` (whose sensors must include the part's), cut by
     its kind's segmenter; ``hinge_axis`` (calf frame) for a leg, default
-    :data:`~mocapdb.skeleton.HINGE_AXIS`."""
+    :data:`~mocapdb.core.skeleton.HINGE_AXIS`."""
     spec = PARTS[part]
     gyro = feature_gyro(rec, spec.sensor)
     b, period, signal = SEGMENTERS[spec.kind](gyro, rec.rate, hinge_axis)
@@ -154,7 +154,7 @@ def part_features(ps: PartSegments, spec: FeatureSpec) -> Array:
 
 
 def clip_hinge_axes(motion: Motion) -> dict[str, Array]:
-    """Per leg part, the hinge axis (:data:`~mocapdb.skeleton.HINGE_AXIS` in the trunk
+    """Per leg part, the hinge axis (:data:`~mocapdb.core.skeleton.HINGE_AXIS` in the trunk
     frame, the line through the hips) in the frame of the calf, averaged over the clip:
     the seed's fixed axis of one capture."""
     out = {}

@@ -24,13 +24,13 @@ import numpy as np
 import pyarrow as pa
 from numpy.typing import NDArray
 
-from .body import GROUND_CONDITIONS, STROKES
-from .errors import InputError
-from .features import FeatureSpec
-from .index import ensure_indexes
-from .ingest import ingest
-from .store import SegmentTable, Store, VersionRecord, list_column
-from .synth import write_library
+from ..core.body import GROUND_CONDITIONS, STROKES
+from ..core.errors import InputError
+from ..library.index import ensure_indexes
+from ..library.store import SegmentTable, Store, VersionRecord, list_column
+from ..signals.features import FeatureSpec
+from ..synth.swimmer import write_library
+from . import ingest
 
 __all__ = ["VARIATION", "base_library", "grow_library", "vary_features"]
 
@@ -201,7 +201,7 @@ def base_library(
 ) -> VersionRecord:
     """A new library of real synthetic clips to grow from: ``subjects`` × ``styles`` (all
     four strokes by default) × ground ``conditions``, ``seconds`` each, synthesised
-    (:mod:`mocapdb.synth`) and ingested one subject, stroke and condition per version.
+    (:mod:`mocapdb.synth.swimmer`) and ingested one subject, stroke and condition per version.
     Returns the last version record."""
     import tempfile
 

@@ -7,7 +7,7 @@ Layout of a library directory::
                     frame, w-first quaternions, flattened) and joint positions (m)
     LIB/segments/   Delta table: per stroke/kick segment, its features, simulated gyro and
                     the initial poses reconstruction needs
-    LIB/indexes/    faiss indexes and their manifest (see :mod:`mocapdb.index`)
+    LIB/indexes/    faiss indexes and their manifest (see :mod:`mocapdb.library.index`)
     LIB/_mocapdb/   library.json (format, feature spec), versions/NNNNNN.json, tags.json,
                     lock
 
@@ -44,11 +44,11 @@ from deltalake import ColumnProperties, CommitProperties, DeltaTable, WriterProp
 from filelock import FileLock, Timeout
 from numpy.typing import NDArray
 
-from ._arrow import array_of, from_numpy, strings, to_numpy
-from ._atomic import atomic_write_text
-from .errors import InputError
-from .features import FeatureSpec
-from .skeleton import BONES
+from ..core.arrow import array_of, from_numpy, strings, to_numpy
+from ..core.atomic import atomic_write_text
+from ..core.errors import InputError
+from ..core.skeleton import BONES
+from ..signals.features import FeatureSpec
 
 __all__ = [
     "FRAME_WIDTH",
@@ -385,7 +385,7 @@ def _ragged_list_array(rows: Sequence[np.ndarray], dtype: pa.DataType) -> pa.Lis
 @dataclass(frozen=True, eq=False)
 class SegmentTable:
     """Rows of the ``segments`` table, column by column (n rows): what ingest and
-    :mod:`mocapdb.large` add to a library. Strings are sequences of n, numbers arrays of n;
+    :mod:`mocapdb.ingest.grow` add to a library. Strings are sequences of n, numbers arrays of n;
     ``features`` (n, dim) raw feature vectors; ``gyro`` n arrays (m, 3), the segment's
     driving gyro in the bone frame, rad/s (empty for a segment with no motion of its
     own); ``init_rotation`` and ``init_trunk`` (n, 4) the driven bone's and the trunk's
@@ -956,7 +956,7 @@ class Store:
     def verify(self) -> list[str]:
         """Problems found in the tables (empty if none): version records against the
         tables and referential integrity of the latest version. (The indexes are checked by
-        :func:`mocapdb.index.verify_library`.)"""
+        :func:`mocapdb.library.index.verify_library`.)"""
         problems: list[str] = []
         try:
             records = self.versions()

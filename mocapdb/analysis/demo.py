@@ -21,17 +21,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .body import GROUND_CONDITIONS
-from .bvh import read_motion
-from .imu import read_recording, write_recording
-from .ingest import ingest
-from .query import Library
-from .rotations import quat_angle
-from .simulate import simulate
-from .skeleton import BONES
-from .store import Store
-from .synth import SwimParams, random_subject, synthesize, write_clip, write_library
-from .viz import overlay_strip
+from ..core.body import GROUND_CONDITIONS
+from ..core.rotations import quat_angle
+from ..core.skeleton import BONES
+from ..ingest import ingest
+from ..io.bvh import read_motion
+from ..io.recording import read_recording, write_recording
+from ..library.store import Store
+from ..query import Library
+from ..signals.simulate import simulate
+from ..synth.swimmer import SwimParams, random_subject, synthesize, write_clip, write_library
+from ..viz.figures import overlay_strip
 
 __all__ = ["run_demo"]
 

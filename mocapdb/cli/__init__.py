@@ -6,8 +6,8 @@ problem), 1 on an internal error (set ``MOCAPDB_DEBUG=1`` for the traceback).
 Every command is one row of :data:`COMMANDS` (name, help, example, its own options);
 options several commands share (``--json``, ``--version``, ``--seed``, ``--device``,
 ``--rig``, ``--scale``, ``--policy``, the recording options) are declared once, and
-choices come from the vocabulary (:mod:`mocapdb.body`) and the parameter tables
-(:data:`mocapdb.query.RECONSTRUCT_PARAMS`, :data:`mocapdb.index.KINDS`), so ``--help``
+choices come from the vocabulary (:mod:`mocapdb.core.body`) and the parameter tables
+(:data:`mocapdb.query.RECONSTRUCT_PARAMS`, :data:`mocapdb.library.index.KINDS`), so ``--help``
 lists the values a flag takes.
 
 A run builds the options of its own command only, and each command imports the layer it
@@ -28,15 +28,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from ._atomic import atomic_write_text
-from .body import CLIP_STROKES, CONDITIONS, GROUND_CONDITIONS, PARTS, SENSORS, STROKES
-from .bvh import UNITS, detect_scale, named_profile, read_bvh, read_motion, resolve_profile, to_motion
-from .errors import InputError
-from .imu import FORMATS, POSES, calibrate_mounting, column_map, read_recording, write_recording
-from .params import add_arguments
-from .retarget import rig_layout
-from .skeleton import BONES
+from .. import __version__
+from ..core.atomic import atomic_write_text
+from ..core.body import CLIP_STROKES, CONDITIONS, GROUND_CONDITIONS, PARTS, SENSORS, STROKES
+from ..core.errors import InputError
+from ..core.params import add_arguments
+from ..core.skeleton import BONES
+from ..io.bvh import UNITS, detect_scale, named_profile, read_bvh, read_motion, resolve_profile, to_motion
+from ..io.recording import FORMATS, POSES, calibrate_mounting, column_map, read_recording, write_recording
+from ..io.retarget import rig_layout
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
@@ -141,7 +141,7 @@ def _progress(total: int, desc: str, unit: str = "clip"):
 
 
 def _cmd_synth(args: argparse.Namespace) -> int:
-    from .synth import write_library
+    from ..synth.swimmer import write_library
 
     styles, conditions = _csv_list(args.styles), _csv_list(args.conditions)
     for value, allowed, what in ((styles, STROKES, "style"), (conditions, CONDITIONS, "condition")):
@@ -177,7 +177,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .simulate import DEVICES, simulate
+    from ..signals.simulate import DEVICES, simulate
 
     out = Path(args.out)
     if out.suffix not in (".parquet", ".csv"):
@@ -243,7 +243,7 @@ def _recording_format(args: argparse.Namespace):
 
 
 def _cmd_ingest(args: argparse.Namespace) -> int:
-    from .ingest import ingest, read_manifest
+    from ..ingest import ingest, read_manifest
 
     recordings = _recording_format(args)
     labels, notes = read_manifest(args.manifest) if args.manifest else ({}, [])
@@ -293,8 +293,8 @@ def _cmd_ingest(args: argparse.Namespace) -> int:
 
 
 def _cmd_augment(args: argparse.Namespace) -> int:
-    from .augment import augment_library, augmented_clips
-    from .store import Store
+    from ..analysis.augment import augment_library, augmented_clips
+    from ..library.store import Store
 
     records = augment_library(
         args.library,
@@ -314,7 +314,7 @@ def _cmd_augment(args: argparse.Namespace) -> int:
 
 
 def _cmd_versions(args: argparse.Namespace) -> int:
-    from .store import Store
+    from ..library.store import Store
 
     store = Store.open(args.library)
     tags: dict[int, list[str]] = {}
@@ -347,7 +347,7 @@ def _cmd_versions(args: argparse.Namespace) -> int:
 
 
 def _cmd_tag(args: argparse.Namespace) -> int:
-    from .store import Store
+    from ..library.store import Store
 
     v = Store.open(args.library).tag(args.name, _version_arg(args.version), force=args.force)
     print(f"{args.library}: tagged version {v} as {args.name!r}")
@@ -355,8 +355,8 @@ def _cmd_tag(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from .index import verify_library
-    from .store import Store
+    from ..library.index import verify_library
+    from ..library.store import Store
 
     store = Store.open(args.library)
     problems = verify_library(store)
@@ -376,8 +376,8 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_index(args: argparse.Namespace) -> int:
-    from .index import ensure_indexes, prune_indexes
-    from .store import Store
+    from ..library.index import ensure_indexes, prune_indexes
+    from ..library.store import Store
 
     if args.prune:
         done = prune_indexes(Store.open(args.library))
@@ -426,7 +426,7 @@ def _cmd_index(args: argparse.Namespace) -> int:
 
 
 def _cmd_grow(args: argparse.Namespace) -> int:
-    from .large import base_library, grow_library
+    from ..ingest.grow import base_library, grow_library
 
     if not Path(args.library).exists():
         styles = _csv_list(args.base_styles)
@@ -478,7 +478,7 @@ def _policy(args: argparse.Namespace) -> dict:
 
 
 def _cmd_query(args: argparse.Namespace) -> int:
-    from .query import Library
+    from ..query import Library
 
     lib = Library(args.library, version=_version_arg(args.version), mmap=args.mmap)
     rec = _read_rec(args)
@@ -504,7 +504,7 @@ def _cmd_query(args: argparse.Namespace) -> int:
 
 
 def _cmd_reconstruct(args: argparse.Namespace) -> int:
-    from .query import RECONSTRUCT_PARAMS, Library, ReconstructOptions
+    from ..query import RECONSTRUCT_PARAMS, Library, ReconstructOptions
 
     lib = Library(args.library, version=_version_arg(args.version), mmap=args.mmap)
     rec = _read_rec(args)
@@ -597,7 +597,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from .evaluate import METHODS, table
+    from ..analysis.evaluate import METHODS, table
 
     methods = _csv_list(args.methods)
     bad = [m for m in methods if m not in METHODS]
@@ -640,8 +640,8 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 def _eval_one(args: argparse.Namespace, take, methods: tuple[str, ...]):
     """The metrics of one truth: against LIB, a library of its first part (--split), or
     of its other cycles (--leave-cycle-out); and the truth scored."""
-    from .evaluate import evaluate_methods, leave_cycle_out, split_library, truth_in_swim_frame
-    from .query import RECONSTRUCT_PARAMS, Library
+    from ..analysis.evaluate import evaluate_methods, leave_cycle_out, split_library, truth_in_swim_frame
+    from ..query import RECONSTRUCT_PARAMS, Library
 
     if args.leave_cycle_out:  # the methods that match (the baselines need no library)
         matched = tuple(m for m in methods if m in RECONSTRUCT_PARAMS["method"].choices)
@@ -661,8 +661,8 @@ def _eval_one(args: argparse.Namespace, take, methods: tuple[str, ...]):
 
 
 def _cmd_analyse(args: argparse.Namespace) -> int:
-    from .analyse import analyse
-    from .query import Library
+    from ..analysis.analyse import analyse
+    from ..query import Library
 
     lib = Library(args.library, version=_version_arg(args.version))
     rec = _read_rec(args)
@@ -688,7 +688,7 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from .evaluate import inter_person_study
+    from ..analysis.evaluate import inter_person_study
 
     if args.kind != "inter-person":
         raise InputError(f"unknown study {args.kind!r}; studies: inter-person")
@@ -738,7 +738,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
-    from .viz import render_gif, stick_strip
+    from ..viz.figures import render_gif, stick_strip
 
     if not args.gif and not args.png:
         raise InputError("give --gif FILE and/or --png FILE")
@@ -755,7 +755,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from .demo import run_demo
+    from ..analysis.demo import run_demo
 
     result = run_demo(Path(args.out), seed=args.seed, log=print if not args.json else None)
     if args.json:
@@ -781,7 +781,7 @@ _SEED = _shared(lambda p: p.add_argument("--seed", type=int, default=0, help="ra
 
 
 def _device_option(p: argparse.ArgumentParser) -> None:
-    from .simulate import DEVICES
+    from ..signals.simulate import DEVICES
 
     p.add_argument("--device", default="waa006", choices=list(DEVICES), help="sensor model (default waa006)")
 
@@ -827,7 +827,7 @@ def _format_options(p: argparse.ArgumentParser) -> None:
         default="contract",
         metavar="FORMAT",
         help=f"recording layout: contract (default), {', '.join(FORMATS)}, or a column map FILE.toml "
-        "(see mocapdb.imu.ColumnMap)",
+        "(see mocapdb.io.recording.ColumnMap)",
     )
     p.add_argument(
         "--mounting",
@@ -850,7 +850,7 @@ def _info_args(p: argparse.ArgumentParser) -> None:
 
 
 def _synth_args(p: argparse.ArgumentParser) -> None:
-    from .synth import SPREADS
+    from ..synth.swimmer import SPREADS
 
     p.add_argument("--out", required=True, type=Path, help="output directory")
     p.add_argument("--subjects", type=int, default=3, help="number of subjects (default 3)")
@@ -883,7 +883,7 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
 
 
 def _ingest_args(p: argparse.ArgumentParser) -> None:
-    from .ingest import EXECUTORS
+    from ..ingest import EXECUTORS
 
     p.add_argument("library", help="library directory")
     p.add_argument("files", nargs="*", help="BVH files")
@@ -954,7 +954,7 @@ def _tag_args(p: argparse.ArgumentParser) -> None:
 
 
 def _index_args(p: argparse.ArgumentParser) -> None:
-    from .index import KINDS
+    from ..library.index import KINDS
 
     p.add_argument("library", help="library directory")
     p.add_argument("--kind", choices=list(KINDS), default="auto", help="index kind (default auto: by size)")
@@ -1001,7 +1001,7 @@ def _query_args(p: argparse.ArgumentParser) -> None:
 
 
 def _reconstruct_args(p: argparse.ArgumentParser) -> None:
-    from .query import RECONSTRUCT_PARAMS
+    from ..query import RECONSTRUCT_PARAMS
 
     p.add_argument("--out", required=True, help="output BVH")
     p.add_argument(
@@ -1024,7 +1024,7 @@ def _reconstruct_args(p: argparse.ArgumentParser) -> None:
 
 
 def _eval_args(p: argparse.ArgumentParser) -> None:
-    from .evaluate import METHODS
+    from ..analysis.evaluate import METHODS
 
     p.add_argument("library", help="library directory (with --split: made from the take)")
     p.add_argument("truth", nargs="+", help="truth motions (BVH of any rig)")
@@ -1076,7 +1076,7 @@ def _study_args(p: argparse.ArgumentParser) -> None:
 
 
 def _recorded_study(args: argparse.Namespace) -> int:
-    from .analyse import recorded_study
+    from ..analysis.analyse import recorded_study
 
     res = recorded_study(
         args.directory, format=args.format, progress=_progress(0, "study", "fold"), side=args.side
@@ -1223,7 +1223,7 @@ COMMANDS: tuple[Command, ...] = (
         _cmd_augment,
         "add augmented copies of a library's real clips",
         "Make new clips from each real clip by tempo, a periodic time warp (glide length), stroke "
-        "amplitude, elbow bend, roll and asymmetry drawn within mocapdb.augment.RANGES, and ingest "
+        "amplitude, elbow bend, roll and asymmetry drawn within mocapdb.analysis.augment.RANGES, and ingest "
         "them with their provenance (source clip and parameters) in their params.",
         "mocapdb augment lib --copies 4 --seed 1",
         _augment_args,

@@ -12,7 +12,7 @@ One code path for ground MoCap (simulated sensors) and underwater recordings.
   so partial cycles at the ends are dropped.
 * **Legs** (:func:`leg_boundaries`): the seed sets boundaries "at which the angular
   velocity changes from negative to positive", the start of the kick up, on the hinge
-  axis (:data:`~mocapdb.skeleton.HINGE_AXIS`: right hip → left hip, so positive lifts the
+  axis (:data:`~mocapdb.core.skeleton.HINGE_AXIS`: right hip → left hip, so positive lifts the
   feet towards the back). Made robust: zero-phase low-pass, hysteresis (a crossing counts
   only as the start of a rise above +h, so wiggles about zero in a glide start nothing),
   minimum duration.
@@ -30,9 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .filters import butter_lowpass, find_peaks, moving_average, next_fast_len, sosfiltfilt
-from .rotations import vec_norm
-from .skeleton import HINGE_AXIS
+from ..core.filters import butter_lowpass, find_peaks, moving_average, next_fast_len, sosfiltfilt
+from ..core.rotations import vec_norm
+from ..core.skeleton import HINGE_AXIS
 
 __all__ = [
     "Segment",

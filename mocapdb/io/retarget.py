@@ -2,8 +2,8 @@
 
 Animators retarget from files whose joints have the names of a known rig (CMU, Mixamo)
 and whose zero pose is that rig's T-pose, standing, +Y up. :func:`write_rig_bvh` writes a
-:class:`~mocapdb.skeleton.Motion` that way, through a
-:class:`~mocapdb.skeleton.RigProfile` (the same profiles that read BVH files).
+:class:`~mocapdb.core.skeleton.Motion` that way, through a
+:class:`~mocapdb.core.skeleton.RigProfile` (the same profiles that read BVH files).
 
 Frames. ``T`` = ``profile.to_swim`` takes the rig's rest-pose axes onto the canonical rest
 pose (rig up → +X, rig forward → −Y). ``W`` takes the swim frame onto the file's world:
@@ -32,10 +32,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from ..core.errors import RigError
+from ..core.rotations import matrix_to_quat, quat_conj, quat_mul, quat_to_euler
+from ..core.skeleton import ATTACHED, BONES, PARENTS, REST_DIRECTIONS, Motion, RigProfile, Skeleton
 from .bvh import write_motion_text
-from .errors import RigError
-from .rotations import matrix_to_quat, quat_conj, quat_mul, quat_to_euler
-from .skeleton import ATTACHED, BONES, PARENTS, REST_DIRECTIONS, Motion, RigProfile, Skeleton
 
 __all__ = ["RigJoint", "rig_layout", "world_from_swim", "write_rig_bvh"]
 

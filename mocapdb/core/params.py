@@ -3,7 +3,7 @@ range and help; options classes validate against it and the CLI builds its flags
 
 After scikit-learn's ``_parameter_constraints``: a :class:`Param` is either a choice among
 named values (each with a one-line meaning, so ``--help`` lists them) or a number in a
-closed range, or a switch. :func:`validate` raises :class:`~mocapdb.errors.InputError`
+closed range, or a switch. :func:`validate` raises :class:`~mocapdb.core.errors.InputError`
 with one line naming the parameter, what it may be, and what it got;
 :func:`add_arguments` adds the matching ``argparse`` options.
 """

@@ -18,7 +18,7 @@ Body parts
 ----------
 :data:`PARTS` maps each part that is segmented and matched on its own to a
 :class:`BodyPart`: its kind (``arm`` or ``leg``: which segmenter in
-:mod:`mocapdb.parts` and which reconstructor in :mod:`mocapdb.query.pipeline` serve it),
+:mod:`mocapdb.signals.parts` and which reconstructor in :mod:`mocapdb.query.pipeline` serve it),
 its driving sensor, its three bones from the trunk outwards (the middle one carries the
 sensor) and the ground condition it is matched from by default (the seed's policy: arms
 from standing, legs from lying; :data:`DEFAULT_POLICY`).
@@ -190,7 +190,7 @@ def part_of_bone(bone: str) -> str | None:
 def check_policy(policy: dict[str, str] | None) -> dict[str, str]:
     """``policy`` (part → ground condition) completed with :data:`DEFAULT_POLICY`.
 
-    Raises :class:`~mocapdb.errors.InputError` naming an unknown part or condition.
+    Raises :class:`~mocapdb.core.errors.InputError` naming an unknown part or condition.
     """
     out = dict(DEFAULT_POLICY)
     for part, cond in (policy or {}).items():

@@ -1,1 +1,0 @@
-"""Built-in column maps of recording layouts (TOML; see :class:`mocapdb.imu.ColumnMap`)."""

@@ -1,0 +1,1 @@
+"""Built-in column maps of recording layouts (TOML; see :class:`mocapdb.io.recording.ColumnMap`)."""

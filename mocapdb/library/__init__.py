@@ -1,0 +1,1 @@
+"""The versioned motion library: Delta Lake tables, versions and tags, faiss indexes."""

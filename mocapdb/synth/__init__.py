@@ -1,0 +1,1 @@
+"""The parametric swimmer: synthetic motions of known truth in every stroke and condition."""

@@ -1,0 +1,1 @@
+"""Pictures: stick-figure strips, animations and plots (matplotlib, imported on use)."""
