@@ -54,7 +54,8 @@ def make_data(work: Path, n_max: int, seed: int = 0) -> dict:
     """Write library vectors ``x.npy`` (n_max, d) and queries ``q.npy`` into ``work``."""
     from mocapdb.ingest import ingest
     from mocapdb.ingest.grow import vary_features
-    from mocapdb.library.store import Store, list_column
+    from mocapdb.library.schema import list_column
+    from mocapdb.library.store import Store
     from mocapdb.signals.features import FeatureScaler
     from mocapdb.signals.parts import part_features, segment_part
     from mocapdb.signals.simulate import simulate
@@ -104,7 +105,7 @@ def case(work: str, n: int, method: str) -> dict:
     import faiss
     from threadpoolctl import threadpool_limits
 
-    from mocapdb.library.index import build_index
+    from mocapdb.library.kinds import build_index
 
     faiss.omp_set_num_threads(1)
     x = np.array(np.load(Path(work) / "x.npy", mmap_mode="r")[:n])
@@ -142,7 +143,7 @@ def case(work: str, n: int, method: str) -> dict:
             settings.append(("tuned", None))
         for name, value in settings:
             if name == "tuned":  # what an auto index does: raise the effort to 0.95 recall
-                from mocapdb.library.index import tune_search
+                from mocapdb.library.recall import tune_search
 
                 knob = SWEEP[method][0]
                 params, _ = tune_search(index, kind, x, {**params, knob: params[knob]})
@@ -182,7 +183,7 @@ def _mapped_footprint(index, q: np.ndarray, path: Path) -> dict:
     import faiss
 
     from benchmarks._common import status_mb
-    from mocapdb.library.index import read_index
+    from mocapdb.library.kinds import read_index
 
     faiss.write_index(index, str(path))
     out = {}

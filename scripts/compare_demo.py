@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from mocapdb.library.store import Store, flat_values
+from mocapdb.library.schema import flat_values
+from mocapdb.library.store import Store
 
 
 def _strip(report: dict) -> dict:

@@ -13,6 +13,7 @@ from mocapdb.core.skeleton import GRAVITY
 from mocapdb.ingest import ingest
 from mocapdb.io.recording import read_recording
 from mocapdb.library.store import Store
+from mocapdb.library.verify import verify_tables
 from mocapdb.query import Library
 from mocapdb.signals.parts import detect_laps
 from mocapdb.signals.simulate import simulate
@@ -115,7 +116,7 @@ def test_labelled_recordings_become_sensor_only_clips(labelled):
     assert len(store.table("frames")) == 0
     segs = store.table("segments", columns=["stroke", "condition"]).to_pylist()
     assert {s["stroke"] for s in segs} == {"crawl", "breaststroke", "backstroke"}
-    assert store.verify() == []
+    assert verify_tables(store) == []
     # they never drive a pose: a swim reconstructed against this library has no ground to copy
     from mocapdb.core.errors import InputError
     from mocapdb.query import ReconstructOptions

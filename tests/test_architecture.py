@@ -15,7 +15,7 @@ from mocapdb.cli import build_parser
 from mocapdb.core import body
 from mocapdb.core.body import CLIP_STROKES, DEFAULT_POLICY, GROUND_CONDITIONS, PARTS, SENSORS, TILT_SENSORS
 from mocapdb.core.skeleton import BONE_INDEX, BONES
-from mocapdb.library import index
+from mocapdb.library import build, kinds
 from mocapdb.query import RECONSTRUCT_PARAMS, ReconstructOptions
 from mocapdb.signals import parts
 from mocapdb.signals.simulate import simulate
@@ -136,7 +136,7 @@ def test_the_vocabulary_agrees_with_itself_and_the_skeleton():
 
 
 def test_every_module_takes_its_names_from_the_vocabulary():
-    assert set(index.ensure_indexes.__globals__["PARTS"]) == set(PARTS)
+    assert set(build.build_indexes.__globals__["PARTS"]) == set(PARTS)
     assert set(parts.SEGMENTERS) == set(body.PART_KINDS)
     from mocapdb.query.pipeline import RECONSTRUCTORS
 
@@ -155,7 +155,7 @@ def test_every_module_takes_its_names_from_the_vocabulary():
         if p.choices:
             assert list(recon[name].choices) == list(p.choices)
             assert all(v in recon[name].help for v in p.choices)  # --help lists the values
-    assert tuple(next(a for a in sub["index"]._actions if a.dest == "kind").choices) == index.KINDS
+    assert tuple(next(a for a in sub["index"]._actions if a.dest == "kind").choices) == kinds.KINDS
 
 
 def test_a_seventh_sensor_is_one_entry_in_the_vocabulary(tmp_path, monkeypatch):

@@ -13,7 +13,9 @@ from mocapdb.cli import main
 from mocapdb.core.errors import InputError
 from mocapdb.ingest import ingest
 from mocapdb.ingest.dask import local_cluster
-from mocapdb.library.store import TABLES, Store
+from mocapdb.library.schema import TABLES
+from mocapdb.library.store import Store
+from mocapdb.library.verify import verify_tables
 from mocapdb.synth.swimmer import write_library
 
 
@@ -41,7 +43,7 @@ def test_dask_ingest_gives_exactly_the_local_library(tmp_path: Path, ground: lis
         assert a[name].num_rows > 0
         assert a[name].schema.equals(b[name].schema), name
         assert a[name].equals(b[name]), name
-    assert Store.open(tmp_path / "dask").verify() == []
+    assert verify_tables(Store.open(tmp_path / "dask")) == []
     # a second Dask ingest of the same files is the same no-op as locally
     again = ingest(
         tmp_path / "dask", ground, "lying", "S", executor="dask", scheduler=cluster.scheduler_address

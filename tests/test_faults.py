@@ -24,6 +24,7 @@ from mocapdb.ingest import ingest
 from mocapdb.io.bvh import write_bvh
 from mocapdb.io.recording import read_recording, write_recording
 from mocapdb.library.store import Store
+from mocapdb.library.verify import verify_tables
 from mocapdb.signals.simulate import simulate
 from mocapdb.synth.swimmer import random_subject, synthesize
 
@@ -101,7 +102,7 @@ def test_two_ingests_of_the_same_file_at_once_commit_it_once(lib: Path, clips):
     codes = [p.wait(timeout=240) for p in procs]
     assert codes == [0, 0], [p.stderr.read() for p in procs]
     store = Store.open(lib)
-    assert len(store.table("clips")) == 3 and not store.verify()
+    assert len(store.table("clips")) == 3 and not verify_tables(store)
     assert len(store.versions()) == len(before) + 1  # one new version, not two
     same_content(before, lib)
 

@@ -9,19 +9,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mocapdb.core.errors import LibraryError
+
 from mocapdb.ingest import ingest
-from mocapdb.library import index as ix
-from mocapdb.library.index import (
-    build_index,
-    choose_kind,
-    ensure_indexes,
-    estimate_recall,
-    load_index,
-    read_index,
-    recall_at_k,
-    verify_library,
-)
+from mocapdb.library import kinds as ix
+from mocapdb.library.build import build_indexes
+from mocapdb.library.indexes import load_index
+from mocapdb.library.kinds import build_index, choose_kind, read_index
+from mocapdb.library.recall import estimate_recall, recall_at_k
 from mocapdb.library.store import Store
+from mocapdb.library.verify import verify_library, verify_tables
 from mocapdb.synth.swimmer import write_library
 
 
@@ -100,10 +97,10 @@ def library(tmp_path_factory) -> Path:
 
 def test_manifest_records_kind_params_and_recall(library: Path):
     store = Store.open(library)
-    auto = ensure_indexes(store)
+    auto = build_indexes(store)
     assert {e["kind"] for e in auto} == {"flat"}
     assert all(e["recall"] == {"recall@1": 1.0, "recall@5": 1.0} for e in auto)
-    hnsw = ensure_indexes(store, kind="hnsw", params={"efSearch": 128})
+    hnsw = build_indexes(store, kind="hnsw", params={"efSearch": 128})
     assert {e["kind"] for e in hnsw} == {"hnsw"}
     assert all(e["params"]["efSearch"] == 128 and e["params"]["M"] == 32 for e in hnsw)
     assert all(0.5 <= e["recall"]["recall@1"] <= 1.0 for e in hnsw)
@@ -111,12 +108,12 @@ def test_manifest_records_kind_params_and_recall(library: Path):
     current = set(manifest["versions"][str(store.latest().version)])
     assert {e["kind"] for e in manifest["entries"] if e["name"] in current} == {"hnsw"}
     # auto accepts what is there; a named kind that differs rebuilds
-    assert [e["name"] for e in ensure_indexes(store)] == [e["name"] for e in hnsw]
-    assert {e["kind"] for e in ensure_indexes(store)} == {"hnsw"}
+    assert [e["name"] for e in build_indexes(store)] == [e["name"] for e in hnsw]
+    assert {e["kind"] for e in build_indexes(store)} == {"hnsw"}
     ticks = []
-    ivf = ensure_indexes(store, kind="ivfpq", progress=lambda d, n, name: ticks.append((d, n, name)))
+    ivf = build_indexes(store, kind="ivfpq", progress=lambda d, n, name: ticks.append((d, n, name)))
     assert ticks[-1] == (len(ivf), len(ivf), "done") and [t[0] for t in ticks] == list(range(len(ivf) + 1))
-    assert {e["kind"] for e in ivf} == {"ivfpq"} and store.verify() == []
+    assert {e["kind"] for e in ivf} == {"ivfpq"} and verify_tables(store) == []
     part = load_index(store, "l_arm", "standing", mmap=True)
     plain = load_index(store, "l_arm", "standing")
     feats = np.asarray(store.table("segments", columns=["features"]).column("features").to_pylist()[:20])
@@ -125,7 +122,7 @@ def test_manifest_records_kind_params_and_recall(library: Path):
     np.testing.assert_array_equal(i0, i1)
     np.testing.assert_array_equal(d0, d1)
     assert part.kind == "ivfpq" and part.segment_id(i0[0, 0]) == plain.segment_id(i1[0, 0])
-    ensure_indexes(store, kind="flat")
+    build_indexes(store, kind="flat")
 
 
 def test_verify_names_a_corrupt_rows_file(library: Path, tmp_path: Path):
@@ -134,9 +131,9 @@ def test_verify_names_a_corrupt_rows_file(library: Path, tmp_path: Path):
     lib = tmp_path / "copy"
     shutil.copytree(library, lib)
     store = Store.open(lib)
-    entry = ensure_indexes(store)[0]
+    entry = build_indexes(store)[0]
     (lib / "indexes" / entry["rows"]).write_bytes(b"not arrow")
-    assert not store.verify()  # the tables are fine
+    assert not verify_tables(store)  # the tables are fine
     problems = verify_library(store)
     assert any(entry["name"] in p and ("unreadable" in p or "checksum" in p) for p in problems), problems
 
@@ -168,11 +165,11 @@ def test_an_ingest_rebuilds_only_the_indexes_whose_segments_changed(tmp_path: Pa
     ingest(lib, [by[("S01", "standing")]], "standing", "S01")
     ingest(lib, [by[("S01", "lying")]], "lying", "S01")
     store = Store.open(lib)
-    v2 = {(e["part"], e["condition"]): e["name"] for e in ensure_indexes(store, 2)}
+    v2 = {(e["part"], e["condition"]): e["name"] for e in build_indexes(store, 2)}
     standing_file = lib / "indexes" / f"{v2[('l_arm', 'standing')]}.faiss"
     stamp = standing_file.stat().st_mtime_ns
     ingest(lib, [by[("S02", "lying")]], "lying", "S02")
-    v3 = {(e["part"], e["condition"]): e["name"] for e in ensure_indexes(store, 3)}
+    v3 = {(e["part"], e["condition"]): e["name"] for e in build_indexes(store, 3)}
     assert ("l_leg", "standing") not in v2  # still legs of a standing clip are not kicks
     for part in ("l_arm", "r_arm"):
         assert v3[(part, "standing")] == v2[(part, "standing")]  # shared, not rebuilt
@@ -181,11 +178,11 @@ def test_an_ingest_rebuilds_only_the_indexes_whose_segments_changed(tmp_path: Pa
     assert standing_file.stat().st_mtime_ns == stamp
     # each version still answers with its own index
     assert len(load_index(store, "l_arm", "lying", 2)) < len(load_index(store, "l_arm", "lying", 3))
-    assert store.verify() == []
+    assert verify_tables(store) == []
 
 
 def test_tuning_raises_search_effort_only_where_recall_needs_it():
-    from mocapdb.library.index import tune_search
+    from mocapdb.library.recall import tune_search
 
     easy = clustered(20_000)
     index, kind, params = build_index(easy, "hnsw")
@@ -204,9 +201,9 @@ def test_tuning_raises_search_effort_only_where_recall_needs_it():
     assert tuned["nprobe"] > 2 and tuned["nprobe"] <= params["nlist"]
 
 
-def test_prune_keeps_latest_and_tagged_indexes_and_others_rebuild_on_use(tmp_path: Path, capsys):
+def test_prune_keeps_latest_and_tagged_indexes_and_others_are_rebuilt_by_index(tmp_path: Path, capsys):
     from mocapdb.cli import main
-    from mocapdb.library.index import prune_indexes
+    from mocapdb.library.manifest import prune_indexes
 
     g = tmp_path / "g"
     entries = write_library(g, subjects=3, conditions=("standing",), seconds=10, fps=60, seed=4)
@@ -215,7 +212,7 @@ def test_prune_keeps_latest_and_tagged_indexes_and_others_rebuild_on_use(tmp_pat
         ingest(lib, [g / e["bvh"]], "standing", e["subject"])
     store = Store.open(lib)
     store.tag("first", 1)
-    names = {v: {e["name"] for e in ensure_indexes(store, v)} for v in (1, 2, 3)}
+    names = {v: {e["name"] for e in build_indexes(store, v)} for v in (1, 2, 3)}
     files = lambda: {p.name for p in (lib / "indexes").iterdir() if p.name != "manifest.json"}  # noqa: E731
     kept = {f for f in files() if any(f.startswith(n + ".") for n in names[1] | names[3])}
     stamps = {f: (lib / "indexes" / f).stat().st_mtime_ns for f in kept}
@@ -223,9 +220,11 @@ def test_prune_keeps_latest_and_tagged_indexes_and_others_rebuild_on_use(tmp_pat
     assert set(done["removed"]) == names[2] - names[1] - names[3] and done["bytes"] > 0
     assert done["kept_versions"] == [1, 3] and files() == kept
     assert {f: (lib / "indexes" / f).stat().st_mtime_ns for f in kept} == stamps
-    assert store.verify() == []
-    # version 2 still answers: its indexes come back when it is used
+    assert verify_tables(store) == []
+    # version 2 no longer answers (a read never builds), and says how to make it answer
+    with pytest.raises(LibraryError, match=r"mocapdb index .* --version 2"):
+        load_index(store, "l_arm", "standing", 2)
+    assert {e["name"] for e in build_indexes(store, 2)} == names[2]
     assert len(load_index(store, "l_arm", "standing", 2)) > 0
-    assert {e["name"] for e in ensure_indexes(store, 2)} == names[2]
     assert main(["index", str(lib), "--prune"]) == 0
     assert "removed 2 index(es)" in capsys.readouterr().out  # the arms: a standing clip has no kicks

@@ -14,6 +14,7 @@ from mocapdb.ingest import ingest
 from mocapdb.ingest.grow import _warp, grow_library, vary_features
 from mocapdb.io.recording import read_recording, write_recording
 from mocapdb.library.store import Store
+from mocapdb.library.verify import verify_tables
 from mocapdb.query import Library
 from mocapdb.signals.features import FeatureSpec
 from mocapdb.signals.simulate import simulate
@@ -75,7 +76,7 @@ def test_grown_library_is_one_valid_version(grown: Path):
     rec = store.latest()
     assert rec.version == 5 and sum(rec.added["segments"].values()) == 20_000
     assert set(rec.added["segments"]) == {"l_arm", "r_arm"}
-    assert store.verify() == []
+    assert verify_tables(store) == []
     segs = store.table("segments", columns=["part", "condition", "subject", "gyro"])
     grown_rows = [s.startswith("G") for s in segs.column("subject").to_pylist()]
     assert sum(grown_rows) == 20_000
@@ -136,7 +137,7 @@ def test_cli_grow_makes_a_base_library_first(tmp_path: Path, capsys):
     out = capsys.readouterr().out
     assert "new base library of 4 synthetic clips" in out and "grown by 3000 segments" in out
     store = Store.open(lib)
-    assert store.latest().version == 5 and store.verify() == []
+    assert store.latest().version == 5 and verify_tables(store) == []
     strokes = set(store.table("segments", columns=["stroke"]).column("stroke").to_pylist())
     assert strokes == {"crawl", "butterfly"}
     assert main(["grow", str(tmp_path / "b2"), "--segments", "10", "--conditions", "underwater"]) == 2

@@ -13,7 +13,8 @@ from mocapdb.ingest import LIBRARY_DEVICE, ingest
 from mocapdb.ingest.align import align
 from mocapdb.io.bvh import read_motion, write_bvh
 from mocapdb.io.recording import Recording
-from mocapdb.library.store import Store, list_column
+from mocapdb.library.schema import list_column
+from mocapdb.library.store import Store
 from mocapdb.query import Library
 from mocapdb.signals.parts import FEATURE_RANGE, feature_gyro, part_features, reference_clip, segment_parts
 from mocapdb.signals.simulate import simulate

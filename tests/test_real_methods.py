@@ -17,7 +17,7 @@ from mocapdb.core.rotations import quat_angle, quat_apply, quat_conj, quat_exp, 
 from mocapdb.core.skeleton import BONE_INDEX, UP
 from mocapdb.ingest import ingest
 from mocapdb.io.bvh import read_motion, write_bvh
-from mocapdb.library.index import neighbour_spread
+from mocapdb.library.recall import neighbour_spread
 from mocapdb.query import Library
 from mocapdb.query import reconstruct as R
 from mocapdb.signals.simulate import simulate

@@ -14,12 +14,14 @@ import numpy as np
 import pytest
 
 from mocapdb.cli import main
-from mocapdb.core.errors import InputError
+from mocapdb.core.errors import InputError, LibraryError
 from mocapdb.core.rotations import quat_apply
 from mocapdb.ingest import ingest
 from mocapdb.ingest.align import align
-from mocapdb.library.index import load_index
-from mocapdb.library.store import LibraryError, Store, list_column
+from mocapdb.library.indexes import load_index
+from mocapdb.library.schema import list_column
+from mocapdb.library.store import Store
+from mocapdb.library.verify import verify_tables
 from mocapdb.signals.features import FeatureScaler, FeatureSpec, segment_features, segments_features
 from mocapdb.synth.swimmer import SwimParams, synthesize, write_library
 
@@ -86,7 +88,7 @@ def test_round_trip_new_subject_is_a_new_version_and_old_versions_answer_as_befo
     ) > len(segs)
     assert len(store.table("clips", "three-subjects")) == 9
     assert len(store.table("clips")) == 11
-    assert store.verify() == []
+    assert verify_tables(store) == []
 
 
 def test_tables_are_plain_delta_and_partitioned(library: Path):
@@ -137,7 +139,7 @@ def test_reingest_is_a_no_op_and_force_replaces(library: Path, ground: Path):
     assert r.version == before + 1
     store = Store.open(library)
     assert len(store.table("clips")) == 9  # replaced, not duplicated
-    assert store.verify() == []
+    assert verify_tables(store) == []
 
 
 def test_bad_file_is_skipped_unless_strict(library: Path, ground: Path, tmp_path: Path):
@@ -180,12 +182,12 @@ def test_killed_ingest_leaves_the_previous_version_and_the_next_ingest_works(lib
     store = Store.open(library)
     assert store.latest() == before
     assert len(store.table("segments")) == len(store.table("segments", before.version))
-    problems = store.verify()
+    problems = verify_tables(store)
     assert any("ahead of version" in p for p in problems)
     r = ingest(library, files(ground, 4, "lying"), "lying", "S04")
     assert r.version == before.version + 1
     store = Store.open(library)
-    assert store.verify() == []
+    assert verify_tables(store) == []
     assert len(store.table("clips")) == 10
     # the killed ingest's rows did not survive: one copy of the new clip's frames
     frames = store.table("frames", columns=["clip_id"])
@@ -207,7 +209,7 @@ def test_two_ingests_at_once_both_land(library: Path, ground: Path):
     store = Store.open(library)
     assert store.latest().version == before + 2
     assert len(store.table("clips")) == 11
-    assert store.verify() == []
+    assert verify_tables(store) == []
 
 
 def test_verify_names_the_problem(library: Path, capsys):
@@ -223,7 +225,7 @@ def test_verify_names_the_problem(library: Path, capsys):
     data = json.loads(path.read_text())
     data["tables"]["segments"] += 5
     path.write_text(json.dumps(data))
-    problems = Store.open(library).verify()
+    problems = verify_tables(Store.open(library))
     assert any("table segments is at" in p and "behind version" in p for p in problems), problems
 
 
@@ -293,7 +295,7 @@ def test_real_cmu_files_ingest(tmp_path: Path):
     )
     assert r.rejected == [] and len(r.added) == 2
     store = Store.open(tmp_path / "cmu")
-    assert store.verify() == []
+    assert verify_tables(store) == []
     clips = store.table("clips")
     assert set(clips.column("rig").to_pylist()) == {"cmu-3dsmax"}
 
@@ -337,12 +339,13 @@ def test_feature_spec_hash_and_scaler():
 def test_library_copy_is_self_contained(library: Path, tmp_path: Path):
     copy = tmp_path / "copy"
     shutil.copytree(library, copy)
-    assert Store.open(copy).verify() == []
+    assert verify_tables(Store.open(copy)) == []
     assert os.path.isdir(copy / "indexes")
 
 
 def test_hnsw_recall_against_exact_search():
-    from mocapdb.library.index import build_index, recall_at_k
+    from mocapdb.library.kinds import build_index
+    from mocapdb.library.recall import recall_at_k
 
     rng = np.random.default_rng(0)
     centres = rng.normal(size=(50, 16)).astype(np.float32)
@@ -399,4 +402,4 @@ def test_new_libraries_name_their_columns_and_old_ones_still_work(tmp_path: Path
     # every Delta commit says which library version it belongs to
     history = list(DeltaTable(tmp_path / "new" / "frames").history())
     assert {h.get("mocapdb.library_version") for h in history} >= {"0", "1"}
-    assert new.verify() == [] and old.verify() == []
+    assert verify_tables(new) == [] and verify_tables(old) == []

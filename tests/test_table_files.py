@@ -12,7 +12,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mocapdb.library.store import LibraryError, TableFiles, _row_groups_holding
+from mocapdb.core.errors import LibraryError
+from mocapdb.library.tables import _row_groups_holding
+from mocapdb.library.tables import TableFiles
 
 SCHEMA = pa.schema(
     [("clip_id", pa.string()), ("condition", pa.string()), ("frame", pa.int64()), ("t", pa.float64())]

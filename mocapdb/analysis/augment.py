@@ -43,7 +43,9 @@ from ..core.rotations import (
 from ..core.skeleton import BONES, FORWARD, PARENTS, UP, Motion, Skeleton
 from ..ingest import ingest
 from ..io.bvh import write_bvh
-from ..library.store import FRAME_WIDTH, Store, VersionRecord, list_column
+from ..library.schema import FRAME_WIDTH, list_column
+from ..library.store import Store
+from ..library.versions import VersionRecord
 from ..query.reconstruct import sample_frames
 
 __all__ = ["RANGES", "Augmentation", "augment_library", "augment_motion", "augmented_clips"]

@@ -42,7 +42,8 @@ from ..ingest import ingest
 from ..ingest.align import align
 from ..io.bvh import read_motion, write_bvh
 from ..io.recording import Recording
-from ..library.store import FRAME_WIDTH, Store, list_column
+from ..library.schema import FRAME_WIDTH, list_column
+from ..library.store import Store
 from ..query import Library
 from ..query.reconstruct import integrate_exact
 from ..signals.features import FeatureScaler, norm_features, norm_groups

@@ -7,7 +7,7 @@ Every command is one row of :data:`COMMANDS` (name, help, example, its own optio
 options several commands share (``--json``, ``--version``, ``--seed``, ``--device``,
 ``--rig``, ``--scale``, ``--policy``, the recording options) are declared once, and
 choices come from the vocabulary (:mod:`mocapdb.core.body`) and the parameter tables
-(:data:`mocapdb.query.RECONSTRUCT_PARAMS`, :data:`mocapdb.library.index.KINDS`), so ``--help``
+(:data:`mocapdb.query.RECONSTRUCT_PARAMS`, :data:`mocapdb.library.kinds.KINDS`), so ``--help``
 lists the values a flag takes.
 
 A run builds the options of its own command only, and each command imports the layer it
@@ -355,8 +355,8 @@ def _cmd_tag(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from ..library.index import verify_library
     from ..library.store import Store
+    from ..library.verify import verify_library
 
     store = Store.open(args.library)
     problems = verify_library(store)
@@ -376,7 +376,8 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_index(args: argparse.Namespace) -> int:
-    from ..library.index import ensure_indexes, prune_indexes
+    from ..library.build import build_indexes
+    from ..library.manifest import prune_indexes
     from ..library.store import Store
 
     if args.prune:
@@ -402,7 +403,7 @@ def _cmd_index(args: argparse.Namespace) -> int:
             raise InputError(f"--param {key}: {value!r} is not a number") from None
     store = Store.open(args.library)
     try:
-        entries = ensure_indexes(
+        entries = build_indexes(
             store,
             _version_arg(args.version),
             kind=args.kind,
@@ -954,7 +955,7 @@ def _tag_args(p: argparse.ArgumentParser) -> None:
 
 
 def _index_args(p: argparse.ArgumentParser) -> None:
-    from ..library.index import KINDS
+    from ..library.kinds import KINDS
 
     p.add_argument("library", help="library directory")
     p.add_argument("--kind", choices=list(KINDS), default="auto", help="index kind (default auto: by size)")
@@ -967,7 +968,7 @@ def _index_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--prune",
         action="store_true",
-        help="delete index files neither the latest nor a tagged version uses (others rebuild on use)",
+        help="delete index files neither the latest nor a tagged version uses (another version answers again after `mocapdb index LIB --version N`)",
     )
 
 

@@ -9,7 +9,16 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-__all__ = ["SMALL_FILE", "BVHError", "InputError", "RigError", "read_limited", "read_text", "read_toml"]
+__all__ = [
+    "SMALL_FILE",
+    "BVHError",
+    "InputError",
+    "LibraryError",
+    "RigError",
+    "read_limited",
+    "read_text",
+    "read_toml",
+]
 
 
 class InputError(ValueError):
@@ -32,6 +41,10 @@ class BVHError(InputError):
 
 class RigError(InputError):
     """A skeleton that no rig profile maps onto the canonical 14 bones, or a bad profile."""
+
+
+class LibraryError(InputError):
+    """A library that is missing, corrupt, busy, or asked for a version it does not have."""
 
 
 #: The largest settings file (column map, rig profile, mounting, manifest) read, bytes.

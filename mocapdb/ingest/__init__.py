@@ -4,7 +4,7 @@ The per-file work (:mod:`.process`: read, align, simulate, segment and featurise
 same per-part pipeline as a query) runs here, in worker processes with ``jobs > 1``, or on
 Dask workers with ``executor="dask"`` (:mod:`.dask`). This client then commits every
 accepted file in one library version (:mod:`mocapdb.library.store`) and rebuilds the indexes
-(:mod:`mocapdb.library.index`).
+(:mod:`mocapdb.library.build`).
 
 A file already in the library (same sha256) is skipped unless ``force``; a bad file is
 reported and skipped, unless ``strict``, when nothing is committed.
@@ -31,10 +31,12 @@ from pathlib import Path
 import pyarrow as pa
 
 from ..core.body import CLIP_STROKES, GROUND_CONDITIONS, LIBRARY_CONDITIONS, RECORDED
-from ..core.errors import InputError, read_text
+from ..core.errors import InputError, LibraryError, read_text
 from ..io.recording import ColumnMap
-from ..library.index import ensure_indexes
-from ..library.store import LibraryError, Store, VersionRecord, check_name
+from ..library.build import build_indexes
+from ..library.commit import commit
+from ..library.store import Store
+from ..library.versions import VersionRecord, check_name
 from ..signals.features import FeatureSpec
 from .process import LIBRARY_DEVICE, ClipResult, FileError, FileResult, process_clip, process_file
 from .recorded import process_recording
@@ -164,7 +166,7 @@ def ingest(
     scale: float | str = "auto",
     progress: Callable[[int, int, str], None] | None = None,
     fault: str | None = None,
-    build_indexes: bool = True,
+    index: bool = True,
     executor: str = "local",
     scheduler: str | None = None,
     provenance: dict[str, dict] | None = None,
@@ -255,9 +257,9 @@ def ingest(
                 if accepted
                 else None
             )
-        if rec is not None and build_indexes:
+        if rec is not None and index:
             t = time.perf_counter()
-            ensure_indexes(store, rec.version)
+            build_indexes(store, rec.version)
             timings["index"] = time.perf_counter() - t
     if report.version is None and store is not None:
         report.version = store.latest().version
@@ -455,7 +457,7 @@ def _commit(
         "replaced": len(replace_ids),
     }
     t = time.perf_counter()
-    rec = store.commit(tables, added, note=f"ingest {ingest_id}", replace_clips=replace_ids, fault=fault)
+    rec = commit(store, tables, added, note=f"ingest {ingest_id}", replace_clips=replace_ids, fault=fault)
     timings["write"] = time.perf_counter() - t
     report.version = rec.version
     report.added = [r.path for r in accepted]

@@ -26,8 +26,12 @@ from numpy.typing import NDArray
 
 from ..core.body import GROUND_CONDITIONS, STROKES
 from ..core.errors import InputError
-from ..library.index import ensure_indexes
-from ..library.store import SegmentTable, Store, VersionRecord, list_column
+from ..library.build import build_indexes
+from ..library.commit import commit
+from ..library.schema import list_column
+from ..library.store import Store
+from ..library.tables import SegmentTable
+from ..library.versions import VersionRecord
 from ..signals.features import FeatureSpec
 from ..synth.swimmer import write_library
 from . import ingest
@@ -184,9 +188,9 @@ def grow_library(
         "stroke": ",".join(sorted(set(base.column("stroke").to_pylist()))),
         "grown": {"from_version": store.latest().version, "seed": seed, "per_subject": per_subject},
     }
-    rec = store.commit({"segments": rows}, added, note=f"grow {tag}: +{segments} varied segments")
+    rec = commit(store, {"segments": rows}, added, note=f"grow {tag}: +{segments} varied segments")
     if build_indexes:
-        ensure_indexes(store, rec.version, progress=progress)
+        build_indexes(store, rec.version, progress=progress)
     return rec
 
 

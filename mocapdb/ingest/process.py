@@ -21,7 +21,8 @@ from ..core.body import PARTS, STROKES
 from ..core.errors import InputError
 from ..core.skeleton import BONE_INDEX, Motion
 from ..io.bvh import read_limited, read_motion
-from ..library.store import SegmentTable, fixed_list_array
+from ..library.schema import fixed_list_array
+from ..library.tables import SegmentTable
 from ..signals.features import FeatureSpec
 from ..signals.parts import clip_hinge_axes, part_features, segment_part
 from ..signals.simulate import WAA006, simulate

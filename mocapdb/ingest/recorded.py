@@ -23,7 +23,7 @@ from ..core.body import PARTS, RECORDED, STROKES
 from ..core.errors import InputError
 from ..core.skeleton import BONES
 from ..io.recording import ColumnMap, Recording, read_recording
-from ..library.store import SegmentTable
+from ..library.tables import SegmentTable
 from ..signals.features import FeatureSpec
 from ..signals.parts import part_features, segment_parts
 from .process import FileError, FileResult

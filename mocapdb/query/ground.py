@@ -19,9 +19,12 @@ import pyarrow.compute as pc
 
 from ..core.arrow import from_numpy, strings
 from ..core.body import PARTS, check_policy
+from ..core.errors import LibraryError
 from ..core.skeleton import BONE_INDEX, BONES
-from ..library.index import PartIndex, load_index
-from ..library.store import FRAME_WIDTH, LibraryError, SegmentRow, Store, list_column
+from ..library.indexes import PartIndex, load_index
+from ..library.schema import FRAME_WIDTH, list_column
+from ..library.store import Store
+from ..library.tables import SegmentRow
 from ..signals.parts import PartSegments, part_features
 from .match import Match, as_matches
 from .reconstruct import hinge_angle
@@ -84,7 +87,7 @@ class SegmentCache(Mapping[str, SegmentRow]):
         return [self._rows[s] for s in sorted(self._rows)]
 
     def add(self, rows: pa.Table) -> None:
-        """Rows (:data:`~mocapdb.library.index.ROW_COLUMNS`) taken from an index's row file."""
+        """Rows (:data:`~mocapdb.library.indexes.ROW_COLUMNS`) taken from an index's row file."""
         new = [i for i, sid in enumerate(rows.column("segment_id").to_pylist()) if sid not in self._rows]
         if new:
             self._keep(rows.take(from_numpy(np.asarray(new, dtype=np.int64))))

@@ -2,7 +2,7 @@
 
 A recording is cut per body part by the same pipeline as ingest (:mod:`mocapdb.signals.parts`);
 each segment's features are searched in the index of its part under the condition policy
-(:mod:`mocapdb.library.index`, :func:`mocapdb.core.body.check_policy`). :func:`as_matches` turns faiss
+(:mod:`mocapdb.library.build`, :func:`mocapdb.core.body.check_policy`). :func:`as_matches` turns faiss
 answers into :class:`Match` objects; :func:`match_weights` is the one inverse-distance
 weighting of the k best matches used wherever they are blended.
 """
@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..library.index import PartIndex
-from ..library.store import SegmentRow
+from ..library.indexes import PartIndex
+from ..library.tables import SegmentRow
 from ..signals.segment import Segment
 
 __all__ = ["Match", "as_matches", "match_weights"]
@@ -30,7 +30,7 @@ class Match:
     distance of standardised features; the rest locate the library segment; ``quality``
     in [0, 1] says how usual that distance is for the library (the fraction of its own
     segments whose nearest other segment is farther; 0: outside what it has seen; NaN:
-    not known, see :meth:`~mocapdb.library.index.PartIndex.quality`).
+    not known, see :meth:`~mocapdb.library.indexes.PartIndex.quality`).
     """
 
     part: str

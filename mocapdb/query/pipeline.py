@@ -34,7 +34,7 @@ from ..core.rotations import (
 )
 from ..core.skeleton import BONE_INDEX, BONES, GRAVITY, HINGE_AXIS, REST_DIRECTIONS, UP, Skeleton
 from ..io.recording import Calibration, Recording, calibrate
-from ..library.store import SegmentRow
+from ..library.tables import SegmentRow
 from ..signals.parts import PartSegments, segment_part
 from . import reconstruct as R
 from .ground import GroundData

@@ -1,0 +1,121 @@
+"""How good an index is: recall against exact search (measured on held-out library
+vectors, and raised by :func:`tune_search` for approximate kinds), and the spread of the
+library's own nearest-neighbour distances that a query's match distance is read against."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kinds import index_kind, load_faiss
+
+#: Library vectors drawn as queries when a built index's recall is measured.
+RECALL_QUERIES = 256
+
+
+#: Recall@1 against exact search that an ``auto`` approximate index is tuned to reach.
+TARGET_RECALL = 0.95
+
+
+def recall_at_k(approx, exact, queries: np.ndarray, k: int = 1) -> float:
+    """Fraction of the exact k nearest neighbours that ``approx`` also returns."""
+    q = np.ascontiguousarray(queries, dtype=np.float32)
+    _, a = approx.search(q, k)
+    _, e = exact.search(q, k)
+    return _overlap(a, e, k)
+
+
+def _overlap(a: np.ndarray, e: np.ndarray, k: int) -> float:
+    hits = sum(len(set(a[i, :k].tolist()) & set(e[i, :k].tolist()) - {-1}) for i in range(len(a)))
+    return hits / float(len(a) * k)
+
+
+class _RecallProbe:
+    """Held-out library queries and their exact neighbours, computed once, to measure
+    the recall of an index (or of one search setting of it) against exact search."""
+
+    def __init__(self, vectors: np.ndarray, kmax: int = 5, n_queries: int = RECALL_QUERIES, seed: int = 0):
+        faiss = load_faiss()
+        x = np.ascontiguousarray(vectors, dtype=np.float32)
+        self.k = min(kmax + 1, x.shape[0])
+        rng = np.random.default_rng(seed)
+        self.pick = np.sort(rng.choice(x.shape[0], min(n_queries, x.shape[0]), replace=False))
+        self.queries = x[self.pick]
+        self.exact = self._drop_self(faiss.knn(self.queries, x, self.k)[1])
+
+    def _drop_self(self, rows: np.ndarray) -> np.ndarray:
+        out = np.full((len(rows), self.k - 1), -1, dtype=np.int64)
+        for i, (row, own) in enumerate(zip(rows, self.pick, strict=True)):
+            rest = row[row != own][: self.k - 1]
+            out[i, : len(rest)] = rest
+        return out
+
+    def recall(self, index, ks: tuple[int, ...] = (1, 5)) -> dict[str, float]:
+        if self.k < 2:
+            return {f"recall@{k}": 1.0 for k in ks}
+        found = self._drop_self(index.search(self.queries, self.k)[1])
+        return {f"recall@{k}": round(_overlap(found, self.exact, min(k, self.k - 1)), 4) for k in ks}
+
+
+#: Library vectors drawn to measure the spread of nearest-neighbour distances.
+SPREAD_SAMPLE = 2000
+
+
+def neighbour_spread(
+    index, vectors: np.ndarray, subjects: np.ndarray, clips: np.ndarray, seed: int = 0, k: int = 64
+) -> list[float] | None:
+    """Quantiles 0, 5, …, 100 % of the squared distance from library vectors (up to
+    :data:`SPREAD_SAMPLE` of them, searched in ``index``) to their nearest vector of
+    another subject — what a new swimmer's segment meets — or, where the library has one
+    subject, of another clip, or else any other segment: the yardstick a query's match
+    distance is read against. None for a library of one segment."""
+    x = np.ascontiguousarray(vectors, dtype=np.float32)
+    n = x.shape[0]
+    if n < 2:
+        return None
+    rng = np.random.default_rng(seed)
+    pick = np.sort(rng.choice(n, min(SPREAD_SAMPLE, n), replace=False))
+    d, p = index.search(x[pick], min(k, n))
+    valid = p >= 0
+    safe = np.where(valid, p, 0)
+    nearest = np.full(pick.size, np.nan)
+    for others in (
+        subjects[safe] != subjects[pick][:, None],
+        clips[safe] != clips[pick][:, None],
+        safe != pick[:, None],
+    ):
+        ok = valid & others
+        found = ok.any(axis=1) & np.isnan(nearest)
+        first = np.argmax(ok, axis=1)
+        nearest[found] = d[found, first[found]]
+    nearest = nearest[np.isfinite(nearest) & (nearest >= 0)]
+    if nearest.size == 0:
+        return None
+    return [round(float(v), 6) for v in np.percentile(nearest, np.arange(0, 101, 5))]
+
+
+def estimate_recall(
+    index, vectors: np.ndarray, ks: tuple[int, ...] = (1, 5), n_queries: int = RECALL_QUERIES, seed: int = 0
+) -> dict[str, float]:
+    """Recall@k of ``index`` against exact search over the ``vectors`` it holds, with
+    ``n_queries`` of those vectors as queries and each query's own entry left out of both
+    answers (so a query is a new segment like the library's, not a copy of one)."""
+    return _RecallProbe(vectors, max(ks), n_queries, seed).recall(index, ks)
+
+
+def tune_search(index, kind: str, vectors: np.ndarray, params: dict, target: float = TARGET_RECALL):
+    """Raise the search effort of an approximate index (HNSW ``efSearch``, IVF-PQ
+    ``nprobe``), doubling from ``params``, until its recall@1 against exact search on
+    held-out library vectors reaches ``target`` or the kind's ceiling (:data:`INDEX_KINDS`).
+    Returns (params with the value chosen, its recall); sets it on ``index``."""
+    spec = index_kind(kind)
+    if spec.knob is None or spec.ceiling is None or spec.set_knob is None:
+        raise ValueError(f"a {kind} index has no search setting to tune")
+    name, ceiling = spec.knob, spec.ceiling(params)
+    probe = _RecallProbe(vectors)
+    value = int(params[name])
+    while True:
+        spec.set_knob(index, value)
+        recall = probe.recall(index)
+        if recall["recall@1"] >= target or value >= ceiling:
+            return {**params, name: value}, recall
+        value = min(2 * value, ceiling)
