@@ -179,7 +179,7 @@ def case_grown(library: str, recording: str) -> dict:
     return {
         "seconds": round(seconds, 2),
         "segments": len(lib.segments),
-        "rows_read": lib.segments.loaded,
+        "rows_read": lib.rows_read,
         "first_s": cold,
         "again_s": warm,
         "x_real_time": seconds / warm,

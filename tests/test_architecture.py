@@ -138,7 +138,7 @@ def test_the_vocabulary_agrees_with_itself_and_the_skeleton():
 def test_every_module_takes_its_names_from_the_vocabulary():
     assert set(build.build_indexes.__globals__["PARTS"]) == set(PARTS)
     assert set(parts.SEGMENTERS) == set(body.PART_KINDS)
-    from mocapdb.query.pipeline import RECONSTRUCTORS
+    from mocapdb.query.limbs import RECONSTRUCTORS
 
     assert set(RECONSTRUCTORS) == set(body.PART_KINDS)
     assert ReconstructOptions().policy == DEFAULT_POLICY

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from mocapdb.core.errors import LibraryError
-
 from mocapdb.ingest import ingest
 from mocapdb.library import kinds as ix
 from mocapdb.library.build import build_indexes

@@ -92,14 +92,13 @@ def test_grown_library_reconstructs_and_reads_only_its_matches(grown: Path, tmp_
     lib = Library(grown, mmap=True)
     res = lib.reconstruct(rec)
     assert np.isfinite(res.rotations).all()
+    assert 0 < lib.rows_read < 1000  # the reconstruction read the gyro of matches only, if any
     rows = lib.segments
+    assert rows.loaded == 0  # matching takes its rows from the index row files
     assert len(rows) > 20_000
-    assert 0 < rows.loaded < 1000  # rows of the matches only
-    matched = {m.segment_id for ms in lib.query(rec, "l_arm", k=1)["l_arm"] for m in ms}
-    assert all(rows[s].features is None for s in matched)  # from the index row files
-    some = [sid for sid in list(rows)[:3] if sid not in matched]
+    some = list(rows)[:3]
     assert [rows[s].segment_id for s in some] == some
-    assert rows[some[0]].features.shape == (SPEC.dim,)  # any other row: read complete
+    assert rows[some[0]].features.shape == (SPEC.dim,)  # a row asked for: read complete
     kick = lib.query(rec, "l_leg")["l_leg"][0][0]  # legs match the lying clips, not grown
     assert rows.gyro(kick.segment_id).shape[1] == 3 and len(rows.gyro(kick.segment_id)) > 10
     with pytest.raises(KeyError):

@@ -19,6 +19,7 @@ from mocapdb.ingest import ingest
 from mocapdb.io.recording import Recording, read_recording, write_recording
 from mocapdb.query import Library, ReconstructOptions
 from mocapdb.query import reconstruct as R
+from mocapdb.query import tilt as T
 from mocapdb.signals.simulate import simulate
 from mocapdb.synth.swimmer import SwimParams, random_subject, synthesize, write_library
 
@@ -34,7 +35,7 @@ def test_eq1_eq2_hand_computed():
     # neutral pose g with a small mounting offset; one sample a
     g = np.array([1.0, 9.81, 1.0])
     a = np.array([[2.0, 9.0, -3.0]])
-    gamma, beta = R.roll_pitch_paper(a, g)
+    gamma, beta = T.roll_pitch_paper(a, g)
     # eq (1): asin(g_z / sqrt(a_y² + a_z²)) − atan(a_z / a_y)
     assert gamma[0] == pytest.approx(np.arcsin(1.0 / np.sqrt(81 + 9)) - np.arctan(-3.0 / 9.0))
     assert gamma[0] == pytest.approx(0.105604 + 0.321751, abs=1e-5)
@@ -47,9 +48,9 @@ def test_eq1_eq2_hand_computed():
 @given(st.floats(-1.4, 1.4), st.floats(-1.4, 1.4))
 def test_eq1_eq2_invert_roll_then_pitch(gamma, beta):
     """With g = (0, G, 0) eqs (1)–(2) return the roll and pitch of Rz(β)·Rx(γ)."""
-    q = R.roll_pitch_rotation(np.array([gamma]), np.array([beta]))
+    q = T.roll_pitch_rotation(np.array([gamma]), np.array([beta]))
     a = quat_apply(quat_conj(q), [0.0, G, 0.0])  # what a motionless sensor reads
-    g_hat, b_hat = R.roll_pitch_paper(a, np.array([0.0, G, 0.0]))
+    g_hat, b_hat = T.roll_pitch_paper(a, np.array([0.0, G, 0.0]))
     assert g_hat[0] == pytest.approx(gamma, abs=1e-9)
     assert b_hat[0] == pytest.approx(beta, abs=1e-9)
 
@@ -57,10 +58,10 @@ def test_eq1_eq2_invert_roll_then_pitch(gamma, beta):
 @settings(max_examples=50)
 @given(st.floats(-3.1, 3.1), st.floats(-1.5, 1.5))
 def test_full_tilt_covers_a_supine_roll(gamma, beta):
-    q = R.roll_pitch_rotation(np.array([gamma]), np.array([beta]))
+    q = T.roll_pitch_rotation(np.array([gamma]), np.array([beta]))
     a = quat_apply(quat_conj(q), [0.0, G, 0.0])
-    g_hat, b_hat = R.roll_pitch_full(a, np.array([0.0, G, 0.0]))
-    back = R.roll_pitch_rotation(g_hat, b_hat)
+    g_hat, b_hat = T.roll_pitch_full(a, np.array([0.0, G, 0.0]))
+    back = T.roll_pitch_rotation(g_hat, b_hat)
     assert quat_angle(back, q)[0] < 1e-9
 
 
@@ -232,13 +233,13 @@ def errors(res, truth) -> dict[str, float]:
 def test_segments_rebuilt_in_blocks_give_the_same_swim(library: Path, swim, monkeypatch, options):
     """Blocks of one or two segments (each with its neighbour's track for the fade) give
     what one block of all segments gives: the blocks only bound the memory."""
-    from mocapdb.query import pipeline
+    from mocapdb.query import limbs
 
     rec = simulate(swim.motion, "waa006", seed=3)
     lib = Library(library)
     whole = lib.reconstruct(rec, **options)
     for size in (1, 2):
-        monkeypatch.setattr(pipeline, "BLOCK_SEGMENTS", size)
+        monkeypatch.setattr(limbs, "BLOCK_SEGMENTS", size)
         blocks = lib.reconstruct(rec, **options)
         np.testing.assert_allclose(quat_angle(blocks.rotations, whole.rotations), 0.0, atol=1e-9)
         for part, owner in whole.owner.items():

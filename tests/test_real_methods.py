@@ -20,6 +20,7 @@ from mocapdb.io.bvh import read_motion, write_bvh
 from mocapdb.library.recall import neighbour_spread
 from mocapdb.query import Library
 from mocapdb.query import reconstruct as R
+from mocapdb.query import tilt as T
 from mocapdb.signals.simulate import simulate
 from mocapdb.synth.swimmer import random_subject, synthesize
 
@@ -72,7 +73,7 @@ def test_swing_yaw_keeps_the_swing_and_drops_drift_and_heading():
     swing = np.radians(8) * np.sin(2 * np.pi * 0.7 * t)
     drift = 0.02 * t + 0.5  # a gyro's drift and an unknown heading
     q = quat_exp((swing + drift)[:, None] * UP)
-    got = R.swing_yaw(q, rate, 4.0)
+    got = T.swing_yaw(q, rate, 4.0)
     inner = slice(400, -400)  # away from the ends of the moving average
     assert np.abs(got[inner] - swing[inner]).max() < np.radians(0.8)
 

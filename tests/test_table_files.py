@@ -13,8 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mocapdb.core.errors import LibraryError
-from mocapdb.library.tables import _row_groups_holding
-from mocapdb.library.tables import TableFiles
+from mocapdb.library.tables import TableFiles, _row_groups_holding
 
 SCHEMA = pa.schema(
     [("clip_id", pa.string()), ("condition", pa.string()), ("frame", pa.int64()), ("t", pa.float64())]

@@ -968,7 +968,8 @@ def _index_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--prune",
         action="store_true",
-        help="delete index files neither the latest nor a tagged version uses (another version answers again after `mocapdb index LIB --version N`)",
+        help="delete index files neither the latest nor a tagged version uses (another version "
+        "answers again after `mocapdb index LIB --version N`)",
     )
 
 

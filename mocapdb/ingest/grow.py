@@ -113,7 +113,7 @@ def grow_library(
     per_subject: int = 200,
     parts: tuple[str, ...] | None = None,
     conditions: tuple[str, ...] | None = None,
-    build_indexes: bool = True,
+    index: bool = True,
     progress=None,
 ) -> VersionRecord:
     """Add ``segments`` synthetic segments, varied from the latest version's own (of
@@ -189,7 +189,7 @@ def grow_library(
         "grown": {"from_version": store.latest().version, "seed": seed, "per_subject": per_subject},
     }
     rec = commit(store, {"segments": rows}, added, note=f"grow {tag}: +{segments} varied segments")
-    if build_indexes:
+    if index:
         build_indexes(store, rec.version, progress=progress)
     return rec
 

@@ -1,10 +1,13 @@
-"""The ground side of a query: one pinned library version's segments, clips and indexes,
-read lazily and cached.
+"""The ground side of a query: one pinned library version's indexes, matches and the
+arrays a reconstruction reads, read from the store and cached.
 
-:class:`GroundData` is what matching and reconstruction read from a library (its
-:class:`~mocapdb.query.Library` subclass adds the user API): the faiss index of a part and
-condition, segment rows by id (:class:`SegmentCache`), a clip's aligned bone rotations and
-a leg's hinge angles, and :meth:`GroundData.match`, which searches a recording's segments.
+:class:`GroundData` is everything a query reads from a library (its
+:class:`~mocapdb.query.Library` subclass adds the user API): :meth:`GroundData.match`
+searches a recording's segments in the faiss index of each part's policy condition and
+returns :class:`~mocapdb.query.match.Match` objects built from the index's row file;
+:meth:`GroundData.prefetch` reads the matched clips' rotations (and, when the options ask,
+the matched segments' gyro) into :class:`~mocapdb.query.match.GroundArrays`, which the
+maths takes as plain arrays. Segment rows by id (:class:`SegmentCache`) are for users.
 """
 
 from __future__ import annotations
@@ -18,29 +21,28 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from ..core.arrow import from_numpy, strings
-from ..core.body import PARTS, check_policy
+from ..core.body import check_policy
 from ..core.errors import LibraryError
-from ..core.skeleton import BONE_INDEX, BONES
+from ..core.skeleton import BONES
 from ..library.indexes import PartIndex, load_index
-from ..library.schema import FRAME_WIDTH, list_column
+from ..library.schema import FRAME_WIDTH, flat_values, list_column
 from ..library.store import Store
 from ..library.tables import SegmentRow
 from ..signals.parts import PartSegments, part_features
-from .match import Match, as_matches
-from .reconstruct import hinge_angle
+from ..signals.segment import Segment
+from .match import GroundArrays, Match
 
-__all__ = ["GroundData", "SegmentCache"]
+__all__ = ["GroundData", "SegmentCache", "as_matches"]
 
 
 class SegmentCache(Mapping[str, SegmentRow]):
     """Segment rows of one library version by segment id (:class:`~mocapdb.library.store.SegmentRow`).
 
-    Rows of matched segments come from their index's row file (:meth:`add`: no read of the
-    segments table); a segment's stored gyro ((m, 3) rad/s in the bone frame) is read only
-    when asked for (:meth:`gyro`), for all rows still without it in one pass; any other
-    row, with its features, on first access (:meth:`load`). A library of at most
-    :attr:`EAGER` segments is read whole the first time. A million-segment library is
-    opened at once and a query reads only its matches.
+    A row, with its features, is read on first access (:meth:`load`); a segment's stored
+    gyro ((m, 3) rad/s in the bone frame) only when asked for (:meth:`gyro`), for all rows
+    still without it in one pass. A library of at most :attr:`EAGER` segments is read
+    whole the first time. (Matching and reconstruction read none of this: they take their
+    rows from the index's row file and :meth:`GroundData.prefetch`.)
     """
 
     #: Up to this many segments, the first read takes every row (one read beats many).
@@ -86,12 +88,6 @@ class SegmentCache(Mapping[str, SegmentRow]):
         self.load(None)
         return [self._rows[s] for s in sorted(self._rows)]
 
-    def add(self, rows: pa.Table) -> None:
-        """Rows (:data:`~mocapdb.library.indexes.ROW_COLUMNS`) taken from an index's row file."""
-        new = [i for i, sid in enumerate(rows.column("segment_id").to_pylist()) if sid not in self._rows]
-        if new:
-            self._keep(rows.take(from_numpy(np.asarray(new, dtype=np.int64))))
-
     def _keep(self, t: pa.Table) -> None:
         for row in SegmentRow.from_arrow(t, self._dim):
             self._rows[row.segment_id] = row
@@ -127,7 +123,8 @@ class GroundData:
     """A motion library opened for reading at one version (latest by default); ``mmap``
     memory-maps the indexes instead of reading them into memory; ``exclude`` names
     segment ids or clip ids that matching must not return (a held-out cycle, an
-    augmented clip)."""
+    augmented clip). Nothing here writes: a version whose indexes are missing is an
+    error naming ``mocapdb index``."""
 
     def __init__(
         self,
@@ -141,7 +138,9 @@ class GroundData:
         self.spec = self.store.spec
         self.mmap = mmap
         self.exclude = frozenset(exclude)
+        self.rows_read = 0  #: segment rows read from the table (not the index row files)
         self._frames: dict[str, np.ndarray] = {}
+        self._gyro: dict[str, np.ndarray] = {}
         self._indexes: dict[tuple[str, str], PartIndex] = {}
         self._excluded: dict[tuple[str, str], np.ndarray] = {}
 
@@ -154,33 +153,6 @@ class GroundData:
     def segments(self) -> SegmentCache:
         """The pinned version's segment rows by id (read lazily)."""
         return SegmentCache(self.store, self.version, self.spec.dim)
-
-    def clip_rotations(self, clip_id: str) -> np.ndarray:
-        """Global rotations (F, 14, 4) of a library clip, swim frame (aligned)."""
-        if clip_id not in self._frames:
-            t = self.store.table("frames", self.version, ["frame", "rotations"], where={"clip_id": clip_id})
-            t = t.sort_by("frame")
-            self._frames[clip_id] = list_column(t, "rotations", FRAME_WIDTH).reshape(-1, len(BONES), 4)
-        return self._frames[clip_id]
-
-    def clip_hinge_angles(self, clip_id: str, part: str) -> np.ndarray:
-        """Hinge angles (F, 3) of a library clip's leg, rad, unwrapped: thigh and calf
-        relative to the trunk, foot relative to the calf."""
-        key = f"{clip_id}:{part}"
-        if key not in self._frames:
-            q = self.clip_rotations(clip_id)
-            th, ca, ft = PARTS[part].bone_indices
-            tr = BONE_INDEX["trunk"]
-            angles = np.stack(
-                [
-                    hinge_angle(q[:, tr], q[:, th]),
-                    hinge_angle(q[:, tr], q[:, ca]),
-                    hinge_angle(q[:, ca], q[:, ft]),
-                ],
-                axis=1,
-            )
-            self._frames[key] = np.unwrap(angles, axis=0)
-        return self._frames[key]
 
     def index(self, part: str, condition: str) -> PartIndex:
         """The faiss index of ``part`` from ``condition`` at this version."""
@@ -202,9 +174,34 @@ class GroundData:
                 continue
             index = self.index(part, policy[part])
             d, p = self._search(index, part_features(ps, self.spec), k)
-            self.segments.add(index.rows.take(from_numpy(np.unique(p[p >= 0]))))
-            out[part] = as_matches(part, ps.segments, d, p, index, self.segments)
+            out[part] = as_matches(part, ps.segments, d, p, index)
         return out
+
+    def prefetch(self, matches: dict[str, list[list[Match]]], gyro_parts: Iterable[str] = ()) -> GroundArrays:
+        """The arrays a reconstruction reads of the library for ``matches``: every matched
+        clip's global rotations and, for the parts of ``gyro_parts``, every matched
+        segment's stored gyro, each read once (and kept for the next reconstruction)."""
+        clips = {m.clip_id for rows in matches.values() for row in rows for m in row}
+        self._read_clips(sorted(c for c in clips if c not in self._frames))
+        wanted = {m.segment_id for p in gyro_parts for row in matches.get(p, []) for m in row}
+        self._read_gyro(sorted(s for s in wanted if s not in self._gyro))
+        return GroundArrays({c: self._frames[c] for c in clips}, {s: self._gyro[s] for s in wanted})
+
+    def _read_clips(self, clips: list[str]) -> None:
+        for clip_id in clips:  # a clip at a time: each read keeps to its own files and row groups
+            t = self.store.table("frames", self.version, ["frame", "rotations"], where={"clip_id": clip_id})
+            t = t.sort_by("frame")
+            self._frames[clip_id] = list_column(t, "rotations", FRAME_WIDTH).reshape(-1, len(BONES), 4)
+
+    def _read_gyro(self, ids: list[str]) -> None:
+        if not ids:
+            return
+        t = self.store.table("segments", self.version, ["segment_id", "gyro"], where={"segment_id": ids})
+        self.rows_read += len(t)
+        col = t.column("gyro").combine_chunks()
+        offsets, flat = col.offsets.to_numpy(), flat_values(col).astype(np.float64)
+        for i, sid in enumerate(t.column("segment_id").to_pylist()):
+            self._gyro[sid] = flat[offsets[i] : offsets[i + 1]].reshape(-1, 3)
 
     def _excluded_rows(self, index: PartIndex) -> np.ndarray:
         """The rows of ``index`` whose segment or clip is excluded."""
@@ -232,3 +229,47 @@ class GroundData:
             order = np.argsort(p < 0, axis=1, kind="stable")  # the kept ones first, in rank order
             d, p = np.take_along_axis(d, order, 1), np.take_along_axis(p, order, 1)
         return d[:, :k], p[:, :k]
+
+
+def as_matches(
+    part: str,
+    segments: tuple[Segment, ...] | list[Segment],
+    distances: np.ndarray,
+    positions: np.ndarray,
+    index: PartIndex,
+) -> list[list[Match]]:
+    """Matches per query segment from faiss results (distances and index positions, (n,
+    k)), each library segment's facts read from the index's row file."""
+    quality, novelty = index.quality(distances), index.novelty(distances)
+    found = np.unique(positions[positions >= 0])
+    rows = SegmentRow.from_arrow(index.rows.take(from_numpy(found.astype(np.int64))))
+    by_position = dict(zip(found.tolist(), rows, strict=True))
+    out = []
+    for q, d_row, p_row, q_row, n_row in zip(segments, distances, positions, quality, novelty, strict=True):
+        row = []
+        for rank, (d, p, qual, nov) in enumerate(zip(d_row, p_row, q_row, n_row, strict=True)):
+            if p < 0:
+                continue
+            info = by_position[int(p)]
+            row.append(
+                Match(
+                    part,
+                    q,
+                    rank,
+                    float(d),
+                    info.segment_id,
+                    info.clip_id,
+                    info.subject,
+                    info.condition,
+                    info.stroke,
+                    int(info.start_frame),
+                    int(info.stop_frame),
+                    float(info.duration),
+                    float(qual),
+                    float(nov),
+                    tuple(float(x) for x in info.init_rotation),
+                    tuple(float(x) for x in info.init_trunk),
+                )
+            )
+        out.append(row)
+    return out

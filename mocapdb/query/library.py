@@ -11,14 +11,18 @@ pandas DataFrame in the contract's columns (:meth:`~mocapdb.io.recording.Recordi
 
 from __future__ import annotations
 
-from dataclasses import replace
+import time
+from dataclasses import fields, replace
 from pathlib import Path
+
+import numpy as np
 
 from ..core.body import PARTS
 from ..core.errors import InputError
 from ..io.recording import Recording, read_recording
-from ..signals.parts import segment_parts
+from ..signals.parts import PartSegments, segment_part, segment_parts
 from .ground import GroundData
+from .limbs import reads_ground_gyro
 from .match import Match
 from .options import ReconstructOptions
 from .pipeline import reconstruct
@@ -63,7 +67,36 @@ class Library(GroundData):
         recording, a path read with ``format``, ``wrist`` and ``mounting``, or a DataFrame;
         ``kwargs`` are :class:`ReconstructOptions` fields, over ``options`` if given."""
         opts = replace(options, **kwargs) if options else ReconstructOptions(**kwargs)
-        return reconstruct(self, as_recording(rec, format=format, wrist=wrist, mounting=mounting), opts)
+        rec = as_recording(rec, format=format, wrist=wrist, mounting=mounting)
+        timings: dict[str, float] = {}
+        cuts, matches = self._segmented_and_matched(rec, opts, timings)
+        t = time.perf_counter()
+        ground = self.prefetch(matches, [p for p in cuts if reads_ground_gyro(rec, opts, PARTS[p])])
+        timings["read"] = time.perf_counter() - t
+        est = reconstruct(rec, opts, cuts, matches, ground, (str(self.store.path), self.version), timings)
+        return Reconstruction(**{f.name: getattr(est, f.name) for f in fields(est)})
+
+    def _segmented_and_matched(
+        self, rec: Recording, opts: ReconstructOptions, timings: dict[str, float]
+    ) -> tuple[dict[str, PartSegments], dict[str, list[list[Match]]]]:
+        """Every part's cycles in ``rec`` and their library matches, a part at a time: its
+        features' gyro is read by matching only, and goes before the next part is cut, with
+        the filtered signal it was cut on (a plot's, :mod:`mocapdb.viz.figures`; the
+        reconstruction never reads it)."""
+        cuts, matches = {}, {}
+        timings["segment"] = timings["match"] = 0.0
+        for name, part in PARTS.items():
+            if part.sensor not in rec.sensors:
+                continue
+            t = time.perf_counter()
+            cut = segment_part(rec, name)
+            timings["segment"] += time.perf_counter() - t
+            t = time.perf_counter()
+            if cut.segments:
+                matches.update(self.match({name: cut}, max(opts.k, 1), opts.policy))
+            cuts[name] = replace(cut, gyro=np.empty((0, 3)), signal=np.empty(0))
+            timings["match"] += time.perf_counter() - t
+        return cuts, matches
 
 
 def as_recording(

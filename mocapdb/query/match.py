@@ -1,25 +1,26 @@
-"""Matches: library segments found for a recording's segments, and their weights.
+"""Matches: library segments found for a recording's segments, their weights, and the
+library's arrays they point at.
 
-A recording is cut per body part by the same pipeline as ingest (:mod:`mocapdb.signals.parts`);
-each segment's features are searched in the index of its part under the condition policy
-(:mod:`mocapdb.library.build`, :func:`mocapdb.core.body.check_policy`). :func:`as_matches` turns faiss
-answers into :class:`Match` objects; :func:`match_weights` is the one inverse-distance
-weighting of the k best matches used wherever they are blended.
+A recording is cut per body part by the same pipeline as ingest
+(:mod:`mocapdb.signals.parts`); each segment's features are searched in the index of its
+part under the condition policy (:mod:`mocapdb.query.ground`). A :class:`Match` says which
+library segment was found and where it lies; :class:`GroundArrays` holds what the
+reconstruction reads of the library, prefetched as plain arrays so the maths never reads
+a store; :func:`match_weights` is the one inverse-distance weighting of the k best
+matches used wherever they are blended.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..library.indexes import PartIndex
-from ..library.tables import SegmentRow
 from ..signals.segment import Segment
 
-__all__ = ["Match", "as_matches", "match_weights"]
+__all__ = ["GroundArrays", "Match", "match_weights"]
 
 
 @dataclass(frozen=True)
@@ -27,10 +28,13 @@ class Match:
     """One library segment matched to one recording segment.
 
     ``query`` is the recording segment; ``rank`` 0 is the best; ``distance`` the squared
-    distance of standardised features; the rest locate the library segment; ``quality``
-    in [0, 1] says how usual that distance is for the library (the fraction of its own
-    segments whose nearest other segment is farther; 0: outside what it has seen; NaN:
-    not known, see :meth:`~mocapdb.library.indexes.PartIndex.quality`).
+    distance of standardised features; the rest locate the library segment (its clip,
+    frames ``start_frame`` to ``stop_frame``, ``duration`` s) and give its initial poses
+    (``init_rotation``: the driven bone's, ``init_trunk``: the trunk's, w-first, swim
+    frame); ``quality`` in [0, 1] says how usual that distance is for the library (the
+    fraction of its own segments whose nearest other segment is farther; 0: outside what
+    it has seen; NaN: not known, see
+    :meth:`~mocapdb.library.indexes.PartIndex.quality`).
     """
 
     part: str
@@ -47,6 +51,8 @@ class Match:
     duration: float
     quality: float = float("nan")
     novelty: float = float("nan")  #: distance over the library's median distance between subjects
+    init_rotation: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    init_trunk: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
     def to_json(self) -> dict:
         """A JSON-serialisable dict."""
@@ -68,50 +74,23 @@ class Match:
         }
 
 
+@dataclass(frozen=True, eq=False)
+class GroundArrays:
+    """What a reconstruction reads of the library, read by the query layer before the
+    maths runs (:meth:`~mocapdb.query.ground.GroundData.prefetch`).
+
+    Attributes:
+        rotations: matched clip id → its global bone rotations (F, 14, 4), swim frame.
+        gyro: matched segment id → its stored driving gyro (m, 3), rad/s, bone frame
+            (empty: the segment holds none, e.g. a grown one); only for the parts that
+            read it (:func:`~mocapdb.query.limbs.reads_ground_gyro`).
+    """
+
+    rotations: Mapping[str, NDArray[np.float64]] = field(default_factory=dict)
+    gyro: Mapping[str, NDArray[np.float64]] = field(default_factory=dict)
+
+
 def match_weights(distances: ArrayLike) -> NDArray[np.float64]:
     """Normalised inverse-distance weights of matches at squared feature ``distances``."""
     w = 1.0 / (np.asarray(distances, dtype=np.float64) + 1e-6)
     return w / w.sum()
-
-
-def as_matches(
-    part: str,
-    segments: Sequence[Segment],
-    distances: np.ndarray,
-    positions: np.ndarray,
-    index: PartIndex,
-    rows: Mapping[str, SegmentRow],
-) -> list[list[Match]]:
-    """Matches per query segment from faiss results (distances and index positions, (n,
-    k)) and the library's segment rows by id."""
-    out = []
-    quality, novelty = index.quality(distances), index.novelty(distances)
-    for q, (d_row, p_row, q_row, n_row) in zip(
-        segments, zip(distances, positions, quality, novelty, strict=True), strict=True
-    ):
-        row = []
-        for rank, (d, p, qual, nov) in enumerate(zip(d_row, p_row, q_row, n_row, strict=True)):
-            if p < 0:
-                continue
-            sid = index.segment_id(p)
-            info = rows[sid]
-            row.append(
-                Match(
-                    part,
-                    q,
-                    rank,
-                    float(d),
-                    sid,
-                    info.clip_id,
-                    info.subject,
-                    info.condition,
-                    info.stroke,
-                    int(info.start_frame),
-                    int(info.stop_frame),
-                    float(info.duration),
-                    float(qual),
-                    float(nov),
-                )
-            )
-        out.append(row)
-    return out

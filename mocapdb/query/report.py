@@ -10,7 +10,6 @@ from ..core.body import PARTS, SENSORS
 from ..io.recording import BRUNNER_LABELS, Calibration, Recording
 from ..signals.parts import PartSegments, detect_laps
 from . import reconstruct as R
-from .ground import GroundData
 from .match import Match
 from .options import ReconstructOptions
 
@@ -175,7 +174,7 @@ def quality_warnings(matches: dict[str, list[list[Match]]]) -> list[str]:
 
 
 def build_report(
-    ground: GroundData,
+    library: tuple[str, int],
     rec: Recording,
     opts: ReconstructOptions,
     cuts: dict[str, PartSegments],
@@ -186,8 +185,8 @@ def build_report(
     warnings: list[str],
     timings: dict[str, float],
 ) -> dict:
-    """The JSON report of one reconstruction (see :data:`DEFINITIONS`; roll in deg, None
-    when no waist sensor measured it).
+    """The JSON report of one reconstruction against ``library`` (its path and version;
+    see :data:`DEFINITIONS`; roll in deg, None when no waist sensor measured it).
     ``outside_library`` holds the warnings of parts whose matches lie far outside the
     library (:func:`quality_warnings`); they are among ``warnings`` too."""
     novel = quality_warnings(matches)
@@ -202,8 +201,8 @@ def build_report(
     waist = next((s for s, v in SENSORS.items() if v.bone == "trunk"), None)
     roll_deg = np.degrees(roll) if waist in rec.sensors else None
     return {
-        "library": str(ground.store.path),
-        "library_version": ground.version,
+        "library": str(library[0]),
+        "library_version": library[1],
         "recording": {
             "samples": rec.n_samples,
             "rate_hz": rec.rate,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -15,31 +15,18 @@ from ..core.arrow import from_numpy, strings
 from ..core.atomic import atomic_write
 from ..core.errors import InputError
 from ..core.rotations import quat_normalize
-from ..core.skeleton import BONES, Motion, RigProfile, Skeleton, forward_kinematics
+from ..core.skeleton import BONES, Motion, RigProfile, forward_kinematics
 from ..io.bvh import named_profile, write_bvh
 from ..io.retarget import write_rig_bvh
+from .pipeline import Estimate
 
 __all__ = ["Reconstruction"]
 
 
 @dataclass(frozen=True, eq=False)
-class Reconstruction:
-    """A reconstructed swim: global rotations in the swim frame, provenance, report.
-
-    ``owner[part]`` is, per frame, the index of the recording segment that drove the
-    part (−1 where none), ``distance[part]`` its match distance, ``quality[part]`` that
-    match's quality (:attr:`~mocapdb.query.Match.quality`), ``segment_ids[part]`` the
-    matched library segment of each recording segment.
-    """
-
-    t: np.ndarray
-    rotations: np.ndarray
-    skeleton: Skeleton
-    owner: dict[str, np.ndarray]
-    distance: dict[str, np.ndarray]
-    segment_ids: dict[str, list[str]]
-    report: dict
-    quality: dict[str, np.ndarray] = field(default_factory=dict)
+class Reconstruction(Estimate):
+    """A reconstructed swim (:class:`~mocapdb.query.pipeline.Estimate`: global rotations in
+    the swim frame, provenance, report) and its files: BVH, Parquet, pandas."""
 
     @cached_property
     def motion(self) -> Motion:
