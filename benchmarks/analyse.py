@@ -17,9 +17,10 @@ import numpy as np
 from benchmarks._common import one_thread, record, table
 
 one_thread()
-from mocapdb.analysis.analyse import StyleModel, analyse  # noqa: E402  (after one_thread)
+from mocapdb.analysis.analyse import analyse  # noqa: E402  (after one_thread)
+from mocapdb.analysis.style import StyleModel  # noqa: E402  (after one_thread)
 from mocapdb.ingest import ingest  # noqa: E402  (after one_thread)
-from mocapdb.io.recording import read_recording  # noqa: E402  (after one_thread)
+from mocapdb.io.recording_files import read_recording  # noqa: E402  (after one_thread)
 from mocapdb.query import Library  # noqa: E402  (after one_thread)
 
 HERE = Path(__file__).resolve().parent

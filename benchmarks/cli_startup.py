@@ -73,7 +73,7 @@ def _prepare(work: Path) -> None:
     """A small library (two subjects, lying and standing), a 10-s clip and a 60-s swim."""
     from mocapdb.ingest import ingest
     from mocapdb.io.bvh import write_bvh
-    from mocapdb.io.recording import write_recording
+    from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate
     from mocapdb.synth.swimmer import random_subject, synthesize, write_library
 

@@ -90,7 +90,8 @@ def summarise(rows: list[dict]) -> dict:
 
 def run(seeds: tuple[int, ...], options: dict) -> dict:
     from mocapdb.analysis.augment import augment_library
-    from mocapdb.analysis.evaluate import evaluate_methods, leave_cycle_out, truth_in_swim_frame
+    from mocapdb.analysis.evaluate import evaluate_methods, truth_in_swim_frame
+    from mocapdb.analysis.studies import leave_cycle_out
     from mocapdb.ingest import ingest
     from mocapdb.io.bvh import read_motion
     from mocapdb.query import Library

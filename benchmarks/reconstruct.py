@@ -51,7 +51,7 @@ def case(work: str, recording: str, options: str, tree: str = "") -> dict:
     if tree:
         sys.path.insert(0, tree)
     from benchmarks._common import peak_rss_mb, reset_peak, rss_mb
-    from mocapdb.io.recording import read_recording
+    from mocapdb.io.recording_files import read_recording
     from mocapdb.query import Library
 
     before = rss_mb()
@@ -114,7 +114,7 @@ def _traced_peak_mb(lib, recording: str, options: str, work: Path) -> float:
     recording once more, MB; the recording's own arrays included."""
     import tracemalloc
 
-    from mocapdb.io.recording import read_recording
+    from mocapdb.io.recording_files import read_recording
 
     tracemalloc.start()
     try:
@@ -164,7 +164,7 @@ def _fit(x: list[float], y: list[float]) -> float:
 def case_grown(library: str, recording: str) -> dict:
     """Reconstruct one recording against a grown library, memory-mapped: the first call
     (opens the indexes, reads the segment ids) and a second one."""
-    from mocapdb.io.recording import read_recording
+    from mocapdb.io.recording_files import read_recording
     from mocapdb.query import Library
 
     rec = read_recording(recording)
@@ -190,7 +190,7 @@ def case_grown(library: str, recording: str) -> dict:
 
 def main() -> None:
     from mocapdb.ingest import ingest
-    from mocapdb.io.recording import write_recording
+    from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate
     from mocapdb.synth.swimmer import random_subject, synthesize, write_library
 

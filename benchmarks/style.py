@@ -1,8 +1,9 @@
-"""Stroke-style recognition by a vote of the k nearest library segments: per-segment and
-per-swim accuracy on held-out synthetic swimmers (full gyro features and the
-rotation-invariant gyro-norm variant), and on the real smartwatch recordings of
-../shared/data/swim-imu-brunner2019 against their labels (invariant features only: the
-watch's axes and wrist are unknown), with confusion matrices.
+"""Stroke-style recognition by the style model (:class:`mocapdb.analysis.style.StyleModel`)
+fitted on a synthetic library's standing arm segments (gyro only: motion clips hold no
+accelerometer): per-stroke and per-swim accuracy on held-out synthetic swimmers, and per
+stroke on the real smartwatch recordings of ../shared/data/swim-imu-brunner2019 against
+their labels (how far a synthetic library transfers to real swimmers), with confusion
+matrices.
 
 Run: ``python benchmarks/style.py``. Prints the tables, writes
 ``benchmarks/results/style.json``.
@@ -14,10 +15,14 @@ import json
 import tempfile
 from pathlib import Path
 
-from mocapdb.analysis.evaluate import STYLE_OF_LABEL, StyleClassifier, confusion, recognise_styles
+from mocapdb.analysis.analyse import arm_styles
+from mocapdb.analysis.style import StyleModel, confusion
+from mocapdb.core.body import parts_of_kind
 from mocapdb.ingest import ingest
-from mocapdb.io.recording import read_recording
+from mocapdb.ingest.recorded import sample_strokes
+from mocapdb.io.recording_files import read_recording
 from mocapdb.query import Library
+from mocapdb.signals.parts import segment_parts
 from mocapdb.signals.simulate import simulate
 from mocapdb.synth.swimmer import STYLES, random_subject, synthesize, write_library
 
@@ -32,6 +37,18 @@ def show(name: str, c: dict) -> None:
         print(f"  {s:<18}" + " ".join(f"{v:>7}" for v in row))
 
 
+def strokes(model: StyleModel, rec) -> list[tuple]:
+    """(part, t0, duration, style) of every arm stroke of ``rec``, as read."""
+    out = []
+    for name, cut in segment_parts(rec, parts_of_kind("arm")).items():
+        if cut.segments:
+            out += [
+                (*s, seg)
+                for s, seg in zip(arm_styles(model, rec, name, cut, "as-read")[1], cut.segments, strict=True)
+            ]
+    return out
+
+
 def main() -> None:
     work = Path(tempfile.mkdtemp())
     entries = write_library(
@@ -39,41 +56,33 @@ def main() -> None:
     )
     for e in entries:
         ingest(work / "lib", [work / "g" / e["bvh"]], "standing", e["subject"], stroke=e["style"])
-    lib = Library(work / "lib")
-    out = {}
-    for invariant in (False, True):
-        clf = StyleClassifier.fit(lib, invariant=invariant)
-        truth, pred, swim_t, swim_p = [], [], [], []
-        for s in range(3):
-            for style in STYLES:
-                swim = synthesize(random_subject(style, seed=900 + s), "underwater", seconds=20, seed=s)
-                _, p = recognise_styles(clf, simulate(swim.motion, "waa006", seed=s))
-                truth += [style] * len(p)
-                pred += p
-                swim_t.append(style)
-                swim_p.append(max(set(p), key=p.count))
-        name = "synthetic, " + ("invariant features" if invariant else "full gyro features")
-        out[name] = {
-            "segments": confusion(truth, pred, clf.styles),
-            "swims": confusion(swim_t, swim_p, clf.styles),
-        }
-        show(name + " (per segment)", out[name]["segments"])
-        print(f"  per swim: accuracy {out[name]['swims']['accuracy']}")
+    model = StyleModel.fit(Library(work / "lib"), condition="standing")
+    truth, pred, swim_t, swim_p = [], [], [], []
+    for s in range(3):
+        for style in STYLES:
+            swim = synthesize(random_subject(style, seed=900 + s), "underwater", seconds=20, seed=s)
+            p = [st for _, _, _, st, _ in strokes(model, simulate(swim.motion, "waa006", seed=s))]
+            truth += [style] * len(p)
+            pred += p
+            swim_t.append(style)
+            swim_p.append(max(set(p), key=p.count))
+    out = {
+        "synthetic": {"strokes": confusion(truth, pred, STYLES), "swims": confusion(swim_t, swim_p, STYLES)}
+    }
+    show("synthetic (per stroke)", out["synthetic"]["strokes"])
+    print(f"  per swim: accuracy {out['synthetic']['swims']['accuracy']}")
     if BRUNNER.is_dir():
-        clf = StyleClassifier.fit(lib, invariant=True)
         truth, pred = [], []
         for f in sorted(BRUNNER.glob("*/*.csv")):
             rec = read_recording(f, format="brunner2019")
-            segs, p = recognise_styles(clf, rec)
-            for seg, ps in zip(segs, p, strict=True):
-                label = int(rec.labels[(seg.start + seg.stop) // 2])
-                if label in STYLE_OF_LABEL:
-                    truth.append(STYLE_OF_LABEL[label])
-                    pred.append(ps)
-        out["smartwatch, invariant features"] = confusion(truth, pred, clf.styles)
-        show(
-            "smartwatch (real, synthetic library), invariant features", out["smartwatch, invariant features"]
-        )
+            labelled = sample_strokes(rec, f)
+            for *_, style, seg in strokes(model, rec):
+                label = labelled[(seg.start + seg.stop) // 2]
+                if label:
+                    truth.append(label)
+                    pred.append(style)
+        out["smartwatch"] = confusion(truth, pred, STYLES)
+        show("smartwatch (real, synthetic library)", out["smartwatch"])
     path = HERE / "results" / "style.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=2))

@@ -18,9 +18,9 @@ _LAZY = {
     "ReconstructOptions": "mocapdb.query",
     "Reconstruction": "mocapdb.query",
     "Recording": "mocapdb.io.recording",
-    "ColumnMap": "mocapdb.io.recording",
-    "read_recording": "mocapdb.io.recording",
-    "write_recording": "mocapdb.io.recording",
+    "ColumnMap": "mocapdb.io.columns",
+    "read_recording": "mocapdb.io.recording_files",
+    "write_recording": "mocapdb.io.recording_files",
     "ingest": "mocapdb.ingest",
 }
 

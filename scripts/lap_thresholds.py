@@ -15,8 +15,8 @@ import numpy as np
 
 from mocapdb.analysis.analyse import label_laps
 from mocapdb.core.skeleton import GRAVITY
-from mocapdb.io.recording import read_recording
-from mocapdb.signals.parts import spans
+from mocapdb.io.recording_files import read_recording
+from mocapdb.signals.laps import spans
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "swim-imu-brunner2019"
 GRID = list(itertools.product([0.5, 1.0, 1.5], [0.3, 0.4, 0.5, 0.6], [0.3, 0.6, 1.0], [0.0, 0.3, 0.6, 1.0]))

@@ -50,7 +50,7 @@ def _worker(work: Path, out: Path) -> None:
     """Reconstruct every swim with every option set, with the mocapdb first on sys.path."""
     import numpy as np
 
-    from mocapdb.io.recording import read_recording
+    from mocapdb.io.recording_files import read_recording
     from mocapdb.query import Library
 
     lib = Library(work / "lib")
@@ -66,7 +66,7 @@ def _worker(work: Path, out: Path) -> None:
 
 def _build(work: Path, seconds: float) -> None:
     from mocapdb.ingest import ingest
-    from mocapdb.io.recording import write_recording
+    from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate
     from mocapdb.synth.swimmer import random_subject, synthesize, write_library
 

@@ -28,10 +28,11 @@ from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
-from mocapdb.analysis.analyse import _classifier, label_laps, stroke_features
+from mocapdb.analysis.analyse import _classifier, label_laps
+from mocapdb.analysis.style import stroke_features
 from mocapdb.core.body import MIRROR_ACC, MIRROR_GYRO
 from mocapdb.ingest.recorded import MIN_SHARE, sample_strokes
-from mocapdb.io.recording import read_recording
+from mocapdb.io.recording_files import read_recording
 from mocapdb.signals.parts import segment_part
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "swim-imu-brunner2019"

@@ -8,14 +8,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocapdb.analysis.analyse import analyse, label_laps, recorded_study, score_laps
+from mocapdb.analysis.analyse import analyse, label_laps, score_laps
+from mocapdb.analysis.studies import recorded_study
 from mocapdb.core.skeleton import GRAVITY
 from mocapdb.ingest import ingest
-from mocapdb.io.recording import read_recording
+from mocapdb.io.recording_files import read_recording
 from mocapdb.library.store import Store
 from mocapdb.library.verify import verify_tables
 from mocapdb.query import Library
-from mocapdb.signals.parts import detect_laps
+from mocapdb.signals.laps import detect_laps
 from mocapdb.signals.simulate import simulate
 from mocapdb.synth.swimmer import random_subject, synthesize
 
@@ -277,7 +278,7 @@ def test_a_real_watch_read_as_the_other_wrist_is_told_and_keeps_its_styles(tmp_p
     seen as the other wrist's and its labelled laps keep their styles."""
     import dataclasses
 
-    from mocapdb.analysis.analyse import StyleModel
+    from mocapdb.analysis.style import StyleModel
     from mocapdb.core.body import MIRROR_ACC, MIRROR_GYRO
 
     data = need_data(BRUNNER)
@@ -340,7 +341,7 @@ def test_augment_and_reconstruct_leave_sensor_only_clips_alone(labelled, tmp_pat
 
 
 def test_labelled_strokes_keep_their_accelerometer_and_old_libraries_do_without(labelled, tmp_path: Path):
-    from mocapdb.analysis.analyse import StyleModel
+    from mocapdb.analysis.style import StyleModel
 
     segs = Store.open(labelled["lib"]).table("segments", columns=["gyro", "acc"])
     gyro, acc = (segs.column(c).combine_chunks().value_lengths().to_numpy() for c in ("gyro", "acc"))
@@ -387,7 +388,7 @@ def test_stroke_features_of_known_signals():
     bin of 1.5 Hz, its mean is ~0 and its percentiles are the sine's; x and a copy of it on
     the accelerometer's x correlate 1. Many strokes of mixed lengths give the same rows as
     one at a time."""
-    from mocapdb.analysis.analyse import STYLE_FEATURES, stroke_features, strokes_features
+    from mocapdb.analysis.style import STYLE_FEATURES, stroke_features, strokes_features
 
     t = np.arange(60) / 30.0
     g = np.zeros((60, 3))

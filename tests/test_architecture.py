@@ -164,7 +164,7 @@ def test_a_seventh_sensor_is_one_entry_in_the_vocabulary(tmp_path, monkeypatch):
     from mocapdb.core.body import Mount, Sensor
     from mocapdb.ingest import ingest
     from mocapdb.io.bvh import write_bvh
-    from mocapdb.io.recording import read_recording, write_recording
+    from mocapdb.io.recording_files import read_recording, write_recording
     from mocapdb.query import Library
     from mocapdb.synth.swimmer import random_subject
 

@@ -174,7 +174,7 @@ def test_a_reconstruction_loads_neither_pandas_nor_scipy(tmp_path: Path):
     filters are numpy's FFT and the spline fit's LAPACK is ingest's alone, so no scipy
     (0.15–0.2 s for scipy.linalg alone)."""
     from mocapdb.ingest import ingest
-    from mocapdb.io.recording import write_recording
+    from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate
     from mocapdb.synth.swimmer import random_subject, synthesize
 

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocapdb.analysis.evaluate import gyro_only, inter_person_study, metrics
+from mocapdb.analysis.evaluate import gyro_only, metrics
+from mocapdb.analysis.studies import inter_person_study
 from mocapdb.cli import main
 from mocapdb.core.rotations import quat_exp, quat_mul
 from mocapdb.core.skeleton import BONE_INDEX
@@ -130,9 +131,13 @@ def test_render_png_and_gif(tmp_path: Path, capsys, truth):
 
 
 def test_style_recognition_on_held_out_synthetic_swimmers(tmp_path: Path):
-    from mocapdb.analysis.evaluate import StyleClassifier, confusion, recognise_styles
+    """The style model fitted on a synthetic library's standing arm segments (gyro only:
+    motion clips hold no accelerometer) tells held-out synthetic swimmers' strokes apart."""
+    from mocapdb.analysis.analyse import arm_styles
+    from mocapdb.analysis.style import StyleModel, confusion
     from mocapdb.ingest import ingest
     from mocapdb.query import Library
+    from mocapdb.signals.parts import segment_parts
     from mocapdb.synth.swimmer import STYLES
 
     entries = write_library(
@@ -140,17 +145,18 @@ def test_style_recognition_on_held_out_synthetic_swimmers(tmp_path: Path):
     )
     for e in entries:
         ingest(tmp_path / "lib", [tmp_path / "g" / e["bvh"]], "standing", e["subject"], stroke=e["style"])
-    lib = Library(tmp_path / "lib")
-    for invariant in (False, True):
-        clf = StyleClassifier.fit(lib, invariant=invariant)
-        truth, pred = [], []
-        for style in STYLES:
-            swim = synthesize(random_subject(style, seed=77), "underwater", seconds=12, seed=1)
-            _, p = recognise_styles(clf, simulate(swim.motion, "waa006", seed=1))
-            truth += [style] * len(p)
-            pred += p
-        c = confusion(truth, pred, clf.styles)
-        assert c["accuracy"] > 0.75 and c["segments"] > 20
+    model = StyleModel.fit(Library(tmp_path / "lib"), condition="standing")
+    assert not model.uses_acc and model.subjects == ("S01", "S02")
+    truth, pred = [], []
+    for style in STYLES:
+        swim = synthesize(random_subject(style, seed=77), "underwater", seconds=12, seed=1)
+        rec = simulate(swim.motion, "waa006", seed=1)
+        for name, cut in segment_parts(rec, ("l_arm", "r_arm")).items():
+            found = arm_styles(model, rec, name, cut, "as-read")[1]
+            truth += [style] * len(found)
+            pred += [s for *_, s in found]
+    c = confusion(truth, pred, tuple(STYLES))
+    assert c["accuracy"] > 0.75 and c["segments"] > 20
 
 
 def test_overlay_and_bout_pictures(tmp_path: Path, truth):

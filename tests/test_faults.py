@@ -22,7 +22,7 @@ from mocapdb.cli import main
 from mocapdb.core.atomic import file_mode
 from mocapdb.ingest import ingest
 from mocapdb.io.bvh import write_bvh
-from mocapdb.io.recording import read_recording, write_recording
+from mocapdb.io.recording_files import read_recording, write_recording
 from mocapdb.library.store import Store
 from mocapdb.library.verify import verify_tables
 from mocapdb.signals.simulate import simulate
@@ -443,7 +443,7 @@ def test_implausible_recordings_are_refused_with_the_likely_cause(
 
 
 def test_a_single_absurd_gyro_sample_is_a_repaired_glitch(lib: Path, clips, tmp_path: Path):
-    from mocapdb.io.recording import read_recording
+    from mocapdb.io.recording_files import read_recording
     from mocapdb.signals.parts import segment_parts
 
     clean = segment_parts(read_recording(clips["rec"]))

@@ -13,7 +13,9 @@ from mocapdb.core.errors import InputError
 from mocapdb.core.rotations import quat_angle
 from mocapdb.core.skeleton import GRAVITY
 from mocapdb.ingest import ingest
-from mocapdb.io.recording import FORMATS, ColumnMap, Recording, read_recording, write_recording
+from mocapdb.io.columns import FORMATS, ColumnMap
+from mocapdb.io.recording import Recording
+from mocapdb.io.recording_files import read_recording, write_recording
 from mocapdb.query import Library
 from mocapdb.signals.simulate import simulate
 from mocapdb.synth.swimmer import random_subject, synthesize, write_library
@@ -254,7 +256,7 @@ def _still_recording(
     """A recording of a held ``pose``: each sensor reads gravity through its ``mount``."""
     from mocapdb.core.body import SENSORS
     from mocapdb.core.rotations import quat_apply
-    from mocapdb.io.recording import POSES
+    from mocapdb.io.calibration import POSES
 
     rng = np.random.default_rng(seed)
     rate = 100.0
@@ -275,7 +277,7 @@ def test_calibration_recovers_the_two_axes_gravity_shows(pose: str):
 
     from mocapdb.core.body import SENSORS
     from mocapdb.core.rotations import quat_apply, quat_conj, quat_mul
-    from mocapdb.io.recording import POSES, calibrate_mounting
+    from mocapdb.io.calibration import POSES, calibrate_mounting
 
     true = {s: Rot.random(random_state=k).as_quat(scalar_first=True) for k, s in enumerate(SENSORS)}
     cal = calibrate_mounting(_still_recording(true, pose), pose=pose)

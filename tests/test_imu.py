@@ -10,7 +10,9 @@ import pytest
 
 from mocapdb.core.errors import InputError
 from mocapdb.core.skeleton import GRAVITY
-from mocapdb.io.recording import Recording, calibrate, read_recording, write_recording
+from mocapdb.io.calibration import calibrate
+from mocapdb.io.recording import Recording
+from mocapdb.io.recording_files import read_recording, write_recording
 
 from .conftest import BRUNNER, need_data
 

@@ -12,7 +12,7 @@ from mocapdb.cli import main
 from mocapdb.core.errors import InputError
 from mocapdb.ingest import ingest
 from mocapdb.ingest.grow import _warp, grow_library, vary_features
-from mocapdb.io.recording import read_recording, write_recording
+from mocapdb.io.recording_files import read_recording, write_recording
 from mocapdb.library.store import Store
 from mocapdb.library.verify import verify_tables
 from mocapdb.query import Library

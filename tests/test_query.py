@@ -16,7 +16,8 @@ from mocapdb.core.errors import InputError
 from mocapdb.core.rotations import matrix_to_quat, quat_angle, quat_apply, quat_conj, quat_exp
 from mocapdb.core.skeleton import BONE_INDEX, BONES, GRAVITY
 from mocapdb.ingest import ingest
-from mocapdb.io.recording import Recording, read_recording, write_recording
+from mocapdb.io.recording import Recording
+from mocapdb.io.recording_files import read_recording, write_recording
 from mocapdb.query import Library, ReconstructOptions
 from mocapdb.query import reconstruct as R
 from mocapdb.query import tilt as T

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from mocapdb.io.recording import ColumnMap
+from mocapdb.io.columns import ColumnMap
 
 REPO = Path(__file__).resolve().parents[1]
 README = (REPO / "README.md").read_text(encoding="utf-8")

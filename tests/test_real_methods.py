@@ -10,7 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mocapdb.analysis.evaluate import evaluate_methods, leave_cycle_out, truth_in_swim_frame
+from mocapdb.analysis.evaluate import evaluate_methods, truth_in_swim_frame
+from mocapdb.analysis.studies import leave_cycle_out
 from mocapdb.cli import main
 from mocapdb.core.body import PARTS
 from mocapdb.core.rotations import quat_angle, quat_apply, quat_conj, quat_exp, quat_mul
@@ -207,7 +208,7 @@ def test_a_smaller_kick_is_scaled_down_to_the_swimmers_own(tmp_path: Path):
 
 
 def test_a_split_take_of_identical_cycles_is_recovered(tmp_path: Path):
-    from mocapdb.analysis.evaluate import split_evaluation
+    from mocapdb.analysis.studies import split_evaluation
 
     rows = split_evaluation(_repeating_take(tmp_path), "lying", 0.5, ("hybrid",), "ideal", (0,))
     assert [r["fold"] for r in rows] == [0, 1] and all(r["truth_s"] > 6 for r in rows)

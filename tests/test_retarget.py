@@ -117,7 +117,7 @@ def test_a_profile_that_cannot_be_written_is_refused():
 def test_reconstruct_writes_a_mixamo_file(tmp_path: Path):
     """End to end through the CLI on the demo-sized path: a library, a swim, --rig mixamo."""
     from mocapdb.ingest import ingest
-    from mocapdb.io.recording import write_recording
+    from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate
     from mocapdb.synth.swimmer import random_subject, synthesize, write_library
 

@@ -12,7 +12,7 @@ from mocapdb.core.body import SENSORS, Mount
 from mocapdb.core.rotations import quat_angle, quat_apply, quat_exp, quat_identity, quat_mul
 from mocapdb.core.skeleton import BONE_INDEX, BONES, GRAVITY, Motion, Skeleton
 from mocapdb.io.bvh import read_motion
-from mocapdb.io.recording import read_recording, write_recording
+from mocapdb.io.recording_files import read_recording, write_recording
 from mocapdb.signals.simulate import DEVICES, Device, simulate
 
 from .conftest import CMU131, need_data

@@ -26,7 +26,7 @@ from ..core.rotations import quat_angle
 from ..core.skeleton import BONES
 from ..ingest import ingest
 from ..io.bvh import read_motion
-from ..io.recording import read_recording, write_recording
+from ..io.recording_files import read_recording, write_recording
 from ..library.store import Store
 from ..query import Library
 from ..signals.simulate import simulate

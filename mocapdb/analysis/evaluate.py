@@ -21,49 +21,31 @@ baseline; other bones keep their initial pose relative to their parent), ``mean-
 
 from __future__ import annotations
 
-import json
-import shutil
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    from sklearn.neighbors import KNeighborsClassifier
+    pass
 
-from ..core.body import GROUND_CONDITIONS, HORIZONTAL, PARTS, SENSORS, check_policy, part_of_bone
-from ..core.errors import InputError
+from ..core.body import PARTS, SENSORS, check_policy, part_of_bone
 from ..core.rotations import quat_angle, quat_apply, quat_conj, quat_mean, quat_mul, quat_slerp
 from ..core.skeleton import BONE_INDEX, BONES, PARENTS, REST_DIRECTIONS, Motion, forward_kinematics
-from ..ingest import ingest
 from ..ingest.align import align
-from ..io.bvh import read_motion, write_bvh
 from ..io.recording import Recording
 from ..library.schema import FRAME_WIDTH, list_column
-from ..library.store import Store
-from ..query import Library
 from ..query.reconstruct import integrate_exact
-from ..signals.features import FeatureScaler, norm_features, norm_groups
-from ..signals.parts import part_features, reference_clip, segment_part
 from ..signals.simulate import simulate
 
 __all__ = [
     "METHODS",
     "Metrics",
-    "StyleClassifier",
-    "confusion",
     "evaluate_methods",
     "gyro_only",
-    "inter_person_study",
-    "leave_cycle_out",
     "mean_pose",
     "metrics",
-    "recognise_styles",
-    "split_evaluation",
-    "split_library",
     "truth_in_swim_frame",
 ]
 
@@ -240,124 +222,6 @@ def truth_in_swim_frame(motion: Motion, condition: str = "underwater") -> Motion
     return align(motion, condition)[0]
 
 
-def split_library(
-    truth: Motion,
-    fraction: float,
-    library: str | Path,
-    condition: str = "lying",
-    stroke: str = "crawl",
-    first: bool = True,
-) -> tuple[Motion, dict[str, str]]:
-    """Cut a truth in the swim frame at ``fraction`` of its frames and ingest one side into
-    ``library`` (the first part, or the rest when not ``first``) as ``condition`` (``lying``
-    for ``underwater``); return the other side and the policy that matches every part from
-    that condition."""
-    if not 0.1 <= fraction <= 0.9:
-        raise InputError(f"the split fraction must be 0.1–0.9, got {fraction}")
-    ground = condition if condition in GROUND_CONDITIONS else "lying"
-    cut = int(round(fraction * truth.n_frames))
-    head, tail = truth.slice(0, cut), truth.slice(cut, truth.n_frames)
-    part, rest = (head, tail) if first else (tail, head)
-    with tempfile.TemporaryDirectory(prefix="mocapdb-split-") as tmp:
-        bvh = write_bvh(part, Path(tmp) / f"{Path(library).name}_library_part.bvh")
-        report = ingest(library, [bvh], ground, "REAL", stroke=stroke)
-    if report.rejected:
-        raise InputError(f"the library part cannot be ingested ({report.rejected[0][1]})", library)
-    return rest, dict.fromkeys(PARTS, ground)
-
-
-def split_evaluation(
-    take: Motion,
-    condition: str = "lying",
-    fraction: float = 0.5,
-    methods: tuple[str, ...] = ("hybrid", "action-capture"),
-    device: str = "waa006",
-    seeds: tuple[int, ...] = (0,),
-    options: dict | None = None,
-    folds: int = 2,
-    stroke: str = "crawl",
-) -> list[dict]:
-    """A real take split in time: a library of one part (ingested as ``condition``, every
-    part matched from it), the other part the truth, in the swim frame. Fold 0 takes the
-    first ``fraction`` as the library, fold 1 the rest. Returns one row per fold and seed:
-    ``{"fold", "seed", "library_s", "truth_s", "metrics": {method: Metrics}}``."""
-    aligned = truth_in_swim_frame(take, condition)
-    rows = []
-    with tempfile.TemporaryDirectory(prefix="mocapdb-split-") as tmp:
-        for fold in range(min(folds, 2)):  # fold 1: the rest is the library
-            lib_path = Path(tmp) / f"lib{fold}"
-            truth, policy = split_library(aligned, fraction, lib_path, condition, stroke, first=fold == 0)
-            lib = Library(lib_path)
-            for seed in seeds:
-                res = evaluate_methods(
-                    lib, truth, methods, device, seed, {"policy": policy, **(options or {})}
-                )
-                rows.append(
-                    {
-                        "fold": fold,
-                        "seed": seed,
-                        "library_s": round(aligned.duration - truth.duration, 3),
-                        "truth_s": round(truth.duration, 3),
-                        "metrics": res,
-                    }
-                )
-    return rows
-
-
-def leave_cycle_out(
-    take: Motion,
-    condition: str = "lying",
-    methods: tuple[str, ...] = ("hybrid", "action-capture"),
-    device: str = "waa006",
-    seeds: tuple[int, ...] = (0,),
-    options: dict | None = None,
-    folds: int = 2,
-) -> list[dict]:
-    """Each cycle of a real take reconstructed from a library of the take's *other*
-    cycles: the take is ingested (as ``condition``, every part matched from it) and its
-    sensors simulated; in fold f the library segments with index ≡ f (mod ``folds``) of
-    every part are excluded and each part's bones are scored on the frames of its excluded
-    segments (trunk and head, which no match drives, on every frame). A split in time for
-    a take too short to cut in halves (3 arm cycles per side in CMU 126_11: a half holds no
-    complete cycle). Returns one row per seed: ``{"seed", "metrics": {method: Metrics}}``,
-    the metrics frame-weighted over the scored frames (position, jitter, discontinuity 0)."""
-    truth = truth_in_swim_frame(take, condition)
-    policy = dict.fromkeys(PARTS, condition)
-    rows = []
-    with tempfile.TemporaryDirectory(prefix="mocapdb-lco-") as tmp:
-        bvh = write_bvh(truth, Path(tmp) / "take.bvh")
-        ingest(Path(tmp) / "lib", [bvh], condition, "REAL")
-        segs = Store.open(Path(tmp) / "lib").table(
-            "segments", columns=["segment_id", "part", "index", "start_frame", "stop_frame"]
-        )
-        segs = segs.to_pylist()
-        axial = [BONE_INDEX[b] for b in BONES if part_of_bone(b) is None]
-        held = []  # per fold: the library without its segments, and the frames they score
-        for fold in range(folds):
-            out = [s for s in segs if s["index"] % folds == fold]
-            scored = np.zeros((truth.n_frames, len(BONES)), dtype=bool)
-            scored[:, axial] = fold == 0  # trunk and head: every frame, once
-            for s in out:
-                scored[s["start_frame"] : s["stop_frame"], list(PARTS[s["part"]].bone_indices)] = True
-            held.append((Library(Path(tmp) / "lib", exclude=[s["segment_id"] for s in out]), scored))
-        for seed in seeds:
-            rec = simulate(truth, device, seed=seed)
-            totals = {m: [np.zeros((2, len(BONES))), np.zeros(len(BONES))] for m in methods}
-            for lib, scored in held:
-                for method in methods:
-                    res = lib.reconstruct(rec, method=method, fps=None, policy=policy, **(options or {}))
-                    err = np.stack(frame_errors(resample_to(res.t, res.rotations, truth.t), truth.rotations))
-                    totals[method][0] += (err * scored).sum(axis=1)
-                    totals[method][1] += scored.sum(axis=0)
-            zero = np.zeros(len(BONES))
-            res_m = {
-                m: Metrics(s[0] / np.maximum(n, 1), s[1] / np.maximum(n, 1), zero, 0.0, 0.0)
-                for m, (s, n) in totals.items()
-            }
-            rows.append({"seed": seed, "metrics": res_m})
-    return rows
-
-
 def table(results: dict[str, Metrics], bones: tuple[str, ...] = BONES) -> str:
     """A text table: mean angle error per bone (rows) and method (columns), then overall
     angle, direction, position, jitter and discontinuity."""
@@ -383,182 +247,4 @@ def table(results: dict[str, Metrics], bones: tuple[str, ...] = BONES) -> str:
 # -------------------------------------------------------------------------- studies
 
 
-def build_library(
-    path: Path,
-    ground_dir: Path,
-    entries: list[dict],
-    subjects: set[str],
-    conditions: tuple[str, ...] = GROUND_CONDITIONS,
-) -> Path:
-    """Ingest the manifest ``entries`` of ``subjects`` and ``conditions`` into ``path``."""
-    for e in entries:
-        if e["subject"] in subjects and e["condition"] in conditions:
-            ingest(path, [ground_dir / e["bvh"]], e["condition"], e["subject"], stroke=e["style"])
-    return path
-
-
-def inter_person_study(
-    directory: str | Path,
-    methods: tuple[str, ...] = ("hybrid", "action-capture"),
-    device: str = "waa006",
-    seed: int = 0,
-    sizes: tuple[int, ...] = (1, 2, 4),
-    real: str | Path | None = None,
-    real_condition: str = "lying",
-    progress=None,
-) -> dict:
-    """Leave-one-subject-out over a synthetic directory (``mocapdb synth`` with the
-    underwater condition among its conditions): for each subject, a library of the
-    others, queried with that subject's underwater swim; then the effect of library size
-    (first ``sizes`` other subjects), and the condition question (arms from standing,
-    lying or hanging; legs from lying or hanging) on the first held-out subject. A
-    ``real`` take (a BVH of real motion captured as ``real_condition``) is the real case
-    beside them: scored against the library of the synthetic subjects, and against a
-    library of its own other cycles (:func:`leave_cycle_out`). ``progress`` (done, total,
-    name) follows the libraries built and scored."""
-    directory = Path(directory)
-    entries = json.loads((directory / "manifest.json").read_text())["clips"]
-    subjects = sorted({e["subject"] for e in entries})
-    swims = {e["subject"]: directory / e["bvh"] for e in entries if e["condition"] == "underwater"}
-    if len(subjects) < 2 or not swims:
-        raise ValueError("the study needs at least two subjects and their underwater swims")
-    tmp = Path(tempfile.mkdtemp(prefix="mocapdb-study-"))
-    out: dict = {"leave_one_out": {}, "library_size": {}, "conditions": {}}
-    n_cond = len(GROUND_CONDITIONS) * len([c for c in GROUND_CONDITIONS if c in HORIZONTAL])
-    total = len(swims) + len([k for k in sizes if k < len(subjects)]) + n_cond + (real is not None)
-    step = iter(range(1, total + 1))
-
-    def tick(name: str) -> None:
-        if progress:
-            progress(min(next(step), total), total, name)
-
-    try:
-        for held in subjects:
-            if held not in swims:
-                continue
-            tick(f"leave out {held}")
-            lib_path = build_library(tmp / f"loo_{held}", directory, entries, set(subjects) - {held})
-            res = evaluate_methods(Library(lib_path), read_motion(swims[held]), methods, device, seed)
-            out["leave_one_out"][held] = {m: r.to_json() for m, r in res.items()}
-        held = next(s for s in subjects if s in swims)
-        others = [s for s in subjects if s != held]
-        truth = read_motion(swims[held])
-        for k in sizes:
-            if k > len(others):
-                continue
-            tick(f"library of {k}")
-            lib_path = build_library(tmp / f"size_{k}", directory, entries, set(others[:k]))
-            res = evaluate_methods(Library(lib_path), truth, methods, device, seed)
-            out["library_size"][str(k)] = {m: r.to_json() for m, r in res.items()}
-        lib = Library(build_library(tmp / "all", directory, entries, set(others)))
-        for arms in GROUND_CONDITIONS:
-            for legs in (c for c in GROUND_CONDITIONS if c in HORIZONTAL):  # legs lie along the ground
-                tick(f"arms {arms}, legs {legs}")
-                policy = {p: arms if PARTS[p].kind == "arm" else legs for p in PARTS}
-                res = evaluate_methods(lib, truth, ("hybrid",), device, seed, {"policy": policy})
-                out["conditions"][f"arms={arms},legs={legs}"] = res["hybrid"].to_json()
-        out["held_out_for_size_and_conditions"] = held
-        if real is not None:
-            tick("real take")
-            take = read_motion(real)
-            truth = truth_in_swim_frame(take, real_condition)
-            synthetic = evaluate_methods(lib, truth, methods, device, seed)
-            own = leave_cycle_out(take, real_condition, methods, device, (seed,))[0]["metrics"]
-            out["real"] = {
-                "take": str(real),
-                "synthetic library": {m: r.to_json() for m, r in synthetic.items()},
-                "its other cycles": {m: r.to_json() for m, r in own.items()},
-            }
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return out
-
-
 # ------------------------------------------------------------------ style recognition
-
-#: The smartwatch labels (Brunner et al.) as our stroke names.
-STYLE_OF_LABEL = {1: "crawl", 2: "breaststroke", 3: "backstroke", 4: "butterfly"}
-
-
-@dataclass(frozen=True, eq=False)
-class StyleClassifier:
-    """k-nearest-neighbour vote (scikit-learn's ``KNeighborsClassifier``, exact search)
-    over a library's arm segments of one condition, on the library's standardised and
-    group-weighted features (:class:`~mocapdb.signals.features.FeatureScaler`)."""
-
-    styles: tuple[str, ...]
-    knn: KNeighborsClassifier  # scikit-learn's (imported when fitted)
-    scaler: object
-    invariant: bool
-    k: int
-    spec: object = None
-
-    @classmethod
-    def fit(cls, lib, condition: str = "standing", invariant: bool = False, k: int = 5) -> StyleClassifier:
-        """From the arm segments of ``condition`` in library ``lib``: their features
-        (``invariant``: :func:`~mocapdb.signals.features.norm_features` of their gyro as the
-        reference device reads it)."""
-        rows = [r for r in lib.segments.values() if PARTS[r.part].kind == "arm" and r.condition == condition]
-        if not rows:
-            raise ValueError(f"the library has no arm segments from {condition}")
-        styles = tuple(sorted({r.stroke for r in rows}))
-        if invariant:  # the stored gyro is unclipped: clip it as a sensor would
-            x = np.stack(
-                [
-                    norm_features(
-                        reference_clip(lib.segments.gyro(r.segment_id), PARTS[r.part].sensor), r.duration
-                    )
-                    for r in rows
-                ]
-            )
-            spec = None
-            scaler = FeatureScaler.fit_groups(x, *norm_groups())
-        else:
-            spec = lib.spec
-            x = np.stack([r.features for r in rows])
-            scaler = FeatureScaler.fit(x, spec)
-        from sklearn.neighbors import KNeighborsClassifier  # here: scikit-learn's import is slow
-
-        knn = KNeighborsClassifier(n_neighbors=min(k, len(rows)), algorithm="brute")
-        knn.fit(scaler.transform(x), [r.stroke for r in rows])
-        return cls(styles, knn, scaler, invariant, k, spec)
-
-    def predict(self, features: Array) -> list[str]:
-        """The majority style of the ``k`` nearest library segments of each row."""
-        return [str(s) for s in self.knn.predict(self.scaler.transform(features))]
-
-
-def recognise_styles(clf: StyleClassifier, rec: Recording, sensor: str = "l_wrist") -> tuple[list, list[str]]:
-    """(segments, predicted style of each) of one wrist of a recording."""
-    part = next(name for name, p in PARTS.items() if p.sensor == sensor and p.kind == "arm")
-    cut = segment_part(rec, part)
-    if not cut.segments:
-        return [], []
-    if clf.invariant:
-        x = np.stack([norm_features(cut.gyro[s.start : s.stop], s.duration) for s in cut.segments])
-    else:
-        x = part_features(cut, clf.spec)
-    return list(cut.segments), clf.predict(x)
-
-
-def confusion(truth: list[str], predicted: list[str], styles: tuple[str, ...]) -> dict:
-    """Accuracy, per-style recall and the confusion matrix (rows truth, columns predicted;
-    pairs naming another style are left out)."""
-    idx = {s: i for i, s in enumerate(styles)}
-    pairs = [(t, p) for t, p in zip(truth, predicted, strict=True) if t in idx and p in idx]
-    if pairs:
-        from sklearn.metrics import confusion_matrix  # here: its import is slow (~0.9 s)
-
-        m = confusion_matrix([t for t, _ in pairs], [p for _, p in pairs], labels=list(styles))
-    else:
-        m = np.zeros((len(styles), len(styles)), dtype=np.int64)
-    total = m.sum()
-    return {
-        "styles": list(styles),
-        "accuracy": round(float(np.trace(m) / total), 4) if total else None,
-        "recall": {
-            s: (round(float(m[i, i] / m[i].sum()), 4) if m[i].sum() else None) for s, i in idx.items()
-        },
-        "matrix": m.tolist(),
-        "segments": int(total),
-    }

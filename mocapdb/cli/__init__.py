@@ -35,7 +35,9 @@ from ..core.errors import InputError
 from ..core.params import add_arguments
 from ..core.skeleton import BONES
 from ..io.bvh import UNITS, detect_scale, named_profile, read_bvh, read_motion, resolve_profile, to_motion
-from ..io.recording import FORMATS, POSES, calibrate_mounting, column_map, read_recording, write_recording
+from ..io.calibration import POSES, calibrate_mounting
+from ..io.columns import FORMATS, column_map
+from ..io.recording_files import read_recording, write_recording
 from ..io.retarget import rig_layout
 
 __all__ = ["COMMANDS", "build_parser", "main"]
@@ -641,7 +643,8 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 def _eval_one(args: argparse.Namespace, take, methods: tuple[str, ...]):
     """The metrics of one truth: against LIB, a library of its first part (--split), or
     of its other cycles (--leave-cycle-out); and the truth scored."""
-    from ..analysis.evaluate import evaluate_methods, leave_cycle_out, split_library, truth_in_swim_frame
+    from ..analysis.evaluate import evaluate_methods, truth_in_swim_frame
+    from ..analysis.studies import leave_cycle_out, split_library
     from ..query import RECONSTRUCT_PARAMS, Library
 
     if args.leave_cycle_out:  # the methods that match (the baselines need no library)
@@ -689,7 +692,7 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from ..analysis.evaluate import inter_person_study
+    from ..analysis.studies import inter_person_study
 
     if args.kind != "inter-person":
         raise InputError(f"unknown study {args.kind!r}; studies: inter-person")
@@ -1078,7 +1081,7 @@ def _study_args(p: argparse.ArgumentParser) -> None:
 
 
 def _recorded_study(args: argparse.Namespace) -> int:
-    from ..analysis.analyse import recorded_study
+    from ..analysis.studies import recorded_study
 
     res = recorded_study(
         args.directory, format=args.format, progress=_progress(0, "study", "fold"), side=args.side

@@ -19,16 +19,21 @@ Body parts
 :data:`PARTS` maps each part that is segmented and matched on its own to a
 :class:`BodyPart`: its kind (``arm`` or ``leg``: which segmenter in
 :mod:`mocapdb.signals.parts` and which reconstructor in :mod:`mocapdb.query.pipeline` serve it),
-its driving sensor, its three bones from the trunk outwards (the middle one carries the
-sensor) and the ground condition it is matched from by default (the seed's policy: arms
-from standing, legs from lying; :data:`DEFAULT_POLICY`).
+its side (``left`` or ``right``), its driving sensor, its three bones from the trunk
+outwards (the middle one carries the sensor) and the ground condition it is matched from
+by default (the seed's policy: arms from standing, legs from lying;
+:data:`DEFAULT_POLICY`). :func:`parts_of_kind` and :func:`opposite` find parts by kind
+and side.
 
 Conditions and strokes
 ----------------------
 :data:`GROUND_CONDITIONS` are how ground MoCap is captured; ``underwater`` is a real swim
 (synthetic truth). :data:`HORIZONTAL` are those in which the body lies along the ground.
-:data:`STROKES` are the four strokes the method and the synthetic swimmer know;
-:data:`CLIP_STROKES` adds ``other`` for ingested clips of anything else.
+:data:`STROKES` are the four strokes the method and the synthetic swimmer know, each a
+:class:`Stroke`: whether its arms alternate (crawl, backstroke: one arm's pull is a
+stroke, two a cycle) or pull together (breaststroke, butterfly: one stroke a cycle), and
+its colour in pictures. :data:`CLIP_STROKES` adds ``other`` for ingested clips of
+anything else.
 """
 
 from __future__ import annotations
@@ -54,13 +59,18 @@ __all__ = [
     "PART_KINDS",
     "RECORDED",
     "SENSORS",
+    "SIDES",
     "STROKES",
     "TILT_SENSORS",
     "BodyPart",
     "Mount",
     "Sensor",
+    "Stroke",
     "check_policy",
+    "opposite",
     "part_of_bone",
+    "parts_of_kind",
+    "strokes_per_cycle",
 ]
 
 Quat = tuple[float, float, float, float]
@@ -77,12 +87,48 @@ CONDITIONS: tuple[str, ...] = ("underwater", *GROUND_CONDITIONS)
 #: Conditions in which the body is horizontal (the trunk runs along the ground).
 HORIZONTAL: frozenset[str] = frozenset({"lying", "hanging", "underwater"})
 
-STROKES: tuple[str, ...] = ("crawl", "backstroke", "breaststroke", "butterfly")
+
+@dataclass(frozen=True)
+class Stroke:
+    """One swimming stroke: its ``name``, whether its arms ``alternate`` (one arm's pull
+    is a stroke) or pull together (one pull of both arms is a stroke), and the
+    ``colour`` (a matplotlib name) it is drawn in."""
+
+    name: str
+    alternating: bool
+    colour: str
+
+    @property
+    def strokes_per_cycle(self) -> int:
+        """Strokes in one arm cycle (hand entry to hand entry of one arm): two for an
+        alternating stroke, one for a simultaneous one."""
+        return 2 if self.alternating else 1
+
+
+#: The four strokes the method and the synthetic swimmer know, by name.
+STROKES: dict[str, Stroke] = {
+    s.name: s
+    for s in (
+        Stroke("crawl", True, "tab:blue"),
+        Stroke("backstroke", True, "tab:orange"),
+        Stroke("breaststroke", False, "tab:green"),
+        Stroke("butterfly", False, "tab:red"),
+    )
+}
 #: Strokes an ingested clip may be labelled with.
 CLIP_STROKES: tuple[str, ...] = (*STROKES, "other")
 
+
+def strokes_per_cycle(style: str | None) -> int:
+    """Strokes in one arm cycle of ``style`` (an alternating stroke's two when the style
+    is unknown or not one of :data:`STROKES`)."""
+    return STROKES[style].strokes_per_cycle if style in STROKES else 2
+
+
 #: Part kinds; each has one segmenter and one reconstructor.
 PART_KINDS: tuple[str, ...] = ("arm", "leg")
+#: The body's sides.
+SIDES: tuple[str, ...] = ("left", "right")
 
 
 @dataclass(frozen=True)
@@ -151,6 +197,7 @@ class BodyPart:
 
     name: str
     kind: str
+    side: str
     sensor: str
     bones: tuple[str, str, str]
     condition: str
@@ -169,10 +216,10 @@ class BodyPart:
 PARTS: dict[str, BodyPart] = {
     p.name: p
     for p in (
-        BodyPart("l_arm", "arm", "l_wrist", ("l_upper_arm", "l_forearm", "l_hand"), "standing"),
-        BodyPart("r_arm", "arm", "r_wrist", ("r_upper_arm", "r_forearm", "r_hand"), "standing"),
-        BodyPart("l_leg", "leg", "l_ankle", ("l_thigh", "l_calf", "l_foot"), "lying"),
-        BodyPart("r_leg", "leg", "r_ankle", ("r_thigh", "r_calf", "r_foot"), "lying"),
+        BodyPart("l_arm", "arm", "left", "l_wrist", ("l_upper_arm", "l_forearm", "l_hand"), "standing"),
+        BodyPart("r_arm", "arm", "right", "r_wrist", ("r_upper_arm", "r_forearm", "r_hand"), "standing"),
+        BodyPart("l_leg", "leg", "left", "l_ankle", ("l_thigh", "l_calf", "l_foot"), "lying"),
+        BodyPart("r_leg", "leg", "right", "r_ankle", ("r_thigh", "r_calf", "r_foot"), "lying"),
     )
 }
 
@@ -185,6 +232,17 @@ _PART_OF_BONE = {b: p.name for p in PARTS.values() for b in p.bones}
 def part_of_bone(bone: str) -> str | None:
     """The body part whose bones include ``bone`` (None for trunk and head)."""
     return _PART_OF_BONE.get(bone)
+
+
+def parts_of_kind(kind: str) -> tuple[str, ...]:
+    """The names of the parts of ``kind`` (``arm`` or ``leg``), left first."""
+    return tuple(n for n, p in PARTS.items() if p.kind == kind)
+
+
+def opposite(part: str) -> str:
+    """The part of the same kind on the other side (``l_arm`` → ``r_arm``)."""
+    p = PARTS[part]
+    return next(n for n, q in PARTS.items() if q.kind == p.kind and q.side != p.side)
 
 
 def check_policy(policy: dict[str, str] | None) -> dict[str, str]:

@@ -32,7 +32,7 @@ import pyarrow as pa
 
 from ..core.body import CLIP_STROKES, GROUND_CONDITIONS, LIBRARY_CONDITIONS, RECORDED
 from ..core.errors import InputError, LibraryError, read_text
-from ..io.recording import ColumnMap
+from ..io.columns import ColumnMap
 from ..library.build import build_indexes
 from ..library.commit import commit
 from ..library.store import Store

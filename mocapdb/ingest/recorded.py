@@ -22,7 +22,9 @@ import pyarrow as pa
 from ..core.body import PARTS, RECORDED, STROKES
 from ..core.errors import InputError
 from ..core.skeleton import BONES
-from ..io.recording import ColumnMap, Recording, read_recording
+from ..io.columns import ColumnMap
+from ..io.recording import Recording
+from ..io.recording_files import read_recording
 from ..library.tables import SegmentTable
 from ..signals.features import FeatureSpec
 from ..signals.parts import part_features, segment_parts

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from ..core.body import PARTS, part_of_bone
 from ..core.errors import RigError
 from ..core.rotations import matrix_to_quat, quat_conj, quat_mul, quat_to_euler
 from ..core.skeleton import ATTACHED, BONES, PARENTS, REST_DIRECTIONS, Motion, RigProfile, Skeleton
@@ -90,7 +91,7 @@ def rig_layout(profile: RigProfile) -> list[RigJoint]:
         if p < 0:
             parent = -1
         elif bone in ATTACHED:  # shoulders near the trunk's far end, hips at its root
-            near = chain[p][-1] if bone.endswith("arm") else chain[p][0]
+            near = chain[p][-1] if PARTS[part_of_bone(bone)].kind == "arm" else chain[p][0]
             parent = near
         else:
             if maps[BONES[p]].distal != m.proximal:

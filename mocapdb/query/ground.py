@@ -20,7 +20,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from ..core.arrow import from_numpy, strings
+from ..core.arrow import from_numpy, strings, to_numpy
 from ..core.body import check_policy
 from ..core.errors import LibraryError
 from ..core.skeleton import BONES
@@ -199,7 +199,7 @@ class GroundData:
         t = self.store.table("segments", self.version, ["segment_id", "gyro"], where={"segment_id": ids})
         self.rows_read += len(t)
         col = t.column("gyro").combine_chunks()
-        offsets, flat = col.offsets.to_numpy(), flat_values(col).astype(np.float64)
+        offsets, flat = to_numpy(col.offsets), flat_values(col).astype(np.float64)
         for i, sid in enumerate(t.column("segment_id").to_pylist()):
             self._gyro[sid] = flat[offsets[i] : offsets[i + 1]].reshape(-1, 3)
 

@@ -6,7 +6,7 @@
 
 A recording may be a :class:`~mocapdb.io.recording.Recording`, a path (read with
 :func:`~mocapdb.io.recording.read_recording`, ``format``/``wrist``/``mounting`` as there) or a
-pandas DataFrame in the contract's columns (:meth:`~mocapdb.io.recording.Recording.from_pandas`).
+pandas DataFrame in the contract's columns (:func:`~mocapdb.io.recording_files.read_dataframe`).
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ import numpy as np
 
 from ..core.body import PARTS
 from ..core.errors import InputError
-from ..io.recording import Recording, read_recording
+from ..io.recording import Recording
+from ..io.recording_files import read_dataframe, read_recording
 from ..signals.parts import PartSegments, segment_part, segment_parts
 from .ground import GroundData
 from .limbs import reads_ground_gyro
@@ -109,5 +110,5 @@ def as_recording(
     if isinstance(rec, str | Path):
         return read_recording(rec, format=format, wrist=wrist, mounting=mounting)
     if hasattr(rec, "columns") and hasattr(rec, "attrs"):  # a pandas DataFrame
-        return Recording.from_pandas(rec, mounting=mounting)
+        return read_dataframe(rec, mounting=mounting)
     raise InputError(f"a recording is a Recording, a path or a pandas DataFrame, not {type(rec).__name__}")

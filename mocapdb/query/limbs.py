@@ -32,7 +32,8 @@ from ..core.rotations import (
     vec_norm,
 )
 from ..core.skeleton import BONE_INDEX, GRAVITY, HINGE_AXIS, REST_DIRECTIONS
-from ..io.recording import Calibration, Recording
+from ..io.calibration import Calibration
+from ..io.recording import Recording
 from ..signals.parts import PartSegments
 from . import reconstruct as R
 from .match import GroundArrays, Match, match_weights

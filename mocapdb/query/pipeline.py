@@ -23,7 +23,8 @@ import numpy as np
 from ..core.body import PARTS, TILT_SENSORS
 from ..core.rotations import quat_apply, quat_conj, quat_exp, quat_mul, quat_slerp
 from ..core.skeleton import BONE_INDEX, BONES, UP, Skeleton
-from ..io.recording import Calibration, Recording, calibrate
+from ..io.calibration import Calibration, calibrate
+from ..io.recording import Recording
 from ..signals.parts import PartSegments
 from . import reconstruct as R
 from . import tilt as T

@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.body import PARTS, SENSORS
-from ..io.recording import BRUNNER_LABELS, Calibration, Recording
-from ..signals.parts import PartSegments, detect_laps
+from ..core.body import PARTS, SENSORS, STROKES, parts_of_kind, strokes_per_cycle
+from ..io.calibration import Calibration
+from ..io.recording import Recording
+from ..signals.laps import detect_laps
+from ..signals.parts import PartSegments
 from . import reconstruct as R
 from .match import Match
 from .options import ReconstructOptions
@@ -16,7 +18,6 @@ from .options import ReconstructOptions
 __all__ = [
     "DEFINITIONS",
     "NOVEL",
-    "STROKES_PER_CYCLE",
     "build_report",
     "cycle_rates",
     "laps",
@@ -35,10 +36,6 @@ DEFINITIONS = {
     "body_roll_deg": "the trunk's roll about its long axis, from the waist sensor (None: not measured)",
 }
 
-#: Strokes in one arm cycle: an alternating stroke makes one stroke per arm in a cycle;
-#: a simultaneous stroke one stroke of both arms.
-STROKES_PER_CYCLE = {"crawl": 2, "backstroke": 2, "breaststroke": 1, "butterfly": 1}
-
 
 def cycle_rates(ps: PartSegments) -> dict:
     """Cycles found in a part and their rate (cycles per minute, from the median duration
@@ -49,14 +46,10 @@ def cycle_rates(ps: PartSegments) -> dict:
     return {"cycles": len(ps.segments), "rate_cpm": round(60.0 / float(np.median(d)), 2)}
 
 
-def _arms() -> tuple[str, ...]:
-    return tuple(n for n, p in PARTS.items() if p.kind == "arm")
-
-
 def _style(matches: dict[str, list[list[Match]]]) -> str | None:
     """The stroke most of the arms' best matches have (None without arm matches)."""
     votes = [
-        r[0].stroke for p in _arms() for r in matches.get(p, []) if r and r[0].stroke in STROKES_PER_CYCLE
+        r[0].stroke for p in parts_of_kind("arm") for r in matches.get(p, []) if r and r[0].stroke in STROKES
     ]
     return max(set(votes), key=votes.count) if votes else None
 
@@ -95,13 +88,13 @@ def laps(
     rec: Recording, segments: dict[str, PartSegments], per_cycle: int = 2, pool_length: float | None = None
 ) -> dict:
     """The laps, turns and bouts of a recording from its wrist signal
-    (:func:`~mocapdb.signals.parts.detect_laps`), and per lap its cycles and strokes (``per_cycle``
+    (:func:`~mocapdb.signals.laps.detect_laps`), and per lap its cycles and strokes (``per_cycle``
     strokes an arm cycle), cycle and stroke rates, with ``pool_length`` (m) the distance
     per stroke and per cycle, and its most common label when the recording is labelled."""
-    if not any(PARTS[p].sensor in rec.sensors for p in _arms()):
+    if not any(PARTS[p].sensor in rec.sensors for p in parts_of_kind("arm")):
         return {"laps": [], "turns": [], "bouts": []}
     found, turns, bouts = detect_laps(rec)
-    names = {int(k): v for k, v in rec.meta.get("label_names", {}).items()} or BRUNNER_LABELS
+    names = {int(k): v for k, v in rec.meta.get("label_names", {}).items()}  # the format's [labels]
     t = rec.t - rec.t[0]
     rows = []
     for t0, t1 in found:
@@ -115,7 +108,7 @@ def laps(
             part: np.array(
                 [s.duration for s in segments[part].segments if s.t0 - start >= t0 and s.t1 - start <= t1]
             )
-            for part in _arms()
+            for part in parts_of_kind("arm")
             if part in segments
         }
         entry.update(span_rates(durations, per_cycle, pool_length))
@@ -196,7 +189,7 @@ def build_report(
     arm_rates = [v["rate_cpm"] for v in arms.values() if v["rate_cpm"]]
     leg_rates = [v["rate_cpm"] for v in legs.values() if v["rate_cpm"]]
     style = _style(matches)
-    per_cycle = STROKES_PER_CYCLE.get(style or "crawl", 2)
+    per_cycle = strokes_per_cycle(style)
     cycle_rate = round(float(np.mean(arm_rates)), 2) if arm_rates else None
     waist = next((s for s, v in SENSORS.items() if v.bone == "trunk"), None)
     roll_deg = np.degrees(roll) if waist in rec.sensors else None

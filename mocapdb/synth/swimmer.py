@@ -75,11 +75,10 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-STYLES: tuple[str, ...] = STROKES  #: the strokes the swimmer plays
+STYLES: tuple[str, ...] = tuple(STROKES)  #: the strokes the swimmer plays
 _X, _Y, _Z = FORWARD, UP, LATERAL
 #: The arm phase in the middle of the glide of the key poses below.
 _GLIDE_PHASE = 0.06
-_ALTERNATING = {"crawl": True, "backstroke": True, "breaststroke": False, "butterfly": False}
 #: How a mimed (ground) arm cycle differs from the swum one: a phase warp
 #: u → u + s·(sin 2π(u − ¼) + 1)/2π, which leaves the glide's pace alone, hurries the
 #: catch and pull and slows the recovery, and elbow, twist and wrist amplitudes scaled down.
@@ -450,7 +449,7 @@ def _arms(q: Array, params: SwimParams, condition: str, theta: Array, amp: Array
     style = params.style
     wrap, keys = _ARM_KEYS[style]
     for side, sign in (("l", -1.0), ("r", 1.0)):
-        u = theta + (0.5 if (_ALTERNATING[style] and side == "r") else 0.0)
+        u = theta + (0.5 if (STROKES[style].alternating and side == "r") else 0.0)
         if params.glide:  # dwell in the glide (key phase ~0.06), hurry through the rest
             u = u - params.glide / (2 * np.pi) * np.sin(2 * np.pi * (u - _GLIDE_PHASE))
         asym = 1.0 + (params.asymmetry if side == "l" else -params.asymmetry)
@@ -581,7 +580,7 @@ def _labels(motion: Motion, theta: Array, params: SwimParams, condition: str, ki
     t = motion.t
     arms: dict[str, list[float]] = {}
     for side in ("l", "r"):
-        u = theta + (0.5 if (_ALTERNATING[params.style] and side == "r") else 0.0)
+        u = theta + (0.5 if (STROKES[params.style].alternating and side == "r") else 0.0)
         speed = vec_norm(bone_angular_velocity(motion, f"{side}_forearm"))
         # "stretched out for a short while": the minimum of the speed averaged over 40 ms,
         # so a momentary notch at the end of the entry does not count as the glide

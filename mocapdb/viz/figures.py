@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.body import PARTS, part_of_bone
+from ..core.body import PART_KINDS, PARTS, STROKES, part_of_bone, parts_of_kind
 from ..core.rotations import quat_apply
 from ..core.skeleton import BONE_INDEX, BONES, Motion
 from ..signals.parts import segment_parts
@@ -32,11 +32,11 @@ def _colour(bone: str) -> str:
     if part is None:
         return "black"
     return {
-        ("l", "arm"): "tab:blue",
-        ("r", "arm"): "tab:red",
-        ("l", "leg"): "lightskyblue",
-        ("r", "leg"): "salmon",
-    }[(part[0], PARTS[part].kind)]
+        ("left", "arm"): "tab:blue",
+        ("right", "arm"): "tab:red",
+        ("left", "leg"): "lightskyblue",
+        ("right", "leg"): "salmon",
+    }[(PARTS[part].side, PARTS[part].kind)]
 
 
 def _save(fig, path: Path) -> Path:
@@ -71,8 +71,9 @@ def _draw(ax, pos: Array, a: Array, b: Array) -> None:
         p = pos[i] @ np.stack([a, b], axis=1)
         ax.plot(p[:, 0], p[:, 1], color=_colour(bone), lw=2.2 if bone[0] in "lr" else 3.0)
     # shoulder and hip girdles
-    for left, right in (("l_upper_arm", "r_upper_arm"), ("l_thigh", "r_thigh")):
-        seg = np.stack([pos[BONE_INDEX[left], 0], pos[BONE_INDEX[right], 0]]) @ np.stack([a, b], axis=1)
+    for kind in PART_KINDS:
+        left, right = (PARTS[p].bone_indices[0] for p in parts_of_kind(kind))
+        seg = np.stack([pos[left, 0], pos[right, 0]]) @ np.stack([a, b], axis=1)
         ax.plot(seg[:, 0], seg[:, 1], color="grey", lw=1.5)
     head = pos[BONE_INDEX["head"], 1] @ np.stack([a, b], axis=1)
     ax.plot(*head, "o", color="black", ms=5)
@@ -182,17 +183,10 @@ def bouts_figure(rec, report: dict, path: str | Path, title: str = "") -> Path:
     t = rec.t - rec.t[0]
     for s in wrists:
         top.plot(t, np.linalg.norm(rec.sensor(s)[1], axis=-1), lw=0.5, label=s)
-    colours = {
-        "crawl": "tab:blue",
-        "freestyle": "tab:blue",
-        "breaststroke": "tab:green",
-        "backstroke": "tab:orange",
-        "butterfly": "tab:red",
-    }
     seen = set()
     for b in report["laps"]:
         name = b.get("label") or b.get("style") or "lap"
-        colour = colours.get(name, "tab:purple")
+        colour = STROKES[name].colour if name in STROKES else "tab:purple"
         top.axvspan(b["t0"], b["t1"], color=colour, alpha=0.15, lw=0)
         if b["stroke_rate_spm"] is not None:
             bottom.plot(

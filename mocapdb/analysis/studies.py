@@ -1,0 +1,355 @@
+"""Studies: a real take split in time or cycle by cycle against a library of its own other
+parts, leave-one-subject-out over synthetic subjects, and leave-one-swimmer-out over real
+labelled recordings (per-lap style, lap counts, library size).
+
+Anything a study chooses from data is chosen on the training side only; the held-out
+subject, swimmer or cycle scores it.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..core.body import GROUND_CONDITIONS, HORIZONTAL, PARTS, part_of_bone
+from ..core.errors import InputError
+from ..core.skeleton import BONE_INDEX, BONES, Motion
+from ..ingest import ingest
+from ..io.bvh import read_motion, write_bvh
+from ..io.recording_files import read_recording
+from ..library.store import Store
+from ..query import Library
+from ..signals.simulate import simulate
+from .analyse import analyse, label_laps, score_laps
+from .evaluate import Metrics, evaluate_methods, frame_errors, resample_to, truth_in_swim_frame
+from .style import StyleModel
+
+__all__ = [
+    "build_library",
+    "inter_person_study",
+    "leave_cycle_out",
+    "recorded_study",
+    "split_evaluation",
+    "split_library",
+]
+
+
+def split_library(
+    truth: Motion,
+    fraction: float,
+    library: str | Path,
+    condition: str = "lying",
+    stroke: str = "crawl",
+    first: bool = True,
+) -> tuple[Motion, dict[str, str]]:
+    """Cut a truth in the swim frame at ``fraction`` of its frames and ingest one side into
+    ``library`` (the first part, or the rest when not ``first``) as ``condition`` (``lying``
+    for ``underwater``); return the other side and the policy that matches every part from
+    that condition."""
+    if not 0.1 <= fraction <= 0.9:
+        raise InputError(f"the split fraction must be 0.1–0.9, got {fraction}")
+    ground = condition if condition in GROUND_CONDITIONS else "lying"
+    cut = int(round(fraction * truth.n_frames))
+    head, tail = truth.slice(0, cut), truth.slice(cut, truth.n_frames)
+    part, rest = (head, tail) if first else (tail, head)
+    with tempfile.TemporaryDirectory(prefix="mocapdb-split-") as tmp:
+        bvh = write_bvh(part, Path(tmp) / f"{Path(library).name}_library_part.bvh")
+        report = ingest(library, [bvh], ground, "REAL", stroke=stroke)
+    if report.rejected:
+        raise InputError(f"the library part cannot be ingested ({report.rejected[0][1]})", library)
+    return rest, dict.fromkeys(PARTS, ground)
+
+
+def split_evaluation(
+    take: Motion,
+    condition: str = "lying",
+    fraction: float = 0.5,
+    methods: tuple[str, ...] = ("hybrid", "action-capture"),
+    device: str = "waa006",
+    seeds: tuple[int, ...] = (0,),
+    options: dict | None = None,
+    folds: int = 2,
+    stroke: str = "crawl",
+) -> list[dict]:
+    """A real take split in time: a library of one part (ingested as ``condition``, every
+    part matched from it), the other part the truth, in the swim frame. Fold 0 takes the
+    first ``fraction`` as the library, fold 1 the rest. Returns one row per fold and seed:
+    ``{"fold", "seed", "library_s", "truth_s", "metrics": {method: Metrics}}``."""
+    aligned = truth_in_swim_frame(take, condition)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="mocapdb-split-") as tmp:
+        for fold in range(min(folds, 2)):  # fold 1: the rest is the library
+            lib_path = Path(tmp) / f"lib{fold}"
+            truth, policy = split_library(aligned, fraction, lib_path, condition, stroke, first=fold == 0)
+            lib = Library(lib_path)
+            for seed in seeds:
+                res = evaluate_methods(
+                    lib, truth, methods, device, seed, {"policy": policy, **(options or {})}
+                )
+                rows.append(
+                    {
+                        "fold": fold,
+                        "seed": seed,
+                        "library_s": round(aligned.duration - truth.duration, 3),
+                        "truth_s": round(truth.duration, 3),
+                        "metrics": res,
+                    }
+                )
+    return rows
+
+
+def leave_cycle_out(
+    take: Motion,
+    condition: str = "lying",
+    methods: tuple[str, ...] = ("hybrid", "action-capture"),
+    device: str = "waa006",
+    seeds: tuple[int, ...] = (0,),
+    options: dict | None = None,
+    folds: int = 2,
+) -> list[dict]:
+    """Each cycle of a real take reconstructed from a library of the take's *other*
+    cycles: the take is ingested (as ``condition``, every part matched from it) and its
+    sensors simulated; in fold f the library segments with index ≡ f (mod ``folds``) of
+    every part are excluded and each part's bones are scored on the frames of its excluded
+    segments (trunk and head, which no match drives, on every frame). A split in time for
+    a take too short to cut in halves (3 arm cycles per side in CMU 126_11: a half holds no
+    complete cycle). Returns one row per seed: ``{"seed", "metrics": {method: Metrics}}``,
+    the metrics frame-weighted over the scored frames (position, jitter, discontinuity 0)."""
+    truth = truth_in_swim_frame(take, condition)
+    policy = dict.fromkeys(PARTS, condition)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="mocapdb-lco-") as tmp:
+        bvh = write_bvh(truth, Path(tmp) / "take.bvh")
+        ingest(Path(tmp) / "lib", [bvh], condition, "REAL")
+        segs = Store.open(Path(tmp) / "lib").table(
+            "segments", columns=["segment_id", "part", "index", "start_frame", "stop_frame"]
+        )
+        segs = segs.to_pylist()
+        axial = [BONE_INDEX[b] for b in BONES if part_of_bone(b) is None]
+        held = []  # per fold: the library without its segments, and the frames they score
+        for fold in range(folds):
+            out = [s for s in segs if s["index"] % folds == fold]
+            scored = np.zeros((truth.n_frames, len(BONES)), dtype=bool)
+            scored[:, axial] = fold == 0  # trunk and head: every frame, once
+            for s in out:
+                scored[s["start_frame"] : s["stop_frame"], list(PARTS[s["part"]].bone_indices)] = True
+            held.append((Library(Path(tmp) / "lib", exclude=[s["segment_id"] for s in out]), scored))
+        for seed in seeds:
+            rec = simulate(truth, device, seed=seed)
+            totals = {m: [np.zeros((2, len(BONES))), np.zeros(len(BONES))] for m in methods}
+            for lib, scored in held:
+                for method in methods:
+                    res = lib.reconstruct(rec, method=method, fps=None, policy=policy, **(options or {}))
+                    err = np.stack(frame_errors(resample_to(res.t, res.rotations, truth.t), truth.rotations))
+                    totals[method][0] += (err * scored).sum(axis=1)
+                    totals[method][1] += scored.sum(axis=0)
+            zero = np.zeros(len(BONES))
+            res_m = {
+                m: Metrics(s[0] / np.maximum(n, 1), s[1] / np.maximum(n, 1), zero, 0.0, 0.0)
+                for m, (s, n) in totals.items()
+            }
+            rows.append({"seed": seed, "metrics": res_m})
+    return rows
+
+
+def build_library(
+    path: Path,
+    ground_dir: Path,
+    entries: list[dict],
+    subjects: set[str],
+    conditions: tuple[str, ...] = GROUND_CONDITIONS,
+) -> Path:
+    """Ingest the manifest ``entries`` of ``subjects`` and ``conditions`` into ``path``."""
+    for e in entries:
+        if e["subject"] in subjects and e["condition"] in conditions:
+            ingest(path, [ground_dir / e["bvh"]], e["condition"], e["subject"], stroke=e["style"])
+    return path
+
+
+def inter_person_study(
+    directory: str | Path,
+    methods: tuple[str, ...] = ("hybrid", "action-capture"),
+    device: str = "waa006",
+    seed: int = 0,
+    sizes: tuple[int, ...] = (1, 2, 4),
+    real: str | Path | None = None,
+    real_condition: str = "lying",
+    progress=None,
+) -> dict:
+    """Leave-one-subject-out over a synthetic directory (``mocapdb synth`` with the
+    underwater condition among its conditions): for each subject, a library of the
+    others, queried with that subject's underwater swim; then the effect of library size
+    (first ``sizes`` other subjects), and the condition question (arms from standing,
+    lying or hanging; legs from lying or hanging) on the first held-out subject. A
+    ``real`` take (a BVH of real motion captured as ``real_condition``) is the real case
+    beside them: scored against the library of the synthetic subjects, and against a
+    library of its own other cycles (:func:`leave_cycle_out`). ``progress`` (done, total,
+    name) follows the libraries built and scored."""
+    directory = Path(directory)
+    entries = json.loads((directory / "manifest.json").read_text())["clips"]
+    subjects = sorted({e["subject"] for e in entries})
+    swims = {e["subject"]: directory / e["bvh"] for e in entries if e["condition"] == "underwater"}
+    if len(subjects) < 2 or not swims:
+        raise ValueError("the study needs at least two subjects and their underwater swims")
+    tmp = Path(tempfile.mkdtemp(prefix="mocapdb-study-"))
+    out: dict = {"leave_one_out": {}, "library_size": {}, "conditions": {}}
+    n_cond = len(GROUND_CONDITIONS) * len([c for c in GROUND_CONDITIONS if c in HORIZONTAL])
+    total = len(swims) + len([k for k in sizes if k < len(subjects)]) + n_cond + (real is not None)
+    step = iter(range(1, total + 1))
+
+    def tick(name: str) -> None:
+        if progress:
+            progress(min(next(step), total), total, name)
+
+    try:
+        for held in subjects:
+            if held not in swims:
+                continue
+            tick(f"leave out {held}")
+            lib_path = build_library(tmp / f"loo_{held}", directory, entries, set(subjects) - {held})
+            res = evaluate_methods(Library(lib_path), read_motion(swims[held]), methods, device, seed)
+            out["leave_one_out"][held] = {m: r.to_json() for m, r in res.items()}
+        held = next(s for s in subjects if s in swims)
+        others = [s for s in subjects if s != held]
+        truth = read_motion(swims[held])
+        for k in sizes:
+            if k > len(others):
+                continue
+            tick(f"library of {k}")
+            lib_path = build_library(tmp / f"size_{k}", directory, entries, set(others[:k]))
+            res = evaluate_methods(Library(lib_path), truth, methods, device, seed)
+            out["library_size"][str(k)] = {m: r.to_json() for m, r in res.items()}
+        lib = Library(build_library(tmp / "all", directory, entries, set(others)))
+        for arms in GROUND_CONDITIONS:
+            for legs in (c for c in GROUND_CONDITIONS if c in HORIZONTAL):  # legs lie along the ground
+                tick(f"arms {arms}, legs {legs}")
+                policy = {p: arms if PARTS[p].kind == "arm" else legs for p in PARTS}
+                res = evaluate_methods(lib, truth, ("hybrid",), device, seed, {"policy": policy})
+                out["conditions"][f"arms={arms},legs={legs}"] = res["hybrid"].to_json()
+        out["held_out_for_size_and_conditions"] = held
+        if real is not None:
+            tick("real take")
+            take = read_motion(real)
+            truth = truth_in_swim_frame(take, real_condition)
+            synthetic = evaluate_methods(lib, truth, methods, device, seed)
+            own = leave_cycle_out(take, real_condition, methods, device, (seed,))[0]["metrics"]
+            out["real"] = {
+                "take": str(real),
+                "synthetic library": {m: r.to_json() for m, r in synthetic.items()},
+                "its other cycles": {m: r.to_json() for m, r in own.items()},
+            }
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out
+
+
+def recorded_study(
+    directory: str | Path,
+    format: str = "brunner2019",
+    wrist: str = "left",
+    progress=None,
+    side: str = "auto",
+) -> dict:
+    """Leave one swimmer out over a directory of labelled recordings (one folder per
+    swimmer): per-lap style accuracy, per-style recall and confusion, lap-count error per
+    recording, and the effect of library size (1…N−1 other swimmers, in name order).
+    ``side`` is :func:`analyse`'s; ``read_as_other_wrist`` counts, per library size, the
+    recordings its wrist check read as the other wrist's."""
+    directory = Path(directory)
+    swimmers = {
+        d.name: sorted(p for p in d.iterdir() if p.is_file())
+        for d in sorted(directory.iterdir())
+        if d.is_dir()
+    }
+    swimmers = {k: v for k, v in swimmers.items() if v}
+    if len(swimmers) < 2:
+        raise InputError("the study needs at least two swimmer folders of labelled recordings", directory)
+    tmp = Path(tempfile.mkdtemp(prefix="mocapdb-rstudy-"))
+    try:
+        for name, files in swimmers.items():
+            ingest(tmp / "lib", files, None, name, format=format, wrist=wrist)
+        lib = Library(tmp / "lib")
+        clips = lib.store.table("clips", lib.version, columns=["clip_id", "subject"]).to_pylist()
+        by_subject: dict[str, set[str]] = {}
+        for c in clips:
+            by_subject.setdefault(c["subject"], set()).add(c["clip_id"])
+        recs = {n: [read_recording(f, format=format, wrist=wrist) for f in fs] for n, fs in swimmers.items()}
+        names = list(swimmers)
+        total = len(names) * len(names)
+        step = iter(range(1, total + 1))
+
+        def run(held: str, library_of: list[str]) -> tuple[list, list]:
+            keep = set(library_of)
+            excluded = set().union(*(by_subject[s] for s in names if s not in keep))
+            sub = Library(tmp / "lib", exclude=excluded)
+            model = StyleModel.fit(sub)
+            pairs, counts = [], []
+            for rec in recs[held]:
+                out = analyse(sub, rec, model=model, side=side)
+                found, truth = out["laps"], label_laps(rec)
+                pairs += score_laps(found, truth)
+                counts.append(
+                    {
+                        "recording": Path(str(rec.meta.get("source"))).name,
+                        "laps": len(truth),
+                        "found": len(found),
+                        "read_as_other_wrist": any(
+                            w["styles_from"] != w["read_as"] for w in out["wrists"].values()
+                        ),
+                    }
+                )
+            if progress:
+                progress(min(next(step), total), total, held)
+            return pairs, counts
+
+        loo_pairs, loo_counts, sizes, flipped = [], [], {}, {}
+        for held in names:
+            pairs, counts = run(held, [s for s in names if s != held])
+            loo_pairs += [(held, *p) for p in pairs]
+            loo_counts += [{"swimmer": held, **c} for c in counts]
+        for k in range(1, len(names) - 1):
+            right = total_laps = 0
+            for held in names:
+                pairs, counts = run(held, [s for s in names if s != held][:k])
+                right += sum(t == f for t, f in pairs)
+                total_laps += len(pairs)
+                flipped[str(k)] = flipped.get(str(k), 0) + sum(c["read_as_other_wrist"] for c in counts)
+            sizes[str(k)] = round(right / total_laps, 4) if total_laps else None
+        sizes[str(len(names) - 1)] = (
+            round(float(np.mean([t == f for _, t, f in loo_pairs])), 4) if loo_pairs else None
+        )
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    styles = sorted({t for _, t, _ in loo_pairs})
+    cols = [*styles, "missed"]
+    matrix = [
+        [sum(1 for _, t, f in loo_pairs if t == s and (f or "missed") == c) for c in cols] for s in styles
+    ]
+    errors = [c["found"] - c["laps"] for c in loo_counts]
+    return {
+        "swimmers": names,
+        "laps": len(loo_pairs),
+        "per_lap_accuracy": round(float(np.mean([t == f for _, t, f in loo_pairs])), 4)
+        if loo_pairs
+        else None,
+        "recall": {s: round(float(np.mean([f == s for _, t, f in loo_pairs if t == s])), 4) for s in styles},
+        "confusion": {"rows_truth": styles, "columns_found": cols, "matrix": matrix},
+        "per_swimmer_accuracy": {
+            h: round(float(np.mean([t == f for s, t, f in loo_pairs if s == h])), 4)
+            for h in names
+            if any(s == h for s, _, _ in loo_pairs)
+        },
+        "lap_count": loo_counts,
+        "lap_count_within_one": round(float(np.mean(np.abs(errors) <= 1)), 4) if errors else None,
+        "lap_count_exact": round(float(np.mean(np.asarray(errors) == 0)), 4) if errors else None,
+        "library_size_accuracy": sizes,
+        # recordings the wrist check read as from the other wrist (all were worn as read)
+        "read_as_other_wrist": {
+            **flipped,
+            str(len(names) - 1): sum(c["read_as_other_wrist"] for c in loo_counts),
+        },
+    }

@@ -1,0 +1,190 @@
+"""Plausibility checks and repairs of a recording's samples: what no human swim gives is
+refused naming the column and the likely cause (wrong units, a glitch, a gap); what can be
+repaired (duplicated timestamps, short NaN runs, small gaps, single spikes) is, and said."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..core.errors import InputError
+from ..core.rotations import vec_norm
+from ..core.skeleton import GRAVITY
+from .recording import Recording
+
+Array = NDArray[np.float64]
+
+__all__ = ["LIMITS", "check_mounting", "validate_recording"]
+
+
+#: Plausibility limits of a recording (see :func:`read_recording`).
+LIMITS = {
+    "rate_hz": (20.0, 10_000.0),  # strokes need ~20 samples a cycle; above: not an IMU
+    "gap_s": 60.0,  # longest gap that is resampled across; longer: two recordings
+    "hours": 24.0,  # longest recording
+    "gyro_p99_rad_s": 50.0,  # a human limb turns slower (a pitcher's arm peaks near 120 rad/s)
+    "gyro_spike_rad_s": 500.0,  # a single sample above is a glitch, treated as missing
+    "acc_spike_m_s2": 2000.0,
+    "acc_median_m_s2": (
+        0.35 * GRAVITY,
+        10.0 * GRAVITY,
+    ),  # gravity plus swimming's own (a kicking ankle: ~3 G)
+}
+
+
+def _check_plausible(path, t, sensors, data) -> None:
+    """Refuse readings no human swim gives, naming the column and the likely cause."""
+    for s, name in enumerate(sensors):
+        with np.errstate(over="ignore", invalid="ignore"):  # absurd samples are judged below
+            gyro = vec_norm(data[:, s, 3:])
+            acc = vec_norm(data[:, s, :3])
+        ok = np.isfinite(gyro) & np.isfinite(acc) & (gyro < LIMITS["gyro_spike_rad_s"])
+        if ok.sum() < 2:
+            continue
+        p99 = float(np.percentile(gyro[ok], 99))
+        if p99 > LIMITS["gyro_p99_rad_s"]:
+            hint = " (the gyro looks like deg/s: give it in rad/s, or read it with a column map in dps)"
+            raise InputError(
+                f"{name}.gx..gz reach {p99:.0f} rad/s (99th percentile), more than any human motion "
+                f"({LIMITS['gyro_p99_rad_s']:g} rad/s){hint if p99 < 60 * LIMITS['gyro_p99_rad_s'] else ''}",
+                path,
+            )
+        med = float(np.median(acc[ok]))
+        lo, hi = LIMITS["acc_median_m_s2"]
+        if not lo <= med <= hi:
+            if 0.3 < med < 3.0:
+                why = " (the accelerometer looks like g: give it in m/s², or read it with a column map in g)"
+            elif med < 1e-6:
+                why = " (all zero: no accelerometer data?)"
+            else:
+                why = ""
+            raise InputError(
+                f"{name}.ax..az read {med:.3g} m/s² (median magnitude); with gravity a worn sensor reads "
+                f"{lo:.1f}–{hi:.1f}{why}",
+                path,
+            )
+
+
+def check_mounting(path, meta: dict, sensors) -> None:
+    """Every mounting rotation the metadata states must be a unit quaternion (w, x, y, z)."""
+    mounting = meta.get("mounting", {})
+    if not isinstance(mounting, dict):
+        raise InputError("metadata 'mounting' must map sensors to {'rotation': [w, x, y, z]}", path)
+    for name, info in mounting.items():
+        if name not in sensors or not isinstance(info, dict) or "rotation" not in info:
+            continue
+        try:
+            q = np.asarray(info["rotation"], dtype=np.float64)
+        except (TypeError, ValueError):
+            q = np.zeros(0)
+        if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(float(np.linalg.norm(q)) - 1.0) > 1e-3:
+            raise InputError(
+                f"mounting rotation of {name} is {info['rotation']!r}: not a unit quaternion (w, x, y, z)",
+                path,
+            )
+
+
+def validate_recording(path, t, sensors, data, rate, meta, labels) -> Recording:
+    """Check and repair samples; see the module doc."""
+    repairs = list(meta.get("repairs", []))
+    if t.size < 2:
+        raise InputError("a recording needs at least two samples", path)
+    if not np.all(np.isfinite(t)):
+        raise InputError("timestamps 't' hold NaN or infinite values", path)
+    check_mounting(path, meta, sensors)
+    dt = np.diff(t)
+    back = np.flatnonzero(dt < 0)
+    if back.size:
+        i = int(back[0])
+        raise InputError(f"timestamps go backwards at data row {i + 2} ({t[i]:.6g} → {t[i + 1]:.6g})", path)
+    if t.size > 3600 * LIMITS["hours"] * LIMITS["rate_hz"][1]:
+        raise InputError(f"{t.size} samples: more than {LIMITS['hours']:g} h at the highest rate", path)
+    dup = np.flatnonzero(dt == 0)
+    if dup.size:
+        keep = np.ones(t.size, dtype=bool)
+        keep[dup + 1] = False
+        t, data = t[keep], data[keep]
+        labels = labels[keep] if labels is not None else None
+        repairs.append(f"dropped {dup.size} samples with duplicated timestamps")
+    measured = 1.0 / float(np.median(np.diff(t)))
+    if rate is not None and abs(measured - float(rate)) > 0.05 * float(rate):
+        raise InputError(
+            f"rate in the metadata is {float(rate):g} Hz but the timestamps say {measured:.4g} Hz", path
+        )
+    rate = float(rate) if rate is not None else measured
+    lo, hi = LIMITS["rate_hz"]
+    if not lo <= rate <= hi:
+        hint = ""
+        if lo <= 1e3 * rate <= hi:
+            hint = " (are the timestamps 't' in ms? they must be seconds)"
+        elif lo <= 1e6 * rate <= hi:
+            hint = " (are the timestamps 't' in µs? they must be seconds)"
+        raise InputError(f"sampling rate {rate:.4g} Hz is outside {lo:g}–{hi:g} Hz{hint}", path)
+    gap = float(np.max(np.diff(t)))
+    if gap > LIMITS["gap_s"]:
+        i = int(np.argmax(np.diff(t)))
+        raise InputError(
+            f"a gap of {gap:.4g} s after t={t[i]:.3f} s (more than {LIMITS['gap_s']:g} s): "
+            "split the recording",
+            path,
+        )
+    span = float(t[-1] - t[0])
+    if span > 3600 * LIMITS["hours"]:
+        raise InputError(f"the recording spans {span / 3600:.1f} h, more than {LIMITS['hours']:g} h", path)
+    _check_plausible(path, t, sensors, data)
+    # single non-physical samples are glitches: treated as missing (repaired below if short)
+    spike = np.zeros(data.shape[:2], dtype=bool)
+    for s in range(data.shape[1]):  # a sensor at a time: no recording-sized temporaries
+        spike[:, s] = (np.abs(data[:, s, 3:]) > LIMITS["gyro_spike_rad_s"]).any(axis=-1) | (
+            np.abs(data[:, s, :3]) > LIMITS["acc_spike_m_s2"]
+        ).any(axis=-1)
+    if spike.any():
+        data = data.copy()
+        data[spike] = np.nan
+        repairs.append(f"{int(spike.any(axis=1).sum())} samples with non-physical values treated as missing")
+    # NaN runs: short ones interpolated, long ones are an error
+    bad = np.zeros(t.size, dtype=bool)
+    for s in range(data.shape[1]):
+        bad |= ~np.all(np.isfinite(data[:, s]), axis=1)
+    if bad.any():
+        edges = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
+        starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        longest = int((stops - starts).max())
+        if longest > max(int(0.1 * rate), 3) or bad[0] or bad[-1]:
+            i = int(starts[np.argmax(stops - starts)])
+            raise InputError(
+                f"{longest} consecutive samples with NaN from t={t[i]:.3f} s (more than 0.1 s, or at an end)",
+                path,
+            )
+        good = ~bad
+        for s in range(data.shape[1]):
+            for k in range(6):
+                data[bad, s, k] = np.interp(t[bad], t[good], data[good, s, k])
+        repairs.append(f"interpolated {int(bad.sum())} samples with NaN in {starts.size} runs")
+    # gaps: resample onto a uniform grid
+    step = 1.0 / rate
+    gaps = np.flatnonzero(np.diff(t) > 1.5 * step)
+    if gaps.size:
+        longest = float(np.diff(t)[gaps].max())
+        grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate + 1e-6)) + 1) * step
+        flat = data.reshape(t.size, -1)
+        data = np.stack([np.interp(grid, t, flat[:, c]) for c in range(flat.shape[1])], axis=1).reshape(
+            grid.size, *data.shape[1:]
+        )
+        if labels is not None:
+            labels = labels[np.clip(np.searchsorted(t, grid, side="right") - 1, 0, t.size - 1)]
+        t = grid
+        repairs.append(f"resampled across {gaps.size} gaps onto {rate:g} Hz (longest gap {longest:.3f} s)")
+    # saturation: spans pinned at the largest magnitude
+    for s, name in enumerate(sensors):
+        g = np.abs(data[:, s, 3:])
+        top = g.max(axis=0)
+        pinned = np.any((g >= 0.999 * top) & (top > 0), axis=1)
+        run = np.convolve(pinned, np.ones(3), mode="same") >= 3
+        if run.mean() > 0.001:
+            repairs.append(
+                f"{name}: gyro saturated (pinned at its maximum) in {100 * run.mean():.1f}% of samples"
+            )
+    meta = {**meta, "repairs": repairs}
+    # acc and gyro are views of the one read buffer (read-only): no second copy of the samples
+    return Recording(t, tuple(sensors), data[..., :3], data[..., 3:], rate, meta, labels)
