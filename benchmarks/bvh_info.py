@@ -28,7 +28,7 @@ TAKE = HERE.parents[1] / "shared" / "data" / "bvh-cmu126" / "126_11_first_half.b
 def source_text() -> str:
     if TAKE.is_file():
         return TAKE.read_text()
-    from mocapdb.io.bvh import write_bvh
+    from mocapdb.io.bvh_writer import write_bvh
     from mocapdb.synth.swimmer import SwimParams, synthesize
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -21,7 +21,9 @@ from pathlib import Path
 import bvhio
 import numpy as np
 
-from mocapdb.io.bvh import read_bvh, read_motion, rig_forward_kinematics, write_bvh
+from mocapdb.io.bvh import read_bvh
+from mocapdb.io.bvh_writer import write_bvh
+from mocapdb.io.motion import read_motion, rig_forward_kinematics
 from mocapdb.synth.swimmer import SwimParams, synthesize
 
 HERE = Path(__file__).resolve().parent

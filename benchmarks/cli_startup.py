@@ -72,10 +72,11 @@ def best_wall(argv: list[str], work: Path, tree: str, repeat: int) -> float:
 def _prepare(work: Path) -> None:
     """A small library (two subjects, lying and standing), a 10-s clip and a 60-s swim."""
     from mocapdb.ingest import ingest
-    from mocapdb.io.bvh import write_bvh
+    from mocapdb.io.bvh_writer import write_bvh
     from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate
-    from mocapdb.synth.swimmer import random_subject, synthesize, write_library
+    from mocapdb.synth.library import random_subject, write_library
+    from mocapdb.synth.swimmer import synthesize
 
     entries = write_library(work / "ground", subjects=2, conditions=("lying", "standing"), seconds=20)
     for e in entries:

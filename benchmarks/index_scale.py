@@ -59,7 +59,8 @@ def make_data(work: Path, n_max: int, seed: int = 0) -> dict:
     from mocapdb.signals.features import FeatureScaler
     from mocapdb.signals.parts import part_features, segment_part
     from mocapdb.signals.simulate import simulate
-    from mocapdb.synth.swimmer import STYLES, random_subject, synthesize, write_library
+    from mocapdb.synth.library import random_subject, write_library
+    from mocapdb.synth.swimmer import STYLES, synthesize
 
     entries = write_library(
         work / "g", subjects=6, styles=STYLES, conditions=("standing",), seconds=30, seed=seed

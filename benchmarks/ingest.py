@@ -102,7 +102,7 @@ def case(work: str, mode: str) -> dict:
 
 
 def main() -> None:
-    from mocapdb.synth.swimmer import write_library
+    from mocapdb.synth.library import write_library
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--clips", type=int, default=8, help="clips per run (default 8)")

@@ -93,9 +93,9 @@ def run(seeds: tuple[int, ...], options: dict) -> dict:
     from mocapdb.analysis.evaluate import evaluate_methods, truth_in_swim_frame
     from mocapdb.analysis.studies import leave_cycle_out
     from mocapdb.ingest import ingest
-    from mocapdb.io.bvh import read_motion
+    from mocapdb.io.motion import read_motion
     from mocapdb.query import Library
-    from mocapdb.synth.swimmer import write_library
+    from mocapdb.synth.library import write_library
 
     take = read_motion(TAKE)
     truth = truth_in_swim_frame(take, "lying")

@@ -192,7 +192,8 @@ def main() -> None:
     from mocapdb.ingest import ingest
     from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate
-    from mocapdb.synth.swimmer import random_subject, synthesize, write_library
+    from mocapdb.synth.library import random_subject, write_library
+    from mocapdb.synth.swimmer import synthesize
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(

@@ -18,7 +18,8 @@ from mocapdb.core.body import PARTS
 from mocapdb.signals.parts import segment_part
 from mocapdb.signals.segment import boundary_accuracy
 from mocapdb.signals.simulate import Device, simulate
-from mocapdb.synth.swimmer import CONDITIONS, STYLES, random_subject, synthesize
+from mocapdb.synth.library import random_subject
+from mocapdb.synth.swimmer import CONDITIONS, STYLES, synthesize
 
 HERE = Path(__file__).resolve().parent
 

@@ -24,7 +24,8 @@ from mocapdb.io.recording_files import read_recording
 from mocapdb.query import Library
 from mocapdb.signals.parts import segment_parts
 from mocapdb.signals.simulate import simulate
-from mocapdb.synth.swimmer import STYLES, random_subject, synthesize, write_library
+from mocapdb.synth.library import random_subject, write_library
+from mocapdb.synth.swimmer import STYLES, synthesize
 
 HERE = Path(__file__).resolve().parent
 BRUNNER = HERE.parents[1] / "shared" / "data" / "swim-imu-brunner2019"

@@ -7,7 +7,9 @@ swimmer come in as a query; out comes a full-body animation in the swim frame. S
 
 from .core.errors import BVHError, InputError, RigError
 from .core.skeleton import BONES, Motion, RigProfile, Skeleton, detect_profile, load_profile
-from .io.bvh import read_bvh, read_motion, write_bvh
+from .io.bvh import read_bvh
+from .io.bvh_writer import write_bvh
+from .io.motion import read_motion
 
 __version__ = "0.1.0"
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from mocapdb.analysis.evaluate import evaluate_methods
 from mocapdb.analysis.studies import recorded_study
-from mocapdb.io.bvh import read_motion
+from mocapdb.io.motion import read_motion
 from mocapdb.io.recording_files import read_recording
 from mocapdb.query import Library
 from mocapdb.viz.figures import (

@@ -68,7 +68,8 @@ def _build(work: Path, seconds: float) -> None:
     from mocapdb.ingest import ingest
     from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate
-    from mocapdb.synth.swimmer import random_subject, synthesize, write_library
+    from mocapdb.synth.library import random_subject, write_library
+    from mocapdb.synth.swimmer import synthesize
 
     for e in write_library(work / "ground", subjects=3, conditions=("lying", "standing"), seconds=20):
         ingest(work / "lib", [work / "ground" / e["bvh"]], e["condition"], e["subject"])

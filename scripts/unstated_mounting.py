@@ -15,7 +15,7 @@ from pathlib import Path
 from mocapdb.analysis.evaluate import frame_errors, resample_to, truth_in_swim_frame
 from mocapdb.core.body import SENSORS, Mount
 from mocapdb.core.skeleton import BONE_INDEX
-from mocapdb.io.bvh import read_motion
+from mocapdb.io.motion import read_motion
 from mocapdb.io.recording import Recording
 from mocapdb.query import Library
 from mocapdb.signals.simulate import simulate

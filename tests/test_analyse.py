@@ -18,7 +18,8 @@ from mocapdb.library.verify import verify_tables
 from mocapdb.query import Library
 from mocapdb.signals.laps import detect_laps
 from mocapdb.signals.simulate import simulate
-from mocapdb.synth.swimmer import random_subject, synthesize
+from mocapdb.synth.library import random_subject
+from mocapdb.synth.swimmer import synthesize
 
 from .conftest import BRUNNER, need_data, run_cli
 
@@ -204,7 +205,7 @@ def test_analyse_cli_gives_the_json_shape(labelled):
 
 def test_a_library_without_labelled_recordings_cannot_tell_styles(tmp_path: Path, labelled):
     from mocapdb.core.errors import InputError
-    from mocapdb.synth.swimmer import write_library
+    from mocapdb.synth.library import write_library
 
     for e in write_library(tmp_path / "g", subjects=1, conditions=("standing",), seconds=8, seed=1):
         ingest(tmp_path / "lib", [tmp_path / "g" / e["bvh"]], e["condition"], e["subject"])

@@ -163,10 +163,10 @@ def test_a_seventh_sensor_is_one_entry_in_the_vocabulary(tmp_path, monkeypatch):
     written and read in the contract layout, and a reconstruction runs with it present."""
     from mocapdb.core.body import Mount, Sensor
     from mocapdb.ingest import ingest
-    from mocapdb.io.bvh import write_bvh
+    from mocapdb.io.bvh_writer import write_bvh
     from mocapdb.io.recording_files import read_recording, write_recording
     from mocapdb.query import Library
-    from mocapdb.synth.swimmer import random_subject
+    from mocapdb.synth.library import random_subject
 
     monkeypatch.setitem(SENSORS, "sacrum", Sensor("sacrum", Mount("trunk", 0.0)))
     for cond in ("standing", "lying"):

@@ -15,7 +15,9 @@ import mocapdb
 from mocapdb.core.errors import BVHError, RigError
 from mocapdb.core.rotations import quat_angle, quat_apply
 from mocapdb.core.skeleton import BONE_INDEX, REST_DIRECTIONS, Motion
-from mocapdb.io.bvh import UNITS, read_bvh, read_motion, rig_forward_kinematics, write_bvh
+from mocapdb.io.bvh import read_bvh
+from mocapdb.io.bvh_writer import write_bvh
+from mocapdb.io.motion import UNITS, read_motion, rig_forward_kinematics
 
 from .conftest import CMU131, TINY_RIG, need_data, random_motion, run_cli
 

@@ -11,7 +11,7 @@ import pytest
 
 import mocapdb
 from mocapdb.cli import main
-from mocapdb.io.bvh import write_bvh
+from mocapdb.io.bvh_writer import write_bvh
 
 from .conftest import CMU131, need_data, random_motion
 
@@ -176,7 +176,8 @@ def test_a_reconstruction_loads_neither_pandas_nor_scipy(tmp_path: Path):
     from mocapdb.ingest import ingest
     from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate
-    from mocapdb.synth.swimmer import random_subject, synthesize
+    from mocapdb.synth.library import random_subject
+    from mocapdb.synth.swimmer import synthesize
 
     for cond in ("standing", "lying"):
         clip = synthesize(random_subject("crawl", seed=1), cond, seconds=8, fps=60, seed=1)

@@ -16,7 +16,7 @@ from mocapdb.ingest.dask import local_cluster
 from mocapdb.library.schema import TABLES
 from mocapdb.library.store import Store
 from mocapdb.library.verify import verify_tables
-from mocapdb.synth.swimmer import write_library
+from mocapdb.synth.library import write_library
 
 
 @pytest.fixture(scope="module")

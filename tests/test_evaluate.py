@@ -13,9 +13,10 @@ from mocapdb.analysis.studies import inter_person_study
 from mocapdb.cli import main
 from mocapdb.core.rotations import quat_exp, quat_mul
 from mocapdb.core.skeleton import BONE_INDEX
-from mocapdb.io.bvh import write_bvh
+from mocapdb.io.bvh_writer import write_bvh
 from mocapdb.signals.simulate import simulate
-from mocapdb.synth.swimmer import SwimParams, random_subject, synthesize, write_library
+from mocapdb.synth.library import random_subject, write_library
+from mocapdb.synth.swimmer import SwimParams, synthesize
 
 from .conftest import SHARED_DATA
 

@@ -21,12 +21,13 @@ from hypothesis import strategies as st
 from mocapdb.cli import main
 from mocapdb.core.atomic import file_mode
 from mocapdb.ingest import ingest
-from mocapdb.io.bvh import write_bvh
+from mocapdb.io.bvh_writer import write_bvh
 from mocapdb.io.recording_files import read_recording, write_recording
 from mocapdb.library.store import Store
 from mocapdb.library.verify import verify_tables
 from mocapdb.signals.simulate import simulate
-from mocapdb.synth.swimmer import random_subject, synthesize
+from mocapdb.synth.library import random_subject
+from mocapdb.synth.swimmer import synthesize
 
 REPO = Path(__file__).resolve().parents[1]
 

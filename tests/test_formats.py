@@ -18,7 +18,8 @@ from mocapdb.io.recording import Recording
 from mocapdb.io.recording_files import read_recording, write_recording
 from mocapdb.query import Library
 from mocapdb.signals.simulate import simulate
-from mocapdb.synth.swimmer import random_subject, synthesize, write_library
+from mocapdb.synth.library import random_subject, write_library
+from mocapdb.synth.swimmer import synthesize
 
 from .conftest import BRUNNER, need_data, run_cli
 

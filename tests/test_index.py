@@ -18,7 +18,7 @@ from mocapdb.library.kinds import build_index, choose_kind, read_index
 from mocapdb.library.recall import estimate_recall, recall_at_k
 from mocapdb.library.store import Store
 from mocapdb.library.verify import verify_library, verify_tables
-from mocapdb.synth.swimmer import write_library
+from mocapdb.synth.library import write_library
 
 
 def clustered(n: int, d: int = 97, centres: int = 200, seed: int = 0) -> np.ndarray:

@@ -18,7 +18,8 @@ from mocapdb.library.verify import verify_tables
 from mocapdb.query import Library
 from mocapdb.signals.features import FeatureSpec
 from mocapdb.signals.simulate import simulate
-from mocapdb.synth.swimmer import random_subject, synthesize, write_library
+from mocapdb.synth.library import random_subject, write_library
+from mocapdb.synth.swimmer import synthesize
 
 SPEC = FeatureSpec()
 

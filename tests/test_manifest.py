@@ -10,7 +10,7 @@ import pytest
 from mocapdb.core.errors import InputError
 from mocapdb.ingest import ingest, read_manifest
 from mocapdb.library.store import Store
-from mocapdb.synth.swimmer import write_library
+from mocapdb.synth.library import write_library
 
 from .conftest import run_cli
 

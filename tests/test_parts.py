@@ -11,14 +11,16 @@ from mocapdb.core.body import PARTS, SENSORS
 from mocapdb.core.rotations import quat_apply, quat_conj, quat_exp
 from mocapdb.ingest import LIBRARY_DEVICE, ingest
 from mocapdb.ingest.align import align
-from mocapdb.io.bvh import read_motion, write_bvh
+from mocapdb.io.bvh_writer import write_bvh
+from mocapdb.io.motion import read_motion
 from mocapdb.io.recording import Recording
 from mocapdb.library.schema import list_column
 from mocapdb.library.store import Store
 from mocapdb.query import Library
 from mocapdb.signals.parts import FEATURE_RANGE, feature_gyro, part_features, reference_clip, segment_parts
 from mocapdb.signals.simulate import simulate
-from mocapdb.synth.swimmer import random_subject, synthesize
+from mocapdb.synth.library import random_subject
+from mocapdb.synth.swimmer import synthesize
 
 from .conftest import SHARED_DATA, need_data
 

@@ -22,7 +22,8 @@ from mocapdb.query import Library, ReconstructOptions
 from mocapdb.query import reconstruct as R
 from mocapdb.query import tilt as T
 from mocapdb.signals.simulate import simulate
-from mocapdb.synth.swimmer import SwimParams, random_subject, synthesize, write_library
+from mocapdb.synth.library import random_subject, write_library
+from mocapdb.synth.swimmer import SwimParams, synthesize
 
 from .conftest import BRUNNER, need_data
 
@@ -263,7 +264,7 @@ def test_same_motion_in_library_noise_off_reproduces_it(tmp_path: Path):
     sensors, comes back within a stated bound."""
     params = SwimParams(speed=0.0, period_jitter=0.0, amp_jitter=0.0)  # no root accelerations
     clip = synthesize(params, "underwater", seconds=16, seed=2)
-    from mocapdb.io.bvh import write_bvh
+    from mocapdb.io.bvh_writer import write_bvh
 
     path = write_bvh(clip.motion, tmp_path / "swim.bvh")
     ingest(tmp_path / "self", [path], "lying", "S00")
@@ -316,7 +317,7 @@ def test_pinned_version_answers_as_before(library: Path, swim, tmp_path: Path):
     before = Library(lib_copy).query(rec, part="l_arm", k=3)
     v = Library(lib_copy).version
     extra = synthesize(random_subject("crawl", seed=99), "standing", seconds=12, seed=9)
-    from mocapdb.io.bvh import write_bvh
+    from mocapdb.io.bvh_writer import write_bvh
 
     ingest(lib_copy, [write_bvh(extra.motion, tmp_path / "x.bvh")], "standing", "S99")
     again = Library(lib_copy, version=v).query(rec, part="l_arm", k=3)
@@ -359,7 +360,7 @@ def test_cli_query_and_reconstruct(library: Path, swim, tmp_path: Path, capsys):
     # a dictionary for the repeating segment ids only: no two floats repeat
     assert any("DICTIONARY" in e for e in encodings["l_arm.segment_id"])
     assert not any("DICTIONARY" in e for e in encodings["l_forearm.qw"] + encodings["r_leg.distance"])
-    from mocapdb.io.bvh import read_motion
+    from mocapdb.io.motion import read_motion
 
     assert read_motion(tmp_path / "r.bvh").rig == "mocapdb"
 

@@ -17,13 +17,15 @@ from mocapdb.core.body import PARTS
 from mocapdb.core.rotations import quat_angle, quat_apply, quat_conj, quat_exp, quat_mul
 from mocapdb.core.skeleton import BONE_INDEX, UP
 from mocapdb.ingest import ingest
-from mocapdb.io.bvh import read_motion, write_bvh
+from mocapdb.io.bvh_writer import write_bvh
+from mocapdb.io.motion import read_motion
 from mocapdb.library.recall import neighbour_spread
 from mocapdb.query import Library
 from mocapdb.query import reconstruct as R
 from mocapdb.query import tilt as T
 from mocapdb.signals.simulate import simulate
-from mocapdb.synth.swimmer import random_subject, synthesize
+from mocapdb.synth.library import random_subject
+from mocapdb.synth.swimmer import synthesize
 
 from .conftest import SHARED_DATA, need_data
 

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from mocapdb.core.errors import RigError
 from mocapdb.core.skeleton import BONE_INDEX, RigProfile, builtin_profiles
-from mocapdb.io.bvh import read_motion
+from mocapdb.io.motion import read_motion
 from mocapdb.io.retarget import rig_layout, world_from_swim, write_rig_bvh
 
 from .conftest import random_motion, run_cli
@@ -119,7 +119,8 @@ def test_reconstruct_writes_a_mixamo_file(tmp_path: Path):
     from mocapdb.ingest import ingest
     from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate
-    from mocapdb.synth.swimmer import random_subject, synthesize, write_library
+    from mocapdb.synth.library import random_subject, write_library
+    from mocapdb.synth.swimmer import synthesize
 
     for e in write_library(tmp_path / "ground", subjects=1, seconds=10, seed=1):
         ingest(tmp_path / "lib", [tmp_path / "ground" / e["bvh"]], e["condition"], e["subject"])

@@ -20,7 +20,8 @@ from mocapdb.signals.segment import (
     segments_from_boundaries,
 )
 from mocapdb.signals.simulate import Device, simulate
-from mocapdb.synth.swimmer import SwimParams, random_subject, synthesize
+from mocapdb.synth.library import random_subject
+from mocapdb.synth.swimmer import SwimParams, synthesize
 
 RATE = 200.0
 

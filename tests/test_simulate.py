@@ -11,7 +11,7 @@ import pytest
 from mocapdb.core.body import SENSORS, Mount
 from mocapdb.core.rotations import quat_angle, quat_apply, quat_exp, quat_identity, quat_mul
 from mocapdb.core.skeleton import BONE_INDEX, BONES, GRAVITY, Motion, Skeleton
-from mocapdb.io.bvh import read_motion
+from mocapdb.io.motion import read_motion
 from mocapdb.io.recording_files import read_recording, write_recording
 from mocapdb.signals.simulate import DEVICES, Device, simulate
 

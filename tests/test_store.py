@@ -23,7 +23,8 @@ from mocapdb.library.schema import list_column
 from mocapdb.library.store import Store
 from mocapdb.library.verify import verify_tables
 from mocapdb.signals.features import FeatureScaler, FeatureSpec, segment_features, segments_features
-from mocapdb.synth.swimmer import SwimParams, synthesize, write_library
+from mocapdb.synth.library import write_library
+from mocapdb.synth.swimmer import SwimParams, synthesize
 
 from .conftest import CMU131, need_data
 

@@ -10,9 +10,10 @@ import pytest
 
 from mocapdb.core.rotations import quat_angle, quat_apply
 from mocapdb.core.skeleton import BONE_INDEX
-from mocapdb.io.bvh import read_motion
+from mocapdb.io.motion import read_motion
 from mocapdb.signals.simulate import bone_angular_velocity
-from mocapdb.synth.swimmer import CONDITIONS, STYLES, SwimParams, random_subject, synthesize, write_library
+from mocapdb.synth.library import random_subject, write_library
+from mocapdb.synth.swimmer import CONDITIONS, STYLES, SwimParams, synthesize
 
 
 def trunk_roll_deg(motion) -> np.ndarray:
@@ -148,7 +149,7 @@ def test_library_files_round_trip(tmp_path: Path):
 
 
 def test_the_wide_spread_covers_the_real_crawls_tempo_and_leaves_narrow_swimmers_alone():
-    from mocapdb.synth.swimmer import random_subject
+    from mocapdb.synth.library import random_subject
 
     narrow = [random_subject("crawl", seed=s) for s in range(40)]
     wide = [random_subject("crawl", seed=s, spread="wide") for s in range(40)]
@@ -163,7 +164,7 @@ def test_the_wide_spread_covers_the_real_crawls_tempo_and_leaves_narrow_swimmers
 
 def test_a_longer_glide_keeps_the_arm_still_longer():
     from mocapdb.signals.simulate import simulate
-    from mocapdb.synth.swimmer import random_subject
+    from mocapdb.synth.library import random_subject
 
     def still_share(glide: float) -> float:
         p = random_subject("crawl", seed=4, glide=glide, period_jitter=0.0, amp_jitter=0.0)

@@ -115,9 +115,10 @@ def test_a_damaged_file_is_one_line_naming_it(tmp_path: Path):
 
 def test_the_files_of_a_library_version_and_one_listed_outside_its_table(tmp_path: Path, monkeypatch):
     from mocapdb.ingest import ingest
-    from mocapdb.io.bvh import write_bvh
+    from mocapdb.io.bvh_writer import write_bvh
     from mocapdb.library.store import Store
-    from mocapdb.synth.swimmer import random_subject, synthesize
+    from mocapdb.synth.library import random_subject
+    from mocapdb.synth.swimmer import synthesize
 
     clip = synthesize(random_subject("crawl", seed=1), "lying", seconds=8, fps=60, seed=1)
     ingest(tmp_path / "lib", [write_bvh(clip.motion, tmp_path / "c.bvh")], "lying", "S1")

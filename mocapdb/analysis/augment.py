@@ -42,7 +42,7 @@ from ..core.rotations import (
 )
 from ..core.skeleton import BONES, FORWARD, PARENTS, UP, Motion, Skeleton
 from ..ingest import ingest
-from ..io.bvh import write_bvh
+from ..io.bvh_writer import write_bvh
 from ..library.schema import FRAME_WIDTH, list_column
 from ..library.store import Store
 from ..library.versions import VersionRecord

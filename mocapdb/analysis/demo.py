@@ -25,12 +25,13 @@ from ..core.body import GROUND_CONDITIONS
 from ..core.rotations import quat_angle
 from ..core.skeleton import BONES
 from ..ingest import ingest
-from ..io.bvh import read_motion
+from ..io.motion import read_motion
 from ..io.recording_files import read_recording, write_recording
 from ..library.store import Store
 from ..query import Library
 from ..signals.simulate import simulate
-from ..synth.swimmer import SwimParams, random_subject, synthesize, write_clip, write_library
+from ..synth.library import random_subject, write_clip, write_library
+from ..synth.swimmer import SwimParams, synthesize
 from ..viz.figures import overlay_strip
 
 __all__ = ["run_demo"]

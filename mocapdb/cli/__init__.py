@@ -34,9 +34,10 @@ from ..core.body import CLIP_STROKES, CONDITIONS, GROUND_CONDITIONS, PARTS, SENS
 from ..core.errors import InputError
 from ..core.params import add_arguments
 from ..core.skeleton import BONES
-from ..io.bvh import UNITS, detect_scale, named_profile, read_bvh, read_motion, resolve_profile, to_motion
+from ..io.bvh import read_bvh
 from ..io.calibration import POSES, calibrate_mounting
 from ..io.columns import FORMATS, column_map
+from ..io.motion import UNITS, detect_scale, named_profile, read_motion, resolve_profile, to_motion
 from ..io.recording_files import read_recording, write_recording
 from ..io.retarget import rig_layout
 
@@ -143,7 +144,7 @@ def _progress(total: int, desc: str, unit: str = "clip"):
 
 
 def _cmd_synth(args: argparse.Namespace) -> int:
-    from ..synth.swimmer import write_library
+    from ..synth.library import write_library
 
     styles, conditions = _csv_list(args.styles), _csv_list(args.conditions)
     for value, allowed, what in ((styles, STROKES, "style"), (conditions, CONDITIONS, "condition")):
@@ -854,7 +855,7 @@ def _info_args(p: argparse.ArgumentParser) -> None:
 
 
 def _synth_args(p: argparse.ArgumentParser) -> None:
-    from ..synth.swimmer import SPREADS
+    from ..synth.library import SPREADS
 
     p.add_argument("--out", required=True, type=Path, help="output directory")
     p.add_argument("--subjects", type=int, default=3, help="number of subjects (default 3)")

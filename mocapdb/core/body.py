@@ -49,6 +49,7 @@ from .skeleton import BONE_INDEX
 __all__ = [
     "CLIP_STROKES",
     "CONDITIONS",
+    "CONDITION_HELP",
     "DEFAULT_POLICY",
     "GROUND_CONDITIONS",
     "HORIZONTAL",
@@ -84,6 +85,14 @@ RECORDED = "recorded"
 LIBRARY_CONDITIONS: tuple[str, ...] = (*GROUND_CONDITIONS, RECORDED)
 #: Every condition, in the order the synthetic swimmer lists them.
 CONDITIONS: tuple[str, ...] = ("underwater", *GROUND_CONDITIONS)
+#: What each condition is.
+CONDITION_HELP: dict[str, str] = {
+    "underwater": "a real swim (the truth of a synthetic one)",
+    "lying": "mimed prone on a table",
+    "hanging": "mimed prone in a harness",
+    "standing": "mimed standing",
+    RECORDED: "a labelled recording, sensors only (no motion)",
+}
 #: Conditions in which the body is horizontal (the trunk runs along the ground).
 HORIZONTAL: frozenset[str] = frozenset({"lying", "hanging", "underwater"})
 

@@ -33,7 +33,7 @@ from ..library.store import Store
 from ..library.tables import SegmentTable
 from ..library.versions import VersionRecord
 from ..signals.features import FeatureSpec
-from ..synth.swimmer import write_library
+from ..synth.library import write_library
 from . import ingest
 
 __all__ = ["VARIATION", "base_library", "grow_library", "vary_features"]

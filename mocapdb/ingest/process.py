@@ -20,7 +20,8 @@ import pyarrow as pa
 from ..core.body import PARTS, STROKES
 from ..core.errors import InputError
 from ..core.skeleton import BONE_INDEX, Motion
-from ..io.bvh import read_limited, read_motion
+from ..io.bvh import read_limited
+from ..io.motion import read_motion
 from ..library.schema import fixed_list_array
 from ..library.tables import SegmentTable
 from ..signals.features import FeatureSpec

@@ -36,7 +36,7 @@ from ..core.body import PARTS, part_of_bone
 from ..core.errors import RigError
 from ..core.rotations import matrix_to_quat, quat_conj, quat_mul, quat_to_euler
 from ..core.skeleton import ATTACHED, BONES, PARENTS, REST_DIRECTIONS, Motion, RigProfile, Skeleton
-from .bvh import write_motion_text
+from .bvh_writer import write_motion_text
 
 __all__ = ["RigJoint", "rig_layout", "world_from_swim", "write_rig_bvh"]
 

@@ -7,10 +7,10 @@ means), range and default; :class:`ReconstructOptions` is validated against it a
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import field
 
 from ..core.body import check_policy
-from ..core.params import Param, validate
+from ..core.params import Param, attributes_doc, options_class
 
 __all__ = ["RECONSTRUCT_PARAMS", "ReconstructOptions"]
 
@@ -75,6 +75,7 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             low=0,
             high=1,
             type=float,
+            json="blend_s",
         ),
         Param(
             "fps",
@@ -85,7 +86,9 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             type=float,
             none_below=0,
         ),
-        Param("height", 1.75, "height of the output skeleton, m", low=0.5, high=2.8, type=float),
+        Param(
+            "height", 1.75, "height of the output skeleton, m", low=0.5, high=2.8, type=float, json="height_m"
+        ),
         Param(
             "fill_saturated",
             True,
@@ -140,6 +143,7 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             high=100,
             type=float,
             none_below=0,
+            json="pool_length_m",
         ),
         Param(
             "init_frame",
@@ -153,60 +157,25 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
     )
 }
 
-_P = RECONSTRUCT_PARAMS
 
-
-@dataclass(frozen=True)
-class ReconstructOptions:
+class ReconstructOptions(
+    options_class(
+        "ReconstructOptions",
+        RECONSTRUCT_PARAMS,
+        "How to reconstruct, validated against :data:`RECONSTRUCT_PARAMS`.",
+        extra=[("policy", dict, field(default_factory=dict))],
+        module=__name__,
+    )
+):
     """How to reconstruct, validated against :data:`RECONSTRUCT_PARAMS` (which says what
-    each value means). ``policy`` maps a body part to the ground condition it is matched
-    from (default :data:`~mocapdb.core.body.DEFAULT_POLICY`: arms standing, legs lying);
-    ``fps`` None keeps the recording's rate."""
-
-    method: str = _P["method"].default  # type: ignore[assignment]
-    trunk: str = _P["trunk"].default  # type: ignore[assignment]
-    trunk_yaw: str = _P["trunk_yaw"].default  # type: ignore[assignment]
-    integrator: str = _P["integrator"].default  # type: ignore[assignment]
-    warp: str = _P["warp"].default  # type: ignore[assignment]
-    arm_frame: str = _P["arm_frame"].default  # type: ignore[assignment]
-    k: int = _P["k"].default  # type: ignore[assignment]
-    blend: float = _P["blend"].default  # type: ignore[assignment]
-    policy: dict = field(default_factory=dict)
-    fps: float | None = _P["fps"].default  # type: ignore[assignment]
-    height: float = _P["height"].default  # type: ignore[assignment]
-    fill_saturated: bool = _P["fill_saturated"].default  # type: ignore[assignment]
-    calf_offset: str = _P["calf_offset"].default  # type: ignore[assignment]
-    init_frame: str = _P["init_frame"].default  # type: ignore[assignment]
-    forearm_start: str = _P["forearm_start"].default  # type: ignore[assignment]
-    upper_arm: str = _P["upper_arm"].default  # type: ignore[assignment]
-    legs: str = _P["legs"].default  # type: ignore[assignment]
-    kick_scale: str = _P["kick_scale"].default  # type: ignore[assignment]
-    pool_length: float | None = _P["pool_length"].default  # type: ignore[assignment]
+    each value means; ``help(ReconstructOptions)`` lists them). ``policy`` maps a body
+    part to the ground condition it is matched from (default
+    :data:`~mocapdb.core.body.DEFAULT_POLICY`: arms standing, legs lying); ``fps`` None
+    keeps the recording's rate."""
 
     def __post_init__(self) -> None:
-        validate(RECONSTRUCT_PARAMS.values(), self)
+        super().__post_init__()
         object.__setattr__(self, "policy", check_policy(self.policy))
 
-    def to_json(self) -> dict:
-        """A JSON-serialisable dict."""
-        return {
-            "method": self.method,
-            "trunk": self.trunk,
-            "trunk_yaw": self.trunk_yaw,
-            "integrator": self.integrator,
-            "warp": self.warp,
-            "arm_frame": self.arm_frame,
-            "k": self.k,
-            "blend_s": self.blend,
-            "policy": self.policy,
-            "fps": self.fps,
-            "height_m": self.height,
-            "fill_saturated": self.fill_saturated,
-            "calf_offset": self.calf_offset,
-            "init_frame": self.init_frame,
-            "forearm_start": self.forearm_start,
-            "upper_arm": self.upper_arm,
-            "legs": self.legs,
-            "kick_scale": self.kick_scale,
-            "pool_length_m": self.pool_length,
-        }
+
+ReconstructOptions.__doc__ = f"{ReconstructOptions.__doc__}\n\n{attributes_doc(RECONSTRUCT_PARAMS)}"

@@ -16,7 +16,8 @@ from ..core.atomic import atomic_write
 from ..core.errors import InputError
 from ..core.rotations import quat_normalize
 from ..core.skeleton import BONES, Motion, RigProfile, forward_kinematics
-from ..io.bvh import named_profile, write_bvh
+from ..io.bvh_writer import write_bvh
+from ..io.motion import named_profile
 from ..io.retarget import write_rig_bvh
 from .pipeline import Estimate
 

@@ -25,12 +25,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.body import SENSORS, Mount
+from ..core.params import Param, attributes_doc, options_class, table
 from ..core.rotations import quat_apply, quat_conj, quat_exp, quat_mul, vec_norm
 from ..core.skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS, Motion
 from ..core.spline import RotationSplines
 from ..io.recording import Recording
 
-__all__ = ["DEVICES", "WAA006", "Device", "bone_angular_velocity", "simulate"]
+__all__ = [
+    "DEVICES",
+    "SIMULATE_PARAMS",
+    "WAA006",
+    "Device",
+    "SimulateOptions",
+    "bone_angular_velocity",
+    "simulate",
+]
 
 Array = NDArray[np.float64]
 
@@ -103,6 +112,61 @@ class Device:
 WAA006 = Device()
 #: Built-in devices by name: the WAA-006 and an ideal one.
 DEVICES: dict[str, Device] = {"waa006": WAA006, "ideal": WAA006.ideal()}
+DEVICE_HELP = {
+    "waa006": "the seed's WAA-006: 333 Hz, ±4 G, ±500/500/300 dps, noise, bias, drift, misalignment",
+    "ideal": "no noise, bias, misalignment, range limit or drops",
+}
+
+#: The options of simulated sensors (``mocapdb simulate``): the device, its rate, which
+#: sensors, and which of the device's effects are on.
+SIMULATE_PARAMS: dict[str, Param] = table(
+    Param("device", "waa006", "sensor model", DEVICE_HELP),
+    Param("rate", 333.0, "output rate, Hz", low=1, high=10_000, type=float),
+    Param(
+        "sensors", tuple(SENSORS), "sensors", {n: f"on the {v.bone}" for n, v in SENSORS.items()}, many=True
+    ),
+    Param("noise", True, "white noise (--no-noise: off)", type=bool, flag="--no-noise"),
+    Param("bias", True, "bias and bias drift (--no-bias: off)", type=bool, flag="--no-bias"),
+    Param(
+        "misalignment",
+        True,
+        "mounting misalignment (--no-misalignment: off)",
+        type=bool,
+        flag="--no-misalignment",
+    ),
+    Param("drop", 0.0, "fraction of samples dropped at random", low=0, high=0.5, below=True, type=float),
+    Param("seed", 0, "random seed of every effect", type=int),
+)
+
+
+class SimulateOptions(
+    options_class("SimulateOptions", SIMULATE_PARAMS, "Virtual sensors to simulate.", module=__name__)
+):
+    """Virtual sensors to simulate: ``device`` (:data:`DEVICES`) at ``rate`` Hz, the
+    ``sensors`` named, with the device's noise, bias and misalignment switched on or off,
+    ``drop`` of the samples dropped, every effect drawn from ``seed``."""
+
+    @property
+    def model(self) -> Device:
+        """The device with the effects these options switch off switched off."""
+        d = DEVICES[self.device]
+        return replace(
+            d,
+            acc_noise=d.acc_noise if self.noise else 0.0,
+            gyro_noise=d.gyro_noise if self.noise else 0.0,
+            acc_bias=d.acc_bias if self.bias else 0.0,
+            gyro_bias=d.gyro_bias if self.bias else 0.0,
+            gyro_drift=d.gyro_drift if self.bias else 0.0,
+            misalignment_deg=d.misalignment_deg if self.misalignment else 0.0,
+            drop_rate=self.drop,
+        )
+
+    def run(self, motion: Motion) -> Recording:
+        """The readings of these sensors on ``motion`` (:func:`simulate`)."""
+        return simulate(motion, self.model, sensors=self.sensors, rate=self.rate, seed=self.seed)
+
+
+SimulateOptions.__doc__ = f"{SimulateOptions.__doc__}\n\n{attributes_doc(SIMULATE_PARAMS)}"
 
 
 def _uniform_times(motion: Motion, rate: float) -> Array:

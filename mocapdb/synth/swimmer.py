@@ -36,15 +36,13 @@ in each kick cycle.
 
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass, field, replace
-from pathlib import Path
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import PchipInterpolator
 
-from ..core.body import CONDITIONS, GROUND_CONDITIONS, STROKES
+from ..core.body import CONDITIONS, STROKES
 from ..core.filters import moving_average
 from ..core.rotations import (
     quat_apply,
@@ -57,9 +55,9 @@ from ..core.rotations import (
     vec_norm,
 )
 from ..core.skeleton import BONE_INDEX, BONES, FORWARD, HINGE_AXIS, LATERAL, UP, Motion, Skeleton
-from ..io.bvh import write_bvh
 from ..signals.segment import kick_up_starts
 from ..signals.simulate import bone_angular_velocity
+from .keys import ARM_KEYS, GLIDE_PHASE, WHIP_KEYS
 
 __all__ = [
     "CONDITIONS",
@@ -67,92 +65,18 @@ __all__ = [
     "Labels",
     "SwimParams",
     "SynthClip",
-    "random_subject",
     "synthesize",
-    "write_clip",
-    "write_library",
 ]
 
 Array = NDArray[np.float64]
 
 STYLES: tuple[str, ...] = tuple(STROKES)  #: the strokes the swimmer plays
 _X, _Y, _Z = FORWARD, UP, LATERAL
-#: The arm phase in the middle of the glide of the key poses below.
-_GLIDE_PHASE = 0.06
 #: How a mimed (ground) arm cycle differs from the swum one: a phase warp
 #: u → u + s·(sin 2π(u − ¼) + 1)/2π, which leaves the glide's pace alone, hurries the
 #: catch and pull and slows the recovery, and elbow, twist and wrist amplitudes scaled down.
 MIME_PHASE_SHIFT = 0.2
 MIME_ELBOW = 0.8
-
-# Key poses of the arm cycle per style: phase u → (sweep ψ, plane tilt, humeral twist τ,
-# elbow flexion κ, wrist flexion η), degrees. ψ runs negative through the front of the
-# body (crawl, butterfly, breaststroke) and positive through the back (backstroke);
-# "wrap" is ψ's change over one cycle (−360 for a full windmill). The tilt turns the
-# sweep plane about the long axis; its sign flips between the pull and the recovery
-# half so that both swing outwards (at ψ = 0 or ±180° the tilt changes nothing).
-_ARM_KEYS: dict[str, tuple[float, list[tuple[float, float, float, float, float, float]]]] = {
-    "crawl": (
-        -360.0,
-        [  # u,     ψ,   tilt, τ,   κ,   η
-            (0.00, -8, 5, 0, 10, 10),  # glide: arm stretched forward, held still
-            (0.12, -11, 5, 4, 14, 12),
-            (0.27, -45, 10, 30, 60, 25),  # catch: high elbow
-            (0.42, -95, 12, 35, 90, 20),  # pull: arm under the shoulder
-            (0.56, -150, 12, 25, 40, -10),  # push
-            (0.66, -190, -30, 40, 40, -5),  # exit
-            (0.80, -262, -55, 35, 70, 0),  # recovery: elbow high, arm out to the side
-            (0.92, -330, -25, 20, 35, 5),  # entry
-        ],
-    ),
-    "backstroke": (
-        360.0,
-        [
-            (0.00, 8, 5, 0, 5, 0),  # glide: arm overhead in the water
-            (0.10, 11, 6, 8, 8, 3),
-            (0.25, 45, 10, 80, 80, 20),  # catch
-            (0.40, 95, 10, 90, 90, 20),  # pull, elbow bent
-            (0.55, 160, 10, 50, 30, -10),  # push
-            (0.65, 190, 10, 0, 5, 0),  # exit at the hip
-            (0.80, 270, 5, -60, 5, 0),  # straight-arm recovery over the face
-            (0.92, 335, 5, -20, 5, 0),
-        ],
-    ),
-    "breaststroke": (
-        0.0,
-        [
-            (0.00, 0, 60, 0, 5, 0),  # glide: arms forward together
-            (0.30, -3, 60, 5, 5, 0),
-            (0.45, -35, 75, 30, 30, 20),  # out-sweep
-            (0.60, -75, 45, 50, 110, 30),  # in-sweep: hands under the chest
-            (0.70, -60, 30, 40, 120, 10),
-            (0.85, -15, 45, 10, 40, -10),  # recovery: hands shoot forward
-        ],
-    ),
-    "butterfly": (
-        -360.0,
-        [
-            (0.00, -8, 10, 0, 10, 10),  # glide
-            (0.10, -11, 12, 4, 14, 12),
-            (0.25, -45, 25, 40, 70, 25),  # catch, hands wide
-            (0.40, -95, 15, 40, 90, 20),  # keyhole pull
-            (0.55, -155, 10, 15, 30, -15),  # push
-            (0.65, -195, -60, 30, 20, -5),  # exit
-            (0.80, -270, -75, 40, 20, 0),  # low, wide straight-arm recovery
-            (0.92, -335, -40, 10, 15, 5),
-        ],
-    ),
-}
-
-# Whip kick key poses (breaststroke): phase u → (hip hinge β, knee κ, foot β, abduction).
-_WHIP_KEYS = [
-    (0.00, -2, 5, 80, 0),
-    (0.60, -2, 5, 80, 0),
-    (0.72, -20, 70, 60, 10),
-    (0.82, -35, 120, 15, 25),  # heels to the buttocks, feet turned out
-    (0.92, -12, 40, 10, 20),  # drive back and round
-    (0.97, -4, 10, 60, 5),
-]
 
 
 @dataclass(frozen=True)
@@ -447,11 +371,11 @@ def _arms(q: Array, params: SwimParams, condition: str, theta: Array, amp: Array
     """Upper arms, forearms and hands into ``q`` (n, 14, 4)."""
     n = theta.size
     style = params.style
-    wrap, keys = _ARM_KEYS[style]
+    wrap, keys = ARM_KEYS[style]
     for side, sign in (("l", -1.0), ("r", 1.0)):
         u = theta + (0.5 if (STROKES[style].alternating and side == "r") else 0.0)
         if params.glide:  # dwell in the glide (key phase ~0.06), hurry through the rest
-            u = u - params.glide / (2 * np.pi) * np.sin(2 * np.pi * (u - _GLIDE_PHASE))
+            u = u - params.glide / (2 * np.pi) * np.sin(2 * np.pi * (u - GLIDE_PHASE))
         asym = 1.0 + (params.asymmetry if side == "l" else -params.asymmetry)
         mime = 1.0
         if condition != "underwater":
@@ -509,10 +433,10 @@ def _legs(
             foot = np.zeros(n)
         elif style == "breaststroke":
             u = np.mod(theta, 1.0)
-            hip = _periodic(u, _WHIP_KEYS, 1) * amp
-            knee = np.clip(_periodic(u, _WHIP_KEYS, 2) * amp, 0, 150)
-            foot = _periodic(u, _WHIP_KEYS, 3)
-            abduct = _periodic(u, _WHIP_KEYS, 4)
+            hip = _periodic(u, WHIP_KEYS, 1) * amp
+            knee = np.clip(_periodic(u, WHIP_KEYS, 2) * amp, 0, 150)
+            foot = _periodic(u, WHIP_KEYS, 3)
+            abduct = _periodic(u, WHIP_KEYS, 4)
         else:
             together = style == "butterfly"
             xi = kick_cycles * theta + (0.0 if together or side == "l" else 0.5) + 0.1
@@ -612,120 +536,3 @@ def _labels(motion: Motion, theta: Array, params: SwimParams, condition: str, ki
         frac = np.where(h1 != h0, -h0 / np.where(h1 != h0, h1 - h0, 1.0), 0.0)
         legs[f"{side}_leg"] = [float(x) for x in t[starts - 1] + frac / motion.fps]
     return Labels(arms, legs, params.stroke_rate, params.stroke_rate * kick_cycles)
-
-
-# ---------------------------------------------------------------------------- subjects
-
-
-#: The ranges of :func:`random_subject`: ``narrow`` (the project's swimmer so far) and
-#: ``wide``, which covers the real crawl 126_11 mimed lying (arm cycle 2.3 s against
-#: 1.4-1.6 s, elbow up to 62-88° against 49-59°, trunk roll -41° to +25° against ±4°,
-#: glide 22 % of the cycle against 12-13 %).
-SPREADS = ("narrow", "wide")
-
-
-def random_subject(style: str = "crawl", seed: int = 0, spread: str = "narrow", **overrides) -> SwimParams:
-    """A plausible swimmer for ``style``: height, proportions, stroke rate, roll, elbow
-    bend, kick and asymmetry drawn around the style's defaults, over the ranges ``spread``
-    names (:data:`SPREADS`)."""
-    if spread not in SPREADS:
-        raise ValueError(f"spread must be one of {', '.join(SPREADS)}, got {spread!r}")
-    rng = np.random.default_rng(seed)
-    base = SwimParams.for_style(style)
-    props = {
-        k: float(v * rng.uniform(0.95, 1.05))
-        for k, v in {
-            "trunk": 0.285,
-            "upper_arm": 0.186,
-            "forearm": 0.146,
-            "thigh": 0.245,
-            "calf": 0.246,
-        }.items()
-    }
-    drawn = {
-        "height": float(np.clip(rng.normal(1.78, 0.07), 1.55, 2.05)),
-        "proportions": tuple(sorted(props.items())),
-        "stroke_rate": float(np.clip(base.stroke_rate * rng.uniform(0.88, 1.12), 10, 80)),
-        "roll_deg": float(base.roll_deg and np.clip(rng.normal(base.roll_deg, 4), 25, 55)),
-        "elbow_bend_deg": float(np.clip(rng.normal(95, 8), 70, 120)),
-        "kick_amp_deg": float(np.clip(rng.normal(base.kick_amp_deg, 3), 8, 40)),
-        "asymmetry": float(np.clip(rng.normal(0, 0.06), -0.15, 0.15)),
-        "breath_every": int(rng.choice([2, 3])) if style == "crawl" else 0,
-    }
-    if spread == "wide":  # drawn after the narrow ones, so a seed's narrow swimmer is unchanged
-        drawn["stroke_rate"] = float(np.clip(base.stroke_rate * rng.uniform(0.6, 1.12), 10, 80))
-        drawn["elbow_bend_deg"] = float(np.clip(rng.normal(120, 15), 80, 140))
-        drawn["lying_roll"] = float(rng.uniform(0.1, 0.8))
-        drawn["glide"] = float(rng.uniform(0.0, 0.6))
-    return replace(base, **{**drawn, **overrides})
-
-
-# ------------------------------------------------------------------------------ output
-
-
-def clip_name(clip: SynthClip) -> str:
-    """File stem of a clip: ``<subject>_<style>_<condition>``."""
-    return f"{clip.subject}_{clip.params.style}_{clip.condition}"
-
-
-def write_clip(clip: SynthClip, directory: str | Path) -> dict:
-    """Write ``<name>.bvh`` and ``<name>.labels.json``; return the manifest entry."""
-    directory = Path(directory)
-    name = clip_name(clip)
-    bvh = write_bvh(clip.motion, directory / f"{name}.bvh")
-    entry = {
-        "name": name,
-        "bvh": bvh.name,
-        "labels": f"{name}.labels.json",
-        "subject": clip.subject,
-        "style": clip.params.style,
-        "condition": clip.condition,
-        "seed": clip.seed,
-        "fps": clip.motion.fps,
-        "frames": clip.motion.n_frames,
-        "params": {**asdict(clip.params), "proportions": dict(clip.params.proportions)},
-    }
-    payload = {
-        **clip.labels.to_json(),
-        **{k: entry[k] for k in ("subject", "style", "condition", "seed")},
-    }
-    (directory / entry["labels"]).write_text(json.dumps(payload, indent=1))
-    return entry
-
-
-def write_library(
-    directory: str | Path,
-    subjects: int = 3,
-    styles: tuple[str, ...] = ("crawl",),
-    conditions: tuple[str, ...] = GROUND_CONDITIONS,
-    seconds: float = 20.0,
-    fps: float = 120.0,
-    seed: int = 0,
-    first_subject: int = 1,
-    progress=None,
-    spread: str = "narrow",
-) -> list[dict]:
-    """Synthesise subjects × styles × conditions into ``directory`` with a
-    ``manifest.json``; return the manifest entries. ``spread`` names the subjects' ranges
-    (:data:`SPREADS`)."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    entries = []
-    jobs = [
-        (k, style, cond)
-        for k in range(first_subject, first_subject + subjects)
-        for style in styles
-        for cond in conditions
-    ]
-    for i, (k, style, cond) in enumerate(jobs):
-        params = random_subject(style, seed=seed * 1000 + k, spread=spread)
-        clip = synthesize(params, cond, seconds, fps, seed=seed * 1000 + k * 10 + i, subject=f"S{k:02d}")
-        entries.append(write_clip(clip, directory))
-        if progress is not None:
-            progress(i + 1, len(jobs), entries[-1]["name"])
-    manifest = directory / "manifest.json"
-    old = json.loads(manifest.read_text())["clips"] if manifest.is_file() else []
-    names = {e["name"] for e in entries}
-    merged = [e for e in old if e["name"] not in names] + entries
-    manifest.write_text(json.dumps({"clips": merged}, indent=1))
-    return entries
