@@ -28,7 +28,7 @@ LAZY_OK = {"mocapdb.ingest.dask"}
 #: Modules whose functions may import project modules: the command line, whose commands
 #: each import the layer they run, so that a command starts without loading the others
 #: (``test_a_command_imports_only_what_it_runs``).
-LAZY_IMPORTERS = {"cli/__init__.py"}
+LAZY_IMPORTERS = {f"cli/{p.name}" for p in (PACKAGE / "cli").glob("*.py")}
 
 #: The layers, bottom first: each is a folder of the package; a module may import from its
 #: own folder (no cycles) or from a folder of a lower layer, never from a higher one.

@@ -95,8 +95,8 @@ def test_synth_then_simulate(tmp_path: Path, capsys):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["synth", "--out", "x", "--styles", "doggy"], "unknown style doggy"),
-        (["synth", "--out", "x", "--conditions", "space"], "unknown condition space"),
+        (["synth", "--out", "x", "--styles", "doggy"], "styles: unknown doggy; choose from crawl"),
+        (["synth", "--out", "x", "--conditions", "space"], "conditions: unknown space; choose from"),
         (["simulate", "nope.bvh", "--out", "r.txt"], "must end in .parquet or .csv"),
         (["simulate", "nope.bvh", "--out", "r.csv"], "file not found"),
         (["simulate", "nope.bvh", "--out", "r.csv", "--device", "magic"], "invalid choice: 'magic'"),

@@ -502,9 +502,7 @@ def test_a_walk_is_not_a_crawl(tmp_path: Path, capsys):
 
 def test_a_sidecar_that_is_not_an_object(lib: Path, clips, tmp_path: Path, capsys):
     rec = tmp_path / "r.csv"
-    write_recording(
-        __import__("mocapdb.io.recording", fromlist=["read_recording"]).read_recording(clips["rec"]), rec
-    )
+    write_recording(read_recording(clips["rec"]), rec)
     (tmp_path / "r.csv.json").write_text("[1, 2, 3]")
     refused(capsys, "query", lib, rec, says="must be a JSON object")
 
@@ -631,7 +629,17 @@ def test_bad_column_maps_mountings_manifests_and_rigs_are_refused(lib: Path, cli
     refused(
         capsys, "reconstruct", lib, rec, "--out", out, "--rig", tmp_path / "rig.toml", says="missing bones"
     )
-    refused(capsys, "reconstruct", lib, rec, "--out", out, "--distance-per-stroke", "-1", says="(0, 5] m")
+    refused(
+        capsys,
+        "reconstruct",
+        lib,
+        rec,
+        "--out",
+        out,
+        "--distance-per-stroke",
+        "-1",
+        says="must be 0.05–5, got -1",
+    )
     assert not out.exists()
     same_content(before, lib)
 
@@ -726,7 +734,7 @@ def test_a_disk_full_in_the_middle_of_a_streamed_output_keeps_the_old_file(
     temporary file beside it."""
     import errno
 
-    import mocapdb.io.bvh as bvh_module
+    import mocapdb.io.bvh_writer as bvh_module
     from mocapdb.query import result
 
     monkeypatch.setattr(bvh_module, "WRITE_BLOCK", 50)

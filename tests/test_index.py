@@ -151,9 +151,13 @@ def test_cli_index_lists_kind_and_recall(library: Path, tmp_path: Path, capsys):
     entries = json.loads(capsys.readouterr().out)
     assert {e["kind"] for e in entries} == {"hnsw"} and all("recall@1" in e["recall"] for e in entries)
     assert main(["index", str(lib), "--param", "efSearch"]) == 2
-    assert "--param items look like efSearch=128, got 'efSearch'" in capsys.readouterr().err
+    assert "index parameters look like efSearch=128, got 'efSearch'" in capsys.readouterr().err
     assert main(["index", str(lib), "--kind", "ivfpq", "--param", "nlist=100000"]) == 2
-    assert "cannot build the indexes" in capsys.readouterr().err
+    assert "nlist must be 1–65536, got 100000" in capsys.readouterr().err
+    assert main(["index", str(lib), "--kind", "ivfpq", "--param", "nlist=4096"]) == 2  # more than the vectors
+    assert "ivfpq nlist=4096 is more than the" in capsys.readouterr().err
+    assert main(["index", str(lib), "--kind", "flat", "--param", "efSearch=128"]) == 2
+    assert "a flat index takes no parameters, got efSearch" in capsys.readouterr().err
 
 
 def test_an_ingest_rebuilds_only_the_indexes_whose_segments_changed(tmp_path: Path):

@@ -110,8 +110,10 @@ def test_grown_library_reconstructs_and_reads_only_its_matches(grown: Path, tmp_
 
 
 def test_grow_bad_input_is_clear(tmp_path: Path, grown: Path, capsys):
-    with pytest.raises(InputError, match="segments and per_subject must be at least 1"):
+    with pytest.raises(InputError, match="segments must be 1–100000000, got 0"):
         grow_library(grown, 0)
+    with pytest.raises(InputError, match="per_subject must be 1–1000000, got 0"):
+        grow_library(grown, 10, per_subject=0)
     with pytest.raises(InputError, match="no segments of l_arm hanging"):
         grow_library(grown, 10, parts=("l_arm",), conditions=("hanging",))
     Store.create(tmp_path / "empty")
@@ -135,15 +137,15 @@ def test_cli_grow_makes_a_base_library_first(tmp_path: Path, capsys):
     ]
     assert main([*args, "--base-seconds", "8", "--conditions", "lying,standing"]) == 0
     out = capsys.readouterr().out
-    assert "new base library of 4 synthetic clips" in out and "grown by 3000 segments" in out
+    assert "new base library of synthetic clips (version 4)" in out and "grown by 3000 segments" in out
     store = Store.open(lib)
     assert store.latest().version == 5 and verify_tables(store) == []
     strokes = set(store.table("segments", columns=["stroke"]).column("stroke").to_pylist())
     assert strokes == {"crawl", "butterfly"}
     assert main(["grow", str(tmp_path / "b2"), "--segments", "10", "--conditions", "underwater"]) == 2
-    assert "ground conditions are lying, hanging, standing" in capsys.readouterr().err
+    assert "conditions: unknown underwater; choose from lying, hanging, standing" in capsys.readouterr().err
     assert not (tmp_path / "b2").exists()
     assert main(["grow", str(tmp_path / "b3"), "--segments", "10", "--base-styles", "doggy"]) == 2
-    assert "strokes are crawl, backstroke, breaststroke, butterfly; got doggy" in capsys.readouterr().err
+    assert "base_styles: unknown doggy; choose from crawl, backstroke" in capsys.readouterr().err
     assert main(["grow", str(tmp_path / "b4"), "--segments", "10", "--base-subjects", "0"]) == 2
     assert not (tmp_path / "b3").exists() and not (tmp_path / "b4").exists()

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mocapdb.cli import main, report_lines
+from mocapdb.cli import main
 from mocapdb.core.errors import InputError
 from mocapdb.core.rotations import matrix_to_quat, quat_angle, quat_apply, quat_conj, quat_exp
 from mocapdb.core.skeleton import BONE_INDEX, BONES, GRAVITY
@@ -21,6 +21,7 @@ from mocapdb.io.recording_files import read_recording, write_recording
 from mocapdb.query import Library, ReconstructOptions
 from mocapdb.query import reconstruct as R
 from mocapdb.query import tilt as T
+from mocapdb.query.report import report_text
 from mocapdb.signals.simulate import simulate
 from mocapdb.synth.library import random_subject, write_library
 from mocapdb.synth.swimmer import SwimParams, synthesize
@@ -298,7 +299,7 @@ def test_a_wrist_only_report_says_what_it_did_not_measure(library: Path, swim):
     rec = Recording(full.t, keep, full.acc[:, idx], full.gyro[:, idx], full.rate, full.meta)
     r = Library(library).reconstruct(rec, ReconstructOptions(pool_length=25.0)).report
     assert r["body_roll_deg"] is None and r["kick_cycle_rate_cpm"] is None and r["kick_cycles"] == {}
-    lines = report_lines(r)
+    lines = report_text(r)
     assert "kick: not measured" in lines and "body roll: not measured (no waist sensor)" in lines
     assert r["cycle_rate_cpm"] == pytest.approx(swim.params.stroke_rate, rel=0.05)
     (bout,) = r["laps"]  # one 20 s swim, no rests

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.body import PARTS, opposite, parts_of_kind, strokes_per_cycle
-from ..core.errors import InputError
+from ..core.params import Param, check, table
 from ..core.rotations import quat_to_matrix
 from ..ingest.recorded import sample_strokes
 from ..io.recording import Recording
@@ -32,13 +32,37 @@ from ..signals.laps import ACTIVE_RAD_S, MIN_LAP_S, MIN_TURN_S, REST_S, TURN_SHA
 from ..signals.parts import PartSegments, segment_parts
 from .style import STYLE_FEATURES, StyleModel, canonical_frame, spec_hash, strokes_features
 
-__all__ = ["OTHER_WRIST_SHARE", "SIDES", "analyse", "arm_styles", "label_laps", "score_laps"]
+__all__ = [
+    "ANALYSE_PARAMS",
+    "OTHER_WRIST_SHARE",
+    "SIDES",
+    "analyse",
+    "arm_styles",
+    "label_laps",
+    "score_laps",
+]
 
 Array = NDArray[np.float64]
 
 #: How :func:`analyse` takes a one-watch recording's wrist: detected (the stroke
 #: classifier's side check), or as the column map read it.
-SIDES = ("auto", "as-read")
+SIDES = {
+    "auto": "strokes that look like the other wrist's are read as such",
+    "as-read": "the wrist the column map (--wrist) says",
+}
+#: The options of a swim analysis (``mocapdb analyse``).
+ANALYSE_PARAMS: dict[str, Param] = table(
+    Param(
+        "pool_length",
+        None,
+        "pool length, m: distance per stroke (0: none)",
+        low=5,
+        high=100,
+        type=float,
+        none_below=0,
+    ),
+    Param("side", "auto", "a one-watch recording's wrist", SIDES),
+)
 #: ``side="auto"`` reads a wrist's strokes as the other wrist's when more than this share
 #: of them look so. On the real watch data, leave one swimmer out, the watches as worn gave
 #: at most 0.31 and the same strokes as the other wrist reads them at least 0.69 with four
@@ -126,10 +150,7 @@ def analyse(
     arm, the side read, the side its strokes look like and the share that look like the
     other (one-watch formats whose map has axes per side), and the side whose reading
     gave the styles."""
-    if pool_length is not None and not 5 <= pool_length <= 100:
-        raise InputError(f"pool length must be 5–100 m, got {pool_length:g}")
-    if side not in SIDES:
-        raise InputError(f"side must be one of {', '.join(SIDES)}, got {side!r}")
+    check(ANALYSE_PARAMS, pool_length=pool_length, side=side)
     model = model or StyleModel.fit(lib)
     laps, turns, bouts = detect_laps(rec)
     strokes: list[tuple[str, float, float, str]] = []

@@ -26,11 +26,12 @@ from ..library.store import Store
 from ..query import Library
 from ..signals.simulate import simulate
 from .analyse import analyse, label_laps, score_laps
-from .evaluate import Metrics, evaluate_methods, frame_errors, resample_to, truth_in_swim_frame
+from .evaluate import METHODS, Metrics, evaluate_methods, frame_errors, resample_to, truth_in_swim_frame
 from .style import StyleModel
 
 __all__ = [
     "build_library",
+    "evaluate_takes",
     "inter_person_study",
     "leave_cycle_out",
     "recorded_study",
@@ -157,6 +158,62 @@ def leave_cycle_out(
     return rows
 
 
+def evaluate_takes(
+    library: str | Path,
+    truths: list[str | Path],
+    methods: tuple[str, ...] = METHODS,
+    device: str = "waa006",
+    seed: int = 0,
+    condition: str = "underwater",
+    seconds: float = 0.0,
+    split: float | None = None,
+    by_cycle: bool = False,
+    policy: dict | None = None,
+    version: int | str | None = None,
+    progress=None,
+) -> list[tuple[str, Motion, dict[str, Metrics]]]:
+    """Every method on each truth (``mocapdb eval``): (path, the truth as scored, its
+    metrics by method) per truth, read from any rig and brought into the swim frame as
+    ingest aligns ``condition`` (its first ``seconds`` only, if given). Scored against
+    ``library``; with ``split`` (one take), against a library made at ``library`` from its
+    first ``split`` of it; with ``by_cycle`` (one take), each cycle against a
+    library of its other cycles (``library`` unused)."""
+    methods = tuple(methods)
+    bad = [m for m in methods if m not in METHODS]
+    if bad or not methods:
+        raise InputError(f"unknown method {', '.join(bad) or '(none)'}; methods are {', '.join(METHODS)}")
+    if (split is not None or by_cycle) and len(truths) != 1:
+        raise InputError("--split and --leave-cycle-out take one truth (a real take)")
+    if split is not None and by_cycle:
+        raise InputError("give --split or --leave-cycle-out, not both")
+    if split is not None and Path(library).exists():
+        raise InputError("exists: --split builds the library afresh from the take", library)
+    out = []
+    for i, path in enumerate(truths):
+        if progress:
+            progress(i, len(truths), Path(path).name)
+        take = read_motion(path)
+        if seconds:
+            take = take.slice(0, min(take.n_frames, int(seconds * take.fps)))
+        if by_cycle:  # the methods that match (the baselines need no library)
+            matched = tuple(m for m in methods if m in ("hybrid", "action-capture"))
+            if not matched:
+                raise InputError("--leave-cycle-out scores hybrid and action-capture; give one of them")
+            out.append(
+                (str(path), take, leave_cycle_out(take, condition, matched, device, (seed,))[0]["metrics"])
+            )
+            continue
+        truth, parts = truth_in_swim_frame(take, condition), dict(policy or {})
+        if split is not None:
+            truth, split_policy = split_library(truth, split, library, condition)
+            parts = {**split_policy, **parts}
+        lib = Library(library, version=version)
+        out.append((str(path), truth, evaluate_methods(lib, truth, methods, device, seed, {"policy": parts})))
+    if progress:
+        progress(len(truths), len(truths), "done")
+    return out
+
+
 def build_library(
     path: Path,
     ground_dir: Path,
@@ -191,11 +248,13 @@ def inter_person_study(
     library of its own other cycles (:func:`leave_cycle_out`). ``progress`` (done, total,
     name) follows the libraries built and scored."""
     directory = Path(directory)
+    if not (directory / "manifest.json").is_file():
+        raise InputError("no manifest.json: give a directory written by `mocapdb synth`", directory)
     entries = json.loads((directory / "manifest.json").read_text())["clips"]
     subjects = sorted({e["subject"] for e in entries})
     swims = {e["subject"]: directory / e["bvh"] for e in entries if e["condition"] == "underwater"}
     if len(subjects) < 2 or not swims:
-        raise ValueError("the study needs at least two subjects and their underwater swims")
+        raise InputError("the study needs at least two subjects and their underwater swims", directory)
     tmp = Path(tempfile.mkdtemp(prefix="mocapdb-study-"))
     out: dict = {"leave_one_out": {}, "library_size": {}, "conditions": {}}
     n_cond = len(GROUND_CONDITIONS) * len([c for c in GROUND_CONDITIONS if c in HORIZONTAL])
@@ -273,49 +332,17 @@ def recorded_study(
     try:
         for name, files in swimmers.items():
             ingest(tmp / "lib", files, None, name, format=format, wrist=wrist)
-        lib = Library(tmp / "lib")
-        clips = lib.store.table("clips", lib.version, columns=["clip_id", "subject"]).to_pylist()
-        by_subject: dict[str, set[str]] = {}
-        for c in clips:
-            by_subject.setdefault(c["subject"], set()).add(c["clip_id"])
-        recs = {n: [read_recording(f, format=format, wrist=wrist) for f in fs] for n, fs in swimmers.items()}
+        folds = _SwimmerFolds(tmp / "lib", swimmers, format, wrist, side, progress)
         names = list(swimmers)
-        total = len(names) * len(names)
-        step = iter(range(1, total + 1))
-
-        def run(held: str, library_of: list[str]) -> tuple[list, list]:
-            keep = set(library_of)
-            excluded = set().union(*(by_subject[s] for s in names if s not in keep))
-            sub = Library(tmp / "lib", exclude=excluded)
-            model = StyleModel.fit(sub)
-            pairs, counts = [], []
-            for rec in recs[held]:
-                out = analyse(sub, rec, model=model, side=side)
-                found, truth = out["laps"], label_laps(rec)
-                pairs += score_laps(found, truth)
-                counts.append(
-                    {
-                        "recording": Path(str(rec.meta.get("source"))).name,
-                        "laps": len(truth),
-                        "found": len(found),
-                        "read_as_other_wrist": any(
-                            w["styles_from"] != w["read_as"] for w in out["wrists"].values()
-                        ),
-                    }
-                )
-            if progress:
-                progress(min(next(step), total), total, held)
-            return pairs, counts
-
         loo_pairs, loo_counts, sizes, flipped = [], [], {}, {}
         for held in names:
-            pairs, counts = run(held, [s for s in names if s != held])
+            pairs, counts = folds.run(held, [s for s in names if s != held])
             loo_pairs += [(held, *p) for p in pairs]
             loo_counts += [{"swimmer": held, **c} for c in counts]
         for k in range(1, len(names) - 1):
             right = total_laps = 0
             for held in names:
-                pairs, counts = run(held, [s for s in names if s != held][:k])
+                pairs, counts = folds.run(held, [s for s in names if s != held][:k])
                 right += sum(t == f for t, f in pairs)
                 total_laps += len(pairs)
                 flipped[str(k)] = flipped.get(str(k), 0) + sum(c["read_as_other_wrist"] for c in counts)
@@ -325,6 +352,62 @@ def recorded_study(
         )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    flipped[str(len(names) - 1)] = sum(c["read_as_other_wrist"] for c in loo_counts)
+    return _recorded_summary(names, loo_pairs, loo_counts, sizes, flipped)
+
+
+class _SwimmerFolds:
+    """The folds of a study over labelled recordings: the library of every swimmer's
+    recordings at ``lib``, and a fold that leaves some swimmers out of it."""
+
+    def __init__(
+        self, lib: Path, swimmers: dict[str, list[Path]], format: str, wrist: str, side: str, progress
+    ):
+        self.lib, self.side, self.progress = lib, side, progress
+        library = Library(lib)
+        clips = library.store.table("clips", library.version, columns=["clip_id", "subject"]).to_pylist()
+        self.by_subject: dict[str, set[str]] = {}
+        for c in clips:
+            self.by_subject.setdefault(c["subject"], set()).add(c["clip_id"])
+        self.recs = {
+            n: [read_recording(f, format=format, wrist=wrist) for f in fs] for n, fs in swimmers.items()
+        }
+        self.names = list(swimmers)
+        self.total = len(self.names) ** 2
+        self.done = 0
+
+    def run(self, held: str, library_of: list[str]) -> tuple[list, list]:
+        """(true style, found style) per labelled lap of swimmer ``held`` against a library
+        of the swimmers ``library_of``, and per recording its lap counts."""
+        keep = set(library_of)
+        excluded = set().union(*(self.by_subject[s] for s in self.names if s not in keep))
+        sub = Library(self.lib, exclude=excluded)
+        model = StyleModel.fit(sub)
+        pairs, counts = [], []
+        for rec in self.recs[held]:
+            out = analyse(sub, rec, model=model, side=self.side)
+            found, truth = out["laps"], label_laps(rec)
+            pairs += score_laps(found, truth)
+            counts.append(
+                {
+                    "recording": Path(str(rec.meta.get("source"))).name,
+                    "laps": len(truth),
+                    "found": len(found),
+                    "read_as_other_wrist": any(
+                        w["styles_from"] != w["read_as"] for w in out["wrists"].values()
+                    ),
+                }
+            )
+        self.done += 1
+        if self.progress:
+            self.progress(min(self.done, self.total), self.total, held)
+        return pairs, counts
+
+
+def _recorded_summary(
+    names: list[str], loo_pairs: list, loo_counts: list, sizes: dict, flipped: dict
+) -> dict:
+    """The study's figures from the leave-one-out pairs (swimmer, true, found) and counts."""
     styles = sorted({t for _, t, _ in loo_pairs})
     cols = [*styles, "missed"]
     matrix = [
@@ -349,8 +432,5 @@ def recorded_study(
         "lap_count_exact": round(float(np.mean(np.asarray(errors) == 0)), 4) if errors else None,
         "library_size_accuracy": sizes,
         # recordings the wrist check read as from the other wrist (all were worn as read)
-        "read_as_other_wrist": {
-            **flipped,
-            str(len(names) - 1): sum(c["read_as_other_wrist"] for c in loo_counts),
-        },
+        "read_as_other_wrist": flipped,
     }

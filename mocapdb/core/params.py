@@ -106,20 +106,20 @@ class Param:
 
     def _range(self) -> str:
         kind = "a whole number" if self.type is int else "a number"
-        top = f"under {self.high:g}" if self.below else f"{self.high:g}"
+        lo, hi = _number(self.low), _number(self.high)
         if self.low is not None and self.high is not None:
-            return f"{self.low:g}–{self.high:g}" if not self.below else f"at least {self.low:g} and {top}"
+            return f"at least {lo} and under {hi}" if self.below else f"{lo}–{hi}"
         if self.low is not None:
-            return f"{kind} ≥ {self.low:g}"
+            return f"{kind} ≥ {lo}"
         if self.high is not None:
-            return f"{kind} ≤ {self.high:g}"
+            return f"{kind} < {hi}" if self.below else f"{kind} ≤ {hi}"
         return kind
 
     def describe(self) -> str:
         """The help line: meaning, allowed values and default."""
         if self.choices is not None:
             values = "; ".join(f"{k}: {v}" for k, v in self.choices.items())
-            default = ",".join(self.default) if self.many else self.default  # type: ignore[arg-type]
+            default = ",".join(self.default) if self.many and self.default else self.default  # type: ignore[arg-type]
             return f"{self.help} ({'comma list of ' if self.many else ''}{values}; default {default})"
         if self.type is bool or self.default is None or self.type is str:
             return (
@@ -128,7 +128,14 @@ class Param:
                 else f"{self.help} (default {self.default})"
             )
         rng = f"{self._range()}, " if self.low is not None or self.high is not None else ""
-        return f"{self.help} ({rng}default {self.default:g})"
+        return f"{self.help} ({rng}default {_number(self.default)})"
+
+
+def _number(x: float | None) -> str:
+    """A range's end as text: whole numbers in full (100000000, not 1e+08)."""
+    if x is None:
+        return ""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
 
 
 def table(*params: Param) -> dict[str, Param]:
@@ -203,7 +210,8 @@ def add_arguments(parser: argparse.ArgumentParser, params: Iterable[Param]) -> N
             action = "store_false" if p.default else "store_true"
             parser.add_argument(p.cli_flag, dest=p.name, action=action, help=p.describe())
         elif p.many:
-            parser.add_argument(p.cli_flag, dest=p.name, default=",".join(p.default), help=p.describe())  # type: ignore[arg-type]
+            default = ",".join(p.default) if p.default else None  # type: ignore[arg-type]
+            parser.add_argument(p.cli_flag, dest=p.name, default=default, help=p.describe())
         elif p.choices is not None:
             parser.add_argument(
                 p.cli_flag, dest=p.name, default=p.default, choices=list(p.choices), help=p.describe()

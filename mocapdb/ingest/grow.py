@@ -24,8 +24,9 @@ import numpy as np
 import pyarrow as pa
 from numpy.typing import NDArray
 
-from ..core.body import GROUND_CONDITIONS, STROKES
+from ..core.body import CONDITION_HELP, GROUND_CONDITIONS, PARTS, STROKES
 from ..core.errors import InputError
+from ..core.params import Param, check, table
 from ..library.build import build_indexes
 from ..library.commit import commit
 from ..library.schema import list_column
@@ -106,6 +107,40 @@ def vary_features(
     return out, source, subject
 
 
+#: The options of growing a library (``mocapdb grow``), and of the base library a new one
+#: starts from.
+GROW_PARAMS: dict[str, Param] = table(
+    Param("segments", 1000, "how many segments to add", low=1, high=100_000_000, type=int),
+    Param(
+        "parts",
+        None,
+        "grow only these parts",
+        {p: f"the {p} segments" for p in PARTS},
+        many=True,
+        optional=True,
+    ),
+    Param(
+        "conditions",
+        None,
+        "grow only these conditions",
+        {c: CONDITION_HELP[c] for c in GROUND_CONDITIONS},
+        many=True,
+        optional=True,
+    ),
+    Param("per_subject", 200, "segments per synthetic subject", low=1, high=1_000_000, type=int),
+    Param("base_subjects", 3, "a new library: synthetic subjects to start from", low=1, high=200, type=int),
+    Param(
+        "base_styles",
+        tuple(STROKES),
+        "a new library: strokes to start from",
+        {s: s for s in STROKES},
+        many=True,
+    ),
+    Param("base_seconds", 20.0, "a new library: seconds per clip", low=4, high=3600, type=float),
+    Param("seed", 0, "random seed", type=int),
+)
+
+
 def grow_library(
     library: str | Path,
     segments: int,
@@ -120,6 +155,10 @@ def grow_library(
     ``parts`` and ``conditions`` if given), to ``library`` as one new version; each part and
     condition grows in proportion to what the library has; ``progress`` (done, total, name)
     follows the index builds. Returns the version record."""
+    v = check(GROW_PARAMS, segments=segments, per_subject=per_subject, parts=parts, conditions=conditions)
+    segments, per_subject, parts, conditions = (
+        v[k] for k in ("segments", "per_subject", "parts", "conditions")
+    )
     store = Store.open(library)
     spec = store.spec
     light = ["segment_id", "clip_id", "condition", "stroke", "part", "index", "start_frame", "stop_frame"]
@@ -145,20 +184,40 @@ def grow_library(
         raise InputError(
             f"the library has no segments{what} to grow from; ingest some clips first", store.path
         )
-    if segments < 1 or per_subject < 1:
-        raise InputError(f"segments and per_subject must be at least 1, got {segments} and {per_subject}")
     feats = list_column(t, "features", spec.dim)
     x, src, subject = vary_features(feats, segments, spec, seed=seed, per_subject=per_subject)
     tag = uuid.uuid4().hex[:8]
     part = np.asarray(t.column("part").to_pylist(), dtype=object)[src]
-    number = np.arange(segments)
-    ids = [f"grown-{tag}:{p}:{k:09d}" for p, k in zip(part, number, strict=True)]
     base = t.select(light).take(pa.array(src))
+    rows = _grown_rows(t, base, x, src, subject, part, tag)
+    counts: dict[str, int] = {}
+    for p in part:
+        counts[p] = counts.get(p, 0) + 1
+    added = {
+        "clips": 0,
+        "segments": counts,
+        "subject": f"{-(-segments // per_subject)} synthetic",
+        "condition": ",".join(sorted(set(base.column("condition").to_pylist()))),
+        "stroke": ",".join(sorted(set(base.column("stroke").to_pylist()))),
+        "grown": {"from_version": store.latest().version, "seed": seed, "per_subject": per_subject},
+    }
+    rec = commit(store, {"segments": rows}, added, note=f"grow {tag}: +{segments} varied segments")
+    if index:
+        build_indexes(store, rec.version, progress=progress)
+    return rec
+
+
+def _grown_rows(t, base, x: np.ndarray, src: np.ndarray, subject: np.ndarray, part: np.ndarray, tag: str):
+    """The segments rows (Arrow) of grown segments: varied features ``x`` of template rows
+    ``src`` of ``t`` (``base`` those rows' light columns), each of a synthetic ``subject``;
+    no gyro of their own."""
+    segments = len(src)
+    ids = [f"grown-{tag}:{p}:{k:09d}" for p, k in zip(part, np.arange(segments), strict=True)]
 
     def col(name: str) -> np.ndarray:
         return base.column(name).to_numpy()
 
-    rows = SegmentTable(
+    return SegmentTable(
         segment_id=ids,
         clip_id=base.column("clip_id").to_pylist(),
         subject=[f"G{tag}-{s:06d}" for s in subject],
@@ -177,28 +236,13 @@ def grow_library(
         init_rotation=list_column(t, "init_rotation", 4)[src],
         init_trunk=list_column(t, "init_trunk", 4)[src],
     ).to_arrow()
-    counts: dict[str, int] = {}
-    for p in part:
-        counts[p] = counts.get(p, 0) + 1
-    added = {
-        "clips": 0,
-        "segments": counts,
-        "subject": f"{-(-segments // per_subject)} synthetic",
-        "condition": ",".join(sorted(set(base.column("condition").to_pylist()))),
-        "stroke": ",".join(sorted(set(base.column("stroke").to_pylist()))),
-        "grown": {"from_version": store.latest().version, "seed": seed, "per_subject": per_subject},
-    }
-    rec = commit(store, {"segments": rows}, added, note=f"grow {tag}: +{segments} varied segments")
-    if index:
-        build_indexes(store, rec.version, progress=progress)
-    return rec
 
 
 def base_library(
     library: str | Path,
     subjects: int = 3,
     styles: tuple[str, ...] | None = None,
-    conditions: tuple[str, ...] = GROUND_CONDITIONS,
+    conditions: tuple[str, ...] | None = None,
     seconds: float = 20.0,
     seed: int = 0,
     progress=None,
@@ -211,16 +255,16 @@ def base_library(
 
     if Path(library).exists():
         raise InputError("exists already; grow it instead of making a base", Path(library))
-    bad = [c for c in conditions if c not in GROUND_CONDITIONS]
-    if bad or not conditions:
-        raise InputError(
-            f"ground conditions are {', '.join(GROUND_CONDITIONS)}; got {', '.join(conditions) or 'none'}"
-        )
-    styles = tuple(styles or STROKES)
-    if not styles or any(x not in STROKES for x in styles):
-        raise InputError(f"strokes are {', '.join(STROKES)}; got {', '.join(styles) or 'none'}")
-    if subjects < 1 or not 4 <= seconds <= 3600:
-        raise InputError(f"need at least 1 subject and 4–3600 s per clip, got {subjects} and {seconds:g}")
+    v = check(
+        GROW_PARAMS,
+        base_subjects=subjects,
+        base_styles=styles or tuple(STROKES),
+        conditions=conditions or GROUND_CONDITIONS,
+        base_seconds=seconds,
+    )
+    subjects, styles, conditions, seconds = (
+        v[k] for k in ("base_subjects", "base_styles", "conditions", "base_seconds")
+    )
     with tempfile.TemporaryDirectory() as tmp:
         entries = write_library(
             tmp, subjects=subjects, styles=styles, conditions=conditions, seconds=seconds, seed=seed

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from ..core.body import PARTS, RECORDED, STROKES
+from ..core.body import PARTS, RECORDED, STROKES, parts_of_kind
 from ..core.errors import InputError
 from ..core.skeleton import BONES
 from ..io.columns import ColumnMap
@@ -87,57 +87,14 @@ def process_recording(
             raise InputError("no labelled strokes: every sample is rest, turn or unlabelled", where)
         parse = time.perf_counter() - t
         t = time.perf_counter()
-        spec = FeatureSpec.from_json(spec_json)
         clip_id = sha[:16]
-        rows, kept = [], {}
-        arms = [name for name, part in PARTS.items() if part.kind == "arm"]
-        for name, cut in segment_parts(rec, arms).items():
-            if not cut.segments:
-                continue
-            feats = part_features(cut, spec)
-            full = rec.bone_gyro(PARTS[name].sensor)
-            acc = rec.bone_acc(PARTS[name].sensor)
-            for k, seg in enumerate(cut.segments):
-                labels, counts = np.unique(strokes[seg.start : seg.stop], return_counts=True)
-                best = int(np.argmax(counts))
-                if labels[best] == "" or counts[best] < MIN_SHARE * counts.sum():
-                    continue
-                rows.append(
-                    (
-                        name,
-                        k,
-                        seg,
-                        feats[k],
-                        full[seg.start : seg.stop],
-                        str(labels[best]),
-                        acc[seg.start : seg.stop],
-                    )
-                )
-                kept[name] = kept.get(name, 0) + 1
+        rows = _labelled_strokes(rec, strokes, FeatureSpec.from_json(spec_json))
         if not rows:
             raise InputError("no arm stroke whose samples are mostly one labelled stroke", where)
-        n = len(rows)
-        t0 = float(rec.t[0])
-        segments = SegmentTable(
-            segment_id=[f"{clip_id}:{p}:{k:03d}" for p, k, *_ in rows],
-            clip_id=[clip_id] * n,
-            subject=[subject] * n,
-            condition=[RECORDED] * n,
-            stroke=[r[5] for r in rows],
-            part=[r[0] for r in rows],
-            index=np.array([r[1] for r in rows], dtype=np.int64),
-            start_frame=np.array([r[2].start for r in rows], dtype=np.int64),  # samples: no frames
-            stop_frame=np.array([r[2].stop for r in rows], dtype=np.int64),
-            t0=np.array([r[2].t0 - t0 for r in rows]),
-            duration=np.array([r[2].duration for r in rows]),
-            confidence=np.array([r[2].confidence for r in rows]),
-            features=np.stack([r[3] for r in rows]).astype(np.float32),
-            gyro=[r[4].astype(np.float32) for r in rows],
-            gyro_rate=np.full(n, rec.rate),
-            init_rotation=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),  # no motion: no initial pose
-            init_trunk=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
-            acc=[r[6].astype(np.float32) for r in rows],
-        )
+        kept: dict[str, int] = {}
+        for r in rows:
+            kept[r[0]] = kept.get(r[0], 0) + 1
+        segments = _segment_table(rows, clip_id, subject, rec)
         styles, counts = np.unique([r[5] for r in rows], return_counts=True)
         clip = pa.Table.from_pylist(
             [
@@ -166,3 +123,49 @@ def process_recording(
         return FileError(str(path), str(exc))
     except (ValueError, RuntimeError) as exc:
         return FileError(str(path), f"{path}: cannot process ({exc})")
+
+
+def _labelled_strokes(rec: Recording, strokes: np.ndarray, spec: FeatureSpec) -> list[tuple]:
+    """Each arm stroke most of whose samples (at least :data:`MIN_SHARE`) carry one stroke
+    label: (part, index, segment, features, bone-frame gyro, stroke, bone-frame acc)."""
+    rows = []
+    for name, cut in segment_parts(rec, parts_of_kind("arm")).items():
+        if not cut.segments:
+            continue
+        feats = part_features(cut, spec)
+        full = rec.bone_gyro(PARTS[name].sensor)
+        acc = rec.bone_acc(PARTS[name].sensor)
+        for k, seg in enumerate(cut.segments):
+            labels, counts = np.unique(strokes[seg.start : seg.stop], return_counts=True)
+            best = int(np.argmax(counts))
+            if labels[best] == "" or counts[best] < MIN_SHARE * counts.sum():
+                continue
+            span = slice(seg.start, seg.stop)
+            rows.append((name, k, seg, feats[k], full[span], str(labels[best]), acc[span]))
+    return rows
+
+
+def _segment_table(rows: list[tuple], clip_id: str, subject: str, rec: Recording) -> SegmentTable:
+    """The segments rows of a recording's labelled strokes (:func:`_labelled_strokes`)."""
+    n = len(rows)
+    t0 = float(rec.t[0])
+    return SegmentTable(
+        segment_id=[f"{clip_id}:{p}:{k:03d}" for p, k, *_ in rows],
+        clip_id=[clip_id] * n,
+        subject=[subject] * n,
+        condition=[RECORDED] * n,
+        stroke=[r[5] for r in rows],
+        part=[r[0] for r in rows],
+        index=np.array([r[1] for r in rows], dtype=np.int64),
+        start_frame=np.array([r[2].start for r in rows], dtype=np.int64),  # samples: no frames
+        stop_frame=np.array([r[2].stop for r in rows], dtype=np.int64),
+        t0=np.array([r[2].t0 - t0 for r in rows]),
+        duration=np.array([r[2].duration for r in rows]),
+        confidence=np.array([r[2].confidence for r in rows]),
+        features=np.stack([r[3] for r in rows]).astype(np.float32),
+        gyro=[r[4].astype(np.float32) for r in rows],
+        gyro_rate=np.full(n, rec.rate),
+        init_rotation=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),  # no motion: no initial pose
+        init_trunk=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
+        acc=[r[6].astype(np.float32) for r in rows],
+    )

@@ -12,13 +12,21 @@ from numpy.typing import NDArray
 
 from ..core.body import PARTS, SENSORS, parts_of_kind
 from ..core.errors import InputError
+from ..core.params import Param, check, table
 from ..core.rotations import quat_apply, quat_between, quat_mul, vec_norm
 from ..core.skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS
 from .recording import Recording
 
 Array = NDArray[np.float64]
 
-__all__ = ["POSES", "Calibration", "MountingCalibration", "calibrate", "calibrate_mounting"]
+__all__ = [
+    "CALIBRATE_PARAMS",
+    "POSES",
+    "Calibration",
+    "MountingCalibration",
+    "calibrate",
+    "calibrate_mounting",
+]
 
 
 @dataclass(frozen=True)
@@ -83,6 +91,24 @@ POSES: dict[str, dict[str, tuple[float, float, float]]] = {
 }
 
 
+#: The options of a mounting calibration (``mocapdb calibrate``).
+CALIBRATE_PARAMS: dict[str, Param] = table(
+    Param(
+        "pose",
+        "still",
+        "pose held at the start",
+        {"still": "standing, arms hanging at the sides", "tpose": "standing, arms out sideways"},
+    ),
+    Param(
+        "prior",
+        "identity",
+        "mounting for what gravity cannot show",
+        {"identity": "sensor axes = bone axes", "default": "the WAA-006 boards' default mount"},
+    ),
+    Param("still", 1.0, "length of the still period, s", low=0.1, high=60, type=float),
+)
+
+
 @dataclass(frozen=True)
 class MountingCalibration:
     """Mounting rotations estimated from gravity in a known pose: per sensor the
@@ -114,10 +140,12 @@ def calibrate_mounting(
     the turn about that axis is the prior's, and says so. Raises
     :class:`~mocapdb.core.errors.InputError` without a still period."""
     where = Path(str(rec.meta.get("source", "<recording>")))
-    if pose not in POSES:
-        raise InputError(f"pose must be one of {', '.join(POSES)}, got {pose!r}", where)
-    if prior not in ("identity", "default"):
-        raise InputError(f"prior must be identity or default, got {prior!r}", where)
+    try:
+        check(CALIBRATE_PARAMS, pose=pose, prior=prior, still=still_seconds)
+    except InputError as exc:
+        raise InputError(exc.problem, where) from None
+    if still_seconds * rec.rate > rec.n_samples:
+        raise InputError(f"a still period of {still_seconds:g} s is longer than the recording", where)
     cal = calibrate(rec, still_seconds=still_seconds)
     if cal.still is None:
         raise InputError(

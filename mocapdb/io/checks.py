@@ -85,13 +85,31 @@ def check_mounting(path, meta: dict, sensors) -> None:
 
 
 def validate_recording(path, t, sensors, data, rate, meta, labels) -> Recording:
-    """Check and repair samples; see the module doc."""
+    """A :class:`~.recording.Recording` of samples read from ``path``: times ``t`` (s),
+    ``data`` (N, sensors, 6: acc m/s² then gyro rad/s), the stated ``rate`` (Hz, or None),
+    ``meta`` and per-sample ``labels``, checked and repaired (see the module doc); what
+    was repaired is listed in ``meta["repairs"]``."""
     repairs = list(meta.get("repairs", []))
+    check_mounting(path, meta, sensors)
+    t, data, labels = _checked_times(path, t, data, labels, repairs)
+    rate = _checked_rate(path, t, rate)
+    _check_span(path, t)
+    _check_plausible(path, t, sensors, data)
+    data = _repaired_samples(path, t, data, rate, repairs)
+    t, data, labels = _uniform(t, data, labels, rate, repairs)
+    repairs += _saturation_notes(sensors, data)
+    meta = {**meta, "repairs": repairs}
+    # acc and gyro are views of the one read buffer (read-only): no second copy of the samples
+    return Recording(t, tuple(sensors), data[..., :3], data[..., 3:], rate, meta, labels)
+
+
+def _checked_times(path, t, data, labels, repairs: list[str]):
+    """Times that are finite, at least two, never going backwards, within the limits;
+    duplicated instants dropped (said in ``repairs``)."""
     if t.size < 2:
         raise InputError("a recording needs at least two samples", path)
     if not np.all(np.isfinite(t)):
         raise InputError("timestamps 't' hold NaN or infinite values", path)
-    check_mounting(path, meta, sensors)
     dt = np.diff(t)
     back = np.flatnonzero(dt < 0)
     if back.size:
@@ -106,6 +124,12 @@ def validate_recording(path, t, sensors, data, rate, meta, labels) -> Recording:
         t, data = t[keep], data[keep]
         labels = labels[keep] if labels is not None else None
         repairs.append(f"dropped {dup.size} samples with duplicated timestamps")
+    return t, data, labels
+
+
+def _checked_rate(path, t, rate) -> float:
+    """The sampling rate (Hz): the stated one if the timestamps agree within 5 %, else the
+    timestamps'; refused outside the limits, with a hint when the times look like ms or µs."""
     measured = 1.0 / float(np.median(np.diff(t)))
     if rate is not None and abs(measured - float(rate)) > 0.05 * float(rate):
         raise InputError(
@@ -120,6 +144,11 @@ def validate_recording(path, t, sensors, data, rate, meta, labels) -> Recording:
         elif lo <= 1e6 * rate <= hi:
             hint = " (are the timestamps 't' in µs? they must be seconds)"
         raise InputError(f"sampling rate {rate:.4g} Hz is outside {lo:g}–{hi:g} Hz{hint}", path)
+    return rate
+
+
+def _check_span(path, t) -> None:
+    """No gap longer than the limit (two recordings), no span longer than the limit."""
     gap = float(np.max(np.diff(t)))
     if gap > LIMITS["gap_s"]:
         i = int(np.argmax(np.diff(t)))
@@ -131,8 +160,11 @@ def validate_recording(path, t, sensors, data, rate, meta, labels) -> Recording:
     span = float(t[-1] - t[0])
     if span > 3600 * LIMITS["hours"]:
         raise InputError(f"the recording spans {span / 3600:.1f} h, more than {LIMITS['hours']:g} h", path)
-    _check_plausible(path, t, sensors, data)
-    # single non-physical samples are glitches: treated as missing (repaired below if short)
+
+
+def _repaired_samples(path, t, data, rate: float, repairs: list[str]):
+    """Single non-physical samples treated as missing, and runs of missing samples
+    interpolated when short (at most 0.1 s, not at an end), else refused."""
     spike = np.zeros(data.shape[:2], dtype=bool)
     for s in range(data.shape[1]):  # a sensor at a time: no recording-sized temporaries
         spike[:, s] = (np.abs(data[:, s, 3:]) > LIMITS["gyro_spike_rad_s"]).any(axis=-1) | (
@@ -142,49 +174,58 @@ def validate_recording(path, t, sensors, data, rate, meta, labels) -> Recording:
         data = data.copy()
         data[spike] = np.nan
         repairs.append(f"{int(spike.any(axis=1).sum())} samples with non-physical values treated as missing")
-    # NaN runs: short ones interpolated, long ones are an error
     bad = np.zeros(t.size, dtype=bool)
     for s in range(data.shape[1]):
         bad |= ~np.all(np.isfinite(data[:, s]), axis=1)
-    if bad.any():
-        edges = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
-        starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-        longest = int((stops - starts).max())
-        if longest > max(int(0.1 * rate), 3) or bad[0] or bad[-1]:
-            i = int(starts[np.argmax(stops - starts)])
-            raise InputError(
-                f"{longest} consecutive samples with NaN from t={t[i]:.3f} s (more than 0.1 s, or at an end)",
-                path,
-            )
-        good = ~bad
-        for s in range(data.shape[1]):
-            for k in range(6):
-                data[bad, s, k] = np.interp(t[bad], t[good], data[good, s, k])
-        repairs.append(f"interpolated {int(bad.sum())} samples with NaN in {starts.size} runs")
-    # gaps: resample onto a uniform grid
+    if not bad.any():
+        return data
+    edges = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    longest = int((stops - starts).max())
+    if longest > max(int(0.1 * rate), 3) or bad[0] or bad[-1]:
+        i = int(starts[np.argmax(stops - starts)])
+        raise InputError(
+            f"{longest} consecutive samples with NaN from t={t[i]:.3f} s (more than 0.1 s, or at an end)",
+            path,
+        )
+    good = ~bad
+    for s in range(data.shape[1]):
+        for k in range(6):
+            data[bad, s, k] = np.interp(t[bad], t[good], data[good, s, k])
+    repairs.append(f"interpolated {int(bad.sum())} samples with NaN in {starts.size} runs")
+    return data
+
+
+def _uniform(t, data, labels, rate: float, repairs: list[str]):
+    """The samples on a uniform time base at ``rate``: gaps resampled across (linearly;
+    labels held from the sample before)."""
     step = 1.0 / rate
     gaps = np.flatnonzero(np.diff(t) > 1.5 * step)
-    if gaps.size:
-        longest = float(np.diff(t)[gaps].max())
-        grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate + 1e-6)) + 1) * step
-        flat = data.reshape(t.size, -1)
-        data = np.stack([np.interp(grid, t, flat[:, c]) for c in range(flat.shape[1])], axis=1).reshape(
-            grid.size, *data.shape[1:]
-        )
-        if labels is not None:
-            labels = labels[np.clip(np.searchsorted(t, grid, side="right") - 1, 0, t.size - 1)]
-        t = grid
-        repairs.append(f"resampled across {gaps.size} gaps onto {rate:g} Hz (longest gap {longest:.3f} s)")
-    # saturation: spans pinned at the largest magnitude
+    if not gaps.size:
+        return t, data, labels
+    longest = float(np.diff(t)[gaps].max())
+    grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate + 1e-6)) + 1) * step
+    flat = data.reshape(t.size, -1)
+    data = np.stack([np.interp(grid, t, flat[:, c]) for c in range(flat.shape[1])], axis=1).reshape(
+        grid.size, *data.shape[1:]
+    )
+    if labels is not None:
+        labels = labels[np.clip(np.searchsorted(t, grid, side="right") - 1, 0, t.size - 1)]
+    repairs.append(f"resampled across {gaps.size} gaps onto {rate:g} Hz (longest gap {longest:.3f} s)")
+    return grid, data, labels
+
+
+def _saturation_notes(sensors, data) -> list[str]:
+    """One note per sensor whose gyro is pinned at its largest magnitude in more than 0.1 %
+    of samples (spans of three or more)."""
+    notes = []
     for s, name in enumerate(sensors):
         g = np.abs(data[:, s, 3:])
         top = g.max(axis=0)
         pinned = np.any((g >= 0.999 * top) & (top > 0), axis=1)
         run = np.convolve(pinned, np.ones(3), mode="same") >= 3
         if run.mean() > 0.001:
-            repairs.append(
+            notes.append(
                 f"{name}: gyro saturated (pinned at its maximum) in {100 * run.mean():.1f}% of samples"
             )
-    meta = {**meta, "repairs": repairs}
-    # acc and gyro are views of the one read buffer (read-only): no second copy of the samples
-    return Recording(t, tuple(sensors), data[..., :3], data[..., 3:], rate, meta, labels)
+    return notes

@@ -34,17 +34,28 @@ from .recording import AXES, Recording
 
 Array = NDArray[np.float64]
 
-__all__ = ["read_dataframe", "read_mounting", "read_recording", "write_recording"]
+__all__ = ["read_dataframe", "read_mounting", "read_recording", "recording_outputs", "write_recording"]
 
 
 _META_KEY = b"mocapdb"
+
+
+def recording_outputs(path: str | Path) -> list[Path]:
+    """The files :func:`write_recording` writes for ``path``: itself (``.parquet``), or it
+    and its ``.json`` sidecar (``.csv``); any other ending is refused."""
+    path = Path(path)
+    if path.suffix == ".parquet":
+        return [path]
+    if path.suffix == ".csv":
+        return [path, path.with_name(path.name + ".json")]
+    raise InputError("a recording is written as .parquet or .csv: output must end in .parquet or .csv", path)
 
 
 def write_recording(rec: Recording, path: str | Path) -> Path:
     """Write ``rec`` as Parquet (``.parquet``) or CSV (``.csv`` plus a ``.json`` sidecar)."""
     import pyarrow as pa
 
-    path = Path(path)
+    path = recording_outputs(path)[0]
     meta = {"rate": rec.rate, "sensors": list(rec.sensors), **rec.meta}
     table = pa.table(rec.columns())
     if path.suffix == ".parquet":
@@ -58,8 +69,6 @@ def write_recording(rec: Recording, path: str | Path) -> Path:
         atomic_write(path, lambda tmp: pacsv.write_csv(table, tmp))
         sidecar = path.with_name(path.name + ".json")
         atomic_write(sidecar, lambda tmp: Path(tmp).write_text(json.dumps(meta, indent=2)))
-    else:
-        raise InputError("recording must be written as .parquet or .csv", path)
     return path
 
 

@@ -12,10 +12,13 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from ..core.errors import InputError
+from ..core.params import Param, table
 
 #: Up to this many segments an ``auto`` index is exact.
 FLAT_MAX = 200_000
@@ -108,6 +111,28 @@ class IndexKind:
     knob: str | None = None  #: the search setting :func:`tune_search` raises
     ceiling: Callable[[dict], int] | None = None  #: parameters → the knob's largest value
     set_knob: Callable[[object, int], None] | None = None
+    params: dict[str, Param] = field(default_factory=dict)  #: what may be set, and its range
+
+    def check(self, params: dict, n: int | None = None, d: int | None = None) -> dict:
+        """``params`` checked against :attr:`params` (one line naming the parameter and its
+        range), and, given the vectors' count ``n`` and dimension ``d``, against what
+        faiss can build from them."""
+        if params and not self.params:
+            raise InputError(f"a {self.name} index takes no parameters, got {', '.join(params)}")
+        unknown = [k for k in params if k not in self.params]
+        if unknown:
+            raise InputError(
+                f"{self.name} index parameters are {', '.join(self.params)}; got {', '.join(unknown)}"
+            )
+        out = {k: self.params[k].check(v) for k, v in params.items()}
+        if self.name == "ivfpq" and n is not None and d is not None:
+            full = {**self.default_params(n, d), **out}
+            for what, value, top in (("nlist", full["nlist"], n), ("M", full["M"], d)):
+                if value > top:
+                    raise InputError(f"ivfpq {what}={value} is more than the {top} the vectors allow")
+            if "nprobe" in out and full["nprobe"] > full["nlist"]:
+                raise InputError(f"ivfpq nprobe={full['nprobe']} is more than nlist={full['nlist']}")
+        return out
 
 
 #: The index kinds (``auto`` chooses among them by size, in this order).
@@ -124,6 +149,18 @@ INDEX_KINDS: dict[str, IndexKind] = {
             "efSearch",
             lambda p: 1024,
             _set_ef_search,
+            table(
+                Param("M", 32, "graph neighbours per vector", low=4, high=128, type=int),
+                Param("efConstruction", 80, "build effort", low=4, high=4096, type=int),
+                Param(
+                    "efSearch",
+                    64,
+                    "search effort (at least the neighbours asked for)",
+                    low=1,
+                    high=65_536,
+                    type=int,
+                ),
+            ),
         ),
         IndexKind(
             "ivfpq",
@@ -134,6 +171,15 @@ INDEX_KINDS: dict[str, IndexKind] = {
             "nprobe",
             lambda p: min(1024, int(p["nlist"])),
             _set_nprobe,
+            table(
+                Param("nlist", 1024, "inverted lists", low=1, high=65_536, type=int),
+                Param("M", 8, "sub-quantisers", low=1, high=512, type=int),
+                Param("nbits", 8, "bits per sub-quantiser code", low=1, high=8, type=int),
+                Param("nprobe", 32, "lists searched", low=1, high=65_536, type=int),
+                Param(
+                    "k_factor", 16, "candidates re-ranked per neighbour asked", low=1, high=1024, type=float
+                ),
+            ),
         ),
     )
 }
@@ -171,10 +217,28 @@ def build_index(vectors: np.ndarray, kind: str = "auto", seed: int = 0, **params
         x = np.ascontiguousarray(vectors, dtype=np.float32)
         n, d = x.shape
         spec = index_kind(choose_kind(n) if kind == "auto" else kind)
-        full = {**spec.default_params(n, d), **params}
+        full = {**spec.default_params(n, d), **spec.check(params, n, d)}
         return spec.build(faiss, x, full, seed), spec.name, full
     finally:
         faiss.omp_set_num_threads(1)
+
+
+def parse_params(items: list[str], kind: str = "auto") -> dict:
+    """``NAME=VALUE`` items (``mocapdb index --param``) as a dict of numbers, checked
+    against ``kind``'s parameters unless ``kind`` is ``auto`` (then they are checked
+    against the kind chosen, when it is built)."""
+    out: dict = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise InputError(f"index parameters look like efSearch=128, got {item!r}")
+        try:
+            out[key] = (
+                float(value) if any(c in value for c in ".eE") or value in ("inf", "nan") else int(value)
+            )
+        except ValueError:
+            raise InputError(f"index parameter {key}: {value!r} is not a number") from None
+    return out if kind == "auto" else index_kind(kind).check(out)
 
 
 def deserialize_index(data: bytes):

@@ -19,9 +19,11 @@ __all__ = [
     "DEFINITIONS",
     "NOVEL",
     "build_report",
+    "counts_text",
     "cycle_rates",
     "laps",
     "quality_warnings",
+    "report_text",
 ]
 
 
@@ -225,3 +227,39 @@ def build_report(
         "outside_library": novel,
         "seconds": {k: round(v, 4) for k, v in timings.items()},
     }
+
+
+# ---------------------------------------------------------------------------- as text
+
+
+def counts_text(r: dict) -> str:
+    """'4 laps in 1 bout, 3 turns' of a report or an analysis."""
+
+    def n(key: str, word: str) -> str:
+        return f"{len(r[key])} {word}{'' if len(r[key]) == 1 else 's'}"
+
+    return f"{n('laps', 'lap')} in {n('bouts', 'bout')}, {n('turns', 'turn')}"
+
+
+def report_text(r: dict) -> list[str]:
+    """The swim metrics of a reconstruction report as a coach reads them; unknown is said."""
+    nm = "not measured"
+    if r["cycle_rate_cpm"] is None:
+        arms = f"arms: {nm}"
+    else:
+        arms = (
+            f"arms ({r['style'] or 'style unknown'}): {r['cycle_rate_cpm']} cycles/min = "
+            f"{r['stroke_rate_spm']} strokes/min ({r['strokes_per_cycle']} strokes a cycle)"
+        )
+    kick = f"{r['kick_cycle_rate_cpm']} leg cycles/min" if r["kick_cycle_rate_cpm"] is not None else nm
+    roll = r["body_roll_deg"]
+    roll_text = f"mean {roll['mean_abs']}° max {roll['max_abs']}°" if roll else f"{nm} (no waist sensor)"
+    lines = [arms, f"kick: {kick}", f"body roll: {roll_text}"]
+    for i, b in enumerate(r["laps"], 1):
+        rate = f"{b['stroke_rate_spm']} strokes/min" if b["stroke_rate_spm"] is not None else f"rate {nm}"
+        dps = f", {b['distance_per_stroke_m']} m a stroke" if b.get("distance_per_stroke_m") else ""
+        label = f" {b['label']}" if "label" in b else ""
+        lines.append(f"lap {i} {b['t0']:.1f}–{b['t1']:.1f} s{label}: {b['strokes']} strokes, {rate}{dps}")
+    if r["laps"]:
+        lines.append(counts_text(r))
+    return lines

@@ -14,14 +14,15 @@ import pyarrow.parquet as pq
 from ..core.arrow import from_numpy, strings
 from ..core.atomic import atomic_write
 from ..core.errors import InputError
+from ..core.params import Param
 from ..core.rotations import quat_normalize
 from ..core.skeleton import BONES, Motion, RigProfile, forward_kinematics
 from ..io.bvh_writer import write_bvh
 from ..io.motion import named_profile
-from ..io.retarget import write_rig_bvh
+from ..io.retarget import rig_layout, write_rig_bvh
 from .pipeline import Estimate
 
-__all__ = ["Reconstruction"]
+__all__ = ["DISTANCE_PER_STROKE", "Reconstruction", "bvh_rig"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,18 +53,18 @@ class Reconstruction(Estimate):
         profile or its ``.toml`` file; see :mod:`mocapdb.io.retarget`). With
         ``distance_per_stroke`` (m) the root travels forward at that distance times the
         report's stroke rate (strokes per minute / 60)."""
+        profile = bvh_rig(rig)
         speed = 0.0
-        if distance_per_stroke is not None:
+        if DISTANCE_PER_STROKE.check(distance_per_stroke) is not None:
             rate = self.report.get("stroke_rate_spm")
             if not rate:
                 raise InputError("no stroke rate was measured: cannot travel by the distance per stroke")
             speed = float(distance_per_stroke) * rate / 60.0
-        if rig is None or rig == "mocapdb":
+        if profile is None:
             motion = self._motion()
             if speed:
                 motion = replace(motion, root=np.outer(motion.t - motion.t[0], [speed, 0.0, 0.0]))
             return write_bvh(motion, path)
-        profile = rig if isinstance(rig, RigProfile) else named_profile(str(rig))
         return write_rig_bvh(self._motion(), path, profile, speed=speed)
 
     def __repr__(self) -> str:
@@ -122,6 +123,29 @@ class Reconstruction(Estimate):
             if part in self.quality:
                 cols[f"{part}.quality"] = from_numpy(self.quality[part][frames], pa.float64())
         return pa.table(cols)
+
+
+#: How far the root of a written BVH travels each stroke, m (None: it stays put).
+DISTANCE_PER_STROKE = Param(
+    "distance_per_stroke",
+    None,
+    "move the root forward by M metres a stroke at the measured stroke rate (default: a fixed root)",
+    low=0.05,
+    high=5,
+    type=float,
+    optional=True,
+)
+
+
+def bvh_rig(rig: str | RigProfile | None) -> RigProfile | None:
+    """The rig profile a reconstruction's BVH is written on (None or ``"mocapdb"``: the
+    canonical skeleton, returned as None), its joint layout checked (so a command can
+    refuse it before any work)."""
+    if rig is None or rig == "mocapdb":
+        return None
+    profile = rig if isinstance(rig, RigProfile) else named_profile(str(rig))
+    rig_layout(profile)
+    return profile
 
 
 #: Frames built and written at a time (one Parquet row group each).

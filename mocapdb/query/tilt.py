@@ -94,13 +94,44 @@ def tilt_fusion(
     block = max(int(round(rate / correct_hz)), 1)
     products = integrate_exact(quat_apply(fix, np.asarray(gyro, dtype=np.float64)), rate)  # the gyro alone
     starts = np.arange(0, n, block)
+    counts = np.diff(np.append(starts, n))
+    table = _block_table(acc, products, starts, counts, block, fix, rate, gain)
+    gam0, bet0 = roll_pitch_full(quat_apply(fix, acc[:1]), UP * GRAVITY)
+    q_start = _corrected_starts(table, roll_pitch_rotation(gam0, bet0)[0])
+    # every sample: its block's start estimate, then the gyro on from there (in chunks)
+    gamma, beta = np.empty(n), np.empty(n)
+    out = np.empty((n, 4)) if yaw_window is not None else None
+    for rows, blocks in _chunks(n, block):
+        owner = np.repeat(blocks, counts[blocks])
+        q = quat_mul(q_start[owner], quat_mul(quat_conj(products[starts[owner]]), products[rows]))
+        gamma[rows], beta[rows] = roll_pitch_full(quat_apply(quat_conj(q), UP), UP)
+        if out is not None:
+            out[rows] = q
+    if out is None:
+        return gamma, beta
+    return gamma, beta, swing_yaw(out, rate, yaw_window)
+
+
+def _block_table(
+    acc: Array,
+    products: Array,
+    starts: NDArray[np.int64],
+    counts: NDArray[np.int64],
+    block: int,
+    fix: Array,
+    rate: float,
+    gain: float,
+) -> Array:
+    """Per correction block, one row of plain numbers for the filter's loop: the gyro's
+    rotation over the block (4), the accelerometer's mean direction (3), the pull (mean
+    gain × block length) and the gyro's rotation on to the next block's first sample (4)."""
+    n = acc.shape[0]
     ends = np.minimum(starts + block, n) - 1
     within = quat_mul(quat_conj(products[starts]), products[ends])  # over each block
     nxt = np.minimum(ends + 1, n - 1)
     between = quat_mul(quat_conj(products[ends]), products[nxt])  # to the next block
-    counts = np.diff(np.append(starts, n))
-    # per block, the accelerometer's mean direction and the gain it earns (rows in chunks
-    # of whole blocks: no recording-long temporaries)
+    # the accelerometer's mean direction and the gain it earns (rows in chunks of whole
+    # blocks: no recording-long temporaries)
     mean_unit, trust_sum = np.empty((starts.size, 3)), np.empty(starts.size)
     for rows, blocks in _chunks(n, block):
         a = quat_apply(fix, acc[rows])
@@ -110,18 +141,22 @@ def tilt_fusion(
         local = starts[blocks] - rows.start
         mean_unit[blocks] = np.add.reduceat(unit, local, axis=0) / counts[blocks, None]
         trust_sum[blocks] = np.add.reduceat(trust, local)
-    gam0, bet0 = roll_pitch_full(quat_apply(fix, acc[:1]), UP * GRAVITY)
-    qw, qx, qy, qz = roll_pitch_rotation(gam0, bet0)[0].tolist()
     pull = trust_sum / counts * (counts / rate)  # mean gain × block length
-    # one row of plain floats per block: within (4), mean_unit (3), pull, between (4)
-    table = np.concatenate([within, mean_unit, pull[:, None], between], axis=1)
-    q_start = np.empty((starts.size, 4))
-    # sequential over correction blocks, on plain floats with the products written out
-    # (measured in benchmarks/reconstruct.py); the samples inside a block are filled in
-    # after. The rows become Python floats :data:`LOOP_ROWS` at a time: all at once, their
-    # objects' memory outlived the loop (Python's allocator keeps an arena while any object
-    # in it lives), some 6 MB for 10 minutes of two sensors, held through the limbs
-    for a in range(0, starts.size, LOOP_ROWS):
+    return np.concatenate([within, mean_unit, pull[:, None], between], axis=1)
+
+
+def _corrected_starts(table: Array, q0: Array) -> Array:
+    """The filter's estimate (blocks, 4) at each block's first sample, from ``q0`` at the
+    first: the block's gyro, pulled towards its accelerometer's up, then on to the next.
+
+    Sequential over correction blocks, on plain floats with the products written out
+    (measured in benchmarks/reconstruct.py). The rows become Python floats
+    :data:`LOOP_ROWS` at a time: all at once, their objects' memory outlived the loop
+    (Python's allocator keeps an arena while any object in it lives), some 6 MB for 10
+    minutes of two sensors, held through the limbs."""
+    qw, qx, qy, qz = q0.tolist()
+    q_start = np.empty((table.shape[0], 4))
+    for a in range(0, table.shape[0], LOOP_ROWS):
         done: list[tuple[float, float, float, float]] = []
         for bw, bx, by, bz, ux, uy, uz, k, cw, cx, cy, cz in table[a : a + LOOP_ROWS].tolist():
             done.append((qw, qx, qy, qz))
@@ -152,18 +187,7 @@ def tilt_fusion(
             inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
             qw, qx, qy, qz = qw * inv, qx * inv, qy * inv, qz * inv
         q_start[a : a + len(done)] = done
-    # every sample: its block's start estimate, then the gyro on from there (in chunks)
-    gamma, beta = np.empty(n), np.empty(n)
-    out = np.empty((n, 4)) if yaw_window is not None else None
-    for rows, blocks in _chunks(n, block):
-        owner = np.repeat(blocks, counts[blocks])
-        q = quat_mul(q_start[owner], quat_mul(quat_conj(products[starts[owner]]), products[rows]))
-        gamma[rows], beta[rows] = roll_pitch_full(quat_apply(quat_conj(q), UP), UP)
-        if out is not None:
-            out[rows] = q
-    if out is None:
-        return gamma, beta
-    return gamma, beta, swing_yaw(out, rate, yaw_window)
+    return q_start
 
 
 #: Correction blocks of the fusion filter's loop turned into Python floats at a time.

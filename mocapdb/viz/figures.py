@@ -9,15 +9,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.body import PART_KINDS, PARTS, STROKES, part_of_bone, parts_of_kind
+from ..core.params import Param, options_class, table
 from ..core.rotations import quat_apply
 from ..core.skeleton import BONE_INDEX, BONES, Motion
 from ..signals.parts import segment_parts
 
 __all__ = [
+    "RENDER_PARAMS",
+    "RenderOptions",
     "bouts_figure",
     "error_bars",
     "overlay_strip",
     "recorded_study_figure",
+    "render",
     "render_gif",
     "stick_strip",
     "view_axes",
@@ -290,6 +294,32 @@ def render_gif(
     anim.save(path, writer=PillowWriter(fps=fps), progress_callback=done)
     plt.close(fig)
     return path
+
+
+#: The options of ``mocapdb render``: every size bounded, so no picture asks for more
+#: than a machine draws in seconds.
+RENDER_PARAMS: dict[str, Param] = table(
+    Param("frames", 6, "stick figures in the strip, spread over the whole take", low=1, high=24, type=int),
+    Param("seconds", 4.0, "length of the GIF from the take's start, s", low=0.1, high=120, type=float),
+    Param("fps", 15.0, "GIF frame rate", low=1, high=60, type=float),
+)
+RenderOptions = options_class("RenderOptions", RENDER_PARAMS, "How a motion is drawn.", module=__name__)
+
+
+def render(
+    motion: Motion, options=None, png: str | Path | None = None, gif: str | Path | None = None, progress=None
+) -> list[Path]:
+    """Draw ``motion`` (:class:`RenderOptions`): a stick-figure strip of ``frames``
+    instants spread over the whole take to ``png``, and an animation of its first
+    ``seconds`` to ``gif``; returns the files written."""
+    opts = options or RenderOptions()
+    wrote = []
+    if png:
+        times = np.linspace(0.0, motion.duration, opts.frames)  # from the take's start
+        wrote.append(stick_strip([(Path(motion.source or "motion").stem, motion)], times, png))
+    if gif:
+        wrote.append(render_gif(motion, gif, seconds=opts.seconds, fps=opts.fps, progress=progress))
+    return wrote
 
 
 def segmentation_figure(rec, path: str | Path, seconds: float | None = 8.0) -> Path:

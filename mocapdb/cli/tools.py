@@ -1,0 +1,198 @@
+"""The commands of single files and built-in data: ``info`` (a BVH file), ``synth`` (the
+synthetic swimmer), ``simulate`` (virtual sensors), ``render`` (pictures) and ``demo``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..core.params import add_arguments, from_namespace
+from .common import (
+    Command,
+    Result,
+    check_outputs,
+    json_option,
+    progress,
+    rig_option,
+    scale_option,
+    seed_option,
+)
+
+__all__ = ["COMMANDS"]
+
+
+# ------------------------------------------------------------------------------ info
+
+
+def _info(args: argparse.Namespace) -> Result:
+    from ..io.motion import bvh_summary
+
+    info = bvh_summary(args.file, rig=args.rig, scale=args.scale)
+    chosen = "chosen automatically" if info["rig_chosen_by"] == "auto" else "as given"
+    lines = [
+        info["file"],
+        f"  rig        {info['rig']} ({chosen})",
+        f"  frames     {info['frames']} at {info['fps']:.3f} fps, {info['duration_s']:.3f} s",
+        f"  unit       {info['unit']} ({info['metres_per_unit']:.6g} m per unit), "
+        f"height proxy {info['height_m']:.3f} m",
+        "  bones (m)",
+        *(f"    {b:<12} {x:.4f}" for b, x in info["bone_lengths_m"].items()),
+        f"  unmapped   {', '.join(info['unmapped_joints']) or '(none)'}",
+    ]
+    return Result(info, lines)
+
+
+def _info_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", help="BVH file")
+
+
+# ----------------------------------------------------------------------------- synth
+
+
+def _synth(args: argparse.Namespace) -> Result:
+    from ..synth.library import SYNTH_PARAMS, SynthOptions, write_library
+
+    opts = SynthOptions(**from_namespace(SYNTH_PARAMS, args))
+    n = opts.subjects * len(opts.styles) * len(opts.conditions)
+    entries = write_library(args.out, opts, progress=progress(n, "synth"))
+    lines = [
+        f"{Path(args.out) / e['bvh']}  {e['frames']} frames  {e['subject']} {e['style']} {e['condition']}"
+        for e in entries
+    ]
+    lines.append(f"{len(entries)} clips, manifest {Path(args.out) / 'manifest.json'}")
+    return Result({"out": str(args.out), "clips": entries}, lines)
+
+
+def _synth_args(p: argparse.ArgumentParser) -> None:
+    from ..synth.library import SYNTH_PARAMS
+
+    p.add_argument("--out", required=True, type=Path, help="output directory")
+    add_arguments(p, (v for k, v in SYNTH_PARAMS.items() if k != "seed"))
+
+
+# -------------------------------------------------------------------------- simulate
+
+
+def _simulate(args: argparse.Namespace) -> Result:
+    from ..io.motion import read_motion
+    from ..io.recording_files import recording_outputs, write_recording
+    from ..signals.simulate import SIMULATE_PARAMS, SimulateOptions
+
+    opts = SimulateOptions(**from_namespace(SIMULATE_PARAMS, args))
+    out = Path(args.out)
+    check_outputs(recording_outputs(out), [args.motion])
+    rec = opts.run(read_motion(args.motion, rig=args.rig))
+    write_recording(rec, out)
+    info = {
+        "motion": str(args.motion),
+        "out": str(out),
+        "device": opts.device,
+        "rate": rec.rate,
+        "samples": rec.n_samples,
+        "sensors": list(rec.sensors),
+        "seconds": round(float(rec.t[-1] - rec.t[0]), 4),
+    }
+    line = (
+        f"{out}: {rec.n_samples} samples at {rec.rate:g} Hz of {', '.join(rec.sensors)} "
+        f"({opts.device}) from {args.motion}"
+    )
+    return Result(info, [line])
+
+
+def _simulate_args(p: argparse.ArgumentParser) -> None:
+    from ..signals.simulate import SIMULATE_PARAMS
+
+    p.add_argument("motion", help="BVH file")
+    p.add_argument("--out", required=True, help="output recording, .parquet or .csv")
+    add_arguments(p, (v for k, v in SIMULATE_PARAMS.items() if k != "seed"))
+
+
+# ---------------------------------------------------------------------------- render
+
+
+def _render(args: argparse.Namespace) -> Result:
+    from ..io.motion import read_motion
+    from ..viz.figures import RENDER_PARAMS, RenderOptions, render
+
+    opts = RenderOptions(**from_namespace(RENDER_PARAMS, args))
+    outputs = check_outputs([args.png, args.gif], [args.motion])
+    if not outputs:
+        return Result(error="give --gif FILE and/or --png FILE")
+    motion = read_motion(args.motion, rig=args.rig, scale=args.scale)
+    wrote = render(motion, opts, png=args.png, gif=args.gif, progress=progress(0, "render", "frame"))
+    return Result({"wrote": [str(w) for w in wrote]}, ["wrote " + ", ".join(map(str, wrote))])
+
+
+def _render_args(p: argparse.ArgumentParser) -> None:
+    from ..viz.figures import RENDER_PARAMS
+
+    p.add_argument("motion", help="BVH file")
+    p.add_argument("--gif", default=None, help="write an animated GIF here")
+    p.add_argument("--png", default=None, help="write a stick-figure strip here")
+    add_arguments(p, RENDER_PARAMS.values())
+
+
+# ------------------------------------------------------------------------------ demo
+
+
+def _demo(args: argparse.Namespace) -> Result:
+    from ..analysis.demo import run_demo
+
+    log = None if args.json else print  # the demo tells its steps as it goes
+    return Result(run_demo(Path(args.out), seed=args.seed, log=log))
+
+
+def _demo_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", default="demo-out", help="output directory (default: demo-out)")
+
+
+COMMANDS = {
+    "info": Command(
+        "info",
+        _info,
+        "summarise a BVH file: rig, frames, fps, unit, bone lengths",
+        "Read a BVH file onto the canonical skeleton and summarise it.",
+        "mocapdb info 131_01.bvh\n  mocapdb info take.bvh --rig my_rig.toml --scale cm --json",
+        _info_args,
+        (rig_option, scale_option, json_option),
+    ),
+    "synth": Command(
+        "synth",
+        _synth,
+        "synthesise swimmers: BVH + true labels + manifest",
+        "Synthesise subjects × styles × conditions with the parametric swimmer.",
+        "mocapdb synth --out lib --subjects 3 --styles crawl --conditions lying,hanging,standing --seed 1",
+        _synth_args,
+        (seed_option, json_option),
+    ),
+    "simulate": Command(
+        "simulate",
+        _simulate,
+        "simulate the six inertial sensors on a BVH motion",
+        "Simulate virtual sensors (gyro, accelerometer) on a BVH file and write an IMU recording "
+        "in the contract layout.",
+        "mocapdb simulate swim.bvh --out swim.parquet --rate 333 --device waa006 --seed 1",
+        _simulate_args,
+        (rig_option, seed_option, json_option),
+    ),
+    "render": Command(
+        "render",
+        _render,
+        "draw a BVH motion: stick-figure strip (PNG) or animation (GIF)",
+        "Render a BVH motion of any rig (mapped onto the canonical skeleton) as a PNG strip of "
+        "stick figures (side and front) spread over the whole take, or an animated GIF.",
+        "mocapdb render swim.bvh --gif swim.gif --png swim.png",
+        _render_args,
+        (rig_option, scale_option, json_option),
+    ),
+    "demo": Command(
+        "demo",
+        _demo,
+        "run the main job on built-in synthetic data",
+        "The built-in demo: synthesise a small ground library and an underwater swim, simulate "
+        "its sensors, read everything back and draw it.",
+        "mocapdb demo --out demo-out",
+        _demo_args,
+        (seed_option, json_option),
+    ),
+}
