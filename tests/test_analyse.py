@@ -418,3 +418,21 @@ def test_stroke_features_of_known_signals():
     per_channel = 5 + nbins  # mean, std, three percentiles, the spectrum
     assert len(f) == 1 + 8 * per_channel + 15  # gyro x, y, z, |w|, acc x, y, z, |a|; correlations
     assert strokes_features([g], [None], [2.0]).shape[1] == 1 + 4 * per_channel  # gyro alone
+
+
+def test_turns_that_keep_moving_still_end_laps():
+    """A turn is a pause relative to the swimming (under 60 % of its median activity), not
+    an absolute stillness: three 20-s laps joined by 4-s turns in which the wrist still
+    turns at 1.6 rad/s (above the 1 rad/s floor, well under 60 % of the swimming's ~4 rad/s)
+    are three laps and two turns (a floor taken as the smaller of the two would merge them)."""
+    from mocapdb.io.recording import Recording
+
+    rate = 30.0
+    t = np.arange(int(68 * rate)) / rate
+    turning = ((t >= 20) & (t < 24)) | ((t >= 44) & (t < 48))
+    speed = np.where(turning, 1.6, 4.0 + 3.0 * np.sin(2 * np.pi * t / 1.5))
+    gyro = np.stack([speed, np.zeros_like(t), np.zeros_like(t)], axis=1)[:, None, :]
+    acc = np.tile([0.0, GRAVITY, 0.0], (t.size, 1))[:, None, :]
+    laps, turns, bouts = detect_laps(Recording(t, ("l_wrist",), acc, gyro, rate))
+    assert len(laps) == 3 and len(turns) == 2 and bouts == [[0, 1, 2]]
+    np.testing.assert_allclose([a for a, _ in laps], [0.0, 24.0, 48.0], atol=1.0)

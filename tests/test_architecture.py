@@ -110,14 +110,55 @@ def test_project_imports_sit_at_the_top_of_modules():
     assert not inside, inside
 
 
-def test_no_function_is_longer_than_120_lines():
-    long = []
+#: The most lines a module, a class and a function may hold (docstrings included).
+MAX_MODULE, MAX_CLASS, MAX_FUNCTION = 600, 300, 80
+
+
+def test_rooms_stay_small():
+    """No module over 600 lines, no class over 300, no function over 80."""
+    big = []
     for path in SOURCES:
-        for fn in _functions(ast.parse(path.read_text())):
-            n = fn.end_lineno - fn.lineno + 1
-            if n > 120:
-                long.append(f"{path.relative_to(PACKAGE)}:{fn.lineno} {fn.name} ({n} lines)")
-    assert not long, long
+        text = path.read_text()
+        where = path.relative_to(PACKAGE)
+        if len(text.splitlines()) > MAX_MODULE:
+            big.append(f"{where} ({len(text.splitlines())} lines)")
+        for node in ast.walk(ast.parse(text)):
+            limit = MAX_CLASS if isinstance(node, ast.ClassDef) else MAX_FUNCTION
+            if isinstance(node, ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
+                n = node.end_lineno - node.lineno + 1
+                if n > limit:
+                    big.append(f"{where}:{node.lineno} {node.name} ({n} lines)")
+    assert not big, big
+
+
+#: The maths: modules that take arrays and return arrays, whatever a library is stored in.
+MATHS = [
+    "mocapdb.core.rotations",
+    "mocapdb.core.filters",
+    "mocapdb.core.spline",
+    "mocapdb.signals.segment",
+    "mocapdb.signals.simulate",
+    "mocapdb.signals.parts",
+    "mocapdb.signals.laps",
+    "mocapdb.query.reconstruct",
+    "mocapdb.query.tilt",
+    "mocapdb.query.limbs",
+    "mocapdb.query.pipeline",
+]
+#: What the maths must not reach, directly or through any module it imports.
+STORAGE = ["mocapdb.library", "mocapdb.query.ground", "pyarrow", "deltalake", "faiss"]
+
+
+def test_the_maths_reaches_no_store_index_or_arrow():
+    graph = grimp.build_graph("mocapdb", include_external_packages=True)
+    reached = []
+    for m in MATHS:
+        for target in STORAGE:
+            targets = [t for t in graph.modules if t == target or t.startswith(target + ".")]
+            for t in targets:
+                if graph.chain_exists(m, t):
+                    reached.append(" → ".join(graph.find_shortest_chain(m, t)))
+    assert not reached, reached
 
 
 # ------------------------------------------------------------------ the vocabulary
@@ -177,3 +218,27 @@ def test_a_seventh_sensor_is_one_entry_in_the_vocabulary(tmp_path, monkeypatch):
     assert rec.sensors[-1] == "sacrum" and len(rec.sensors) == 7
     res = Library(tmp_path / "lib").reconstruct(rec)
     assert np.isfinite(res.rotations).all() and not any("sacrum" in w for w in res.report["warnings"])
+
+
+def test_the_wrist_and_ankle_boards_sit_as_documented():
+    """The documented mounting, pinned (simulation and reconstruction read the same table,
+    so a wrong entry would cancel out everywhere else): a wrist board's X runs along its
+    forearm towards the hand and its Z (the ±300 dps axis) out of the back of the wrist,
+    which faces up (+Y) in the prone rest pose; an ankle board's X runs along the calf
+    towards the foot, its Z out of the front of the shin (−Y at rest). The right wrist's is
+    the mirror image of the left's (forearms along −Z and +Z)."""
+    from mocapdb.core.rotations import quat_apply, quat_conj
+    from mocapdb.core.skeleton import REST_DIRECTIONS
+
+    up, down = np.array([0.0, 1.0, 0.0]), np.array([0.0, -1.0, 0.0])
+    for name, normal in (("l_wrist", up), ("r_wrist", up), ("l_ankle", down), ("r_ankle", down)):
+        s = SENSORS[name]
+        bone_from_sensor = quat_conj(np.asarray(s.mount.rotation))
+        along = REST_DIRECTIONS[BONE_INDEX[s.bone]]
+        np.testing.assert_allclose(quat_apply(bone_from_sensor, [1.0, 0.0, 0.0]), along, atol=1e-12)
+        np.testing.assert_allclose(quat_apply(bone_from_sensor, [0.0, 0.0, 1.0]), normal, atol=1e-12)
+    left, right = (
+        quat_apply(quat_conj(np.asarray(SENSORS[w].mount.rotation)), [1.0, 0, 0])
+        for w in ("l_wrist", "r_wrist")
+    )
+    np.testing.assert_allclose(left * [1, 1, -1], right, atol=1e-12)

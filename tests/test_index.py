@@ -16,6 +16,7 @@ from mocapdb.library.build import build_indexes
 from mocapdb.library.indexes import load_index
 from mocapdb.library.kinds import build_index, choose_kind, read_index
 from mocapdb.library.recall import estimate_recall, recall_at_k
+from mocapdb.library.schema import list_column
 from mocapdb.library.store import Store
 from mocapdb.library.verify import verify_library, verify_tables
 from mocapdb.synth.library import write_library
@@ -92,6 +93,21 @@ def library(tmp_path_factory) -> Path:
     for e in entries:
         ingest(d / "lib", [d / "g" / e["bvh"]], "standing", e["subject"])
     return d / "lib"
+
+
+def test_a_segments_own_features_come_back_first_at_distance_zero(library: Path):
+    """Searched with its own stored features, every library segment finds itself at rank 0
+    at distance ≈ 0 (an off-by-one in the ranks, or a search that skips the nearest, fails)."""
+    store = Store.open(library)
+    build_indexes(store, kind="flat")
+    index = load_index(store, "l_arm", "standing")
+    ids = index.ids.to_pylist()
+    segs = store.table("segments", columns=["segment_id", "features"], where={"segment_id": ids[:40]})
+    x = list_column(segs, "features", store.spec.dim)
+    d, p = index.search(x, k=3)
+    assert [index.segment_id(j) for j in p[:, 0]] == segs.column("segment_id").to_pylist()
+    np.testing.assert_allclose(d[:, 0], 0.0, atol=1e-3)
+    assert np.all(d[:, 1] > d[:, 0])  # and the next is another segment, farther
 
 
 def test_manifest_records_kind_params_and_recall(library: Path):

@@ -12,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mocapdb.cli import main
+from mocapdb.core.body import PARTS
 from mocapdb.core.errors import InputError
 from mocapdb.core.rotations import matrix_to_quat, quat_angle, quat_apply, quat_conj, quat_exp
 from mocapdb.core.skeleton import BONE_INDEX, BONES, GRAVITY
@@ -109,6 +110,19 @@ def test_a_constant_rate_integrates_to_its_angle_across_chunks():
     q = R.integrate_exact(np.tile([0.0, 0.0, 0.5], (n, 1)), rate)
     angles = 0.5 * np.arange(n) / rate
     np.testing.assert_allclose(quat_angle(q, quat_exp(angles[:, None] * [0.0, 0.0, 1.0])), 0.0, atol=1e-9)
+
+
+def test_a_ramping_rate_integrates_to_half_alpha_t_squared():
+    """ω(t) = α t about a fixed axis turns ½ α t²: the mean rate of consecutive samples (the
+    midpoint rule) is exact on a linear rate; the left endpoint would be off by α t Δt / 2."""
+    rate, alpha = 200.0, 0.8
+    t = np.arange(2001) / rate
+    gyro = np.outer(alpha * t, [0.6, 0.0, 0.8])
+    q = R.integrate_exact(gyro, rate)
+    np.testing.assert_allclose(
+        quat_angle(q, quat_exp(np.outer(0.5 * alpha * t**2, [0.6, 0.0, 0.8]))), 0, atol=1e-9
+    )
+    assert quat_angle(q[-1], quat_exp(0.5 * alpha * t[-1] ** 2 * np.array([0.6, 0.0, 0.8]))) < 1e-9
 
 
 def test_segment_orientation_runs_backwards_too():
@@ -415,3 +429,115 @@ def test_trunk_relative_initial_pose_rescues_arms_from_the_lying_table(library: 
     rel = errors(lib.reconstruct(rec, policy=policy, fps=None, init_frame="trunk"), swim.motion)
     for side in ("l", "r"):
         assert rel[f"{side}_forearm"] < 0.7 * glob[f"{side}_forearm"]
+
+
+def test_output_frames_span_the_recording_at_the_output_rate(library: Path, swim):
+    """At the default 100 fps the frames start at the recording's first sample, step 1/100 s
+    and end within one frame of its last (no frame dropped), and each holds the pose the
+    recording's own rate gives at that instant (frames placed by the recording's rate,
+    not the output's)."""
+    rec = simulate(swim.motion, "waa006", seed=3)
+    lib = Library(library)
+    out = lib.reconstruct(rec)  # fps 100, the default
+    native = lib.reconstruct(rec, fps=None)
+    assert out.t[0] == rec.t[0] and rec.t[-1] - 0.01 < out.t[-1] <= rec.t[-1]
+    np.testing.assert_allclose(np.diff(out.t), 0.01, atol=1e-9)
+    assert out.rotations.shape[0] == out.t.size == int(np.floor((rec.t[-1] - rec.t[0]) * 100 + 1e-9)) + 1
+    from mocapdb.analysis.evaluate import resample_to
+
+    there = resample_to(native.t, native.rotations, out.t)
+    assert float(np.degrees(quat_angle(out.rotations, there)).max()) < 1.0
+    # and scored at the default rate, the swim is as good as at the recording's
+    assert (
+        np.mean(list(errors(out, swim.motion).values()))
+        < np.mean(list(errors(native, swim.motion).values())) + 0.5
+    )
+
+
+def test_the_fusion_filter_rejects_swimming_accelerations():
+    """A sensor held still at a 30° roll and 10° pitch whose accelerometer adds bursts of
+    0.8 g forward acceleration (0.5 s on, 0.5 s off, as a pull's surge): the filter trusts
+    the accelerometer only near 1 g, so its tilt stays within 2° of the truth; a filter
+    that trusted every sample would lean some 20° into each burst."""
+    from mocapdb.core.skeleton import FORWARD, UP
+
+    rate, n = 100.0, 2000
+    truth = T.roll_pitch_rotation(np.radians([30.0]), np.radians([10.0]))[0]
+    t = np.arange(n) / rate
+    surge = np.where((t % 1.0) >= 0.5, 0.8 * G, 0.0)
+    world = surge[:, None] * FORWARD + G * UP  # specific force: the surge plus gravity
+    acc = quat_apply(quat_conj(np.tile(truth, (n, 1))), world)
+    gamma, beta = T.tilt_fusion(acc, np.zeros((n, 3)), rate, np.array([0.0, G, 0.0]))
+    err = np.degrees(quat_angle(T.roll_pitch_rotation(gamma, beta), truth))
+    assert err.max() < 2.0
+    raw = np.degrees(
+        quat_angle(T.roll_pitch_rotation(*T.roll_pitch_full(acc, np.array([0.0, G, 0.0]))), truth)
+    )
+    assert raw.max() > 20.0  # the bursts are strong: the accelerometer alone leans into them
+
+
+def _files(folder: Path) -> dict:
+    """Every file under ``folder``: its size, modification time and SHA-256."""
+    import hashlib
+
+    return {
+        p.relative_to(folder): (
+            p.stat().st_size,
+            p.stat().st_mtime_ns,
+            hashlib.sha256(p.read_bytes()).hexdigest(),
+        )
+        for p in folder.rglob("*")
+        if p.is_file()
+    }
+
+
+def test_reads_never_write(library: Path, swim, tmp_path: Path, monkeypatch):
+    """A query and a reconstruction of a library on a read-only share succeed and change
+    nothing: no file is written, touched or added, and the writer lock is never taken."""
+    import os
+    import shutil
+
+    import filelock
+
+    copy = tmp_path / "share"
+    shutil.copytree(library, copy)
+    before = _files(copy)
+
+    def no_lock(*args, **kwargs):
+        raise AssertionError("a read took the library's writer lock")
+
+    monkeypatch.setattr(filelock.FileLock, "acquire", no_lock)
+    for p in [copy, *copy.rglob("*")]:
+        os.chmod(p, 0o555 if p.is_dir() else 0o444)
+    try:
+        rec = simulate(swim.motion, "waa006", seed=3)
+        lib = Library(copy, version=1)
+        assert lib.query(rec, "l_arm", policy={"l_arm": "lying"})["l_arm"]  # v1: lying clips only
+        assert np.isfinite(Library(copy).reconstruct(rec, method="action-capture").rotations).all()
+        assert np.isfinite(lib.reconstruct(rec, policy=dict.fromkeys(PARTS, "lying")).rotations).all()
+    finally:
+        for p in [copy, *copy.rglob("*")]:
+            os.chmod(p, 0o755 if p.is_dir() else 0o644)
+    assert _files(copy) == before
+
+
+def test_a_version_without_indexes_is_an_error_naming_the_command_that_builds_them(
+    library: Path, tmp_path: Path
+):
+    import json
+    import shutil
+
+    from mocapdb.core.errors import LibraryError
+
+    copy = tmp_path / "noindex"
+    shutil.copytree(library, copy)
+    manifest = copy / "indexes" / "manifest.json"
+    data = json.loads(manifest.read_text())
+    data["versions"].pop("2")
+    manifest.write_text(json.dumps(data))
+    before = _files(copy)
+    with pytest.raises(
+        LibraryError, match=r"version 2 has no indexes built; build them with `mocapdb index .* --version 2`"
+    ):
+        Library(copy, version=2).query(simulate(synthesize(seconds=8).motion, "ideal"), "l_arm")
+    assert _files(copy) == before

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from scipy.spatial.transform import Rotation  # at import: a first example would pay for it (deadline)
 
 from mocapdb.core import rotations as R
 
@@ -318,16 +319,12 @@ def test_vec_dot_known_answers_and_refusals():
 # The conversions are written by hand (no scipy.spatial at import); scipy's Rotation, the
 # reference they were written against, checks them here.
 def _scipy_rotation(q):
-    from scipy.spatial.transform import Rotation
-
     return Rotation.from_quat(np.asarray(q).reshape(-1, 4), scalar_first=True)
 
 
 @settings(max_examples=60)
 @given(unit_quats(16))
 def test_matrix_conversions_are_scipys(q):
-    from scipy.spatial.transform import Rotation
-
     m = _scipy_rotation(q).as_matrix()
     np.testing.assert_allclose(R.quat_to_matrix(q), m, rtol=0, atol=2e-15)
     np.testing.assert_allclose(R.quat_to_matrix(3.0 * q), m, rtol=0, atol=2e-15)  # normalised first
@@ -339,8 +336,6 @@ def test_matrix_conversions_are_scipys(q):
 @settings(max_examples=30)
 @given(unit_quats(8), st.integers(0, 2**32 - 1))
 def test_a_nearly_orthogonal_matrix_is_orthogonalised_as_scipy_does(q, seed):
-    from scipy.spatial.transform import Rotation
-
     m = _scipy_rotation(q).as_matrix() + np.random.default_rng(seed).normal(scale=1e-5, size=(8, 3, 3))
     want = R.quat_canonical(Rotation.from_matrix(m).as_quat(scalar_first=True))
     np.testing.assert_allclose(R.matrix_to_quat(m), want, rtol=0, atol=1e-14)
@@ -364,7 +359,6 @@ def test_matrix_to_quat_known_answers_and_refusals():
 @settings(max_examples=40)
 @given(q=unit_quats(12))
 def test_euler_conversions_are_scipys(order, q):
-    from scipy.spatial.transform import Rotation
 
     e = R.quat_to_euler(q, order)
     assert np.all(np.abs(e) <= np.pi)

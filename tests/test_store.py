@@ -84,9 +84,9 @@ def test_round_trip_new_subject_is_a_new_version_and_old_versions_answer_as_befo
     assert query_all(library, v9, probe) == before  # pinned by number
     assert query_all(library, "three-subjects", probe) == before  # pinned by tag
     latest = query_all(library, None, probe)
-    assert latest[("l_arm", "standing")] != before[("l_arm", "standing")] or len(
-        store.table("segments")
-    ) > len(segs)
+    assert latest[("l_arm", "standing")] != before[("l_arm", "standing")]  # its scaler saw S04 too
+    for part, cond in (("l_arm", "standing"), ("r_leg", "lying")):  # S04's clips are in the latest only
+        assert len(load_index(store, part, cond)) > len(load_index(store, part, cond, v9))
     assert len(store.table("clips", "three-subjects")) == 9
     assert len(store.table("clips")) == 11
     assert verify_tables(store) == []

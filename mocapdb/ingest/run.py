@@ -116,30 +116,21 @@ def ingest(
     wrist: str = "left",
     label_column: str | None = None,
 ) -> IngestReport:
-    """Ingest ``files`` of one subject and condition into ``library`` as one version.
+    """Ingest ``files`` of one subject and condition into ``library`` as one version
+    (created if absent); the options are :data:`INGEST_PARAMS`.
 
     ``labels`` maps a file's path to its own ``subject``, ``condition`` and ``stroke``
-    (any of them), over the arguments (:func:`read_manifest` makes it from a manifest).
+    (any of them), over the arguments (:func:`~.manifest.read_manifest` makes it). With a
+    recording ``format`` (a column map; ``wrist`` for a one-watch format, ``label_column``
+    another label column than the map's), ``files`` are labelled IMU recordings and become
+    sensor-only clips of condition :data:`~mocapdb.core.body.RECORDED` (:mod:`.recorded`).
+    The per-file work runs here (``jobs=1``), in a local process pool, or on Dask workers
+    (``executor="dask"``, the cluster at ``scheduler`` or a local one); whatever the
+    executor, all accepted files are committed in one transaction. ``provenance`` maps a
+    file's path to what its clip's ``params`` also record (an augmented copy's source).
 
-    With a recording ``format`` (``brunner2019``, a column map ``.toml``; ``wrist`` for a
-    one-watch format; ``label_column`` another label column than the map's), ``files`` are
-    labelled IMU recordings and become sensor-only clips
-    of condition :data:`~mocapdb.core.body.RECORDED` (:mod:`.recorded`): their segments carry
-    the labels' strokes, and no motion.
-
-    The per-file work runs in this process (``jobs=1``), a local process pool
-    (``jobs > 1``), or on Dask workers (``executor="dask"``: the cluster at ``scheduler``,
-    an address such as ``tcp://host:8786``, or without one a ``LocalCluster`` of ``jobs``
-    worker processes). Files must be readable at the same paths on the workers. Whatever
-    the executor, the client commits all accepted files in one transaction, so the
-    library content is the same.
-
-    ``provenance`` maps a file's path to what its clip's ``params`` should also record
-    (e.g. the source and parameters of an augmented copy).
-
-    Creates the library if it does not exist. Returns an :class:`IngestReport`; raises
-    :class:`~mocapdb.core.errors.InputError` on bad arguments, or with ``strict`` on the first
-    rejected file (nothing is then committed).
+    Returns an :class:`IngestReport`; raises :class:`~mocapdb.core.errors.InputError` on bad
+    arguments, or with ``strict`` on the first rejected file (nothing is then committed).
     """
     opts = check(
         INGEST_PARAMS,
