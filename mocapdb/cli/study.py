@@ -6,18 +6,8 @@ from __future__ import annotations
 import argparse
 
 from ..core.body import PARTS
-from .common import (
-    Command,
-    Result,
-    device_option,
-    json_option,
-    policy,
-    policy_option,
-    progress,
-    seed_option,
-    version_arg,
-    version_option,
-)
+from . import common
+from .common import Command, Result, policy, progress, version_arg
 
 __all__ = ["COMMANDS"]
 
@@ -194,7 +184,13 @@ COMMANDS = {
         "mocapdb eval lib swim.bvh --device waa006 "
         "--methods hybrid,action-capture,gyro-only,mean-pose --seed 1",
         _eval_args,
-        (device_option, seed_option, version_option, policy_option, json_option),
+        (
+            common.device_option,
+            common.seed_option,
+            common.version_option,
+            common.policy_option,
+            common.json_option,
+        ),
     ),
     "study": Command(
         "study",
@@ -207,6 +203,6 @@ COMMANDS = {
         "  mocapdb study inter-person subj\n"
         "  mocapdb study inter-person ../shared/data/swim-imu-brunner2019 --format brunner2019",
         _study_args,
-        (device_option, seed_option, json_option),
+        (common.device_option, common.seed_option, common.json_option),
     ),
 }

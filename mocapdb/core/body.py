@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError
+from .params import Param
 from .rotations import matrix_to_quat
 from .skeleton import BONE_INDEX
 
@@ -68,6 +69,7 @@ __all__ = [
     "Sensor",
     "Stroke",
     "check_policy",
+    "condition_param",
     "opposite",
     "part_of_bone",
     "parts_of_kind",
@@ -241,6 +243,12 @@ _PART_OF_BONE = {b: p.name for p in PARTS.values() for b in p.bones}
 def part_of_bone(bone: str) -> str | None:
     """The body part whose bones include ``bone`` (None for trunk and head)."""
     return _PART_OF_BONE.get(bone)
+
+
+def condition_param(name: str, default: object, help: str, conditions=GROUND_CONDITIONS, **kw) -> Param:
+    """A parameter naming one of ``conditions`` (with ``many=True``, several), each with
+    what it is (:data:`CONDITION_HELP`)."""
+    return Param(name, default, help, {c: CONDITION_HELP[c] for c in conditions}, **kw)
 
 
 def parts_of_kind(kind: str) -> tuple[str, ...]:

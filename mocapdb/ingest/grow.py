@@ -24,7 +24,7 @@ import numpy as np
 import pyarrow as pa
 from numpy.typing import NDArray
 
-from ..core.body import CONDITION_HELP, GROUND_CONDITIONS, PARTS, STROKES
+from ..core.body import GROUND_CONDITIONS, PARTS, STROKES, condition_param
 from ..core.errors import InputError
 from ..core.params import Param, check, table
 from ..library.build import build_indexes
@@ -119,14 +119,7 @@ GROW_PARAMS: dict[str, Param] = table(
         many=True,
         optional=True,
     ),
-    Param(
-        "conditions",
-        None,
-        "grow only these conditions",
-        {c: CONDITION_HELP[c] for c in GROUND_CONDITIONS},
-        many=True,
-        optional=True,
-    ),
+    condition_param("conditions", None, "grow only these conditions", many=True, optional=True),
     Param("per_subject", 200, "segments per synthetic subject", low=1, high=1_000_000, type=int),
     Param("base_subjects", 3, "a new library: synthetic subjects to start from", low=1, high=200, type=int),
     Param(

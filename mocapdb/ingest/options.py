@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..core.body import CLIP_STROKES, CONDITION_HELP, GROUND_CONDITIONS, RECORDED
+from ..core.body import CLIP_STROKES, RECORDED, condition_param
 from ..core.errors import InputError
 from ..core.params import Param, table
 from ..library.versions import check_name
@@ -19,13 +19,7 @@ EXECUTORS: dict[str, str] = {
 #: The options of an ingest (``mocapdb ingest``); per-file labels (a manifest) override
 #: ``condition``, ``subject`` and ``stroke``.
 INGEST_PARAMS: dict[str, Param] = table(
-    Param(
-        "condition",
-        None,
-        "capture condition (or --manifest)",
-        {c: CONDITION_HELP[c] for c in GROUND_CONDITIONS},
-        optional=True,
-    ),
+    condition_param("condition", None, "capture condition (or --manifest)", optional=True),
     Param("subject", None, "subject id (or --manifest)", optional=True),
     Param("stroke", "crawl", "stroke", {s: s if s != "other" else "anything else" for s in CLIP_STROKES}),
     Param(

@@ -91,20 +91,13 @@ POSES: dict[str, dict[str, tuple[float, float, float]]] = {
 }
 
 
+#: What each calibration pose is, and each prior for the turn gravity cannot show.
+POSE_HELP = {"still": "standing, arms hanging at the sides", "tpose": "standing, arms out sideways"}
+PRIORS = {"identity": "sensor axes = bone axes", "default": "the WAA-006 boards' default mount"}
 #: The options of a mounting calibration (``mocapdb calibrate``).
 CALIBRATE_PARAMS: dict[str, Param] = table(
-    Param(
-        "pose",
-        "still",
-        "pose held at the start",
-        {"still": "standing, arms hanging at the sides", "tpose": "standing, arms out sideways"},
-    ),
-    Param(
-        "prior",
-        "identity",
-        "mounting for what gravity cannot show",
-        {"identity": "sensor axes = bone axes", "default": "the WAA-006 boards' default mount"},
-    ),
+    Param("pose", "still", "pose held at the start", POSE_HELP),
+    Param("prior", "identity", "mounting for what gravity cannot show", PRIORS),
     Param("still", 1.0, "length of the still period, s", low=0.1, high=60, type=float),
 )
 

@@ -152,14 +152,7 @@ INDEX_KINDS: dict[str, IndexKind] = {
             table(
                 Param("M", 32, "graph neighbours per vector", low=4, high=128, type=int),
                 Param("efConstruction", 80, "build effort", low=4, high=4096, type=int),
-                Param(
-                    "efSearch",
-                    64,
-                    "search effort (at least the neighbours asked for)",
-                    low=1,
-                    high=65_536,
-                    type=int,
-                ),
+                Param("efSearch", 64, "search effort", low=1, high=65_536, type=int),
             ),
         ),
         IndexKind(

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.body import CONDITION_HELP, CONDITIONS, GROUND_CONDITIONS, STROKES
+from ..core.body import CONDITIONS, GROUND_CONDITIONS, STROKES, condition_param
 from ..core.errors import InputError
 from ..core.params import Param, attributes_doc, options_class, table
 from ..io.bvh_writer import write_bvh
@@ -109,13 +109,7 @@ MAX_FRAMES = 10_000_000
 SYNTH_PARAMS: dict[str, Param] = table(
     Param("subjects", 3, "number of subjects", low=1, high=200, type=int),
     Param("styles", ("crawl",), "strokes", {s: f"{s} swum" for s in STROKES}, many=True),
-    Param(
-        "conditions",
-        GROUND_CONDITIONS,
-        "conditions",
-        {c: CONDITION_HELP[c] for c in CONDITIONS},
-        many=True,
-    ),
+    condition_param("conditions", GROUND_CONDITIONS, "conditions", CONDITIONS, many=True),
     Param("seconds", 20.0, "clip length, s", low=1, high=3600, type=float),
     Param("fps", 120.0, "frame rate, Hz", low=10, high=1000, type=float),
     Param(
