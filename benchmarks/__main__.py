@@ -56,7 +56,7 @@ def _index_summary(data: dict) -> list[str]:
     by = {(r["segments"], r["method"]): r for r in rows}
     out = [
         "Search, one query at a time on one thread (median ms / recall@1 against exact search / "
-        "peak MB of build and search), `l_arm` library grown by `mocapdb.ingest.grow`, "
+        "peak MB of build and search), `l_arm` library grown by `mocapdb.ingestion.grow`, "
         f"{data['data']['queries']} held-out underwater queries:",
         "",
         "| segments | " + " | ".join(methods) + " | HNSW vs sklearn brute |",
@@ -200,7 +200,7 @@ def _reconstruct_summary(data: dict) -> list[str]:
     g = data.get("grown")
     if g:
         out.append(
-            f"Against a library of {g['segments']:,} segments (arms grown by `mocapdb.ingest.grow`, "
+            f"Against a library of {g['segments']:,} segments (arms grown by `mocapdb.ingestion.grow`, "
             f"{'/'.join(g['kinds'])} indexes memory-mapped), {g['seconds']:.0f} s of recording: first "
             f"reconstruction {g['first_s']:.2f} s (opens the indexes), then {g['again_s']:.2f} s = "
             f"{g['x_real_time']:.0f}× real time; {g['rows_read']:,} segment rows read; "

@@ -19,7 +19,7 @@ from benchmarks._common import one_thread, record, table
 one_thread()
 from mocapdb.analysis.analyse import analyse  # noqa: E402  (after one_thread)
 from mocapdb.analysis.style import StyleModel  # noqa: E402  (after one_thread)
-from mocapdb.ingest import ingest  # noqa: E402  (after one_thread)
+from mocapdb.ingestion import ingest  # noqa: E402  (after one_thread)
 from mocapdb.io.recording_files import read_recording  # noqa: E402  (after one_thread)
 from mocapdb.query import Library  # noqa: E402  (after one_thread)
 

@@ -71,7 +71,7 @@ def best_wall(argv: list[str], work: Path, tree: str, repeat: int) -> float:
 
 def _prepare(work: Path) -> None:
     """A small library (two subjects, lying and standing), a 10-s clip and a 60-s swim."""
-    from mocapdb.ingest import ingest
+    from mocapdb.ingestion import ingest
     from mocapdb.io.bvh_writer import write_bvh
     from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate

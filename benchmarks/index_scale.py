@@ -6,7 +6,7 @@ queries in one run; plus the recall/latency trade-off of HNSW ``efSearch`` and I
 ``nprobe`` at the largest size.
 
 Library vectors: ``l_arm`` standing segments of a real ingested library (6 synthetic
-subjects × 4 strokes) grown to 10⁶ by :func:`mocapdb.ingest.grow.vary_features`, standardised as
+subjects × 4 strokes) grown to 10⁶ by :func:`mocapdb.ingestion.grow.vary_features`, standardised as
 the library does. Queries: ``l_arm`` segments of held-out subjects swimming underwater,
 through the WAA-006 sensor model — the real query, not a perturbed library vector.
 Each (size, method) runs in a fresh process so its peak memory is its own.
@@ -52,8 +52,8 @@ def make_random_data(work: Path, n_max: int, dim: int = 97, seed: int = 0) -> di
 
 def make_data(work: Path, n_max: int, seed: int = 0) -> dict:
     """Write library vectors ``x.npy`` (n_max, d) and queries ``q.npy`` into ``work``."""
-    from mocapdb.ingest import ingest
-    from mocapdb.ingest.grow import vary_features
+    from mocapdb.ingestion import ingest
+    from mocapdb.ingestion.grow import vary_features
     from mocapdb.library.schema import list_column
     from mocapdb.library.store import Store
     from mocapdb.signals.features import FeatureScaler

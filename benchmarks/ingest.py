@@ -51,7 +51,7 @@ def _first_use_imports() -> float:
 
 
 def _worker_warm() -> None:
-    import mocapdb.ingest
+    import mocapdb.ingestion
     import mocapdb.io.bvh
     import mocapdb.signals.segment
     import mocapdb.signals.simulate  # noqa: F401
@@ -67,7 +67,7 @@ def _worker_reset() -> None:
 
 def case(work: str, mode: str) -> dict:
     """Ingest the clips of ``work/ground`` into ``work/<mode>`` with one executor."""
-    from mocapdb.ingest import ingest
+    from mocapdb.ingestion import ingest
 
     files = sorted(str(p) for p in (Path(work) / "ground").glob("*.bvh"))
     lib = Path(work) / mode.replace(" ", "_")
@@ -75,7 +75,7 @@ def case(work: str, mode: str) -> dict:
     if mode.startswith("dask"):
         from distributed import Client
 
-        from mocapdb.ingest.dask import local_cluster
+        from mocapdb.ingestion.dask import local_cluster
 
         t = time.perf_counter()
         cluster = local_cluster(2)

@@ -92,7 +92,7 @@ def run(seeds: tuple[int, ...], options: dict) -> dict:
     from mocapdb.analysis.augment import augment_library
     from mocapdb.analysis.evaluate import evaluate_methods, truth_in_swim_frame
     from mocapdb.analysis.studies import leave_cycle_out
-    from mocapdb.ingest import ingest
+    from mocapdb.ingestion import ingest
     from mocapdb.io.motion import read_motion
     from mocapdb.query import Library
     from mocapdb.synth.library import write_library

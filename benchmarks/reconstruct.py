@@ -15,7 +15,7 @@ cost.
 2. Options at one length: the default (fusion trunk, exact integrator), the ``tilt``
    trunk (no filter loop) and the paper's first-order integrator (a loop per sample).
 3. The same recording against the library grown to a million arm segments
-   (:mod:`mocapdb.ingest.grow`), indexes memory-mapped: the first call and a second one.
+   (:mod:`mocapdb.ingestion.grow`), indexes memory-mapped: the first call and a second one.
 
 Run: ``python benchmarks/reconstruct.py [--lengths 10,30,60,180,600,1800] [--before REV]``.
 Prints tables, writes ``benchmarks/results/reconstruct.json``.
@@ -189,7 +189,7 @@ def case_grown(library: str, recording: str) -> dict:
 
 
 def main() -> None:
-    from mocapdb.ingest import ingest
+    from mocapdb.ingestion import ingest
     from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate
     from mocapdb.synth.library import random_subject, write_library
@@ -307,7 +307,7 @@ def main() -> None:
     if args.grown:
         import shutil
 
-        from mocapdb.ingest.grow import grow_library
+        from mocapdb.ingestion.grow import grow_library
 
         shutil.copytree(work / "lib", work / "grown")
         t = time.perf_counter()

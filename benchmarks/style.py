@@ -18,8 +18,8 @@ from pathlib import Path
 from mocapdb.analysis.analyse import arm_styles
 from mocapdb.analysis.style import StyleModel, confusion
 from mocapdb.core.body import parts_of_kind
-from mocapdb.ingest import ingest
-from mocapdb.ingest.recorded import sample_strokes
+from mocapdb.ingestion import ingest
+from mocapdb.ingestion.recorded import sample_strokes
 from mocapdb.io.recording_files import read_recording
 from mocapdb.query import Library
 from mocapdb.signals.parts import segment_parts

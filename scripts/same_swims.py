@@ -65,7 +65,7 @@ def _worker(work: Path, out: Path) -> None:
 
 
 def _build(work: Path, seconds: float) -> None:
-    from mocapdb.ingest import ingest
+    from mocapdb.ingestion import ingest
     from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate
     from mocapdb.synth.library import random_subject, write_library

@@ -31,7 +31,7 @@ from sklearn.preprocessing import StandardScaler
 from mocapdb.analysis.analyse import _classifier, label_laps
 from mocapdb.analysis.style import stroke_features
 from mocapdb.core.body import MIRROR_ACC, MIRROR_GYRO
-from mocapdb.ingest.recorded import MIN_SHARE, sample_strokes
+from mocapdb.ingestion.recorded import MIN_SHARE, sample_strokes
 from mocapdb.io.recording_files import read_recording
 from mocapdb.signals.parts import segment_part
 

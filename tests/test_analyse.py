@@ -11,7 +11,7 @@ import pytest
 from mocapdb.analysis.analyse import analyse, label_laps, score_laps
 from mocapdb.analysis.studies import recorded_study
 from mocapdb.core.skeleton import GRAVITY
-from mocapdb.ingest import ingest
+from mocapdb.ingestion import ingest
 from mocapdb.io.recording_files import read_recording
 from mocapdb.library.store import Store
 from mocapdb.library.verify import verify_tables

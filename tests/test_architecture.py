@@ -24,7 +24,7 @@ from mocapdb.synth.swimmer import synthesize
 PACKAGE = Path(mocapdb.__file__).parent
 SOURCES = sorted(PACKAGE.rglob("*.py"))
 #: Optional heavy parts imported where they are used (DESIGN.md): Dask.
-LAZY_OK = {"mocapdb.ingest.dask"}
+LAZY_OK = {"mocapdb.ingestion.dask"}
 #: Modules whose functions may import project modules: the command line, whose commands
 #: each import the layer they run, so that a command starts without loading the others
 #: (``test_a_command_imports_only_what_it_runs``).
@@ -38,7 +38,7 @@ LAYERS = [
     ["signals"],
     ["synth"],
     ["library"],
-    ["ingest"],
+    ["ingestion"],
     ["query"],
     ["analysis", "viz"],
     ["cli", "__main__"],
@@ -203,7 +203,7 @@ def test_a_seventh_sensor_is_one_entry_in_the_vocabulary(tmp_path, monkeypatch):
     """A sacrum-mounted second trunk sensor: declared in body.SENSORS only, it is simulated,
     written and read in the contract layout, and a reconstruction runs with it present."""
     from mocapdb.core.body import Mount, Sensor
-    from mocapdb.ingest import ingest
+    from mocapdb.ingestion import ingest
     from mocapdb.io.bvh_writer import write_bvh
     from mocapdb.io.recording_files import read_recording, write_recording
     from mocapdb.query import Library

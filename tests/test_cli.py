@@ -138,7 +138,7 @@ _IMPORTED = (
     "import sys\n"
     "from mocapdb.cli import main\n"
     "main(sys.argv[1:])\n"
-    "heavy = ('mocapdb.query', 'mocapdb.ingest', 'mocapdb.library.store', 'mocapdb.analysis.evaluate',"
+    "heavy = ('mocapdb.query', 'mocapdb.ingestion', 'mocapdb.library.store', 'mocapdb.analysis.evaluate',"
     " 'scipy', 'faiss', 'deltalake', 'matplotlib', 'pandas')\n"
     "print('imported:', *(m for m in heavy if m in sys.modules), file=sys.__stderr__)\n"
 )
@@ -173,7 +173,7 @@ def test_a_reconstruction_loads_neither_pandas_nor_scipy(tmp_path: Path):
     and datasets, which import pandas (0.2 s of start-up; mocapdb.core.arrow); segmentation's
     filters are numpy's FFT and the spline fit's LAPACK is ingest's alone, so no scipy
     (0.15–0.2 s for scipy.linalg alone)."""
-    from mocapdb.ingest import ingest
+    from mocapdb.ingestion import ingest
     from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate
     from mocapdb.synth.library import random_subject

@@ -11,8 +11,8 @@ from distributed import LocalCluster
 
 from mocapdb.cli import main
 from mocapdb.core.errors import InputError
-from mocapdb.ingest import ingest
-from mocapdb.ingest.dask import local_cluster
+from mocapdb.ingestion import ingest
+from mocapdb.ingestion.dask import local_cluster
 from mocapdb.library.schema import TABLES
 from mocapdb.library.store import Store
 from mocapdb.library.verify import verify_tables
@@ -82,7 +82,7 @@ def test_cli_dask_with_its_own_local_cluster(tmp_path: Path, ground: list[Path])
 
 
 def test_unreachable_scheduler_is_a_clear_error_not_a_hang(tmp_path: Path, ground: list[Path], monkeypatch):
-    import mocapdb.ingest.dask as dask_exec
+    import mocapdb.ingestion.dask as dask_exec
 
     monkeypatch.setattr(dask_exec, "CONNECT_TIMEOUT", 2)
     t = time.perf_counter()
@@ -120,7 +120,7 @@ def test_executor_arguments_are_checked(tmp_path: Path, ground: list[Path]):
 
 
 def test_a_cluster_without_workers_is_refused_not_waited_for(tmp_path: Path, ground: list[Path], monkeypatch):
-    import mocapdb.ingest.dask as dask_exec
+    import mocapdb.ingestion.dask as dask_exec
 
     monkeypatch.setattr(dask_exec, "CONNECT_TIMEOUT", 2)
     with LocalCluster(n_workers=0, processes=False, dashboard_address=":0") as empty:

@@ -61,7 +61,7 @@ def test_eval_command_prints_every_method(tmp_path: Path, capsys):
     lib = tmp_path / "lib"
     ground = tmp_path / "g"
     entries = write_library(ground, subjects=2, conditions=("lying", "standing"), seconds=12, seed=1)
-    from mocapdb.ingest import ingest
+    from mocapdb.ingestion import ingest
 
     for e in entries:
         ingest(lib, [ground / e["bvh"]], e["condition"], e["subject"])
@@ -136,7 +136,7 @@ def test_style_recognition_on_held_out_synthetic_swimmers(tmp_path: Path):
     motion clips hold no accelerometer) tells held-out synthetic swimmers' strokes apart."""
     from mocapdb.analysis.analyse import arm_styles
     from mocapdb.analysis.style import StyleModel, confusion
-    from mocapdb.ingest import ingest
+    from mocapdb.ingestion import ingest
     from mocapdb.query import Library
     from mocapdb.signals.parts import segment_parts
     from mocapdb.synth.swimmer import STYLES

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from mocapdb.cli import main
 from mocapdb.core.atomic import file_mode
-from mocapdb.ingest import ingest
+from mocapdb.ingestion import ingest
 from mocapdb.io.bvh_writer import write_bvh
 from mocapdb.io.recording_files import read_recording, write_recording
 from mocapdb.library.store import Store

@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from mocapdb.core.errors import InputError
 from mocapdb.core.rotations import quat_angle
 from mocapdb.core.skeleton import GRAVITY
-from mocapdb.ingest import ingest
+from mocapdb.ingestion import ingest
 from mocapdb.io.columns import FORMATS, ColumnMap
 from mocapdb.io.recording import Recording
 from mocapdb.io.recording_files import read_recording, write_recording

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mocapdb.core.errors import LibraryError
-from mocapdb.ingest import ingest
+from mocapdb.ingestion import ingest
 from mocapdb.library import kinds as ix
 from mocapdb.library.build import build_indexes
 from mocapdb.library.indexes import load_index

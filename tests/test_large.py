@@ -10,8 +10,8 @@ import pytest
 
 from mocapdb.cli import main
 from mocapdb.core.errors import InputError
-from mocapdb.ingest import ingest
-from mocapdb.ingest.grow import _warp, grow_library, vary_features
+from mocapdb.ingestion import ingest
+from mocapdb.ingestion.grow import _warp, grow_library, vary_features
 from mocapdb.io.recording_files import read_recording, write_recording
 from mocapdb.library.store import Store
 from mocapdb.library.verify import verify_tables

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from mocapdb.core.errors import InputError
-from mocapdb.ingest import ingest, read_manifest
+from mocapdb.ingestion import ingest, read_manifest
 from mocapdb.library.store import Store
 from mocapdb.synth.library import write_library
 

@@ -9,8 +9,8 @@ import pytest
 
 from mocapdb.core.body import PARTS, SENSORS
 from mocapdb.core.rotations import quat_apply, quat_conj, quat_exp
-from mocapdb.ingest import LIBRARY_DEVICE, ingest
-from mocapdb.ingest.align import align
+from mocapdb.ingestion import LIBRARY_DEVICE, ingest
+from mocapdb.ingestion.align import align
 from mocapdb.io.bvh_writer import write_bvh
 from mocapdb.io.motion import read_motion
 from mocapdb.io.recording import Recording

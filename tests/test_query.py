@@ -16,7 +16,7 @@ from mocapdb.core.body import PARTS
 from mocapdb.core.errors import InputError
 from mocapdb.core.rotations import matrix_to_quat, quat_angle, quat_apply, quat_conj, quat_exp
 from mocapdb.core.skeleton import BONE_INDEX, BONES, GRAVITY
-from mocapdb.ingest import ingest
+from mocapdb.ingestion import ingest
 from mocapdb.io.recording import Recording
 from mocapdb.io.recording_files import read_recording, write_recording
 from mocapdb.query import Library, ReconstructOptions

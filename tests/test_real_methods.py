@@ -16,7 +16,7 @@ from mocapdb.cli import main
 from mocapdb.core.body import PARTS
 from mocapdb.core.rotations import quat_angle, quat_apply, quat_conj, quat_exp, quat_mul
 from mocapdb.core.skeleton import BONE_INDEX, UP
-from mocapdb.ingest import ingest
+from mocapdb.ingestion import ingest
 from mocapdb.io.bvh_writer import write_bvh
 from mocapdb.io.motion import read_motion
 from mocapdb.library.recall import neighbour_spread

@@ -116,7 +116,7 @@ def test_a_profile_that_cannot_be_written_is_refused():
 
 def test_reconstruct_writes_a_mixamo_file(tmp_path: Path):
     """End to end through the CLI on the demo-sized path: a library, a swim, --rig mixamo."""
-    from mocapdb.ingest import ingest
+    from mocapdb.ingestion import ingest
     from mocapdb.io.recording_files import write_recording
     from mocapdb.signals.simulate import simulate
     from mocapdb.synth.library import random_subject, write_library

@@ -16,8 +16,8 @@ import pytest
 from mocapdb.cli import main
 from mocapdb.core.errors import InputError, LibraryError
 from mocapdb.core.rotations import quat_apply
-from mocapdb.ingest import ingest
-from mocapdb.ingest.align import align
+from mocapdb.ingestion import ingest
+from mocapdb.ingestion.align import align
 from mocapdb.library.indexes import load_index
 from mocapdb.library.schema import list_column
 from mocapdb.library.store import Store
@@ -174,7 +174,7 @@ def test_killed_ingest_leaves_the_previous_version_and_the_next_ingest_works(lib
     before = Store.open(library).latest()
     code = textwrap.dedent(
         f"""
-        from mocapdb.ingest import ingest
+        from mocapdb.ingestion import ingest
         ingest({str(library)!r}, [{str(files(ground, 4, "lying")[0])!r}], "lying", "S04", fault="segments")
         """
     )
@@ -201,7 +201,7 @@ def test_two_ingests_at_once_both_land(library: Path, ground: Path):
     procs = []
     for cond in ("lying", "standing"):
         code = (
-            "from mocapdb.ingest import ingest; "
+            "from mocapdb.ingestion import ingest; "
             f"ingest({str(library)!r}, [{str(files(ground, 4, cond)[0])!r}], {cond!r}, 'S04')"
         )
         procs.append(subprocess.Popen([sys.executable, "-c", code], cwd=REPO, stderr=subprocess.PIPE))

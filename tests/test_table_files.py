@@ -114,7 +114,7 @@ def test_a_damaged_file_is_one_line_naming_it(tmp_path: Path):
 
 
 def test_the_files_of_a_library_version_and_one_listed_outside_its_table(tmp_path: Path, monkeypatch):
-    from mocapdb.ingest import ingest
+    from mocapdb.ingestion import ingest
     from mocapdb.io.bvh_writer import write_bvh
     from mocapdb.library.store import Store
     from mocapdb.synth.library import random_subject

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from ..core.body import PARTS, opposite, parts_of_kind, strokes_per_cycle
 from ..core.params import Param, check, table
 from ..core.rotations import quat_to_matrix
-from ..ingest.recorded import sample_strokes
+from ..ingestion.recorded import sample_strokes
 from ..io.recording import Recording
 from ..query import Library
 from ..query.report import span_rates

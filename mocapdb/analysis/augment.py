@@ -41,7 +41,7 @@ from ..core.rotations import (
     quat_twist_angle,
 )
 from ..core.skeleton import BONES, FORWARD, PARENTS, UP, Motion, Skeleton
-from ..ingest import ingest
+from ..ingestion import ingest
 from ..io.bvh_writer import write_bvh
 from ..library.schema import FRAME_WIDTH, list_column
 from ..library.store import Store

@@ -25,7 +25,7 @@ import numpy as np
 from ..core.body import GROUND_CONDITIONS
 from ..core.rotations import quat_angle
 from ..core.skeleton import BONES, Motion
-from ..ingest import ingest
+from ..ingestion import ingest
 from ..io.motion import read_motion
 from ..io.recording_files import read_recording, write_recording
 from ..library.store import Store

@@ -33,7 +33,7 @@ if TYPE_CHECKING:
 from ..core.body import PARTS, SENSORS, check_policy, part_of_bone
 from ..core.rotations import quat_angle, quat_apply, quat_conj, quat_mean, quat_mul, quat_slerp
 from ..core.skeleton import BONE_INDEX, BONES, PARENTS, REST_DIRECTIONS, Motion, forward_kinematics
-from ..ingest.align import align
+from ..ingestion.align import align
 from ..io.recording import Recording
 from ..library.schema import FRAME_WIDTH, list_column
 from ..query.reconstruct import integrate_exact

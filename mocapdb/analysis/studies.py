@@ -18,7 +18,7 @@ import numpy as np
 from ..core.body import GROUND_CONDITIONS, HORIZONTAL, PARTS, part_of_bone
 from ..core.errors import InputError
 from ..core.skeleton import BONE_INDEX, BONES, Motion
-from ..ingest import ingest
+from ..ingestion import ingest
 from ..io.bvh_writer import write_bvh
 from ..io.motion import read_motion
 from ..io.recording_files import read_recording

@@ -2,7 +2,7 @@
 
 :class:`StyleModel` learns gradient-boosted trees on :func:`stroke_features` of a
 library's arm segments of one condition (by default its sensor-only clips, condition
-:data:`~mocapdb.core.body.RECORDED`: labelled recordings, :mod:`mocapdb.ingest.recorded`),
+:data:`~mocapdb.core.body.RECORDED`: labelled recordings, :mod:`mocapdb.ingestion.recorded`),
 each stroke read as a left wrist reads it (a right arm's as the mirror image,
 :data:`~mocapdb.core.body.MIRROR_GYRO`). A second classifier per turn of the axes tells
 whether a recording's strokes look like the other wrist's (a watch worn on the other side

@@ -13,7 +13,7 @@ __all__ = ["COMMANDS"]
 
 
 def _ingest(args: argparse.Namespace) -> Result:
-    from ..ingest import INGEST_PARAMS, ingest, read_manifest
+    from ..ingestion import INGEST_PARAMS, ingest, read_manifest
 
     labels, notes = read_manifest(args.manifest) if args.manifest else ({}, [])
     files = [*args.files, *(f for f in labels if f not in args.files)]
@@ -48,7 +48,7 @@ def _ingest(args: argparse.Namespace) -> Result:
 
 
 def _ingest_args(p: argparse.ArgumentParser) -> None:
-    from ..ingest import INGEST_PARAMS
+    from ..ingestion import INGEST_PARAMS
 
     p.add_argument("library", help="library directory")
     p.add_argument("files", nargs="*", help="BVH files (or, with --format, labelled recordings)")
@@ -94,7 +94,7 @@ def _augment_args(p: argparse.ArgumentParser) -> None:
 
 
 def _grow(args: argparse.Namespace) -> Result:
-    from ..ingest.grow import GROW_PARAMS, base_library, grow_library
+    from ..ingestion.grow import GROW_PARAMS, base_library, grow_library
 
     v = from_namespace(GROW_PARAMS, args)
     lines = []
@@ -124,7 +124,7 @@ def _grow(args: argparse.Namespace) -> Result:
 
 
 def _grow_args(p: argparse.ArgumentParser) -> None:
-    from ..ingest.grow import GROW_PARAMS
+    from ..ingestion.grow import GROW_PARAMS
 
     p.add_argument("library", help="library directory")
     add_arguments(p, (v for k, v in GROW_PARAMS.items() if k != "seed"))

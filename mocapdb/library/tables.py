@@ -132,7 +132,7 @@ def _row_groups_holding(pf, keys: dict[str, list]) -> list[int]:
 @dataclass(frozen=True, eq=False)
 class SegmentTable:
     """Rows of the ``segments`` table, column by column (n rows): what ingest and
-    :mod:`mocapdb.ingest.grow` add to a library. Strings are sequences of n, numbers arrays of n;
+    :mod:`mocapdb.ingestion.grow` add to a library. Strings are sequences of n, numbers arrays of n;
     ``features`` (n, dim) raw feature vectors; ``gyro`` n arrays (m, 3), the segment's
     driving gyro in the bone frame, rad/s (empty for a segment with no motion of its
     own); ``init_rotation`` and ``init_trunk`` (n, 4) the driven bone's and the trunk's

@@ -1,6 +1,6 @@
 """Ingest's per-file work on a Dask cluster (the optional extra ``mocapdb[dask]``).
 
-:func:`run_dask` submits :func:`mocapdb.ingest.process_file` for every file to the
+:func:`run_dask` submits :func:`mocapdb.ingestion.process_file` for every file to the
 workers of a ``dask.distributed`` cluster and gathers the per-file results (Arrow tables
 and plain values) back in input order; the client commits them exactly as after a local
 run, so a library is the same whichever executor built it.
@@ -61,7 +61,7 @@ def run_dask(
     workers: int,
     progress: Callable[[int, int, str], None] | None = None,
 ) -> list[FileResult | FileError]:
-    """:func:`~mocapdb.ingest.process.process_file` of every argument tuple on Dask workers, in
+    """:func:`~mocapdb.ingestion.process.process_file` of every argument tuple on Dask workers, in
     input order: on the cluster at ``scheduler``, or on a ``LocalCluster`` of ``workers``
     single-threaded worker processes started (and stopped) for this call. A file whose
     task fails on its worker comes back as a :class:`FileError` like any rejected file."""

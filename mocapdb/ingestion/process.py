@@ -5,7 +5,7 @@
 simulates its wrist and ankle sensors with :data:`LIBRARY_DEVICE`, and runs the per-part
 pipeline that a query runs too (:mod:`mocapdb.signals.parts`: segments and features). The result
 holds only Arrow tables and plain values, so it runs in a worker process or on a Dask
-worker and goes back cheaply to the client that commits it (:func:`mocapdb.ingest.ingest`).
+worker and goes back cheaply to the client that commits it (:func:`mocapdb.ingestion.ingest`).
 """
 
 from __future__ import annotations
