@@ -26,6 +26,7 @@ def motion_from(rotations: np.ndarray, fps: float, root: np.ndarray | None = Non
         skeleton=Skeleton.from_height(1.75),
         root=np.zeros((n, 3)) if root is None else root,
         fps=fps,
+        exact=True,  # built from formulas: no capture noise to low-pass
     )
 
 
@@ -167,3 +168,30 @@ def test_simulating_a_real_cmu_file_end_to_end(tmp_path: Path):
     assert np.linalg.norm(acc.mean(axis=0)) == pytest.approx(GRAVITY, rel=0.05)
     assert np.all(np.isfinite(gyro))
     write_recording(rec, tmp_path / "cmu.parquet")
+
+
+def test_a_captured_take_reads_plausible_accelerations_from_its_first_sample():
+    """A captured motion (not exact) whose root moves at a steady 1 m/s from its first frame,
+    its joint angles jittered as a marker capture's are: the virtual accelerometers read
+    gravity at the first samples, not the spike that twice differentiating the first
+    frames gives (finite differences of a take that starts mid-motion), and the jitter's
+    noise is low-passed at :data:`~mocapdb.signals.simulate.CAPTURE_CUTOFF_HZ`; an exact
+    motion is differentiated as it is (bit for bit what no smoothing gives)."""
+    from mocapdb.signals.simulate import CAPTURE_CUTOFF_HZ
+
+    rng = np.random.default_rng(3)
+    fps, n = 120.0, 600
+    jitter = quat_exp(rng.normal(scale=np.radians(0.05), size=(n, len(BONES), 3)))  # ~0.3 mm at the hand
+    root = np.outer(np.arange(n) / fps, [1.0, 0.0, 0.0])
+    captured = Motion(np.arange(n) / fps, jitter, Skeleton.from_height(1.75), root, fps)
+    smooth = simulate(captured, "ideal")
+    raw = simulate(captured, "ideal", smooth_hz=0)
+    for rec in (smooth, raw):
+        assert rec.acc.shape == (rec.n_samples, len(SENSORS), 3)
+    spread = lambda r: float(np.std(np.linalg.norm(r.acc, axis=-1)))  # noqa: E731
+    assert spread(smooth) < 0.05 * spread(raw)  # jitter twice differentiated: 20 m/s² of noise unfiltered
+    np.testing.assert_allclose(np.linalg.norm(smooth.acc[:3], axis=-1), GRAVITY, rtol=0.08)
+    assert np.linalg.norm(raw.acc[0], axis=-1).max() > 3 * GRAVITY  # the spike at a take's start
+    assert 5 <= CAPTURE_CUTOFF_HZ <= 20
+    exact = replace(captured, exact=True)
+    np.testing.assert_array_equal(simulate(exact, "ideal").acc, simulate(exact, "ideal", smooth_hz=0).acc)

@@ -104,16 +104,19 @@ def _causal(response: NDArray[np.complex128], length: int, gain: float, x: Array
     return gain * first + np.fft.irfft(spectrum, length, axis=0)[: x.shape[0]]
 
 
-def sosfiltfilt(sos: Array, x: ArrayLike, padlen: int) -> Array:
+def sosfiltfilt(sos: Array, x: ArrayLike, padlen: int, odd: bool = False) -> Array:
     """Zero-phase filtering of ``x`` (N,) or (N, C) along its first axis by second-order
-    sections ``sos`` (S, 6): ``padlen`` samples mirrored evenly onto each end (``0 ≤
-    padlen < N``), filtered forwards, then backwards, the padding cut off again."""
+    sections ``sos`` (S, 6): ``padlen`` samples mirrored onto each end (``0 ≤ padlen <
+    N``; evenly, or with ``odd`` through the end sample, which keeps the end's slope, as
+    scipy's default does), filtered forwards, then backwards, the padding cut off again."""
     x = np.asarray(x, dtype=np.float64)
     flat = x.ndim == 1
     y = x[:, None] if flat else x.reshape(x.shape[0], -1)
     if not 0 <= padlen < y.shape[0]:
         raise ValueError(f"padlen must be in [0, {y.shape[0]}), got {padlen}")
-    if padlen:
+    if padlen and odd:
+        y = np.concatenate([2 * y[:1] - y[padlen:0:-1], y, 2 * y[-1:] - y[-2 : -padlen - 2 : -1]])
+    elif padlen:
         y = np.concatenate([y[padlen:0:-1], y, y[-2 : -padlen - 2 : -1]])
     length = next_fast_len(y.shape[0] + _settling(sos))
     response = _response(sos, length)

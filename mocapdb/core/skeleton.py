@@ -269,6 +269,9 @@ class Motion:
         up: unit vector against gravity in this motion's frame: +Y in the swim frame; a
             BVH read keeps the capture's up, mapped with the rig (a standing CMU take
             read onto the canonical rest pose has up = +X).
+        exact: its positions are exact (a generator's), not captured: virtual sensors
+            differentiate them as they are, where a capture's are low-passed first
+            (:func:`~mocapdb.signals.simulate.simulate`).
     """
 
     t: Array
@@ -281,6 +284,7 @@ class Motion:
     scale: float = 1.0
     unmapped: tuple[str, ...] = field(default=())
     up: Array = field(default_factory=lambda: UP.copy())
+    exact: bool = False
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t, dtype=np.float64)

@@ -13,6 +13,7 @@ maths takes as plain arrays. Segment rows by id (:class:`SegmentCache`) are for 
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import replace
 from functools import cached_property
 from pathlib import Path
 
@@ -21,9 +22,9 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from ..core.arrow import from_numpy, strings, to_numpy
-from ..core.body import check_policy
+from ..core.body import PARTS, check_policy
 from ..core.errors import LibraryError
-from ..core.skeleton import BONES
+from ..core.skeleton import BONE_INDEX, BONES
 from ..library.indexes import PartIndex, load_index
 from ..library.schema import FRAME_WIDTH, flat_values, list_column
 from ..library.store import Store
@@ -31,6 +32,27 @@ from ..library.tables import SegmentRow
 from ..signals.parts import PartSegments, part_features
 from ..signals.segment import Segment
 from .match import GroundArrays, Match
+
+#: The shortest cut-off cycle at a recording's end (start) taken as a partial segment, as
+#: a share of the last (first) whole cycle; shorter, that cycle's track runs on over it.
+TAIL_MIN = HEAD_MIN = 0.25
+
+
+def _end_distance(mine: np.ndarray, theirs: np.ndarray, share: float, n: int = 32) -> float:
+    """Mean squared difference (rad²/s²) of a partial cycle's gyro ``mine`` (the end of a
+    cycle) and the last ``share`` of a library segment's gyro ``theirs``, both resampled
+    to ``n`` samples; inf when the library segment holds no gyro."""
+    if theirs.shape[0] < 4 or mine.shape[0] < 2:
+        return float("inf")
+    tail = theirs[max(int(round((1.0 - share) * (theirs.shape[0] - 1))), 0) :]
+    grid = np.linspace(0.0, 1.0, n)
+
+    def resampled(g: np.ndarray) -> np.ndarray:
+        src = np.linspace(0.0, 1.0, g.shape[0])
+        return np.stack([np.interp(grid, src, g[:, k]) for k in range(3)], axis=1)
+
+    return float(np.mean((resampled(mine) - resampled(tail)) ** 2))
+
 
 __all__ = ["GroundData", "SegmentCache", "as_matches"]
 
@@ -176,6 +198,95 @@ class GroundData:
             d, p = self._search(index, part_features(ps, self.spec), k)
             out[part] = as_matches(part, ps.segments, d, p, index)
         return out
+
+    def with_head(
+        self, cut: PartSegments, rows: list[list[Match]], t: np.ndarray
+    ) -> tuple[PartSegments, list[list[Match]]]:
+        """``cut`` and its ``rows`` of matches with the cycle the recording's start cuts
+        into (samples before the first boundary, times ``t``) as a partial segment first.
+        It is matched as the end of a cycle: among the library segments matched to any of
+        the part's whole cycles, the one whose last stretch (as long, in phase, as the
+        partial cycle) reads the nearest gyro (both resampled to the same length); its
+        track ends at the boundary, at that segment's end, and starts from its pose where
+        the partial cycle starts."""
+        if not cut.segments or not rows or not rows[0] or cut.gyro.shape[0] < t.shape[0]:
+            return cut, rows
+        first = cut.segments[0]
+        length = first.duration
+        share = (float(t[first.start]) - float(t[0])) / length
+        if share < HEAD_MIN or first.start < 4:
+            return cut, rows
+        candidates = list({m.segment_id: m for row in rows for m in row}.values())
+        self._read_gyro(sorted(m.segment_id for m in candidates if m.segment_id not in self._gyro))
+        mine = cut.gyro[: first.start]
+        scores = [_end_distance(mine, self._gyro[m.segment_id], min(share, 1.0)) for m in candidates]
+        if not np.isfinite(np.min(scores)):
+            return cut, rows
+        best = candidates[int(np.argmin(scores))]
+        t1 = float(t[first.start])
+        head = Segment(cut.part, 0, first.start, t1 - length, t1, 0.0, partial=True, ends=True)
+        return replace(cut, segments=(head, *cut.segments)), [[self._at_head(best, head, t)], *rows]
+
+    def _at_head(self, m: Match, head: Segment, t: np.ndarray) -> Match:
+        """``m`` for the partial ``head`` segment, its poses taken at its end (the frame
+        where its cycle ends, the partial cycle's anchor), not at its start."""
+        self._read_clips([m.clip_id] if m.clip_id not in self._frames else [])
+        q = self._frames[m.clip_id]
+        pose = q[min(m.stop_frame, q.shape[0] - 1)]
+        driven = BONE_INDEX[PARTS[m.part].driven]
+        return replace(
+            m,
+            query=head,
+            rank=0,
+            init_rotation=tuple(float(x) for x in pose[driven]),
+            init_trunk=tuple(float(x) for x in pose[BONE_INDEX["trunk"]]),
+        )
+
+    def with_tail(
+        self, cut: PartSegments, rows: list[list[Match]], t: np.ndarray, policy: dict | None = None
+    ) -> tuple[PartSegments, list[list[Match]]]:
+        """``cut`` and its ``rows`` of matches with the cycle the recording's end cuts off
+        (samples after the last boundary, times ``t``) as one more, partial, segment. It
+        is matched as the beginning of a cycle: each match of the last whole cycle is
+        followed into its clip's next cycle (the library segment that starts where it
+        stops; the same one again where the clip has none or it is excluded), so its
+        track starts afresh at the boundary, from that cycle's start pose."""
+        if not cut.segments or not rows or not rows[-1]:
+            return cut, rows
+        last = cut.segments[-1]
+        n = t.shape[0]
+        if n - last.stop < TAIL_MIN * (last.stop - last.start):
+            return cut, rows
+        t0 = float(t[last.stop])
+        tail = Segment(cut.part, last.stop, n, t0, t0 + last.duration, 0.0, partial=True)
+        index = self.index(cut.part, check_policy(policy)[cut.part])
+        follow = [self._next_cycle(index, m, tail) for m in rows[-1]]
+        return replace(cut, segments=(*cut.segments, tail)), [*rows, follow]
+
+    def _next_cycle(self, index: PartIndex, m: Match, tail: Segment) -> Match:
+        """The match that follows ``m`` in its clip, for the partial segment ``tail``."""
+        rows = index.rows
+        same = pc.and_(
+            pc.equal(rows.column("clip_id"), m.clip_id), pc.equal(rows.column("start_frame"), m.stop_frame)
+        )
+        found = np.flatnonzero(to_numpy(pc.cast(same.combine_chunks(), "int8")) > 0)
+        candidates = (
+            SegmentRow.from_arrow(rows.take(from_numpy(found.astype(np.int64)))) if found.size else []
+        )
+        for info in candidates:
+            if info.segment_id in self.exclude or info.clip_id in self.exclude:
+                continue
+            return replace(
+                m,
+                query=tail,
+                segment_id=info.segment_id,
+                start_frame=int(info.start_frame),
+                stop_frame=int(info.stop_frame),
+                duration=float(info.duration),
+                init_rotation=tuple(float(x) for x in info.init_rotation),
+                init_trunk=tuple(float(x) for x in info.init_trunk),
+            )
+        return replace(m, query=tail)
 
     def prefetch(self, matches: dict[str, list[list[Match]]], gyro_parts: Iterable[str] = ()) -> GroundArrays:
         """The arrays a reconstruction reads of the library for ``matches``: every matched

@@ -94,7 +94,9 @@ class Library(GroundData):
             timings["segment"] += time.perf_counter() - t
             t = time.perf_counter()
             if cut.segments:
-                matches.update(self.match({name: cut}, max(opts.k, 1), opts.policy))
+                rows = self.match({name: cut}, max(opts.k, 1), opts.policy)[name]
+                cut, rows = self.with_head(cut, rows, rec.t)
+                cut, matches[name] = self.with_tail(cut, rows, rec.t, opts.policy)
             cuts[name] = replace(cut, gyro=np.empty((0, 3)), signal=np.empty(0))
             timings["match"] += time.perf_counter() - t
         return cuts, matches

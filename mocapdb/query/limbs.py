@@ -99,6 +99,13 @@ class PartInput:
         return R.Spans(a[lo:hi], b[lo:hi], start[lo:hi], self.at)
 
     @cached_property
+    def anchors(self) -> NDArray[np.int64]:
+        """Per segment of the block, the sample its match's initial poses belong to
+        (:attr:`~mocapdb.signals.segment.Segment.anchor`: its start, or the end of a
+        partial cycle the recording's start cuts into)."""
+        return np.array([s.anchor for s in self.segments], dtype=np.int64)
+
+    @cached_property
     def ranked(self) -> tuple[list[list[Match]], Array]:
         """The ``opts.k`` best matches by rank: per rank, one match per segment (a
         segment with fewer repeats its best, weighted 0), and their inverse-distance
@@ -136,12 +143,20 @@ class PartInput:
         phase, or by DTW of the two segments' gyro."""
         sp = self.spans if spans is None else spans
         t = self.rec.t[sp.sample]
+        per = np.array(
+            [(m.start_frame, m.stop_frame, self.ground.rotations[m.clip_id].shape[0]) for m in ms],
+            dtype=np.float64,
+        )[sp.owner]
+        return R.wrap_frames(self._warp(ms, sp, t), per[:, 0], per[:, 1], per[:, 2])
+
+    def _warp(self, ms: list[Match], sp: R.Spans, t: Array) -> Array:
+        """:meth:`warped_frames` before frames outside the clip are carried round."""
         if self.opts.warp == "dtw":
             parts = []
             for k, m in enumerate(ms):
                 q, rows = m.query, slice(sp.offset[k], sp.offset[k + 1])
                 ground_gyro = self.ground.gyro[m.segment_id]
-                if len(ground_gyro) >= 2:  # grown segments hold no gyro
+                if len(ground_gyro) >= 2 and not q.partial:  # grown segments hold no gyro
                     g = self.gyro(self.part.sensor, slice(q.start, q.stop))
                     f = R.warp_dtw(g, ground_gyro, t[rows], q.t0, q.t1, m.start_frame, m.stop_frame)
                 else:
@@ -175,10 +190,10 @@ def _forearms(inp: PartInput, sat: Array | None) -> Array:
     if opts.init_frame == "trunk":
         # the match's forearm relative to its own trunk, on the swimmer's trunk
         trunks = np.array([[m.init_trunk for m in ms] for ms in ranks])
-        inits = quat_mul(inp.trunk[sp.start], quat_mul(quat_conj(trunks), inits))
+        inits = quat_mul(inp.trunk[inp.anchors], quat_mul(quat_conj(trunks), inits))
     q0 = quat_mean(inits, weights) if len(ranks) > 1 else inits[0]
     if opts.forearm_start == "gravity":
-        up, still = _still_up(inp, sp.start)
+        up, still = _still_up(inp, inp.anchors)
         q0[still] = R.tilt_to_gravity(q0[still], up[still])
     every = sp.dense  # the gyro is integrated over every sample
     g = inp.gyro(inp.part.sensor, every.sample)
@@ -187,10 +202,10 @@ def _forearms(inp: PartInput, sat: Array | None) -> Array:
     products = R.integrate_exact(g, rec.rate)  # across tracks too: only relative products are read
     segment = np.arange(sp.a.size)
     at = every.row(sp.sample, sp.owner)
-    fore = R.segment_orientation(products, every.row(sp.start, segment)[sp.owner], q0[sp.owner], at)
+    fore = R.segment_orientation(products, every.row(inp.anchors, segment)[sp.owner], q0[sp.owner], at)
     if opts.integrator == "paper":  # eqs (3)–(5) from each start on, sequential by definition
         for k in segment:
-            r0, r1 = every.row(sp.start[k], k), every.offset[k + 1]
+            r0, r1 = every.row(inp.anchors[k], k), every.offset[k + 1]
             rows_k = np.flatnonzero((sp.owner == k) & (at >= r0))
             mats = R.integrate_paper(g[r0:r1], rec.rate, quat_to_matrix(q0[k]))
             fore[rows_k] = matrix_to_quat(mats[at[rows_k] - r0])
@@ -393,7 +408,7 @@ def _leg_tracks(inp: PartInput, cum: Array) -> R.Tracks:
             R.hinge_angle(np.array([m.init_trunk for m in ms]), np.array([m.init_rotation for m in ms]))
             for ms in ranks
         ]
-        calf = np.sum(weights * np.array(init), axis=0)[owner] + cum[every.sample] - cum[sp.start[owner]]
+        calf = np.sum(weights * np.array(init), axis=0)[owner] + cum[every.sample] - cum[inp.anchors[owner]]
         if opts.calf_offset == "mean":
             # the offset that best fits the whole matched segment, not just its first frame
             calf = calf + segment_mean(angles[:, 1] - calf)[owner]

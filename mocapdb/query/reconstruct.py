@@ -229,6 +229,21 @@ def warp_dtw(
     return f0 + mapped * (f1 - f0)
 
 
+def wrap_frames(f: Array, f0: ArrayLike, f1: ArrayLike, count: ArrayLike) -> Array:
+    """Fractional clip frames ``f`` with those outside the clip (below 0 or past
+    ``count − 1``) carried round the matched cycle ``[f0, f1)`` instead: a track that
+    runs past its clip's ends repeats the cycle it matched, never holds a frame."""
+    f = np.asarray(f, dtype=np.float64)
+    f0, f1, count = (np.broadcast_to(np.asarray(x, dtype=np.float64), f.shape) for x in (f0, f1, count))
+    out = (f < 0) | (f > count - 1)
+    if not out.any():
+        return f
+    length = np.maximum(f1 - f0, 1.0)
+    f = f.copy()
+    f[out] = f0[out] + np.mod(f[out] - f0[out], length[out])
+    return f
+
+
 def sample_frames(frames: Array, f: Array, first: ArrayLike = 0, count: ArrayLike | None = None) -> Array:
     """Rotations (len(f), B, 4) at fractional frame numbers ``f`` (clamped), by slerp.
 

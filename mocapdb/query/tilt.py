@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.filters import moving_average
-from ..core.rotations import quat_apply, quat_between, quat_conj, quat_exp, quat_mul, vec_norm
+from ..core.rotations import quat_apply, quat_between, quat_conj, quat_exp, quat_mul, quat_normalize, vec_norm
 from ..core.skeleton import FORWARD, GRAVITY, LATERAL, UP
 from .reconstruct import CHUNK, integrate_exact
 
@@ -69,6 +69,10 @@ def roll_pitch_rotation(gamma: Array, beta: Array) -> Array:
     )
 
 
+#: Seconds the filter runs backwards from, to settle on the first sample's tilt.
+START_SECONDS = 10.0
+
+
 def tilt_fusion(
     acc: Array,
     gyro: Array,
@@ -77,6 +81,7 @@ def tilt_fusion(
     gain: float = 2.0,
     correct_hz: float = 50.0,
     yaw_window: float | None = None,
+    settle: float = START_SECONDS,
 ) -> tuple[Array, ...]:
     """Roll and pitch (rad) from a complementary filter: the gyro integrated, pulled
     towards the accelerometer's gravity direction with a gain (1/s) that falls when
@@ -84,20 +89,22 @@ def tilt_fusion(
     ``yaw_window`` (s) returned third as the filter's swing about the vertical
     (:func:`swing_yaw`).
 
+    A recording is whole before it is reconstructed, so the filter does not start cold:
+    it is first run backwards in time over the first ``settle`` seconds, and its estimate
+    at the first sample starts the forward run (0: start from the first sample's
+    accelerometer, the online filter's way, which a take that begins mid-stroke throws
+    off for a second or more).
+
     The gyro is integrated exactly at the sample rate; the accelerometer correction is
     applied ``correct_hz`` times a second (a gain of a few 1/s needs no more), so the
     sequential loop runs over blocks, not samples.
     """
     fix = _mount_fix(g)
     acc = np.asarray(acc, dtype=np.float64)
+    gyro = np.asarray(gyro, dtype=np.float64)
     n = acc.shape[0]
-    block = max(int(round(rate / correct_hz)), 1)
-    products = integrate_exact(quat_apply(fix, np.asarray(gyro, dtype=np.float64)), rate)  # the gyro alone
-    starts = np.arange(0, n, block)
-    counts = np.diff(np.append(starts, n))
-    table = _block_table(acc, products, starts, counts, block, fix, rate, gain)
-    gam0, bet0 = roll_pitch_full(quat_apply(fix, acc[:1]), UP * GRAVITY)
-    q_start = _corrected_starts(table, roll_pitch_rotation(gam0, bet0)[0])
+    q0 = _settled_start(acc, gyro, rate, fix, gain, correct_hz, settle) if settle > 0 else None
+    products, starts, counts, q_start, block = _fusion_pass(acc, gyro, rate, fix, gain, correct_hz, q0)
     # every sample: its block's start estimate, then the gyro on from there (in chunks)
     gamma, beta = np.empty(n), np.empty(n)
     out = np.empty((n, 4)) if yaw_window is not None else None
@@ -110,6 +117,37 @@ def tilt_fusion(
     if out is None:
         return gamma, beta
     return gamma, beta, swing_yaw(out, rate, yaw_window)
+
+
+def _fusion_pass(
+    acc: Array, gyro: Array, rate: float, fix: Array, gain: float, correct_hz: float, q0: Array | None
+) -> tuple[Array, NDArray[np.int64], NDArray[np.int64], Array, int]:
+    """One run of the filter over the samples, from ``q0`` at the first (None: the first
+    sample's accelerometer tilt): the gyro's running products, the correction blocks'
+    first samples and sizes, the estimate at each block's first sample, the block size."""
+    n = acc.shape[0]
+    block = max(int(round(rate / correct_hz)), 1)
+    products = integrate_exact(quat_apply(fix, gyro), rate)  # the gyro alone
+    starts = np.arange(0, n, block)
+    counts = np.diff(np.append(starts, n))
+    table = _block_table(acc, products, starts, counts, block, fix, rate, gain)
+    if q0 is None:
+        gam0, bet0 = roll_pitch_full(quat_apply(fix, acc[:1]), UP * GRAVITY)
+        q0 = roll_pitch_rotation(gam0, bet0)[0]
+    return products, starts, counts, _corrected_starts(table, q0), block
+
+
+def _settled_start(
+    acc: Array, gyro: Array, rate: float, fix: Array, gain: float, correct_hz: float, seconds: float
+) -> Array:
+    """The filter's estimate (4,) at the first sample, from a run backwards in time over
+    the first ``seconds`` (time reversed: the samples in reverse order, the gyro negated)."""
+    m = max(min(acc.shape[0], int(round(seconds * rate))), 2)
+    products, starts, _, q_start, _ = _fusion_pass(
+        acc[:m][::-1], -gyro[:m][::-1], rate, fix, gain, correct_hz, None
+    )
+    last = int(starts[-1])
+    return quat_normalize(quat_mul(q_start[-1], quat_mul(quat_conj(products[last]), products[m - 1])))
 
 
 def _block_table(

@@ -59,7 +59,11 @@ STILL_ARM, STILL_LEG = 0.5, 0.5
 @dataclass(frozen=True)
 class Segment:
     """One stroke or kick cycle of a body part: samples ``start`` to ``stop`` (exclusive)
-    of the signal it was cut from, times ``t0`` to ``t1`` (s), and a confidence in [0, 1]."""
+    of the signal it was cut from, times ``t0`` to ``t1`` (s), and a confidence in [0, 1].
+    A ``partial`` segment is the part of a cycle that the recording cuts off: at its end,
+    it starts at a boundary and its ``t1`` is where the cycle would end, past the
+    recording; at its start (``ends``), it ends at a boundary and its ``t0`` is where the
+    cycle began, before the recording."""
 
     part: str
     start: int
@@ -67,6 +71,14 @@ class Segment:
     t0: float
     t1: float
     confidence: float
+    partial: bool = False
+    ends: bool = False
+
+    @property
+    def anchor(self) -> int:
+        """The sample at a boundary where the segment's pose is known from its match: its
+        start, or its end for a partial cycle that ends at a boundary."""
+        return self.stop if self.ends else self.start
 
     @property
     def duration(self) -> float:

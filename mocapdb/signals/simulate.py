@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.body import SENSORS, Mount
+from ..core.filters import butter_lowpass, sosfiltfilt
 from ..core.params import Param, attributes_doc, options_class, table
 from ..core.rotations import quat_apply, quat_conj, quat_exp, quat_mul, vec_norm
 from ..core.skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS, Motion
@@ -183,11 +184,30 @@ def bone_angular_velocity(motion: Motion, bone: str, t: Array | None = None) -> 
     return RotationSplines(motion.t, motion.bone(bone)).rates(motion.t if t is None else t)
 
 
-def _sensor_positions(motion: Motion, mount: Mount) -> Array:
+def sensor_positions(motion: Motion, mount: Mount) -> Array:
     """Sensor positions (T, 3) at the motion's frames, metres, motion frame (root included)."""
     b = BONE_INDEX[mount.bone]
     along = mount.along * motion.skeleton.lengths[b] * REST_DIRECTIONS[b]
     return motion.root + motion.positions[:, b, 0] + quat_apply(motion.rotations[:, b], along)
+
+
+#: Low-pass cut-off (Hz) of a captured motion's sensor positions before they are
+#: differentiated twice for the accelerometer: marker jitter, amplified by each derivative,
+#: would otherwise read as metres per second squared. Chosen on the real CMU take 126_11 by
+#: Winter's residual analysis of its six sensor positions (``scripts/capture_cutoff.py``):
+#: the residual meets the noise floor at 11.5–14 Hz, 13.5 Hz the median.
+CAPTURE_CUTOFF_HZ = 13.0
+
+
+def captured_positions(motion: Motion, positions: Array, cutoff_hz: float) -> Array:
+    """Sensor ``positions`` (T, ..., 3) of ``motion`` as the accelerometer differentiates
+    them: as they are for a generator's exact motion (or ``cutoff_hz`` 0), else low-passed
+    at ``cutoff_hz`` (zero phase; each end extended through its last sample so its slope,
+    not its position, carries on: a take that starts mid-stroke starts at its own pace)."""
+    if motion.exact or not cutoff_hz or cutoff_hz >= 0.45 * motion.fps or motion.n_frames < 8:
+        return positions
+    pad = min(motion.n_frames - 1, int(round(motion.fps)))
+    return sosfiltfilt(butter_lowpass(4, cutoff_hz, motion.fps), positions, pad, odd=True)
 
 
 def simulate(
@@ -197,6 +217,7 @@ def simulate(
     mounts: dict[str, Mount] | None = None,
     rate: float | None = None,
     seed: int = 0,
+    smooth_hz: float | None = None,
 ) -> Recording:
     """The readings of virtual sensors on ``motion`` (see the module doc).
 
@@ -234,11 +255,12 @@ def simulate(
         axes /= vec_norm(axes, keepdims=True)
         mount_q = quat_mul(quat_exp(np.radians(device.misalignment_deg) * axes), mount_q)
     q_sensor = quat_mul(q_bone, quat_conj(mount_q))  # sensor → motion frame
-    positions = np.stack([_sensor_positions(motion, mounts[name]) for name in sensors], axis=1)
+    positions = np.stack([sensor_positions(motion, mounts[name]) for name in sensors], axis=1)
     # imported here: the query layer takes the device models from this module but never
     # simulates, and scipy.interpolate would add 0.06 s to every command's start-up
     from scipy.interpolate import CubicSpline
 
+    positions = captured_positions(motion, positions, CAPTURE_CUTOFF_HZ if smooth_hz is None else smooth_hz)
     specific = CubicSpline(motion.t, positions, axis=0)(t, 2) + gravity_up
     acc = quat_apply(quat_conj(q_sensor), specific)
     gyro = quat_apply(mount_q, w_bone)

@@ -321,6 +321,7 @@ def synthesize(
         root=root,
         fps=fps,
         source=f"synth:{params.style}:{condition}:{subject}:seed{seed}",
+        exact=True,
         rig="mocapdb",
     )
     labels = _labels(motion, theta, params, condition, kick_cycles)
