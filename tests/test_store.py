@@ -337,6 +337,23 @@ def test_feature_spec_hash_and_scaler():
     np.testing.assert_array_equal(back.transform(x[:3]), z[:3])
 
 
+def test_a_dimension_the_library_holds_constant_is_floored_at_a_tenth_of_its_groups_median():
+    spec = FeatureSpec()
+    rng = np.random.default_rng(4)
+    x = rng.normal(scale=[2.0] * (spec.dim - 1) + [0.05], size=(500, spec.dim))
+    x[:, 7] = 1.5  # one gyro sample never varies across the library
+    s = FeatureScaler.fit(x, spec)
+    gyro_median = float(np.median(s.std[: 3 * spec.n_samples]))
+    assert s.std[7] == pytest.approx(0.1 * gyro_median)
+    assert s.std[-1] == pytest.approx(0.05, rel=0.1)  # the duration has its own median: kept
+    # a query 0.2 rad/s off in that sample: 20 of its group's floors, not 2e8 (1e-9 floored)
+    q = x[:1].copy()
+    q[0, 7] += 0.2
+    z = s.transform(q) - s.transform(x[:1])
+    assert float(z[0, 7]) == pytest.approx(0.2 / s.std[7] * s.scale[7], rel=1e-5)
+    assert abs(float(z[0, 7])) < 0.2
+
+
 def test_library_copy_is_self_contained(library: Path, tmp_path: Path):
     copy = tmp_path / "copy"
     shutil.copytree(library, copy)

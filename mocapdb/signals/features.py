@@ -35,6 +35,12 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
+#: A dimension's std is floored at this share of its feature group's median (a dimension
+#: constant across the library otherwise turns a query's sensor noise in it into distances
+#: of 1e6: measured on the demo library, standing arms searched among lying ones; the
+#: matches found are the same).
+STD_FLOOR = 0.1
+
 
 @dataclass(frozen=True)
 class FeatureSpec:
@@ -140,7 +146,7 @@ class FeatureScaler:
 
     Written here rather than scikit-learn's ``StandardScaler`` because the search needs
     what it lacks: each feature group weighted and divided by the square root of its size
-    (so groups count by weight, not by width), a std floor relative to the library's
+    (so groups count by weight, not by width), a std floor relative to each group's
     median (a dimension constant across the library keeps its noise small instead of
     unit), and float32 output in row blocks (a million-segment library is scaled without
     a float64 copy).
@@ -167,12 +173,13 @@ class FeatureScaler:
         x = np.asarray(features)
         mean = x.mean(axis=0, dtype=np.float64)  # accumulated in float64, without a copy
         std = np.sqrt(sum(((b - mean) ** 2).sum(axis=0) for b in _blocks(x)) / x.shape[0])
-        # dimensions that do not vary across the library: do not blow their noise up
-        floor = max(float(np.median(std)) * 1e-3, 1e-9)
-        std = np.maximum(std, floor)
+        # dimensions that barely vary across the library: each std is floored at a tenth of
+        # its group's median (groups have their own units), so that a query's noise in them
+        # does not outweigh every other dimension
         scale = np.empty(x.shape[1])
         for name, cols in groups.items():
             size = cols.stop - cols.start
+            std[cols] = np.maximum(std[cols], max(float(np.median(std[cols])) * STD_FLOOR, 1e-9))
             scale[cols] = weights[name] / np.sqrt(size)
         return cls(mean, std, scale)
 
