@@ -102,6 +102,27 @@ def test_inter_person_study_runs_and_reports_every_table(tmp_path: Path):
         assert by["hybrid"]["angle_deg"] < 30
 
 
+def test_the_confidence_strip_colours_each_part_by_its_confidence():
+    import matplotlib.pyplot as plt
+
+    from mocapdb.viz.figures import confidence_strip
+
+    t = np.linspace(0.0, 2.0, 5)
+    conf = {"l_arm": np.zeros(5), "r_arm": np.array([1.0, 1.0, np.nan, 1.0, 1.0])}
+    fig, ax = plt.subplots()
+    confidence_strip(ax, t, conf, marks=[1.0])
+    image = ax.images[0]
+    data = image.get_array()
+    assert data.shape == (2, 5) and data.mask[1, 2] and not data.mask[0].any()
+    rgba = image.to_rgba(data)
+    assert rgba[0, 0, 0] > 2 * rgba[0, 0, 1]  # 0: red
+    assert rgba[1, 0, 1] > 2 * rgba[1, 0, 0]  # 1: green
+    assert np.ptp(rgba[1, 2, :3]) < 0.05  # unknown: grey
+    assert image.get_extent()[:2] == [0.0, 2.0]  # seconds from the first sample
+    assert [tick.get_text() for tick in ax.get_yticklabels()] == ["l_arm", "r_arm"]
+    plt.close(fig)
+
+
 def test_render_png_and_gif(tmp_path: Path, capsys, truth):
     path = write_bvh(truth, tmp_path / "m.bvh")
     assert (

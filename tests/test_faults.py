@@ -769,3 +769,28 @@ def test_a_disk_full_in_the_middle_of_a_streamed_output_keeps_the_old_file(
     assert (out / "swim.bvh").read_text() == "OLD BVH"
     assert (out / "swim.parquet").read_text() == "OLD PARQUET"
     assert sorted(p.name for p in out.iterdir()) == ["new.bvh", "swim.bvh", "swim.parquet"]
+
+
+def test_a_confidence_strip_reads_only_a_reconstruction(lib: Path, clips, tmp_path: Path, capsys):
+    bvh = tmp_path / "m.bvh"
+    shutil.copy(clips["S1_lying"], bvh)
+    png = tmp_path / "m.png"
+    refused(
+        capsys, "render", bvh, "--png", png, "--confidence", tmp_path / "none.parquet", says="no such file"
+    )
+    junk = tmp_path / "junk.parquet"
+    junk.write_text("not parquet")
+    refused(capsys, "render", bvh, "--png", png, "--confidence", junk, says="cannot be read as Parquet")
+    refused(
+        capsys, "render", bvh, "--png", png, "--confidence", clips["rec"], says="not a mocapdb reconstruction"
+    )
+    refused(capsys, "render", bvh, "--gif", tmp_path / "m.gif", "--confidence", clips["rec"], says="--png")
+    refused(capsys, "render", bvh, "--png", png, "--confidence", png, says="overwrite an input")
+    assert not png.exists()
+    out = tmp_path / "o.parquet"
+    code, _, err = cli(
+        capsys, "reconstruct", lib, clips["rec"], "--out", tmp_path / "o.bvh", "--parquet", out
+    )
+    assert code == 0, err
+    code, _, err = cli(capsys, "render", tmp_path / "o.bvh", "--png", png, "--confidence", out)
+    assert code == 0 and png.stat().st_size > 5000, err

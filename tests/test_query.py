@@ -4,6 +4,8 @@ integrators against known answers, the whole pipeline against known truth."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +16,7 @@ from hypothesis import strategies as st
 from mocapdb.cli import main
 from mocapdb.core.body import PARTS
 from mocapdb.core.errors import InputError
-from mocapdb.core.rotations import matrix_to_quat, quat_angle, quat_apply, quat_conj, quat_exp
+from mocapdb.core.rotations import matrix_to_quat, quat_angle, quat_apply, quat_conj, quat_exp, quat_mul
 from mocapdb.core.skeleton import BONE_INDEX, BONES, GRAVITY
 from mocapdb.ingestion import ingest
 from mocapdb.io.recording import Recording
@@ -27,7 +29,7 @@ from mocapdb.signals.simulate import simulate
 from mocapdb.synth.library import random_subject, write_library
 from mocapdb.synth.swimmer import SwimParams, synthesize
 
-from .conftest import BRUNNER, need_data
+from .conftest import BRUNNER, SHARED_DATA, need_data
 
 G = GRAVITY
 
@@ -314,13 +316,63 @@ def test_a_wrist_only_report_says_what_it_did_not_measure(library: Path, swim):
     r = Library(library).reconstruct(rec, ReconstructOptions(pool_length=25.0)).report
     assert r["body_roll_deg"] is None and r["kick_cycle_rate_cpm"] is None and r["kick_cycles"] == {}
     lines = report_text(r)
-    assert "kick: not measured" in lines and "body roll: not measured (no waist sensor)" in lines
+    assert (
+        "kick: not measured (no ankle sensor)" in lines
+        and "body roll: not measured (no waist sensor)" in lines
+    )
     assert r["cycle_rate_cpm"] == pytest.approx(swim.params.stroke_rate, rel=0.05)
     (bout,) = r["laps"]  # one 20 s swim, no rests
     assert r["bouts"] == [{"t0": bout["t0"], "t1": bout["t1"], "laps": 1}] and r["turns"] == []
     assert bout["strokes"] == round(bout["cycles"] * 2) and bout["strokes"] > 20
     assert bout["distance_per_stroke_m"] == pytest.approx(25.0 / bout["strokes"], abs=1e-3)
     assert bout["stroke_rate_spm"] == pytest.approx(2 * bout["cycle_rate_cpm"], rel=1e-3)
+
+
+def test_legs_that_do_not_kick_give_no_kick_rate_and_say_why(library: Path):
+    params = replace(random_subject("crawl", seed=4044), kick_amp_deg=0.5, knee_bend_deg=0.5)
+    swim = synthesize(params, "underwater", seconds=20, seed=44, subject="S09")
+    r = Library(library).reconstruct(simulate(swim.motion, "waa006", seed=1)).report
+    assert r["kick_cycle_rate_cpm"] is None
+    for leg in ("l_leg", "r_leg"):
+        why = r["parts"][leg]["rhythm"]["rate_reason"]
+        assert why.startswith(("the calf swings only", "0 whole cycles", "1 whole cycle")), why
+        assert why in r["kick_rate_reason"]
+    assert f"kick: not measured ({r['kick_rate_reason']})" in report_text(r)
+    assert r["cycle_rate_cpm"] == pytest.approx(params.stroke_rate, rel=0.05)  # the arms still count
+
+
+def test_the_real_takes_kick_rate_and_swing_are_its_calves(tmp_path: Path):
+    """The shared CMU crawl's legs kick small but real: the calves swing 23-24° a cycle
+    relative to the trunk at 2.5 Hz (their elevation's peaks in the capture). The rate and
+    swing read from the simulated ankle and waist sensors are those."""
+    from scipy.signal import find_peaks
+
+    from mocapdb.analysis.evaluate import truth_in_swim_frame
+    from mocapdb.core.skeleton import REST_DIRECTIONS
+    from mocapdb.io.motion import read_motion
+
+    take = need_data(SHARED_DATA / "bvh-cmu126" / "126_11_first_half.bvh")
+    truth = truth_in_swim_frame(read_motion(take), "lying")
+    ingest(tmp_path / "lib", [take], "lying", "S126")
+    r = (
+        Library(tmp_path / "lib")
+        .reconstruct(simulate(truth, "waa006", seed=0), policy=dict.fromkeys(PARTS, "lying"))
+        .report
+    )
+    trunk = truth.rotations[:, BONE_INDEX["trunk"]]
+    for side in "lr":
+        calf = quat_apply(
+            quat_mul(quat_conj(trunk), truth.rotations[:, BONE_INDEX[f"{side}_calf"]]),
+            REST_DIRECTIONS[BONE_INDEX[f"{side}_calf"]],
+        )
+        up = np.degrees(np.arctan2(calf[:, 1], np.hypot(calf[:, 0], calf[:, 2])))
+        peaks, _ = find_peaks(up, distance=int(0.2 * truth.fps), prominence=5)
+        period = float(np.median(np.diff(peaks))) / truth.fps
+        swing = float(np.median([np.ptp(up[a:b]) for a, b in pairwise(peaks)]))
+        got = r["parts"][f"{side}_leg"]["rhythm"]
+        assert got["rate_reason"] is None
+        assert got["rate_cpm"] == pytest.approx(60 / period, rel=0.03)
+        assert got["swing_deg"] == pytest.approx(swing, abs=3.0)
 
 
 def test_pinned_version_answers_as_before(library: Path, swim, tmp_path: Path):

@@ -3,6 +3,7 @@ and the evaluation on real motion (skipped without ../shared/data)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,6 @@ from mocapdb.core.skeleton import BONE_INDEX, UP
 from mocapdb.ingestion import ingest
 from mocapdb.io.bvh_writer import write_bvh
 from mocapdb.io.motion import read_motion
-from mocapdb.library.recall import neighbour_spread
 from mocapdb.query import Library
 from mocapdb.query import reconstruct as R
 from mocapdb.query import tilt as T
@@ -81,22 +81,6 @@ def test_swing_yaw_keeps_the_swing_and_drops_drift_and_heading():
     assert np.abs(got[inner] - swing[inner]).max() < np.radians(0.8)
 
 
-def test_neighbour_spread_measures_distances_between_subjects():
-    import faiss
-
-    rng = np.random.default_rng(1)
-    a = rng.normal(size=(50, 4)).astype(np.float32)
-    x = np.concatenate([a, a + 3.0])  # subject B is subject A moved by 3 in every dimension
-    subjects = np.array(["A"] * 50 + ["B"] * 50, dtype=object)
-    index = faiss.IndexFlatL2(4)
-    index.add(x)
-    spread = neighbour_spread(index, x, subjects, subjects, k=100)
-    # the nearest other-subject vector of a[i] is a[i] + 3 (squared distance 36) or nearer
-    assert spread[-1] <= 36.0 + 1e-4 and spread[0] > 0
-    one = neighbour_spread(index, x, np.array(["A"] * 100, dtype=object), np.arange(100), k=100)
-    assert one[10] < spread[10]  # one subject: the nearest other clip is nearer
-
-
 def _repeating_take(tmp_path: Path):
     """A synthetic lying crawl whose cycles are all alike (no jitter): each cycle is known
     exactly from the others."""
@@ -137,7 +121,7 @@ def test_a_truth_in_any_heading_scores_the_same(tmp_path: Path):
     assert np.allclose(a.direction_deg, b.direction_deg, atol=0.05)
 
 
-def test_matches_carry_their_quality(tmp_path: Path):
+def test_matches_carry_a_calibrated_confidence(tmp_path: Path):
     take = _repeating_take(tmp_path)
     ingest(tmp_path / "lib", [write_bvh(take, tmp_path / "t.bvh")], "lying", "S1")
     lib = Library(tmp_path / "lib")
@@ -145,9 +129,60 @@ def test_matches_carry_their_quality(tmp_path: Path):
     res = lib.reconstruct(simulate(take, "ideal"), policy=policy)
     for part in PARTS:
         entry = res.report["parts"][part]
-        assert entry["novelty_median"] is not None and entry["novelty_median"] < 5  # its own segments
-        assert np.isfinite(res.quality[part]).any()
-    assert not any("outside what the library" in w for w in res.report["warnings"])
+        # more likely right than not (the library's own pairs lie at 0 and, shifted, far off:
+        # a query between them reads between)
+        assert entry["confidence_median"] is not None and entry["confidence_median"] >= 0.5, part
+        assert np.isfinite(res.confidence[part]).all()
+        assert all(0.0 <= m["confidence"] <= 1.0 for m in entry["matches"])
+    assert res.report["low_confidence"] == []
+    # the same take backwards: every gyro sample negated, the arms sweep the other way
+    back = replace(take, rotations=take.rotations[::-1].copy(), root=take.root[::-1].copy())
+    res = lib.reconstruct(simulate(back, "ideal"), policy=policy)
+    for part in ("l_arm", "r_arm"):
+        assert res.report["parts"][part]["confidence_median"] < 0.5, part
+    assert any(w.startswith("l_arm: low match confidence") for w in res.report["low_confidence"])
+
+
+def test_auto_options_take_the_match_where_it_is_trusted_and_the_sensors_elsewhere(tmp_path: Path):
+    take = _repeating_take(tmp_path)
+    ingest(tmp_path / "lib", [write_bvh(take, tmp_path / "t.bvh")], "lying", "S1")
+    lib = Library(tmp_path / "lib")
+    policy = dict.fromkeys(PARTS, "lying")
+    back = replace(take, rotations=take.rotations[::-1].copy(), root=take.root[::-1].copy())
+    arms = [BONE_INDEX[b] for b in ("l_upper_arm", "l_forearm", "r_upper_arm", "r_forearm")]
+    for motion, trusted, fixed in (
+        (take, True, {"forearm_start": "match", "upper_arm": "copy"}),
+        (back, False, {"forearm_start": "gravity", "upper_arm": "elbow"}),
+    ):
+        rec = simulate(motion, "ideal")
+        auto = lib.reconstruct(rec, policy=policy)
+        for part in ("l_arm", "r_arm"):
+            c = [m["confidence"] for m in auto.report["parts"][part]["matches"]]
+            assert all((x >= 0.5) == trusted for x in c), (part, c)
+        same = lib.reconstruct(rec, policy=policy, **fixed)
+        other = lib.reconstruct(
+            rec,
+            policy=policy,
+            forearm_start="gravity" if trusted else "match",
+            upper_arm="elbow" if trusted else "copy",
+        )
+        np.testing.assert_allclose(auto.rotations[:, arms], same.rotations[:, arms], atol=1e-12)
+        assert np.abs(auto.rotations[:, arms] - other.rotations[:, arms]).max() > 1e-3
+
+
+def test_trust_is_a_confidence_of_at_least_a_half_and_unknown_is_not_trust():
+    from mocapdb.query.limbs import trusted
+
+    ms = [R_match(c) for c in (0.9, 0.5, 0.49, float("nan"))]
+    assert trusted(ms).tolist() == [True, True, False, False]
+
+
+def R_match(confidence: float):
+    from mocapdb.query.match import Match
+    from mocapdb.signals.segment import Segment
+
+    seg = Segment("l_arm", 0, 10, 0.0, 1.0, 1.0)
+    return Match("l_arm", seg, 0, 1.0, "s", "c", "S1", "lying", "crawl", 0, 10, 1.0, confidence)
 
 
 # ---------------------------------------------------------------- the real take

@@ -10,7 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mocapdb.core.skeleton import HINGE_AXIS
+from mocapdb.signals.parts import rhythm
 from mocapdb.signals.segment import (
+    Segment,
     _percentile_of_runs,
     arm_boundaries,
     boundary_accuracy,
@@ -162,3 +164,48 @@ def test_percentile_of_runs_is_numpys_percentile_of_each_run(lengths, seed, q):
     edges = np.concatenate([[0], np.cumsum(lengths)])
     want = [np.percentile(x[a:b], q) for a, b in pairwise(edges)]
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+# ------------------------------------------------------------ rhythm: no rate from noise
+
+
+def _cycles(n: int, length: int) -> list[Segment]:
+    return [Segment("l_leg", k * length, (k + 1) * length, k * 0.4, (k + 1) * 0.4, 1.0) for k in range(n)]
+
+
+def test_a_sine_well_above_the_noise_is_periodic_and_swings_its_known_angle():
+    rate, f, amp = 100.0, 2.5, np.radians(12.0)  # a calf swinging ±12° at 2.5 Hz
+    t = np.arange(1000) / rate
+    w = amp * 2 * np.pi * f * np.cos(2 * np.pi * f * t)  # the hinge rate of amp·sin(2πft)
+    noise = np.random.default_rng(0).normal(scale=0.01, size=(t.size, 3))
+    gyro = noise + np.outer(w, HINGE_AXIS)
+    r = rhythm(w, gyro, 1 / f, rate, _cycles(24, 40), relative=w)
+    assert r.reason is None and r.periodicity > 0.99
+    assert r.snr > 100  # a 3.3 rad/s rms swing over 0.01 rad/s of noise
+    assert r.swing_deg == pytest.approx(24.0, abs=0.5)  # peak to peak: twice the amplitude
+
+
+def test_noise_alone_gives_no_rate():
+    rng = np.random.default_rng(1)
+    gyro = rng.normal(scale=0.01, size=(1000, 3))
+    signal = gyro @ HINGE_AXIS
+    r = rhythm(signal, gyro, 0.4, 100.0, _cycles(24, 40))
+    assert r.snr < 2 and r.reason.startswith("motion only")
+
+
+def test_motion_that_does_not_repeat_gives_no_rate():
+    rng = np.random.default_rng(2)
+    walk = np.convolve(rng.normal(size=1200), np.ones(25) / 5, mode="same")  # smooth, large, aperiodic
+    gyro = np.outer(walk, HINGE_AXIS) + rng.normal(scale=0.01, size=(1200, 3))
+    r = rhythm(walk, gyro, 0.4, 100.0, _cycles(24, 40))
+    assert r.snr > 10 and r.reason.startswith("not periodic")
+
+
+def test_a_calf_that_swings_with_the_body_only_gives_no_kick():
+    rate, f = 100.0, 2.5
+    t = np.arange(1000) / rate
+    body = np.radians(20.0) * 2 * np.pi * f * np.cos(2 * np.pi * f * t)  # the trunk pitching
+    gyro = np.outer(body, HINGE_AXIS) + np.random.default_rng(3).normal(scale=0.01, size=(t.size, 3))
+    r = rhythm(body, gyro, 1 / f, rate, _cycles(24, 40), relative=gyro @ HINGE_AXIS - body)
+    assert r.swing_deg < 1.0 and r.reason.startswith("the calf swings only")
+    assert rhythm(body, gyro, 1 / f, rate, _cycles(1, 40)).reason == "1 whole cycle found"

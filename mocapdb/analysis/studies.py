@@ -119,8 +119,10 @@ def leave_cycle_out(
     every part are excluded and each part's bones are scored on the frames of its excluded
     segments (trunk and head, which no match drives, on every frame). A split in time for
     a take too short to cut in halves (3 arm cycles per side in CMU 126_11: a half holds no
-    complete cycle). Returns one row per seed: ``{"seed", "metrics": {method: Metrics}}``,
-    the metrics frame-weighted over the scored frames (position, jitter, discontinuity 0)."""
+    complete cycle). Returns one row per seed: ``{"seed", "metrics": {method: Metrics},
+    "direction_per_frame": {method: (frames, 14) deg}}``, the metrics frame-weighted over
+    the scored frames (position, jitter, discontinuity 0), the per-frame bone-direction
+    errors NaN where a bone was not scored."""
     truth = truth_in_swim_frame(take, condition)
     policy = dict.fromkeys(PARTS, condition)
     rows = []
@@ -143,18 +145,20 @@ def leave_cycle_out(
         for seed in seeds:
             rec = simulate(truth, device, seed=seed)
             totals = {m: [np.zeros((2, len(BONES))), np.zeros(len(BONES))] for m in methods}
+            per_frame = {m: np.full((truth.n_frames, len(BONES)), np.nan) for m in methods}
             for lib, scored in held:
                 for method in methods:
                     res = lib.reconstruct(rec, method=method, fps=None, policy=policy, **(options or {}))
                     err = np.stack(frame_errors(resample_to(res.t, res.rotations, truth.t), truth.rotations))
                     totals[method][0] += (err * scored).sum(axis=1)
                     totals[method][1] += scored.sum(axis=0)
+                    per_frame[method][scored] = err[1][scored]  # each frame's bone scored in one fold
             zero = np.zeros(len(BONES))
             res_m = {
                 m: Metrics(s[0] / np.maximum(n, 1), s[1] / np.maximum(n, 1), zero, 0.0, 0.0)
                 for m, (s, n) in totals.items()
             }
-            rows.append({"seed": seed, "metrics": res_m})
+            rows.append({"seed": seed, "metrics": res_m, "direction_per_frame": per_frame})
     return rows
 
 

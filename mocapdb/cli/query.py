@@ -91,10 +91,21 @@ def _reconstruct(args: argparse.Namespace) -> Result:
     out.lines = [
         f"{args.recording} → {', '.join(wrote)}",
         f"  library {args.library} v{r['library_version']}, method {opts.method}, {len(res.t)} frames",
-        *(f"  {part:<6} {info['source']}, {info['segments']} segments" for part, info in r["parts"].items()),
+        *(f"  {part:<6} {info['source']}, {_segments(info)}" for part, info in r["parts"].items()),
         *(f"  {line}" for line in report_text(r)),
     ]
     return out
+
+
+def _segments(info: dict) -> str:
+    """A part's segments and its match confidence, as the summary shows them."""
+    text = f"{info['segments']} segments"
+    if info.get("partial_segments"):
+        text += f" + {info['partial_segments']} partial"
+    c = info.get("confidence_median")
+    return text + (
+        f", confidence {c:.2f}" if c is not None else ", confidence unknown" if info["segments"] else ""
+    )
 
 
 def _reconstruct_args(p: argparse.ArgumentParser) -> None:

@@ -115,11 +115,27 @@ def _render(args: argparse.Namespace) -> Result:
     from ..viz.figures import RENDER_PARAMS, RenderOptions, render
 
     opts = RenderOptions(**from_namespace(RENDER_PARAMS, args))
-    outputs = check_outputs([args.png, args.gif], [args.motion])
+    outputs = check_outputs(
+        [args.png, args.gif], [args.motion, *([args.confidence] if args.confidence else [])]
+    )
     if not outputs:
         return Result(error="give --gif FILE and/or --png FILE")
+    if args.confidence and not args.png:
+        return Result(error="--confidence draws under the --png strip: give --png FILE too")
+    confidence = None
+    if args.confidence:
+        from ..query.result import read_confidence
+
+        confidence = read_confidence(args.confidence)
     motion = read_motion(args.motion, rig=args.rig, scale=args.scale)
-    wrote = render(motion, opts, png=args.png, gif=args.gif, progress=progress(0, "render", "frame"))
+    wrote = render(
+        motion,
+        opts,
+        png=args.png,
+        gif=args.gif,
+        progress=progress(0, "render", "frame"),
+        confidence=confidence,
+    )
     return Result({"wrote": [str(w) for w in wrote]}, ["wrote " + ", ".join(map(str, wrote))])
 
 
@@ -129,6 +145,13 @@ def _render_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("motion", help="BVH file")
     p.add_argument("--gif", default=None, help="write an animated GIF here")
     p.add_argument("--png", default=None, help="write a stick-figure strip here")
+    p.add_argument(
+        "--confidence",
+        default=None,
+        metavar="PARQUET",
+        help="a reconstruction's Parquet (reconstruct --parquet): draw its per-frame match "
+        "confidence under the --png strip",
+    )
     add_arguments(p, RENDER_PARAMS.values())
 
 

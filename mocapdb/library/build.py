@@ -28,10 +28,11 @@ import pyarrow as pa
 from ..core.atomic import atomic_write, atomic_write_text
 from ..core.body import PARTS
 from ..signals.features import FeatureScaler, FeatureSpec
+from .calibration import confidence_curve
 from .indexes import ROW_COLUMNS
 from .kinds import INDEX_KINDS, KINDS, build_index, load_faiss
 from .manifest import FILES, checksums, intact, member, read_manifest, update_manifest
-from .recall import estimate_recall, neighbour_spread, tune_search
+from .recall import estimate_recall, tune_search
 from .schema import list_column
 from .store import Store
 
@@ -188,8 +189,10 @@ def _build_one(
         "params": full,
         "recall": recall,
     }
-    subjects, clips = (np.asarray(rows.column(c).to_pylist(), dtype=object) for c in ("subject", "clip_id"))
-    entry["spread"] = neighbour_spread(index, z, subjects, clips)
+    mine = np.flatnonzero(segs.parts == part)  # calibration queries: the part's segments of every condition
+    entry["confidence"] = confidence_curve(
+        store, segs.version, index, scaler, rows, segs.rows.take(pa.array(mine)), segs.features[mine], part
+    )
     entry["sha256"] = checksums(folder, entry)
     entry["bytes"] = {f: member(folder, entry[f]).stat().st_size for f in FILES}
     return entry

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from ..core.errors import LibraryError
 from ..signals.features import FeatureScaler
+from .calibration import confidence_at
 from .kinds import deserialize_index, read_index
 from .manifest import FILES, member, read_manifest
 from .store import Store
@@ -43,29 +44,15 @@ class PartIndex:
     scaler: FeatureScaler
     index: object
     params: dict | None = None
-    spread: tuple[float, ...] | None = (
-        None  #: quantiles 0, 5, …, 100 % of the library's own nearest-neighbour distances
-    )
+    curve: dict | None = None  #: the confidence curve (:func:`~mocapdb.library.calibration.confidence_curve`)
 
-    def quality(self, distances: np.ndarray) -> np.ndarray:
-        """How usual a match at squared feature ``distances`` is for this library, in [0, 1]:
-        the fraction of the library's own segments whose nearest other segment is farther
-        (1: closer than any; 0: farther than all — outside what the library has seen). NaN
-        when the index does not know its spread (built before it was kept)."""
-        d = np.asarray(distances, dtype=np.float64)
-        if self.spread is None:
-            return np.full(d.shape, np.nan)
-        q = np.asarray(self.spread)
-        return 1.0 - np.interp(d, q, np.linspace(0.0, 1.0, q.size), left=0.0, right=1.0)
-
-    def novelty(self, distances: np.ndarray) -> np.ndarray:
-        """Squared feature ``distances`` over the library's median distance between its
-        subjects' segments (1: as far as one library subject from another); NaN unknown."""
-        d = np.asarray(distances, dtype=np.float64)
-        if self.spread is None:
-            return np.full(d.shape, np.nan)
-        median = self.spread[len(self.spread) // 2]
-        return d / median if median > 0 else np.full(d.shape, np.inf)
+    def confidence(self, distances: np.ndarray) -> np.ndarray:
+        """The probability-like confidence in [0, 1] of matches at squared feature
+        ``distances``: how often the library's own matches at such a distance had their
+        bones within :data:`~mocapdb.library.calibration.WITHIN_DEG` of the truth
+        (:mod:`mocapdb.library.calibration`); NaN when the index has no curve (built before
+        it was kept, or of sensor-only clips)."""
+        return confidence_at(self.curve, distances)
 
     @property
     def ids(self) -> pa.ChunkedArray:
@@ -179,7 +166,6 @@ def load_index(
         raise LibraryError(f"index {e['name']} is damaged ({why}); {rebuild}", store.path) from None
     if index.ntotal != e["n"] or rows.num_rows != e["n"] or scaler.mean.shape != (store.spec.dim,):
         raise LibraryError(f"index {e['name']} does not match its manifest entry; {rebuild}", store.path)
-    spread = e.get("spread")
     return PartIndex(
         part,
         condition,
@@ -190,5 +176,5 @@ def load_index(
         scaler,
         index,
         e["params"],
-        tuple(spread) if isinstance(spread, list) and len(spread) >= 2 else None,
+        e.get("confidence") if isinstance(e.get("confidence"), dict) else None,
     )

@@ -1,5 +1,5 @@
 """The index manifest, ``LIB/indexes/manifest.json``: every index file with its kind,
-parameters, recall, spread and checksums, and which indexes each library version uses.
+parameters, recall, confidence curve and checksums, and which indexes each library version uses.
 Read without the lock (it is replaced atomically); changed only under the library's
 writer lock."""
 

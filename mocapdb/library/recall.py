@@ -1,6 +1,5 @@
 """How good an index is: recall against exact search (measured on held-out library
-vectors, and raised by :func:`tune_search` for approximate kinds), and the spread of the
-library's own nearest-neighbour distances that a query's match distance is read against."""
+vectors, and raised by :func:`tune_search` for approximate kinds)."""
 
 from __future__ import annotations
 
@@ -54,43 +53,6 @@ class _RecallProbe:
             return {f"recall@{k}": 1.0 for k in ks}
         found = self._drop_self(index.search(self.queries, self.k)[1])
         return {f"recall@{k}": round(_overlap(found, self.exact, min(k, self.k - 1)), 4) for k in ks}
-
-
-#: Library vectors drawn to measure the spread of nearest-neighbour distances.
-SPREAD_SAMPLE = 2000
-
-
-def neighbour_spread(
-    index, vectors: np.ndarray, subjects: np.ndarray, clips: np.ndarray, seed: int = 0, k: int = 64
-) -> list[float] | None:
-    """Quantiles 0, 5, …, 100 % of the squared distance from library vectors (up to
-    :data:`SPREAD_SAMPLE` of them, searched in ``index``) to their nearest vector of
-    another subject — what a new swimmer's segment meets — or, where the library has one
-    subject, of another clip, or else any other segment: the yardstick a query's match
-    distance is read against. None for a library of one segment."""
-    x = np.ascontiguousarray(vectors, dtype=np.float32)
-    n = x.shape[0]
-    if n < 2:
-        return None
-    rng = np.random.default_rng(seed)
-    pick = np.sort(rng.choice(n, min(SPREAD_SAMPLE, n), replace=False))
-    d, p = index.search(x[pick], min(k, n))
-    valid = p >= 0
-    safe = np.where(valid, p, 0)
-    nearest = np.full(pick.size, np.nan)
-    for others in (
-        subjects[safe] != subjects[pick][:, None],
-        clips[safe] != clips[pick][:, None],
-        safe != pick[:, None],
-    ):
-        ok = valid & others
-        found = ok.any(axis=1) & np.isnan(nearest)
-        first = np.argmax(ok, axis=1)
-        nearest[found] = d[found, first[found]]
-    nearest = nearest[np.isfinite(nearest) & (nearest >= 0)]
-    if nearest.size == 0:
-        return None
-    return [round(float(v), 6) for v in np.percentile(nearest, np.arange(0, 101, 5))]
 
 
 def estimate_recall(

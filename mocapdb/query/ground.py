@@ -266,8 +266,10 @@ class GroundData:
     def _next_cycle(self, index: PartIndex, m: Match, tail: Segment) -> Match:
         """The match that follows ``m`` in its clip, for the partial segment ``tail``."""
         rows = index.rows
+        # value sets, not scalars: a pyarrow scalar made from a Python value loads pandas
         same = pc.and_(
-            pc.equal(rows.column("clip_id"), m.clip_id), pc.equal(rows.column("start_frame"), m.stop_frame)
+            pc.is_in(rows.column("clip_id"), strings([m.clip_id])),
+            pc.is_in(rows.column("start_frame"), from_numpy(np.array([m.stop_frame], dtype=np.int64))),
         )
         found = np.flatnonzero(to_numpy(pc.cast(same.combine_chunks(), "int8")) > 0)
         candidates = (
@@ -351,14 +353,14 @@ def as_matches(
 ) -> list[list[Match]]:
     """Matches per query segment from faiss results (distances and index positions, (n,
     k)), each library segment's facts read from the index's row file."""
-    quality, novelty = index.quality(distances), index.novelty(distances)
+    confidence = index.confidence(distances)
     found = np.unique(positions[positions >= 0])
     rows = SegmentRow.from_arrow(index.rows.take(from_numpy(found.astype(np.int64))))
     by_position = dict(zip(found.tolist(), rows, strict=True))
     out = []
-    for q, d_row, p_row, q_row, n_row in zip(segments, distances, positions, quality, novelty, strict=True):
+    for q, d_row, p_row, c_row in zip(segments, distances, positions, confidence, strict=True):
         row = []
-        for rank, (d, p, qual, nov) in enumerate(zip(d_row, p_row, q_row, n_row, strict=True)):
+        for rank, (d, p, c) in enumerate(zip(d_row, p_row, c_row, strict=True)):
             if p < 0:
                 continue
             info = by_position[int(p)]
@@ -376,8 +378,7 @@ def as_matches(
                     int(info.start_frame),
                     int(info.stop_frame),
                     float(info.duration),
-                    float(qual),
-                    float(nov),
+                    float(c),
                     tuple(float(x) for x in info.init_rotation),
                     tuple(float(x) for x in info.init_trunk),
                 )

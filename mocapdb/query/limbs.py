@@ -192,8 +192,10 @@ def _forearms(inp: PartInput, sat: Array | None) -> Array:
         trunks = np.array([[m.init_trunk for m in ms] for ms in ranks])
         inits = quat_mul(inp.trunk[inp.anchors], quat_mul(quat_conj(trunks), inits))
     q0 = quat_mean(inits, weights) if len(ranks) > 1 else inits[0]
-    if opts.forearm_start == "gravity":
+    if opts.forearm_start != "match":
         up, still = _still_up(inp, inp.anchors)
+        if opts.forearm_start == "auto":  # the match's own where it is likely right
+            still &= ~trusted(ranks[0])
         q0[still] = R.tilt_to_gravity(q0[still], up[still])
     every = sp.dense  # the gyro is integrated over every sample
     g = inp.gyro(inp.part.sensor, every.sample)
@@ -250,6 +252,18 @@ def _filled(inp: PartInput, sp: R.Spans, g: Array, sat: Array, best: list[Match]
 #: Half-width of the window around a segment's start whose wrist accelerometer gives the
 #: forearm's tilt (s), and how far its mean magnitude may be from g (fraction of g).
 STILL_WINDOW, STILL_TOLERANCE = 0.04, 0.1
+
+
+#: ``auto`` options take a segment's match as it is where its confidence is at least this
+#: (more likely right than not), and correct it from the swimmer's sensors elsewhere.
+TRUST = 0.5
+
+
+def trusted(best: list[Match]) -> NDArray[np.bool_]:
+    """Per segment, whether its best match is more likely right than not (confidence at
+    least :data:`TRUST`; unknown confidence is not trust)."""
+    c = np.array([m.confidence for m in best], dtype=np.float64)
+    return np.nan_to_num(c, nan=0.0) >= TRUST
 
 
 def _still_up(inp: PartInput, starts: Array) -> tuple[Array, Array]:
@@ -340,9 +354,13 @@ def _chain_tracks(inp: PartInput, sat: Array | None) -> R.Tracks:
     else:
         upper = quat_mul(inp.trunk[sp.sample], quat_mul(quat_conj(g_tr), g_ua))
         hand = quat_mul(fore, quat_mul(quat_conj(g_fa), g_hd))
-    if opts.upper_arm == "elbow" and opts.method == "hybrid":
-        upper = R.upper_arm_on_elbow(upper, fore, g_ua, g_fa, REST_DIRECTIONS[ua])
     best = inp.ranked[0][0]
+    if opts.upper_arm != "copy" and opts.method == "hybrid":
+        elbow = R.upper_arm_on_elbow(upper, fore, g_ua, g_fa, REST_DIRECTIONS[ua])
+        if opts.upper_arm == "auto":  # the match's own where it is likely right
+            upper = np.where(trusted(best)[sp.owner][:, None], upper, elbow)
+        else:
+            upper = elbow
     values = np.stack([upper, fore, hand], axis=1)
     return R.Tracks(sp, values, np.array([m.distance for m in best]))
 

@@ -31,10 +31,10 @@ class Match:
     distance of standardised features; the rest locate the library segment (its clip,
     frames ``start_frame`` to ``stop_frame``, ``duration`` s) and give its initial poses
     (``init_rotation``: the driven bone's, ``init_trunk``: the trunk's, w-first, swim
-    frame); ``quality`` in [0, 1] says how usual that distance is for the library (the
-    fraction of its own segments whose nearest other segment is farther; 0: outside what
-    it has seen; NaN: not known, see
-    :meth:`~mocapdb.library.indexes.PartIndex.quality`).
+    frame); ``confidence`` in [0, 1] is the probability, calibrated on the library, that
+    the bones the match supplies (upper arm and hand, thigh and foot) lie within 20° of
+    the swimmer's (0: farther than any match the library checked; NaN: not known, see
+    :meth:`~mocapdb.library.indexes.PartIndex.confidence`).
     """
 
     part: str
@@ -49,8 +49,7 @@ class Match:
     start_frame: int
     stop_frame: int
     duration: float
-    quality: float = float("nan")
-    novelty: float = float("nan")  #: distance over the library's median distance between subjects
+    confidence: float = float("nan")
     init_rotation: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
     init_trunk: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
@@ -69,8 +68,7 @@ class Match:
             "stroke": self.stroke,
             "frames": [self.start_frame, self.stop_frame],
             "duration": round(self.duration, 4),
-            "quality": None if np.isnan(self.quality) else round(self.quality, 4),
-            "novelty": None if np.isnan(self.novelty) else round(self.novelty, 2),
+            "confidence": None if np.isnan(self.confidence) else round(self.confidence, 4),
         }
 
 

@@ -104,18 +104,20 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
         ),
         Param(
             "forearm_start",
-            "gravity",
+            "auto",
             "the forearm's rotation at each segment start",
             {
+                "auto": "per segment: the match's where its confidence is at least 0.5, else gravity's",
                 "gravity": "the match's, tilted to the wrist accelerometer's gravity at the glide",
                 "match": "the match's, as the seed",
             },
         ),
         Param(
             "upper_arm",
-            "copy",
+            "auto",
             "how the upper arm follows the reconstructed forearm",
             {
+                "auto": "per segment: copied where the match's confidence is at least 0.5, else elbow",
                 "copy": "copied from the match (the seed)",
                 "elbow": "turned onto the forearm so the match's elbow angle holds (a consistent chain)",
             },

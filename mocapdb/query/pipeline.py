@@ -44,8 +44,8 @@ class Estimate:
 
     ``t`` (T,) s; ``rotations`` (T, 14, 4) w-first, swim frame; ``owner[part]`` is, per
     frame, the index of the recording segment that drove the part (−1 where none),
-    ``distance[part]`` its match distance, ``quality[part]`` that match's quality
-    (:attr:`~mocapdb.query.Match.quality`), ``segment_ids[part]`` the matched library
+    ``distance[part]`` its match distance, ``confidence[part]`` that match's confidence
+    (:attr:`~mocapdb.query.Match.confidence`), ``segment_ids[part]`` the matched library
     segment of each recording segment. (:class:`~mocapdb.query.Reconstruction` adds
     its files.)
     """
@@ -57,7 +57,7 @@ class Estimate:
     distance: dict[str, np.ndarray]
     segment_ids: dict[str, list[str]]
     report: dict
-    quality: dict[str, np.ndarray] = field(default_factory=dict)
+    confidence: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 # ------------------------------------------------------------------ trunk and head
@@ -172,7 +172,7 @@ def reconstruct(
     t = time.perf_counter()
     _resample_into(q[:, BONE_INDEX["trunk"]], trunk, grid)
     out_t, owner, dist = _resample(rec, parts, grid, part_grid)
-    quality = {p: _per_sample_quality(o, matches.get(p, [])) for p, o in owner.items()}
+    confidence = {p: _per_sample_confidence(o, matches.get(p, [])) for p, o in owner.items()}
     timings["resample"] = time.perf_counter() - t
     report = build_report(library, rec, opts, cuts, matches, parts, roll, cal, warnings, timings)
     return Estimate(
@@ -183,14 +183,14 @@ def reconstruct(
         dist,
         {p: r.segment_ids for p, r in parts.items()},
         report,
-        quality,
+        confidence,
     )
 
 
-def _per_sample_quality(owner: Array, matches: list[list[Match]]) -> Array:
-    """Per sample, the quality of the best match of the segment that drove it (NaN where
+def _per_sample_confidence(owner: Array, matches: list[list[Match]]) -> Array:
+    """Per sample, the confidence of the best match of the segment that drove it (NaN where
     none did)."""
-    per_segment = np.array([row[0].quality if row else np.nan for row in matches] + [np.nan])
+    per_segment = np.array([row[0].confidence if row else np.nan for row in matches] + [np.nan])
     return per_segment[np.where(owner >= 0, owner, len(per_segment) - 1)]
 
 

@@ -10,19 +10,19 @@ from ..core.body import PARTS, SENSORS, STROKES, parts_of_kind, strokes_per_cycl
 from ..io.calibration import Calibration
 from ..io.recording import Recording
 from ..signals.laps import detect_laps
-from ..signals.parts import PartSegments
+from ..signals.parts import PartSegments, Rhythm
 from . import reconstruct as R
 from .match import Match
 from .options import ReconstructOptions
 
 __all__ = [
     "DEFINITIONS",
-    "NOVEL",
+    "LOW_CONFIDENCE",
     "build_report",
+    "confidence_warnings",
     "counts_text",
     "cycle_rates",
     "laps",
-    "quality_warnings",
     "report_text",
 ]
 
@@ -32,20 +32,45 @@ DEFINITIONS = {
     "cycle": "one full revolution of one arm (or one kick cycle of one leg), hand entry to hand entry",
     "stroke": "one arm's pull in crawl and backstroke (two strokes a cycle); one pull of both arms in "
     "breaststroke and butterfly (one a cycle)",
-    "cycle_rate_cpm": "arm cycles per minute, mean over the measured arms",
+    "cycle_rate_cpm": "arm cycles per minute, mean over the measured arms; None (with cycle_rate_reason) "
+    "where no arm's motion is well above the sensor noise (rhythm.snr >= 5) and periodic "
+    "(rhythm.periodicity, the autocorrelation one period on, >= 0.5)",
     "stroke_rate_spm": "strokes per minute = cycle_rate_cpm x strokes_per_cycle (of the style)",
     "style": "the stroke most of the arms' best library matches have",
     "body_roll_deg": "the trunk's roll about its long axis, from the waist sensor (None: not measured)",
+    "confidence": "the probability that the bones a match supplies (upper arm and hand, thigh and "
+    "foot; relative to the trunk) lie within 20 deg of the swimmer's, from how often the library's "
+    "own matches at that distance did "
+    "(calibrated when the index was built; 0: farther than any it checked; None: too few to know)",
 }
 
 
 def cycle_rates(ps: PartSegments) -> dict:
-    """Cycles found in a part and their rate (cycles per minute, from the median duration
-    of the confident ones; None if none is)."""
-    d = np.array([s.duration for s in ps.segments if s.confidence > 0.2])
-    if d.size == 0:
-        return {"cycles": len(ps.segments), "rate_cpm": None}
-    return {"cycles": len(ps.segments), "rate_cpm": round(60.0 / float(np.median(d)), 2)}
+    """A part's whole cycles and their rate (cycles per minute, from the median duration
+    of the confident ones); the rate None, with the reason, where no confident cycle was
+    found or the motion is not well above the sensor's noise and periodic
+    (:attr:`~mocapdb.signals.parts.PartSegments.rhythm`)."""
+    whole = [s for s in ps.segments if not s.partial]
+    r = ps.rhythm or Rhythm(float("nan"), float("nan"), None)
+    d = np.array([s.duration for s in whole if s.confidence > 0.2])
+    reason = r.reason or (None if d.size else "no confident cycle")
+    return {
+        "cycles": len(whole),
+        "rate_cpm": None if reason else round(60.0 / float(np.median(d)), 2),
+        "rate_reason": reason,
+        "snr": None if np.isnan(r.snr) else r.snr,
+        "periodicity": None if np.isnan(r.periodicity) else r.periodicity,
+        "swing_deg": None if np.isnan(r.swing_deg) else r.swing_deg,
+    }
+
+
+def _mean_rate(rates: dict[str, dict], sensor: str) -> tuple[float | None, str | None]:
+    """The mean of the parts' rates, or None and the parts' reasons (no ``sensor``, when
+    no part was measured)."""
+    known = [v["rate_cpm"] for v in rates.values() if v["rate_cpm"]]
+    if known:
+        return round(float(np.mean(known)), 2), None
+    return None, "; ".join(f"{p}: {v['rate_reason']}" for p, v in rates.items()) or f"no {sensor} sensor"
 
 
 def _style(matches: dict[str, list[list[Match]]]) -> str | None:
@@ -123,47 +148,60 @@ def laps(
 
 
 def _part_entry(result: R.PartResult, cut: PartSegments | None, matches: list[list[Match]] | None) -> dict:
+    """What drove one part: its source, its segments (whole cycles and the partial ones at
+    the recording's ends), their matches' distances and confidences, and per segment its
+    evidence (which library segment, clip and subject, at what distance and confidence)."""
     if cut is None or not cut.segments or matches is None:
-        return {"source": result.source, "segments": 0}
-    d = np.array([m[0].distance for m in matches if m])
-    q = np.array([m[0].quality for m in matches if m])
-    known = q[np.isfinite(q)]
+        return {"source": result.source, "segments": 0, "partial_segments": 0}
+    whole = [r for s, r in zip(cut.segments, matches, strict=True) if r and not s.partial]
+    d = np.array([r[0].distance for r in whole]) if whole else np.zeros(0)
+    c = np.array([r[0].confidence for r in whole]) if whole else np.zeros(0)
+    known = c[np.isfinite(c)]
     return {
         "source": result.source,
-        "segments": len(cut.segments),
+        "segments": len(whole),
+        "partial_segments": sum(s.partial for s in cut.segments),
         "period_s": round(cut.period, 4),
-        "distance_median": round(float(np.median(d)), 4),
-        "distance_max": round(float(np.max(d)), 4),
-        "quality_median": round(float(np.median(known)), 4) if known.size else None,
-        "outside_library": round(float(np.mean(known == 0.0)), 4) if known.size else None,
-        "novelty_median": _novelty(matches),
-        "matched_subjects": sorted({m[0].subject for m in matches if m}),
+        "distance_median": round(float(np.median(d)), 4) if d.size else None,
+        "distance_max": round(float(np.max(d)), 4) if d.size else None,
+        "confidence_median": round(float(np.median(known)), 4) if known.size else None,
+        "confident_share": round(float(np.mean(known >= LOW_CONFIDENCE)), 4) if known.size else None,
+        "matched_subjects": sorted({r[0].subject for r in matches if r}),
+        "matches": [_evidence(s, r[0]) for s, r in zip(cut.segments, matches, strict=True) if r],
     }
 
 
-#: A part whose median match distance exceeds this many times the library's own median
-#: distance between subjects is reported as outside what the library has seen. Measured
-#: (the demo library): arms of the synthetic held-out swim 18-28×, of the real CMU crawl
-#: 1600-2900×; legs 114-129× and 117-400× (legs do not separate; the hinge legs err
-#: 1.6° on the synthetic swim and 12-24° on the real one).
-NOVEL = 200.0
+def _evidence(seg, m: Match) -> dict:
+    """One segment's evidence: its span, whether partial, and its best match."""
+    return {
+        "t0": round(max(seg.t0, -1e9), 3),
+        "t1": round(seg.t1, 3),
+        "partial": seg.partial,
+        "segment_id": m.segment_id,
+        "clip_id": m.clip_id,
+        "subject": m.subject,
+        "condition": m.condition,
+        "stroke": m.stroke,
+        "distance": round(m.distance, 6),
+        "confidence": None if np.isnan(m.confidence) else round(m.confidence, 4),
+    }
 
 
-def _novelty(matches: list[list[Match]]) -> float | None:
-    v = np.array([r[0].novelty for r in matches if r])
-    v = v[np.isfinite(v)]
-    return round(float(np.median(v)), 2) if v.size else None
+#: A part whose median match confidence is below this is warned of: by the library's own
+#: matches at such distances, the bones the matches supply are more likely off than within 20°.
+LOW_CONFIDENCE = 0.5
 
 
-def quality_warnings(matches: dict[str, list[list[Match]]]) -> list[str]:
-    """One line per part whose matches lie outside what the library has seen."""
+def confidence_warnings(parts: dict[str, dict]) -> list[str]:
+    """One line per part whose matches' median confidence is low (see :data:`LOW_CONFIDENCE`)."""
     out = []
-    for part, rows in matches.items():
-        novelty = _novelty(rows)
-        if novelty is not None and novelty > NOVEL:
+    for part, entry in parts.items():
+        c = entry.get("confidence_median")
+        if c is not None and c < LOW_CONFIDENCE:
             out.append(
-                f"{part}: matches lie outside what the library has seen (median distance {novelty:.0f}× "
-                "the library's own between subjects); expect large errors, or add clips like this swimmer's"
+                f"{part}: low match confidence (median {c:.2f}: the chance, by the library's own "
+                "matches, that the matched bones are within 20°); expect large errors, or add clips "
+                "like this swimmer's"
             )
     return out
 
@@ -182,17 +220,19 @@ def build_report(
 ) -> dict:
     """The JSON report of one reconstruction against ``library`` (its path and version;
     see :data:`DEFINITIONS`; roll in deg, None when no waist sensor measured it).
-    ``outside_library`` holds the warnings of parts whose matches lie far outside the
-    library (:func:`quality_warnings`); they are among ``warnings`` too."""
-    novel = quality_warnings(matches)
+    ``low_confidence`` holds the warnings of parts whose matches the library's own say
+    are unlikely right (:func:`confidence_warnings`); they are among ``warnings`` too."""
+    part_entries = {p: _part_entry(r, cuts.get(p), matches.get(p)) for p, r in parts.items()}
+    novel = confidence_warnings(part_entries)
     rates = {p: cycle_rates(c) for p, c in cuts.items()}
+    for p, v in rates.items():
+        part_entries[p]["rhythm"] = v
     arms = {p: v for p, v in rates.items() if PARTS[p].kind == "arm"}
     legs = {p: v for p, v in rates.items() if PARTS[p].kind == "leg"}
-    arm_rates = [v["rate_cpm"] for v in arms.values() if v["rate_cpm"]]
-    leg_rates = [v["rate_cpm"] for v in legs.values() if v["rate_cpm"]]
     style = _style(matches)
     per_cycle = strokes_per_cycle(style)
-    cycle_rate = round(float(np.mean(arm_rates)), 2) if arm_rates else None
+    cycle_rate, cycle_why = _mean_rate(arms, "wrist")
+    kick_rate, kick_why = _mean_rate(legs, "ankle")
     waist = next((s for s, v in SENSORS.items() if v.bone == "trunk"), None)
     roll_deg = np.degrees(roll) if waist in rec.sensors else None
     return {
@@ -204,15 +244,17 @@ def build_report(
             "sensors": list(rec.sensors),
             "seconds": round(float(rec.t[-1] - rec.t[0]), 3),
         },
-        "parts": {p: _part_entry(r, cuts.get(p), matches.get(p)) for p, r in parts.items()},
+        "parts": part_entries,
         "definitions": DEFINITIONS,
         "style": style,
         "strokes_per_cycle": per_cycle,
         "cycle_rate_cpm": cycle_rate,
+        "cycle_rate_reason": cycle_why,
         "stroke_rate_spm": round(cycle_rate * per_cycle, 2) if cycle_rate else None,
         "cycles": {p: v["cycles"] for p, v in arms.items()},
         "cycle_rate_per_arm_cpm": {p: v["rate_cpm"] for p, v in arms.items()},
-        "kick_cycle_rate_cpm": round(float(np.mean(leg_rates)), 2) if leg_rates else None,
+        "kick_cycle_rate_cpm": kick_rate,
+        "kick_rate_reason": kick_why,
         "kick_cycles": {p: v["cycles"] for p, v in legs.items()},
         "body_roll_deg": None
         if roll_deg is None
@@ -224,7 +266,7 @@ def build_report(
         "methods": opts.to_json(),
         "calibration": {"g": cal.g, "still": cal.still, "notes": list(cal.notes)},
         "warnings": [*warnings, *novel],
-        "outside_library": novel,
+        "low_confidence": novel,
         "seconds": {k: round(v, 4) for k, v in timings.items()},
     }
 
@@ -245,13 +287,15 @@ def report_text(r: dict) -> list[str]:
     """The swim metrics of a reconstruction report as a coach reads them; unknown is said."""
     nm = "not measured"
     if r["cycle_rate_cpm"] is None:
-        arms = f"arms: {nm}"
+        arms = f"arms: {nm}" + (f" ({r['cycle_rate_reason']})" if r.get("cycle_rate_reason") else "")
     else:
         arms = (
             f"arms ({r['style'] or 'style unknown'}): {r['cycle_rate_cpm']} cycles/min = "
             f"{r['stroke_rate_spm']} strokes/min ({r['strokes_per_cycle']} strokes a cycle)"
         )
     kick = f"{r['kick_cycle_rate_cpm']} leg cycles/min" if r["kick_cycle_rate_cpm"] is not None else nm
+    if r["kick_cycle_rate_cpm"] is None and r.get("kick_rate_reason"):
+        kick += f" ({r['kick_rate_reason']})"
     roll = r["body_roll_deg"]
     roll_text = f"mean {roll['mean_abs']}° max {roll['max_abs']}°" if roll else f"{nm} (no waist sensor)"
     lines = [arms, f"kick: {kick}", f"body roll: {roll_text}"]

@@ -22,7 +22,7 @@ from ..io.motion import named_profile
 from ..io.retarget import rig_layout, write_rig_bvh
 from .pipeline import Estimate
 
-__all__ = ["DISTANCE_PER_STROKE", "Reconstruction", "bvh_rig"]
+__all__ = ["DISTANCE_PER_STROKE", "Reconstruction", "bvh_rig", "read_confidence"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,8 +120,8 @@ class Reconstruction(Estimate):
             at = from_numpy(np.where(unowned, 0, owner), pa.int64(), null=unowned)
             cols[f"{part}.segment_id"] = ids.take(at)
             cols[f"{part}.distance"] = from_numpy(self.distance[part][frames], pa.float64())
-            if part in self.quality:
-                cols[f"{part}.quality"] = from_numpy(self.quality[part][frames], pa.float64())
+            if part in self.confidence:
+                cols[f"{part}.confidence"] = from_numpy(self.confidence[part][frames], pa.float64())
         return pa.table(cols)
 
 
@@ -150,3 +150,24 @@ def bvh_rig(rig: str | RigProfile | None) -> RigProfile | None:
 
 #: Frames built and written at a time (one Parquet row group each).
 WRITE_BLOCK = 8192
+
+
+def read_confidence(path: str | Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The per-frame match confidence of a reconstruction Parquet (:meth:`Reconstruction.to_parquet`):
+    its times (s) and, per part that has the column, ``<part>.confidence`` (NaN where no
+    match drove the frame or the library could not say)."""
+    try:
+        names = pq.read_schema(path).names
+        parts = [c.removesuffix(".confidence") for c in names if c.endswith(".confidence")]
+        if "t" not in names or not parts:
+            raise InputError("is not a mocapdb reconstruction (no t and <part>.confidence columns)", path)
+        table = pq.read_table(path, columns=["t", *(f"{p}.confidence" for p in parts)])
+    except FileNotFoundError:
+        raise InputError("no such file", path) from None
+    except (OSError, pa.ArrowException) as exc:
+        raise InputError(f"cannot be read as Parquet ({type(exc).__name__})", path) from None
+    t = table.column("t").to_numpy(zero_copy_only=False).astype(np.float64)
+    conf = {
+        p: table.column(f"{p}.confidence").to_numpy(zero_copy_only=False).astype(np.float64) for p in parts
+    }
+    return t, conf

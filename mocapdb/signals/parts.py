@@ -32,17 +32,22 @@ from ..core.rotations import quat_apply, quat_conj, quat_mul
 from ..core.skeleton import HINGE_AXIS, Motion
 from ..io.recording import Recording
 from .features import FeatureSpec, segments_features
-from .segment import Segment, arm_boundaries, leg_boundaries, segments_from_boundaries
+from .segment import Segment, arm_boundaries, hinge_velocity, leg_boundaries, segments_from_boundaries
 from .simulate import WAA006
 
 __all__ = [
     "FEATURE_RANGE",
+    "MIN_SWING_DEG",
+    "PERIODIC_MIN",
     "SEGMENTERS",
+    "SNR_MIN",
     "PartSegments",
+    "Rhythm",
     "clip_hinge_axes",
     "feature_gyro",
     "part_features",
     "reference_clip",
+    "rhythm",
     "segment_part",
     "segment_parts",
 ]
@@ -86,6 +91,8 @@ class PartSegments:
         boundaries: sample indices of the cycle boundaries.
         gyro: the driving sensor's gyro (N, 3) as features see it (:func:`feature_gyro`),
             rad/s, bone frame.
+        rhythm: whether the cycles are motion above the noise and periodic (:func:`rhythm`,
+            measured when they were cut).
     """
 
     part: str
@@ -94,6 +101,7 @@ class PartSegments:
     signal: Array
     boundaries: NDArray[np.int64]
     gyro: Array
+    rhythm: Rhythm | None = None
 
 
 def reference_clip(gyro: Array, sensor: str) -> Array:
@@ -121,7 +129,12 @@ def segment_part(rec: Recording, part: str, hinge_axis: Array | None = None) -> 
     gyro = feature_gyro(rec, spec.sensor)
     b, period, signal = SEGMENTERS[spec.kind](gyro, rec.rate, hinge_axis)
     segs = segments_from_boundaries(part, b, rec.t, period, signal)
-    return PartSegments(part, tuple(segs), period, signal, b, gyro)
+    waist = next((s for s, v in SENSORS.items() if v.bone == "trunk"), None)
+    relative = None
+    if spec.kind == "leg" and waist in rec.sensors:  # the hinge rate less the trunk's about the hips
+        relative = hinge_velocity(gyro, hinge_axis) - hinge_velocity(rec.bone_gyro(waist))
+    found = rhythm(signal, gyro, period, rec.rate, segs, relative)
+    return PartSegments(part, tuple(segs), period, signal, b, gyro, found)
 
 
 def segment_parts(
@@ -157,3 +170,76 @@ def clip_hinge_axes(motion: Motion) -> dict[str, Array]:
         n = np.linalg.norm(axis)
         out[name] = axis / n if n > 1e-9 else HINGE_AXIS.copy()
     return out
+
+
+#: A part's cycle rate is reported only where its cut signal's rms is at least this many
+#: times the gyro's white noise ...
+SNR_MIN = 5.0
+#: ... and the signal repeats: its autocorrelation one period on is at least this; a
+#: leg's rate also needs its calf to swing at least this far (deg, peak to peak, median of
+#: its cycles) relative to the trunk, where a waist sensor says how the trunk turns (the
+#: ankles of a swimmer who does not kick still swing with the body's roll and pitch).
+PERIODIC_MIN = 0.5
+MIN_SWING_DEG = 5.0
+
+
+@dataclass(frozen=True)
+class Rhythm:
+    """How far a part's cycles are real motion rather than noise.
+
+    Attributes:
+        snr: rms of the cut signal about its median over the gyro's white-noise sd (from
+            its second differences, which smooth motion barely reaches).
+        periodicity: the cut signal's autocorrelation one period on (NaN: no period found).
+        reason: why no rate should be read from the cycles (None: it can).
+        swing_deg: a leg's calf swing about the hinge relative to the trunk, deg peak to
+            peak, median over its cycles (NaN: an arm, or no waist sensor).
+    """
+
+    snr: float
+    periodicity: float
+    reason: str | None
+    swing_deg: float = float("nan")
+
+
+def rhythm(
+    signal: Array,
+    gyro: Array,
+    period: float,
+    rate: float,
+    cycles: list[Segment],
+    relative: Array | None = None,
+) -> Rhythm:
+    """Whether ``cycles`` cut from ``signal`` (per sample, at ``rate`` Hz, its period
+    ``period`` s) of a sensor's ``gyro`` (N, 3), rad/s, are motion well above the sensor's
+    noise and periodic (:data:`SNR_MIN`, :data:`PERIODIC_MIN`), and, given a leg's hinge
+    rate ``relative`` to the trunk (rad/s per sample), swing far enough
+    (:data:`MIN_SWING_DEG`)."""
+    x = signal - np.median(signal) if signal.size else signal
+    g = np.diff(gyro, n=2, axis=0)
+    # white noise of sd s gives second differences of sd s·√6; their median absolute
+    # deviation is 0.6745 of that sd
+    mad = np.median(np.abs(g - np.median(g, axis=0)), axis=0) if g.shape[0] else np.zeros(1)
+    noise = float(np.mean(mad)) / 0.6745 / np.sqrt(6.0)
+    snr = float(np.sqrt(np.mean(x**2)) / max(noise, 1e-9)) if x.size else 0.0
+    lag = int(round(period * rate)) if np.isfinite(period) else 0
+    periodicity = float("nan")
+    if 0 < lag < x.size // 2 and np.std(x[:-lag]) > 0 and np.std(x[lag:]) > 0:
+        periodicity = float(np.corrcoef(x[:-lag], x[lag:])[0, 1])
+    swing = float("nan")
+    if relative is not None and cycles:
+        angles = [np.cumsum(relative[c.start : c.stop]) / rate for c in cycles if c.stop - c.start > 1]
+        swing = float(np.degrees(np.median([np.ptp(a - np.linspace(0, a[-1], a.size)) for a in angles])))
+    if len(cycles) < 2:
+        reason = f"{len(cycles)} whole cycle{'s' * (len(cycles) != 1)} found"
+    elif snr < SNR_MIN:
+        reason = f"motion only {snr:.1f}x the sensor noise (needs {SNR_MIN:g}x)"
+    elif not periodicity >= PERIODIC_MIN:
+        reason = f"not periodic (autocorrelation {periodicity:.2f} one period on, needs {PERIODIC_MIN:g})"
+    elif swing < MIN_SWING_DEG:
+        reason = (
+            f"the calf swings only {swing:.1f} deg a cycle relative to the trunk (needs {MIN_SWING_DEG:g})"
+        )
+    else:
+        reason = None
+    return Rhythm(round(snr, 2), round(periodicity, 3), reason, round(swing, 2))

@@ -18,6 +18,7 @@ __all__ = [
     "RENDER_PARAMS",
     "RenderOptions",
     "bouts_figure",
+    "confidence_strip",
     "error_bars",
     "overlay_strip",
     "recorded_study_figure",
@@ -99,13 +100,20 @@ def stick_strip(
     path: str | Path = "strip.png",
     phases: int = 6,
     title: str = "",
+    confidence: tuple[Array, dict[str, Array]] | None = None,
 ) -> Path:
     """A PNG grid of stick figures: one row per (label, motion), side and front view at
-    each of ``times`` (default: ``phases`` instants over the first second)."""
+    each of ``times`` (default: ``phases`` instants over the first second); with
+    ``confidence`` (times in s and per part the match confidence per frame, as
+    :func:`~mocapdb.query.result.read_confidence` reads them) a confidence strip under it,
+    the instants drawn marked."""
     plt = _plt()
     path = Path(path)
     n_t = len(times) if times is not None else phases
-    fig, axes = plt.subplots(2 * len(motions), n_t, figsize=(1.9 * n_t, 3.6 * len(motions)), squeeze=False)
+    rows = 2 * len(motions)
+    heights = [1.8] * rows + ([0.35 * len(confidence[1]) + 0.5] if confidence else [])
+    fig = plt.figure(figsize=(1.9 * n_t, sum(heights)))
+    grid = fig.add_gridspec(len(heights), n_t, height_ratios=heights)
     for r, (label, m) in enumerate(motions):
         ts = np.asarray(times if times is not None else np.linspace(0, 1.0, phases, endpoint=False)) + m.t[0]
         frames = np.clip(np.searchsorted(m.t, ts), 0, m.n_frames - 1)
@@ -113,16 +121,44 @@ def stick_strip(
         reach = 1.1 * float(m.skeleton.lengths[[0, 2, 3, 4]].sum())
         for c, f in enumerate(frames):
             for k, (a, b, name) in enumerate(((h, up, "side"), (lat, up, "front"))):
-                ax = axes[2 * r + k, c]
+                ax = fig.add_subplot(grid[2 * r + k, c])
                 _draw(ax, m.positions[f], a, b)
                 _square(ax, reach)
                 if c == 0:
                     ax.set_ylabel(f"{label}\n{name}", fontsize=8)
                 if r == 0 and k == 0:
                     ax.set_title(f"t={m.t[f] - m.t[0]:.2f}s", fontsize=8)
+    if confidence:
+        marks = [float(m.t[f] - m.t[0]) for f in frames] if motions else []
+        confidence_strip(fig.add_subplot(grid[rows, :]), *confidence, marks=marks)
     if title:
         fig.suptitle(title, fontsize=10)
     return _save(fig, path)
+
+
+def confidence_strip(ax, t: Array, confidence: dict[str, Array], marks: Sequence[float] = ()) -> None:
+    """Per part a band along time (s from the first sample) coloured by the match
+    confidence, red 0 to green 1, grey where unknown; ``marks`` drawn as ticks."""
+    import matplotlib as mpl
+
+    parts = list(confidence)
+    image = np.ma.masked_invalid(np.stack([np.asarray(confidence[p], dtype=np.float64) for p in parts]))
+    cmap = mpl.colormaps["RdYlGn"].with_extremes(bad="lightgrey")
+    t0 = float(t[0]) if t.size else 0.0
+    end = float(t[-1] - t0) if t.size > 1 else 1.0
+    shown = ax.imshow(
+        image, aspect="auto", cmap=cmap, vmin=0.0, vmax=1.0, interpolation="nearest",
+        extent=(0.0, end, len(parts) - 0.5, -0.5),
+    )  # fmt: skip
+    ax.set_yticks(range(len(parts)), parts, fontsize=7)
+    ax.set_xlabel("time (s); match confidence: the chance the matched bones are within 20°", fontsize=7)
+    ax.tick_params(axis="x", labelsize=7)
+    for y in np.arange(len(parts) - 1) + 0.5:
+        ax.axhline(y, color="white", lw=1.5)
+    for x in marks:
+        ax.axvline(x, color="black", lw=0.8)
+    bar = ax.figure.colorbar(shown, ax=ax, fraction=0.025, pad=0.01)
+    bar.ax.tick_params(labelsize=6)
 
 
 #: How each motion of an overlay is drawn: colour, line style, width.
@@ -307,16 +343,24 @@ RenderOptions = options_class("RenderOptions", RENDER_PARAMS, "How a motion is d
 
 
 def render(
-    motion: Motion, options=None, png: str | Path | None = None, gif: str | Path | None = None, progress=None
+    motion: Motion,
+    options=None,
+    png: str | Path | None = None,
+    gif: str | Path | None = None,
+    progress=None,
+    confidence: tuple[Array, dict[str, Array]] | None = None,
 ) -> list[Path]:
     """Draw ``motion`` (:class:`RenderOptions`): a stick-figure strip of ``frames``
-    instants spread over the whole take to ``png``, and an animation of its first
-    ``seconds`` to ``gif``; returns the files written."""
+    instants spread over the whole take to ``png`` (with ``confidence``, per frame and
+    part as :func:`~mocapdb.query.result.read_confidence` reads it, a confidence strip
+    under it), and an animation of its first ``seconds`` to ``gif``; returns the files
+    written."""
     opts = options or RenderOptions()
     wrote = []
     if png:
-        times = np.linspace(0.0, motion.duration, opts.frames)  # from the take's start
-        wrote.append(stick_strip([(Path(motion.source or "motion").stem, motion)], times, png))
+        times = np.linspace(0.0, motion.duration - 1.0 / motion.fps, opts.frames)  # from the take's start
+        label = Path(motion.source or "motion").stem
+        wrote.append(stick_strip([(label, motion)], times, png, confidence=confidence))
     if gif:
         wrote.append(render_gif(motion, gif, seconds=opts.seconds, fps=opts.fps, progress=progress))
     return wrote

@@ -1,0 +1,323 @@
+"""What a match's distance says of its truth: the confidence curve of an index, calibrated
+on the library itself when the index is built.
+
+A match's **confidence** is the estimated probability that the bones the matched library
+segment supplies (:func:`matched_bones`: the upper arm and hand, the thigh and foot; each
+relative to its own trunk) lie within :data:`WITHIN_DEG` of the swimmer's, on average over
+the cycle. The bone the part's sensor drives (forearm, calf) is integrated from the
+swimmer's own gyro and is not the match's to get right. It is read off a curve of
+the match distance measured on the library's own segments:
+
+* the *calibration queries* are up to :data:`QUERIES` segments of the part drawn from
+  every condition (a swim searched in the standing clips is a different condition too),
+  and the same segments' windows shifted by :data:`SHIFTS` of a cycle into the next and
+  the previous one
+  (near misses: what a match looks like when the library holds the motion at another
+  phase, and what keeps a library of two cycles from calibrating on two pairs);
+* each is searched in the index without its own subject (without its own clip where the
+  library has one subject, without its own segment where it has one clip), and its
+  :data:`RANKS` best matches are scored: their distance, and whether their bones lie
+  within the angle of the query's own (:func:`match_error`, at :data:`PHASES` phases);
+* the curve is the isotonic regression (non-increasing: a farther match is never more
+  likely right) of being right on the log distance, each stretch's share counted with
+  half a pair more right and half a pair more wrong (a stretch of two pairs says 0.17 or
+  0.83, not 0 or 1).
+
+Below the nearest pair scored the curve holds its first value; beyond the farthest it is
+0, since nothing the library checked says a match that far is right. An index whose
+library gives fewer than :data:`MIN_PAIRS` scored pairs has no curve (confidence NaN:
+unknown, not low).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import pairwise
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..core.arrow import from_numpy, to_numpy
+from ..core.body import PARTS, RECORDED
+from ..core.rotations import quat_apply, quat_conj, quat_mul, vec_dot
+from ..core.skeleton import BONE_INDEX, BONES, REST_DIRECTIONS
+from ..signals.features import FeatureScaler, FeatureSpec, segments_features
+from ..signals.parts import reference_clip
+from .schema import FRAME_WIDTH, flat_values, list_column
+from .store import Store
+
+__all__ = [
+    "MIN_PAIRS",
+    "PHASES",
+    "QUERIES",
+    "RANKS",
+    "SHIFTS",
+    "WITHIN_DEG",
+    "confidence_at",
+    "confidence_curve",
+    "match_error",
+    "matched_bones",
+]
+
+Array = NDArray[np.float64]
+
+#: A match is right when its bones lie within this angle of the swimmer's (deg).
+WITHIN_DEG = 20.0
+#: Library segments drawn as calibration queries of one index (at random beyond this).
+QUERIES = 300
+#: Windows of each calibration segment shifted this share of a cycle into the next one and
+#: into the previous one.
+SHIFTS = (0.1, 0.2, 0.3)
+#: Matches scored per calibration query (its nearest eligible ones).
+RANKS = 4
+#: Phases of a cycle at which two segments' bones are compared.
+PHASES = 8
+#: Fewest scored pairs that make a curve.
+MIN_PAIRS = 8
+#: Most knots kept of the curve.
+KNOTS = 48
+
+
+def match_error(truth: Array, match: Array, part: str) -> Array:
+    """Mean bone-direction angle (deg) between two segments' bones of ``part`` that a match
+    supplies (:func:`matched_bones`), each relative to its own trunk: ``truth`` and
+    ``match`` are global rotations (..., phases, 14, 4) at the same phases of their
+    cycles; one angle per leading index."""
+    trunk = BONE_INDEX["trunk"]
+    bones = matched_bones(part)
+    rest = REST_DIRECTIONS[bones]
+
+    def directions(q: Array) -> Array:
+        rel = quat_mul(quat_conj(q[..., trunk : trunk + 1, :]), q[..., bones, :])
+        return quat_apply(rel, np.broadcast_to(rest, (*rel.shape[:-1], 3)))
+
+    cos = np.clip(vec_dot(directions(truth), directions(match)), -1.0, 1.0)
+    return np.degrees(np.arccos(cos)).mean(axis=(-1, -2))
+
+
+def matched_bones(part: str) -> list[int]:
+    """The bones of ``part`` a match supplies: all but the one its sensor drives (the
+    forearm, the calf), which the reconstruction integrates from the swimmer's gyro."""
+    spec = PARTS[part]
+    return [b for b in spec.bone_indices if b != BONE_INDEX[spec.driven]]
+
+
+@dataclass(frozen=True)
+class _Queries:
+    """Calibration queries: raw features, the clip frames their truth spans, and what each
+    must not be matched to (its subject, clip and segment)."""
+
+    features: Array
+    clip: NDArray[np.object_]
+    start: Array  # fractional frames
+    stop: Array
+    subject: NDArray[np.object_]
+    segment: NDArray[np.object_]
+
+
+def _column(rows, name: str) -> np.ndarray:
+    return np.asarray(rows.column(name).to_pylist(), dtype=object)
+
+
+def _queries(
+    store: Store, version: int, rows, features: np.ndarray, part: str, spec: FeatureSpec, seed: int
+) -> _Queries | None:
+    """The calibration queries of ``part`` from library ``rows`` (their raw ``features``):
+    up to :data:`QUERIES` segments with motion, and their windows shifted into the next
+    and the previous segment of their clip."""
+    sid = _column(rows, "segment_id")
+    cond = _column(rows, "condition")
+    # grown segments and sensor-only (recorded) clips have no motion to score
+    real = np.flatnonzero(
+        [not s.startswith("grown-") and c != RECORDED for s, c in zip(sid, cond, strict=True)]
+    )
+    if real.size == 0:
+        return None
+    pick = np.sort(np.random.default_rng(seed).choice(real, min(QUERIES, real.size), replace=False))
+    clip, subject = _column(rows, "clip_id"), _column(rows, "subject")
+    f0, f1 = (rows.column(c).to_numpy().astype(np.float64) for c in ("start_frame", "stop_frame"))
+    parts = [(features[pick], pick, f0[pick], f1[pick])]
+    by_start = {(c, int(a)): i for i, (c, a) in enumerate(zip(clip, f0, strict=True))}
+    by_stop = {(c, int(b)): i for i, (c, b) in enumerate(zip(clip, f1, strict=True))}
+    nxt = np.array([by_start.get((clip[i], int(f1[i])), -1) for i in pick], dtype=np.int64)
+    prv = np.array([by_stop.get((clip[i], int(f0[i])), -1) for i in pick], dtype=np.int64)
+    gyro = _read_gyro(store, version, sid[np.concatenate([pick, nxt[nxt >= 0], prv[prv >= 0]])])
+    for s in SHIFTS:
+        for shift, other in ((s, nxt), (-s, prv)):
+            has = other >= 0
+            if has.any():
+                parts.append(_shifted(gyro, rows, pick[has], other[has], shift, PARTS[part].sensor, spec))
+    feats, own, start, stop = (np.concatenate(x) for x in zip(*parts, strict=True))
+    return _Queries(feats, clip[own], start, stop, subject[own], sid[own])
+
+
+def _shifted(gyro, rows, seg, other, shift: float, sensor: str, spec: FeatureSpec):
+    """Windows of segments ``seg`` moved ``shift`` of a cycle into ``other`` (the next
+    segment of the clip for a positive shift, the previous for a negative): their raw
+    features, own segments, and fractional start and stop frames."""
+    sid = _column(rows, "segment_id")
+    f0, f1 = (rows.column(c).to_numpy().astype(np.float64) for c in ("start_frame", "stop_frame"))
+    rate = rows.column("gyro_rate").to_numpy()[seg]
+    first, second = (seg, other) if shift > 0 else (other, seg)  # in time order
+    pairs = [np.concatenate([gyro[sid[a]], gyro[sid[b]]]) for a, b in zip(first, second, strict=True)]
+    m0 = np.array([gyro[sid[a]].shape[0] for a in first])
+    m1 = np.array([gyro[sid[b]].shape[0] for b in second])
+    move = abs(shift)
+    if shift > 0:  # from `shift` into this cycle to `shift` into the next
+        lo, hi = np.round(move * m0), m0 + np.round(move * m1)
+    else:  # from `-shift` before this cycle's start to `-shift` before its stop
+        lo, hi = m0 - np.round(move * m0), m0 + m1 - np.round(move * m1)
+    offset = np.concatenate([[0], np.cumsum([len(g) for g in pairs])[:-1]])
+    g = reference_clip(np.concatenate(pairs), sensor)
+    a, b = (offset + lo).astype(np.int64), (offset + hi).astype(np.int64)
+    feats = segments_features(g, a, b, (b - a) / rate, spec)
+    span = f1[other] - f0[other] if shift > 0 else f1[seg] - f0[seg]
+    start = f0[seg] + shift * (f1[seg] - f0[seg] if shift > 0 else f1[other] - f0[other])
+    return feats, seg, start, f1[seg] + shift * span
+
+
+def _read_gyro(store: Store, version: int, ids: np.ndarray) -> dict[str, Array]:
+    """The stored gyro (m, 3) of segments ``ids``, rad/s in the bone frame."""
+    t = store.table("segments", version, ["segment_id", "gyro"], where={"segment_id": sorted(set(ids))})
+    col = t.column("gyro").combine_chunks()
+    offsets, flat = to_numpy(col.offsets), flat_values(col).astype(np.float64)
+    return {
+        s: flat[offsets[i] : offsets[i + 1]].reshape(-1, 3)
+        for i, s in enumerate(t.column("segment_id").to_pylist())
+    }
+
+
+#: Clips whose frames one read fetches.
+READ_CLIPS = 16
+
+
+def _phase_rotations(
+    store: Store, version: int, spans: list[tuple[np.ndarray, Array, Array]]
+) -> list[tuple[Array, NDArray[np.bool_]]]:
+    """Per set of spans ``(clips, start, stop)`` (fractional frames), the rotations (n,
+    PHASES, 14, 4) of each span's clip at :data:`PHASES` phases, and which spans lie within
+    their clip; only those frames are kept of the clips read, :data:`READ_CLIPS` at a time."""
+    clips = np.concatenate([c for c, _, _ in spans])
+    start = np.concatenate([a for _, a, _ in spans])
+    stop = np.concatenate([b for _, _, b in spans])
+    at = np.round(start[:, None] + (stop - start)[:, None] * np.arange(PHASES) / PHASES).astype(np.int64)
+    out = np.zeros((clips.size, PHASES, len(BONES), 4))
+    out[..., 0] = 1.0
+    ok = np.zeros(clips.size, dtype=bool)
+    names = sorted(set(clips.tolist()))
+    for k in range(0, len(names), READ_CLIPS):
+        batch = names[k : k + READ_CLIPS]
+        t = store.table("frames", version, ["clip_id", "frame", "rotations"], where={"clip_id": batch})
+        ids = _column(t, "clip_id")
+        frame = to_numpy(t.column("frame"))
+        for c in batch:
+            mine = np.flatnonzero(ids == c)
+            mine = mine[np.argsort(frame[mine], kind="stable")]  # row of frame f: mine[f]
+            rows = np.flatnonzero((clips == c) & (stop > start) & (stop <= mine.size + 0.5))
+            if rows.size == 0:
+                continue
+            want = np.clip(at[rows], 0, mine.size - 1)
+            need = np.unique(want)
+            q = list_column(t.take(from_numpy(mine[need])), "rotations", FRAME_WIDTH)
+            out[rows] = q.reshape(-1, len(BONES), 4)[np.searchsorted(need, want)]
+            ok[rows] = True
+    edges = np.cumsum([0, *(len(c) for c, _, _ in spans)])
+    return [(out[a:b], ok[a:b]) for a, b in pairwise(edges)]
+
+
+def confidence_curve(
+    store: Store,
+    version: int,
+    index,
+    scaler: FeatureScaler,
+    index_rows,
+    query_rows,
+    query_features: np.ndarray,
+    part: str,
+    seed: int = 0,
+) -> dict | None:
+    """The confidence curve of ``index`` (faiss, over ``index_rows``' segments, features
+    standardised by ``scaler``), calibrated on the library's segments of ``part`` in
+    ``query_rows`` (any condition; their raw ``query_features``): ``{"within_deg",
+    "distance", "confidence", "pairs", "max_distance"}`` with the curve's knots, or None
+    when fewer than :data:`MIN_PAIRS` pairs could be scored."""
+    q = _queries(store, version, query_rows, query_features, part, store.spec, seed)
+    if q is None or len(index_rows) < 2:
+        return None
+    d, p = index.search(np.ascontiguousarray(scaler.transform(q.features)), min(64, len(index_rows)))
+    chosen = _eligible(p, q, _column(index_rows, "subject"), _column(index_rows, "clip_id"), index_rows)
+    clip_i = _column(index_rows, "clip_id")
+    f0_i, f1_i = (index_rows.column(c).to_numpy() for c in ("start_frame", "stop_frame"))
+    js, rs = np.nonzero(chosen)
+    b = p[js, rs]
+    (truth, ok_t), (match, ok_m) = _phase_rotations(
+        store,
+        version,
+        [
+            (q.clip[js], q.start[js], q.stop[js]),
+            (clip_i[b], f0_i[b].astype(np.float64), f1_i[b].astype(np.float64)),
+        ],
+    )
+    keep = ok_t & ok_m
+    if keep.sum() < MIN_PAIRS:
+        return None
+    right = match_error(truth[keep], match[keep], part) <= WITHIN_DEG
+    return _curve(d[js, rs][keep].astype(np.float64), right.astype(np.float64))
+
+
+def _eligible(p: np.ndarray, q: _Queries, subj_i, clip_i, index_rows) -> NDArray[np.bool_]:
+    """(queries, k) mask of the matches each query scores: its first :data:`RANKS` of
+    another subject, else (none found) of another clip, else of another segment."""
+    sid_i = _column(index_rows, "segment_id")
+    valid = p >= 0
+    safe = np.where(valid, p, 0)
+    chosen = np.zeros(p.shape, dtype=bool)
+    for others in (
+        subj_i[safe] != q.subject[:, None],
+        clip_i[safe] != q.clip[:, None],
+        sid_i[safe] != q.segment[:, None],
+    ):
+        ok = valid & others
+        todo = ~chosen.any(axis=1) & ok.any(axis=1)
+        first = ok & (np.cumsum(ok, axis=1) <= RANKS)
+        chosen[todo] = first[todo]
+    return chosen
+
+
+def _curve(dist: np.ndarray, ok: np.ndarray) -> dict:
+    """The non-increasing share of right matches against log distance (isotonic
+    regression), each block's share pulled toward ½ by half a pair each way (k + ½)/(n + 1)
+    so that a few pairs cannot say 0 or 1 (and held at or below the nearer blocks'),
+    thinned to at most :data:`KNOTS` knots."""
+    from sklearn.isotonic import IsotonicRegression  # here: it loads scipy, which queries never need
+
+    x = np.log(np.maximum(dist, 1e-12))
+    fit = IsotonicRegression(increasing=False, y_min=0.0, y_max=1.0, out_of_bounds="clip").fit(x, ok)
+    share, members = np.unique(fit.predict(x), return_counts=True)
+    kx, ky = fit.X_thresholds_, fit.y_thresholds_
+    n = members[np.clip(np.searchsorted(share, ky), 0, share.size - 1)]
+    ky = np.minimum.accumulate((ky * n + 0.5) / (n + 1.0))  # a short far stretch pulled up stays below
+    if kx.size > KNOTS:
+        keep = np.unique(np.round(np.linspace(0, kx.size - 1, KNOTS)).astype(int))
+        kx, ky = kx[keep], ky[keep]
+    return {
+        "within_deg": WITHIN_DEG,
+        "distance": [round(float(v), 6) for v in np.exp(kx)],
+        "confidence": [round(float(v), 4) for v in ky],
+        "pairs": int(dist.size),
+        "right": int(ok.sum()),
+        "max_distance": round(float(dist.max()), 6),
+    }
+
+
+def confidence_at(curve: dict | None, distances: np.ndarray) -> np.ndarray:
+    """The confidence in [0, 1] of matches at squared feature ``distances`` by ``curve``
+    (:func:`confidence_curve`): interpolated in log distance between its knots, the first
+    knot's below them, 0 beyond the farthest match it saw; NaN without a curve."""
+    d = np.asarray(distances, dtype=np.float64)
+    if not curve:
+        return np.full(d.shape, np.nan)
+    x = np.log(np.maximum(np.asarray(curve["distance"]), 1e-12))
+    y = np.asarray(curve["confidence"])
+    out = np.interp(np.log(np.maximum(d, 1e-12)), x, y)
+    return np.where(d > curve["max_distance"], 0.0, out)

@@ -1,0 +1,114 @@
+"""The confidence curve: the error it scores, the curve's shape, and its calibration on a
+library's own segments."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mocapdb.core.body import PARTS
+from mocapdb.core.rotations import quat_exp, quat_mul
+from mocapdb.core.skeleton import BONE_INDEX, BONES
+from mocapdb.ingestion import ingest
+from mocapdb.io.bvh_writer import write_bvh
+from mocapdb.library import calibration as C
+from mocapdb.library.manifest import read_manifest
+from mocapdb.library.store import Store
+from mocapdb.synth.library import random_subject
+from mocapdb.synth.swimmer import synthesize
+
+
+def _poses(n: int = C.PHASES, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return quat_exp(rng.normal(scale=0.6, size=(n, len(BONES), 3)))
+
+
+@given(st.floats(0.0, 170.0), st.sampled_from(["l_upper_arm", "r_hand", "l_calf"]))
+@settings(max_examples=40, deadline=None)
+def test_match_error_is_the_mean_angle_over_the_bones_the_match_supplies(angle: float, bone: str):
+    truth = _poses()
+    b = BONE_INDEX[bone]
+    # turn one bone about an axis (in its own frame) square to its length: its direction
+    # turns by exactly the angle; the part's other two bones stay
+    from mocapdb.core.skeleton import REST_DIRECTIONS
+
+    rest = REST_DIRECTIONS[b]
+    axis = np.cross(rest, [0.0, 0.0, 1.0] if abs(rest[2]) < 0.9 else [1.0, 0.0, 0.0])
+    axis /= np.linalg.norm(axis)
+    match = truth.copy()
+    match[:, b] = quat_mul(truth[:, b], quat_exp(np.radians(angle) * axis))
+    part = next(p for p, spec in PARTS.items() if b in spec.bone_indices)
+    # the driven bone (the calf) is the swimmer's own gyro's, not the match's: not scored
+    want = 0.0 if bone == PARTS[part].driven else angle / 2
+    assert C.match_error(truth, match, part) == pytest.approx(want, abs=1e-6)
+    assert C.match_error(truth, truth, part) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_match_error_sees_bones_relative_to_the_trunk():
+    truth = _poses()
+    turned = quat_mul(quat_exp(np.array([0.0, 1.3, 0.0])), truth)  # the whole body turned
+    for part in PARTS:
+        assert C.match_error(truth, turned, part) == pytest.approx(0.0, abs=1e-6)
+    both = np.stack([truth, turned])
+    assert C.match_error(both, both[::-1], "l_arm").shape == (2,)
+
+
+def test_curve_is_non_increasing_and_says_how_much_it_knows():
+    d = np.array([1, 2, 3, 4, 5, 6, 7, 8.0])
+    ok = np.array([1, 1, 0, 1, 0, 0, 0, 0.0])
+    c = C._curve(d, ok)
+    # stretches {1, 2}: 2 of 2 right; {3, 4}: 1 of 2; {5..8}: 0 of 4; each (k + ½)/(n + 1)
+    assert c["confidence"] == pytest.approx([2.5 / 3, 2.5 / 3, 0.5, 0.5, 0.1, 0.1], abs=1e-4)
+    assert c["pairs"] == 8 and c["right"] == 3 and c["max_distance"] == 8.0
+    assert np.all(np.diff(c["confidence"]) <= 0)
+
+
+@given(st.lists(st.tuples(st.floats(1e-3, 1e4), st.booleans()), min_size=C.MIN_PAIRS, max_size=200))
+@settings(max_examples=60, deadline=None)
+def test_confidence_is_a_probability_that_never_rises_with_distance(pairs):
+    d = np.array([p[0] for p in pairs])
+    ok = np.array([p[1] for p in pairs], dtype=float)
+    curve = C._curve(d, ok)
+    grid = np.geomspace(1e-4, 2e4, 200)
+    c = C.confidence_at(curve, grid)
+    assert np.all((c >= 0) & (c <= 1))
+    assert np.all(np.diff(c) <= 1e-12)
+    assert np.all(c[grid > d.max()] == 0.0)  # farther than anything the library checked
+    assert len(curve["distance"]) <= C.KNOTS
+
+
+def test_no_curve_means_unknown_not_low():
+    assert np.isnan(C.confidence_at(None, np.array([0.1, 10.0]))).all()
+
+
+def _entries(lib: Path) -> dict:
+    return {(e["part"], e["condition"]): e for e in read_manifest(Store.open(lib))["entries"]}
+
+
+def test_a_library_of_alike_cycles_is_confident_of_itself(tmp_path: Path):
+    params = random_subject("crawl", seed=3, period_jitter=0.0, amp_jitter=0.0, asymmetry=0.0)
+    take = synthesize(params, "lying", seconds=14, fps=100, seed=3).motion
+    ingest(tmp_path / "lib", [write_bvh(take, tmp_path / "t.bvh")], "lying", "S1")
+    for (part, _), e in _entries(tmp_path / "lib").items():
+        curve = e["confidence"]
+        assert curve is not None and curve["pairs"] >= C.MIN_PAIRS, part
+        # its own whole cycles match each other at once; the windows shifted by a third of a
+        # cycle do not: the curve falls from near 1 to near 0
+        assert curve["confidence"][0] > 0.9 and curve["confidence"][-1] < 0.5, (part, curve)
+        assert curve["right"] < curve["pairs"]
+
+
+def test_a_library_of_two_cycles_still_calibrates_on_its_shifted_windows(tmp_path: Path):
+    params = random_subject("crawl", seed=5)
+    take = synthesize(params, "lying", seconds=3.3 * 60 / params.stroke_rate, fps=100, seed=5).motion
+    ingest(tmp_path / "lib", [write_bvh(take, tmp_path / "t.bvh")], "lying", "S1")
+    store = Store.open(tmp_path / "lib")
+    arms = store.table("segments", columns=["part"]).column("part").to_pylist().count("l_arm")
+    curve = _entries(tmp_path / "lib")[("l_arm", "lying")]["confidence"]
+    assert arms == 2
+    # 2 whole cycles give 2 pairs; each also moved 3 ways into its neighbour: 2 + 2 * 3
+    assert curve is not None and curve["pairs"] >= 2 + 2 * len(C.SHIFTS)
