@@ -224,6 +224,19 @@ def _real_summary(data: dict) -> list[str]:
             for method, g in by.items():
                 cells = " | ".join(f"{g[c]['mean']:.1f} ± {g[c]['sd']:.1f}" for c in cols)
                 out.append(f"| {case} | {tag} | {method} | {cells} |")
+    for tag, run in data["runs"].items():
+        for case, spans in run.get("edges", {}).items():
+            out += [
+                "",
+                f"Second by second at the take's ends ({case}, hybrid, {tag}; mean over seeds; "
+                "– where no bone of the group was scored):",
+                "",
+                "| span | " + " | ".join(cols) + " |",
+                "|---|" + "---:|" * len(cols),
+            ]
+            for span, g in spans.items():
+                cells = " | ".join("–" if g[c] is None or g[c] != g[c] else f"{g[c]:.1f}" for c in cols)
+                out.append(f"| {span} | {cells} |")
     return out
 
 

@@ -328,6 +328,66 @@ def test_a_wrist_only_report_says_what_it_did_not_measure(library: Path, swim):
     assert bout["stroke_rate_spm"] == pytest.approx(2 * bout["cycle_rate_cpm"], rel=1e-3)
 
 
+_GROUPS = {
+    "trunk": ["trunk"],
+    "head": ["head"],
+    "upper arm": ["l_upper_arm", "r_upper_arm"],
+    "forearm": ["l_forearm", "r_forearm"],
+    "hand": ["l_hand", "r_hand"],
+    "thigh": ["l_thigh", "r_thigh"],
+    "calf": ["l_calf", "r_calf"],
+    "foot": ["l_foot", "r_foot"],
+}
+
+
+def _ends_and_middle(res, truth) -> np.ndarray:
+    """Per bone group (rows: first second, the seconds between, last second) the mean
+    bone-direction error, deg."""
+    from mocapdb.analysis.evaluate import frame_errors, resample_to
+
+    _, d = frame_errors(resample_to(res.t, res.rotations, truth.t), truth.rotations)
+    t = truth.t - truth.t[0]
+    spans = (t < 1.0, (t >= 1.0) & (t <= t[-1] - 1.0), t > t[-1] - 1.0)
+    return np.array(
+        [[d[m][:, [BONE_INDEX[b] for b in bones]].mean() for bones in _GROUPS.values()] for m in spans]
+    )
+
+
+def test_swims_cut_mid_stroke_are_as_right_at_their_ends_as_between(library: Path):
+    """Synthetic swims cut at random frames (a unit test: our generator on both sides):
+    start-up and the partial strokes at both ends cost at most 1.5x the middle's error,
+    for every bone group, over four swims."""
+    rng = np.random.default_rng(5)
+    lib = Library(library)
+    errs = []
+    for k in range(4):
+        swim = synthesize(random_subject("crawl", seed=7000 + k), "underwater", seconds=16, seed=70 + k)
+        fps = swim.motion.fps
+        cut = swim.motion.slice(
+            int(rng.uniform(1, 3) * fps), swim.motion.n_frames - int(rng.uniform(1, 3) * fps)
+        )
+        errs.append(_ends_and_middle(lib.reconstruct(simulate(cut, "waa006", seed=k), fps=None), cut))
+    first, middle, last = np.mean(errs, axis=0)
+    assert np.all(first <= 1.5 * middle), dict(zip(_GROUPS, (first / middle).round(2), strict=True))
+    assert np.all(last <= 1.5 * middle), dict(zip(_GROUPS, (last / middle).round(2), strict=True))
+
+
+def test_the_real_take_is_upright_from_its_first_frame(library: Path):
+    """The shared CMU crawl starts mid-stroke: its trunk and head in the first second are
+    as right as in the rest (the fusion filter starts from its own backward run)."""
+    from mocapdb.analysis.evaluate import truth_in_swim_frame
+    from mocapdb.io.motion import read_motion
+
+    take = need_data(SHARED_DATA / "bvh-cmu126" / "126_11_first_half.bvh")
+    truth = truth_in_swim_frame(read_motion(take), "lying")
+    first, middle, _ = _ends_and_middle(
+        Library(library).reconstruct(simulate(truth, "waa006", seed=0), fps=None), truth
+    )
+    for g in ("trunk", "head"):
+        k = list(_GROUPS).index(g)
+        assert first[k] <= 1.5 * middle[k], (g, first[k], middle[k])
+
+
 def test_legs_that_do_not_kick_give_no_kick_rate_and_say_why(library: Path):
     params = replace(random_subject("crawl", seed=4044), kick_amp_deg=0.5, knee_bend_deg=0.5)
     swim = synthesize(params, "underwater", seconds=20, seed=44, subject="S09")

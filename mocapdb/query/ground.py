@@ -38,20 +38,21 @@ from .match import GroundArrays, Match
 TAIL_MIN = HEAD_MIN = 0.25
 
 
-def _end_distance(mine: np.ndarray, theirs: np.ndarray, share: float, n: int = 32) -> float:
-    """Mean squared difference (rad²/s²) of a partial cycle's gyro ``mine`` (the end of a
-    cycle) and the last ``share`` of a library segment's gyro ``theirs``, both resampled
-    to ``n`` samples; inf when the library segment holds no gyro."""
+def _end_distance(mine: np.ndarray, theirs: np.ndarray, share: float, n: int = 32, end: bool = True) -> float:
+    """Mean squared difference (rad²/s²) of a partial cycle's gyro ``mine`` and the last
+    (``end``; else the first) ``share`` of a library segment's gyro ``theirs``, both
+    resampled to ``n`` samples; inf when the library segment holds no gyro."""
     if theirs.shape[0] < 4 or mine.shape[0] < 2:
         return float("inf")
-    tail = theirs[max(int(round((1.0 - share) * (theirs.shape[0] - 1))), 0) :]
+    cut = int(round(share * (theirs.shape[0] - 1)))
+    part = theirs[max(theirs.shape[0] - 1 - cut, 0) :] if end else theirs[: max(cut, 1) + 1]
     grid = np.linspace(0.0, 1.0, n)
 
     def resampled(g: np.ndarray) -> np.ndarray:
         src = np.linspace(0.0, 1.0, g.shape[0])
         return np.stack([np.interp(grid, src, g[:, k]) for k in range(3)], axis=1)
 
-    return float(np.mean((resampled(mine) - resampled(tail)) ** 2))
+    return float(np.mean((resampled(mine) - resampled(part)) ** 2))
 
 
 __all__ = ["GroundData", "SegmentCache", "as_matches"]
@@ -247,11 +248,13 @@ class GroundData:
     ) -> tuple[PartSegments, list[list[Match]]]:
         """``cut`` and its ``rows`` of matches with the cycle the recording's end cuts off
         (samples after the last boundary, times ``t``) as one more, partial, segment. It
-        is matched as the beginning of a cycle: each match of the last whole cycle is
-        followed into its clip's next cycle (the library segment that starts where it
-        stops; the same one again where the clip has none or it is excluded), so its
-        track starts afresh at the boundary, from that cycle's start pose."""
-        if not cut.segments or not rows or not rows[-1]:
+        is matched as the beginning of a cycle: among the last whole cycle's matches
+        followed into their clips' next cycles (the library segment that starts where it
+        stops; the same one again where the clip has none or it is excluded) and every
+        library segment matched to any of the part's whole cycles, the one whose first
+        stretch (as long, in phase, as the partial cycle) reads the nearest gyro; its track
+        starts afresh at the boundary, from that segment's start pose."""
+        if not cut.segments or not rows or not rows[-1] or cut.gyro.shape[0] < t.shape[0]:
             return cut, rows
         last = cut.segments[-1]
         n = t.shape[0]
@@ -261,7 +264,14 @@ class GroundData:
         tail = Segment(cut.part, last.stop, n, t0, t0 + last.duration, 0.0, partial=True)
         index = self.index(cut.part, check_policy(policy)[cut.part])
         follow = [self._next_cycle(index, m, tail) for m in rows[-1]]
-        return replace(cut, segments=(*cut.segments, tail)), [*rows, follow]
+        starts = [replace(m, query=tail) for row in rows for m in row]  # any matched cycle's start
+        candidates = list({m.segment_id: m for m in (*follow, *starts)}.values())
+        self._read_gyro(sorted(m.segment_id for m in candidates if m.segment_id not in self._gyro))
+        share = min((t[-1] - t0) / last.duration, 1.0)
+        mine = cut.gyro[last.stop :]
+        scores = [_end_distance(mine, self._gyro[m.segment_id], share, end=False) for m in candidates]
+        best = candidates[int(np.argmin(scores))] if np.isfinite(np.min(scores)) else follow[0]
+        return replace(cut, segments=(*cut.segments, tail)), [*rows, [replace(best, rank=0)]]
 
     def _next_cycle(self, index: PartIndex, m: Match, tail: Segment) -> Match:
         """The match that follows ``m`` in its clip, for the partial segment ``tail``."""
