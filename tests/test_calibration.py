@@ -112,3 +112,28 @@ def test_a_library_of_two_cycles_still_calibrates_on_its_shifted_windows(tmp_pat
     assert arms == 2
     # 2 whole cycles give 2 pairs; each also moved 3 ways into its neighbour: 2 + 2 * 3
     assert curve is not None and curve["pairs"] >= 2 + 2 * len(C.SHIFTS)
+
+
+def test_an_index_built_before_calibration_is_recalibrated_and_meanwhile_said_unknown(tmp_path: Path):
+    import json
+
+    from mocapdb.library.build import build_indexes
+    from mocapdb.query import Library
+    from mocapdb.signals.simulate import simulate
+
+    params = random_subject("crawl", seed=3, period_jitter=0.0, amp_jitter=0.0, asymmetry=0.0)
+    take = synthesize(params, "lying", seconds=10, fps=100, seed=3).motion
+    ingest(tmp_path / "lib", [write_bvh(take, tmp_path / "t.bvh")], "lying", "S1")
+    path = tmp_path / "lib" / "indexes" / "manifest.json"
+    old = json.loads(path.read_text())
+    for e in old["entries"]:
+        del e["confidence"]  # as an index of the previous release
+    path.write_text(json.dumps(old))
+    policy = dict.fromkeys(PARTS, "lying")
+    res = Library(tmp_path / "lib").reconstruct(simulate(take, "ideal"), policy=policy)
+    assert res.report["parts"]["l_arm"]["confidence_median"] is None
+    assert any(w.startswith("l_arm: match confidence unknown") for w in res.report["warnings"])
+    build_indexes(Store.open(tmp_path / "lib"))  # what `mocapdb index` and the next ingest run
+    assert all(e["confidence"] is not None for e in _entries(tmp_path / "lib").values())
+    res = Library(tmp_path / "lib").reconstruct(simulate(take, "ideal"), policy=policy)
+    assert res.report["parts"]["l_arm"]["confidence_median"] is not None

@@ -53,9 +53,11 @@ def _digest(ids: np.ndarray) -> str:
 def _usable(entry: dict | None, folder: Path, kind: str, params: dict | None) -> bool:
     """Whether an existing index serves a request for ``kind`` and ``params``; a request
     for a kind by name also checks the files' checksums (so ``mocapdb index --kind flat``
-    rebuilds a damaged index)."""
+    rebuilds a damaged index). An index built before confidence curves were calibrated
+    does not serve (``mocapdb index`` or the next ingest calibrates it)."""
     return (
         entry is not None
+        and "confidence" in entry
         and all(member(folder, entry[f]).is_file() for f in FILES)
         and (kind == "auto" or entry["kind"] == kind)
         and all(entry["params"].get(k) == v for k, v in (params or {}).items())

@@ -193,10 +193,16 @@ LOW_CONFIDENCE = 0.5
 
 
 def confidence_warnings(parts: dict[str, dict]) -> list[str]:
-    """One line per part whose matches' median confidence is low (see :data:`LOW_CONFIDENCE`)."""
+    """One line per part whose matches' median confidence is low (see :data:`LOW_CONFIDENCE`)
+    or unknown."""
     out = []
     for part, entry in parts.items():
         c = entry.get("confidence_median")
+        if c is None and entry.get("segments"):
+            out.append(
+                f"{part}: match confidence unknown (the index holds no calibration: too few library "
+                "cycles of this part, or built before calibration; `mocapdb index LIB` calibrates it)"
+            )
         if c is not None and c < LOW_CONFIDENCE:
             out.append(
                 f"{part}: low match confidence (median {c:.2f}: the chance, by the library's own "
