@@ -209,3 +209,15 @@ def test_a_calf_that_swings_with_the_body_only_gives_no_kick():
     r = rhythm(body, gyro, 1 / f, rate, _cycles(24, 40), relative=gyro @ HINGE_AXIS - body)
     assert r.swing_deg < 1.0 and r.reason.startswith("the calf swings only")
     assert rhythm(body, gyro, 1 / f, rate, _cycles(1, 40)).reason == "1 whole cycle found"
+
+
+def test_a_slow_recording_is_not_gated_on_noise_its_second_differences_cannot_tell():
+    from mocapdb.signals.parts import SNR_MIN
+
+    rate, f = 30.0, 4.0  # a watch at 30 Hz: a fast motion's own curvature fills its second differences
+    t = np.arange(900) / rate
+    w = 2.0 * np.sin(2 * np.pi * f * t)
+    gyro = np.stack([w, 0.5 * w, 0.2 * w], axis=1)
+    r = rhythm(w, gyro, 1 / f, rate, _cycles(20, 12))
+    assert r.snr < SNR_MIN  # noise-free, yet it reads as if near the noise
+    assert r.reason is None, r

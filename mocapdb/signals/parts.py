@@ -181,6 +181,9 @@ SNR_MIN = 5.0
 #: ankles of a swimmer who does not kick still swing with the body's roll and pitch).
 PERIODIC_MIN = 0.5
 MIN_SWING_DEG = 5.0
+#: Below this rate (Hz) second differences hold the motion itself, not the noise (the
+#: shared 30 Hz watch files read 3.9-5.9x for real swimming): no noise gate there.
+NOISE_RATE_MIN = 100.0
 
 
 @dataclass(frozen=True)
@@ -232,7 +235,7 @@ def rhythm(
         swing = float(np.degrees(np.median([np.ptp(a - np.linspace(0, a[-1], a.size)) for a in angles])))
     if len(cycles) < 2:
         reason = f"{len(cycles)} whole cycle{'s' * (len(cycles) != 1)} found"
-    elif snr < SNR_MIN:
+    elif snr < SNR_MIN and rate >= NOISE_RATE_MIN:
         reason = f"motion only {snr:.1f}x the sensor noise (needs {SNR_MIN:g}x)"
     elif not periodicity >= PERIODIC_MIN:
         reason = f"not periodic (autocorrelation {periodicity:.2f} one period on, needs {PERIODIC_MIN:g})"
