@@ -30,7 +30,8 @@ from ..query import Library
 from ..query.report import span_rates
 from ..signals.laps import ACTIVE_RAD_S, MIN_LAP_S, MIN_TURN_S, REST_S, TURN_SHARE, WINDOW_S, detect_laps
 from ..signals.parts import PartSegments, segment_parts
-from .style import STYLE_FEATURES, StyleModel, canonical_frame, spec_hash, strokes_features
+from ..signals.style import STYLE_FEATURES, canonical_frame, other_wrist_turn, spec_hash, strokes_features
+from .style import StyleModel, style_model
 
 __all__ = [
     "ANALYSE_PARAMS",
@@ -113,16 +114,13 @@ def arm_styles(
     wrist: dict = {"read_as": here, "looks_like": None, "other_wrist_share": None, "styles_from": here}
     other_axes = rec.meta.get("other_wrist_axes")
     if other_axes is not None and sum(p.sensor in rec.sensors for p in PARTS.values()) == 1:
-        # the other wrist's map, in the bone frame; its strokes' turn as a left arm reads them
-        m = quat_to_matrix(rec.mount(sensor))
-        d = m.T @ np.asarray(other_axes) @ m
         other = opposite(name)
-        cg, ca = canonical_frame(name)
-        og, oa = canonical_frame(other)
-        share = model.other_wrist_share(x, cg @ d.T @ og, ca @ d.T @ oa)
+        share = model.other_wrist_share(x, *other_wrist_turn(rec.mount(sensor), other_axes, name))
         flip = side == "auto" and share > OTHER_WRIST_SHARE
         if flip:
-            x = features(other, d)
+            # the other wrist's map, in the bone frame
+            m = quat_to_matrix(rec.mount(sensor))
+            x = features(other, m.T @ np.asarray(other_axes) @ m)
         wrist["looks_like"] = PARTS[other if share > 0.5 else name].side
         wrist["other_wrist_share"] = round(share, 3)
         wrist["styles_from"] = PARTS[other if flip else name].side
@@ -149,9 +147,13 @@ def analyse(
     ``--wrist`` said); ``"as-read"`` trusts the column map's side. ``wrists`` says, per
     arm, the side read, the side its strokes look like and the share that look like the
     other (one-watch formats whose map has axes per side), and the side whose reading
-    gave the styles."""
+    gave the styles. The style model is the library version's stored one
+    (:func:`~mocapdb.analysis.style.style_model`; one fitted now, with a warning, where
+    none is stored) unless ``model`` is given."""
     check(ANALYSE_PARAMS, pool_length=pool_length, side=side)
-    model = model or StyleModel.fit(lib)
+    note = None
+    if model is None:
+        model, note = style_model(lib)
     laps, turns, bouts = detect_laps(rec)
     strokes: list[tuple[str, float, float, str]] = []
     sides: dict[str, dict] = {}
@@ -174,7 +176,9 @@ def analyse(
             "recorded_segments": model.segments,
             "subjects": list(model.subjects),
             "style_features": {**STYLE_FEATURES, "hash": spec_hash(), "uses_acc": model.uses_acc},
+            "style_model": model.source,
         },
+        "warnings": [note] if note else [],
         "method": {
             "side": side,
             "window_s": WINDOW_S,

@@ -31,8 +31,10 @@ __all__ = [
     "policy",
     "policy_option",
     "progress",
+    "read_options",
     "read_rec",
     "recording_options",
+    "recordings_options",
     "rig_option",
     "scale_option",
     "seed_option",
@@ -154,6 +156,34 @@ def format_options(p: argparse.ArgumentParser, mounting: bool = True) -> None:
 def recording_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("library", help="library directory")
     p.add_argument("recording", help="IMU recording (.parquet or .csv; a folder for one file per sensor)")
+    _recording_rest(p)
+
+
+def recordings_options(p: argparse.ArgumentParser) -> None:
+    """A library and one or more recordings, run in one process pool (``--jobs``) or on
+    Dask (``--executor dask``)."""
+    p.add_argument("library", help="library directory")
+    p.add_argument(
+        "recording", nargs="+", help="IMU recording(s) (.parquet or .csv; a folder for one file per sensor)"
+    )
+    p.add_argument("--jobs", type=int, default=1, help="recordings at once, in a process pool (default 1)")
+    p.add_argument(
+        "--executor",
+        default="local",
+        choices=["local", "dask"],
+        help="where many recordings run (default local)",
+    )
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address (default: a local cluster)")
+    _recording_rest(p)
+
+
+def read_options(args: argparse.Namespace) -> dict:
+    """How ``args`` says recordings are read (:func:`~mocapdb.io.recording_files.read_recording`'s
+    keywords)."""
+    return {"format": args.format, "wrist": args.wrist, "mounting": getattr(args, "mounting", None)}
+
+
+def _recording_rest(p: argparse.ArgumentParser) -> None:
     format_options(p)
     p.add_argument(
         "--mmap", action="store_true", help="memory-map the indexes (large libraries: opens at once, shared)"

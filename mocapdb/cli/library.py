@@ -79,10 +79,17 @@ def _index(args: argparse.Namespace) -> Result:
     from ..library.kinds import parse_params
     from ..library.manifest import prune_indexes
     from ..library.store import Store
+    from ..library.style import prune_style, store_style_model
 
     store = Store.open(args.library)
     if args.prune:
         done = prune_indexes(store)
+        style = prune_style(store, set(done["kept_versions"]))
+        done = {
+            **done,
+            "removed": done["removed"] + style["removed"],
+            "bytes": done["bytes"] + style["bytes"],
+        }
         kept = ", ".join(map(str, done["kept_versions"]))
         line = (
             f"{args.library}: removed {len(done['removed'])} index(es), {done['bytes'] / 1e6:.1f} MB; "
@@ -97,6 +104,8 @@ def _index(args: argparse.Namespace) -> Result:
         params=params,
         progress=progress(0, "indexes", "index"),
     )
+    version = store.resolve(version_arg(args.version)).version
+    style = store_style_model(store, version)
     lines = [
         f"{'part':<7}{'condition':<10}{'segments':>9}  {'kind':<6}{'recall@1':>9}{'recall@5':>9}  params"
     ]
@@ -106,6 +115,11 @@ def _index(args: argparse.Namespace) -> Result:
         lines.append(
             f"{e['part']:<7}{e['condition']:<10}{e['n']:>9}  {e['kind']:<6}"
             f"{r.get('recall@1', float('nan')):>9.3f}{r.get('recall@5', float('nan')):>9.3f}  {par}"
+        )
+    if style is not None:
+        lines.append(
+            f"style model: {style['segments']} labelled strokes of {len(style['subjects'])} subject(s), "
+            f"{len(style['turns'])} wrist check(s), {style['bytes'] / 1e6:.1f} MB ({style['file']})"
         )
     return Result(entries, lines)
 

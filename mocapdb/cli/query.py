@@ -6,8 +6,11 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import fields
+from pathlib import Path
 
 from ..core.body import PARTS
+from ..core.errors import InputError
 from ..core.params import add_arguments, from_namespace
 from .common import (
     Command,
@@ -17,8 +20,11 @@ from .common import (
     json_option,
     policy,
     policy_option,
+    progress,
+    read_options,
     read_rec,
     recording_options,
+    recordings_options,
     version_arg,
     version_option,
 )
@@ -64,36 +70,99 @@ def _query_args(p: argparse.ArgumentParser) -> None:
 
 
 def _reconstruct(args: argparse.Namespace) -> Result:
-    from ..core.atomic import atomic_write_text
+    from ..analysis.batch import output_names, reconstruct_file
     from ..query import RECONSTRUCT_PARAMS, ReconstructOptions
-    from ..query.report import report_text
     from ..query.result import DISTANCE_PER_STROKE, bvh_rig
 
     values = from_namespace(RECONSTRUCT_PARAMS, args)
     if args.no_blend:
         values["blend"] = 0.0
-    opts = ReconstructOptions(**values, policy=policy(args))
-    check_outputs([args.out, args.parquet, args.report], [args.recording])
+    opts = ReconstructOptions(**values, policy=policy(args))  # checked before any work
+    _check_executor(args)
+    many = len(args.recording) > 1 or args.out_dir is not None
+    if many:
+        if args.out_dir is None:
+            raise InputError("many recordings need --out-dir DIR (one --out is for one recording)")
+        if args.out or args.parquet or args.report:
+            raise InputError("--out-dir names every output: leave out --out, --parquet and --report")
+        outputs = output_names(args.recording, args.out_dir)
+        check_outputs([p for o in outputs for p in o.values()], args.recording)
+    else:
+        if args.out is None:
+            raise InputError("give --out FILE.bvh (or --out-dir DIR)")
+        outputs = [{"bvh": args.out, "parquet": args.parquet, "report": args.report}]
+        check_outputs(list(outputs[0].values()), args.recording)
     rig = bvh_rig(args.rig)  # refused before the work
     DISTANCE_PER_STROKE.check(args.distance_per_stroke)
-    lib = _library(args)
-    out = Result()
-    rec = read_rec(args, out.warnings)
-    res = lib.reconstruct(rec, opts)
-    wrote = [str(res.to_bvh(args.out, rig=rig, distance_per_stroke=args.distance_per_stroke))]
-    if args.parquet:
-        wrote.append(str(res.to_parquet(args.parquet)))
-    if args.report:
-        wrote.append(str(atomic_write_text(args.report, json.dumps(res.report, indent=2))))
-    r = res.report
-    out.warnings += r["warnings"]  # each once, on stderr
-    out.data = {"wrote": wrote, "report": r}
+    _library(args)  # a library that cannot be opened is refused before the work
+    options = {f.name: getattr(opts, f.name) for f in fields(opts)}
+    for o in outputs:
+        o.update(rig=rig, dps=args.distance_per_stroke)
+    if many:
+        Path(args.out_dir).mkdir(parents=True, exist_ok=True)
+    version = version_arg(args.version)
+    work = [
+        (args.library, version, r, read_options(args), options, o, args.mmap)
+        for r, o in zip(args.recording, outputs, strict=True)
+    ]
+    done = _run(reconstruct_file, work, args, "reconstruct")
+    return _reconstructions(done, args, opts) if many else _one_reconstruction(done[0], args, opts)
+
+
+def _check_executor(args: argparse.Namespace) -> None:
+    if args.scheduler is not None and args.executor != "dask":
+        raise InputError("a scheduler address needs --executor dask")
+    if not 1 <= args.jobs <= 256:
+        raise InputError(f"--jobs must be 1-256, got {args.jobs}")
+
+
+def _run(work, items: list[tuple], args: argparse.Namespace, what: str) -> list:
+    from ..analysis.batch import run_many
+
+    return run_many(
+        work, items, args.jobs, args.executor, args.scheduler, progress(len(items), what, "recording")
+    )
+
+
+def _one_reconstruction(done, args: argparse.Namespace, opts) -> Result:
+    from ..query.report import report_text
+
+    out = Result(warnings=list(done.warnings))
+    if done.error is not None:
+        out.error = done.error
+        return out
+    r, wrote, n = done.data["report"], done.data["wrote"], done.data["frames"]
+    out.data = done.data
     out.lines = [
-        f"{args.recording} → {', '.join(wrote)}",
-        f"  library {args.library} v{r['library_version']}, method {opts.method}, {len(res.t)} frames",
+        f"{done.path} → {', '.join(wrote)}",
+        f"  library {args.library} v{r['library_version']}, method {opts.method}, {n} frames",
         *(f"  {part:<6} {info['source']}, {_segments(info)}" for part, info in r["parts"].items()),
         *(f"  {line}" for line in report_text(r)),
     ]
+    return out
+
+
+def _reconstructions(done: list, args: argparse.Namespace, opts) -> Result:
+    out = Result()
+    rows = []
+    for d in done:
+        if d.error is not None:
+            out.warnings.append(f"skipped: {d.error}")
+            rows.append({"recording": d.path, "error": d.error})
+            continue
+        out.warnings += [f"{d.path}: {w}" for w in d.warnings]
+        r = d.data["report"]
+        rows.append({"recording": d.path, **d.data})
+        conf = [i["confidence_median"] for i in r["parts"].values() if i.get("confidence_median") is not None]
+        low = f", lowest part confidence {min(conf):.2f}" if conf else ""
+        out.lines.append(f"{d.path} → {d.data['wrote'][0]} ({d.data['frames']} frames{low})")
+    ok = sum(d.error is None for d in done)
+    out.lines.append(
+        f"{ok} of {len(done)} recordings reconstructed into {args.out_dir} (method {opts.method})"
+    )
+    out.data = {"recordings": rows}
+    if not ok:
+        out.error = f"no recording could be reconstructed; first: {done[0].error}"
     return out
 
 
@@ -112,7 +181,12 @@ def _reconstruct_args(p: argparse.ArgumentParser) -> None:
     from ..query import RECONSTRUCT_PARAMS
     from ..query.result import DISTANCE_PER_STROKE
 
-    p.add_argument("--out", required=True, help="output BVH")
+    p.add_argument("--out", default=None, help="output BVH (one recording)")
+    p.add_argument(
+        "--out-dir",
+        default=None,
+        help="write NAME.bvh, NAME.recon.parquet and NAME.report.json of each recording here",
+    )
     p.add_argument(
         "--rig",
         default="mocapdb",
@@ -130,33 +204,61 @@ def _reconstruct_args(p: argparse.ArgumentParser) -> None:
 
 
 def _analyse(args: argparse.Namespace) -> Result:
-    from ..analysis.analyse import ANALYSE_PARAMS, analyse
+    from ..analysis.analyse import ANALYSE_PARAMS
+    from ..analysis.batch import analyse_file
+    from ..core.params import check
+
+    options = check(ANALYSE_PARAMS, **from_namespace(ANALYSE_PARAMS, args))  # before any work
+    _check_executor(args)
+    check_outputs([], args.recording)
+    _library(args)  # a library that cannot be opened is refused before the work
+    version = version_arg(args.version)
+    work = [(args.library, version, r, read_options(args), options) for r in args.recording]
+    done = _run(analyse_file, work, args, "analyse")
+    if len(done) == 1:
+        d = done[0]
+        return Result(d.data, _analysis_lines(d.path, d.data) if d.data else [], list(d.warnings), d.error)
+    res = Result()
+    for d in done:
+        if d.error is not None:
+            res.warnings.append(f"skipped: {d.error}")
+        else:
+            res.warnings += [f"{d.path}: {w}" for w in d.warnings]
+            res.lines += _analysis_lines(d.path, d.data)
+    ok = sum(d.error is None for d in done)
+    res.lines.append(f"{ok} of {len(done)} recordings analysed")
+    res.data = {
+        "recordings": [
+            {"recording": d.path, **d.data} if d.error is None else {"recording": d.path, "error": d.error}
+            for d in done
+        ]
+    }
+    if not ok:
+        res.error = f"no recording could be analysed; first: {done[0].error}"
+    return res
+
+
+def _analysis_lines(path: str, out: dict) -> list[str]:
+    """What ``analyse`` prints of one recording's analysis."""
     from ..query.report import counts_text
 
-    lib = _library(args)
-    res = Result()
-    rec = read_rec(args, res.warnings)
-    out = analyse(lib, rec, **from_namespace(ANALYSE_PARAMS, args))
-    res.data = out
-    res.lines.append(f"{args.recording}: {counts_text(out)}")
+    lines = [f"{path}: {counts_text(out)}"]
     for i, lap in enumerate(out["laps"], 1):
         rate = f"{lap['stroke_rate_spm']} strokes/min" if lap["stroke_rate_spm"] else "rate not measured"
         dps = f", {lap['distance_per_stroke_m']} m a stroke" if lap.get("distance_per_stroke_m") else ""
         share = f" ({100 * lap['vote_share']:.0f}% of its strokes)" if lap["vote_share"] else ""
         span = f"{lap['t0']:.1f}–{lap['t1']:.1f} s"
-        res.lines.append(f"  lap {i}: {span} {lap['style']}{share}: {lap['strokes']} strokes, {rate}{dps}")
+        lines.append(f"  lap {i}: {span} {lap['style']}{share}: {lap['strokes']} strokes, {rate}{dps}")
     for arm, w in out["wrists"].items():
         if w["looks_like"] not in (None, w["read_as"]):
             share = f"{100 * w['other_wrist_share']:.0f}%"
             said = "styles read so" if w["styles_from"] != w["read_as"] else "styles read as --wrist said"
-            res.lines.append(
-                f"  {arm}: {share} of its strokes look like the {w['looks_like']} wrist's: {said}"
-            )
+            lines.append(f"  {arm}: {share} of its strokes look like the {w['looks_like']} wrist's: {said}")
     info = out["library"]
-    res.lines.append(
+    lines.append(
         f"  styles from {info['recorded_segments']} labelled strokes of {', '.join(info['subjects'])}"
     )
-    return res
+    return lines
 
 
 def _analyse_args(p: argparse.ArgumentParser) -> None:
@@ -222,7 +324,7 @@ COMMANDS = {
         "mocapdb ingest lib rec/*.csv --format brunner2019 --subject swimmer2\n"
         "  mocapdb analyse lib swim.csv --format brunner2019 --pool-length 25 --json",
         _analyse_args,
-        (recording_options, version_option, json_option),
+        (recordings_options, version_option, json_option),
     ),
     "query": Command(
         "query",
@@ -243,6 +345,6 @@ COMMANDS = {
         "mocapdb reconstruct lib swim.parquet --out swim.bvh --parquet swim.recon.parquet "
         "--report report.json",
         _reconstruct_args,
-        (recording_options, version_option, policy_option, json_option),
+        (recordings_options, version_option, policy_option, json_option),
     ),
 }

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ..core.errors import InputError
-from .process import FileError, FileResult, process_file
+from .process import FileError, process_file
 
 __all__ = ["WORKER_ENVIRON", "local_cluster", "run_dask"]
 
@@ -60,11 +60,17 @@ def run_dask(
     scheduler: str | None,
     workers: int,
     progress: Callable[[int, int, str], None] | None = None,
-) -> list[FileResult | FileError]:
+    work: Callable = process_file,
+    failed: Callable[[tuple, str], object] | None = None,
+) -> list:
     """:func:`~mocapdb.ingestion.process.process_file` of every argument tuple on Dask workers, in
     input order: on the cluster at ``scheduler``, or on a ``LocalCluster`` of ``workers``
     single-threaded worker processes started (and stopped) for this call. A file whose
-    task fails on its worker comes back as a :class:`FileError` like any rejected file."""
+    task fails on its worker comes back as a :class:`FileError` like any rejected file.
+
+    ``work`` is another function to run so (its arguments' first item a path, or its third
+    with ``failed``, which makes the result of a task whose worker failed from its
+    arguments and the reason)."""
     distributed = _distributed()
     cluster = None
     if scheduler is None:
@@ -80,7 +86,7 @@ def run_dask(
         try:
             _check_workers(client, address)
             with client.as_current():
-                return _gather(client, distributed, args, progress)
+                return _gather(client, distributed, args, progress, work, failed)
         finally:
             client.close()
     finally:
@@ -116,17 +122,18 @@ def _check_workers(client, address: str) -> None:
         )
 
 
-def _gather(client, distributed, args: list[tuple], progress) -> list[FileResult | FileError]:
-    futures = client.map(process_file, *zip(*args, strict=True), pure=False)
+def _gather(client, distributed, args: list[tuple], progress, work: Callable, failed) -> list:
+    futures = client.map(work, *zip(*args, strict=True), pure=False)
     position = {f.key: i for i, f in enumerate(futures)}
-    results: list[FileResult | FileError] = [FileError("", "")] * len(args)
+    results: list = [None] * len(args)
     for done, future in enumerate(distributed.as_completed(futures), start=1):
         i = position[future.key]
-        path = str(args[i][0])
+        path = str(args[i][0] if failed is None else args[i][2])
         try:
             results[i] = future.result()
         except Exception as exc:  # the worker died or could not run the task
-            results[i] = FileError(path, f"{path}: Dask worker failed ({type(exc).__name__}: {exc})")
+            why = f"Dask worker failed ({type(exc).__name__}: {exc})"
+            results[i] = FileError(path, f"{path}: {why}") if failed is None else failed(args[i], why)
         if progress:
             progress(done, len(args), Path(path).name)
     return results

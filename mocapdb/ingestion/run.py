@@ -31,6 +31,7 @@ from ..io.columns import ColumnMap, column_map
 from ..library.build import build_indexes
 from ..library.commit import commit
 from ..library.store import Store
+from ..library.style import store_style_model
 from ..library.versions import VersionRecord
 from ..signals.features import FeatureSpec
 from .options import EXECUTORS, INGEST_PARAMS, check_labels
@@ -166,14 +167,23 @@ def ingest(
         store = store if store is not None else Store.create(library, spec)
         rec = _commit_accepted(store, accepted, replace_ids, params, report, timings, fault, provenance)
         if rec is not None and index:
-            t = time.perf_counter()
-            build_indexes(store, rec.version)
-            timings["index"] = time.perf_counter() - t
+            _index(store, rec.version, cmap is not None, timings)
     if report.version is None and store is not None:
         report.version = store.latest().version
     timings["total"] = time.perf_counter() - started
     report.seconds = timings
     return report
+
+
+def _index(store: Store, version: int, recordings: bool, timings: dict[str, float]) -> None:
+    """The new version's indexes and, for labelled ``recordings``, its style model."""
+    t = time.perf_counter()
+    build_indexes(store, version)
+    timings["index"] = time.perf_counter() - t
+    if recordings:
+        t = time.perf_counter()
+        store_style_model(store, version)
+        timings["style_model"] = time.perf_counter() - t
 
 
 def _commit_accepted(

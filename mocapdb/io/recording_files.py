@@ -211,6 +211,23 @@ def read_recording(
     return validate_recording(path, t, sensors, data, rate or meta_rate, meta, labels)
 
 
+def other_wrist_maps(cmap: ColumnMap) -> list[tuple[str, Array, Array]]:
+    """Per wrist of a one-watch map with axes per side: (its sensor, e.g. ``l_wrist``; the
+    mounting (4,) w-first that a recording read with it states, sensor ← bone; the rotation
+    (3×3) taking that wrist's axes to the other's, as ``meta["other_wrist_axes"]``). Empty
+    for any other map."""
+    if "wrist" not in cmap.sensors:
+        return []
+    out = []
+    for wrist in ("left", "right"):
+        axes = _other_wrist_axes(cmap, wrist)
+        if axes is not None:
+            mount = cmap.sensors["wrist"].mounting
+            mount = np.array([1.0, 0.0, 0.0, 0.0]) if mount is None else np.asarray(mount, dtype=np.float64)
+            out.append((f"{wrist[0]}_wrist", mount, np.asarray(axes)))
+    return out
+
+
 def _other_wrist_axes(cmap: ColumnMap, wrist: str) -> list[list[float]] | None:
     """For a one-watch map with axes per side: the rotation (3×3, sensor frame) taking
     what this ``wrist``'s axes read to what the other side's would read from the same

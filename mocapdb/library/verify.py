@@ -16,6 +16,7 @@ from .kinds import read_index
 from .manifest import FILES, intact, member, read_manifest
 from .schema import TABLES
 from .store import Store
+from .style import verify_style
 from .versions import VersionRecord
 
 __all__ = ["verify_indexes", "verify_library", "verify_tables"]
@@ -142,6 +143,6 @@ def verify_library(store: Store) -> list[str]:
     its indexes (:func:`verify_indexes`)."""
     problems = verify_tables(store)
     try:
-        return problems + verify_indexes(store)
+        return problems + verify_indexes(store) + verify_style(store, {r.version for r in store.versions()})
     except LibraryError as exc:  # no version records: the tables said so already
         return problems or [exc.problem]

@@ -1,0 +1,146 @@
+"""The style model stored with each library version: trees kept as arrays predict as
+scikit-learn does, a model is fitted once per version at ingest, a damaged one is refused
+in one line and rebuilt by ``mocapdb index``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mocapdb.analysis.analyse import analyse
+from mocapdb.analysis.style import StyleModel, style_model
+from mocapdb.core.errors import LibraryError
+from mocapdb.io.recording_files import read_recording
+from mocapdb.library.store import Store
+from mocapdb.library.style import load_style_model, style_entry, style_manifest, turn_key
+from mocapdb.library.trees import TreeEnsemble
+from mocapdb.library.verify import verify_library
+from mocapdb.query import Library
+
+from .conftest import run_cli
+from .test_analyse import labelled  # noqa: F401  (the module's labelled library fixture)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    classes=st.integers(2, 4),
+    n=st.integers(20, 200),
+    missing=st.booleans(),
+)
+def test_trees_as_arrays_predict_as_scikit_learn(seed: int, classes: int, n: int, missing: bool):
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(n, 6))
+    y = (x[:, 0] + 0.5 * x[:, 1] > 0).astype(int) + (classes > 2) * (x[:, 2] > 0.3)
+    y = np.array(["back", "breast", "crawl", "fly"])[y % classes]
+    if len(set(y)) < 2:
+        y[0], y[1] = "back", "breast"
+    if missing:
+        x[rng.random(x.shape) < 0.1] = np.nan
+    clf = HistGradientBoostingClassifier(max_iter=20, min_samples_leaf=2, random_state=0).fit(x, y)
+    trees = TreeEnsemble.from_sklearn(clf)
+    probe = np.vstack([x, rng.normal(size=(50, 6)) * 3])
+    assert (trees.predict(probe) == clf.predict(probe)).all()
+    np.testing.assert_allclose(trees.scores(probe).ravel(), clf._raw_predict(probe).ravel(), atol=1e-9)
+    again = TreeEnsemble.from_arrays(trees.to_arrays("m/"), "m/")
+    assert (again.predict(probe) == clf.predict(probe)).all()
+
+
+def test_tree_arrays_that_loop_or_point_outside_are_refused():
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(60, 3))
+    clf = HistGradientBoostingClassifier(max_iter=3, random_state=0).fit(x, x[:, 0] > 0)
+    arrays = TreeEnsemble.from_sklearn(clf).to_arrays("")
+    outside = {**arrays, "left": arrays["left"] + 10_000}
+    with pytest.raises(ValueError, match="do not make an ensemble"):
+        TreeEnsemble.from_arrays(outside, "")
+    root = int(arrays["roots"][0])
+    loop = {**arrays, "left": arrays["left"].copy(), "right": arrays["right"].copy()}
+    loop["left"][root] = loop["right"][root] = root  # the root sends every sample to itself
+    with pytest.raises(ValueError, match="loop"):
+        TreeEnsemble.from_arrays(loop, "").predict(x)
+
+
+def test_ingest_stores_one_model_per_version_that_predicts_as_a_fresh_fit(labelled):  # noqa: F811
+    store = Store.open(labelled["lib"])
+    listing = style_manifest(store)
+    versions = {str(r.version) for r in store.versions() if r.version > 0}  # 0: the empty library
+    assert set(listing["versions"]) == versions
+    assert len(listing["entries"]) == len(versions)  # each ingest added strokes
+    entry = style_entry(store, store.latest().version)
+    assert entry["segments"] > 0 and set(entry["subjects"]) == {"swimmer1", "swimmer2"}
+    lib = Library(labelled["lib"])
+    stored, note = style_model(lib)
+    assert stored.source == "stored" and note is None
+    fresh = StyleModel.fit(lib)
+    rec = read_recording(labelled["test"], format=labelled["map"])
+    a = analyse(lib, rec, model=stored)
+    b = analyse(lib, rec, model=fresh)
+    assert a["laps"] == b["laps"] and a["library"]["style_model"] == "stored"
+
+
+def test_a_damaged_model_is_refused_in_one_line_and_rebuilt_by_index(labelled, tmp_path: Path):  # noqa: F811
+    import shutil
+
+    lib = tmp_path / "lib"
+    shutil.copytree(labelled["lib"], lib)
+    store = Store.open(lib)
+    entry = style_entry(store, store.latest().version)
+    path = lib / "indexes" / entry["file"]
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    path.write_bytes(bytes(data))
+    args = ("analyse", lib, labelled["test"], "--format", labelled["map"])
+    proc = run_cli(*args)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.count("\n") == 1 and "checksum" in proc.stderr and "mocapdb index" in proc.stderr
+    assert any("style model" in p and "checksum" in p for p in verify_library(store))
+    assert run_cli("index", lib).returncode == 0
+    assert verify_library(store) == []
+    proc = run_cli(*args, "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["library"]["style_model"] == "stored"
+
+
+def test_a_library_without_a_stored_model_fits_one_and_says_how_to_store_it(labelled, tmp_path: Path):  # noqa: F811
+    import shutil
+
+    lib = tmp_path / "lib"
+    shutil.copytree(labelled["lib"], lib)
+    (lib / "indexes" / "style.json").unlink()
+    assert load_style_model(Store.open(lib), Store.open(lib).latest().version) is None
+    proc = run_cli("analyse", lib, labelled["test"], "--format", labelled["map"])
+    assert proc.returncode == 0, proc.stderr
+    assert "no stored style model" in proc.stderr and f"mocapdb index {lib}" in proc.stderr
+
+
+def test_an_unreadable_stored_model_with_a_right_checksum_is_refused(labelled, tmp_path: Path):  # noqa: F811
+    import hashlib
+    import shutil
+
+    lib = tmp_path / "lib"
+    shutil.copytree(labelled["lib"], lib)
+    store = Store.open(lib)
+    listing = style_manifest(store)
+    name = listing["versions"][str(store.latest().version)]
+    path = lib / "indexes" / listing["entries"][name]["file"]
+    path.write_bytes(b"not an npz")
+    listing["entries"][name]["sha256"] = hashlib.sha256(b"not an npz").hexdigest()
+    (lib / "indexes" / "style.json").write_text(json.dumps(listing))
+    with pytest.raises(LibraryError, match="unreadable"):
+        load_style_model(store, store.latest().version)
+
+
+def test_turn_keys_do_not_depend_on_signed_zeros():
+    m = np.diag([1.0, -1.0, -1.0])
+    assert turn_key(m, m) == turn_key(m * -0.0 + m, m + 0.0 * -1)
+    assert turn_key(m, m) != turn_key(np.eye(3), m)
