@@ -294,16 +294,27 @@ def _rotations_summary(data: dict) -> list[str]:
 
 
 def _analyse_summary(data: dict) -> list[str]:
-    s = data["summary"]
-    return [
+    s, b = data["summary"], data.get("side_by_side")
+    out = [
         f"Swim analysis (`mocapdb analyse`: laps, turns, per-lap style) of the {s['recordings']} real "
-        f"smartwatch recordings ({s['hours_of_recording']:.2f} h) against a library of all five swimmers' "
-        f"labelled recordings ({s['library_segments']:,} segments; opened and the style classifier "
-        f"fitted in {s['library_open_and_fit_s']:.2f} s, the wrist check's at the first recording in "
-        f"{s.get('first_recording_with_wrist_check_fit_s', float('nan')):.2f} s; one thread): "
-        f"{s['hours_per_second']:.1f} h of recording per second, {s['median_ms_per_recording']:.1f} ms per "
-        "recording (median).",
+        f"smartwatch recordings ({s['hours_of_recording']:.2f} h) against a library of all "
+        f"{s.get('swimmers', 5)} swimmers' labelled recordings ({s['library_segments']:,} strokes; its "
+        f"style model fitted once, at ingest, in {s.get('ingest_style_model_s', float('nan')):.1f} s; one "
+        f"thread): {s['hours_per_second']:.1f} h of recording per second, {s['median_ms_per_recording']:.1f} "
+        "ms per recording (median).",
     ]
+    if b:
+        out += [
+            "",
+            f"| {b['recording']} ({b['minutes']:.1f} min) | s |",
+            "|---|---|",
+            f"| fit the style model, then analyse (what every call did before it was stored) | "
+            f"{b['fit_then_analyse_s']:.2f} |",
+            f"| open the library, load its stored model, analyse | {b['stored_model_then_analyse_s']:.3f} |",
+            f"| analyse, model in hand (warm) | {b['warm_analyse_s']:.3f} |",
+            f"| `mocapdb analyse` from the shell (start-up included) | {b['cli_s']:.2f} |",
+        ]
+    return out
 
 
 def summary() -> str:

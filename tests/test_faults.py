@@ -193,6 +193,8 @@ def test_outputs_never_overwrite_inputs(lib: Path, clips, tmp_path: Path, capsys
     )
     assert rec.read_bytes() == before and not (tmp_path / "o.bvh").exists()
     refused(capsys, "reconstruct", lib, rec, "--out", tmp_path, says="is a directory")
+    refused(capsys, "reconstruct", lib, rec, "--out", tmp_path / "swim.glb", says="name it FILE.bvh")
+    assert not (tmp_path / "swim.glb").exists()
     bvh = tmp_path / "m.bvh"
     shutil.copy(clips["S1_lying"], bvh)
     refused(capsys, "render", bvh, "--png", bvh, says="overwrite an input")
@@ -794,3 +796,38 @@ def test_a_confidence_strip_reads_only_a_reconstruction(lib: Path, clips, tmp_pa
     assert code == 0, err
     code, _, err = cli(capsys, "render", tmp_path / "o.bvh", "--png", png, "--confidence", out)
     assert code == 0 and png.stat().st_size > 5000, err
+
+
+def test_a_confidence_strip_refuses_bad_columns_pipes_and_another_recordings_file(
+    lib: Path, clips, tmp_path: Path, capsys
+):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    out = tmp_path / "o.parquet"
+    code, _, err = cli(
+        capsys, "reconstruct", lib, clips["rec"], "--out", tmp_path / "o.bvh", "--parquet", out
+    )
+    assert code == 0, err
+    bvh, png = tmp_path / "o.bvh", tmp_path / "m.png"
+    table = pq.read_table(out, columns=["t", "l_arm.confidence"])
+    t = table.column("t").to_numpy()
+    cases = {
+        "strings": (pa.table({"t": t, "l_arm.confidence": pa.array(["x"] * len(t))}), "not a number"),
+        "nan_t": (
+            pa.table({"t": np.where(np.arange(len(t)) == 3, np.nan, t), "l_arm.confidence": t}),
+            "t column",
+        ),
+        "short": (
+            pa.table({"t": t[: len(t) // 2], "l_arm.confidence": t[: len(t) // 2]}),
+            "not the reconstruction",
+        ),
+    }
+    for name, (bad, says) in cases.items():
+        path = tmp_path / f"{name}.parquet"
+        pq.write_table(bad, path)
+        refused(capsys, "render", bvh, "--png", png, "--confidence", path, says=says)
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    refused(capsys, "render", bvh, "--png", png, "--confidence", fifo, says="not a regular file")
+    assert not png.exists()

@@ -92,6 +92,8 @@ def _reconstruct(args: argparse.Namespace) -> Result:
             raise InputError("give --out FILE.bvh (or --out-dir DIR)")
         outputs = [{"bvh": args.out, "parquet": args.parquet, "report": args.report}]
         check_outputs(list(outputs[0].values()), args.recording)
+        if Path(args.out).suffix.lower() != ".bvh":  # the format follows the name: only BVH is written
+            raise InputError("--out writes BVH: name it FILE.bvh (no other format is written)", args.out)
     rig = bvh_rig(args.rig)  # refused before the work
     DISTANCE_PER_STROKE.check(args.distance_per_stroke)
     _library(args)  # a library that cannot be opened is refused before the work

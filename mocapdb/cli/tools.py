@@ -128,6 +128,14 @@ def _render(args: argparse.Namespace) -> Result:
 
         confidence = read_confidence(args.confidence)
     motion = read_motion(args.motion, rig=args.rig, scale=args.scale)
+    if confidence is not None:
+        span, frame = float(confidence[0][-1] - confidence[0][0]), 1.0 / motion.fps
+        length = float(motion.t[-1] - motion.t[0]) if len(motion.t) else 0.0
+        if abs(span - length) > 1.5 * frame + 1e-6:
+            return Result(
+                error=f"{args.confidence}: covers {span:.2f} s, the BVH {length:.2f} s: "
+                "not the reconstruction this BVH was written from"
+            )
     wrote = render(
         motion,
         opts,

@@ -156,17 +156,26 @@ def read_confidence(path: str | Path) -> tuple[np.ndarray, dict[str, np.ndarray]
     """The per-frame match confidence of a reconstruction Parquet (:meth:`Reconstruction.to_parquet`):
     its times (s) and, per part that has the column, ``<part>.confidence`` (NaN where no
     match drove the frame or the library could not say)."""
+    where = Path(path)
+    if not where.exists():
+        raise InputError("no such file", path)
+    if not where.is_file():  # a FIFO or a device would be read for ever
+        raise InputError("not a regular file", path)
     try:
-        names = pq.read_schema(path).names
-        parts = [c.removesuffix(".confidence") for c in names if c.endswith(".confidence")]
-        if "t" not in names or not parts:
+        schema = pq.read_schema(path)
+        parts = [c.removesuffix(".confidence") for c in schema.names if c.endswith(".confidence")]
+        if "t" not in schema.names or not parts:
             raise InputError("is not a mocapdb reconstruction (no t and <part>.confidence columns)", path)
-        table = pq.read_table(path, columns=["t", *(f"{p}.confidence" for p in parts)])
-    except FileNotFoundError:
-        raise InputError("no such file", path) from None
+        columns = ["t", *(f"{p}.confidence" for p in parts)]
+        wrong = [c for c in columns if not pa.types.is_floating(schema.field(c).type)]
+        if wrong:
+            raise InputError(f"column {wrong[0]} is {schema.field(wrong[0]).type}, not a number", path)
+        table = pq.read_table(path, columns=columns)
     except (OSError, pa.ArrowException) as exc:
         raise InputError(f"cannot be read as Parquet ({type(exc).__name__})", path) from None
     t = table.column("t").to_numpy(zero_copy_only=False).astype(np.float64)
+    if t.size == 0 or not np.isfinite(t).all() or (np.diff(t) <= 0).any():
+        raise InputError("its t column is not increasing finite seconds", path)
     conf = {
         p: table.column(f"{p}.confidence").to_numpy(zero_copy_only=False).astype(np.float64) for p in parts
     }
