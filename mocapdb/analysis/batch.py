@@ -1,183 +1,44 @@
-"""Many recordings in one run: each analysed (:func:`analyse_file`) or reconstructed
-(:func:`reconstruct_file`) here, in a local process pool, or on Dask workers
-(:func:`run_many`). A recording that cannot be read or answered is reported with its
-problem and skipped; the others finish. One recording at a time and many in a pool run the
-same function, so their outputs are the same.
-
-Each worker opens the library once (and its stored style model once) and caps its native
-thread pools to its share of the cores (:func:`~mocapdb.core.cores.capped_threads`), so
-``--jobs 2`` on two cores runs two single-threaded workers, not two workers of two threads.
-"""
+"""Many recordings analysed in one run (:func:`analyse_file`, run by
+:func:`mocapdb.query.batch.run_many` here, in a process pool or on Dask)."""
 
 from __future__ import annotations
 
-import json
-from collections.abc import Callable
-from dataclasses import dataclass, field
 from functools import lru_cache
-from pathlib import Path
 
-from ..core.atomic import atomic_write_text
-from ..core.cores import available_cores, capped_threads
+from ..core.cores import capped_threads
 from ..core.errors import InputError
-from ..ingestion.pool import die_with_parent
-from ..io.recording_files import read_recording
-from ..query import Library, ReconstructOptions
+from ..query.batch import Outcome, library, read
 from .analyse import analyse
-from .style import style_model
+from .style import StyleModel, style_model
 
-__all__ = ["Outcome", "analyse_file", "output_names", "reconstruct_file", "run_many"]
-
-#: Executors a batch runs on (``--executor``).
-EXECUTORS = ("local", "dask")
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """What one recording gave: its result (JSON-ready), or the problem that skipped it,
-    and the warnings reading and answering it raised."""
-
-    path: str
-    data: dict | None = None
-    error: str | None = None
-    warnings: list[str] = field(default_factory=list)
+__all__ = ["analyse_file"]
 
 
 @lru_cache(maxsize=4)
-def _library(path: str, version: int | str | None, mmap: bool) -> Library:
-    return Library(path, version=version, mmap=mmap)
-
-
-@lru_cache(maxsize=4)
-def _style(path: str, version: int | str | None):
-    return style_model(_library(path, version, False))
-
-
-def _read(path: str, read: dict, warnings: list[str]):
-    rec = read_recording(path, **read)
-    warnings += rec.meta.get("warnings", [])
-    return rec
+def _style(path: str, version: int | str | None) -> tuple[StyleModel, str | None]:
+    return style_model(library(path, version, False))
 
 
 def analyse_file(
-    library: str, version: int | str | None, path: str, read: dict, options: dict, threads: int | None = None
+    lib: str,
+    version: int | str | None,
+    path: str,
+    read_options: dict,
+    options: dict,
+    threads: int | None = None,
 ) -> Outcome:
     """:func:`~mocapdb.analysis.analyse.analyse` of the recording at ``path`` (read with
-    ``read``: ``format``, ``wrist``, ``mounting``) against ``library`` at ``version``,
-    with ``options`` (:data:`~mocapdb.analysis.analyse.ANALYSE_PARAMS`)."""
+    ``read_options``: ``format``, ``wrist``, ``mounting``) against the library ``lib`` at
+    ``version``, with ``options`` (:data:`~mocapdb.analysis.analyse.ANALYSE_PARAMS`); the
+    library and its style model are opened once per process."""
     warnings: list[str] = []
     try:
         with capped_threads(threads):
-            rec = _read(path, read, warnings)
-            model, note = _style(str(library), version)
-            out = analyse(_library(str(library), version, False), rec, model=model, **options)
+            rec = read(path, read_options, warnings)
+            model, note = _style(str(lib), version)
+            out = analyse(library(str(lib), version, False), rec, model=model, **options)
         if note:
             out["warnings"] = [note, *out["warnings"]]
         return Outcome(path, out, None, warnings + out["warnings"])
     except InputError as exc:
         return Outcome(path, None, str(exc), warnings)
-
-
-def reconstruct_file(
-    library: str,
-    version: int | str | None,
-    path: str,
-    read: dict,
-    options: dict,
-    outputs: dict,
-    mmap: bool = False,
-    threads: int | None = None,
-) -> Outcome:
-    """Reconstruct the recording at ``path`` (read with ``read``) against ``library`` at
-    ``version`` with ``options`` (:class:`~mocapdb.query.ReconstructOptions` fields) and
-    write ``outputs``: ``bvh`` (with ``rig`` and ``distance_per_stroke``), and optionally
-    ``parquet`` and ``report`` paths. The result is ``{"wrote": [...], "frames": n, "report":
-    {...}}``."""
-    warnings: list[str] = []
-    try:
-        with capped_threads(threads):
-            rec = _read(path, read, warnings)
-            res = _library(str(library), version, mmap).reconstruct(rec, ReconstructOptions(**options))
-            wrote = [
-                str(
-                    res.to_bvh(outputs["bvh"], rig=outputs.get("rig"), distance_per_stroke=outputs.get("dps"))
-                )
-            ]
-            if outputs.get("parquet"):
-                wrote.append(str(res.to_parquet(outputs["parquet"])))
-            if outputs.get("report"):
-                wrote.append(str(atomic_write_text(outputs["report"], json.dumps(res.report, indent=2))))
-        data = {"wrote": wrote, "frames": len(res.t), "report": res.report}
-        return Outcome(path, data, None, warnings + res.report["warnings"])
-    except InputError as exc:
-        return Outcome(path, None, str(exc), warnings)
-
-
-def output_names(recordings: list[str], out_dir: str | Path) -> list[dict]:
-    """Per recording, the files a batch reconstruction writes in ``out_dir``:
-    ``<name>.bvh``, ``<name>.recon.parquet`` and ``<name>.report.json``, ``<name>`` the
-    recording's file name less its extension (a folder's own name); two recordings of the
-    same name are an :class:`InputError` (one would overwrite the other)."""
-    out_dir = Path(out_dir)
-    names: dict[str, str] = {}
-    out = []
-    for r in recordings:
-        p = Path(r)
-        stem = p.name if p.is_dir() else p.name.split(".")[0] or p.stem
-        if stem in names:
-            raise InputError(f"{r} and {names[stem]} would both write {stem}.* into {out_dir}")
-        names[stem] = r
-        out.append(
-            {
-                "bvh": out_dir / f"{stem}.bvh",
-                "parquet": out_dir / f"{stem}.recon.parquet",
-                "report": out_dir / f"{stem}.report.json",
-            }
-        )
-    return out
-
-
-def run_many(
-    work: Callable[..., Outcome],
-    args: list[tuple],
-    jobs: int = 1,
-    executor: str = "local",
-    scheduler: str | None = None,
-    progress: Callable[[int, int, str], None] | None = None,
-) -> list[Outcome]:
-    """``work`` (:func:`analyse_file` or :func:`reconstruct_file`) of each argument tuple
-    (its third item the recording's path), in input order: here (``jobs=1``), in a local
-    pool of ``jobs`` processes, or on Dask workers (``executor="dask"``, the cluster at
-    ``scheduler`` or a local one of ``jobs`` workers). Each worker's native threads are
-    capped to its share of the cores."""
-    if executor not in EXECUTORS:
-        raise InputError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
-    if scheduler is not None and executor != "dask":
-        raise InputError("a scheduler address needs --executor dask")
-    threads = max(1, available_cores() // max(1, jobs))
-    args = [(*a, threads) for a in args]
-    if executor == "dask":
-        from ..ingestion.dask import run_dask
-
-        return run_dask(args, scheduler, jobs, progress, work=work, failed=_failed)
-    if jobs > 1 and len(args) > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        out = []
-        with ProcessPoolExecutor(max_workers=min(jobs, len(args)), initializer=die_with_parent) as pool:
-            for i, r in enumerate(pool.map(work, *zip(*args, strict=True))):
-                out.append(r)
-                if progress:
-                    progress(i + 1, len(args), Path(r.path).name)
-        return out
-    out = []
-    for i, a in enumerate(args):
-        out.append(work(*a))
-        if progress:
-            progress(i + 1, len(args), Path(a[2]).name)
-    return out
-
-
-def _failed(args: tuple, why: str) -> Outcome:
-    """The outcome of a task whose worker failed."""
-    return Outcome(str(args[2]), None, f"{args[2]}: {why}")

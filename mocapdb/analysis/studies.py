@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import shutil
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -311,31 +312,52 @@ def inter_person_study(
     return out
 
 
+def swimmer_folders(directories: str | Path | Sequence[str | Path]) -> dict[str, list[Path]]:
+    """The swimmers of one or more folders of labelled recordings: each folder holds one
+    folder per swimmer (its files the swimmer's recordings), or is a parent of such
+    folders (e.g. ``../shared/data`` holding both Brunner folders). {swimmer: files}, by
+    name; a swimmer named in two folders is an :class:`InputError`."""
+    dirs = [Path(directories)] if isinstance(directories, str | Path) else [Path(d) for d in directories]
+    swimmers: dict[str, list[Path]] = {}
+    where: dict[str, Path] = {}
+    for top in dirs:
+        if not top.is_dir():
+            raise InputError("is not a folder of swimmer folders", top)
+        children = sorted(d for d in top.iterdir() if d.is_dir())
+        for d in children:
+            files = sorted(p for p in d.iterdir() if p.is_file() and not p.name.startswith("."))
+            folders = [d] if files else sorted(x for x in d.iterdir() if x.is_dir())
+            for f in folders:
+                got = sorted(p for p in f.iterdir() if p.is_file() and not p.name.startswith("."))
+                if not got:
+                    continue
+                if f.name in swimmers:
+                    raise InputError(f"swimmer {f.name} is in both {where[f.name]} and {f.parent}", top)
+                swimmers[f.name], where[f.name] = got, f.parent
+    if len(swimmers) < 2:
+        raise InputError("the study needs at least two swimmer folders of labelled recordings", dirs[0])
+    return dict(sorted(swimmers.items()))
+
+
 def recorded_study(
-    directory: str | Path,
+    directory: str | Path | Sequence[str | Path],
     format: str = "brunner2019",
     wrist: str = "left",
     progress=None,
     side: str = "auto",
 ) -> dict:
-    """Leave one swimmer out over a directory of labelled recordings (one folder per
-    swimmer): per-lap style accuracy, per-style recall and confusion, lap-count error per
+    """Leave one swimmer out over folders of labelled recordings (one folder per swimmer,
+    :func:`swimmer_folders`): per-lap style accuracy, per-style recall and confusion, lap-count error per
     recording, and the effect of library size (1…N−1 other swimmers, in name order).
     ``side`` is :func:`analyse`'s; ``read_as_other_wrist`` counts, per library size, the
     recordings its wrist check read as the other wrist's."""
-    directory = Path(directory)
-    swimmers = {
-        d.name: sorted(p for p in d.iterdir() if p.is_file())
-        for d in sorted(directory.iterdir())
-        if d.is_dir()
-    }
-    swimmers = {k: v for k, v in swimmers.items() if v}
-    if len(swimmers) < 2:
-        raise InputError("the study needs at least two swimmer folders of labelled recordings", directory)
+    swimmers = swimmer_folders(directory)
     tmp = Path(tempfile.mkdtemp(prefix="mocapdb-rstudy-"))
     try:
-        for name, files in swimmers.items():
-            ingest(tmp / "lib", files, None, name, format=format, wrist=wrist)
+        # one ingest, one version: every fold below leaves swimmers out of it
+        labels = {str(f): {"subject": name} for name, files in swimmers.items() for f in files}
+        files = [f for fs in swimmers.values() for f in fs]
+        ingest(tmp / "lib", files, None, None, format=format, wrist=wrist, labels=labels)
         folds = _SwimmerFolds(tmp / "lib", swimmers, format, wrist, side, progress)
         names = list(swimmers)
         loo_pairs, loo_counts, sizes, flipped = [], [], {}, {}

@@ -70,8 +70,8 @@ def _query_args(p: argparse.ArgumentParser) -> None:
 
 
 def _reconstruct(args: argparse.Namespace) -> Result:
-    from ..analysis.batch import output_names, reconstruct_file
     from ..query import RECONSTRUCT_PARAMS, ReconstructOptions
+    from ..query.batch import output_names, reconstruct_file
     from ..query.result import DISTANCE_PER_STROKE, bvh_rig
 
     values = from_namespace(RECONSTRUCT_PARAMS, args)
@@ -119,7 +119,7 @@ def _check_executor(args: argparse.Namespace) -> None:
 
 
 def _run(work, items: list[tuple], args: argparse.Namespace, what: str) -> list:
-    from ..analysis.batch import run_many
+    from ..query.batch import run_many
 
     return run_many(
         work, items, args.jobs, args.executor, args.scheduler, progress(len(items), what, "recording")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 
 from ..core.body import PARTS
+from ..core.errors import InputError
 from . import common
 from .common import Command, Result, policy, progress, version_arg
 
@@ -144,7 +145,12 @@ def _recorded_study(args: argparse.Namespace) -> Result:
 
 
 def _study(args: argparse.Namespace) -> Result:
-    return _recorded_study(args) if args.format else _synthetic_study(args)
+    if args.format:
+        return _recorded_study(args)
+    if len(args.directory) > 1:
+        raise InputError("a synthetic study reads one `mocapdb synth` directory")
+    args.directory = args.directory[0]
+    return _synthetic_study(args)
 
 
 def _study_args(p: argparse.ArgumentParser) -> None:
@@ -154,8 +160,9 @@ def _study_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("kind", choices=["inter-person"], help="the study")
     p.add_argument(
         "directory",
-        help="a `mocapdb synth` directory with underwater swims; with --format, a directory of labelled "
-        "recordings, one folder per swimmer",
+        nargs="+",
+        help="a `mocapdb synth` directory with underwater swims; with --format, folders of labelled "
+        "recordings, one folder per swimmer (or parents of such folders)",
     )
     p.add_argument(
         "--format",
