@@ -126,8 +126,8 @@ def run_many(
     """``work`` (:func:`reconstruct_file`, or :func:`~mocapdb.analysis.batch.analyse_file`)
     of each argument tuple (its third item the recording's path), in input order: here
     (``jobs=1``), in a local pool of ``jobs`` processes, or on Dask workers
-    (``executor="dask"``, the cluster at ``scheduler`` or a local one of ``jobs`` workers). Each worker's native threads are
-    capped to its share of the cores."""
+    (``executor="dask"``, the cluster at ``scheduler`` or a local one of ``jobs`` workers).
+    Each worker's native threads are capped to its share of the cores."""
     if executor not in EXECUTORS:
         raise InputError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
     if scheduler is not None and executor != "dask":
