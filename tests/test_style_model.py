@@ -144,3 +144,21 @@ def test_turn_keys_do_not_depend_on_signed_zeros():
     m = np.diag([1.0, -1.0, -1.0])
     assert turn_key(m, m) == turn_key(m * -0.0 + m, m + 0.0 * -1)
     assert turn_key(m, m) != turn_key(np.eye(3), m)
+
+
+def test_info_of_a_library_counts_what_its_tables_hold(labelled):  # noqa: F811
+    store = Store.open(labelled["lib"])
+    for version in (None, 1):
+        args = ["info", labelled["lib"], "--json"] + ([] if version is None else ["--version", str(version)])
+        proc = run_cli(*args)
+        assert proc.returncode == 0, proc.stderr
+        s = json.loads(proc.stdout)
+        want = store.resolve(version).version
+        clips = store.table("clips", want).to_pylist()
+        assert s["version"] == want and s["clips"] == len(clips)
+        assert s["subjects"] == sorted({c["subject"] for c in clips})
+        assert s["segments"] == len(store.table("segments", want, columns=["part"]))
+        assert s["style_model"]["segments"] == style_entry(store, want)["segments"]
+        assert s["motion_frames"] == 0 and s["indexes_problem"] is None
+    proc = run_cli("info", labelled["lib"], "--version", "99")
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1

@@ -16,6 +16,7 @@ from .common import (
     rig_option,
     scale_option,
     seed_option,
+    version_arg,
 )
 
 __all__ = ["COMMANDS"]
@@ -27,6 +28,8 @@ __all__ = ["COMMANDS"]
 def _info(args: argparse.Namespace) -> Result:
     from ..io.motion import bvh_summary
 
+    if Path(args.file).is_dir() and (Path(args.file) / "_mocapdb").is_dir():
+        return _library_info(args)
     info = bvh_summary(args.file, rig=args.rig, scale=args.scale)
     chosen = "chosen automatically" if info["rig_chosen_by"] == "auto" else "as given"
     lines = [
@@ -42,8 +45,44 @@ def _info(args: argparse.Namespace) -> Result:
     return Result(info, lines)
 
 
+def _library_info(args: argparse.Namespace) -> Result:
+    from ..library.store import Store
+    from ..library.summary import library_summary
+
+    s = library_summary(Store.open(args.file), version_arg(args.version))
+    tags = ", ".join(f"{t}=v{v}" for t, v in s["tags"].items()) or "none"
+    lines = [
+        f"{s['library']}: version {s['version']} of {s['latest_version']} (tags: {tags}), {s['created']}",
+        f"  clips      {s['clips']} of {len(s['subjects'])} subject(s): "
+        + ", ".join(f"{k} {v}" for k, v in s["clips_by_condition"].items()),
+        "  strokes    " + ", ".join(f"{k} {v}" for k, v in s["clips_by_stroke"].items()),
+        f"  motion     {s['motion_frames']} frames, {s['motion_seconds']:.1f} s",
+        f"  segments   {s['segments']}: "
+        + "; ".join(
+            f"{p} " + ", ".join(f"{c} {n}" for c, n in by.items()) for p, by in s["segments_by_part"].items()
+        ),
+    ]
+    if s["indexes_problem"]:
+        lines.append(f"  indexes    {s['indexes_problem']}")
+    for e in s["indexes"]:
+        r = e["recall@1"]
+        lines.append(
+            f"  index      {e['part']:<6} {e['condition']:<9} {e['kind']:<6} {e['segments']:>7} segments"
+            + (f", recall@1 {r:.3f}" if r is not None else "")
+            + ("" if e["confidence_calibrated"] else ", confidence not calibrated")
+        )
+    m = s["style_model"]
+    if m:
+        lines.append(
+            f"  style      {m['segments']} labelled strokes of {len(m['subjects'])} subject(s) ({m['file']})"
+        )
+    lines.append(f"  disk       {s['disk_bytes'] / 1e6:.1f} MB")
+    return Result(s, lines)
+
+
 def _info_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("file", help="BVH file")
+    p.add_argument("file", help="BVH file, or a library directory (a summary of what it holds)")
+    p.add_argument("--version", default=None, help="of a library: the version or tag (default latest)")
 
 
 # ----------------------------------------------------------------------------- synth
@@ -181,9 +220,11 @@ COMMANDS = {
     "info": Command(
         "info",
         _info,
-        "summarise a BVH file: rig, frames, fps, unit, bone lengths",
-        "Read a BVH file onto the canonical skeleton and summarise it.",
-        "mocapdb info 131_01.bvh\n  mocapdb info take.bvh --rig my_rig.toml --scale cm --json",
+        "summarise a BVH file (rig, frames, fps, unit, bone lengths) or a library",
+        "Read a BVH file onto the canonical skeleton and summarise it; or summarise a library: its "
+        "clips, motion, segments per part, indexes and style model at a version.",
+        "mocapdb info 131_01.bvh\n  mocapdb info take.bvh --rig my_rig.toml --scale cm --json\n"
+        "  mocapdb info lib --version 3",
         _info_args,
         (rig_option, scale_option, json_option),
     ),
