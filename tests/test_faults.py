@@ -831,3 +831,21 @@ def test_a_confidence_strip_refuses_bad_columns_pipes_and_another_recordings_fil
     os.mkfifo(fifo)
     refused(capsys, "render", bvh, "--png", png, "--confidence", fifo, says="not a regular file")
     assert not png.exists()
+
+
+def test_a_folder_given_to_ingest_is_its_bvh_files_and_an_empty_one_is_refused(clips, tmp_path: Path, capsys):
+    folder = tmp_path / "takes"
+    (folder / "day2").mkdir(parents=True)
+    (folder / ".hidden").mkdir()
+    shutil.copy(clips["S1_standing"], folder / "a.bvh")
+    shutil.copy(clips["S2_standing"], folder / "day2" / "b.BVH")
+    shutil.copy(clips["S2_lying"], folder / ".hidden" / "c.bvh")  # hidden: left out
+    (folder / "notes.txt").write_text("not a take")
+    r = ingest(tmp_path / "lib", [folder], "standing", "S9")
+    assert sorted(Path(p).name for p in r.added) == ["a.bvh", "b.BVH"] and not r.rejected
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    refused(
+        capsys, "ingest", tmp_path / "lib2", empty, "--condition", "lying", "--subject", "S1", says="no .bvh"
+    )
+    assert not (tmp_path / "lib2").exists()

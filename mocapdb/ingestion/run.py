@@ -150,8 +150,9 @@ def ingest(
     if scheduler is not None and executor != "dask":
         raise InputError("a scheduler address needs executor='dask' (--executor dask)")
     cmap = _recording_map(format, label_column, executor)
-    per_file = _per_file_labels(files, opts, labels, recordings=cmap is not None)
     report = IngestReport()
+    files = _expand_folders(files, cmap, report)
+    per_file = _per_file_labels(files, opts, labels, recordings=cmap is not None)
     started = time.perf_counter()
     store = _existing(library)  # created only at the commit: a failed first ingest leaves none
     spec = store.spec if store is not None else FeatureSpec()
@@ -233,6 +234,38 @@ def _per_file_labels(files, opts: dict, labels: dict | None, recordings: bool) -
         if recordings:
             what["stroke"] = None  # a recording's strokes are its labels', not an argument
     return per_file
+
+
+#: The files a folder given to ingest stands for: motion capture, or recordings of a
+#: one-file-per-recording format.
+FOLDER_FILES = {"motion": (".bvh",), "recordings": (".csv", ".parquet")}
+
+
+def _expand_folders(files, cmap: ColumnMap | None, report: IngestReport) -> list:
+    """``files`` with each folder replaced by the files it holds, at any depth, in name
+    order (``.bvh``; with a recording format, ``.csv`` and ``.parquet``; hidden files left
+    out): except with a format of one file per sensor, whose recording is a folder. A
+    folder with none is rejected in ``report``."""
+    if cmap is not None and cmap.per_sensor_files:
+        return list(files)
+    kinds = FOLDER_FILES["motion" if cmap is None else "recordings"]
+    out: list = []
+    for f in files:
+        path = Path(f)
+        if not path.is_dir():
+            out.append(f)
+            continue
+        found = sorted(
+            p
+            for p in path.rglob("*")
+            if p.is_file()
+            and p.suffix.lower() in kinds
+            and not any(x.startswith(".") for x in p.relative_to(path).parts)
+        )
+        if not found:
+            report.rejected.append((str(f), f"{f}: a folder with no {' or '.join(kinds)} files"))
+        out += [str(p) for p in found]
+    return out
 
 
 def _readable(files, report: IngestReport, recordings: bool) -> list[str]:
