@@ -62,7 +62,7 @@ def main() -> None:
     for s in range(3):
         for style in STYLES:
             swim = synthesize(random_subject(style, seed=900 + s), "underwater", seconds=20, seed=s)
-            p = [st for _, _, _, st, _ in strokes(model, simulate(swim.motion, "waa006", seed=s))]
+            p = [st for _, _, _, st, *_ in strokes(model, simulate(swim.motion, "waa006", seed=s))]
             truth += [style] * len(p)
             pred += p
             swim_t.append(style)
@@ -77,7 +77,7 @@ def main() -> None:
         for f in sorted(BRUNNER.glob("*/*.csv")):
             rec = read_recording(f, format="brunner2019")
             labelled = sample_strokes(rec, f)
-            for *_, style, seg in strokes(model, rec):
+            for *_, style, _, seg in strokes(model, rec):
                 label = labelled[(seg.start + seg.stop) // 2]
                 if label:
                     truth.append(label)

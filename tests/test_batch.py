@@ -88,3 +88,18 @@ def test_analyse_on_dask_is_analyse_here(labelled):  # noqa: F811
     proc = run_cli("analyse", labelled["lib"], *files, *fmt, "--executor", "dask", "--jobs", "2")
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout) == here
+
+
+def test_an_out_dir_that_is_a_file_a_library_or_cannot_be_made_is_refused(library, swims, tmp_path):  # noqa: F811
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    for out_dir, says in {
+        afile: "is a file",
+        afile / "sub": "cannot make",
+        library: "inside the library",
+    }.items():
+        proc = run_cli("reconstruct", library, *swims, "--out-dir", out_dir)
+        assert proc.returncode == 2 and says in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+    assert not list(Path(library).glob("*.bvh"))
+    proc = run_cli("analyse", library, *swims, "--executor", "dask", "--scheduler", "garbage")
+    assert proc.returncode == 2 and "cannot reach the Dask scheduler" in proc.stderr

@@ -14,7 +14,8 @@ from hypothesis import strategies as st
 
 from mocapdb.analysis.analyse import analyse
 from mocapdb.analysis.style import StyleModel, style_model
-from mocapdb.core.errors import LibraryError
+from mocapdb.core.cores import capped_threads
+from mocapdb.core.errors import InputError, LibraryError
 from mocapdb.io.recording_files import read_recording
 from mocapdb.library.store import Store
 from mocapdb.library.style import load_style_model, style_entry, style_manifest, turn_key
@@ -44,11 +45,13 @@ def test_trees_as_arrays_predict_as_scikit_learn(seed: int, classes: int, n: int
         y[0], y[1] = "back", "breast"
     if missing:
         x[rng.random(x.shape) < 0.1] = np.nan
-    clf = HistGradientBoostingClassifier(max_iter=20, min_samples_leaf=2, random_state=0).fit(x, y)
+    with capped_threads(1):  # OpenMP threads on a shared 2-core machine: one is faster
+        clf = HistGradientBoostingClassifier(max_iter=20, min_samples_leaf=2, random_state=0).fit(x, y)
     trees = TreeEnsemble.from_sklearn(clf)
     probe = np.vstack([x, rng.normal(size=(50, 6)) * 3])
     assert (trees.predict(probe) == clf.predict(probe)).all()
     np.testing.assert_allclose(trees.scores(probe).ravel(), clf._raw_predict(probe).ravel(), atol=1e-9)
+    np.testing.assert_allclose(trees.probabilities(probe), clf.predict_proba(probe), atol=1e-9)
     again = TreeEnsemble.from_arrays(trees.to_arrays("m/"), "m/")
     assert (again.predict(probe) == clf.predict(probe)).all()
 
@@ -58,7 +61,8 @@ def test_tree_arrays_that_loop_or_point_outside_are_refused():
 
     rng = np.random.default_rng(0)
     x = rng.normal(size=(60, 3))
-    clf = HistGradientBoostingClassifier(max_iter=3, random_state=0).fit(x, x[:, 0] > 0)
+    with capped_threads(1):
+        clf = HistGradientBoostingClassifier(max_iter=3, random_state=0).fit(x, x[:, 0] > 0)
     arrays = TreeEnsemble.from_sklearn(clf).to_arrays("")
     outside = {**arrays, "left": arrays["left"] + 10_000}
     with pytest.raises(ValueError, match="do not make an ensemble"):
@@ -162,3 +166,81 @@ def test_info_of_a_library_counts_what_its_tables_hold(labelled):  # noqa: F811
         assert s["motion_frames"] == 0 and s["indexes_problem"] is None
     proc = run_cli("info", labelled["lib"], "--version", "99")
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1
+
+
+def test_an_unsure_lap_is_answered_null_with_its_two_candidates(labelled):  # noqa: F811
+    lib = Library(labelled["lib"])
+    model = style_model(lib)[0]
+    rec = read_recording(labelled["test"], format=labelled["map"])
+    sure = analyse(lib, rec, model=model)
+    probs = [lap["style_probability"] for lap in sure["laps"]]
+    assert all(0.0 < p <= 1.0 for p in probs)
+    for lap in sure["laps"]:  # the voted style is among the two likeliest, with its probability
+        assert lap["style"] in [c["style"] for c in lap["candidates"]]
+        assert lap["candidates"][0]["probability"] >= lap["candidates"][1]["probability"]
+    low = min(probs)
+    unsure = analyse(lib, rec, model=model, unsure=low + 1e-3)
+    for a, b in zip(sure["laps"], unsure["laps"], strict=True):
+        if a["style_probability"] < low + 1e-3:
+            assert b["style"] is None and len(b["candidates"]) == 2
+        else:
+            assert b["style"] == a["style"]
+        assert b["strokes"] == a["strokes"] and b["candidates"] == a["candidates"]
+    with pytest.raises(InputError, match="unsure"):
+        analyse(lib, rec, model=model, unsure=1.5)
+
+
+def _restamped(lib: Path, data: bytes) -> None:
+    """Replace the latest version's stored model file by ``data`` and its checksum to match."""
+    import hashlib
+
+    store = Store.open(lib)
+    listing = style_manifest(store)
+    name = listing["versions"][str(store.latest().version)]
+    (lib / "indexes" / listing["entries"][name]["file"]).write_bytes(data)
+    listing["entries"][name]["sha256"] = hashlib.sha256(data).hexdigest()
+    (lib / "indexes" / "style.json").write_text(json.dumps(listing))
+
+
+def test_a_model_that_matches_its_checksum_but_is_no_model_is_refused_and_rebuilt(labelled, tmp_path):  # noqa: F811
+    import io
+    import shutil
+
+    store = Store.open(labelled["lib"])
+    path = labelled["lib"] / "indexes" / style_entry(store, store.latest().version)["file"]
+    with np.load(path) as a:
+        arrays = {k: a[k] for k in a.files}
+    flipped = bytearray(path.read_bytes())
+    flipped[len(flipped) // 2] ^= 0xFF
+    nan = {k: (np.full_like(v, np.nan) if k.endswith("value") else v) for k, v in arrays.items()}
+    buf = io.BytesIO()
+    np.savez(buf, **nan)
+    for case, data in {"flipped": bytes(flipped), "nan": buf.getvalue()}.items():
+        lib = tmp_path / case
+        shutil.copytree(labelled["lib"], lib)
+        _restamped(lib, data)
+        args = ("analyse", lib, labelled["test"], "--format", labelled["map"])
+        proc = run_cli(*args)
+        assert proc.returncode == 2 and "unreadable" in proc.stderr and proc.stderr.count("\n") == 1, case
+        assert any("does not make a model" in p for p in verify_library(Store.open(lib))), case
+        assert run_cli("index", lib).returncode == 0
+        assert verify_library(Store.open(lib)) == [] and run_cli(*args).returncode == 0, case
+
+
+def test_a_damaged_style_listing_is_refused_not_taken_as_none(labelled, tmp_path):  # noqa: F811
+    import shutil
+
+    for case, text in {"truncated": '{"entries": {', "null": "null", "outside": None}.items():
+        lib = tmp_path / case
+        shutil.copytree(labelled["lib"], lib)
+        listing = lib / "indexes" / "style.json"
+        if text is None:
+            data = json.loads(listing.read_text())
+            for e in data["entries"].values():
+                e["file"] = "../x"
+            text = json.dumps(data)
+        listing.write_text(text)
+        proc = run_cli("analyse", lib, labelled["test"], "--format", labelled["map"])
+        assert proc.returncode == 2 and "style.json" in proc.stderr and proc.stderr.count("\n") == 1, case
+        assert run_cli("index", lib).returncode == 0
+        assert run_cli("analyse", lib, labelled["test"], "--format", labelled["map"]).returncode == 0

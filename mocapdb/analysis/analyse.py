@@ -63,6 +63,15 @@ ANALYSE_PARAMS: dict[str, Param] = table(
         none_below=0,
     ),
     Param("side", "auto", "a one-watch recording's wrist", SIDES),
+    Param(
+        "unsure",
+        0.0,
+        "a lap whose style probability is below this gets style null and its two candidates "
+        "(0: every lap answered)",
+        low=0,
+        high=1,
+        type=float,
+    ),
 )
 #: ``side="auto"`` reads a wrist's strokes as the other wrist's when more than this share
 #: of them look so. On the real watch data, leave one swimmer out, the watches as worn gave
@@ -73,29 +82,51 @@ OTHER_WRIST_SHARE = 0.65
 
 
 def _lap_entry(
-    t0: float, t1: float, strokes: list[tuple[str, float, float, str]], pool_length: float | None
+    t0: float,
+    t1: float,
+    strokes: list[tuple[str, float, float, str, dict]],
+    pool_length: float | None,
+    unsure: float = 0.0,
 ) -> dict:
-    """One lap's style vote, then its cycles, strokes and rates as a report's bouts count
-    them (:func:`~mocapdb.query.report.span_rates`), from its arm strokes (part, t0,
-    duration, style)."""
-    inside = [(p, d, s) for p, start, d, s in strokes if start >= t0 and start + d <= t1 + 1e-9]
-    entry: dict = {"t0": round(t0, 2), "t1": round(t1, 2), "style": None, "vote_share": None, "evidence": {}}
+    """One lap's style vote (and its probability: the mean over its strokes of the
+    classifier's probability of that style; below ``unsure`` the style is None and the two
+    likeliest are ``candidates``), then its cycles, strokes and rates as a report's bouts
+    count them (:func:`~mocapdb.query.report.span_rates`), from its arm strokes (part, t0,
+    duration, style, probability per style)."""
+    inside = [(p, d, s, q) for p, start, d, s, q in strokes if start >= t0 and start + d <= t1 + 1e-9]
+    entry: dict = {
+        "t0": round(t0, 2),
+        "t1": round(t1, 2),
+        "style": None,
+        "vote_share": None,
+        "style_probability": None,
+        "candidates": [],
+        "evidence": {},
+    }
     if inside:
-        styles, votes = np.unique([s for *_, s in inside], return_counts=True)
-        entry["style"] = str(styles[int(np.argmax(votes))])
+        styles, votes = np.unique([s for _, _, s, _ in inside], return_counts=True)
+        style = str(styles[int(np.argmax(votes))])
+        mean = {k: float(np.mean([q[k] for *_, q in inside])) for k in inside[0][3]}
+        ranked = sorted(mean, key=lambda k: -mean[k])
+        entry["candidates"] = [{"style": k, "probability": round(mean[k], 3)} for k in ranked[:2]]
+        entry["style_probability"] = round(mean[style], 3)
+        entry["style"] = style if mean[style] >= unsure else None
         entry["vote_share"] = round(float(votes.max() / votes.sum()), 3)
         entry["evidence"] = {str(s): int(v) for s, v in zip(styles, votes, strict=True)}
     durations = {
-        p: np.array([d for q, d, _ in inside if q == p]) for p in dict.fromkeys(q for q, *_ in inside)
+        p: np.array([d for q, d, *_ in inside if q == p]) for p in dict.fromkeys(q for q, *_ in inside)
     }
-    return {**entry, **span_rates(durations, strokes_per_cycle(entry["style"]), pool_length)}
+    # strokes are counted by the voted style, answered or not
+    voted = max(entry["evidence"], key=entry["evidence"].get) if entry["evidence"] else None
+    return {**entry, **span_rates(durations, strokes_per_cycle(voted), pool_length)}
 
 
 def arm_styles(
     model: StyleModel, rec: Recording, name: str, cut: PartSegments, side: str
 ) -> tuple[dict, list]:
     """One arm's strokes classified: (what the wrist check found, (part, t0 s from the
-    recording's start, duration s, style) per stroke). With a one-watch map that has axes
+    recording's start, duration s, style, probability per style) per stroke). With a
+    one-watch map that has axes
     per side, the strokes are also read as the other wrist would read them, and read so
     when more than :data:`OTHER_WRIST_SHARE` look like it (``side="auto"``)."""
     sensor = PARTS[name].sensor
@@ -125,9 +156,10 @@ def arm_styles(
         wrist["other_wrist_share"] = round(share, 3)
         wrist["styles_from"] = PARTS[other if flip else name].side
     t_start = float(rec.t[0])
+    styles, p = model.probabilities(x)
     return wrist, [
-        (name, s.t0 - t_start, s.duration, style)
-        for s, style in zip(cut.segments, model.predict(x), strict=True)
+        (name, s.t0 - t_start, s.duration, style, dict(zip(styles, row.tolist(), strict=True)))
+        for s, style, row in zip(cut.segments, model.predict(x), p, strict=True)
     ]
 
 
@@ -137,6 +169,7 @@ def analyse(
     pool_length: float | None = None,
     model: StyleModel | None = None,
     side: str = "auto",
+    unsure: float = 0.0,
 ) -> dict:
     """Bouts, turns and laps of ``rec`` and, per lap, its style (the vote of its arm
     strokes against ``lib``'s sensor-only clips), cycles, strokes, rates (and with
@@ -150,18 +183,18 @@ def analyse(
     gave the styles. The style model is the library version's stored one
     (:func:`~mocapdb.analysis.style.style_model`; one fitted now, with a warning, where
     none is stored) unless ``model`` is given."""
-    check(ANALYSE_PARAMS, pool_length=pool_length, side=side)
+    check(ANALYSE_PARAMS, pool_length=pool_length, side=side, unsure=unsure)
     note = None
     if model is None:
         model, note = style_model(lib)
     laps, turns, bouts = detect_laps(rec)
-    strokes: list[tuple[str, float, float, str]] = []
+    strokes: list[tuple[str, float, float, str, dict]] = []
     sides: dict[str, dict] = {}
     for name, cut in segment_parts(rec, parts_of_kind("arm")).items():
         if cut.segments:
             sides[name], found = arm_styles(model, rec, name, cut, side)
             strokes += found
-    lap_rows = [_lap_entry(a, b, strokes, pool_length) for a, b in laps]
+    lap_rows = [_lap_entry(a, b, strokes, pool_length, unsure) for a, b in laps]
     return {
         "laps": lap_rows,
         "wrists": sides,
@@ -181,6 +214,7 @@ def analyse(
         "warnings": [note] if note else [],
         "method": {
             "side": side,
+            "unsure": unsure,
             "window_s": WINDOW_S,
             "active_rad_s": ACTIVE_RAD_S,
             "turn_share": TURN_SHARE,

@@ -313,9 +313,9 @@ def inter_person_study(
 
 
 def swimmer_folders(directories: str | Path | Sequence[str | Path]) -> dict[str, list[Path]]:
-    """The swimmers of one or more folders of labelled recordings: each folder holds one
-    folder per swimmer (its files the swimmer's recordings), or is a parent of such
-    folders (e.g. ``../shared/data`` holding both Brunner folders). {swimmer: files}, by
+    """The swimmers of one or more folders of labelled recordings: each folder is one
+    swimmer's (it holds recording files), holds one folder per swimmer, or is a parent of
+    such folders (e.g. ``../shared/data`` holding both Brunner folders). {swimmer: files}, by
     name; a swimmer named in two folders is an :class:`InputError`."""
     dirs = [Path(directories)] if isinstance(directories, str | Path) else [Path(d) for d in directories]
     swimmers: dict[str, list[Path]] = {}
@@ -323,8 +323,9 @@ def swimmer_folders(directories: str | Path | Sequence[str | Path]) -> dict[str,
     for top in dirs:
         if not top.is_dir():
             raise InputError("is not a folder of swimmer folders", top)
-        children = sorted(d for d in top.iterdir() if d.is_dir())
-        for d in children:
+        own = [p for p in top.iterdir() if p.is_file() and not p.name.startswith(".")]
+        children = [top] if own else sorted(d for d in top.iterdir() if d.is_dir())
+        for d in children:  # a folder of recordings is one swimmer; else its folders are
             files = sorted(p for p in d.iterdir() if p.is_file() and not p.name.startswith("."))
             folders = [d] if files else sorted(x for x in d.iterdir() if x.is_dir())
             for f in folders:

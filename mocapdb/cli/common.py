@@ -218,7 +218,8 @@ def progress(total: int, desc: str, unit: str = "clip"):
 
 def check_outputs(outputs: Sequence[str | Path | None], inputs: Sequence[str | Path] = ()) -> list[Path]:
     """The outputs given (None left out), refused before anything is written when one is
-    a directory, repeats another output, or is one of the ``inputs``."""
+    a directory, lies inside a library (which only its own commands change), repeats
+    another output, or is one of the ``inputs``."""
     seen: set[Path] = set()
     ins = {Path(p).resolve() for p in inputs}
     out = [Path(p) for p in outputs if p]
@@ -226,6 +227,11 @@ def check_outputs(outputs: Sequence[str | Path | None], inputs: Sequence[str | P
         real = path.resolve()
         if path.is_dir():
             raise InputError("is a directory, not an output file", path)
+        inside = next((d for d in real.parents if (d / "_mocapdb").is_dir()), None)
+        if inside is not None:
+            raise InputError(
+                f"is inside the library {inside}: a command writes there only what it owns", path
+            )
         if real in ins:
             raise InputError("output would overwrite an input of this command", path)
         if real in seen:

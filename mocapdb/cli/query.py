@@ -85,8 +85,11 @@ def _reconstruct(args: argparse.Namespace) -> Result:
             raise InputError("many recordings need --out-dir DIR (one --out is for one recording)")
         if args.out or args.parquet or args.report:
             raise InputError("--out-dir names every output: leave out --out, --parquet and --report")
+        out_dir = Path(args.out_dir)
+        if out_dir.exists() and not out_dir.is_dir():
+            raise InputError("--out-dir is a file, not a folder", out_dir)
         outputs = output_names(args.recording, args.out_dir)
-        check_outputs([p for o in outputs for p in o.values()], args.recording)
+        check_outputs([out_dir / "x", *(p for o in outputs for p in o.values())], args.recording)
     else:
         if args.out is None:
             raise InputError("give --out FILE.bvh (or --out-dir DIR)")
@@ -101,7 +104,10 @@ def _reconstruct(args: argparse.Namespace) -> Result:
     for o in outputs:
         o.update(rig=rig, dps=args.distance_per_stroke)
     if many:
-        Path(args.out_dir).mkdir(parents=True, exist_ok=True)
+        try:
+            Path(args.out_dir).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"cannot make the output folder ({exc.strerror})", args.out_dir) from None
     version = version_arg(args.version)
     work = [
         (args.library, version, r, read_options(args), options, o, args.mmap)
@@ -249,8 +255,15 @@ def _analysis_lines(path: str, out: dict) -> list[str]:
         rate = f"{lap['stroke_rate_spm']} strokes/min" if lap["stroke_rate_spm"] else "rate not measured"
         dps = f", {lap['distance_per_stroke_m']} m a stroke" if lap.get("distance_per_stroke_m") else ""
         share = f" ({100 * lap['vote_share']:.0f}% of its strokes)" if lap["vote_share"] else ""
+        if lap["style"] is None and lap.get("candidates"):
+            share = (
+                " (unsure: "
+                + " or ".join(f"{c['style']} {c['probability']:.2f}" for c in lap["candidates"])
+                + ")"
+            )
         span = f"{lap['t0']:.1f}–{lap['t1']:.1f} s"
-        lines.append(f"  lap {i}: {span} {lap['style']}{share}: {lap['strokes']} strokes, {rate}{dps}")
+        style = lap["style"] or "style unsure"
+        lines.append(f"  lap {i}: {span} {style}{share}: {lap['strokes']} strokes, {rate}{dps}")
     for arm, w in out["wrists"].items():
         if w["looks_like"] not in (None, w["read_as"]):
             share = f"{100 * w['other_wrist_share']:.0f}%"

@@ -81,7 +81,7 @@ def run_dask(
     try:
         try:
             client = distributed.Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:  # ValueError: not an address at all
             raise InputError(f"cannot reach the Dask scheduler at {address} ({exc})") from None
         try:
             _check_workers(client, address)

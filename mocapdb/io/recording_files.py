@@ -111,7 +111,11 @@ def _read_table(path: Path):
             if sidecar.is_file():
                 meta = json.loads(sidecar.read_text())
     except (pa.ArrowInvalid, OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read recording ({exc})", path) from None
+        # the parser quotes the bytes it choked on: binary read as CSV would fill the line
+        text = "".join(c if c.isprintable() else "?" for c in str(exc).splitlines()[0])
+        raise InputError(
+            f"cannot read recording ({text[:160]}{'…' if len(text) > 160 else ''})", path
+        ) from None
     if not isinstance(meta, dict):
         raise InputError(
             f"the metadata (sidecar or Parquet) must be a JSON object, not {type(meta).__name__}", path

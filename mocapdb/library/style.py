@@ -24,6 +24,7 @@ import hashlib
 import io
 import json
 import time
+import zipfile
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -130,6 +131,11 @@ class StyleModel:
     def predict(self, x: Array) -> list[str]:
         """The style of each row of :func:`~mocapdb.signals.style.strokes_features`."""
         return [str(s) for s in self.classifier.predict(np.atleast_2d(x))]
+
+    def probabilities(self, x: Array) -> tuple[list[str], Array]:
+        """The styles and each row's probability of each (rows, styles): the trees' softmax,
+        not calibrated against outcomes."""
+        return [str(c) for c in self.classifier.classes], self.classifier.probabilities(np.atleast_2d(x))
 
     def has_side(self, gyro_turn: Array, acc_turn: Array) -> bool:
         """Whether the other-wrist classifier of this turn is at hand (fitted or stored)."""
@@ -245,7 +251,9 @@ def style_manifest(store: Store, strict: bool = False) -> dict:
         if not ok:
             raise ValueError("not a style model listing")
         for e in data["entries"].values():
-            member(path.parent, e["file"])
+            f = e["file"]
+            if not isinstance(f, str) or f in ("", ".", "..") or "/" in f or "\\" in f or "\x00" in f:
+                raise ValueError(f"it names {f!r}, which is not a file of indexes/")
     except (json.JSONDecodeError, UnicodeDecodeError, ValueError, LibraryError) as exc:
         if strict:
             raise LibraryError(f"indexes/style.json is corrupt ({exc})", store.path) from None
@@ -300,7 +308,7 @@ def store_style_model(
     wanted = {turn_key(g, a): [np.asarray(g).tolist(), np.asarray(a).tolist()] for g, a in turns}
     if old is not None:
         wanted = {**old.get("turns", {}), **wanted}
-    if old is None or not _intact(folder, old) or set(wanted) - set(old.get("turns", {})):
+    if old is None or not _loadable(store, folder, old) or set(wanted) - set(old.get("turns", {})):
         t = time.perf_counter()
         model = StyleModel.fit(_View(store, version), condition)
         for key, (g, a) in wanted.items():
@@ -347,6 +355,30 @@ def _dumps(model: StyleModel) -> bytes:
     return buf.getvalue()
 
 
+def _read_trees(data: bytes) -> tuple[TreeEnsemble, dict[str, TreeEnsemble]]:
+    """The style classifier and the wrist checks of a stored model's bytes; a
+    :class:`ValueError` (or what ``np.load`` raises) when they do not make them."""
+    with np.load(io.BytesIO(data), allow_pickle=False) as arrays:
+        classifier = TreeEnsemble.from_arrays(arrays, "style/")
+        keys = {k.split("/")[1] for k in arrays.files if k.startswith("side/")}
+        return classifier, {k: TreeEnsemble.from_arrays(arrays, f"side/{k}/") for k in keys}
+
+
+#: What reading a damaged stored model raises.
+_DAMAGE = (ValueError, KeyError, OSError, EOFError, zipfile.BadZipFile)
+
+
+def _loadable(store: Store, folder: Path, entry: dict) -> bool:
+    """Whether a stored model's file is intact and makes a model."""
+    if not _intact(folder, entry):
+        return False
+    try:
+        _read_trees(member(folder, entry["file"]).read_bytes())
+        return True
+    except _DAMAGE:
+        return False
+
+
 def _intact(folder: Path, entry: dict) -> bool:
     path = member(folder, entry["file"])
     return path.is_file() and hashlib.sha256(path.read_bytes()).hexdigest() == entry["sha256"]
@@ -356,7 +388,15 @@ def load_style_model(store: Store, version: int) -> StyleModel | None:
     """``version``'s stored style model, its checksum checked; None when none is stored, or
     it was fitted on another feature spec (``mocapdb index`` refits it). A file that does
     not hold what was written is a :class:`LibraryError`."""
-    entry = style_entry(store, version)
+    listing = style_manifest(store, strict=True)  # a damaged listing is refused, not taken as none
+    name = listing["versions"].get(str(version))
+    entry = None if name is None else listing["entries"].get(name)
+    if name is not None and entry is None:
+        raise LibraryError(
+            f"indexes/style.json lists style model {name} for version {version} but holds no such "
+            f"entry: rebuild it with `mocapdb index {store.path}`",
+            store.path,
+        )
     if entry is None or entry.get("spec_hash") != spec_hash():
         return None
     path = member(store.path / "indexes", entry["file"])
@@ -372,11 +412,8 @@ def load_style_model(store: Store, version: int) -> StyleModel | None:
             store.path,
         )
     try:
-        with np.load(io.BytesIO(data), allow_pickle=False) as arrays:
-            classifier = TreeEnsemble.from_arrays(arrays, "style/")
-            keys = {k.split("/")[1] for k in arrays.files if k.startswith("side/")}
-            sides = {k: TreeEnsemble.from_arrays(arrays, f"side/{k}/") for k in keys}
-    except (ValueError, KeyError, OSError, EOFError) as exc:  # what np.load raises on a damaged file
+        classifier, sides = _read_trees(data)
+    except _DAMAGE as exc:
         raise LibraryError(f"the style model of version {version} is unreadable ({exc}): {fix}") from None
 
     def training() -> _Training:
@@ -412,6 +449,8 @@ def verify_style(store: Store, versions: set[int]) -> list[str]:
             problems.append(f"style model {name}: file missing")
         elif not _intact(folder, e):
             problems.append(f"style model {name}: its file changed since it was written (checksum)")
+        elif not _loadable(store, folder, e):
+            problems.append(f"style model {name}: its file does not make a model")
     return problems
 
 

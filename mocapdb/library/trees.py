@@ -94,6 +94,17 @@ class TreeEnsemble:
         np.add.at(out.T, self.tree_class, self.value[node].T)
         return out + self.baseline
 
+    def probabilities(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Each row's probability of each class (samples, classes), as scikit-learn's
+        ``predict_proba`` gives them: the softmax of the class scores (two classes: the
+        logistic of the one score)."""
+        s = self.scores(x)
+        if s.shape[1] == 1:
+            p = 1.0 / (1.0 + np.exp(-s[:, 0]))
+            return np.stack([1.0 - p, p], axis=1)
+        e = np.exp(s - s.max(axis=1, keepdims=True))
+        return e / e.sum(axis=1, keepdims=True)
+
     def predict(self, x: NDArray[np.float64]) -> np.ndarray:
         """The class label of each row of ``x``."""
         s = self.scores(x)
@@ -126,6 +137,9 @@ class TreeEnsemble:
             and classes.ndim == 1
             and classes.size == max(2, a["baseline"].size)
             and (a["feature"][~a["leaf"].astype(bool)] >= 0).all()
+            and np.isfinite(a["value"]).all()
+            and np.isfinite(a["baseline"]).all()
+            and not np.isnan(a["threshold"]).any()
         )
         if not ok:
             raise ValueError("the tree arrays do not make an ensemble")

@@ -179,4 +179,7 @@ def read_confidence(path: str | Path) -> tuple[np.ndarray, dict[str, np.ndarray]
     conf = {
         p: table.column(f"{p}.confidence").to_numpy(zero_copy_only=False).astype(np.float64) for p in parts
     }
+    for p, c in conf.items():
+        if ((c < 0) | (c > 1)).any():  # NaN (unknown) is allowed
+            raise InputError(f"{p}.confidence holds values outside 0–1: not a match confidence", path)
     return t, conf
