@@ -103,3 +103,22 @@ def test_an_out_dir_that_is_a_file_a_library_or_cannot_be_made_is_refused(librar
     assert not list(Path(library).glob("*.bvh"))
     proc = run_cli("analyse", library, *swims, "--executor", "dask", "--scheduler", "garbage")
     assert proc.returncode == 2 and "cannot reach the Dask scheduler" in proc.stderr
+
+
+def test_analyse_csv_has_a_row_per_lap_as_the_json_says(labelled, tmp_path: Path):  # noqa: F811
+    import csv
+
+    files = [labelled["test"], labelled["dir"] / "swimmer1.csv"]
+    out = tmp_path / "laps.csv"
+    proc = run_cli("analyse", labelled["lib"], *files, "--format", labelled["map"], "--csv", out, "--json")
+    assert proc.returncode == 0, proc.stderr
+    rows = list(csv.DictReader(out.open()))
+    laps = [(r["recording"], lap) for r in json.loads(proc.stdout)["recordings"] for lap in r["laps"]]
+    assert len(rows) == len(laps) > 0
+    for row, (rec, lap) in zip(rows, laps, strict=True):
+        assert row["recording"] == rec and row["style"] == (lap["style"] or "")
+        assert int(row["strokes"]) == lap["strokes"] and float(row["t0"]) == lap["t0"]
+    proc = run_cli(
+        "analyse", labelled["lib"], *files, "--format", labelled["map"], "--csv", tmp_path / "x.txt"
+    )
+    assert proc.returncode == 2 and "FILE.csv" in proc.stderr

@@ -218,11 +218,15 @@ def _analyse(args: argparse.Namespace) -> Result:
 
     options = check(ANALYSE_PARAMS, **from_namespace(ANALYSE_PARAMS, args))  # before any work
     _check_executor(args)
-    check_outputs([], args.recording)
+    check_outputs([args.csv], args.recording)
+    if args.csv and Path(args.csv).suffix.lower() != ".csv":
+        raise InputError("--csv writes CSV: name it FILE.csv", args.csv)
     _library(args)  # a library that cannot be opened is refused before the work
     version = version_arg(args.version)
     work = [(args.library, version, r, read_options(args), options) for r in args.recording]
     done = _run(analyse_file, work, args, "analyse")
+    if args.csv and any(d.error is None for d in done):
+        _laps_csv(args.csv, done)
     if len(done) == 1:
         d = done[0]
         return Result(d.data, _analysis_lines(d.path, d.data) if d.data else [], list(d.warnings), d.error)
@@ -244,6 +248,39 @@ def _analyse(args: argparse.Namespace) -> Result:
     if not ok:
         res.error = f"no recording could be analysed; first: {done[0].error}"
     return res
+
+
+#: The columns of ``analyse --csv``: one row per lap.
+LAP_COLUMNS = (
+    "recording",
+    "lap",
+    "t0",
+    "t1",
+    "style",
+    "style_probability",
+    "vote_share",
+    "cycles",
+    "strokes",
+    "cycle_rate_cpm",
+    "stroke_rate_spm",
+    "distance_per_stroke_m",
+)
+
+
+def _laps_csv(path: str, done: list) -> None:
+    """One row per lap of every recording analysed (empty where a value is unknown)."""
+    import csv
+    import io
+
+    from ..core.atomic import atomic_write_text
+
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=LAP_COLUMNS, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    for d in (d for d in done if d.error is None):
+        for i, lap in enumerate(d.data["laps"], 1):
+            writer.writerow({**{k: lap.get(k) for k in LAP_COLUMNS}, "recording": d.path, "lap": i})
+    atomic_write_text(path, buf.getvalue())
 
 
 def _analysis_lines(path: str, out: dict) -> list[str]:
@@ -280,6 +317,7 @@ def _analyse_args(p: argparse.ArgumentParser) -> None:
     from ..analysis.analyse import ANALYSE_PARAMS
 
     add_arguments(p, ANALYSE_PARAMS.values())
+    p.add_argument("--csv", default=None, help="also write one row per lap of every recording here (.csv)")
 
 
 # ------------------------------------------------------------------------- calibrate
