@@ -362,7 +362,7 @@ def test_a_lap_seen_by_both_wrists_counts_each_cycle_once():
     from mocapdb.analysis.analyse import _lap_entry
 
     both = [
-        (p, 2.0 * k + (0.5 if p == "r_arm" else 0.0), 2.0, "crawl")
+        (p, 2.0 * k + (0.5 if p == "r_arm" else 0.0), 2.0, "crawl", {"crawl": 0.9, "butterfly": 0.1})
         for p in ("l_arm", "r_arm")
         for k in range(10)
     ]
@@ -370,6 +370,10 @@ def test_a_lap_seen_by_both_wrists_counts_each_cycle_once():
     assert lap["cycles"] == 10 and lap["strokes"] == 20  # two strokes a crawl cycle, not four
     assert lap["cycle_rate_cpm"] == 30.0 and lap["stroke_rate_spm"] == 60.0
     assert lap["distance_per_stroke_m"] == 1.25 and lap["style"] == "crawl" and lap["vote_share"] == 1.0
+    assert lap["style_probability"] == 0.9 and [c["style"] for c in lap["candidates"]] == [
+        "crawl",
+        "butterfly",
+    ]
 
 
 def test_a_re_ingested_recording_is_not_said_to_change_its_labelled_strokes(labelled, tmp_path: Path):

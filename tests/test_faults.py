@@ -531,12 +531,14 @@ def test_a_hierarchy_nested_3000_deep(tmp_path: Path, capsys):
 
 def test_one_unreadable_file_does_not_stop_a_multi_file_ingest(lib: Path, clips, tmp_path: Path, capsys):
     bad = tmp_path / "dir.bvh"
-    bad.mkdir()
+    bad.mkdir()  # a folder with no takes in it
+    fifo = tmp_path / "pipe.bvh"
+    os.mkfifo(fifo)
     code, out, err = cli(
-        capsys, "ingest", lib, bad, clips["S2_lying"], "--condition", "lying", "--subject", "S2"
+        capsys, "ingest", lib, bad, fifo, clips["S2_lying"], "--condition", "lying", "--subject", "S2"
     )
     assert code == 0 and "added 1 clip" in out
-    assert err.count("\n") == 1 and "not a regular file" in err
+    assert err.count("\n") == 2 and "a folder with no .bvh files" in err and "not a regular file" in err
 
 
 def test_a_native_panic_becomes_one_line(lib: Path, capsys, monkeypatch):
@@ -819,9 +821,10 @@ def test_a_confidence_strip_refuses_bad_columns_pipes_and_another_recordings_fil
             "t column",
         ),
         "short": (
-            pa.table({"t": t[: len(t) // 2], "l_arm.confidence": t[: len(t) // 2]}),
+            pa.table({"t": t[: len(t) // 2], "l_arm.confidence": np.full(len(t) // 2, 0.5)}),
             "not the reconstruction",
         ),
+        "outside": (pa.table({"t": t, "l_arm.confidence": np.full(len(t), 7.5)}), "outside 0–1"),
     }
     for name, (bad, says) in cases.items():
         path = tmp_path / f"{name}.parquet"
