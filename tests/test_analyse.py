@@ -440,3 +440,15 @@ def test_turns_that_keep_moving_still_end_laps():
     laps, turns, bouts = detect_laps(Recording(t, ("l_wrist",), acc, gyro, rate))
     assert len(laps) == 3 and len(turns) == 2 and bouts == [[0, 1, 2]]
     np.testing.assert_allclose([a for a, _ in laps], [0.0, 24.0, 48.0], atol=1.0)
+
+
+def test_library_sizes_double_up_to_all_the_others():
+    from itertools import pairwise
+
+    from mocapdb.analysis.studies import library_sizes
+
+    assert library_sizes(17) == [1, 2, 4, 8, 17]
+    assert library_sizes(4) == [1, 2, 4] and library_sizes(1) == [1]
+    for n in range(1, 40):
+        s = library_sizes(n)
+        assert s[-1] == n and s == sorted(set(s)) and all(b <= 2 * a or b == n for a, b in pairwise(s))

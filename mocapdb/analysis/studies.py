@@ -340,6 +340,17 @@ def swimmer_folders(directories: str | Path | Sequence[str | Path]) -> dict[str,
     return dict(sorted(swimmers.items()))
 
 
+def library_sizes(n: int) -> list[int]:
+    """The library sizes a study measures with ``n`` swimmers to learn from: 1, 2, 4, 8, …
+    below ``n`` (but not within a quarter of it), then ``n`` (17 of the 18 shared swimmers:
+    1, 2, 4, 8, 17)."""
+    sizes, k = [], 1
+    while k < n and (k <= 0.75 * n or k < 4):  # a size next to n adds nothing to n's figure
+        sizes.append(k)
+        k *= 2
+    return [*sizes, n]
+
+
 def recorded_study(
     directory: str | Path | Sequence[str | Path],
     format: str = "brunner2019",
@@ -349,7 +360,8 @@ def recorded_study(
 ) -> dict:
     """Leave one swimmer out over folders of labelled recordings (one folder per swimmer,
     :func:`swimmer_folders`): per-lap style accuracy, per-style recall and confusion, lap-count error per
-    recording, and the effect of library size (1…N−1 other swimmers, in name order).
+    recording, and the effect of library size (:func:`library_sizes` of the N−1 other
+    swimmers, the first k in name order).
     ``side`` is :func:`analyse`'s; ``read_as_other_wrist`` counts, per library size, the
     recordings its wrist check read as the other wrist's."""
     swimmers = swimmer_folders(directory)
@@ -366,7 +378,7 @@ def recorded_study(
             pairs, counts = folds.run(held, [s for s in names if s != held])
             loo_pairs += [(held, *p) for p in pairs]
             loo_counts += [{"swimmer": held, **c} for c in counts]
-        for k in range(1, len(names) - 1):
+        for k in library_sizes(len(names) - 1)[:-1]:  # the last is the leave-one-out above
             right = total_laps = 0
             for held in names:
                 pairs, counts = folds.run(held, [s for s in names if s != held][:k])
