@@ -452,3 +452,26 @@ def test_library_sizes_double_up_to_all_the_others():
     for n in range(1, 40):
         s = library_sizes(n)
         assert s[-1] == n and s == sorted(set(s)) and all(b <= 2 * a or b == n for a, b in pairwise(s))
+
+
+def test_swimmer_folders_from_a_parent_its_children_or_the_swimmers_themselves(tmp_path: Path):
+    from mocapdb.analysis.studies import swimmer_folders
+    from mocapdb.core.errors import InputError
+
+    for group, names in {"a": ("s1", "s2"), "b": ("s3",)}.items():
+        for n in names:
+            (tmp_path / "data" / group / n).mkdir(parents=True)
+            (tmp_path / "data" / group / n / "x.csv").write_text("t\n")
+    (tmp_path / "data" / "README.md").write_text("not a swimmer")
+    (tmp_path / "data" / "takes").mkdir()
+    (tmp_path / "data" / "takes" / "t.bvh").write_text("HIERARCHY")  # BVH: no recordings
+    d = tmp_path / "data"
+    assert list(swimmer_folders(d)) == ["s1", "s2", "s3"]
+    assert list(swimmer_folders([d / "a", d / "b"])) == ["s1", "s2", "s3"]
+    assert list(swimmer_folders([d / "a" / "s1", d / "b" / "s3"])) == ["s1", "s3"]
+    (d / "b" / "s1").mkdir()
+    (d / "b" / "s1" / "y.csv").write_text("t\n")
+    with pytest.raises(InputError, match="swimmer s1 is in both"):
+        swimmer_folders([d / "a", d / "b"])
+    with pytest.raises(InputError, match="at least two"):
+        swimmer_folders(d / "a" / "s2")

@@ -312,6 +312,18 @@ def inter_person_study(
     return out
 
 
+#: What a swimmer's folder holds: recordings (other files, a README, BVH takes, are not).
+RECORDING_SUFFIXES = (".csv", ".parquet")
+
+
+def _recordings_in(folder: Path) -> list[Path]:
+    return sorted(
+        p
+        for p in folder.iterdir()
+        if p.is_file() and p.suffix.lower() in RECORDING_SUFFIXES and not p.name.startswith(".")
+    )
+
+
 def swimmer_folders(directories: str | Path | Sequence[str | Path]) -> dict[str, list[Path]]:
     """The swimmers of one or more folders of labelled recordings: each folder is one
     swimmer's (it holds recording files), holds one folder per swimmer, or is a parent of
@@ -323,13 +335,15 @@ def swimmer_folders(directories: str | Path | Sequence[str | Path]) -> dict[str,
     for top in dirs:
         if not top.is_dir():
             raise InputError("is not a folder of swimmer folders", top)
-        own = [p for p in top.iterdir() if p.is_file() and not p.name.startswith(".")]
-        children = [top] if own else sorted(d for d in top.iterdir() if d.is_dir())
-        for d in children:  # a folder of recordings is one swimmer; else its folders are
-            files = sorted(p for p in d.iterdir() if p.is_file() and not p.name.startswith("."))
+        subfolders = sorted(d for d in top.iterdir() if d.is_dir() and not d.name.startswith("."))
+        # a folder of recordings alone is one swimmer's; one with folders, their parent (a
+        # README beside them is no recording)
+        children = subfolders or [top]
+        for d in children:
+            files = _recordings_in(d)
             folders = [d] if files else sorted(x for x in d.iterdir() if x.is_dir())
             for f in folders:
-                got = sorted(p for p in f.iterdir() if p.is_file() and not p.name.startswith("."))
+                got = _recordings_in(f)
                 if not got:
                     continue
                 if f.name in swimmers:
