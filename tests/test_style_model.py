@@ -56,6 +56,17 @@ def test_trees_as_arrays_predict_as_scikit_learn(seed: int, classes: int, n: int
     assert (again.predict(probe) == clf.predict(probe)).all()
 
 
+def test_trees_of_one_class_always_answer_it():
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
+    x = np.random.default_rng(0).normal(size=(40, 3))
+    with capped_threads(1):
+        clf = HistGradientBoostingClassifier(max_iter=3, random_state=0).fit(x, np.array(["crawl"] * 40))
+    trees = TreeEnsemble.from_arrays(TreeEnsemble.from_sklearn(clf).to_arrays(""), "")
+    assert list(trees.predict(x[:5])) == list(clf.predict(x[:5])) == ["crawl"] * 5
+    assert trees.probabilities(x[:5]).shape == (5, 1) and (trees.probabilities(x[:5]) == 1).all()
+
+
 def test_tree_arrays_that_loop_or_point_outside_are_refused():
     from sklearn.ensemble import HistGradientBoostingClassifier
 

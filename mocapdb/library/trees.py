@@ -99,6 +99,8 @@ class TreeEnsemble:
         ``predict_proba`` gives them: the softmax of the class scores (two classes: the
         logistic of the one score)."""
         s = self.scores(x)
+        if self.classes.size == 1:  # a library of one style: it is always that one
+            return np.ones((s.shape[0], 1))
         if s.shape[1] == 1:
             p = 1.0 / (1.0 + np.exp(-s[:, 0]))
             return np.stack([1.0 - p, p], axis=1)
@@ -108,6 +110,8 @@ class TreeEnsemble:
     def predict(self, x: NDArray[np.float64]) -> np.ndarray:
         """The class label of each row of ``x``."""
         s = self.scores(x)
+        if self.classes.size == 1:
+            return np.repeat(self.classes, s.shape[0])
         pick = (s[:, 0] > 0).astype(np.int64) if s.shape[1] == 1 else np.argmax(s, axis=1)
         return self.classes[pick]
 
@@ -135,7 +139,7 @@ class TreeEnsemble:
             and ((a["right"] >= 0) & (a["right"] < max(n, 1))).all()
             and ((a["tree_class"] >= 0) & (a["tree_class"] < a["baseline"].size)).all()
             and classes.ndim == 1
-            and classes.size == max(2, a["baseline"].size)
+            and classes.size in ({1, 2} if a["baseline"].size == 1 else {a["baseline"].size})
             and (a["feature"][~a["leaf"].astype(bool)] >= 0).all()
             and np.isfinite(a["value"]).all()
             and np.isfinite(a["baseline"]).all()
