@@ -22,7 +22,7 @@ from ..core.skeleton import BONE_INDEX, BONES, Motion
 from ..ingestion import ingest
 from ..io.bvh_writer import write_bvh
 from ..io.motion import read_motion
-from ..io.recording_files import read_recording
+from ..io.recording_files import RECORDING_SUFFIXES, read_recording
 from ..library.store import Store
 from ..query import Library
 from ..signals.simulate import simulate
@@ -312,11 +312,8 @@ def inter_person_study(
     return out
 
 
-#: What a swimmer's folder holds: recordings (other files, a README, BVH takes, are not).
-RECORDING_SUFFIXES = (".csv", ".parquet")
-
-
 def _recordings_in(folder: Path) -> list[Path]:
+    """What a swimmer's folder holds: its recordings (a README or BVH takes are none)."""
     return sorted(
         p
         for p in folder.iterdir()

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from ..core.body import PARTS
 from ..core.errors import InputError
+from ..core.processes import EXECUTORS
 from ..io.columns import FORMATS
 from ..io.motion import UNITS
 
@@ -170,7 +171,7 @@ def recordings_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--executor",
         default="local",
-        choices=["local", "dask"],
+        choices=list(EXECUTORS),
         help="where many recordings run (default local)",
     )
     p.add_argument("--scheduler", default=None, help="Dask scheduler address (default: a local cluster)")

@@ -118,10 +118,9 @@ def _reconstruct(args: argparse.Namespace) -> Result:
 
 
 def _check_executor(args: argparse.Namespace) -> None:
-    if args.scheduler is not None and args.executor != "dask":
-        raise InputError("a scheduler address needs --executor dask")
-    if not 1 <= args.jobs <= 256:
-        raise InputError(f"--jobs must be 1-256, got {args.jobs}")
+    from ..query.batch import check_run
+
+    check_run(args.jobs, args.executor, args.scheduler)
 
 
 def _run(work, items: list[tuple], args: argparse.Namespace, what: str) -> list:

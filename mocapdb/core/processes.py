@@ -1,5 +1,5 @@
-"""Worker processes that end with the process that started them (a killed run leaves no
-orphans)."""
+"""Where many files' work runs (:data:`EXECUTORS`), and worker processes that end with the
+process that started them (a killed run leaves no orphans)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,14 @@ import sys
 import threading
 import time
 
-__all__ = ["die_with_parent"]
+__all__ = ["EXECUTORS", "die_with_parent"]
+
+#: Where the per-file work of a command over many files runs (ingest, analyse, reconstruct).
+EXECUTORS: dict[str, str] = {
+    "local": "in this process, or a pool of --jobs local processes",
+    "dask": "on Dask workers (needs mocapdb[dask]): the cluster at --scheduler, or a local one "
+    "of --jobs workers",
+}
 
 
 def die_with_parent() -> None:

@@ -5,16 +5,11 @@ from __future__ import annotations
 from ..core.body import CLIP_STROKES, RECORDED, condition_param
 from ..core.errors import InputError
 from ..core.params import Param, table
+from ..core.processes import EXECUTORS
 from ..library.versions import check_name
 
 __all__ = ["EXECUTORS", "INGEST_PARAMS", "check_labels"]
 
-#: Where the per-file work runs.
-EXECUTORS: dict[str, str] = {
-    "local": "in this process, or a pool of --jobs local processes",
-    "dask": "on Dask workers (needs mocapdb[dask]): the cluster at --scheduler, or a local one "
-    "of --jobs workers",
-}
 
 #: The options of an ingest (``mocapdb ingest``); per-file labels (a manifest) override
 #: ``condition``, ``subject`` and ``stroke``.

@@ -28,6 +28,7 @@ from ..core.body import RECORDED
 from ..core.errors import InputError, LibraryError
 from ..core.params import check
 from ..io.columns import ColumnMap, column_map
+from ..io.recording_files import RECORDING_SUFFIXES
 from ..library.build import build_indexes
 from ..library.commit import commit
 from ..library.store import Store
@@ -238,7 +239,7 @@ def _per_file_labels(files, opts: dict, labels: dict | None, recordings: bool) -
 
 #: The files a folder given to ingest stands for: motion capture, or recordings of a
 #: one-file-per-recording format.
-FOLDER_FILES = {"motion": (".bvh",), "recordings": (".csv", ".parquet")}
+FOLDER_FILES = {"motion": (".bvh",), "recordings": RECORDING_SUFFIXES}
 
 
 def _expand_folders(files, cmap: ColumnMap | None, report: IngestReport) -> list:

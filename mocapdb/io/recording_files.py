@@ -40,6 +40,10 @@ __all__ = ["read_dataframe", "read_mounting", "read_recording", "recording_outpu
 _META_KEY = b"mocapdb"
 
 
+#: The endings of a recording in one file (the contract or a column map's layout).
+RECORDING_SUFFIXES = (".csv", ".parquet")
+
+
 def recording_outputs(path: str | Path) -> list[Path]:
     """The files :func:`write_recording` writes for ``path``: itself (``.parquet``), or it
     and its ``.json`` sidecar (``.csv``); any other ending is refused."""

@@ -137,10 +137,6 @@ class StyleModel:
         not calibrated against outcomes."""
         return [str(c) for c in self.classifier.classes], self.classifier.probabilities(np.atleast_2d(x))
 
-    def has_side(self, gyro_turn: Array, acc_turn: Array) -> bool:
-        """Whether the other-wrist classifier of this turn is at hand (fitted or stored)."""
-        return turn_key(gyro_turn, acc_turn) in self.sides
-
     def other_wrist_share(self, x: Array, gyro_turn: Array, acc_turn: Array) -> float:
         """The share of strokes (rows of :func:`~mocapdb.signals.style.strokes_features`,
         as a left wrist reads them) that look like the library's strokes with their gyro and
@@ -308,7 +304,7 @@ def store_style_model(
     wanted = {turn_key(g, a): [np.asarray(g).tolist(), np.asarray(a).tolist()] for g, a in turns}
     if old is not None:
         wanted = {**old.get("turns", {}), **wanted}
-    if old is None or not _loadable(store, folder, old) or set(wanted) - set(old.get("turns", {})):
+    if old is None or not _loadable(folder, old) or set(wanted) - set(old.get("turns", {})):
         t = time.perf_counter()
         model = StyleModel.fit(_View(store, version), condition)
         for key, (g, a) in wanted.items():
@@ -368,14 +364,16 @@ def _read_trees(data: bytes) -> tuple[TreeEnsemble, dict[str, TreeEnsemble]]:
 _DAMAGE = (ValueError, KeyError, OSError, EOFError, zipfile.BadZipFile)
 
 
-def _loadable(store: Store, folder: Path, entry: dict) -> bool:
-    """Whether a stored model's file is intact and makes a model."""
-    if not _intact(folder, entry):
-        return False
+def _loadable(folder: Path, entry: dict) -> bool:
+    """Whether a stored model's file is intact (its checksum) and makes a model."""
+    path = member(folder, entry["file"])
     try:
-        _read_trees(member(folder, entry["file"]).read_bytes())
+        data = path.read_bytes()
+        if hashlib.sha256(data).hexdigest() != entry["sha256"]:
+            return False
+        _read_trees(data)
         return True
-    except _DAMAGE:
+    except _DAMAGE:  # OSError among them: a missing file
         return False
 
 
@@ -449,7 +447,7 @@ def verify_style(store: Store, versions: set[int]) -> list[str]:
             problems.append(f"style model {name}: file missing")
         elif not _intact(folder, e):
             problems.append(f"style model {name}: its file changed since it was written (checksum)")
-        elif not _loadable(store, folder, e):
+        elif not _loadable(folder, e):
             problems.append(f"style model {name}: its file does not make a model")
     return problems
 

@@ -21,15 +21,12 @@ from pathlib import Path
 from ..core.atomic import atomic_write_text
 from ..core.cores import available_cores, capped_threads
 from ..core.errors import InputError
-from ..core.processes import die_with_parent
+from ..core.processes import EXECUTORS, die_with_parent
 from ..io.recording_files import read_recording
 from .library import Library
 from .options import ReconstructOptions
 
-__all__ = ["EXECUTORS", "Outcome", "library", "output_names", "read", "reconstruct_file", "run_many"]
-
-#: Executors a batch runs on (``--executor``).
-EXECUTORS = ("local", "dask")
+__all__ = ["Outcome", "check_run", "library", "output_names", "read", "reconstruct_file", "run_many"]
 
 
 @dataclass(frozen=True)
@@ -115,6 +112,21 @@ def output_names(recordings: list[str], out_dir: str | Path) -> list[dict]:
     return out
 
 
+#: The most processes a batch starts.
+MAX_JOBS = 256
+
+
+def check_run(jobs: int, executor: str, scheduler: str | None) -> None:
+    """Refuse a batch's ``jobs``, ``executor`` and ``scheduler`` that cannot run (before any
+    work: a command checks them before it writes anything)."""
+    if executor not in EXECUTORS:
+        raise InputError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
+    if scheduler is not None and executor != "dask":
+        raise InputError("a scheduler address needs --executor dask")
+    if not 1 <= jobs <= MAX_JOBS:
+        raise InputError(f"--jobs must be 1-{MAX_JOBS}, got {jobs}")
+
+
 def run_many(
     work: Callable[..., Outcome],
     args: list[tuple],
@@ -128,10 +140,7 @@ def run_many(
     (``jobs=1``), in a local pool of ``jobs`` processes, or on Dask workers
     (``executor="dask"``, the cluster at ``scheduler`` or a local one of ``jobs`` workers).
     Each worker's native threads are capped to its share of the cores."""
-    if executor not in EXECUTORS:
-        raise InputError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
-    if scheduler is not None and executor != "dask":
-        raise InputError("a scheduler address needs --executor dask")
+    check_run(jobs, executor, scheduler)
     threads = max(1, available_cores() // max(1, jobs))
     args = [(*a, threads) for a in args]
     if executor == "dask":
