@@ -733,9 +733,9 @@ def test_a_damaged_page_of_a_recording_is_refused_not_a_traceback(clips, tmp_pat
 def test_a_disk_full_in_the_middle_of_a_streamed_output_keeps_the_old_file(
     lib: Path, clips, tmp_path: Path, capsys, monkeypatch
 ):
-    """BVH and Parquet are written a block of frames at a time: a write that fails after
-    some blocks exits 2 with one line, leaves the previous file as it was and no
-    temporary file beside it."""
+    """BVH and Parquet are written a block of frames at a time, together: a write that
+    fails after some blocks exits 2 with one line, leaves the previous files as they were
+    and no temporary file beside them."""
     import errno
 
     import mocapdb.io.bvh_writer as bvh_module
@@ -759,20 +759,21 @@ def test_a_disk_full_in_the_middle_of_a_streamed_output_keeps_the_old_file(
     args = ("reconstruct", lib, clips["rec"], "--out", out / "swim.bvh")
     refused(capsys, *args, says="No space left")
     monkeypatch.setattr(bvh_module.np, "savetxt", savetxt)
-    table, parts = result.Reconstruction._table, []
+    table, parts = result.contract_table, []
 
-    def full_disk_table(self, frames=slice(None)):
+    def full_disk_table(*a, **k):
         parts.append(1)
         if len(parts) == 3:
             raise OSError(errno.ENOSPC, "No space left on device")
-        return table(self, frames)
+        return table(*a, **k)
 
-    monkeypatch.setattr(result.Reconstruction, "_table", full_disk_table)
+    monkeypatch.setattr(result, "contract_table", full_disk_table)
     refused(capsys, *args[:-1], out / "new.bvh", "--parquet", out / "swim.parquet", says="No space left")
     assert len(blocks) >= 3 and len(parts) == 3  # the failures came after blocks were written
     assert (out / "swim.bvh").read_text() == "OLD BVH"
     assert (out / "swim.parquet").read_text() == "OLD PARQUET"
-    assert sorted(p.name for p in out.iterdir()) == ["new.bvh", "swim.bvh", "swim.parquet"]
+    # the outputs are written together: a failed Parquet leaves no new BVH either
+    assert sorted(p.name for p in out.iterdir()) == ["swim.bvh", "swim.parquet"]
 
 
 def test_a_confidence_strip_reads_only_a_reconstruction(lib: Path, clips, tmp_path: Path, capsys):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["atomic_write", "atomic_write_text", "file_mode"]
+__all__ = ["AtomicFile", "atomic_write", "atomic_write_text", "file_mode"]
 
 
 def file_mode() -> int:
@@ -19,30 +19,59 @@ def file_mode() -> int:
     return 0o666 & ~mask
 
 
+class AtomicFile:
+    """A file written under a temporary name beside ``path`` (``tmp``) and renamed onto
+    ``path`` by :meth:`commit` (atomic on POSIX), or removed by :meth:`abort`: a reader
+    never sees half of it, however long it takes to write. The file gets the mode the
+    umask gives a new file (not mkstemp's 0600)."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        if self.path.is_dir():
+            raise InputError("is a directory, not an output file", self.path)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fd, self.tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
+        except OSError as exc:
+            raise InputError(f"cannot write here ({exc.strerror or exc})", self.path) from None
+        os.close(fd)
+        os.chmod(self.tmp, file_mode())  # mkstemp makes 0600; a library is shared like its Parquet parts
+
+    def commit(self) -> Path:
+        """Put the written file in place; returns its path."""
+        try:
+            os.chmod(self.tmp, file_mode())  # writers that recreate the file get the same
+            os.replace(self.tmp, self.path)
+        except OSError as exc:
+            self.abort()
+            raise InputError(f"cannot write ({exc.strerror or exc})", self.path) from None
+        return self.path
+
+    def abort(self) -> None:
+        """Remove the temporary file (nothing is left behind)."""
+        Path(self.tmp).unlink(missing_ok=True)
+
+    def failed(self, exc: BaseException) -> BaseException:
+        """Abort, and the error to raise for ``exc``: an OS error (disk full, read-only)
+        as one naming the file, anything else as it is."""
+        self.abort()
+        if isinstance(exc, OSError) and exc.errno is not None:
+            return InputError(f"cannot write ({exc.strerror or exc})", self.path)
+        return exc
+
+
 def atomic_write(path: str | Path, write: Callable[[str], object]) -> Path:
     """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it onto
-    ``path`` (atomic on POSIX); the temporary file is removed if writing fails. The file
-    gets the mode the umask gives a new file (not mkstemp's 0600)."""
-    path = Path(path)
-    if path.is_dir():
-        raise InputError("is a directory, not an output file", path)
+    ``path`` (:class:`AtomicFile`); the temporary file is removed if writing fails."""
+    out = AtomicFile(path)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as exc:
-        raise InputError(f"cannot write here ({exc.strerror or exc})", path) from None
-    os.close(fd)
-    try:
-        os.chmod(tmp, file_mode())  # mkstemp makes 0600; a library is shared like its Parquet parts
-        write(tmp)
-        os.chmod(tmp, file_mode())  # writers that recreate the file get the same
-        os.replace(tmp, path)
+        write(out.tmp)
     except BaseException as exc:
-        Path(tmp).unlink(missing_ok=True)
-        if isinstance(exc, OSError) and exc.errno is not None:  # disk full, read-only, ...
-            raise InputError(f"cannot write ({exc.strerror or exc})", path) from None
-        raise
-    return path
+        err = out.failed(exc)
+        if err is exc:
+            raise
+        raise err from None
+    return out.commit()
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:

@@ -5,13 +5,14 @@ profiles of :mod:`.retarget` write through), atomically, a block of frames at a 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from io import StringIO
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.atomic import atomic_write
+from ..core.atomic import AtomicFile, atomic_write
 from ..core.rotations import (
     quat_conj,
     quat_mul,
@@ -22,9 +23,10 @@ from ..core.skeleton import (
     PARENTS,
     REST_DIRECTIONS,
     Motion,
+    Skeleton,
 )
 
-__all__ = ["write_bvh", "write_motion_text"]
+__all__ = ["BvhLayout", "BvhStream", "canonical_layout", "write_bvh", "write_layout", "write_motion_text"]
 
 Array = NDArray[np.float64]
 
@@ -32,15 +34,20 @@ Array = NDArray[np.float64]
 _ROT_ORDER = "ZYX"
 
 
-def write_bvh(motion: Motion, path: str | Path, precision: int = 6) -> Path:
-    """Write ``motion`` as BVH on the canonical skeleton (the ``mocapdb`` rig), atomically.
+@dataclass(frozen=True)
+class BvhLayout:
+    """A BVH joint layout: its ``hierarchy`` text (up to ``MOTION``), and its channel
+    values per frame, ``channels(t (F,) s, rotations (F, 14, 4) global swim-frame,
+    root (F, 3) m) → (F, C)``."""
 
-    Coordinates are the swim frame in metres (+Y up, as Blender's BVH importer expects);
-    the root ``trunk`` carries the waist position; rotations are ZYX Euler, degrees.
-    Frames are written at ``motion.fps``.
-    """
-    path = Path(path)
-    sk = motion.skeleton
+    hierarchy: str
+    channels: Callable[[Array, Array, Array], Array]
+
+
+def canonical_layout(sk: Skeleton, precision: int = 6) -> BvhLayout:
+    """The canonical skeleton's layout (the ``mocapdb`` rig): the swim frame in metres (+Y
+    up, as Blender's BVH importer expects), the root ``trunk`` carrying the waist
+    position, rotations ZYX Euler in degrees."""
     fmt = f"%.{precision}f"
     out = StringIO()
     out.write("HIERARCHY\n")
@@ -71,18 +78,87 @@ def write_bvh(motion: Motion, path: str | Path, precision: int = 6) -> Path:
 
     joint(0, 0)
 
-    def rows(frames: slice) -> Array:
-        q = motion.rotations[frames]
+    def channels(t: Array, q: Array, root: Array) -> Array:
         local = quat_mul(quat_conj(q[:, np.maximum(np.asarray(PARENTS), 0)]), q)
         local[:, 0] = q[:, 0]
         euler = quat_to_euler(local, _ROT_ORDER, degrees=True)  # (frames, 14, 3)
-        return np.concatenate([motion.root[frames], euler.reshape(len(q), -1)], axis=1)
+        return np.concatenate([root, euler.reshape(len(q), -1)], axis=1)
 
-    return write_motion_text(path, out.getvalue(), motion.n_frames, motion.fps, rows, precision)
+    return BvhLayout(out.getvalue(), channels)
+
+
+def write_bvh(motion: Motion, path: str | Path, precision: int = 6) -> Path:
+    """Write ``motion`` as BVH on the canonical skeleton (:func:`canonical_layout`),
+    atomically, at ``motion.fps``."""
+    return write_layout(motion, path, canonical_layout(motion.skeleton, precision), precision)
+
+
+def write_layout(motion: Motion, path: str | Path, layout: BvhLayout, precision: int = 6) -> Path:
+    """Write ``motion`` as BVH on ``layout``, atomically, at ``motion.fps``."""
+
+    def rows(f: slice) -> Array:
+        return layout.channels(motion.t[f], motion.rotations[f], motion.root[f])
+
+    return write_motion_text(Path(path), layout.hierarchy, motion.n_frames, motion.fps, rows, precision)
 
 
 #: Frames formatted at a time when a BVH file is written.
 WRITE_BLOCK = 4096
+
+
+class BvhStream:
+    """A BVH file on ``layout`` written as its frames come (:meth:`write`, in order) and
+    put in place by :meth:`close` once all ``n_frames`` are in (:class:`~mocapdb.core.atomic.AtomicFile`:
+    never half a file); :meth:`abort` leaves nothing."""
+
+    def __init__(self, path: str | Path, layout: BvhLayout, n_frames: int, fps: float, precision: int = 6):
+        self.layout, self.n_frames, self.fmt = layout, n_frames, f"%.{precision}f"
+        self.out = AtomicFile(path)
+        self.written = self._done = 0  # frames given, frames formatted
+        self._pending: list[tuple[Array, Array, Array]] = []
+        try:
+            self.f = open(self.out.tmp, "w", encoding="utf-8")
+            self.f.write(layout.hierarchy)
+            self.f.write(f"MOTION\nFrames: {n_frames}\nFrame Time: {1.0 / fps:.9g}\n")
+        except BaseException as exc:
+            raise self.out.failed(exc) from None
+
+    def write(self, t: Array, rotations: Array, root: Array) -> None:
+        """Append frames: times (F,) s, global rotations (F, 14, 4), root positions (F, 3)
+        m. They are formatted :data:`WRITE_BLOCK` frames at a time counted from the
+        file's first frame, as :func:`write_motion_text` does (the same text)."""
+        self._pending.append((t, rotations, root))
+        self.written += len(t)
+        if self.written - self._done >= WRITE_BLOCK:
+            self._flush(final=False)
+
+    def _flush(self, final: bool) -> None:
+        try:
+            t, q, root = (np.concatenate(x) for x in zip(*self._pending, strict=True))
+            cut = len(t) if final else len(t) // WRITE_BLOCK * WRITE_BLOCK
+            for a in range(0, cut, WRITE_BLOCK):
+                f = slice(a, min(a + WRITE_BLOCK, cut))
+                np.savetxt(self.f, self.layout.channels(t[f], q[f], root[f]), fmt=self.fmt, delimiter=" ")
+        except BaseException as exc:
+            self.f.close()
+            raise self.out.failed(exc) from None
+        self._pending = [(t[cut:], q[cut:], root[cut:])] if cut < len(t) else []
+        self._done += cut
+
+    def close(self) -> Path:
+        """Finish the file and put it in place."""
+        if self._pending:
+            self._flush(final=True)
+        self.f.close()
+        if self.written != self.n_frames:
+            self.out.abort()
+            raise RuntimeError(f"BVH stream got {self.written} frames, announced {self.n_frames}")
+        return self.out.commit()
+
+    def abort(self) -> None:
+        """Drop the file."""
+        self.f.close()
+        self.out.abort()
 
 
 def write_motion_text(

@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 from ..core.errors import InputError
 from ..core.rotations import vec_norm
 from ..core.skeleton import GRAVITY
+from . import spill
 from .recording import Recording
 
 Array = NDArray[np.float64]
@@ -38,6 +39,7 @@ def _check_plausible(path, t, sensors, data) -> None:
         with np.errstate(over="ignore", invalid="ignore"):  # absurd samples are judged below
             gyro = vec_norm(data[:, s, 3:])
             acc = vec_norm(data[:, s, :3])
+        spill.release(data)
         ok = np.isfinite(gyro) & np.isfinite(acc) & (gyro < LIMITS["gyro_spike_rad_s"])
         if ok.sum() < 2:
             continue
@@ -121,10 +123,22 @@ def _checked_times(path, t, data, labels, repairs: list[str]):
     if dup.size:
         keep = np.ones(t.size, dtype=bool)
         keep[dup + 1] = False
-        t, data = t[keep], data[keep]
+        t, data = t[keep], _rows(data, np.flatnonzero(keep))
         labels = labels[keep] if labels is not None else None
         repairs.append(f"dropped {dup.size} samples with duplicated timestamps")
     return t, data, labels
+
+
+def _rows(data, rows):
+    """``data[rows]`` (N, sensors, 6), spilled again if ``data`` is (:mod:`.spill`)."""
+    if not spill.is_spilled(data):
+        return data[rows]
+    out = spill.channels(rows.size, data.shape[1]).transpose(2, 0, 1)
+    for s in range(data.shape[1]):
+        for k in range(data.shape[2]):
+            out[:, s, k] = data[rows, s, k]
+            spill.release(data, out)
+    return out
 
 
 def _checked_rate(path, t, rate) -> float:
@@ -170,13 +184,17 @@ def _repaired_samples(path, t, data, rate: float, repairs: list[str]):
         spike[:, s] = (np.abs(data[:, s, 3:]) > LIMITS["gyro_spike_rad_s"]).any(axis=-1) | (
             np.abs(data[:, s, :3]) > LIMITS["acc_spike_m_s2"]
         ).any(axis=-1)
+        spill.release(data)
     if spike.any():
-        data = data.copy()
+        if not spill.is_spilled(data):  # a spilled buffer is the reader's own: repaired in place
+            data = data.copy()
         data[spike] = np.nan
+        spill.release(data)
         repairs.append(f"{int(spike.any(axis=1).sum())} samples with non-physical values treated as missing")
     bad = np.zeros(t.size, dtype=bool)
     for s in range(data.shape[1]):
         bad |= ~np.all(np.isfinite(data[:, s]), axis=1)
+        spill.release(data)
     if not bad.any():
         return data
     edges = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
@@ -192,6 +210,7 @@ def _repaired_samples(path, t, data, rate: float, repairs: list[str]):
     for s in range(data.shape[1]):
         for k in range(6):
             data[bad, s, k] = np.interp(t[bad], t[good], data[good, s, k])
+            spill.release(data)
     repairs.append(f"interpolated {int(bad.sum())} samples with NaN in {starts.size} runs")
     return data
 
@@ -205,10 +224,18 @@ def _uniform(t, data, labels, rate: float, repairs: list[str]):
         return t, data, labels
     longest = float(np.diff(t)[gaps].max())
     grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate + 1e-6)) + 1) * step
-    flat = data.reshape(t.size, -1)
-    data = np.stack([np.interp(grid, t, flat[:, c]) for c in range(flat.shape[1])], axis=1).reshape(
-        grid.size, *data.shape[1:]
-    )
+    if spill.is_spilled(data):  # channel by channel onto a new spill
+        out = spill.channels(grid.size, data.shape[1]).transpose(2, 0, 1)
+        for s in range(data.shape[1]):
+            for k in range(data.shape[2]):
+                out[:, s, k] = np.interp(grid, t, data[:, s, k])
+                spill.release(data, out)
+        data = out
+    else:
+        flat = data.reshape(t.size, -1)
+        data = np.stack([np.interp(grid, t, flat[:, c]) for c in range(flat.shape[1])], axis=1).reshape(
+            grid.size, *data.shape[1:]
+        )
     if labels is not None:
         labels = labels[np.clip(np.searchsorted(t, grid, side="right") - 1, 0, t.size - 1)]
     repairs.append(f"resampled across {gaps.size} gaps onto {rate:g} Hz (longest gap {longest:.3f} s)")
@@ -221,6 +248,7 @@ def _saturation_notes(sensors, data) -> list[str]:
     notes = []
     for s, name in enumerate(sensors):
         g = np.abs(data[:, s, 3:])
+        spill.release(data)
         top = g.max(axis=0)
         pinned = np.any((g >= 0.999 * top) & (top > 0), axis=1)
         run = np.convolve(pinned, np.ones(3), mode="same") >= 3

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from ..core.body import SENSORS
 from ..core.rotations import quat_apply, quat_conj
+from .spill import release
 
 Array = NDArray[np.float64]
 
@@ -123,6 +124,11 @@ class Recording:
             df["label"] = self.labels
         df.attrs.update({"rate": self.rate, **self.meta})
         return df
+
+    def release(self) -> None:
+        """Drop the samples' pages from the process's memory if they are spilled to disk
+        (a long recording, :mod:`.spill`); call after a pass over them. No-op otherwise."""
+        release(self.acc, self.gyro)
 
     def bone_acc(self, name: str) -> Array:
         """Specific force (N, 3) of sensor ``name`` in its bone's frame, m/s²: the

@@ -20,6 +20,7 @@ from ..core.arrow import to_numpy
 from ..core.atomic import atomic_write
 from ..core.body import SENSORS
 from ..core.errors import InputError, read_text
+from . import spill
 from .checks import validate_recording
 from .columns import (
     _ACC_UNITS,
@@ -259,10 +260,12 @@ def _read_contract(table, path: Path) -> tuple[Array, list[str], Array]:
     if missing:
         raise InputError(f"missing columns: {', '.join(missing)}", path)
     t = _numeric(table, "t", path)
-    data = np.empty((t.size, len(sensors), len(AXES)))
+    # (N, sensors, 6), each channel contiguous, on disk when long (:mod:`.spill`)
+    data = spill.channels(t.size, len(sensors), path).transpose(2, 0, 1)
     for i, s in enumerate(sensors):  # a column at a time: no second copy of the samples
         for j, a in enumerate(AXES):
             data[:, i, j] = _numeric(table, f"{s}.{a}", path)
+            spill.release(data)
     return t, sensors, data
 
 

@@ -36,9 +36,9 @@ from ..core.body import PARTS, part_of_bone
 from ..core.errors import RigError
 from ..core.rotations import matrix_to_quat, quat_conj, quat_mul, quat_to_euler
 from ..core.skeleton import ATTACHED, BONES, PARENTS, REST_DIRECTIONS, Motion, RigProfile, Skeleton
-from .bvh_writer import write_motion_text
+from .bvh_writer import BvhLayout, write_layout
 
-__all__ = ["RigJoint", "rig_layout", "world_from_swim", "write_rig_bvh"]
+__all__ = ["RigJoint", "rig_bvh_layout", "rig_layout", "world_from_swim", "write_rig_bvh"]
 
 Array = NDArray[np.float64]
 
@@ -135,10 +135,23 @@ def write_rig_bvh(
     """Write ``motion`` (canonical, swim frame) as BVH onto ``profile``'s joint names and
     standing rest pose, metres; the root travels at ``speed`` m/s along the swimming
     direction (+X of the swim frame, the rig's forward) on top of ``motion.root``."""
+    t0 = float(motion.t[0]) if motion.n_frames else 0.0
+    return write_layout(
+        motion, path, rig_bvh_layout(profile, motion.skeleton, speed, t0, precision), precision
+    )
+
+
+def rig_bvh_layout(
+    profile: RigProfile, skeleton: Skeleton, speed: float = 0.0, t0: float = 0.0, precision: int = 6
+) -> BvhLayout:
+    """``profile``'s BVH layout for motion on ``skeleton``: its joint names and standing
+    rest pose, metres; the root travels at ``speed`` m/s from time ``t0`` (s) along the
+    swimming direction (+X of the swim frame, the rig's forward) on top of the motion's
+    root."""
     joints = rig_layout(profile)
     w = world_from_swim(profile)
     t_rest = profile.to_swim  # rig rest axes → canonical rest axes
-    at, end = _rest_points(joints, motion.skeleton)
+    at, end = _rest_points(joints, skeleton)
     to_rig = t_rest.T  # canonical rest coordinates → rig rest coordinates
     fmt = f"%.{precision}f"
     out = StringIO()
@@ -146,7 +159,7 @@ def write_rig_bvh(
     for i, j in enumerate(joints):
         if j.parent >= 0:
             children[j.parent].append(i)
-    channels = " ".join(f"{a}rotation" for a in ROTATION_ORDER)
+    names = " ".join(f"{a}rotation" for a in ROTATION_ORDER)
 
     def vec(v: Array) -> str:
         return " ".join(fmt % x for x in v)
@@ -158,7 +171,7 @@ def write_rig_bvh(
             f"{pad}{'ROOT' if j.parent < 0 else 'JOINT'} {j.name}\n{pad}{{\n{pad}\tOFFSET {vec(offset)}\n"
         )
         n = "6 Xposition Yposition Zposition" if j.parent < 0 else "3"
-        out.write(f"{pad}\tCHANNELS {n} {channels}\n")
+        out.write(f"{pad}\tCHANNELS {n} {names}\n")
         for c in children[i]:
             write(c, depth + 1)
         if j.end is not None:
@@ -173,14 +186,13 @@ def write_rig_bvh(
     parent_bone = np.array([joints[j.parent].bone if j.parent >= 0 else -1 for j in joints])
     w_q, t_q = matrix_to_quat(w), matrix_to_quat(t_rest)
 
-    def rows(frames: slice) -> np.ndarray:
+    def channels(t: np.ndarray, q: np.ndarray, root: np.ndarray) -> np.ndarray:
         # G = W · Q · T per bone (module doc), then each joint's rotation relative to its parent's
-        g = quat_mul(quat_mul(w_q, motion.rotations[frames]), t_q)  # (frames, 14, 4)
+        g = quat_mul(quat_mul(w_q, q), t_q)  # (frames, 14, 4)
         local = quat_mul(quat_conj(g[:, np.maximum(parent_bone, 0)]), g[:, bone])
         local[:, parent_bone < 0] = g[:, bone[parent_bone < 0]]
         euler = quat_to_euler(local, ROTATION_ORDER, degrees=True)
-        t = motion.t[frames]
-        root = motion.root[frames] + np.outer(t - motion.t[0], [speed, 0.0, 0.0])
+        root = root + np.outer(t - t0, [speed, 0.0, 0.0])
         return np.concatenate([root @ w.T, euler.reshape(len(t), -1)], axis=1)
 
-    return write_motion_text(Path(path), out.getvalue(), motion.n_frames, motion.fps, rows, precision)
+    return BvhLayout(out.getvalue(), channels)

@@ -65,25 +65,26 @@ def reconstruct_file(
 ) -> Outcome:
     """Reconstruct the recording at ``path`` (read with ``read_options``) against the library ``lib``
     at ``version`` with ``options`` (:class:`~mocapdb.query.ReconstructOptions` fields) and
-    write ``outputs``: ``bvh`` (with ``rig`` and ``distance_per_stroke``), and optionally
-    ``parquet`` and ``report`` paths. The result is ``{"wrote": [...], "frames": n, "report":
-    {...}}``."""
+    write ``outputs`` as it goes (:meth:`~mocapdb.query.Library.reconstruct_to`): ``bvh``
+    (with ``rig`` and ``distance_per_stroke``), and optionally ``parquet`` and ``report``
+    paths. The result is ``{"wrote": [...], "frames": n, "report": {...}}``."""
     warnings: list[str] = []
     try:
         with capped_threads(threads):
             rec = read(path, read_options, warnings)
-            res = library(str(lib), version, mmap).reconstruct(rec, ReconstructOptions(**options))
-            wrote = [
-                str(
-                    res.to_bvh(outputs["bvh"], rig=outputs.get("rig"), distance_per_stroke=outputs.get("dps"))
-                )
-            ]
-            if outputs.get("parquet"):
-                wrote.append(str(res.to_parquet(outputs["parquet"])))
+            report, frames = library(str(lib), version, mmap).reconstruct_to(
+                rec,
+                outputs["bvh"],
+                outputs.get("parquet"),
+                rig=outputs.get("rig"),
+                distance_per_stroke=outputs.get("dps"),
+                options=ReconstructOptions(**options),
+            )
+            wrote = [str(outputs["bvh"]), *([str(outputs["parquet"])] if outputs.get("parquet") else [])]
             if outputs.get("report"):
-                wrote.append(str(atomic_write_text(outputs["report"], json.dumps(res.report, indent=2))))
-        data = {"wrote": wrote, "frames": len(res.t), "report": res.report}
-        return Outcome(path, data, None, warnings + res.report["warnings"])
+                wrote.append(str(atomic_write_text(outputs["report"], json.dumps(report, indent=2))))
+        data = {"wrote": wrote, "frames": frames, "report": report}
+        return Outcome(path, data, None, warnings + report["warnings"])
     except InputError as exc:
         return Outcome(path, None, str(exc), warnings)
 

@@ -19,15 +19,20 @@ import numpy as np
 
 from ..core.body import PARTS
 from ..core.errors import InputError
+from ..core.rotations import quat_normalize
+from ..core.skeleton import RigProfile, Skeleton
+from ..io.bvh_writer import BvhStream, canonical_layout
 from ..io.recording import Recording
 from ..io.recording_files import read_dataframe, read_recording
+from ..io.retarget import rig_bvh_layout
 from ..signals.parts import PartSegments, segment_part, segment_parts
 from .ground import GroundData
 from .limbs import reads_ground_gyro
 from .match import Match
 from .options import ReconstructOptions
-from .pipeline import reconstruct
-from .result import Reconstruction
+from .pipeline import WINDOW, check_window, output_times, reconstruct, reconstruct_stream, segment_ids
+from .report import stroke_rate
+from .result import DISTANCE_PER_STROKE, ParquetStream, Reconstruction, bvh_rig, frame_rate
 
 __all__ = ["Library", "as_recording"]
 
@@ -62,11 +67,14 @@ class Library(GroundData):
         format: str = "contract",
         wrist: str = "left",
         mounting: str | Path | dict | None = None,
+        window: float = WINDOW,
         **kwargs,
     ) -> Reconstruction:
         """Reconstruct the whole body from ``rec`` (see :mod:`mocapdb.query.pipeline`): a
         recording, a path read with ``format``, ``wrist`` and ``mounting``, or a DataFrame;
-        ``kwargs`` are :class:`ReconstructOptions` fields, over ``options`` if given."""
+        ``kwargs`` are :class:`ReconstructOptions` fields, over ``options`` if given. A
+        recording longer than 1.5 ``window`` s is rebuilt in windows of about that length
+        (:func:`~.pipeline.plan_windows`; 0: whole)."""
         opts = replace(options, **kwargs) if options else ReconstructOptions(**kwargs)
         rec = as_recording(rec, format=format, wrist=wrist, mounting=mounting)
         timings: dict[str, float] = {}
@@ -74,8 +82,74 @@ class Library(GroundData):
         t = time.perf_counter()
         ground = self.prefetch(matches, [p for p in cuts if reads_ground_gyro(rec, opts, PARTS[p])])
         timings["read"] = time.perf_counter() - t
-        est = reconstruct(rec, opts, cuts, matches, ground, (str(self.store.path), self.version), timings)
+        library = (str(self.store.path), self.version)
+        est = reconstruct(rec, opts, cuts, matches, ground, library, timings, check_window(window))
         return Reconstruction(**{f.name: getattr(est, f.name) for f in fields(est)})
+
+    def reconstruct_to(
+        self,
+        rec: Recording | str | Path,
+        bvh: str | Path,
+        parquet: str | Path | None = None,
+        *,
+        rig: str | RigProfile | None = None,
+        distance_per_stroke: float | None = None,
+        options: ReconstructOptions | None = None,
+        format: str = "contract",
+        wrist: str = "left",
+        mounting: str | Path | dict | None = None,
+        window: float = WINDOW,
+        **kwargs,
+    ) -> tuple[dict, int]:
+        """:meth:`reconstruct`, written to ``bvh`` (on ``rig``, the root travelling at
+        ``distance_per_stroke`` m a stroke; as :meth:`Reconstruction.to_bvh`) and
+        ``parquet`` (:meth:`Reconstruction.to_parquet`) window by window as it is done
+        (:func:`~.pipeline.reconstruct_stream`), so memory follows a window, not the
+        recording; the same files as :meth:`reconstruct` then ``to_bvh``/``to_parquet``
+        give. Returns the report and the number of frames written."""
+        opts = replace(options, **kwargs) if options else ReconstructOptions(**kwargs)
+        profile, window = bvh_rig(rig), check_window(window)
+        rec = as_recording(rec, format=format, wrist=wrist, mounting=mounting)
+        timings: dict[str, float] = {}
+        cuts, matches = self._segmented_and_matched(rec, opts, timings)
+        t = time.perf_counter()
+        ground = self.prefetch(matches, [p for p in cuts if reads_ground_gyro(rec, opts, PARTS[p])])
+        timings["read"] = time.perf_counter() - t
+        speed = 0.0
+        if DISTANCE_PER_STROKE.check(distance_per_stroke) is not None:
+            rate = stroke_rate(cuts, matches)
+            if not rate:
+                raise InputError("no stroke rate was measured: cannot travel by the distance per stroke")
+            speed = float(distance_per_stroke) * rate / 60.0
+        times = output_times(rec, opts.fps)
+        skeleton = Skeleton.from_height(opts.height)
+        t0 = float(times[0]) if times.size else 0.0
+        layout = (
+            canonical_layout(skeleton) if profile is None else rig_bvh_layout(profile, skeleton, speed, t0)
+        )
+        fixed = profile is not None or not speed  # a rig's layout moves its root itself
+        sinks: list = [BvhStream(bvh, layout, times.size, frame_rate(times))]
+        del times
+        try:
+            if parquet is not None:
+                sinks.append(ParquetStream(parquet, skeleton, segment_ids(cuts, matches)))
+
+            def write(piece) -> None:
+                root = np.zeros((piece.t.size, 3)) if fixed else np.outer(piece.t - t0, [speed, 0.0, 0.0])
+                sinks[0].write(piece.t, quat_normalize(piece.rotations), root)  # as a Motion's
+                for s in sinks[1:]:
+                    s.write(piece)
+
+            library = (str(self.store.path), self.version)
+            report = reconstruct_stream(rec, opts, cuts, matches, ground, library, write, timings, window)
+            sinks[0].close()
+            for s in sinks[1:]:
+                s.close(report)
+        except BaseException:
+            for s in sinks:
+                s.abort()
+            raise
+        return report, sinks[0].written
 
     def _segmented_and_matched(
         self, rec: Recording, opts: ReconstructOptions, timings: dict[str, float]
@@ -99,6 +173,7 @@ class Library(GroundData):
                 cut, matches[name] = self.with_tail(cut, rows, rec.t, opts.policy)
             cuts[name] = replace(cut, gyro=np.empty((0, 3)), signal=np.empty(0))
             timings["match"] += time.perf_counter() - t
+            rec.release()  # a spilled recording's pages go between parts
         return cuts, matches
 
 

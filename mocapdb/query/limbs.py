@@ -60,6 +60,9 @@ class PartInput:
             reconstructors run over blocks of :data:`BLOCK_SEGMENTS` (:func:`blockwise`).
         hinge_cache: matched clip id → its hinge angles (:meth:`hinge_angles`), shared by
             the part's blocks.
+        saturation: per sample and axis, whether the part's gyro is pinned at its range
+            (:func:`~.reconstruct.saturated`), when found on more than ``rec`` (a window of
+            a longer recording); None: found on ``rec``.
     """
 
     ground: GroundArrays
@@ -73,6 +76,7 @@ class PartInput:
     at: NDArray[np.int64] | None = None
     block: tuple[int, int] | None = None
     hinge_cache: dict = field(default_factory=dict)
+    saturation: NDArray[np.bool_] | None = None
 
     @property
     def segments(self) -> tuple:
@@ -329,14 +333,9 @@ def reconstruct_chain(inp: PartInput) -> R.PartResult:
     match (action capture); the first bone and the last from the time-warped matches
     (relative to the trunk and to the middle bone, with ``arm_frame="trunk"``)."""
     opts = inp.opts
-    sat = R.saturated(inp.rec.sensor(inp.part.sensor)[1])
-    notes = []
-    if sat.any():
-        fill = opts.fill_saturated and opts.method == "hybrid"
-        notes.append(
-            f"{inp.part.sensor}: {100 * sat.any(axis=1).mean():.1f}% of samples saturated"
-            + ("; filled from the matched segments" if fill else "")
-        )
+    own = inp.saturation is None
+    sat = R.saturated(inp.rec.sensor(inp.part.sensor)[1]) if own else inp.saturation
+    notes = [saturation_note(inp.part.sensor, sat, opts)] if own and sat.any() else []
     rot, owner, dist = blockwise(inp, lambda block: _chain_tracks(block, sat if sat.any() else None))
     source = f"{opts.method} from {opts.policy[inp.part.name]}"
     return R.PartResult(rot, owner, dist, source, [row[0].segment_id for row in inp.matches], tuple(notes))
@@ -363,6 +362,14 @@ def _chain_tracks(inp: PartInput, sat: Array | None) -> R.Tracks:
             upper = elbow
     values = np.stack([upper, fore, hand], axis=1)
     return R.Tracks(sp, values, np.array([m.distance for m in best]))
+
+
+def saturation_note(sensor: str, sat: NDArray[np.bool_], opts: ReconstructOptions) -> str:
+    """The warning for a chain whose ``sensor``'s gyro is pinned at ``sat`` (samples, axes)."""
+    fill = opts.fill_saturated and opts.method == "hybrid"
+    return f"{sensor}: {100 * sat.any(axis=1).mean():.1f}% of samples saturated" + (
+        "; filled from the matched segments" if fill else ""
+    )
 
 
 #: The seed's arms are free chains.

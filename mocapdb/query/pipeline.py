@@ -15,25 +15,40 @@ Everything here takes arrays: the library's side comes in as
 
 from __future__ import annotations
 
+import itertools
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..core.body import PARTS, TILT_SENSORS
+from ..core.errors import InputError
 from ..core.rotations import quat_apply, quat_conj, quat_exp, quat_mul, quat_slerp
 from ..core.skeleton import BONE_INDEX, BONES, UP, Skeleton
 from ..io.calibration import Calibration, calibrate
 from ..io.recording import Recording
 from ..signals.parts import PartSegments
+from ..signals.segment import Segment
 from . import reconstruct as R
 from . import tilt as T
-from .limbs import RECONSTRUCTORS, BoneGyro, PartInput
+from .limbs import RECONSTRUCTORS, BoneGyro, PartInput, saturation_note
 from .match import GroundArrays, Match
 from .options import ReconstructOptions
 from .report import build_report
 
-__all__ = ["Estimate", "reconstruct"]
+__all__ = [
+    "LEAD",
+    "WINDOW",
+    "Estimate",
+    "Piece",
+    "Window",
+    "check_window",
+    "join_pieces",
+    "plan_windows",
+    "reconstruct",
+    "reconstruct_stream",
+]
 
 Array = np.ndarray
 
@@ -110,7 +125,138 @@ def _trunk_head(
     return trunk, head, roll
 
 
+# -------------------------------------------------------------------------- windows
+
+
+#: Seconds of recording reconstructed at a time: a longer recording is cut into windows
+#: of about this length (a recording up to 1.5 windows long is one window), so memory
+#: follows the window, not the session.
+WINDOW = 60.0
+
+#: Seconds each window also reads before and after its own frames (the trunk filter
+#: settles over them; no output frame comes from them).
+LEAD = 10.0
+
+
+def check_window(window: float) -> float:
+    """``window`` (s) if it is a window length: 0 (whole) or at least 2 :data:`LEAD`."""
+    w = float(window)
+    if not (w == 0 or (np.isfinite(w) and w >= 2 * LEAD)):
+        raise InputError(f"window must be 0 (whole) or at least {2 * LEAD:g} s, got {window!r}")
+    return w
+
+
+@dataclass(frozen=True)
+class Window:
+    """Recording samples ``[a, b)`` read to give the output of samples ``[core_a, core_b)``."""
+
+    a: int
+    core_a: int
+    core_b: int
+    b: int
+
+
+def _owner_of(starts: Array, sample: int) -> int:
+    """The segment (index into ``starts``, increasing) that owns ``sample``: the last to
+    start at or before it (the first from the recording's start; :func:`~.reconstruct.stitch`)."""
+    return int(np.searchsorted(starts[1:], sample, side="right"))
+
+
+def _window_segments(cut: PartSegments, w: Window) -> tuple[int, int]:
+    """The segments ``[lo, hi)`` of ``cut`` a window must rebuild for its own samples: their
+    owners, and the one before the first (whose track fades into it)."""
+    starts = np.array([s.start for s in cut.segments], dtype=np.int64)
+    return max(_owner_of(starts, w.core_a) - 1, 0), _owner_of(starts, w.core_b - 1) + 1
+
+
+def plan_windows(rec: Recording, cuts: dict[str, PartSegments], window: float = WINDOW) -> list[Window]:
+    """The windows ``rec`` is reconstructed in: one for a recording up to 1.5 ``window``
+    seconds long; else cut about every ``window`` s, each cut moved to the nearest arm
+    stroke boundary within a quarter window. Each window reads :data:`LEAD` seconds, and
+    every sample its segments span (at least a second before the first), beyond its own,
+    and starts on a correction block of the trunk filter (:func:`~.tilt.correction_block`)."""
+    n, step = rec.n_samples, int(round(window * rec.rate))
+    if window <= 0 or n <= 1.5 * step:
+        return [Window(0, 0, n, n)]
+    arms = [[s.start for s in c.segments] for p, c in cuts.items() if PARTS[p].kind == "arm"]
+    boundaries = np.unique(np.concatenate(arms or [[]])).astype(np.int64)
+    cuts_at = []
+    for c in range(step, n - step // 2, step):
+        near = boundaries[np.abs(boundaries - c) <= step // 4] if boundaries.size else boundaries
+        c = int(near[np.argmin(np.abs(near - c))]) if near.size else c
+        if c > (cuts_at[-1] if cuts_at else 0) and c < n:
+            cuts_at.append(c)
+    edges = [0, *cuts_at, n]
+    lead, second = int(round(LEAD * rec.rate)), int(round(rec.rate))
+    block = T.correction_block(rec.rate)
+    windows = []
+    for ca, cb in itertools.pairwise(edges):
+        a, b = ca - lead, cb + lead
+        for cut in cuts.values():
+            if cut.segments:
+                lo, hi = _window_segments(cut, Window(ca, ca, cb, cb))
+                a = min(a, cut.segments[lo].start - second)
+                b = max(b, *(s.stop for s in cut.segments[lo:hi]))
+        a = max(a, 0) // block * block  # the trunk filter's correction blocks as the whole's
+        windows.append(Window(a, ca, cb, min(b, n)))
+    return windows
+
+
+def _shifted(seg: Segment, by: int) -> Segment:
+    return replace(seg, start=seg.start - by, stop=seg.stop - by)
+
+
+def _window_cut(
+    cut: PartSegments, rows: list[list[Match]], w: Window
+) -> tuple[PartSegments, list[list[Match]], int]:
+    """A part's segments and matches that window ``w`` rebuilds, in the window's samples,
+    and the index of the first among the recording's."""
+    lo, hi = _window_segments(cut, w)
+    segs = tuple(_shifted(s, w.a) for s in cut.segments[lo:hi])
+    shifted = [[replace(m, query=_shifted(m.query, w.a)) for m in row] for row in rows[lo:hi]]
+    return replace(cut, segments=segs, boundaries=cut.boundaries[:0]), shifted, lo
+
+
+def _window_recording(rec: Recording, w: Window) -> Recording:
+    """Samples ``[w.a, w.b)`` of ``rec`` (views, not copies)."""
+    if (w.a, w.b) == (0, rec.n_samples):
+        return rec
+    rows = slice(w.a, w.b)
+    return Recording(rec.t[rows], rec.sensors, rec.acc[rows], rec.gyro[rows], rec.rate, rec.meta)
+
+
 # -------------------------------------------------------------------------- the run
+
+
+@dataclass(frozen=True, eq=False)
+class Piece:
+    """Consecutive output frames of a reconstruction: ``t`` (F,) s, ``rotations`` (F, 14,
+    4) w-first, swim frame, and per part ``owner`` (the recording segment that drove each
+    frame, −1 where none), ``distance`` and ``confidence`` (as :class:`Estimate`)."""
+
+    t: Array
+    rotations: Array
+    owner: dict[str, Array]
+    distance: dict[str, Array]
+    confidence: dict[str, Array]
+
+    def __getitem__(self, frames: slice) -> Piece:
+        """The piece's ``frames`` (views)."""
+        per = ({p: x[frames] for p, x in d.items()} for d in (self.owner, self.distance, self.confidence))
+        return Piece(self.t[frames], self.rotations[frames], *per)
+
+
+def join_pieces(pieces: list) -> Piece:
+    """Consecutive pieces (or estimates) as one."""
+    if len(pieces) == 1:
+        return pieces[0]
+    return Piece(
+        *(np.concatenate([getattr(x, k) for x in pieces]) for k in ("t", "rotations")),
+        *(
+            {n: np.concatenate([getattr(x, k)[n] for x in pieces]) for n in getattr(pieces[0], k)}
+            for k in ("owner", "distance", "confidence")
+        ),
+    )
 
 
 def reconstruct(
@@ -121,70 +267,159 @@ def reconstruct(
     ground: GroundArrays,
     library: tuple[str, int],
     timings: dict[str, float] | None = None,
+    window: float = WINDOW,
 ) -> Estimate:
     """The whole body from ``rec``, its parts' segments ``cuts`` and their ``matches`` in
     the library (``library``: its path and version, for the report), whose arrays
-    ``ground`` holds (see the module doc). ``timings`` (s by stage) go into the report."""
+    ``ground`` holds (see the module doc); reconstructed in windows of about ``window``
+    s (:func:`plan_windows`) and joined. ``timings`` (s by stage) go into the report."""
+    pieces: list[Piece] = []
+    report = reconstruct_stream(rec, opts, cuts, matches, ground, library, pieces.append, timings, window)
+    p = join_pieces(pieces)
+    return Estimate(
+        p.t,
+        p.rotations,
+        Skeleton.from_height(opts.height),
+        p.owner,
+        p.distance,
+        segment_ids(cuts, matches),
+        report,
+        p.confidence,
+    )
+
+
+def segment_ids(cuts: dict[str, PartSegments], matches: dict[str, list[list[Match]]]) -> dict[str, list[str]]:
+    """Per part (every part, as :class:`Estimate`), the best match's library segment of
+    each recording segment (none for a part held in its neutral pose)."""
+    return {
+        p: [row[0].segment_id for row in matches[p]] if p in cuts and cuts[p].segments else [] for p in PARTS
+    }
+
+
+def reconstruct_stream(
+    rec: Recording,
+    opts: ReconstructOptions,
+    cuts: dict[str, PartSegments],
+    matches: dict[str, list[list[Match]]],
+    ground: GroundArrays,
+    library: tuple[str, int],
+    write: Callable[[Piece], object],
+    timings: dict[str, float] | None = None,
+    window: float = WINDOW,
+) -> dict:
+    """:func:`reconstruct`, each window's frames handed to ``write`` as a :class:`Piece`
+    as soon as they are done (in time order; nothing is kept); returns the report."""
     timings = dict(timings or {})
-    t = time.perf_counter()
+    for stage in ("trunk", "reconstruct", "resample"):
+        timings[stage] = 0.0
     # input repairs, less the saturation notes (the arms report their own)
     warnings: list[str] = [w for w in rec.meta.get("repairs", []) if "saturated" not in w]
     cal = calibrate(rec)
+    rec.release()  # a spilled recording's pages go after each pass (:mod:`~mocapdb.io.spill`)
     warnings += [n for n in cal.notes if n.startswith("no still")]
-    gyro = BoneGyro(rec, cal)
-    trunk, head, roll = _trunk_head(rec, gyro, cal, opts.trunk, warnings, opts.trunk_yaw)
-    # the output's rotations: the head's on the output frames now (the trunk is read at the
-    # recording's samples by the limbs), each body part's as it is done
     grid = _output_grid(rec, opts.fps)
-    q = np.empty((rec.n_samples if grid is None else grid[0].size, len(BONES), 4))
-    _resample_into(q[:, BONE_INDEX["head"]], head, grid)
+    # a saturated gyro is found on the whole recording (its range is its largest reading)
+    sat = {
+        name: R.saturated(rec.sensor(part.sensor)[1])
+        for name, part in PARTS.items()
+        if name in cuts and cuts[name].segments and (part.kind == "arm" or opts.legs == "free")
+    }
+    rec.release()
+    sources: dict[str, str] = {}
+    roll_sum, roll_max, roll_n = 0.0, 0.0, 0
+    for i, w in enumerate(plan_windows(rec, cuts, window)):
+        said = warnings if i == 0 else []  # every window finds the same: the first says it
+        piece, roll = _window(rec, w, opts, cal, cuts, matches, ground, grid, sat, sources, said, timings)
+        rec.release()
+        write(piece)
+        roll_deg = np.abs(np.degrees(roll))
+        roll_sum += float(np.sum(roll_deg))
+        roll_max = max(roll_max, float(np.max(roll_deg, initial=0.0)))
+        roll_n += roll_deg.size
+    roll_stats = (roll_sum / max(roll_n, 1), roll_max) if TILT_SENSORS["trunk"] in rec.sensors else None
+    report = build_report(library, rec, opts, cuts, matches, sources, roll_stats, cal, warnings, timings)
+    rec.release()
+    return report
+
+
+def _window(
+    rec: Recording,
+    w: Window,
+    opts: ReconstructOptions,
+    cal: Calibration,
+    cuts: dict[str, PartSegments],
+    matches: dict[str, list[list[Match]]],
+    ground: GroundArrays,
+    grid: OutputGrid | None,
+    sat: dict[str, Array],
+    sources: dict[str, str],
+    warnings: list[str],
+    timings: dict[str, float],
+) -> tuple[Piece, Array]:
+    """Window ``w``'s output frames (those whose lower sample is its own) and the
+    trunk's roll (rad) at its own samples."""
+    t = time.perf_counter()
+    whole = w == Window(0, 0, rec.n_samples, rec.n_samples)
+    rw = _window_recording(rec, w)
+    gyro = BoneGyro(rw, cal)
+    trunk, head, roll = _trunk_head(rw, gyro, cal, opts.trunk, warnings, opts.trunk_yaw)
+    own = slice(w.core_a - w.a, w.core_b - w.a)
+    # the output's frames: the window's own samples (``rows``), or the frames at ``fps``
+    # whose lower sample is the window's own (``wgrid``)
+    rows = wgrid = None
+    if grid is None:
+        rows = None if whole else np.arange(own.start, own.stop)
+    else:
+        f = slice(*np.searchsorted(grid[1], [w.core_a, w.core_b]))
+        wgrid = (grid[0][f], grid[1][f] - w.a, grid[2][f] - w.a, grid[3][f])
+    n_out = rw.n_samples if whole and grid is None else (rows.size if grid is None else wgrid[0].size)
+    q = np.empty((n_out, len(BONES), 4))
+    _resample_into(q[:, BONE_INDEX["head"]], head if rows is None else head[rows], wgrid)
     del head
-    timings["trunk"] = time.perf_counter() - t
+    timings["trunk"] += time.perf_counter() - t
     t = time.perf_counter()
     # the parts are wanted only at the samples the output frames fall between
-    at = None if grid is None else np.unique(np.concatenate(grid[1:3]))
-    part_grid = None if grid is None else (grid[0], *(np.searchsorted(at, x) for x in grid[1:3]), grid[3])
-    parts: dict[str, R.PartResult] = {}
+    at = rows if wgrid is None else np.unique(np.concatenate(wgrid[1:3]))
+    part_grid = None if wgrid is None else (wgrid[0], *(np.searchsorted(at, x) for x in wgrid[1:3]), wgrid[3])
+    owner, dist = {}, {}
     for name, part in PARTS.items():
         cut = cuts.get(name)
         if cut is None or not cut.segments:
             still = "no kick" if part.kind == "leg" else f"no {name} cycles"  # e.g. still legs
             why = f"no {part.sensor} sensor" if cut is None else f"{still} in the {part.sensor} signal"
             warnings.append(f"{name}: {why}; neutral pose relative to the trunk")
-            n = rec.n_samples if at is None else at.size
+            n = rw.n_samples if at is None else at.size
             res = R.PartResult(
                 R.neutral_part(trunk if at is None else trunk[at], part.bones),
                 np.full(n, -1),
                 np.full(n, np.nan),
                 f"neutral ({why})",
             )
+            first = 0
         else:
-            res = RECONSTRUCTORS[part.kind](
-                PartInput(ground, rec, gyro, trunk, opts, part, cut, matches[name], at)
-            )
-            warnings += res.notes
+            wcut, wmatches, first = (cut, matches[name], 0) if whole else _window_cut(cut, matches[name], w)
+            s = sat.get(name)
+            if s is not None and s.any():
+                warnings.append(saturation_note(part.sensor, s, opts))
+            s = None if s is None else s[w.a : w.b]
+            inp = PartInput(ground, rw, gyro, trunk, opts, part, wcut, wmatches, at, saturation=s)
+            res = RECONSTRUCTORS[part.kind](inp)
+        sources[name] = res.source
         # at the output rate at once, into the output: no part keeps rotations of its own
         bones = slice(part.bone_indices[0], part.bone_indices[-1] + 1)  # a part's bones are consecutive
         _resample_into(q[:, bones], res.rotations, part_grid)
-        parts[name] = replace(res, rotations=q[:, bones])
+        lo = slice(None) if part_grid is None else part_grid[1]
+        o = res.owner[lo]
+        owner[name] = o if first == 0 else np.where(o >= 0, o + first, -1)
+        dist[name] = res.distance[lo]
         del res  # the part's rotations at the recording's samples go before the next part's come
-    timings["reconstruct"] = time.perf_counter() - t
+    timings["reconstruct"] += time.perf_counter() - t
     t = time.perf_counter()
-    _resample_into(q[:, BONE_INDEX["trunk"]], trunk, grid)
-    out_t, owner, dist = _resample(rec, parts, grid, part_grid)
+    _resample_into(q[:, BONE_INDEX["trunk"]], trunk if rows is None else trunk[rows], wgrid)
+    out_t = (rw.t if rows is None else rw.t[rows]) if wgrid is None else wgrid[0]
     confidence = {p: _per_sample_confidence(o, matches.get(p, [])) for p, o in owner.items()}
-    timings["resample"] = time.perf_counter() - t
-    report = build_report(library, rec, opts, cuts, matches, parts, roll, cal, warnings, timings)
-    return Estimate(
-        out_t,
-        q,
-        Skeleton.from_height(opts.height),
-        owner,
-        dist,
-        {p: r.segment_ids for p, r in parts.items()},
-        report,
-        confidence,
-    )
+    timings["resample"] += time.perf_counter() - t
+    return Piece(out_t, q, owner, dist, confidence), roll[own]
 
 
 def _per_sample_confidence(owner: Array, matches: list[list[Match]]) -> Array:
@@ -197,6 +432,12 @@ def _per_sample_confidence(owner: Array, matches: list[list[Match]]) -> Array:
 #: Where output frames fall among the recording's samples: (times, lower sample, upper
 #: sample, fraction between them); None when the output is at the recording's rate.
 OutputGrid = tuple[Array, np.ndarray, np.ndarray, Array]
+
+
+def output_times(rec: Recording, fps: float | None) -> Array:
+    """The output frames' times (s): at ``fps``, or the recording's own samples."""
+    grid = _output_grid(rec, fps)
+    return rec.t if grid is None else grid[0]
 
 
 def _output_grid(rec: Recording, fps: float | None) -> OutputGrid | None:
@@ -226,16 +467,3 @@ def _resample_into(out: Array, rotations: Array, grid: OutputGrid | None) -> Non
 
 #: Output frames slerped at a time.
 RESAMPLE_BLOCK = 8192
-
-
-def _resample(
-    rec: Recording, parts: dict[str, R.PartResult], grid: OutputGrid | None, part_grid: OutputGrid | None
-) -> tuple[Array, dict[str, Array], dict[str, Array]]:
-    """Times and per-part owner and distance on ``grid`` (None: the recording's samples);
-    the parts' owner and distance are at the samples ``part_grid`` counts among."""
-    owner = {p: r.owner for p, r in parts.items()}
-    dist = {p: r.distance for p, r in parts.items()}
-    if grid is None or part_grid is None:
-        return rec.t, owner, dist
-    lo = part_grid[1]
-    return grid[0], {p: o[lo] for p, o in owner.items()}, {p: d[lo] for p, d in dist.items()}

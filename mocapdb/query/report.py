@@ -6,12 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.body import PARTS, SENSORS, STROKES, parts_of_kind, strokes_per_cycle
+from ..core.body import PARTS, STROKES, parts_of_kind, strokes_per_cycle
 from ..io.calibration import Calibration
 from ..io.recording import Recording
 from ..signals.laps import detect_laps
 from ..signals.parts import PartSegments, Rhythm
-from . import reconstruct as R
 from .match import Match
 from .options import ReconstructOptions
 
@@ -81,6 +80,14 @@ def _style(matches: dict[str, list[list[Match]]]) -> str | None:
     return max(set(votes), key=votes.count) if votes else None
 
 
+def stroke_rate(cuts: dict[str, PartSegments], matches: dict[str, list[list[Match]]]) -> float | None:
+    """Strokes a minute of a recording's arms (the report's ``stroke_rate_spm``), from their
+    segments and matches alone (None when no arm was measured)."""
+    arms = {p: cycle_rates(c) for p, c in cuts.items() if PARTS[p].kind == "arm"}
+    rate = _mean_rate(arms, "wrist")[0]
+    return round(rate * strokes_per_cycle(_style(matches)), 2) if rate else None
+
+
 def span_rates(durations: dict[str, np.ndarray], per_cycle: int, pool_length: float | None) -> dict:
     """Cycles, strokes and rates of one span of swimming (a bout, a lap) from each arm's
     cycle durations (s): per arm its cycles (those within 35 % of the median: a glide or a
@@ -147,18 +154,18 @@ def laps(
     }
 
 
-def _part_entry(result: R.PartResult, cut: PartSegments | None, matches: list[list[Match]] | None) -> dict:
+def _part_entry(source: str, cut: PartSegments | None, matches: list[list[Match]] | None) -> dict:
     """What drove one part: its source, its segments (whole cycles and the partial ones at
     the recording's ends), their matches' distances and confidences, and per segment its
     evidence (which library segment, clip and subject, at what distance and confidence)."""
     if cut is None or not cut.segments or matches is None:
-        return {"source": result.source, "segments": 0, "partial_segments": 0}
+        return {"source": source, "segments": 0, "partial_segments": 0}
     whole = [r for s, r in zip(cut.segments, matches, strict=True) if r and not s.partial]
     d = np.array([r[0].distance for r in whole]) if whole else np.zeros(0)
     c = np.array([r[0].confidence for r in whole]) if whole else np.zeros(0)
     known = c[np.isfinite(c)]
     return {
-        "source": result.source,
+        "source": source,
         "segments": len(whole),
         "partial_segments": sum(s.partial for s in cut.segments),
         "period_s": round(cut.period, 4),
@@ -218,17 +225,18 @@ def build_report(
     opts: ReconstructOptions,
     cuts: dict[str, PartSegments],
     matches: dict[str, list[list[Match]]],
-    parts: dict[str, R.PartResult],
-    roll: np.ndarray,
+    sources: dict[str, str],
+    roll_deg: tuple[float, float] | None,
     cal: Calibration,
     warnings: list[str],
     timings: dict[str, float],
 ) -> dict:
     """The JSON report of one reconstruction against ``library`` (its path and version;
-    see :data:`DEFINITIONS`; roll in deg, None when no waist sensor measured it).
+    see :data:`DEFINITIONS`); ``sources`` says how each part was rebuilt, ``roll_deg`` is the
+    trunk's mean and largest absolute roll, deg (None when no waist sensor measured it).
     ``low_confidence`` holds the warnings of parts whose matches the library's own say
     are unlikely right (:func:`confidence_warnings`); they are among ``warnings`` too."""
-    part_entries = {p: _part_entry(r, cuts.get(p), matches.get(p)) for p, r in parts.items()}
+    part_entries = {p: _part_entry(src, cuts.get(p), matches.get(p)) for p, src in sources.items()}
     novel = confidence_warnings(part_entries)
     rates = {p: cycle_rates(c) for p, c in cuts.items()}
     for p, v in rates.items():
@@ -239,8 +247,6 @@ def build_report(
     per_cycle = strokes_per_cycle(style)
     cycle_rate, cycle_why = _mean_rate(arms, "wrist")
     kick_rate, kick_why = _mean_rate(legs, "ankle")
-    waist = next((s for s, v in SENSORS.items() if v.bone == "trunk"), None)
-    roll_deg = np.degrees(roll) if waist in rec.sensors else None
     return {
         "library": str(library[0]),
         "library_version": library[1],
@@ -264,10 +270,7 @@ def build_report(
         "kick_cycles": {p: v["cycles"] for p, v in legs.items()},
         "body_roll_deg": None
         if roll_deg is None
-        else {
-            "mean_abs": round(float(np.mean(np.abs(roll_deg))), 2),
-            "max_abs": round(float(np.max(np.abs(roll_deg))), 2),
-        },
+        else {"mean_abs": round(roll_deg[0], 2), "max_abs": round(roll_deg[1], 2)},
         **laps(rec, cuts, per_cycle, opts.pool_length),
         "methods": opts.to_json(),
         "calibration": {"g": cal.g, "still": cal.still, "notes": list(cal.notes)},

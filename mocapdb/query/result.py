@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
@@ -12,15 +12,15 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..core.arrow import from_numpy, strings
-from ..core.atomic import atomic_write
+from ..core.atomic import AtomicFile
 from ..core.errors import InputError
 from ..core.params import Param
 from ..core.rotations import quat_normalize
-from ..core.skeleton import BONES, Motion, RigProfile, forward_kinematics
+from ..core.skeleton import BONES, Motion, RigProfile, Skeleton, forward_kinematics
 from ..io.bvh_writer import write_bvh
 from ..io.motion import named_profile
 from ..io.retarget import rig_layout, write_rig_bvh
-from .pipeline import Estimate
+from .pipeline import Estimate, join_pieces
 
 __all__ = ["DISTANCE_PER_STROKE", "Reconstruction", "bvh_rig", "read_confidence"]
 
@@ -40,9 +40,13 @@ class Reconstruction(Estimate):
         keep a normalised copy of every rotation beside the reconstruction)."""
         if "motion" in self.__dict__:
             return self.__dict__["motion"]
-        fps = 1.0 / float(np.median(np.diff(self.t))) if self.t.size > 1 else 1.0
         return Motion(
-            self.t, self.rotations, self.skeleton, np.zeros((self.t.size, 3)), fps, "reconstruction"
+            self.t,
+            self.rotations,
+            self.skeleton,
+            np.zeros((self.t.size, 3)),
+            frame_rate(self.t),
+            "reconstruction",
         )
 
     def to_bvh(
@@ -61,10 +65,13 @@ class Reconstruction(Estimate):
                 raise InputError("no stroke rate was measured: cannot travel by the distance per stroke")
             speed = float(distance_per_stroke) * rate / 60.0
         if profile is None:
-            motion = self._motion()
-            if speed:
-                motion = replace(motion, root=np.outer(motion.t - motion.t[0], [speed, 0.0, 0.0]))
-            return write_bvh(motion, path)
+            if not speed:
+                return write_bvh(self._motion(), path)
+            root = np.outer(self.t - self.t[0], [speed, 0.0, 0.0])  # normalised once, as the rest
+            return write_bvh(
+                Motion(self.t, self.rotations, self.skeleton, root, frame_rate(self.t), "reconstruction"),
+                path,
+            )
         return write_rig_bvh(self._motion(), path, profile, speed=speed)
 
     def __repr__(self) -> str:
@@ -82,47 +89,113 @@ class Reconstruction(Estimate):
 
     def to_parquet(self, path: str | Path) -> Path:
         """Write the reconstruction contract: ``t``, per bone ``qw..qz`` and joint
-        positions ``p0x..p1z`` (m, root at the origin), per part ``segment_id`` and
-        ``distance`` (one row group per :data:`WRITE_BLOCK` frames, each built as it is
-        written)."""
-        meta = {b"mocapdb": json.dumps(self.report).encode()}
-
-        def write(tmp: str) -> None:
-            writer = None
-            try:
-                for a in range(0, max(self.t.size, 1), WRITE_BLOCK):
-                    block = self._table(slice(a, a + WRITE_BLOCK)).replace_schema_metadata(meta)
-                    # dictionary-encoded: the segment ids only (no two floats repeat)
-                    ids = [c for c in block.column_names if c.endswith(".segment_id")]
-                    writer = writer or pq.ParquetWriter(tmp, block.schema, use_dictionary=ids)
-                    writer.write_table(block)
-            finally:
-                if writer is not None:
-                    writer.close()
-
-        return atomic_write(Path(path), write)
+        positions ``p0x..p1z`` (m, root at the origin), per part ``segment_id``,
+        ``distance`` and ``confidence`` (one row group per :data:`WRITE_BLOCK` frames,
+        each built as it is written), the report in the file's ``mocapdb`` metadata."""
+        out = ParquetStream(path, self.skeleton, self.segment_ids)
+        try:
+            out.write(self)
+        except BaseException:
+            out.abort()
+            raise
+        return out.close(self.report)
 
     def _table(self, frames: slice = slice(None)) -> pa.Table:
         """The contract's columns for ``frames``."""
-        q = self.rotations[frames]
-        cols: dict[str, pa.Array] = {"t": from_numpy(self.t[frames], pa.float64())}
-        pos = forward_kinematics(quat_normalize(q), self.skeleton)  # as :attr:`motion` has them
-        for b, bone in enumerate(BONES):
-            for k, c in enumerate("wxyz"):
-                cols[f"{bone}.q{c}"] = from_numpy(q[:, b, k], pa.float64())
-            for j, end in enumerate(("p0", "p1")):
-                for k, c in enumerate("xyz"):
-                    cols[f"{bone}.{end}{c}"] = from_numpy(pos[:, b, j, k], pa.float64())
-        for part, owner in self.owner.items():
-            ids = strings(self.segment_ids.get(part, []))
-            owner = owner[frames]
-            unowned = (owner < 0) | (owner >= len(ids))  # frames no segment drove: null
-            at = from_numpy(np.where(unowned, 0, owner), pa.int64(), null=unowned)
-            cols[f"{part}.segment_id"] = ids.take(at)
-            cols[f"{part}.distance"] = from_numpy(self.distance[part][frames], pa.float64())
-            if part in self.confidence:
-                cols[f"{part}.confidence"] = from_numpy(self.confidence[part][frames], pa.float64())
-        return pa.table(cols)
+        return contract_table(self, self.skeleton, self.segment_ids, frames)
+
+
+def frame_rate(t: np.ndarray) -> float:
+    """Frames a second of output frames at times ``t`` (s)."""
+    return 1.0 / float(np.median(np.diff(t))) if t.size > 1 else 1.0
+
+
+def contract_table(
+    frames_of, skeleton: Skeleton, segment_ids: dict[str, list[str]], frames: slice
+) -> pa.Table:
+    """The reconstruction contract's columns (:meth:`Reconstruction.to_parquet`) for
+    ``frames`` of ``frames_of`` (a :class:`~.pipeline.Piece` or an estimate: ``t``,
+    ``rotations``, per part ``owner``, ``distance``, ``confidence``)."""
+    q = frames_of.rotations[frames]
+    cols: dict[str, pa.Array] = {"t": from_numpy(frames_of.t[frames], pa.float64())}
+    pos = forward_kinematics(quat_normalize(q), skeleton)  # as :attr:`Reconstruction.motion` has them
+    for b, bone in enumerate(BONES):
+        for k, c in enumerate("wxyz"):
+            cols[f"{bone}.q{c}"] = from_numpy(q[:, b, k], pa.float64())
+        for j, end in enumerate(("p0", "p1")):
+            for k, c in enumerate("xyz"):
+                cols[f"{bone}.{end}{c}"] = from_numpy(pos[:, b, j, k], pa.float64())
+    for part, owner in frames_of.owner.items():
+        ids = strings(segment_ids.get(part, []))
+        owner = owner[frames]
+        unowned = (owner < 0) | (owner >= len(ids))  # frames no segment drove: null
+        at = from_numpy(np.where(unowned, 0, owner), pa.int64(), null=unowned)
+        cols[f"{part}.segment_id"] = ids.take(at)
+        cols[f"{part}.distance"] = from_numpy(frames_of.distance[part][frames], pa.float64())
+        if part in frames_of.confidence:
+            cols[f"{part}.confidence"] = from_numpy(frames_of.confidence[part][frames], pa.float64())
+    return pa.table(cols)
+
+
+class ParquetStream:
+    """The reconstruction contract (:meth:`Reconstruction.to_parquet`) written as frames
+    come (:meth:`write` a piece or estimate at a time, :data:`WRITE_BLOCK` frames a row
+    group) and put in place with the report by :meth:`close` (never half a file)."""
+
+    def __init__(self, path: str | Path, skeleton: Skeleton, segment_ids: dict[str, list[str]]) -> None:
+        self.skeleton, self.segment_ids = skeleton, segment_ids
+        self.out = AtomicFile(path)
+        self.writer: pq.ParquetWriter | None = None
+        self._pending: list = []
+        self._count = 0
+
+    def write(self, frames_of) -> None:
+        """Append the frames of a :class:`~.pipeline.Piece` (or an estimate); row groups
+        are :data:`WRITE_BLOCK` frames counted from the file's first (as
+        :meth:`Reconstruction.to_parquet` writes them)."""
+        self._pending.append(frames_of)
+        self._count += frames_of.t.size
+        if self._count >= WRITE_BLOCK:
+            self._flush(final=False)
+
+    def _flush(self, final: bool) -> None:
+        try:
+            frames_of = self._pending[0] if len(self._pending) == 1 else join_pieces(self._pending)
+            n = frames_of.t.size
+            cut = n if final else n // WRITE_BLOCK * WRITE_BLOCK
+            for a in range(0, max(cut, 1 if final else 0), WRITE_BLOCK):
+                f = slice(a, min(a + WRITE_BLOCK, cut))
+                block = contract_table(frames_of, self.skeleton, self.segment_ids, f)
+                if self.writer is None:
+                    # dictionary-encoded: the segment ids only (no two floats repeat)
+                    ids = [c for c in block.column_names if c.endswith(".segment_id")]
+                    self.writer = pq.ParquetWriter(self.out.tmp, block.schema, use_dictionary=ids)
+                self.writer.write_table(block)
+        except BaseException as exc:
+            self.abort()
+            raise self.out.failed(exc) from None
+        self._pending = [frames_of[cut:]] if cut < n else []
+        self._count = n - cut
+
+    def close(self, report: dict) -> Path:
+        """Finish the file with ``report`` in its ``mocapdb`` metadata and put it in place."""
+        try:
+            if self._pending or self.writer is None:
+                self._flush(final=True)
+            self.writer.add_key_value_metadata({"mocapdb": json.dumps(report)})
+            self.writer.close()
+        except BaseException as exc:
+            raise self.out.failed(exc) from None
+        return self.out.commit()
+
+    def abort(self) -> None:
+        """Drop the file."""
+        if self.writer is not None:
+            try:
+                self.writer.close()
+            except (OSError, pa.ArrowException):
+                pass
+        self.out.abort()
 
 
 #: How far the root of a written BVH travels each stroke, m (None: it stays put).

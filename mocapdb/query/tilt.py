@@ -126,7 +126,7 @@ def _fusion_pass(
     sample's accelerometer tilt): the gyro's running products, the correction blocks'
     first samples and sizes, the estimate at each block's first sample, the block size."""
     n = acc.shape[0]
-    block = max(int(round(rate / correct_hz)), 1)
+    block = correction_block(rate, correct_hz)
     products = integrate_exact(quat_apply(fix, gyro), rate)  # the gyro alone
     starts = np.arange(0, n, block)
     counts = np.diff(np.append(starts, n))
@@ -148,6 +148,13 @@ def _settled_start(
     )
     last = int(starts[-1])
     return quat_normalize(quat_mul(q_start[-1], quat_mul(quat_conj(products[last]), products[m - 1])))
+
+
+def correction_block(rate: float, correct_hz: float = 50.0) -> int:
+    """Samples per accelerometer correction of :func:`tilt_fusion` at ``rate`` Hz (blocks
+    start at the first sample: a window of a recording that starts at a multiple of this
+    gives the same blocks as the whole)."""
+    return max(int(round(rate / correct_hz)), 1)
 
 
 def _block_table(
