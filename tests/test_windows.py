@@ -12,11 +12,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from mocapdb.core.body import PARTS
 from mocapdb.core.errors import InputError
 from mocapdb.core.rotations import quat_angle
 from mocapdb.ingestion import ingest
 from mocapdb.query import Library
 from mocapdb.query import pipeline as P
+from mocapdb.query import windows as W
+from mocapdb.query.limbs import reads_ground_gyro
+from mocapdb.query.options import ReconstructOptions
 from mocapdb.query.tilt import correction_block
 from mocapdb.signals.simulate import simulate
 from mocapdb.synth.library import random_subject, write_library
@@ -45,15 +49,15 @@ def whole(library: Path, rec):
     return Library(library).reconstruct(rec, window=0)
 
 
-def _cuts(library: Path, rec):
-    lib = Library(library)
-    return lib._segmented_and_matched(rec, P.ReconstructOptions(), {})[0]
+def _cuts(library: Path, rec, window: float = 0.0):
+    """The recording's cycles and their matches, found whole (0) or in windows."""
+    return Library(library)._segmented_and_matched(rec, ReconstructOptions(), {}, window)
 
 
 def test_windows_cover_the_recording_once_with_their_leads(library: Path, rec):
-    cuts = _cuts(library, rec)
-    windows = P.plan_windows(rec, cuts, 20.0)
-    n, block, lead = rec.n_samples, correction_block(rec.rate), int(round(P.LEAD * rec.rate))
+    cuts = _cuts(library, rec)[0]
+    windows = W.plan_windows(rec, cuts, 20.0)
+    n, block, lead = rec.n_samples, correction_block(rec.rate), int(round(W.LEAD * rec.rate))
     assert len(windows) >= 3
     assert windows[0].core_a == 0 and windows[-1].core_b == n
     for w, nxt in itertools.pairwise(windows):
@@ -67,8 +71,8 @@ def test_windows_cover_the_recording_once_with_their_leads(library: Path, rec):
     starts = {s.start for p, c in cuts.items() if p.endswith("arm") for s in c.segments}
     assert all(w.core_a in starts for w in windows[1:])
     # short recordings are one window, as before windows
-    assert P.plan_windows(rec, cuts, SECONDS) == [P.Window(0, 0, n, n)]
-    assert P.plan_windows(rec, cuts, 0) == [P.Window(0, 0, n, n)]
+    assert W.plan_windows(rec, cuts, SECONDS) == [W.Window(0, 0, n, n)]
+    assert W.plan_windows(rec, cuts, 0) == [W.Window(0, 0, n, n)]
 
 
 @pytest.mark.parametrize("window", [-1, 5, float("nan"), float("inf")])
@@ -79,24 +83,82 @@ def test_a_window_too_short_to_settle_is_refused(library: Path, rec, window):
 
 @settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(window=st.floats(20.0, 40.0))
-def test_windowed_and_whole_agree_away_from_the_seams(library: Path, rec, whole, window):
-    """Every limb comes from the same segments and matches, integrated from the same
-    starts: owners are equal everywhere; the trunk filter, started again in each window
-    ten seconds early, has settled to the whole's by the seam (and exactly a few seconds on)."""
-    res = Library(library).reconstruct(rec, window=window)
+def test_windowed_and_whole_reconstruction_agree_away_from_the_seams(library: Path, rec, window):
+    """Given the same cycles and matches, every limb comes from the same segments,
+    integrated from the same starts: owners are equal everywhere; the trunk filter,
+    started again in each window ten seconds early, has settled to the whole's by the
+    seam (and exactly a few seconds on)."""
+    cuts, matches = _cuts(library, rec)
+    lib, opts = Library(library), ReconstructOptions()
+    ground = lib.prefetch(matches, [p for p in cuts if reads_ground_gyro(rec, opts, PARTS[p])])
+    whole = P.reconstruct(rec, opts, cuts, matches, ground, ("lib", 0), window=0)
+    res = P.reconstruct(rec, opts, cuts, matches, ground, ("lib", 0), window=window)
     assert res.rotations.shape == whole.rotations.shape
     np.testing.assert_array_equal(res.t, whole.t)
     for part, owner in whole.owner.items():
         np.testing.assert_array_equal(res.owner[part], owner)
         np.testing.assert_array_equal(res.distance[part], whole.distance[part])
     diff = np.degrees(quat_angle(res.rotations, whole.rotations)).max(axis=1)
-    seams = np.array([rec.t[w.core_a] for w in P.plan_windows(rec, _cuts(library, rec), window)[1:]])
+    seams = np.array([rec.t[w.core_a] for w in W.plan_windows(rec, cuts, window)[1:]])
     assert seams.size >= 1
     far = np.abs(res.t[:, None] - seams[None]).min(axis=1) > 5.0
     assert diff.max() < 0.2, diff.max()
     assert diff[far].max() < 0.01, diff[far].max()
-    assert res.report["laps"] == whole.report["laps"]
-    assert res.report["parts"] == whole.report["parts"]
+    strip = ("seconds",)
+    assert {k: v for k, v in res.report.items() if k not in strip} == {
+        k: v for k, v in whole.report.items() if k not in strip
+    }
+
+
+def test_cycles_found_in_windows_are_the_whole_recordings(library: Path, rec):
+    """Cut and matched a window at a time (each window's own tempo), a steady swim gives
+    the cycles the whole recording gives: each window's own, continuing where the last
+    window's ended, none twice and none lost at a seam."""
+    (whole, _), (win, mm) = _cuts(library, rec), _cuts(library, rec, 20.0)
+    assert len(W.segment_windows(rec, 20.0)) >= 3
+    for part, cut in whole.items():
+        a = [(s.start, s.stop) for s in cut.segments]
+        b = [(s.start, s.stop) for s in win[part].segments]
+        starts = np.array([x for x, _ in b])
+        assert (np.diff(starts) > 0).all()  # in order, none twice
+        inner = [x for x in a if x[0] > 2 * rec.rate and x[1] < rec.n_samples - 2 * rec.rate]
+        found = set(b)
+        assert sum(x in found for x in inner) >= len(inner) - 1, part  # at most one seam differs
+        assert abs(len(b) - len(a)) <= 1
+        assert len(mm[part]) == len(b) and all(
+            row[0].query == s for row, s in zip(mm[part], win[part].segments, strict=True)
+        )
+
+
+def test_a_session_in_windows_is_as_right_as_whole(library: Path, rec, whole):
+    """Against the truth the simulation came from: the windowed swim's mean error is the
+    whole's within 0.3°, and no frame near a seam is worse than 1.5 times the median."""
+    swim = synthesize(random_subject("crawl", seed=808), "underwater", seconds=SECONDS, seed=8)
+    res = Library(library).reconstruct(rec, window=20)
+
+    def errors(r):
+        frames = np.clip(np.searchsorted(swim.motion.t, r.t), 0, swim.motion.t.size - 1)
+        return np.degrees(quat_angle(r.rotations, swim.motion.rotations[frames])).mean(axis=1)
+
+    e_win, e_whole = errors(res), errors(whole)
+    assert abs(e_win.mean() - e_whole.mean()) < 0.3
+    cuts = _cuts(library, rec, 20.0)[0]
+    seams = np.array([rec.t[w.core_a] for w in W.plan_windows(rec, cuts, 20.0)[1:]])
+    near = np.abs(res.t[:, None] - seams[None]).min(axis=1) < 0.5
+    assert near.any() and e_win[near].max() <= 1.5 * np.median(e_win)
+
+
+def test_a_spilled_recording_reconstructs_as_in_memory(library: Path, rec, tmp_path: Path, monkeypatch):
+    from mocapdb.io import spill
+    from mocapdb.io.recording_files import read_recording, write_recording
+
+    path = write_recording(rec, tmp_path / "rec.parquet")
+    memory = Library(library).reconstruct(read_recording(path), window=20)
+    monkeypatch.setattr(spill, "SPILL_BYTES", 0)
+    disk = read_recording(path)
+    assert spill.is_spilled(disk.acc)
+    res = Library(library).reconstruct(disk, window=20)
+    np.testing.assert_array_equal(res.rotations, memory.rotations)
 
 
 def test_streamed_files_are_the_reconstructions_files(library: Path, rec, tmp_path: Path):

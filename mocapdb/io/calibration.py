@@ -13,9 +13,10 @@ from numpy.typing import NDArray
 from ..core.body import PARTS, SENSORS, parts_of_kind
 from ..core.errors import InputError
 from ..core.params import Param, check, table
-from ..core.rotations import quat_apply, quat_between, quat_mul, vec_norm
+from ..core.rotations import quat_apply, quat_between, quat_mul
 from ..core.skeleton import BONE_INDEX, GRAVITY, REST_DIRECTIONS
 from .recording import Recording
+from .spill import norms
 
 Array = NDArray[np.float64]
 
@@ -52,7 +53,7 @@ def calibrate(
     n = max(int(still_seconds * rec.rate), 2)
     norm = np.zeros(rec.n_samples)  # the largest gyro norm of any sensor, a sensor at a time
     for i in range(len(rec.sensors)):
-        np.maximum(norm, vec_norm(rec.gyro[:, i]), out=norm)
+        np.maximum(norm, norms(rec.gyro[:, i]), out=norm)  # a spilled recording's pages go after
     quiet = norm < gyro_still
     run = np.convolve(quiet.astype(float), np.ones(n), mode="valid") >= n - 0.5
     notes = []

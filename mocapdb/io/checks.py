@@ -8,7 +8,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.errors import InputError
-from ..core.rotations import vec_norm
 from ..core.skeleton import GRAVITY
 from . import spill
 from .recording import Recording
@@ -37,9 +36,8 @@ def _check_plausible(path, t, sensors, data) -> None:
     """Refuse readings no human swim gives, naming the column and the likely cause."""
     for s, name in enumerate(sensors):
         with np.errstate(over="ignore", invalid="ignore"):  # absurd samples are judged below
-            gyro = vec_norm(data[:, s, 3:])
-            acc = vec_norm(data[:, s, :3])
-        spill.release(data)
+            gyro = spill.norms(data[:, s, 3:])
+            acc = spill.norms(data[:, s, :3])
         ok = np.isfinite(gyro) & np.isfinite(acc) & (gyro < LIMITS["gyro_spike_rad_s"])
         if ok.sum() < 2:
             continue
@@ -103,6 +101,12 @@ def validate_recording(path, t, sensors, data, rate, meta, labels) -> Recording:
     meta = {**meta, "repairs": repairs}
     # acc and gyro are views of the one read buffer (read-only): no second copy of the samples
     return Recording(t, tuple(sensors), data[..., :3], data[..., 3:], rate, meta, labels)
+
+
+def _blocks(n: int, size: int = 1 << 16) -> list[slice]:
+    """Rows ``[0, n)`` a block at a time (a pass over a long recording makes no
+    recording-sized temporaries)."""
+    return [slice(a, a + size) for a in range(0, n, size)]
 
 
 def _checked_times(path, t, data, labels, repairs: list[str]):
@@ -180,10 +184,11 @@ def _repaired_samples(path, t, data, rate: float, repairs: list[str]):
     """Single non-physical samples treated as missing, and runs of missing samples
     interpolated when short (at most 0.1 s, not at an end), else refused."""
     spike = np.zeros(data.shape[:2], dtype=bool)
-    for s in range(data.shape[1]):  # a sensor at a time: no recording-sized temporaries
-        spike[:, s] = (np.abs(data[:, s, 3:]) > LIMITS["gyro_spike_rad_s"]).any(axis=-1) | (
-            np.abs(data[:, s, :3]) > LIMITS["acc_spike_m_s2"]
-        ).any(axis=-1)
+    for s in range(data.shape[1]):  # a sensor and a block at a time: no recording-sized temporaries
+        for b in _blocks(t.size):
+            spike[b, s] = (np.abs(data[b, s, 3:]) > LIMITS["gyro_spike_rad_s"]).any(axis=-1) | (
+                np.abs(data[b, s, :3]) > LIMITS["acc_spike_m_s2"]
+            ).any(axis=-1)
         spill.release(data)
     if spike.any():
         if not spill.is_spilled(data):  # a spilled buffer is the reader's own: repaired in place
@@ -193,7 +198,8 @@ def _repaired_samples(path, t, data, rate: float, repairs: list[str]):
         repairs.append(f"{int(spike.any(axis=1).sum())} samples with non-physical values treated as missing")
     bad = np.zeros(t.size, dtype=bool)
     for s in range(data.shape[1]):
-        bad |= ~np.all(np.isfinite(data[:, s]), axis=1)
+        for b in _blocks(t.size):
+            bad[b] |= ~np.all(np.isfinite(data[b, s]), axis=1)
         spill.release(data)
     if not bad.any():
         return data
@@ -247,10 +253,12 @@ def _saturation_notes(sensors, data) -> list[str]:
     of samples (spans of three or more)."""
     notes = []
     for s, name in enumerate(sensors):
-        g = np.abs(data[:, s, 3:])
+        blocks = _blocks(data.shape[0])
+        top = np.max([np.abs(data[b, s, 3:]).max(axis=0) for b in blocks], axis=0)
+        pinned = np.concatenate(
+            [np.any((np.abs(data[b, s, 3:]) >= 0.999 * top) & (top > 0), axis=1) for b in blocks]
+        )
         spill.release(data)
-        top = g.max(axis=0)
-        pinned = np.any((g >= 0.999 * top) & (top > 0), axis=1)
         run = np.convolve(pinned, np.ones(3), mode="same") >= 3
         if run.mean() > 0.001:
             notes.append(

@@ -266,6 +266,10 @@ def _read_contract(table, path: Path) -> tuple[Array, list[str], Array]:
         for j, a in enumerate(AXES):
             data[:, i, j] = _numeric(table, f"{s}.{a}", path)
             spill.release(data)
+    if spill.is_spilled(data):  # Arrow's pool keeps what it read for the next read: there is none
+        import pyarrow as pa
+
+        pa.default_memory_pool().release_unused()
     return t, sensors, data
 
 

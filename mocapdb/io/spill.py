@@ -24,12 +24,13 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import InputError
+from ..core.rotations import vec_norm
 
-__all__ = ["SPILL_BYTES", "channels", "is_spilled", "release", "spill_dir"]
+__all__ = ["SPILL_BYTES", "channels", "is_spilled", "norms", "release", "spill_dir"]
 
-#: Recordings whose samples take more bytes than this are spilled to disk (64 MiB: about
-#: eleven minutes of six sensors at 333 Hz).
-SPILL_BYTES = 64 << 20
+#: Recordings whose samples take more bytes than this are spilled to disk (16 MiB: about
+#: three minutes of six sensors at 333 Hz).
+SPILL_BYTES = 16 << 20
 
 
 def spill_dir() -> Path:
@@ -69,6 +70,17 @@ def _map_of(arr: np.ndarray) -> mmap.mmap | None:
 def is_spilled(arr: np.ndarray) -> bool:
     """Whether ``arr`` lies on a spill file (:func:`channels`)."""
     return _map_of(arr) is not None
+
+
+def norms(x: np.ndarray, block: int = 1 << 16) -> np.ndarray:
+    """Row norms (N,) of vectors ``x`` (N, 3), as :func:`~mocapdb.core.rotations.vec_norm`
+    gives them, a block of rows at a time (no (N, 3) temporary), ``x``'s spilled pages
+    released after."""
+    out = np.empty(x.shape[0])
+    for a in range(0, x.shape[0], block):
+        out[a : a + block] = vec_norm(x[a : a + block])
+    release(x)
+    return out
 
 
 def release(*arrays: np.ndarray | None) -> None:

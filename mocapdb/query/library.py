@@ -30,9 +30,18 @@ from .ground import GroundData
 from .limbs import reads_ground_gyro
 from .match import Match
 from .options import ReconstructOptions
-from .pipeline import WINDOW, check_window, output_times, reconstruct, reconstruct_stream, segment_ids
+from .pipeline import output_times, reconstruct, reconstruct_stream, segment_ids
 from .report import stroke_rate
 from .result import DISTANCE_PER_STROKE, ParquetStream, Reconstruction, bvh_rig, frame_rate
+from .windows import (
+    WINDOW,
+    check_window,
+    join_cuts,
+    own_segments,
+    segment_windows,
+    shifted_cut,
+    window_recording,
+)
 
 __all__ = ["Library", "as_recording"]
 
@@ -78,12 +87,13 @@ class Library(GroundData):
         opts = replace(options, **kwargs) if options else ReconstructOptions(**kwargs)
         rec = as_recording(rec, format=format, wrist=wrist, mounting=mounting)
         timings: dict[str, float] = {}
-        cuts, matches = self._segmented_and_matched(rec, opts, timings)
+        window = check_window(window)
+        cuts, matches = self._segmented_and_matched(rec, opts, timings, window)
         t = time.perf_counter()
         ground = self.prefetch(matches, [p for p in cuts if reads_ground_gyro(rec, opts, PARTS[p])])
         timings["read"] = time.perf_counter() - t
         library = (str(self.store.path), self.version)
-        est = reconstruct(rec, opts, cuts, matches, ground, library, timings, check_window(window))
+        est = reconstruct(rec, opts, cuts, matches, ground, library, timings, window)
         return Reconstruction(**{f.name: getattr(est, f.name) for f in fields(est)})
 
     def reconstruct_to(
@@ -111,9 +121,10 @@ class Library(GroundData):
         profile, window = bvh_rig(rig), check_window(window)
         rec = as_recording(rec, format=format, wrist=wrist, mounting=mounting)
         timings: dict[str, float] = {}
-        cuts, matches = self._segmented_and_matched(rec, opts, timings)
+        cuts, matches = self._segmented_and_matched(rec, opts, timings, window)
         t = time.perf_counter()
         ground = self.prefetch(matches, [p for p in cuts if reads_ground_gyro(rec, opts, PARTS[p])])
+        rec.release()
         timings["read"] = time.perf_counter() - t
         speed = 0.0
         if DISTANCE_PER_STROKE.check(distance_per_stroke) is not None:
@@ -152,28 +163,43 @@ class Library(GroundData):
         return report, sinks[0].written
 
     def _segmented_and_matched(
-        self, rec: Recording, opts: ReconstructOptions, timings: dict[str, float]
+        self, rec: Recording, opts: ReconstructOptions, timings: dict[str, float], window: float = 0.0
     ) -> tuple[dict[str, PartSegments], dict[str, list[list[Match]]]]:
         """Every part's cycles in ``rec`` and their library matches, a part at a time: its
         features' gyro is read by matching only, and goes before the next part is cut, with
         the filtered signal it was cut on (a plot's, :mod:`mocapdb.viz.figures`; the
-        reconstruction never reads it)."""
+        reconstruction never reads it). A recording longer than 1.5 ``window`` s is cut and
+        matched a window at a time (:mod:`.windows`)."""
         cuts, matches = {}, {}
         timings["segment"] = timings["match"] = 0.0
+        windows = segment_windows(rec, window)
         for name, part in PARTS.items():
             if part.sensor not in rec.sensors:
                 continue
-            t = time.perf_counter()
-            cut = segment_part(rec, name)
-            timings["segment"] += time.perf_counter() - t
-            t = time.perf_counter()
-            if cut.segments:
-                rows = self.match({name: cut}, max(opts.k, 1), opts.policy)[name]
-                cut, rows = self.with_head(cut, rows, rec.t)
-                cut, matches[name] = self.with_tail(cut, rows, rec.t, opts.policy)
-            cuts[name] = replace(cut, gyro=np.empty((0, 3)), signal=np.empty(0))
-            timings["match"] += time.perf_counter() - t
-            rec.release()  # a spilled recording's pages go between parts
+            pieces: list[tuple[PartSegments, list[list[Match]]]] = []
+            for i, w in enumerate(windows):
+                rw = window_recording(rec, w)
+                t = time.perf_counter()
+                cut = segment_part(rw, name)
+                timings["segment"] += time.perf_counter() - t
+                t = time.perf_counter()
+                if len(windows) > 1:  # the window's own cycles, on from the last window's
+                    after = next((c.segments[-1].stop for c, _ in reversed(pieces) if c.segments), None)
+                    last = i == len(windows) - 1
+                    cut = replace(cut, segments=own_segments(cut, w, rec.rate, after, last))
+                rows: list[list[Match]] = []
+                if cut.segments:
+                    rows = self.match({name: cut}, max(opts.k, 1), opts.policy)[name]
+                    if i == 0:
+                        cut, rows = self.with_head(cut, rows, rw.t)
+                    if i == len(windows) - 1:
+                        cut, rows = self.with_tail(cut, rows, rw.t, opts.policy)
+                pieces.append(shifted_cut(replace(cut, gyro=np.empty((0, 3)), signal=np.empty(0)), rows, w.a))
+                timings["match"] += time.perf_counter() - t
+                rec.release()  # a spilled recording's pages go between windows and parts
+            cuts[name], rows = join_cuts(pieces)
+            if cuts[name].segments:
+                matches[name] = rows
         return cuts, matches
 
 

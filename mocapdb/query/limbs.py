@@ -478,6 +478,7 @@ def reads_ground_gyro(rec: Recording, opts: ReconstructOptions, part: BodyPart) 
         return True
     if part.kind == "arm" or opts.legs == "free":  # a chain
         saturated = bool(R.saturated(rec.sensor(part.sensor)[1]).any())
+        rec.release()
         return opts.method == "hybrid" and opts.fill_saturated and saturated
     return opts.kick_scale == "gyro"
 

@@ -15,40 +15,27 @@ Everything here takes arrays: the library's side comes in as
 
 from __future__ import annotations
 
-import itertools
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..core.body import PARTS, TILT_SENSORS
-from ..core.errors import InputError
 from ..core.rotations import quat_apply, quat_conj, quat_exp, quat_mul, quat_slerp
 from ..core.skeleton import BONE_INDEX, BONES, UP, Skeleton
 from ..io.calibration import Calibration, calibrate
 from ..io.recording import Recording
 from ..signals.parts import PartSegments
-from ..signals.segment import Segment
 from . import reconstruct as R
 from . import tilt as T
 from .limbs import RECONSTRUCTORS, BoneGyro, PartInput, saturation_note
 from .match import GroundArrays, Match
 from .options import ReconstructOptions
 from .report import build_report
+from .windows import WINDOW, Window, plan_windows, window_cut, window_recording
 
-__all__ = [
-    "LEAD",
-    "WINDOW",
-    "Estimate",
-    "Piece",
-    "Window",
-    "check_window",
-    "join_pieces",
-    "plan_windows",
-    "reconstruct",
-    "reconstruct_stream",
-]
+__all__ = ["Estimate", "Piece", "join_pieces", "reconstruct", "reconstruct_stream", "segment_ids"]
 
 Array = np.ndarray
 
@@ -123,106 +110,6 @@ def _trunk_head(
         warnings.append(f"no {head_sensor} sensor: head follows the trunk")
         head = trunk
     return trunk, head, roll
-
-
-# -------------------------------------------------------------------------- windows
-
-
-#: Seconds of recording reconstructed at a time: a longer recording is cut into windows
-#: of about this length (a recording up to 1.5 windows long is one window), so memory
-#: follows the window, not the session.
-WINDOW = 60.0
-
-#: Seconds each window also reads before and after its own frames (the trunk filter
-#: settles over them; no output frame comes from them).
-LEAD = 10.0
-
-
-def check_window(window: float) -> float:
-    """``window`` (s) if it is a window length: 0 (whole) or at least 2 :data:`LEAD`."""
-    w = float(window)
-    if not (w == 0 or (np.isfinite(w) and w >= 2 * LEAD)):
-        raise InputError(f"window must be 0 (whole) or at least {2 * LEAD:g} s, got {window!r}")
-    return w
-
-
-@dataclass(frozen=True)
-class Window:
-    """Recording samples ``[a, b)`` read to give the output of samples ``[core_a, core_b)``."""
-
-    a: int
-    core_a: int
-    core_b: int
-    b: int
-
-
-def _owner_of(starts: Array, sample: int) -> int:
-    """The segment (index into ``starts``, increasing) that owns ``sample``: the last to
-    start at or before it (the first from the recording's start; :func:`~.reconstruct.stitch`)."""
-    return int(np.searchsorted(starts[1:], sample, side="right"))
-
-
-def _window_segments(cut: PartSegments, w: Window) -> tuple[int, int]:
-    """The segments ``[lo, hi)`` of ``cut`` a window must rebuild for its own samples: their
-    owners, and the one before the first (whose track fades into it)."""
-    starts = np.array([s.start for s in cut.segments], dtype=np.int64)
-    return max(_owner_of(starts, w.core_a) - 1, 0), _owner_of(starts, w.core_b - 1) + 1
-
-
-def plan_windows(rec: Recording, cuts: dict[str, PartSegments], window: float = WINDOW) -> list[Window]:
-    """The windows ``rec`` is reconstructed in: one for a recording up to 1.5 ``window``
-    seconds long; else cut about every ``window`` s, each cut moved to the nearest arm
-    stroke boundary within a quarter window. Each window reads :data:`LEAD` seconds, and
-    every sample its segments span (at least a second before the first), beyond its own,
-    and starts on a correction block of the trunk filter (:func:`~.tilt.correction_block`)."""
-    n, step = rec.n_samples, int(round(window * rec.rate))
-    if window <= 0 or n <= 1.5 * step:
-        return [Window(0, 0, n, n)]
-    arms = [[s.start for s in c.segments] for p, c in cuts.items() if PARTS[p].kind == "arm"]
-    boundaries = np.unique(np.concatenate(arms or [[]])).astype(np.int64)
-    cuts_at = []
-    for c in range(step, n - step // 2, step):
-        near = boundaries[np.abs(boundaries - c) <= step // 4] if boundaries.size else boundaries
-        c = int(near[np.argmin(np.abs(near - c))]) if near.size else c
-        if c > (cuts_at[-1] if cuts_at else 0) and c < n:
-            cuts_at.append(c)
-    edges = [0, *cuts_at, n]
-    lead, second = int(round(LEAD * rec.rate)), int(round(rec.rate))
-    block = T.correction_block(rec.rate)
-    windows = []
-    for ca, cb in itertools.pairwise(edges):
-        a, b = ca - lead, cb + lead
-        for cut in cuts.values():
-            if cut.segments:
-                lo, hi = _window_segments(cut, Window(ca, ca, cb, cb))
-                a = min(a, cut.segments[lo].start - second)
-                b = max(b, *(s.stop for s in cut.segments[lo:hi]))
-        a = max(a, 0) // block * block  # the trunk filter's correction blocks as the whole's
-        windows.append(Window(a, ca, cb, min(b, n)))
-    return windows
-
-
-def _shifted(seg: Segment, by: int) -> Segment:
-    return replace(seg, start=seg.start - by, stop=seg.stop - by)
-
-
-def _window_cut(
-    cut: PartSegments, rows: list[list[Match]], w: Window
-) -> tuple[PartSegments, list[list[Match]], int]:
-    """A part's segments and matches that window ``w`` rebuilds, in the window's samples,
-    and the index of the first among the recording's."""
-    lo, hi = _window_segments(cut, w)
-    segs = tuple(_shifted(s, w.a) for s in cut.segments[lo:hi])
-    shifted = [[replace(m, query=_shifted(m.query, w.a)) for m in row] for row in rows[lo:hi]]
-    return replace(cut, segments=segs, boundaries=cut.boundaries[:0]), shifted, lo
-
-
-def _window_recording(rec: Recording, w: Window) -> Recording:
-    """Samples ``[w.a, w.b)`` of ``rec`` (views, not copies)."""
-    if (w.a, w.b) == (0, rec.n_samples):
-        return rec
-    rows = slice(w.a, w.b)
-    return Recording(rec.t[rows], rec.sensors, rec.acc[rows], rec.gyro[rows], rec.rate, rec.meta)
 
 
 # -------------------------------------------------------------------------- the run
@@ -319,11 +206,11 @@ def reconstruct_stream(
     warnings += [n for n in cal.notes if n.startswith("no still")]
     grid = _output_grid(rec, opts.fps)
     # a saturated gyro is found on the whole recording (its range is its largest reading)
-    sat = {
-        name: R.saturated(rec.sensor(part.sensor)[1])
-        for name, part in PARTS.items()
-        if name in cuts and cuts[name].segments and (part.kind == "arm" or opts.legs == "free")
-    }
+    sat = {}
+    for name, part in PARTS.items():
+        if name in cuts and cuts[name].segments and (part.kind == "arm" or opts.legs == "free"):
+            sat[name] = R.saturated(rec.sensor(part.sensor)[1])
+            rec.release()
     rec.release()
     sources: dict[str, str] = {}
     roll_sum, roll_max, roll_n = 0.0, 0.0, 0
@@ -360,7 +247,7 @@ def _window(
     trunk's roll (rad) at its own samples."""
     t = time.perf_counter()
     whole = w == Window(0, 0, rec.n_samples, rec.n_samples)
-    rw = _window_recording(rec, w)
+    rw = window_recording(rec, w)
     gyro = BoneGyro(rw, cal)
     trunk, head, roll = _trunk_head(rw, gyro, cal, opts.trunk, warnings, opts.trunk_yaw)
     own = slice(w.core_a - w.a, w.core_b - w.a)
@@ -397,7 +284,7 @@ def _window(
             )
             first = 0
         else:
-            wcut, wmatches, first = (cut, matches[name], 0) if whole else _window_cut(cut, matches[name], w)
+            wcut, wmatches, first = (cut, matches[name], 0) if whole else window_cut(cut, matches[name], w)
             s = sat.get(name)
             if s is not None and s.any():
                 warnings.append(saturation_note(part.sensor, s, opts))

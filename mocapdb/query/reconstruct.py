@@ -427,9 +427,12 @@ def weighted_ground(tracks_per_match: list[Array], weights: Array) -> Array:
 def saturated(gyro: Array) -> NDArray[np.bool_]:
     """Per axis (N, 3): samples of a sensor-frame gyro (N, 3) pinned at that axis's
     largest magnitude (its range limit), on axes pinned at least three times."""
-    g = np.abs(np.asarray(gyro, dtype=np.float64))
-    top = g.max(axis=0)
-    pinned = (g >= 0.995 * top) & (top > 0)
+    g = np.asarray(gyro, dtype=np.float64)
+    blocks = [slice(a, a + CHUNK) for a in range(0, g.shape[0], CHUNK)]  # no (N, 3) temporaries
+    top = np.max([np.abs(g[b]).max(axis=0) for b in blocks], axis=0) if blocks else np.zeros(3)
+    pinned = np.empty(g.shape, dtype=bool)
+    for b in blocks:
+        pinned[b] = (np.abs(g[b]) >= 0.995 * top) & (top > 0)
     pinned[:, pinned.sum(axis=0) < 3] = False
     return pinned
 

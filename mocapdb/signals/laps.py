@@ -8,8 +8,8 @@ from numpy.typing import NDArray
 
 from ..core.body import PARTS, parts_of_kind
 from ..core.errors import InputError
-from ..core.rotations import vec_norm
 from ..io.recording import Recording
+from ..io.spill import norms
 
 __all__ = [
     "ACTIVE_RAD_S",
@@ -66,7 +66,9 @@ def detect_laps(rec: Recording) -> tuple[Laps, Laps, list[list[int]]]:
     wrists = [PARTS[p].sensor for p in parts_of_kind("arm") if PARTS[p].sensor in rec.sensors]
     if not wrists:
         raise InputError("the recording has no wrist sensor: no laps to find")
-    act = np.max([vec_norm(rec.sensor(s)[1]) for s in wrists], axis=0)
+    act = norms(rec.sensor(wrists[0])[1])
+    for s in wrists[1:]:  # the larger of the wrists', a wrist at a time
+        np.maximum(act, norms(rec.sensor(s)[1]), out=act)
     win = max(int(WINDOW_S * rec.rate), 1)
     level = np.convolve(act, np.ones(win) / win, mode="same")
     moving = level[level > ACTIVE_RAD_S]
