@@ -124,10 +124,13 @@ def _reconstruct_summary(data: dict) -> list[str]:
     rev = data.get("before_rev")
     head = (
         "| recording | total s | ms per s of recording | × real time | × real time warm | peak MB "
-        "| of it the recording's MB | traced heap peak MB |"
+        "| of it the recording's MB | traced heap peak MB | CLI peak RSS MB |"
     )
     if before:
-        head += f" {rev}: × real time warm | {rev}: of it the recording's MB | {rev}: traced heap peak MB |"
+        head += (
+            f" {rev}: × real time warm | {rev}: of it the recording's MB | {rev}: traced heap peak MB "
+            f"| {rev}: CLI peak RSS MB |"
+        )
     out = [
         "Reconstruction of six sensors at 333 Hz (default options, library of 6 clips):",
         "",
@@ -140,14 +143,16 @@ def _reconstruct_summary(data: dict) -> list[str]:
         line = (
             f"| {r['seconds']:.0f} s | {r['total_s']:.2f} | {r['s_per_s'] * 1e3:.2f} | "
             f"{r['x_real_time']:.0f} | {'-' if warm is None else f'{warm:.0f}'} | {r['peak_mb']:.0f} | "
-            f"{'-' if own is None else f'{own:.0f}'} | {_mb(r.get('traced_peak_mb'))} |"
+            f"{'-' if own is None else f'{own:.0f}'} | {_mb(r.get('traced_peak_mb'))} | "
+            f"{_mb(r.get('cli_peak_mb'))} |"
         )
         b = before.get(r["seconds"])
         if before:
             line += (
-                f" {b['x_warm']:.0f} | {b['recording_peak_mb']:.0f} | {_mb(b.get('traced_peak_mb'))} |"
+                f" {b['x_warm']:.0f} | {b['recording_peak_mb']:.0f} | {_mb(b.get('traced_peak_mb'))} | "
+                f"{_mb(b.get('cli_peak_mb'))} |"
                 if b
-                else " - | - | - |"
+                else " - | - | - | - |"
             )
         out.append(line)
     out.append(
@@ -181,7 +186,15 @@ def _reconstruct_summary(data: dict) -> list[str]:
             if "traced_exponent" in data
             else ""
         )
-        + " (1 is linear)."
+        + (
+            f"; past one window (60 s) the recording's memory ∝ length^"
+            f"{data['memory_exponent_past_one_window']:.2f} and the CLI's whole peak RSS ∝ length^"
+            f"{data['cli_peak_exponent_past_one_window']:.2f}"
+            if "memory_exponent_past_one_window" in data
+            else ""
+        )
+        + " (1 is linear, 0 flat). CLI peak RSS is `mocapdb reconstruct … --parquet` in its own "
+        "process, imports and the library's open included."
     )
     opts = data.get("options") or []
     if opts:

@@ -64,15 +64,23 @@ def case(work: str, recording: str, options: str, tree: str = "") -> dict:
     t0 = time.perf_counter()
     rec = read_recording(recording)
     load = time.perf_counter() - t0
-    res = lib.reconstruct(rec, **OPTIONS[options])
     t1 = time.perf_counter()
-    res.to_bvh(Path(work) / "out.bvh")
-    res.to_parquet(Path(work) / "out.parquet")
-    stages = {"load": load, **res.report["seconds"], "write": time.perf_counter() - t1}
+    if hasattr(lib, "reconstruct_to"):  # streamed window by window to its files, as the CLI
+        report, _ = lib.reconstruct_to(
+            rec, Path(work) / "out.bvh", Path(work) / "out.parquet", **OPTIONS[options]
+        )
+        writing = time.perf_counter() - t1 - sum(report["seconds"].values())  # what is left is writing
+    else:  # before windows: whole, then written
+        res = lib.reconstruct(rec, **OPTIONS[options])
+        t2 = time.perf_counter()
+        res.to_bvh(Path(work) / "out.bvh")
+        res.to_parquet(Path(work) / "out.parquet")
+        report, writing = res.report, time.perf_counter() - t2
+        del res
+    stages = {"load": load, **report["seconds"], "write": writing}
     seconds = float(rec.t[-1] - rec.t[0])
     total = sum(stages.values())
     recording_peak = peak_rss_mb() - opened
-    del res
     again = []
     for _ in range(3):  # warm: the reconstruction alone, in a process that has done one
         t2 = time.perf_counter()
@@ -82,6 +90,7 @@ def case(work: str, recording: str, options: str, tree: str = "") -> dict:
     process_peak = peak_rss_mb()  # the process's peak: before the traced pass below adds its own
     samples = rec.n_samples
     del rec
+    cli_peak = _cli_peak_mb(work, recording, tree)
     # traced (tracemalloc slows every allocation: two minutes for 30 min of recording) up to
     # TRACED_UP_TO seconds of recording
     traced = _traced_peak_mb(lib, recording, options, Path(work)) if seconds <= TRACED_UP_TO else None
@@ -98,6 +107,7 @@ def case(work: str, recording: str, options: str, tree: str = "") -> dict:
         if traced is None
         else round(traced, 1),  # the same, as the heap's peak (no allocator slack)
         "process_peak_mb": process_peak,
+        "cli_peak_mb": cli_peak,  # `mocapdb reconstruct` with --parquet: its whole peak RSS
         "seconds": round(seconds, 2),
         "samples": samples,
         "options": options,
@@ -106,6 +116,20 @@ def case(work: str, recording: str, options: str, tree: str = "") -> dict:
         "s_per_s": total / seconds,
         "x_real_time": seconds / total,
     }
+
+
+def _cli_peak_mb(work: str, recording: str, tree: str = "") -> float:
+    """Peak RSS (MB) of ``mocapdb reconstruct LIB REC --out --parquet`` in its own process."""
+    import subprocess
+
+    from benchmarks._common import children_peak_mb, command_env
+
+    env = command_env(tree or str(Path(__file__).resolve().parents[1]))
+    out = Path(work) / "peak"
+    cmd = [sys.executable, "-m", "mocapdb", "reconstruct", str(Path(work) / "lib"), recording]
+    cmd += ["--out", str(out.with_suffix(".bvh")), "--parquet", str(out.with_suffix(".parquet"))]
+    subprocess.run(cmd, check=True, env=env, cwd=work, capture_output=True)
+    return round(children_peak_mb(), 1)
 
 
 def _traced_peak_mb(lib, recording: str, options: str, work: Path) -> float:
@@ -197,7 +221,7 @@ def main() -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
-        "--lengths", default="10,30,60,180,600,1800", help="recording lengths, s (comma-separated)"
+        "--lengths", default="10,60,180,600,1800,3600", help="recording lengths, s (comma-separated)"
     )
     ap.add_argument("--before", default=None, help="also run the sweep on this git revision's code")
     ap.add_argument("--options-at", type=float, default=60.0, help="length of the options comparison, s")
@@ -247,6 +271,10 @@ def main() -> None:
     exponent = _fit(length, [r["total_s"] for r in sweep])  # time ∝ length^p: p = 1 is linear growth
     warm_exponent = _fit(length, [r["warm_s"] for r in sweep])
     memory_exponent = _fit(length, [r["recording_peak_mb"] for r in sweep])
+    # past one window (60 s) memory should stop growing with length
+    past = [r for r in sweep if r["seconds"] > 90]
+    window_exponent = _fit([r["seconds"] for r in past], [r["recording_peak_mb"] for r in past])
+    cli_exponent = _fit([r["seconds"] for r in past], [r["cli_peak_mb"] for r in past])
     # memory growth per minute of recording (the two longest), against the output's own size
     # per minute: rotations (14 bones × 4 × 8 bytes) at 100 frames a second
     long = sorted(sweep, key=lambda r: r["seconds"])[-2:]
@@ -273,6 +301,7 @@ def main() -> None:
         ("peak_mb", "peak MB", ".0f"),
         ("recording_peak_mb", "of it the recording's", ".0f"),
         ("traced_peak_mb", "traced heap peak", ".0f"),
+        ("cli_peak_mb", "CLI peak RSS MB", ".0f"),
     ]
     print(table([{**r, "s_per_s": r["s_per_s"] * 1e3} for r in sweep], cols))
     if before:
@@ -282,7 +311,9 @@ def main() -> None:
         f"time per second of recording: max / min = {spread:.2f}; time ∝ length^{exponent:.2f}, warm "
         f"∝ length^{warm_exponent:.2f}; the recording's memory ∝ length^{memory_exponent:.2f}, "
         f"{growth:.1f} MB per minute (the output's rotations: {output_per_minute:.1f} MB per minute); "
-        f"the traced heap peak ∝ length^{traced_exponent:.2f}, {traced_growth:.1f} MB per minute"
+        f"the traced heap peak ∝ length^{traced_exponent:.2f}, {traced_growth:.1f} MB per minute; "
+        f"past one window the recording's memory ∝ length^{window_exponent:.2f}, the CLI's peak RSS "
+        f"∝ length^{cli_exponent:.2f}"
     )
     print(
         table(
@@ -331,6 +362,8 @@ def main() -> None:
         "exponent": exponent,
         "warm_exponent": warm_exponent,
         "memory_exponent": memory_exponent,
+        "memory_exponent_past_one_window": window_exponent,
+        "cli_peak_exponent_past_one_window": cli_exponent,
         "memory_mb_per_minute": growth,
         "traced_exponent": traced_exponent,
         "traced_mb_per_minute": traced_growth,

@@ -161,9 +161,15 @@ def test_a_spilled_recording_reconstructs_as_in_memory(library: Path, rec, tmp_p
     np.testing.assert_array_equal(res.rotations, memory.rotations)
 
 
-def test_streamed_files_are_the_reconstructions_files(library: Path, rec, tmp_path: Path):
+def test_streamed_files_are_the_reconstructions_files(library: Path, rec, tmp_path: Path, monkeypatch):
     """``reconstruct_to`` writes window by window what ``reconstruct`` then ``to_bvh`` and
-    ``to_parquet`` write from the whole arrays: the same BVH text, the same table."""
+    ``to_parquet`` write from the whole arrays: the same BVH text, the same table (in
+    blocks that fall across the windows' seams)."""
+    import mocapdb.io.bvh_writer as bvh_writer
+    from mocapdb.query import result
+
+    monkeypatch.setattr(result, "WRITE_BLOCK", 1000)
+    monkeypatch.setattr(bvh_writer, "WRITE_BLOCK", 700)
     lib = Library(library)
     for rig in ("mocapdb", "mixamo"):
         report, frames = lib.reconstruct_to(
@@ -180,7 +186,8 @@ def test_streamed_files_are_the_reconstructions_files(library: Path, rec, tmp_pa
         assert frames == res.t.size
         assert (tmp_path / f"s_{rig}.bvh").read_bytes() == (tmp_path / f"w_{rig}.bvh").read_bytes()
         a, b = pq.read_table(tmp_path / f"s_{rig}.parquet"), pq.read_table(tmp_path / f"w_{rig}.parquet")
-        assert a.equals(b)
+        assert a.equals(b) and a.num_rows == frames
+        assert pq.ParquetFile(tmp_path / f"s_{rig}.parquet").metadata.num_row_groups == -(-frames // 1000)
         strip = {k: v for k, v in report.items() if k != "seconds"}
         assert strip == {k: v for k, v in res.report.items() if k != "seconds"}
         stored = pq.ParquetFile(tmp_path / f"s_{rig}.parquet").metadata.metadata[b"mocapdb"]

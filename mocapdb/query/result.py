@@ -20,7 +20,7 @@ from ..core.skeleton import BONES, Motion, RigProfile, Skeleton, forward_kinemat
 from ..io.bvh_writer import write_bvh
 from ..io.motion import named_profile
 from ..io.retarget import rig_layout, write_rig_bvh
-from .pipeline import Estimate, join_pieces
+from .pipeline import Estimate, Piece, join_pieces
 
 __all__ = ["DISTANCE_PER_STROKE", "Reconstruction", "bvh_rig", "read_confidence"]
 
@@ -153,6 +153,9 @@ class ParquetStream:
         """Append the frames of a :class:`~.pipeline.Piece` (or an estimate); row groups
         are :data:`WRITE_BLOCK` frames counted from the file's first (as
         :meth:`Reconstruction.to_parquet` writes them)."""
+        if not isinstance(frames_of, Piece):  # an estimate: its frames as a piece (views)
+            f = frames_of
+            frames_of = Piece(f.t, f.rotations, f.owner, f.distance, f.confidence)
         self._pending.append(frames_of)
         self._count += frames_of.t.size
         if self._count >= WRITE_BLOCK:
