@@ -57,12 +57,19 @@ def _tag_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _verify_args(p: argparse.ArgumentParser) -> None:
+    library_arg(p)
+    p.add_argument(
+        "--quick", action="store_true", help="skip reading every data file for its checksum (large libraries)"
+    )
+
+
 def _verify(args: argparse.Namespace) -> Result:
     from ..library.store import Store
     from ..library.verify import verify_library
 
     store = Store.open(args.library)
-    problems = verify_library(store)
+    problems = verify_library(store, quick=args.quick)
     data = {"library": str(args.library), "ok": not problems, "problems": problems}
     if problems:  # every problem on stdout, the error in one line on stderr
         more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
@@ -166,10 +173,12 @@ COMMANDS = {
         "verify",
         _verify,
         "check that tables, versions and indexes agree",
-        "Check the library: version records against the tables, referential integrity of the "
-        "latest version, and the index files. Exit 2 naming the problem if any.",
-        "mocapdb verify lib",
-        library_arg,
+        "Check the library: version records against the tables, every data file of every "
+        "version against the size and SHA-256 its version record keeps (--quick: not), "
+        "referential integrity of the latest version, and the index files. Exit 2 naming the "
+        "problem if any.",
+        "mocapdb verify lib\n  mocapdb verify lib --quick",
+        _verify_args,
         (json_option,),
     ),
     "index": Command(

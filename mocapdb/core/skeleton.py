@@ -30,6 +30,7 @@ T-pose facing +Z with +Y up becomes the canonical rest pose), and the capture's 
 
 from __future__ import annotations
 
+import re
 import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
@@ -407,6 +408,10 @@ class BoneMap:
         return (self.proximal, self.distal, self.frame)
 
 
+#: A joint name a BVH file can hold: one word (BVH separates tokens by white space).
+_JOINT_NAME = re.compile(r"[A-Za-z0-9_.:|\-]+")
+
+
 @dataclass(frozen=True)
 class RigProfile:
     """A map from a rig's joint names onto the canonical skeleton (see module doc)."""
@@ -429,6 +434,12 @@ class RigProfile:
             if extra:
                 msg.append(f"unknown bones: {', '.join(extra)}")
             raise RigError(f"rig profile {self.name!r}: {'; '.join(msg) or 'duplicate bones'}")
+        for j in dict.fromkeys(j for m in self.bones for j in m.joints()):
+            if not _JOINT_NAME.fullmatch(j):  # a space or a newline would break the BVH it writes
+                raise RigError(
+                    f"rig profile {self.name!r}: joint name {j!r} is not a name (letters, digits, "
+                    "and _ . : - |, no spaces)"
+                )
         order = {b: i for i, b in enumerate(BONES)}
         object.__setattr__(self, "bones", tuple(sorted(self.bones, key=lambda m: order[m.bone])))
 

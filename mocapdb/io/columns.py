@@ -10,7 +10,7 @@ from __future__ import annotations
 import tomllib
 from dataclasses import dataclass, field, replace
 from importlib import resources
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import numpy as np
 from numpy.typing import NDArray
@@ -180,6 +180,19 @@ def unit_quaternion(value, what: str, where) -> tuple[float, float, float, float
     return tuple(float(x) for x in q)
 
 
+def _file_glob(pattern, name: str, where) -> str:
+    """A sensor's ``file`` glob: a pattern within the recording's folder (relative, no
+    ``..``), so a map cannot read files elsewhere."""
+    p = PurePosixPath(str(pattern))
+    if not isinstance(pattern, str) or not pattern or p.is_absolute() or ".." in p.parts or "\\" in pattern:
+        raise InputError(
+            f"[sensors.{name}] file must be a glob inside the recording's folder (relative, no '..'), "
+            f"got {str(pattern)[:80]!r}",
+            where,
+        )
+    return pattern
+
+
 def _sensor_columns(name: str, spec, where) -> tuple[SensorColumns, dict]:
     if not isinstance(spec, dict):
         raise InputError(f"[sensors.{name}] must be a table", where)
@@ -200,7 +213,7 @@ def _sensor_columns(name: str, spec, where) -> tuple[SensorColumns, dict]:
         mounting=unit_quaternion(mounting, f"[sensors.{name}] mounting", where)
         if mounting is not None
         else None,
-        file=str(spec["file"]) if "file" in spec else None,
+        file=_file_glob(spec["file"], name, where) if "file" in spec else None,
         acc_unit=_unit(spec["acc_unit"], _ACC_UNITS, "acc_unit", where) if "acc_unit" in spec else None,
         gyro_unit=_unit(spec["gyro_unit"], _GYRO_UNITS, "gyro_unit", where) if "gyro_unit" in spec else None,
     )

@@ -307,7 +307,9 @@ def _map_mounting(cmap: ColumnMap) -> dict:
 
 
 def _sensor_file(folder: Path, name: str, pattern: str) -> Path:
-    found = sorted(p for p in folder.glob(pattern) if p.is_file())
+    inside = folder.resolve()
+    # the map's glob is relative (:func:`~.columns.ColumnMap`); a link out of the folder is not followed
+    found = sorted(p for p in folder.glob(pattern) if p.is_file() and p.resolve().is_relative_to(inside))
     if len(found) != 1:
         what = "no file matches" if not found else f"{len(found)} files match"
         raise InputError(f"{what} {pattern!r} (sensor {name}) in this folder", folder)

@@ -16,7 +16,7 @@ from deltalake import write_deltalake
 
 from ..core.errors import LibraryError
 from .schema import PARTITIONS, SCHEMAS_BY_FORMAT, TABLES, conform, writer_properties
-from .store import Store, native_errors
+from .store import Store, added_files, native_errors
 from .versions import VersionRecord, commit_metadata, now, write_json_atomic
 
 __all__ = ["commit", "recover"]
@@ -69,7 +69,9 @@ def commit(
             versions[name] = store._delta(name).version()
             if fault == name:
                 os.kill(os.getpid(), 9)
-        record = VersionRecord(last.version + 1, versions, now(), added, note, store.row_counts(versions))
+        files = {name: added_files(store, name, last.tables[name], versions[name]) for name in TABLES}
+        rows = store.row_counts(versions)
+        record = VersionRecord(last.version + 1, versions, now(), added, note, rows, files)
         path = store.meta_dir / "versions" / f"{record.version:06d}.json"
         try:
             write_json_atomic(path, record.to_json(), exclusive=True)

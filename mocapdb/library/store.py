@@ -46,8 +46,13 @@ from .schema import (
     SCHEMAS_BY_FORMAT,
     TABLES,
 )
-from .tables import TableFiles
+from .tables import TableFiles, sha256_of
 from .versions import VersionRecord, check_name, commit_metadata, now, write_json_atomic
+
+
+def _rel(path: str, base: Path) -> str:
+    """A data file's path in its table's folder (POSIX), as version records name it."""
+    return Path(path).resolve().relative_to(base).as_posix()
 
 
 class Store:
@@ -104,8 +109,10 @@ class Store:
             raise LibraryError("not a mocapdb library (no _mocapdb/library.json)", store.path)
         try:
             info = json.loads(meta.read_text())
-        except json.JSONDecodeError as exc:
-            raise LibraryError(f"library.json is corrupt ({exc})", store.path) from None
+            if not isinstance(info, dict):
+                raise TypeError("not a JSON object")
+        except (json.JSONDecodeError, UnicodeDecodeError, TypeError) as exc:
+            raise LibraryError(f"library.json is corrupt ({type(exc).__name__})", store.path) from None
         if info.get("format") not in FORMATS:
             raise LibraryError(
                 f"unsupported library format {info.get('format')!r} (this mocapdb reads {FORMATS})",
@@ -124,8 +131,7 @@ class Store:
     @property
     def spec(self) -> FeatureSpec:
         """The library's feature spec."""
-        info = json.loads((self.meta_dir / "library.json").read_text())
-        return FeatureSpec.from_json(info["feature_spec"])
+        return read_spec(self)
 
     # ---------------------------------------------------------------------- versions
     def versions(self) -> list[VersionRecord]:
@@ -247,7 +253,9 @@ class Store:
                 )
             rel = path.relative_to(base).parts[:-1]
             listed.append((f, dict(unquote(p).split("=", 1) for p in rel if "=" in p)))
-        return TableFiles(name, tuple(listed), SCHEMAS_BY_FORMAT[self.format][name], self.path)
+        sums = file_sums(self, name)
+        known = {f: sums[_rel(f, base)] for f, _ in listed if _rel(f, base) in sums}
+        return TableFiles(name, tuple(listed), SCHEMAS_BY_FORMAT[self.format][name], self.path, known)
 
     def table(
         self,
@@ -294,7 +302,7 @@ class Store:
                     f"table {name} is at v{head}, behind version {last.version}, which names "
                     f"v{last.tables[name]}: a commit of its log was lost"
                 )
-        return problems
+        return problems + lost_record(self, last)
 
     def row_counts(self, versions: dict[str, int]) -> dict[str, int]:
         """Rows of every table at the given table versions."""
@@ -361,3 +369,67 @@ def native_errors(what: str, where: Path) -> Iterator[None]:
         text = str(exc).strip()
         first = text.splitlines()[0] if text else type(exc).__name__
         raise LibraryError(f"{what} ({first[:200]})", where) from None
+
+
+def file_sums(store: Store, name: str) -> dict[str, tuple[int, str]]:
+    """Each data file of table ``name`` that a version record checksummed (its path in
+    the table's folder) → (bytes, sha256): every version's files as written."""
+    out: dict[str, tuple[int, str]] = {}
+    for r in store.versions():
+        for f, (size, sha) in ((r.files or {}).get(name) or {}).items():
+            out[f] = (size, sha)
+    return out
+
+
+def added_files(store: Store, name: str, before: int, after: int) -> dict[str, list]:
+    """The data files table ``name`` holds at Delta version ``after`` and did not at
+    ``before`` (a version record's share), each → [bytes, sha256]."""
+    base = (store.path / name).resolve()
+    old = set(store._delta(name, before).file_uris()) if before >= 0 else set()
+    return {
+        _rel(f, base): [os.path.getsize(f), sha256_of(f)]
+        for f in store._delta(name, after).file_uris()
+        if f not in old
+    }
+
+
+def read_spec(store: Store) -> FeatureSpec:
+    """The feature spec ``library.json`` states (one line if it cannot be read)."""
+    try:
+        info = json.loads((store.meta_dir / "library.json").read_text())
+        return FeatureSpec.from_json(info["feature_spec"])
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise LibraryError(
+            f"library.json's feature_spec is corrupt ({type(exc).__name__})", store.path
+        ) from None
+
+
+def lost_record(store: Store, last: VersionRecord) -> list[str]:
+    """The problem, if any, of a latest version record that was written and then lost: a
+    later version named by the tags or the index manifest (writing now would roll the
+    tables back to ``last`` and reuse the lost version's number)."""
+    later = named_after(store, last.version)
+    if later is None:
+        return []
+    return [
+        f"version record {later[0]:06d}.json is missing, but {later[1]} names version {later[0]} "
+        f"(the latest record is {last.version}): restore the record from a backup; writing now "
+        "would roll its tables back"
+    ]
+
+
+def named_after(store: Store, version: int) -> tuple[int, str] | None:
+    """A library version after ``version`` that the tags or the index manifest name
+    (so its record was written, then lost), and which names it; None if none."""
+    named: list[tuple[int, str]] = []
+    try:
+        named += [(v, f"tag {t!r}") for t, v in store.tags().items()]
+    except LibraryError:
+        pass  # a damaged tags file is verify's to name
+    try:
+        manifest = json.loads((store.path / "indexes" / "manifest.json").read_text())
+        named += [(int(v), "the index manifest") for v in manifest.get("versions", {})]
+    except (OSError, ValueError, TypeError, AttributeError):
+        pass
+    after = sorted(x for x in named if x[0] > version)
+    return after[0] if after else None

@@ -4,8 +4,10 @@ writes them and as matching reads them."""
 from __future__ import annotations
 
 import bisect
+import hashlib
+import os
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +20,23 @@ from ..core.errors import LibraryError
 from .schema import SCHEMAS_V1, f32_list, fixed_list_array, list_column, ragged_list_array
 
 
+def sha256_of(path: str | Path) -> str:
+    """SHA-256 of a file's bytes, hex."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+#: A data file up to this size is checksummed when first read (a larger one by size only,
+#: so reading a few row groups of a huge table stays cheap; ``mocapdb verify`` hashes all).
+HASH_ON_READ = 64 << 20
+
+#: Data files found to hold what was written, this process: (path, bytes, mtime ns).
+_VERIFIED: set[tuple[str, int, int]] = set()
+
+
 @dataclass(frozen=True, eq=False)
 class TableFiles:
     """The data files of one version of a table, as its Delta log lists them, each with
@@ -28,6 +47,27 @@ class TableFiles:
     files: tuple[tuple[str, dict[str, str]], ...]
     schema: pa.Schema
     library: Path
+    #: data file → (bytes, sha256) as its version record has it (files without: unchecked)
+    sums: dict[str, tuple[int, str]] = field(default_factory=dict)
+
+    def check(self, path: str) -> None:
+        """Refuse a data file that does not hold what was written: its size, then (once
+        per process and file, up to :data:`HASH_ON_READ` bytes; ``verify`` reads every
+        file) its SHA-256, against its version record."""
+        want = self.sums.get(path)
+        if want is None:
+            return
+        st = os.stat(path)
+        key = (path, st.st_size, st.st_mtime_ns)
+        if key in _VERIFIED:
+            return
+        if st.st_size != want[0] or (st.st_size <= HASH_ON_READ and sha256_of(path) != want[1]):
+            raise LibraryError(
+                f"table {self.name} cannot be read ({Path(path).name} does not hold what was written: "
+                "size or checksum; run mocapdb verify)",
+                self.library,
+            )
+        _VERIFIED.add(key)
 
     def count_rows(self) -> int:
         """Rows in all the files (from their footers)."""
@@ -73,6 +113,7 @@ class TableFiles:
 
         if any(c in partition and partition[c] not in {str(v) for v in vs} for c, vs in keys.items()):
             return None
+        self.check(path)
         pf = pq.ParquetFile(path)
         stored = {c: vs for c, vs in keys.items() if c not in partition}
         groups = _row_groups_holding(pf, stored)

@@ -4,6 +4,8 @@ referential integrity) and its indexes (manifest, files, checksums)."""
 from __future__ import annotations
 
 import json
+import os
+from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
@@ -15,17 +17,19 @@ from .indexes import read_rows
 from .kinds import read_index
 from .manifest import FILES, intact, member, read_manifest
 from .schema import TABLES
-from .store import Store
+from .store import Store, file_sums
 from .style import verify_style
+from .tables import sha256_of
 from .versions import VersionRecord
 
 __all__ = ["verify_indexes", "verify_library", "verify_tables"]
 
 
-def verify_tables(store: Store) -> list[str]:
+def verify_tables(store: Store, quick: bool = False) -> list[str]:
     """Problems found in the tables (empty if none): version records against the
-    tables and referential integrity of the latest version. (The indexes are checked by
-    :func:`mocapdb.library.verify.verify_library`.)"""
+    tables, every data file of every version against the size and SHA-256 its record
+    keeps (not with ``quick``), and referential integrity of the latest version. (The
+    indexes are checked by :func:`mocapdb.library.verify.verify_library`.)"""
     problems: list[str] = []
     try:
         records = store.versions()
@@ -37,7 +41,12 @@ def verify_tables(store: Store) -> list[str]:
             break
     last = records[-1]
     try:
-        store.tags()
+        known = {r.version for r in records}
+        problems += [
+            f"tag {t!r} names version {v}, which the library does not have"
+            for t, v in store.tags().items()
+            if v not in known
+        ]
     except LibraryError as exc:
         problems.append(exc.problem)
     problems += store.history_problems(last)
@@ -49,17 +58,21 @@ def verify_tables(store: Store) -> list[str]:
             problems.append(exc.problem)
     if problems:
         return problems
-    for name in TABLES:
-        if heads[name] > last.tables[name]:
-            problems.append(
-                f"table {name} is at v{heads[name]}, ahead of version {last.version} "
-                f"(an interrupted ingest; the next ingest restores it)"
-            )
+    ahead = [n for n in TABLES if heads[n] > last.tables[n]]
+    if ahead and not _writer_busy(store):  # a writer at work is ahead until its record is written
+        problems += [
+            f"table {n} is at v{heads[n]}, ahead of version {last.version} "
+            f"(an interrupted ingest; the next ingest restores it)"
+            for n in ahead
+        ]
     problems += _content_problems(store, records)
+    if not quick:
+        problems += _file_problems(store, records)
     try:
-        clips = store.table("clips", columns=["clip_id", "frames"])
-        frames = store.table("frames", columns=["clip_id"])
-        segs = store.table("segments", columns=["clip_id", "features"])
+        # the tables as the last record pins them (a commit meanwhile is not half seen)
+        clips = store.table("clips", last.version, columns=["clip_id", "frames"])
+        frames = store.table("frames", last.version, columns=["clip_id"])
+        segs = store.table("segments", last.version, columns=["clip_id", "features"])
     except Exception as exc:
         return [*problems, f"latest version cannot be read: {exc}"]
     known = set(clips.column("clip_id").to_pylist())
@@ -77,6 +90,50 @@ def verify_tables(store: Store) -> list[str]:
     lengths = to_numpy(segs.column("features").combine_chunks().value_lengths())
     if lengths.size and np.any(lengths != dim):
         problems.append(f"segment feature vectors are not all of length {dim}")
+    return problems
+
+
+def _writer_busy(store: Store) -> bool:
+    """Whether another process holds the library's writer lock (an ingest at work)."""
+    try:
+        with store.lock(timeout=0):
+            return False
+    except LibraryError:
+        return True
+
+
+def _file_problems(store: Store, records: list[VersionRecord]) -> list[str]:
+    """Data files of any version that do not hold what was written: each file every
+    version's tables list, once, against the size and SHA-256 its version record keeps
+    (files of versions written before checksums were kept are not checked)."""
+    problems, seen = [], set()
+    for name in TABLES:
+        sums = file_sums(store, name)
+        added_by = {f: r.version for r in reversed(records) for f in ((r.files or {}).get(name) or {})}
+        base = (store.path / name).resolve()
+        for r in records:
+            try:
+                files = store._files(name, r.tables[name]).files
+            except LibraryError as exc:
+                problems.append(exc.problem)
+                continue
+            later = [Path(f).resolve().relative_to(base).as_posix() for f, _ in files]
+            later = [f for f in later if added_by.get(f, -1) > r.version]
+            if later:  # its pointer was moved onto a later version's table
+                problems.append(
+                    f"version {r.version}: table {name} v{r.tables[name]} holds {later[0]}, which "
+                    f"version {added_by[later[0]]} added: its record does not name its own table"
+                )
+            for f, _ in files:
+                rel = Path(f).resolve().relative_to(base).as_posix()
+                if rel in seen or rel not in sums:
+                    continue
+                seen.add(rel)
+                size, sha = sums[rel]
+                if os.path.getsize(f) != size or sha256_of(f) != sha:
+                    problems.append(
+                        f"table {name}: data file {rel} does not hold what was written (size or checksum)"
+                    )
     return problems
 
 
@@ -138,10 +195,10 @@ def verify_indexes(store: Store) -> list[str]:
     return problems
 
 
-def verify_library(store: Store) -> list[str]:
-    """Every problem of a library (empty if none): its tables (:meth:`Store.verify`) and
-    its indexes (:func:`verify_indexes`)."""
-    problems = verify_tables(store)
+def verify_library(store: Store, quick: bool = False) -> list[str]:
+    """Every problem of a library (empty if none): its tables (:func:`verify_tables`;
+    ``quick``: without reading every data file) and its indexes (:func:`verify_indexes`)."""
+    problems = verify_tables(store, quick)
     try:
         return problems + verify_indexes(store) + verify_style(store, {r.version for r in store.versions()})
     except LibraryError as exc:  # no version records: the tables said so already

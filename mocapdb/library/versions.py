@@ -27,6 +27,9 @@ class VersionRecord:
     added: dict = field(default_factory=dict)
     note: str = ""
     rows: dict[str, int] | None = None  #: rows of each table at this version (None: not recorded)
+    #: per table, each data file this version added (path in the table's folder) → its
+    #: [bytes, sha256] (None: written before files were checksummed)
+    files: dict[str, dict[str, list]] | None = None
 
     def to_json(self) -> dict:
         """A JSON-serialisable dict."""
@@ -39,6 +42,8 @@ class VersionRecord:
         }
         if self.rows is not None:
             out["rows"] = self.rows
+        if self.files is not None:
+            out["files"] = self.files
         return out
 
     @classmethod
@@ -48,7 +53,7 @@ class VersionRecord:
         tables = {str(k): int(v) for k, v in d["tables"].items()}
         if set(tables) != set(TABLES):
             raise ValueError("tables")
-        rows = d.get("rows")
+        rows, files = d.get("rows"), d.get("files")
         return cls(
             int(d["version"]),
             tables,
@@ -56,6 +61,9 @@ class VersionRecord:
             dict(d.get("added", {})),
             str(d.get("note", "")),
             None if rows is None else {str(k): int(v) for k, v in rows.items()},
+            None
+            if files is None
+            else {str(t): {str(f): [int(v[0]), str(v[1])] for f, v in fs.items()} for t, fs in files.items()},
         )
 
 

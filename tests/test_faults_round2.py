@@ -1,0 +1,253 @@
+"""Reliability, second round: nothing read or written outside its place (issue 31)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mocapdb.cli import main
+from mocapdb.io.recording_files import write_recording
+from mocapdb.signals.simulate import simulate
+from mocapdb.synth.library import random_subject
+from mocapdb.synth.swimmer import synthesize
+
+
+def refused(capsys, *argv, says: str = "") -> str:
+    """Run the command; it must exit 2 with one line on stderr (containing ``says``)."""
+    code = main([str(a) for a in argv])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2, (argv, code, err)
+    assert len(err) == 1, err
+    assert says in err[0], err[0]
+    return err[0]
+
+
+@pytest.fixture(scope="module")
+def rec(tmp_path_factory) -> Path:
+    swim = synthesize(random_subject("crawl", seed=2), "underwater", seconds=8, seed=2)
+    return write_recording(
+        simulate(swim.motion, "waa006", seed=2), tmp_path_factory.mktemp("r") / "rec.parquet"
+    )
+
+
+@pytest.mark.parametrize("pattern", ["../../../../etc/passwd", "/etc/passwd", "..", "a/../../b.csv", ""])
+def test_a_column_maps_file_glob_stays_in_the_recordings_folder(tmp_path: Path, capsys, pattern: str):
+    """A map's one-file-per-sensor glob cannot name a file outside the recording's folder:
+    refused when the map is read, and nothing of any file is echoed."""
+    folder = tmp_path / "export"
+    folder.mkdir()
+    (folder / "x.csv").write_text("t,a\n0,1\n")
+    cmap = tmp_path / "map.toml"
+    cmap.write_text(
+        'name = "vendor"\ntime = "t"\n[sensors.l_wrist]\n'
+        f'file = "{pattern}"\nacc = ["a", "a", "a"]\ngyro = ["a", "a", "a"]\n'
+    )
+    err = refused(
+        capsys,
+        "calibrate",
+        folder,
+        "--format",
+        cmap,
+        "--out",
+        tmp_path / "m.json",
+        says="file must be a glob inside",
+    )
+    assert "root:" not in err and str(cmap) in err
+
+
+def test_a_link_out_of_the_recordings_folder_is_not_followed(tmp_path: Path, capsys):
+    outside = tmp_path / "secret.csv"
+    outside.write_text("t,a\nroot:x:0:0,1\n")
+    folder = tmp_path / "export"
+    folder.mkdir()
+    (folder / "l_wrist.csv").symlink_to(outside)
+    cmap = tmp_path / "map.toml"
+    cmap.write_text(
+        'name = "vendor"\ntime = "t"\n[sensors.l_wrist]\n'
+        'file = "*.csv"\nacc = ["a", "a", "a"]\ngyro = ["a", "a", "a"]\n'
+    )
+    err = refused(
+        capsys, "calibrate", folder, "--format", cmap, "--out", tmp_path / "m.json", says="no file matches"
+    )
+    assert "root:" not in err
+
+
+@pytest.mark.parametrize("name", ["Left Arm", "Left\\nMOTION", "", "a{b}"])
+def test_a_rig_joint_that_is_not_a_name_is_refused(tmp_path: Path, rec: Path, capsys, name: str):
+    """A joint name with a space, a newline or braces (or none) would write a BVH that
+    cannot be read back: the profile is refused, naming the joint, before any work."""
+    from mocapdb.io.rigs import __file__ as rigs
+
+    text = (Path(rigs).parent / "mixamo.toml").read_text().replace("mixamorig:LeftArm", name)
+    rig = tmp_path / "rig.toml"
+    rig.write_text(text)
+    refused(
+        capsys,
+        "reconstruct",
+        tmp_path / "lib",
+        rec,
+        "--out",
+        tmp_path / "o.bvh",
+        "--rig",
+        rig,
+        says="is not a name",
+    )
+    assert not (tmp_path / "o.bvh").exists()
+
+
+# ------------------------------------------------------------ bit rot in library files
+
+
+@pytest.fixture(scope="module")
+def library(tmp_path_factory) -> tuple[Path, Path, bytes]:
+    """A two-version library, a recording, and the BVH a healthy reconstruction gives."""
+    from mocapdb.ingestion import ingest
+    from mocapdb.synth.library import write_library
+
+    d = tmp_path_factory.mktemp("rot")
+    entries = write_library(d / "g", subjects=2, conditions=("lying", "standing"), seconds=8, seed=4)
+    for e in entries:
+        ingest(d / "lib", [d / "g" / e["bvh"]], e["condition"], e["subject"])
+    swim = synthesize(random_subject("crawl", seed=9), "underwater", seconds=6, seed=9)
+    rec = write_recording(simulate(swim.motion, "waa006", seed=9), d / "rec.parquet")
+    assert main(["reconstruct", str(d / "lib"), str(rec), "--out", str(d / "ok.bvh")]) == 0
+    return d / "lib", rec, (d / "ok.bvh").read_bytes()
+
+
+def _copy(library, tmp_path: Path) -> Path:
+    import shutil
+
+    lib = tmp_path / "lib"
+    shutil.copytree(library[0], lib)
+    return lib
+
+
+def _data_file(lib: Path, table: str) -> Path:
+    return sorted((lib / table).rglob("*.parquet"))[0]
+
+
+@pytest.mark.parametrize("table", ["frames", "segments", "clips"])
+@pytest.mark.parametrize("damage", ["flip", "footer", "swap"])
+def test_bit_rot_in_a_data_file_fails_verify_and_every_read(library, tmp_path: Path, capsys, table, damage):
+    """A flipped byte in a data page, a damaged footer, or another file of the same
+    schema put in its place: each version record keeps every file's size and SHA-256, so
+    ``verify`` names the file (exit 2) and a reconstruction refuses it (exit 2), rather
+    than answering from it."""
+    lib = _copy(library, tmp_path)
+    f = _data_file(lib, table)
+    data = bytearray(f.read_bytes())
+    if damage == "flip":
+        data[len(data) // 3] ^= 0x55
+    elif damage == "footer":
+        data[-12] ^= 0xFF
+    else:
+        other = sorted((lib / table).rglob("*.parquet"))[-1]
+        assert other != f
+        data = bytearray(other.read_bytes())
+    f.write_bytes(bytes(data))
+    refused(capsys, "verify", lib, says=f"table {table}")
+    out = tmp_path / "o.bvh"
+    code = main(["reconstruct", str(lib), str(library[1]), "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 0:  # a table the reconstruction does not read: the same answer
+        assert table == "clips" and out.read_bytes() == library[2]
+        return
+    assert code == 2 and len(err) == 1 and f"table {table}" in err[0], err
+    assert "does not hold what was written" in err[0] or "cannot be read" in err[0]
+    assert not (tmp_path / "o.bvh").exists()
+
+
+def test_records_without_checksums_are_read_and_verified_as_before(library, tmp_path: Path, capsys):
+    """A library written before files were checksummed (no ``files`` in its records)."""
+    import json
+
+    lib = _copy(library, tmp_path)
+    for r in (lib / "_mocapdb" / "versions").glob("*.json"):
+        d = json.loads(r.read_text())
+        d.pop("files", None)
+        r.write_text(json.dumps(d))
+    assert main(["verify", str(lib)]) == 0
+    assert main(["verify", str(lib), "--quick"]) == 0
+    capsys.readouterr()
+
+
+@settings(max_examples=12, deadline=None)
+@given(data=st.data())
+def test_random_damage_to_any_library_file_is_found_or_harmless(library, tmp_path_factory, data):
+    """Random bytes of a random library file damaged: either ``verify`` fails, or a
+    reconstruction gives exactly the undamaged library's answer (or refuses in one line)."""
+    import contextlib
+    import io
+
+    lib = _copy(library, tmp_path_factory.mktemp("fuzz"))
+    files = sorted(p for p in lib.rglob("*") if p.is_file() and p.stat().st_size and p.name != ".lock")
+    f = data.draw(st.sampled_from(files))
+    raw = bytearray(f.read_bytes())
+    for _ in range(data.draw(st.integers(1, 4))):
+        i = data.draw(st.integers(0, len(raw) - 1))
+        raw[i] ^= data.draw(st.integers(1, 255))
+    f.write_bytes(bytes(raw))
+    quiet = io.StringIO()
+    with contextlib.redirect_stdout(quiet), contextlib.redirect_stderr(quiet):
+        verified = main(["verify", str(lib)])
+        out = lib.parent / "o.bvh"
+        code = main(["reconstruct", str(lib), str(library[1]), "--out", str(out)])
+    assert verified in (0, 2) and code in (0, 2), quiet.getvalue()[-500:]
+    if verified == 0 and code == 0:
+        assert out.read_bytes() == library[2], (
+            f"{f.relative_to(lib)} damaged, verify said ok, the answer changed"
+        )
+
+
+def test_a_lost_latest_version_record_is_refused_not_rolled_back(library, tmp_path: Path, capsys):
+    """With the latest record gone, the tables look like a killed writer's, but the index
+    manifest names that version: an ingest refuses (naming the record) instead of rolling
+    every table back and writing a second version of that number; verify says so too."""
+    lib = _copy(library, tmp_path)
+    latest = sorted((lib / "_mocapdb" / "versions").glob("*.json"))[-1]
+    latest.unlink()
+    before = sorted(p.name for p in (lib / "frames" / "_delta_log").glob("*.json"))
+    from mocapdb.synth.library import write_library
+
+    new = write_library(tmp_path / "new", subjects=1, conditions=("lying",), seconds=5, seed=77)[0]
+    bvh = tmp_path / "new" / new["bvh"]
+    refused(
+        capsys,
+        "ingest",
+        lib,
+        bvh,
+        "--condition",
+        "lying",
+        "--subject",
+        "S9",
+        says=f"{latest.name} is missing",
+    )
+    assert (
+        sorted(p.name for p in (lib / "frames" / "_delta_log").glob("*.json")) == before
+    )  # nothing restored
+    refused(capsys, "verify", lib, says=f"{latest.name} is missing")
+
+
+def test_a_tag_naming_a_version_the_library_lacks_fails_verify(library, tmp_path: Path, capsys):
+    import json
+
+    lib = _copy(library, tmp_path)
+    (lib / "_mocapdb" / "tags.json").write_text(json.dumps({"paper": 99}))
+    refused(capsys, "verify", lib, says="tag 'paper' names version 99")
+
+
+def test_a_version_record_moved_onto_a_later_table_fails_verify(library, tmp_path: Path, capsys):
+    """Version 1's record edited to name version 2's frames table (and its row counts
+    removed): version 1 would read 2's clips; the files' record says whose they are."""
+    import json
+
+    lib = _copy(library, tmp_path)
+    path = lib / "_mocapdb" / "versions"
+    one, two = (json.loads((path / f"00000{i}.json").read_text()) for i in (1, 2))
+    one["tables"]["frames"] = two["tables"]["frames"]
+    one.pop("rows")
+    (path / "000001.json").write_text(json.dumps(one))
+    refused(capsys, "verify", lib, says="its record does not name its own table")
