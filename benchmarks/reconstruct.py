@@ -119,17 +119,30 @@ def case(work: str, recording: str, options: str, tree: str = "") -> dict:
 
 
 def _cli_peak_mb(work: str, recording: str, tree: str = "") -> float:
-    """Peak RSS (MB) of ``mocapdb reconstruct LIB REC --out --parquet`` in its own process."""
+    """Peak RSS (MB) of ``mocapdb reconstruct LIB REC --out --parquet`` in its own process:
+    its own ``VmHWM`` at exit (a child's ``ru_maxrss`` would count the forking parent's
+    pages, which Linux carries over the exec)."""
     import subprocess
 
-    from benchmarks._common import children_peak_mb, command_env
+    from benchmarks._common import command_env
 
     env = command_env(tree or str(Path(__file__).resolve().parents[1]))
     out = Path(work) / "peak"
-    cmd = [sys.executable, "-m", "mocapdb", "reconstruct", str(Path(work) / "lib"), recording]
-    cmd += ["--out", str(out.with_suffix(".bvh")), "--parquet", str(out.with_suffix(".parquet"))]
-    subprocess.run(cmd, check=True, env=env, cwd=work, capture_output=True)
-    return round(children_peak_mb(), 1)
+    argv = ["mocapdb", "reconstruct", str(Path(work) / "lib"), recording]
+    argv += ["--out", str(out.with_suffix(".bvh")), "--parquet", str(out.with_suffix(".parquet"))]
+    probe = (
+        "import runpy, sys\n"
+        f"sys.argv = {argv!r}\n"
+        "try:\n    runpy.run_module('mocapdb', run_name='__main__')\n"
+        "finally:\n"
+        "    hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1]\n"
+        "    print('VmHWM', hwm, file=sys.stderr)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], env=env, cwd=work, capture_output=True, text=True)
+    line = next(x for x in reversed(done.stderr.splitlines()) if x.startswith("VmHWM"))
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr[-500:])
+    return round(int(line.split()[1]) / 1024, 1)
 
 
 def _traced_peak_mb(lib, recording: str, options: str, work: Path) -> float:

@@ -58,6 +58,7 @@ def test_windows_cover_the_recording_once_with_their_leads(library: Path, rec):
     cuts = _cuts(library, rec)[0]
     windows = W.plan_windows(rec, cuts, 20.0)
     n, block, lead = rec.n_samples, correction_block(rec.rate), int(round(W.LEAD * rec.rate))
+    tail = int(round(W.TAIL * rec.rate))
     assert len(windows) >= 3
     assert windows[0].core_a == 0 and windows[-1].core_b == n
     for w, nxt in itertools.pairwise(windows):
@@ -66,7 +67,7 @@ def test_windows_cover_the_recording_once_with_their_leads(library: Path, rec):
         assert 0 <= w.a <= w.core_a < w.core_b <= w.b <= n
         assert w.a % block == 0  # the trunk filter's blocks fall where the whole's do
         assert w.a == 0 or w.core_a - w.a >= lead
-        assert w.b == n or w.b - w.core_b >= lead
+        assert w.b == n or w.b - w.core_b >= tail
     # a seam sits on an arm's stroke boundary when one is within a quarter window
     starts = {s.start for p, c in cuts.items() if p.endswith("arm") for s in c.segments}
     assert all(w.core_a in starts for w in windows[1:])

@@ -10,9 +10,9 @@ and stroke; one period for an hour would fit none of it).
 * :func:`plan_windows`: where it is reconstructed, from those cycles: the seams on arm
   stroke boundaries, each window with every sample its cycles need.
 
-Every window also reads :data:`LEAD` seconds either side (filters settle over them; no
-output comes from them). A recording up to 1.5 windows long is one window: exactly
-what the whole-recording pipeline gives.
+Every window also reads a few seconds either side (:data:`SEGMENT_LEAD`, :data:`LEAD`,
+:data:`TAIL`: filters settle over them; no output comes from them). A recording up to
+1.5 windows long is one window: exactly what the whole-recording pipeline gives.
 """
 
 from __future__ import annotations
@@ -33,6 +33,8 @@ from .match import Match
 
 __all__ = [
     "LEAD",
+    "SEGMENT_LEAD",
+    "TAIL",
     "WINDOW",
     "Window",
     "check_window",
@@ -51,8 +53,17 @@ Array = np.ndarray
 #: this length (one up to 1.5 windows long is one window).
 WINDOW = 60.0
 
-#: Seconds each window also reads before and after its own samples.
+#: Seconds a reconstruction window also reads before its own samples: the trunk's filter
+#: settles over them (to within 0.05° of the whole recording's, measured).
 LEAD = 10.0
+
+#: Seconds it reads after them (beyond every sample its cycles span): the trunk's yaw
+#: average reaches 2 s ahead (``trunk_yaw="gyro"``); the filter itself only looks back.
+TAIL = 2.0
+
+#: Seconds a segmentation window also reads either side: its low-pass filters settle
+#: within a second, and a cycle that starts near its end is found whole.
+SEGMENT_LEAD = 5.0
 
 
 def check_window(window: float) -> float:
@@ -81,11 +92,11 @@ def _one(rec: Recording, window: float) -> list[Window] | None:
 
 def segment_windows(rec: Recording, window: float = WINDOW) -> list[Window]:
     """The windows ``rec`` is segmented and matched in: every ``window`` s (the last
-    takes a remainder under half a window), each with :data:`LEAD` s either side."""
+    takes a remainder under half a window), each with :data:`SEGMENT_LEAD` s either side."""
     one = _one(rec, window)
     if one is not None:
         return one
-    n, step, lead = rec.n_samples, int(round(window * rec.rate)), int(round(LEAD * rec.rate))
+    n, step, lead = rec.n_samples, int(round(window * rec.rate)), int(round(SEGMENT_LEAD * rec.rate))
     edges = [*range(0, n - step // 2, step), n]
     return [Window(max(a - lead, 0), a, b, min(b + lead, n)) for a, b in itertools.pairwise(edges)]
 
@@ -179,9 +190,10 @@ def _window_segments(cut: PartSegments, w: Window) -> tuple[int, int]:
 def plan_windows(rec: Recording, cuts: dict[str, PartSegments], window: float = WINDOW) -> list[Window]:
     """The windows ``rec`` is reconstructed in: one for a recording up to 1.5 ``window``
     seconds long; else cut about every ``window`` s, each cut moved to the nearest arm
-    stroke boundary within a quarter window. Each window reads :data:`LEAD` seconds, and
-    every sample its segments span (at least a second before the first), beyond its own,
-    and starts on a correction block of the trunk filter (:func:`~.tilt.correction_block`).
+    stroke boundary within a quarter window. Each window reads :data:`LEAD` seconds before
+    its own samples and :data:`TAIL` after, and every sample its segments span (at least a
+    second before the first), and starts on a correction block of the trunk filter
+    (:func:`~.tilt.correction_block`).
     """
     one = _one(rec, window)
     if one is not None:
@@ -196,11 +208,11 @@ def plan_windows(rec: Recording, cuts: dict[str, PartSegments], window: float = 
         if c > (cuts_at[-1] if cuts_at else 0) and c < n:
             cuts_at.append(c)
     edges = [0, *cuts_at, n]
-    lead, second = int(round(LEAD * rec.rate)), int(round(rec.rate))
+    lead, tail, second = (int(round(x * rec.rate)) for x in (LEAD, TAIL, 1.0))
     block = T.correction_block(rec.rate)
     windows = []
     for ca, cb in itertools.pairwise(edges):
-        a, b = ca - lead, cb + lead
+        a, b = ca - lead, cb + tail
         for cut in cuts.values():
             if cut.segments:
                 lo, hi = _window_segments(cut, Window(ca, ca, cb, cb))
