@@ -251,3 +251,28 @@ def test_a_version_record_moved_onto_a_later_table_fails_verify(library, tmp_pat
     one.pop("rows")
     (path / "000001.json").write_text(json.dumps(one))
     refused(capsys, "verify", lib, says="its record does not name its own table")
+
+
+def test_a_newline_in_a_files_own_metadata_cannot_forge_a_message(rec: Path, tmp_path: Path, capsys):
+    """``calibrate`` names the file it read, not the source its metadata claims, and no
+    text read from a file can put a second line on stderr."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(rec)
+    meta = json.loads(t.schema.metadata[b"mocapdb"])
+    meta["source"] = "evil\nmocapdb: error: forged"
+    bad = tmp_path / "src.parquet"
+    pq.write_table(t.replace_schema_metadata({b"mocapdb": json.dumps(meta).encode()}), bad)
+    err = refused(capsys, "calibrate", bad, "--out", tmp_path / "m.json", "--still", "100", says=str(bad))
+    assert "forged" not in err
+
+
+def test_an_input_nested_thousands_deep_is_one_line(library, tmp_path: Path, capsys):
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000)
+    out = tmp_path / "o.bvh"
+    lib, rec = library[0], library[1]
+    refused(capsys, "reconstruct", lib, rec, "--mounting", deep, "--out", out, says="nested too deeply")
+    assert not out.exists()

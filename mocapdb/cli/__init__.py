@@ -101,7 +101,7 @@ def _show(result: Result, as_json: bool) -> int:
     """Print a command's result: warnings on stderr, JSON or text on stdout, the error on
     stderr; the exit status."""
     for w in result.warnings:
-        print(f"mocapdb: warning: {w}", file=sys.stderr)
+        print(f"mocapdb: warning: {one_line(w)}", file=sys.stderr)
     if as_json:
         if result.data is not None:
             print(json.dumps(result.data, indent=2))
@@ -109,9 +109,15 @@ def _show(result: Result, as_json: bool) -> int:
         for line in result.lines:
             print(line)
     if result.error is not None:
-        print(f"mocapdb: error: {result.error}", file=sys.stderr)
+        print(f"mocapdb: error: {one_line(result.error)}", file=sys.stderr)
         return 2
     return 0
+
+
+def one_line(text: object) -> str:
+    """``text`` as one line: control characters (a newline in a file name or in a file's
+    own metadata) shown escaped, so nothing read can forge a second message."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -128,7 +134,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _show(command.run(args), getattr(args, "json", False))
     except InputError as exc:
-        print(f"mocapdb: error: {exc}", file=sys.stderr)
+        print(f"mocapdb: error: {one_line(exc)}", file=sys.stderr)
+        return 2
+    except RecursionError:  # a JSON or TOML input nested thousands deep
+        print("mocapdb: error: an input file is nested too deeply to read (JSON or TOML)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("mocapdb: interrupted", file=sys.stderr)
@@ -141,7 +150,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BaseException as exc:  # internal error (a native panic too): one line, traceback on request
         if os.environ.get("MOCAPDB_DEBUG"):
             traceback.print_exc()
-        print(f"mocapdb: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        print(f"mocapdb: internal error: {type(exc).__name__}: {one_line(exc)}", file=sys.stderr)
         return 1
 
 

@@ -329,7 +329,9 @@ def _calibrate(args: argparse.Namespace) -> Result:
     check_outputs([args.out], [args.recording])
     res = Result()
     rec = read_rec(args, res.warnings)
-    cal = calibrate_mounting(rec, pose=args.pose, prior=args.prior, still_seconds=args.still)
+    cal = calibrate_mounting(
+        rec, pose=args.pose, prior=args.prior, still_seconds=args.still, where=args.recording
+    )
     res.data = cal.to_json()
     if args.out:
         atomic_write_text(args.out, json.dumps(res.data, indent=2))

@@ -125,15 +125,20 @@ class MountingCalibration:
 
 
 def calibrate_mounting(
-    rec: Recording, pose: str = "still", prior: str = "identity", still_seconds: float = 1.0
+    rec: Recording,
+    pose: str = "still",
+    prior: str = "identity",
+    still_seconds: float = 1.0,
+    where: str | Path | None = None,
 ) -> MountingCalibration:
     """Each sensor's mounting from gravity during the first still period of ``rec``,
     held in ``pose`` (:data:`POSES`). Gravity fixes two of a mounting's three degrees of
     freedom: the estimate is the rotation nearest to the ``prior`` (``identity``, or the
     sensor's ``default`` mount) that takes the pose's up axis onto the measured gravity;
     the turn about that axis is the prior's, and says so. Raises
-    :class:`~mocapdb.core.errors.InputError` without a still period."""
-    where = Path(str(rec.meta.get("source", "<recording>")))
+    :class:`~mocapdb.core.errors.InputError` without a still period (naming ``where``, the
+    recording's file, default the source its metadata states)."""
+    where = Path(where) if where is not None else Path(str(rec.meta.get("source", "<recording>")))
     try:
         check(CALIBRATE_PARAMS, pose=pose, prior=prior, still=still_seconds)
     except InputError as exc:
