@@ -653,3 +653,21 @@ def test_a_version_without_indexes_is_an_error_naming_the_command_that_builds_th
     ):
         Library(copy, version=2).query(simulate(synthesize(seconds=8).motion, "ideal"), "l_arm")
     assert _files(copy) == before
+
+
+def test_the_reported_style_is_the_majority_and_a_tie_goes_to_the_nearer_matches():
+    """Votes of the arms' best matches; with as many for two strokes, the stroke whose
+    matches are nearer wins, whatever order the votes came in (not hash order)."""
+    from mocapdb.query.match import Match
+    from mocapdb.query.report import _style
+    from mocapdb.signals.segment import Segment
+
+    def m(stroke: str, d: float) -> list[Match]:
+        seg = Segment("l_arm", 0, 10, 0.0, 1.0, 1.0)
+        return [Match("l_arm", seg, 0, d, "s", "c", "S1", "lying", stroke, 0, 10, 1.0)]
+
+    rows = [m("crawl", 2.0), m("butterfly", 1.0), m("crawl", 2.0), m("butterfly", 1.0)]
+    for order in (rows, rows[::-1], rows[1:] + rows[:1]):
+        assert _style({"l_arm": order}) == "butterfly"
+    assert _style({"l_arm": [*rows, m("crawl", 9.0)]}) == "crawl"  # the majority first
+    assert _style({"l_arm": []}) is None

@@ -73,11 +73,16 @@ def _mean_rate(rates: dict[str, dict], sensor: str) -> tuple[float | None, str |
 
 
 def _style(matches: dict[str, list[list[Match]]]) -> str | None:
-    """The stroke most of the arms' best matches have (None without arm matches)."""
-    votes = [
-        r[0].stroke for p in parts_of_kind("arm") for r in matches.get(p, []) if r and r[0].stroke in STROKES
-    ]
-    return max(set(votes), key=votes.count) if votes else None
+    """The stroke most of the arms' best matches have (None without arm matches); a tie
+    goes to the stroke whose matches are nearer (smaller mean distance), then by name:
+    the same answer every run."""
+    best = [r[0] for p in parts_of_kind("arm") for r in matches.get(p, []) if r and r[0].stroke in STROKES]
+    if not best:
+        return None
+    votes: dict[str, list[float]] = {}
+    for m in best:
+        votes.setdefault(m.stroke, []).append(m.distance)
+    return min(votes, key=lambda s: (-len(votes[s]), float(np.mean(votes[s])), s))
 
 
 def stroke_rate(cuts: dict[str, PartSegments], matches: dict[str, list[list[Match]]]) -> float | None:
