@@ -28,7 +28,7 @@ from ..io.retarget import rig_bvh_layout
 from ..signals.parts import PartSegments, segment_part, segment_parts
 from .ground import GroundData
 from .limbs import reads_ground_gyro
-from .match import Match
+from .match import GroundArrays, Match
 from .options import ReconstructOptions
 from .pipeline import output_times, reconstruct, reconstruct_stream, segment_ids
 from .report import stroke_rate
@@ -83,15 +83,11 @@ class Library(GroundData):
         recording, a path read with ``format``, ``wrist`` and ``mounting``, or a DataFrame;
         ``kwargs`` are :class:`ReconstructOptions` fields, over ``options`` if given. A
         recording longer than 1.5 ``window`` s is rebuilt in windows of about that length
-        (:func:`~.pipeline.plan_windows`; 0: whole)."""
+        (:func:`~.windows.plan_windows`; 0: whole)."""
         opts = replace(options, **kwargs) if options else ReconstructOptions(**kwargs)
         rec = as_recording(rec, format=format, wrist=wrist, mounting=mounting)
-        timings: dict[str, float] = {}
         window = check_window(window)
-        cuts, matches = self._segmented_and_matched(rec, opts, timings, window)
-        t = time.perf_counter()
-        ground = self.prefetch(matches, [p for p in cuts if reads_ground_gyro(rec, opts, PARTS[p])])
-        timings["read"] = time.perf_counter() - t
+        cuts, matches, ground, timings = self._prepared(rec, opts, window)
         library = (str(self.store.path), self.version)
         est = reconstruct(rec, opts, cuts, matches, ground, library, timings, window)
         return Reconstruction(**{f.name: getattr(est, f.name) for f in fields(est)})
@@ -120,12 +116,7 @@ class Library(GroundData):
         opts = replace(options, **kwargs) if options else ReconstructOptions(**kwargs)
         profile, window = bvh_rig(rig), check_window(window)
         rec = as_recording(rec, format=format, wrist=wrist, mounting=mounting)
-        timings: dict[str, float] = {}
-        cuts, matches = self._segmented_and_matched(rec, opts, timings, window)
-        t = time.perf_counter()
-        ground = self.prefetch(matches, [p for p in cuts if reads_ground_gyro(rec, opts, PARTS[p])])
-        rec.release()
-        timings["read"] = time.perf_counter() - t
+        cuts, matches, ground, timings = self._prepared(rec, opts, window)
         speed = 0.0
         if DISTANCE_PER_STROKE.check(distance_per_stroke) is not None:
             rate = stroke_rate(cuts, matches)
@@ -161,6 +152,20 @@ class Library(GroundData):
                 s.abort()
             raise
         return report, sinks[0].written
+
+    def _prepared(
+        self, rec: Recording, opts: ReconstructOptions, window: float
+    ) -> tuple[dict[str, PartSegments], dict[str, list[list[Match]]], GroundArrays, dict[str, float]]:
+        """What a reconstruction of ``rec`` reads from the library: every part's cycles and
+        matches (:meth:`_segmented_and_matched`), the matched clips' arrays prefetched, and
+        the seconds each took."""
+        timings: dict[str, float] = {}
+        cuts, matches = self._segmented_and_matched(rec, opts, timings, window)
+        t = time.perf_counter()
+        ground = self.prefetch(matches, [p for p in cuts if reads_ground_gyro(rec, opts, PARTS[p])])
+        rec.release()
+        timings["read"] = time.perf_counter() - t
+        return cuts, matches, ground, timings
 
     def _segmented_and_matched(
         self, rec: Recording, opts: ReconstructOptions, timings: dict[str, float], window: float = 0.0
