@@ -56,6 +56,7 @@ COMMANDS: tuple[Command, ...] = tuple(
         "eval",
         "study",
         "render",
+        "view",
         "demo",
     )
 )

@@ -241,6 +241,15 @@ def check_outputs(outputs: Sequence[str | Path | None], inputs: Sequence[str | P
     return out
 
 
+def check_page_name(path: str | Path | None) -> None:
+    """Refuse a session page (``--html``, ``view --out``) not named ``.html``: the format
+    follows the name."""
+    if path and Path(path).suffix.lower() not in (".html", ".htm"):
+        raise InputError("the session page is HTML: name it FILE.html", path)
+    if path and not Path(path).resolve().parent.is_dir():
+        raise InputError("its folder does not exist", path)
+
+
 def version_arg(text: str | None) -> int | str | None:
     """A ``--version`` value: a number, a tag, or None (the latest)."""
     if text is None:

@@ -16,6 +16,7 @@ from .common import (
     Command,
     Result,
     check_outputs,
+    check_page_name,
     format_options,
     json_option,
     policy,
@@ -83,20 +84,26 @@ def _reconstruct(args: argparse.Namespace) -> Result:
     if many:
         if args.out_dir is None:
             raise InputError("many recordings need --out-dir DIR (one --out is for one recording)")
-        if args.out or args.parquet or args.report:
-            raise InputError("--out-dir names every output: leave out --out, --parquet and --report")
+        if args.out or args.parquet or args.report or isinstance(args.html, str):
+            raise InputError(
+                "--out-dir names every output: leave out --out, --parquet and --report (and give --html "
+                "without a file name for NAME.html)"
+            )
         out_dir = Path(args.out_dir)
         if out_dir.exists() and not out_dir.is_dir():
             raise InputError("--out-dir is a file, not a folder", out_dir)
-        outputs = output_names(args.recording, args.out_dir)
+        outputs = output_names(args.recording, args.out_dir, html=bool(args.html))
         check_outputs([out_dir / "x", *(p for o in outputs for p in o.values())], args.recording)
     else:
         if args.out is None:
             raise InputError("give --out FILE.bvh (or --out-dir DIR)")
-        outputs = [{"bvh": args.out, "parquet": args.parquet, "report": args.report}]
+        if args.html is True:
+            raise InputError("give the page's file: --html FILE.html")
+        outputs = [{"bvh": args.out, "parquet": args.parquet, "report": args.report, "html": args.html}]
         check_outputs(list(outputs[0].values()), args.recording)
         if Path(args.out).suffix.lower() != ".bvh":  # the format follows the name: only BVH is written
             raise InputError("--out writes BVH: name it FILE.bvh (no other format is written)", args.out)
+        check_page_name(args.html)
     rig = bvh_rig(args.rig)  # refused before the work
     DISTANCE_PER_STROKE.check(args.distance_per_stroke)
     _library(args)  # a library that cannot be opened is refused before the work
@@ -113,8 +120,45 @@ def _reconstruct(args: argparse.Namespace) -> Result:
         (args.library, version, r, read_options(args), options, o, args.mmap)
         for r, o in zip(args.recording, outputs, strict=True)
     ]
-    done = _run(reconstruct_file, work, args, "reconstruct")
+    scratch = None
+    if args.html and not many and not args.parquet:  # the page is made from the Parquet
+        scratch = _scratch_parquet(args.html)
+        outputs[0]["parquet"] = scratch
+    try:
+        done = _run(reconstruct_file, work, args, "reconstruct")
+        for d, o in zip(done, outputs, strict=True):
+            if d.error is None and o.get("html"):
+                _page(d, o, scratch)
+    finally:
+        if scratch is not None:
+            Path(scratch).unlink(missing_ok=True)
     return _reconstructions(done, args, opts) if many else _one_reconstruction(done[0], args, opts)
+
+
+def _scratch_parquet(html: str | Path) -> str:
+    """A temporary path beside the page ``html`` for the reconstruction's Parquet that the
+    page is made from, when its own was not asked for (removed after)."""
+    import os
+    import tempfile
+
+    try:
+        fd, name = tempfile.mkstemp(prefix=f".{Path(html).name}.", suffix=".parquet", dir=Path(html).parent)
+    except OSError as exc:
+        raise InputError(f"cannot write there ({exc.strerror})", html) from None
+    os.close(fd)
+    return name
+
+
+def _page(done, outputs: dict, scratch: str | None) -> None:
+    """Write the session page of one reconstruction (``outputs["html"]``) from its Parquet;
+    a scratch Parquet is not named among what was written."""
+    from ..viz.page import build_page, write_page
+
+    page = build_page(
+        [outputs["parquet"]], report=done.data["report"], title=f"mocapdb · {Path(done.path).name}"
+    )
+    wrote = [w for w in done.data["wrote"] if w != str(scratch)]
+    done.data["wrote"] = [*wrote, str(write_page(outputs["html"], page))]
 
 
 def _check_executor(args: argparse.Namespace) -> None:
@@ -203,6 +247,15 @@ def _reconstruct_args(p: argparse.ArgumentParser) -> None:
     add_arguments(p, [DISTANCE_PER_STROKE])
     p.add_argument("--parquet", default=None, help="also write the reconstruction contract here")
     p.add_argument("--report", default=None, help="also write the JSON report here")
+    p.add_argument(
+        "--html",
+        nargs="?",
+        const=True,
+        default=None,
+        metavar="FILE",
+        help="also write the session page here (one HTML file: the body animated over each part's "
+        "confidence, phases and laps; with --out-dir: --html alone writes NAME.html)",
+    )
     add_arguments(p, RECONSTRUCT_PARAMS.values())
     p.add_argument("--no-blend", action="store_true", help="the seed's raw per-segment result (--blend 0)")
 
@@ -217,12 +270,15 @@ def _analyse(args: argparse.Namespace) -> Result:
 
     options = check(ANALYSE_PARAMS, **from_namespace(ANALYSE_PARAMS, args))  # before any work
     _check_executor(args)
-    check_outputs([args.csv], args.recording)
+    check_outputs([args.csv, args.html], args.recording)
     if args.csv and Path(args.csv).suffix.lower() != ".csv":
         raise InputError("--csv writes CSV: name it FILE.csv", args.csv)
+    check_page_name(args.html)
+    if args.html and len(args.recording) > 1:
+        raise InputError("--html writes the page of one recording: give one recording (or run once per file)")
     _library(args)  # a library that cannot be opened is refused before the work
     version = version_arg(args.version)
-    work = [(args.library, version, r, read_options(args), options) for r in args.recording]
+    work = [(args.library, version, r, read_options(args), options, args.html) for r in args.recording]
     done = _run(analyse_file, work, args, "analyse")
     if args.csv and any(d.error is None for d in done):
         _laps_csv(args.csv, done)
@@ -317,6 +373,13 @@ def _analyse_args(p: argparse.ArgumentParser) -> None:
 
     add_arguments(p, ANALYSE_PARAMS.values())
     p.add_argument("--csv", default=None, help="also write one row per lap of every recording here (.csv)")
+    p.add_argument(
+        "--html",
+        default=None,
+        metavar="FILE",
+        help="also write the session page of the recording here (laps, turns, rests, styles, each "
+        "sensor's angular speed; one recording)",
+    )
 
 
 # ------------------------------------------------------------------------- calibrate

@@ -11,6 +11,7 @@ from .common import (
     Command,
     Result,
     check_outputs,
+    check_page_name,
     json_option,
     progress,
     rig_option,
@@ -202,6 +203,60 @@ def _render_args(p: argparse.ArgumentParser) -> None:
     add_arguments(p, RENDER_PARAMS.values())
 
 
+# ------------------------------------------------------------------------------ view
+
+
+def _view(args: argparse.Namespace) -> Result:
+    from ..viz.page import PAGE_FPS, build_page, write_page
+
+    check_page_name(args.out)
+    ins = [*args.motion, *([args.truth] if args.truth else []), *([args.report] if args.report else [])]
+    check_outputs([args.out], ins)
+    PAGE_FPS.check(args.fps)
+    names = [n.strip() for n in args.names.split(",")] if args.names else None
+    page = build_page(
+        args.motion,
+        truth=args.truth,
+        report=args.report,
+        names=names,
+        fps=args.fps,
+        title=args.title or "",
+        condition=args.condition,
+        rig=args.rig,
+        scale=args.scale,
+    )
+    wrote = write_page(args.out, page)
+    size = wrote.stat().st_size / 1e6
+    return Result({"wrote": str(wrote), "bytes": wrote.stat().st_size}, [f"wrote {wrote} ({size:.1f} MB)"])
+
+
+def _view_args(p: argparse.ArgumentParser) -> None:
+    from ..core.body import CONDITIONS
+    from ..viz.page import PAGE_FPS
+
+    p.add_argument(
+        "motion",
+        nargs="+",
+        help="reconstructions (.parquet from reconstruct --parquet, with their report) or motions (.bvh), "
+        "drawn overlaid",
+    )
+    p.add_argument("--out", required=True, help="the page to write (.html)")
+    p.add_argument(
+        "--truth", default=None, help="a true motion (.bvh or .parquet): drawn too, the others scored"
+    )
+    p.add_argument(
+        "--condition",
+        default="underwater",
+        choices=list(CONDITIONS),
+        help="how a BVH truth was captured, to align it into the swim frame as eval does "
+        "(default underwater)",
+    )
+    p.add_argument("--report", default=None, help="a JSON report (default: the first reconstruction's own)")
+    p.add_argument("--names", default=None, help="comma list: a legend name per motion (default: the method)")
+    p.add_argument("--title", default=None, help="the page's title")
+    add_arguments(p, [PAGE_FPS])
+
+
 # ------------------------------------------------------------------------------ demo
 
 
@@ -255,6 +310,21 @@ COMMANDS = {
         "stick figures (side and front) spread over the whole take, or an animated GIF.",
         "mocapdb render swim.bvh --gif swim.gif --png swim.png",
         _render_args,
+        (rig_option, scale_option, json_option),
+    ),
+    "view": Command(
+        "view",
+        _view,
+        "the session page: one HTML file to look at a swim in a browser",
+        "Write one self-contained HTML page (opens from disk, no server, no network) of one or more "
+        "reconstructions: the body animated in 3D (orbit, zoom, play, scrub, speed, follow), several "
+        "overlaid with a legend, over time-aligned strips of each part's match confidence and "
+        "stroke or kick segments, laps, turns and rests, the per-bone error against a --truth, a "
+        "laps table with the stroke rate per lap, and each segment's evidence (library clip, "
+        "subject, distance, confidence). Click a strip or a table row to go there.",
+        "mocapdb view swim.recon.parquet --out swim.html\n"
+        "  mocapdb view hybrid.parquet action.parquet --truth swim.bvh --out compare.html",
+        _view_args,
         (rig_option, scale_option, json_option),
     ),
     "demo": Command(

@@ -89,11 +89,13 @@ def reconstruct_file(
         return Outcome(path, None, str(exc), warnings)
 
 
-def output_names(recordings: list[str], out_dir: str | Path) -> list[dict]:
+def output_names(recordings: list[str], out_dir: str | Path, html: bool = False) -> list[dict]:
     """Per recording, the files a batch reconstruction writes in ``out_dir``:
-    ``<name>.bvh``, ``<name>.recon.parquet`` and ``<name>.report.json``, ``<name>`` the
-    recording's file name less its extension (a folder's own name); two recordings of the
-    same name are an :class:`InputError` (one would overwrite the other)."""
+    ``<name>.bvh``, ``<name>.recon.parquet`` and ``<name>.report.json`` (and with
+    ``html``, the session page ``<name>.html``, which the command line makes from the
+    Parquet), ``<name>`` the recording's file name less its extension (a folder's own
+    name); two recordings of the same name are an :class:`InputError` (one would
+    overwrite the other)."""
     out_dir = Path(out_dir)
     names: dict[str, str] = {}
     out = []
@@ -108,6 +110,7 @@ def output_names(recordings: list[str], out_dir: str | Path) -> list[dict]:
                 "bvh": out_dir / f"{stem}.bvh",
                 "parquet": out_dir / f"{stem}.recon.parquet",
                 "report": out_dir / f"{stem}.report.json",
+                **({"html": out_dir / f"{stem}.html"} if html else {}),
             }
         )
     return out
