@@ -9,7 +9,8 @@
 4. Reconstruct the swim from its six sensors with the hybrid method and the
    action-capture baseline; write BVH, Parquet and a report, and print the per-bone
    error against the true swim.
-5. Draw truth, hybrid and action capture as stick figures.
+5. Draw truth, hybrid and action capture as stick figures, and write the session page
+   (``swim/S04.html``) of both methods against the truth.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from ..signals.simulate import simulate
 from ..synth.library import random_subject, write_clip, write_library
 from ..synth.swimmer import SwimParams, SynthClip, synthesize
 from ..viz.figures import overlay_strip
+from ..viz.page import body_from_motion, body_from_parquet, page_html, write_page
 
 __all__ = ["run_demo"]
 
@@ -66,6 +68,17 @@ def run_demo(out: Path, seed: int = 0, log: Callable[[str], None] | None = print
         title="synthetic crawl over one arm cycle (our own generator: a unit test, not a claim)",
     )
     say(f"  picture → {picture}")
+    page = write_page(
+        out / "swim" / "S04.html",
+        page_html(
+            [body_from_motion(swim.motion, "truth")]
+            + [body_from_parquet(out / "swim" / f"S04_{m}.parquet") for m in ("hybrid", "action-capture")],
+            report,
+            "demo: a synthetic crawl, hybrid and action capture against the truth (a unit test, not a claim)",
+            truth=0,
+        ),
+    )
+    say(f"  session page → {page} (open it in a browser)")
     summary = {
         "out": str(out),
         "ground_clips": len(entries),
@@ -79,6 +92,7 @@ def run_demo(out: Path, seed: int = 0, log: Callable[[str], None] | None = print
         "stroke_rate_spm": report["stroke_rate_spm"],
         "errors_deg": errors,
         "picture": str(picture),
+        "page": str(page),
         "seconds": round(time.perf_counter() - start, 2),
     }
     say(f"  done in {summary['seconds']} s")
