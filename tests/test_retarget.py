@@ -139,3 +139,63 @@ def test_reconstruct_writes_a_mixamo_file(tmp_path: Path):
     assert _angle_deg(da, db).max() < 1e-2
     bad = run_cli("reconstruct", str(tmp_path / "lib"), str(rec), "--out", str(out), "--rig", "nope")
     assert bad.returncode == 2 and "unknown rig 'nope'" in bad.stderr and len(bad.stderr.splitlines()) == 1
+
+
+def _largest_step(path: Path) -> tuple[float, int]:
+    """The largest change of any rotation channel between consecutive frames of a BVH
+    file (deg), and how many changes exceed 90°."""
+    from mocapdb.io.bvh import read_bvh
+
+    b = read_bvh(path)
+    cols = [
+        b.channel_starts[j] + c
+        for j, cs in enumerate(b.channels)
+        for c, n in enumerate(cs)
+        if "rotation" in n
+    ]
+    step = np.abs(np.diff(b.values[:, cols], axis=0))
+    return float(step.max()), int((step > 90).sum())
+
+
+@pytest.fixture(scope="module")
+def crawls(tmp_path_factory) -> dict:
+    """A library and two recordings: a synthetic crawl and, with the shared data, the real
+    CMU crawl 126_11 (mimed lying) with its sensors simulated."""
+    from mocapdb.ingestion import ingest
+    from mocapdb.io.recording_files import write_recording
+    from mocapdb.signals.simulate import simulate
+    from mocapdb.synth.library import random_subject, write_library
+    from mocapdb.synth.swimmer import synthesize
+
+    d = tmp_path_factory.mktemp("crawls")
+    for e in write_library(d / "ground", subjects=2, seconds=12, seed=3):
+        ingest(d / "lib", [d / "ground" / e["bvh"]], e["condition"], e["subject"])
+    swim = synthesize(random_subject("crawl", seed=12), "underwater", seconds=12, seed=12).motion
+    out = {"lib": d / "lib", "synthetic": write_recording(simulate(swim, seed=2), d / "swim.parquet")}
+    real = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh-cmu126" / "126_11_first_half.bvh"
+    if real.exists():
+        out["real"] = write_recording(simulate(read_motion(real), "waa006", seed=1), d / "cmu.parquet")
+    return out
+
+
+@pytest.mark.parametrize("take", ["synthetic", "real"])
+@pytest.mark.parametrize("rig", ["mocapdb", *RIGS])
+def test_no_rotation_channel_flips_between_frames(crawls, tmp_path: Path, take: str, rig: str):
+    """A horizontal body on every rig: no Euler channel jumps by more than 90° from one
+    frame to the next (the root of a standing rig used to sit at its order's lock and flip
+    180° on most strokes), and the file still reads back to the same bone directions."""
+    if take not in crawls:
+        pytest.skip("real data not present: ../shared/data/bvh-cmu126")
+    out = tmp_path / "swim.bvh"
+    proc = run_cli("reconstruct", crawls["lib"], crawls[take], "--out", out, "--rig", rig)
+    assert proc.returncode == 0, proc.stderr
+    largest, flips = _largest_step(out)
+    assert flips == 0, f"{flips} steps over 90°, the largest {largest:.1f}°"
+    if rig != "mocapdb":
+        canonical = tmp_path / "canonical.bvh"
+        assert run_cli("reconstruct", crawls["lib"], crawls[take], "--out", canonical).returncode == 0
+        a, b = read_motion(canonical), read_motion(out, rig=rig, scale=1.0)
+        turn = builtin_profiles()[rig].to_swim @ world_from_swim(builtin_profiles()[rig])
+        da = (a.positions[..., 1, :] - a.positions[..., 0, :]) @ turn.T
+        db = b.positions[..., 1, :] - b.positions[..., 0, :]
+        assert _angle_deg(da, db).max() < 1e-2

@@ -393,3 +393,44 @@ def test_quat_about_axis_is_the_elementary_rotation(axis):
     np.testing.assert_allclose(R.quat_to_matrix(q[0, 0]), ELEMENTARY[axis](0.3), atol=1e-15)
     np.testing.assert_allclose(R.quat_angle(q), np.abs(angles), atol=1e-15)
     assert R.quat_about_axis(axis, 0.5).shape == (4,)
+
+
+TAIT_BRYAN = ORDERS[:6]
+
+
+def test_a_turn_through_the_lock_unwraps_to_a_steady_angle():
+    """A steady turn about X: in ZXY (middle X) the decomposition bounces at ±90° with the
+    other two angles jumping 180°; unwrapped, X climbs steadily past 90° and the others
+    stay at 0."""
+    t = np.linspace(0.0, 1.9 * np.pi, 200)
+    q = R.quat_about_axis("X", t)
+    e = R.quat_to_euler(q, "ZXY")
+    assert np.abs(np.diff(e, axis=0)).max() > 3  # the raw angles jump
+    u = R.unwrap_euler(e)
+    np.testing.assert_allclose(u[:, 1], t, atol=1e-9)
+    np.testing.assert_allclose(u[:, [0, 2]], 0.0, atol=1e-9)
+
+
+@st.composite
+def smooth_walks(draw, n: int = 60):
+    """A smooth random rotation path: steps of at most ~0.1 rad from a random start."""
+    start = draw(unit_quats(1))
+    steps = draw(arrays(np.float64, (n, 3), elements=st.floats(-0.06, 0.06)))
+    return R.quat_mul(start, R.quat_cumprod(R.quat_exp(steps)))
+
+
+@given(smooth_walks(), st.sampled_from(TAIT_BRYAN), st.integers(1, 59))
+@settings(deadline=None, max_examples=60)
+def test_unwrapped_angles_are_the_same_rotations_and_do_not_jump(q, order, cut):
+    e = R.quat_to_euler(q, order, degrees=True)
+    u = R.unwrap_euler(e, degrees=True)
+    # the same rotations
+    assert np.all(R.quat_angle(R.quat_from_euler(u, order, degrees=True), q) < 1e-9)
+    # never a larger step between frames than the raw angles' (taken modulo whole turns)
+    raw = np.abs((np.diff(e, axis=0) + 180) % 360 - 180).sum(axis=-1)
+    assert np.all(np.abs(np.diff(u, axis=0)).sum(axis=-1) <= raw + 1e-6)
+    # written in two blocks, the second continued from the first's last frame: the same angles
+    first = R.unwrap_euler(e[:cut], degrees=True)
+    np.testing.assert_allclose(
+        np.concatenate([first, R.unwrap_euler(e[cut:], first[-1], degrees=True)]), u, atol=1e-9
+    )

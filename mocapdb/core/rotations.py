@@ -53,6 +53,7 @@ __all__ = [
     "quat_to_euler",
     "quat_to_matrix",
     "quat_twist_angle",
+    "unwrap_euler",
     "vec_cross",
     "vec_dot",
     "vec_norm",
@@ -344,6 +345,40 @@ def quat_to_euler(q: ArrayLike, order: str, degrees: bool = False) -> Array:
     e = np.stack([last, middle, first], axis=-1)  # back in the intrinsic order
     e = np.where(e < -np.pi, e + 2 * np.pi, np.where(e > np.pi, e - 2 * np.pi, e))
     return np.degrees(e) if degrees else e
+
+
+def unwrap_euler(angles: ArrayLike, previous: ArrayLike | None = None, degrees: bool = False) -> Array:
+    """Tait–Bryan Euler angles ``(T, ..., 3)`` (any one order of three different axes, as
+    :func:`quat_to_euler` gives them) made continuous along the first axis, the rotations
+    unchanged: every frame takes, of its two equivalent triples ``(a, b, c)`` and
+    ``(a + π, π − b, c + π)`` and their whole turns, the one nearest the frame before.
+    ``previous`` ``(..., 3)`` is the frame before the first (a file written in blocks
+    passes its last written frame); without it the first frame is kept as it is.
+
+    The choice of triple depends only on each pair of consecutive frames (which of the two
+    lies nearer the frame before), so it is found for all frames at once: a running count
+    of the changes of branch, then :func:`numpy.unwrap` for the whole turns.
+    """
+    half = 180.0 if degrees else np.pi
+    a = np.asarray(angles, dtype=np.float64)
+    if a.shape[-1] != 3 or a.ndim < 2:
+        raise ValueError(f"angles must have shape (T, ..., 3), got {a.shape}")
+    alt = np.stack([a[..., 0] + half, half - a[..., 1], a[..., 2] + half], axis=-1)
+
+    def gap(x: Array, y: Array) -> Array:  # the sum of the three angles' differences, whole turns off
+        return np.abs((x - y + half) % (2 * half) - half).sum(axis=-1)
+
+    # a change of branch between consecutive frames: the other triple lies nearer
+    flips = np.zeros(a.shape[:-1], dtype=np.int64)
+    flips[1:] = gap(alt[1:], a[:-1]) < gap(a[1:], a[:-1])
+    if previous is not None:
+        prev = np.asarray(previous, dtype=np.float64)
+        flips[0] = gap(alt[0], prev) < gap(a[0], prev)
+    branch = (np.cumsum(flips, axis=0) % 2).astype(bool)
+    chosen = np.where(branch[..., None], alt, a)
+    if previous is None:
+        return np.unwrap(chosen, axis=0, period=2 * half)
+    return np.unwrap(np.concatenate([prev[None], chosen]), axis=0, period=2 * half)[1:]
 
 
 def quat_angle(a: ArrayLike, b: ArrayLike | None = None) -> Array:

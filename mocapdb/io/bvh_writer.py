@@ -17,6 +17,7 @@ from ..core.rotations import (
     quat_conj,
     quat_mul,
     quat_to_euler,
+    unwrap_euler,
 )
 from ..core.skeleton import (
     BONES,
@@ -26,12 +27,16 @@ from ..core.skeleton import (
     Skeleton,
 )
 
-__all__ = ["BvhLayout", "BvhStream", "canonical_layout", "write_bvh", "write_layout", "write_motion_text"]
+__all__ = ["BvhLayout", "BvhStream", "Continuous", "canonical_layout", "write_bvh", "write_layout", "write_motion_text"]
 
 Array = NDArray[np.float64]
 
 
-_ROT_ORDER = "ZYX"
+#: Euler orders of the canonical layout's rotation channels: the root (``trunk``) ``ZYX``,
+#: whose middle angle is the heading, near 0 for a swimmer; the other joints ``ZXY``, whose
+#: middle angle stays furthest from the ±90° lock over a crawl's arm circle (measured on
+#: the demo swim and the real CMU crawl: at most 78° against 90° for ``ZYX``).
+_ROOT_ORDER, _ROT_ORDER = "ZYX", "ZXY"
 
 
 @dataclass(frozen=True)
@@ -47,7 +52,8 @@ class BvhLayout:
 def canonical_layout(sk: Skeleton, precision: int = 6) -> BvhLayout:
     """The canonical skeleton's layout (the ``mocapdb`` rig): the swim frame in metres (+Y
     up, as Blender's BVH importer expects), the root ``trunk`` carrying the waist
-    position, rotations ZYX Euler in degrees."""
+    position, rotations Euler in degrees (the root ``ZYX``, the others ``ZXY``; continuous from frame to frame when written:
+    :class:`Continuous`)."""
     fmt = f"%.{precision}f"
     out = StringIO()
     out.write("HIERARCHY\n")
@@ -56,6 +62,7 @@ def canonical_layout(sk: Skeleton, precision: int = 6) -> BvhLayout:
         if p >= 0:
             children[p].append(b)
     rot_channels = " ".join(f"{a}rotation" for a in _ROT_ORDER)
+    root_channels = " ".join(f"{a}rotation" for a in _ROOT_ORDER)
 
     def vec(v: Array) -> str:
         return " ".join(fmt % x for x in v)
@@ -66,7 +73,7 @@ def canonical_layout(sk: Skeleton, precision: int = 6) -> BvhLayout:
         out.write(f"{pad}{kind} {BONES[b]}\n{pad}{{\n")
         out.write(f"{pad}\tOFFSET {vec(sk.offsets[b])}\n")
         if PARENTS[b] < 0:
-            out.write(f"{pad}\tCHANNELS 6 Xposition Yposition Zposition {rot_channels}\n")
+            out.write(f"{pad}\tCHANNELS 6 Xposition Yposition Zposition {root_channels}\n")
         else:
             out.write(f"{pad}\tCHANNELS 3 {rot_channels}\n")
         for c in children[b]:
@@ -82,9 +89,30 @@ def canonical_layout(sk: Skeleton, precision: int = 6) -> BvhLayout:
         local = quat_mul(quat_conj(q[:, np.maximum(np.asarray(PARENTS), 0)]), q)
         local[:, 0] = q[:, 0]
         euler = quat_to_euler(local, _ROT_ORDER, degrees=True)  # (frames, 14, 3)
+        euler[:, 0] = quat_to_euler(q[:, 0], _ROOT_ORDER, degrees=True)
         return np.concatenate([root, euler.reshape(len(q), -1)], axis=1)
 
     return BvhLayout(out.getvalue(), channels)
+
+
+class Continuous:
+    """A layout's channel values (root position, then a rotation triple per joint), the
+    rotations made continuous from frame to frame across the blocks of one file
+    (:func:`~mocapdb.core.rotations.unwrap_euler`: no flip of ±180° or whole turn between
+    consecutive frames, each frame's rotation unchanged). Call it on the blocks in order."""
+
+    def __init__(self, channels: Callable[[Array, Array, Array], Array]) -> None:
+        self.channels = channels
+        self.last: Array | None = None  # the last frame's rotation triples written
+
+    def __call__(self, t: Array, q: Array, root: Array) -> Array:
+        values = self.channels(t, q, root)
+        if not len(values):
+            return values
+        rot = unwrap_euler(values[:, 3:].reshape(len(values), -1, 3), self.last, degrees=True)
+        self.last = rot[-1]
+        values[:, 3:] = rot.reshape(len(values), -1)
+        return values
 
 
 def write_bvh(motion: Motion, path: str | Path, precision: int = 6) -> Path:
@@ -96,8 +124,10 @@ def write_bvh(motion: Motion, path: str | Path, precision: int = 6) -> Path:
 def write_layout(motion: Motion, path: str | Path, layout: BvhLayout, precision: int = 6) -> Path:
     """Write ``motion`` as BVH on ``layout``, atomically, at ``motion.fps``."""
 
+    channels = Continuous(layout.channels)
+
     def rows(f: slice) -> Array:
-        return layout.channels(motion.t[f], motion.rotations[f], motion.root[f])
+        return channels(motion.t[f], motion.rotations[f], motion.root[f])
 
     return write_motion_text(Path(path), layout.hierarchy, motion.n_frames, motion.fps, rows, precision)
 
@@ -113,6 +143,7 @@ class BvhStream:
 
     def __init__(self, path: str | Path, layout: BvhLayout, n_frames: int, fps: float, precision: int = 6):
         self.layout, self.n_frames, self.fmt = layout, n_frames, f"%.{precision}f"
+        self.channels = Continuous(layout.channels)
         self.out = AtomicFile(path)
         self.written = self._done = 0  # frames given, frames formatted
         self._pending: list[tuple[Array, Array, Array]] = []
@@ -138,7 +169,7 @@ class BvhStream:
             cut = len(t) if final else len(t) // WRITE_BLOCK * WRITE_BLOCK
             for a in range(0, cut, WRITE_BLOCK):
                 f = slice(a, min(a + WRITE_BLOCK, cut))
-                np.savetxt(self.f, self.layout.channels(t[f], q[f], root[f]), fmt=self.fmt, delimiter=" ")
+                np.savetxt(self.f, self.channels(t[f], q[f], root[f]), fmt=self.fmt, delimiter=" ")
         except BaseException as exc:
             self.f.close()
             raise self.out.failed(exc) from None

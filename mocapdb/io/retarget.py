@@ -42,8 +42,16 @@ __all__ = ["RigJoint", "rig_bvh_layout", "rig_layout", "world_from_swim", "write
 
 Array = NDArray[np.float64]
 
-#: Euler order of the rig files' rotation channels (the CMU files' order).
-ROTATION_ORDER = "ZXY"
+#: Euler order of the rig files' joints' rotation channels: ``XYZ``, whose middle angle
+#: stays furthest from the ±90° lock over a crawl's arm circle on a standing T-pose rig
+#: (measured on the demo swim and the real CMU crawl: the upper arm's at most 68°, where
+#: the CMU files' own ``ZXY`` reaches 75° and flipped 180° between frames).
+ROTATION_ORDER = "XYZ"
+#: Euler order of the root's: a swimmer lies horizontal, so the rig's standing root is
+#: pitched about 90° about its lateral axis, which in ``ZXY`` is the middle axis, where the
+#: decomposition locks (the root's Z and Y jumped 180° on most strokes). In ``ZYX`` the
+#: middle angle is the heading off the swimming direction, near 0 in a pool.
+ROOT_ORDER = "ZYX"
 
 
 @dataclass(frozen=True)
@@ -160,6 +168,7 @@ def rig_bvh_layout(
         if j.parent >= 0:
             children[j.parent].append(i)
     names = " ".join(f"{a}rotation" for a in ROTATION_ORDER)
+    root_names = " ".join(f"{a}rotation" for a in ROOT_ORDER)
 
     def vec(v: Array) -> str:
         return " ".join(fmt % x for x in v)
@@ -171,7 +180,7 @@ def rig_bvh_layout(
             f"{pad}{'ROOT' if j.parent < 0 else 'JOINT'} {j.name}\n{pad}{{\n{pad}\tOFFSET {vec(offset)}\n"
         )
         n = "6 Xposition Yposition Zposition" if j.parent < 0 else "3"
-        out.write(f"{pad}\tCHANNELS {n} {names}\n")
+        out.write(f"{pad}\tCHANNELS {n} {root_names if j.parent < 0 else names}\n")
         for c in children[i]:
             write(c, depth + 1)
         if j.end is not None:
@@ -192,6 +201,8 @@ def rig_bvh_layout(
         local = quat_mul(quat_conj(g[:, np.maximum(parent_bone, 0)]), g[:, bone])
         local[:, parent_bone < 0] = g[:, bone[parent_bone < 0]]
         euler = quat_to_euler(local, ROTATION_ORDER, degrees=True)
+        roots = parent_bone < 0
+        euler[:, roots] = quat_to_euler(local[:, roots], ROOT_ORDER, degrees=True)
         root = root + np.outer(t - t0, [speed, 0.0, 0.0])
         return np.concatenate([root @ w.T, euler.reshape(len(t), -1)], axis=1)
 
