@@ -199,3 +199,30 @@ def test_no_rotation_channel_flips_between_frames(crawls, tmp_path: Path, take: 
         da = (a.positions[..., 1, :] - a.positions[..., 0, :]) @ turn.T
         db = b.positions[..., 1, :] - b.positions[..., 0, :]
         assert _angle_deg(da, db).max() < 1e-2
+
+
+def test_a_distance_per_stroke_the_laps_contradict_is_said(crawls, tmp_path: Path):
+    """With a pool length the laps give a distance per stroke; a --distance-per-stroke far
+    from it is one warning naming both (the root would travel a distance the laps deny),
+    one near it none."""
+    import json
+
+    args = (
+        "reconstruct",
+        crawls["lib"],
+        crawls["synthetic"],
+        "--out",
+        tmp_path / "s.bvh",
+        "--pool-length",
+        "25",
+    )
+    proc = run_cli(*args, "--json")
+    assert proc.returncode == 0, proc.stderr
+    laps = [lap["distance_per_stroke_m"] for lap in json.loads(proc.stdout)["report"]["laps"]]
+    assert laps and all(laps)
+    near = run_cli(*args, "--distance-per-stroke", f"{np.median(laps) * 1.1:.3f}")
+    assert near.returncode == 0 and "one of the two is wrong" not in near.stderr
+    far = run_cli(*args, "--distance-per-stroke", f"{np.median(laps) * 2:.3f}")
+    assert far.returncode == 0
+    said = [line for line in far.stderr.splitlines() if "one of the two is wrong" in line]
+    assert len(said) == 1 and "m a stroke" in said[0], far.stderr

@@ -27,7 +27,15 @@ from ..core.skeleton import (
     Skeleton,
 )
 
-__all__ = ["BvhLayout", "BvhStream", "Continuous", "canonical_layout", "write_bvh", "write_layout", "write_motion_text"]
+__all__ = [
+    "BvhLayout",
+    "BvhStream",
+    "Continuous",
+    "canonical_layout",
+    "write_bvh",
+    "write_layout",
+    "write_motion_text",
+]
 
 Array = NDArray[np.float64]
 
@@ -52,8 +60,8 @@ class BvhLayout:
 def canonical_layout(sk: Skeleton, precision: int = 6) -> BvhLayout:
     """The canonical skeleton's layout (the ``mocapdb`` rig): the swim frame in metres (+Y
     up, as Blender's BVH importer expects), the root ``trunk`` carrying the waist
-    position, rotations Euler in degrees (the root ``ZYX``, the others ``ZXY``; continuous from frame to frame when written:
-    :class:`Continuous`)."""
+    position, rotations Euler in degrees (the root ``ZYX``, the others ``ZXY``; continuous
+    from frame to frame when written: :class:`Continuous`)."""
     fmt = f"%.{precision}f"
     out = StringIO()
     out.write("HIERARCHY\n")

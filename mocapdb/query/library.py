@@ -31,7 +31,7 @@ from .limbs import reads_ground_gyro
 from .match import GroundArrays, Match
 from .options import ReconstructOptions
 from .pipeline import output_times, reconstruct, reconstruct_stream, segment_ids
-from .report import stroke_rate
+from .report import stroke_rate, travel_warning
 from .result import DISTANCE_PER_STROKE, ParquetStream, Reconstruction, bvh_rig, frame_rate
 from .windows import (
     WINDOW,
@@ -126,6 +126,7 @@ class Library(GroundData):
         times = output_times(rec, opts.fps)
         skeleton = Skeleton.from_height(opts.height)
         t0 = float(times[0]) if times.size else 0.0
+        span = float(times[-1] - times[0]) if times.size else 0.0
         layout = (
             canonical_layout(skeleton) if profile is None else rig_bvh_layout(profile, skeleton, speed, t0)
         )
@@ -144,6 +145,9 @@ class Library(GroundData):
 
             library = (str(self.store.path), self.version)
             report = reconstruct_stream(rec, opts, cuts, matches, ground, library, write, timings, window)
+            if speed:
+                said = travel_warning(report, float(distance_per_stroke), span)
+                report["warnings"] += [said] if said else []
             sinks[0].close()
             for s in sinks[1:]:
                 s.close(report)

@@ -204,6 +204,32 @@ def _evidence(seg, m: Match) -> dict:
 LOW_CONFIDENCE = 0.5
 
 
+#: How far (relative) a given distance per stroke may lie from the laps' before it is said.
+TRAVEL_TOLERANCE = 0.25
+
+
+def travel_warning(report: dict, distance_per_stroke: float, seconds: float) -> str | None:
+    """A warning when the distance per stroke a file's root travels by (m) contradicts the
+    one the laps of a known pool length give (their median), by more than
+    :data:`TRAVEL_TOLERANCE`; ``seconds`` the output's length."""
+    per_lap = [
+        lap["distance_per_stroke_m"] for lap in report.get("laps", []) if lap.get("distance_per_stroke_m")
+    ]
+    if not per_lap or not report.get("stroke_rate_spm"):
+        return None
+    laps_dps = float(np.median(per_lap))
+    if abs(distance_per_stroke - laps_dps) <= TRAVEL_TOLERANCE * laps_dps:
+        return None
+    moved = distance_per_stroke * report["stroke_rate_spm"] / 60.0 * seconds
+    pool = report["methods"].get("pool_length_m")
+    n = len(per_lap)
+    laps_say = f"{n} laps of a {pool:g} m pool give" if n > 1 else f"1 lap of a {pool:g} m pool gives"
+    return (
+        f"--distance-per-stroke {distance_per_stroke:g} m moves the root {moved:.1f} m in {seconds:.1f} s, "
+        f"but {laps_say} {laps_dps:.3g} m a stroke: one of the two is wrong"
+    )
+
+
 def confidence_warnings(parts: dict[str, dict]) -> list[str]:
     """One line per part whose matches' median confidence is low (see :data:`LOW_CONFIDENCE`)
     or unknown."""
