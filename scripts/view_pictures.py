@@ -75,4 +75,7 @@ def main(demo: Path, out: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1] if len(sys.argv) > 1 else "demo-out"), Path(sys.argv[2] if len(sys.argv) > 2 else "docs"))
+    main(
+        Path(sys.argv[1] if len(sys.argv) > 1 else "demo-out"),
+        Path(sys.argv[2] if len(sys.argv) > 2 else "docs"),
+    )
