@@ -192,3 +192,42 @@ def test_a_reconstruction_loads_neither_pandas_nor_scipy(tmp_path: Path):
     last = out.stderr.strip().splitlines()[-1].split()
     assert last[0] == "imported:"
     assert set(last[1:]) == {"mocapdb.query", "mocapdb.library.store", "deltalake", "faiss"}
+
+
+def test_help_names_the_paper_not_the_seed(capsys):
+    """Every command's --help names the method's paper, never the team's word for it."""
+    from mocapdb.cli import COMMANDS
+
+    for c in COMMANDS:
+        assert main([c.name, "--help"]) == 0
+        text = capsys.readouterr().out
+        assert "seed's" not in text and "the seed" not in text, c.name
+    assert main(["reconstruct", "--help"]) == 0
+    assert "Takahashi & Kuriyama 2011" in capsys.readouterr().out
+
+
+def test_help_of_reconstruct_lists_every_option():
+    import pydoc
+
+    from mocapdb import Library
+    from mocapdb.query import RECONSTRUCT_PARAMS
+
+    for fn in (Library.reconstruct, Library.reconstruct_to):
+        text = pydoc.render_doc(fn, renderer=pydoc.plaintext)
+        missing = [name for name in RECONSTRUCT_PARAMS if f"{name}:" not in text]
+        assert not missing, missing
+
+
+def test_a_bvh_given_as_a_recording_points_at_simulate(tmp_path: Path):
+    bvh = write_bvh(random_motion(10, fps=50.0), tmp_path / "m.bvh")
+    (tmp_path / "lib").mkdir()
+    proc = subprocess.run(
+        [sys.executable, "-m", "mocapdb", "query", str(tmp_path / "lib"), str(bvh)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2
+    from mocapdb.io.recording_files import read_recording
+
+    with pytest.raises(mocapdb.InputError, match=r"mocapdb simulate m\.bvh --out REC\.parquet"):
+        read_recording(bvh)

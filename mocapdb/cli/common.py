@@ -99,7 +99,7 @@ def policy_option(p: argparse.ArgumentParser) -> None:
         "--policy",
         default="",
         help="ground condition per part, e.g. l_arm=standing,l_leg=lying "
-        f"(parts {', '.join(PARTS)}; default arms standing, legs lying, as the seed)",
+        f"(parts {', '.join(PARTS)}; default arms standing, legs lying, as Takahashi & Kuriyama 2011)",
     )
 
 

@@ -257,7 +257,11 @@ def _reconstruct_args(p: argparse.ArgumentParser) -> None:
         "confidence, phases and laps; with --out-dir: --html alone writes NAME.html)",
     )
     add_arguments(p, RECONSTRUCT_PARAMS.values())
-    p.add_argument("--no-blend", action="store_true", help="the seed's raw per-segment result (--blend 0)")
+    p.add_argument(
+        "--no-blend",
+        action="store_true",
+        help="Takahashi & Kuriyama 2011's raw per-segment result (--blend 0)",
+    )
 
 
 # --------------------------------------------------------------------------- analyse

@@ -199,6 +199,12 @@ def read_recording(
     else:
         if not path.is_file():
             raise InputError("not a regular file" if path.exists() else "recording file not found", path)
+        if path.suffix.lower() == ".bvh":
+            raise InputError(
+                f"is a BVH motion, not a sensor recording (make one from it: mocapdb simulate {path.name} "
+                "--out REC.parquet)",
+                path,
+            )
         table, meta = _read_table(path)
         if cmap is None:
             t, sensors, data = _read_contract(table, path)

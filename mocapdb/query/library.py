@@ -29,7 +29,7 @@ from ..signals.parts import PartSegments, segment_part, segment_parts
 from .ground import GroundData
 from .limbs import reads_ground_gyro
 from .match import GroundArrays, Match
-from .options import ReconstructOptions
+from .options import RECONSTRUCT_PARAMS, ReconstructOptions
 from .pipeline import output_times, reconstruct, reconstruct_stream, segment_ids
 from .report import stroke_rate, travel_warning
 from .result import DISTANCE_PER_STROKE, ParquetStream, Reconstruction, bvh_rig, frame_rate
@@ -224,3 +224,11 @@ def as_recording(
     if hasattr(rec, "columns") and hasattr(rec, "attrs"):  # a pandas DataFrame
         return read_dataframe(rec, mounting=mounting)
     raise InputError(f"a recording is a Recording, a path or a pandas DataFrame, not {type(rec).__name__}")
+
+
+#: ``help(Library.reconstruct)`` and ``help(Library.reconstruct_to)`` list every option.
+_OPTIONS_DOC = "\n\n    Options (keyword arguments; :class:`ReconstructOptions` fields):\n" + "\n".join(
+    f"        {p.name}: {p.describe()}" for p in RECONSTRUCT_PARAMS.values()
+)
+Library.reconstruct.__doc__ += _OPTIONS_DOC
+Library.reconstruct_to.__doc__ += _OPTIONS_DOC

@@ -23,7 +23,9 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             "hybrid",
             "reconstruction method",
             {
-                "hybrid": "the seed's: forearms and calves from the gyro, the rest from the match",
+                "hybrid": (
+                    "as Takahashi & Kuriyama 2011: forearms and calves from the gyro, the rest from the match"
+                ),
                 "action-capture": "every limb bone copied from the time-aligned match (Fig. 10(b))",
             },
         ),
@@ -42,7 +44,7 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             "zero",
             "trunk and head yaw",
             {
-                "zero": "none, as the seed",
+                "zero": "none, as Takahashi & Kuriyama 2011",
                 "gyro": "the fusion filter's swing about the vertical within strokes (fusion only)",
             },
         ),
@@ -64,14 +66,14 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             "frame the upper arm and hand are copied in",
             {
                 "trunk": "upper arm relative to the trunk, hand relative to the forearm",
-                "global": "global rotations, as the seed",
+                "global": "global rotations, as Takahashi & Kuriyama 2011",
             },
         ),
         Param("k", 1, "number of best matches blended by inverse distance", low=1, high=20, type=int),
         Param(
             "blend",
             0.15,
-            "cross-fade after each segment boundary, s (0: the seed's raw result)",
+            "cross-fade after each segment boundary, s (0: Takahashi & Kuriyama 2011's raw result)",
             low=0,
             high=1,
             type=float,
@@ -100,7 +102,10 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             "calf_offset",
             "mean",
             "where the integrated calf angle is anchored",
-            {"mean": "offset fitted over the whole match", "initial": "the match's first frame (the seed)"},
+            {
+                "mean": "offset fitted over the whole match",
+                "initial": "the match's first frame (Takahashi & Kuriyama 2011)",
+            },
         ),
         Param(
             "forearm_start",
@@ -109,7 +114,7 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             {
                 "auto": "per segment: the match's where its confidence is at least 0.5, else gravity's",
                 "gravity": "the match's, tilted to the wrist accelerometer's gravity at the glide",
-                "match": "the match's, as the seed",
+                "match": "the match's, as Takahashi & Kuriyama 2011",
             },
         ),
         Param(
@@ -118,7 +123,7 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             "how the upper arm follows the reconstructed forearm",
             {
                 "auto": "per segment: copied where the match's confidence is at least 0.5, else elbow",
-                "copy": "copied from the match (the seed)",
+                "copy": "copied from the match (Takahashi & Kuriyama 2011)",
                 "elbow": "turned onto the forearm so the match's elbow angle holds (a consistent chain)",
             },
         ),
@@ -127,7 +132,7 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             "hinge",
             "how legs are reconstructed",
             {
-                "hinge": "thigh, calf and foot on the hip line's hinge (the seed)",
+                "hinge": "thigh, calf and foot on the hip line's hinge (Takahashi & Kuriyama 2011)",
                 "free": "three degrees of freedom: thigh and foot from the match, calf from the ankle gyro",
             },
         ),
@@ -135,7 +140,10 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             "kick_scale",
             "match",
             "amplitude of the hinge legs' thigh and foot swing",
-            {"match": "the match's (the seed)", "gyro": "scaled to the swimmer's own ankle hinge rate"},
+            {
+                "match": "the match's (Takahashi & Kuriyama 2011)",
+                "gyro": "scaled to the swimmer's own ankle hinge rate",
+            },
         ),
         Param(
             "pool_length",
@@ -152,7 +160,7 @@ RECONSTRUCT_PARAMS: dict[str, Param] = {
             "global",
             "frame of the forearm's initial rotation taken from the match",
             {
-                "global": "as the match has it in the swim frame (the seed)",
+                "global": "as the match has it in the swim frame (Takahashi & Kuriyama 2011)",
                 "trunk": "relative to the match's trunk, put on the swimmer's trunk",
             },
         ),

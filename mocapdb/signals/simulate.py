@@ -114,7 +114,10 @@ WAA006 = Device()
 #: Built-in devices by name: the WAA-006 and an ideal one.
 DEVICES: dict[str, Device] = {"waa006": WAA006, "ideal": WAA006.ideal()}
 DEVICE_HELP = {
-    "waa006": "the seed's WAA-006: 333 Hz, ±4 G, ±500/500/300 dps, noise, bias, drift, misalignment",
+    "waa006": (
+        "Takahashi & Kuriyama 2011's WAA-006: 333 Hz, ±4 G, ±500/500/300 dps, noise, bias, drift, "
+        "misalignment"
+    ),
     "ideal": "no noise, bias, misalignment, range limit or drops",
 }
 
