@@ -101,10 +101,14 @@ def _reconstruct(args: argparse.Namespace) -> Result:
             raise InputError("give the page's file: --html FILE.html")
         outputs = [{"bvh": args.out, "parquet": args.parquet, "report": args.report, "html": args.html}]
         check_outputs(list(outputs[0].values()), args.recording)
-        if Path(args.out).suffix.lower() != ".bvh":  # the format follows the name: only BVH is written
-            raise InputError("--out writes BVH: name it FILE.bvh (no other format is written)", args.out)
+        if Path(args.out).suffix.lower() not in (".bvh", ".glb"):  # the format follows the name
+            raise InputError(
+                "--out writes BVH (FILE.bvh) or glTF binary (FILE.glb): no other format", args.out
+            )
         check_page_name(args.html)
     rig = bvh_rig(args.rig)  # refused before the work
+    if rig is not None and any(Path(o["bvh"]).suffix.lower() == ".glb" for o in outputs):
+        raise InputError("a .glb file is written on the canonical skeleton: leave out --rig", args.out)
     DISTANCE_PER_STROKE.check(args.distance_per_stroke)
     _library(args)  # a library that cannot be opened is refused before the work
     options = {f.name: getattr(opts, f.name) for f in fields(opts)}
@@ -232,7 +236,12 @@ def _reconstruct_args(p: argparse.ArgumentParser) -> None:
     from ..query import RECONSTRUCT_PARAMS
     from ..query.result import DISTANCE_PER_STROKE
 
-    p.add_argument("--out", default=None, help="output BVH (one recording)")
+    p.add_argument(
+        "--out",
+        default=None,
+        help="output motion (one recording): FILE.bvh, or FILE.glb (glTF 2.0 binary: a skinned body, "
+        "metres, +Y up; opens in Blender and three.js)",
+    )
     p.add_argument(
         "--out-dir",
         default=None,

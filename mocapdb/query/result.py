@@ -18,6 +18,7 @@ from ..core.params import Param
 from ..core.rotations import quat_normalize
 from ..core.skeleton import BONES, Motion, RigProfile, Skeleton, forward_kinematics
 from ..io.bvh_writer import write_bvh
+from ..io.gltf import write_glb
 from ..io.motion import named_profile
 from ..io.retarget import rig_layout, write_rig_bvh
 from .pipeline import Estimate, Piece, join_pieces
@@ -73,6 +74,11 @@ class Reconstruction(Estimate):
                 path,
             )
         return write_rig_bvh(self._motion(), path, profile, speed=speed)
+
+    def to_glb(self, path: str | Path) -> Path:
+        """Write glTF 2.0 binary (:mod:`mocapdb.io.gltf`): a skinned body on the canonical
+        skeleton with the animation, metres, +Y up; it opens in Blender and three.js."""
+        return write_glb(self._motion(), path)
 
     def __repr__(self) -> str:
         r = self.report
