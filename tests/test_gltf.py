@@ -83,6 +83,7 @@ def test_the_glb_is_a_skinned_body_with_its_animation(written):
     a = doc.accessors[prim.attributes.POSITION]
     np.testing.assert_allclose(a.min, pos.min(axis=0), atol=1e-6)  # glTF requires POSITION bounds
     np.testing.assert_allclose(a.max, pos.max(axis=0), atol=1e-6)
+    assert doc.accessors[prim.indices].count == 14 * 12 * 3  # a box of 12 triangles per bone
     weights = accessor(doc, prim.attributes.WEIGHTS_0)
     assert np.allclose(weights.sum(axis=1), 1.0)
     # every triangle faces outwards (glTF's front faces are counter-clockwise)

@@ -319,3 +319,37 @@ def test_analyse_html_writes_the_page_of_its_laps(labelled, tmp_path):  # noqa: 
         "analyse", labelled["lib"], labelled["test"], labelled["test"], *fmt, "--html", tmp_path / "b.html"
     )
     assert proc.returncode == 2 and "one recording" in proc.stderr and not (tmp_path / "b.html").exists()
+
+
+def test_reconstruct_csv_has_a_row_per_segment_with_its_evidence(library, swim_files, tmp_path):  # noqa: F811
+    import csv
+
+    out = tmp_path / "segments.csv"
+    proc = run_cli(
+        "reconstruct", library, swim_files["rec"], "--out", tmp_path / "s.bvh", "--csv", out, "--json"
+    )
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)["report"]
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == sum(len(info["matches"]) for info in report["parts"].values())
+    first = next(r for r in rows if r["part"] == "l_arm")
+    m = report["parts"]["l_arm"]["matches"][0]
+    assert (first["segment"], float(first["t0"]), first["segment_id"], first["subject"]) == (
+        "1",
+        m["t0"],
+        m["segment_id"],
+        m["subject"],
+    )
+    laps = report["laps"]
+    for r in rows:  # the lap a segment's middle lies in, or none
+        mid = (float(r["t0"]) + float(r["t1"])) / 2
+        inside = [i for i, lap in enumerate(laps, 1) if lap["t0"] <= mid <= lap["t1"]]
+        assert r["lap"] == (str(inside[0]) if inside else "")
+    bad = run_cli(
+        "reconstruct", library, swim_files["rec"], "--out", tmp_path / "t.bvh", "--csv", tmp_path / "t.txt"
+    )
+    assert bad.returncode == 2 and "name it FILE.csv" in bad.stderr and not (tmp_path / "t.bvh").exists()
+    same = run_cli(
+        "reconstruct", library, swim_files["rec"], "--out", tmp_path / "u.bvh", "--csv", tmp_path / "u.bvh"
+    )
+    assert same.returncode == 2 and "named twice" in same.stderr

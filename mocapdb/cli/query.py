@@ -72,7 +72,7 @@ def _query_args(p: argparse.ArgumentParser) -> None:
 
 def _reconstruct(args: argparse.Namespace) -> Result:
     from ..query import RECONSTRUCT_PARAMS, ReconstructOptions
-    from ..query.batch import output_names, reconstruct_file
+    from ..query.batch import reconstruct_file
     from ..query.result import DISTANCE_PER_STROKE, bvh_rig
 
     values = from_namespace(RECONSTRUCT_PARAMS, args)
@@ -81,31 +81,7 @@ def _reconstruct(args: argparse.Namespace) -> Result:
     opts = ReconstructOptions(**values, policy=policy(args))  # checked before any work
     _check_executor(args)
     many = len(args.recording) > 1 or args.out_dir is not None
-    if many:
-        if args.out_dir is None:
-            raise InputError("many recordings need --out-dir DIR (one --out is for one recording)")
-        if args.out or args.parquet or args.report or isinstance(args.html, str):
-            raise InputError(
-                "--out-dir names every output: leave out --out, --parquet and --report (and give --html "
-                "without a file name for NAME.html)"
-            )
-        out_dir = Path(args.out_dir)
-        if out_dir.exists() and not out_dir.is_dir():
-            raise InputError("--out-dir is a file, not a folder", out_dir)
-        outputs = output_names(args.recording, args.out_dir, html=bool(args.html))
-        check_outputs([out_dir / "x", *(p for o in outputs for p in o.values())], args.recording)
-    else:
-        if args.out is None:
-            raise InputError("give --out FILE.bvh (or --out-dir DIR)")
-        if args.html is True:
-            raise InputError("give the page's file: --html FILE.html")
-        outputs = [{"bvh": args.out, "parquet": args.parquet, "report": args.report, "html": args.html}]
-        check_outputs(list(outputs[0].values()), args.recording)
-        if Path(args.out).suffix.lower() not in (".bvh", ".glb"):  # the format follows the name
-            raise InputError(
-                "--out writes BVH (FILE.bvh) or glTF binary (FILE.glb): no other format", args.out
-            )
-        check_page_name(args.html)
+    outputs = _planned_outputs(args, many)
     rig = bvh_rig(args.rig)  # refused before the work
     if rig is not None and any(Path(o["bvh"]).suffix.lower() == ".glb" for o in outputs):
         raise InputError("a .glb file is written on the canonical skeleton: leave out --rig", args.out)
@@ -136,7 +112,57 @@ def _reconstruct(args: argparse.Namespace) -> Result:
     finally:
         if scratch is not None:
             Path(scratch).unlink(missing_ok=True)
+    if args.csv and any(d.error is None for d in done):
+        _segments_csv(args.csv, done)
     return _reconstructions(done, args, opts) if many else _one_reconstruction(done[0], args, opts)
+
+
+#: The columns of ``reconstruct --csv``: one row per segment of every part.
+SEGMENT_COLUMNS = (
+    "recording",
+    "part",
+    "segment",
+    "t0",
+    "t1",
+    "partial",
+    "lap",
+    "segment_id",
+    "clip_id",
+    "subject",
+    "condition",
+    "stroke",
+    "distance",
+    "confidence",
+)
+
+
+def _segments_csv(path: str, done: list) -> None:
+    """One row per segment of every part of every recording reconstructed: its span, the
+    lap it lies in (by its middle; empty outside every lap) and its match's evidence."""
+    rows = []
+    for d in (d for d in done if d.error is None):
+        report = d.data["report"]
+        laps = report.get("laps", [])
+        for part, info in report["parts"].items():
+            for i, m in enumerate(info.get("matches", []), 1):
+                mid = (m["t0"] + m["t1"]) / 2
+                lap = next((k for k, lp in enumerate(laps, 1) if lp["t0"] <= mid <= lp["t1"]), None)
+                rows.append({**m, "recording": d.path, "part": part, "segment": i, "lap": lap})
+    _write_csv(path, SEGMENT_COLUMNS, rows)
+
+
+def _write_csv(path: str, columns: tuple[str, ...], rows: list[dict]) -> None:
+    """``rows`` as CSV with ``columns`` (empty where a value is unknown), atomically."""
+    import csv
+    import io
+
+    from ..core.atomic import atomic_write_text
+
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    writer.writerows({k: r.get(k) for k in columns} for r in rows)
+    atomic_write_text(path, buf.getvalue())
 
 
 def _scratch_parquet(html: str | Path) -> str:
@@ -163,6 +189,42 @@ def _page(done, outputs: dict, scratch: str | None) -> None:
     )
     wrote = [w for w in done.data["wrote"] if w != str(scratch)]
     done.data["wrote"] = [*wrote, str(write_page(outputs["html"], page))]
+
+
+def _planned_outputs(args: argparse.Namespace, many: bool) -> list[dict]:
+    """Per recording, the files ``reconstruct`` writes (``bvh``, ``parquet``, ``report``,
+    ``html``), each refused before any work when it cannot be written (see
+    :func:`~.common.check_outputs`); ``--csv`` too."""
+    from ..query.batch import output_names
+
+    if many:
+        if args.out_dir is None:
+            raise InputError("many recordings need --out-dir DIR (one --out is for one recording)")
+        if args.out or args.parquet or args.report or isinstance(args.html, str):
+            raise InputError(
+                "--out-dir names every output: leave out --out, --parquet and --report (and give --html "
+                "without a file name for NAME.html)"
+            )
+        out_dir = Path(args.out_dir)
+        if out_dir.exists() and not out_dir.is_dir():
+            raise InputError("--out-dir is a file, not a folder", out_dir)
+        outputs = output_names(args.recording, args.out_dir, html=bool(args.html))
+        check_outputs([out_dir / "x", *(p for o in outputs for p in o.values()), args.csv], args.recording)
+    else:
+        if args.out is None:
+            raise InputError("give --out FILE.bvh (or --out-dir DIR)")
+        if args.html is True:
+            raise InputError("give the page's file: --html FILE.html")
+        outputs = [{"bvh": args.out, "parquet": args.parquet, "report": args.report, "html": args.html}]
+        check_outputs([*outputs[0].values(), args.csv], args.recording)
+        if Path(args.out).suffix.lower() not in (".bvh", ".glb"):  # the format follows the name
+            raise InputError(
+                "--out writes BVH (FILE.bvh) or glTF binary (FILE.glb): no other format", args.out
+            )
+        check_page_name(args.html)
+    if args.csv and Path(args.csv).suffix.lower() != ".csv":
+        raise InputError("--csv writes CSV: name it FILE.csv", args.csv)
+    return outputs
 
 
 def _check_executor(args: argparse.Namespace) -> None:
@@ -257,6 +319,13 @@ def _reconstruct_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--parquet", default=None, help="also write the reconstruction contract here")
     p.add_argument("--report", default=None, help="also write the JSON report here")
     p.add_argument(
+        "--csv",
+        default=None,
+        metavar="FILE",
+        help="also write one row per segment of every part here (.csv): its span, lap, library clip, "
+        "subject, distance and confidence",
+    )
+    p.add_argument(
         "--html",
         nargs="?",
         const=True,
@@ -337,18 +406,13 @@ LAP_COLUMNS = (
 
 def _laps_csv(path: str, done: list) -> None:
     """One row per lap of every recording analysed (empty where a value is unknown)."""
-    import csv
-    import io
-
-    from ..core.atomic import atomic_write_text
-
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=LAP_COLUMNS, extrasaction="ignore", lineterminator="\n")
-    writer.writeheader()
-    for d in (d for d in done if d.error is None):
-        for i, lap in enumerate(d.data["laps"], 1):
-            writer.writerow({**{k: lap.get(k) for k in LAP_COLUMNS}, "recording": d.path, "lap": i})
-    atomic_write_text(path, buf.getvalue())
+    rows = [
+        {**lap, "recording": d.path, "lap": i}
+        for d in done
+        if d.error is None
+        for i, lap in enumerate(d.data["laps"], 1)
+    ]
+    _write_csv(path, LAP_COLUMNS, rows)
 
 
 def _analysis_lines(path: str, out: dict) -> list[str]:

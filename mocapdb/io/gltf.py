@@ -68,53 +68,84 @@ def _boxes(skeleton: Skeleton) -> tuple[Array, NDArray[np.uint16], NDArray[np.ui
     )
 
 
-def glb_bytes(t: Array, rotations: Array, root: Array, skeleton: Skeleton) -> bytes:
-    """The ``.glb`` file of frames at times ``t`` (T,) s: global bone rotations (T, 14, 4)
-    (w, x, y, z; swim frame) and the root's position (T, 3) m."""
-    import pygltflib as g
+class _Buffer:
+    """The file's one binary buffer and its views and accessors, added an array at a time."""
 
-    t = np.asarray(t, dtype=np.float64)
-    local = _local_rotations(np.asarray(rotations, dtype=np.float64))
-    positions, joint_of, indices = _boxes(skeleton)
-    rest = forward_kinematics(np.tile([1.0, 0.0, 0.0, 0.0], (len(BONES), 1)), skeleton)[:, 0]
-    blob = bytearray()
-    views, accessors = [], []
+    def __init__(self, g) -> None:
+        self.g, self.blob, self.views, self.accessors = g, bytearray(), [], []
 
-    def add(data: NDArray, kind: str, component: int, target: int | None = None, bounds: bool = False) -> int:
+    def add(
+        self, data: NDArray, kind: str, component: int, target: int | None = None, bounds: bool = False
+    ) -> int:
+        """Append ``data`` (count, ...) as an accessor of ``kind``; its index."""
         raw = np.ascontiguousarray(data).tobytes()
-        views.append(g.BufferView(buffer=0, byteOffset=len(blob), byteLength=len(raw), target=target))
-        blob.extend(raw + b"\0" * (-len(raw) % 4))  # every view 4-byte aligned
-        count = data.shape[0]
-        flat = data.reshape(count, -1)
-        accessors.append(
-            g.Accessor(
-                bufferView=len(views) - 1,
+        self.views.append(
+            self.g.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=len(raw), target=target)
+        )
+        self.blob.extend(raw + b"\0" * (-len(raw) % 4))  # every view 4-byte aligned
+        flat = data.reshape(data.shape[0], -1)
+        self.accessors.append(
+            self.g.Accessor(
+                bufferView=len(self.views) - 1,
                 componentType=component,
-                count=count,
+                count=data.shape[0],
                 type=kind,
                 min=flat.min(axis=0).tolist() if bounds else None,
                 max=flat.max(axis=0).tolist() if bounds else None,
             )
         )
-        return len(accessors) - 1
+        return len(self.accessors) - 1
 
+
+def _mesh(g, buf: _Buffer, skeleton: Skeleton) -> tuple[object, object]:
+    """The skinned body (one box per bone, each bound wholly to its bone's node) and its
+    skin, whose inverse bind matrices undo each joint's rest position."""
     n = len(BONES)
+    positions, joint_of, indices = _boxes(skeleton)
     weights = np.zeros((positions.shape[0], 4), dtype=np.float32)
     weights[:, 0] = 1.0
     joints4 = np.zeros((positions.shape[0], 4), dtype=np.uint16)
     joints4[:, 0] = joint_of
-    pos_acc = add(positions.astype(np.float32), "VEC3", _FLOAT, _ARRAY, bounds=True)
-    joints_acc = add(joints4, "VEC4", _USHORT, _ARRAY)
-    weights_acc = add(weights, "VEC4", _FLOAT, _ARRAY)
-    index_acc = add(indices.reshape(-1), "SCALAR", _USHORT, _ELEMENTS)
+    attributes = g.Attributes(
+        POSITION=buf.add(positions.astype(np.float32), "VEC3", _FLOAT, _ARRAY, bounds=True),
+        JOINTS_0=buf.add(joints4, "VEC4", _USHORT, _ARRAY),
+        WEIGHTS_0=buf.add(weights, "VEC4", _FLOAT, _ARRAY),
+    )
+    mesh = g.Mesh(
+        name="body",
+        primitives=[
+            g.Primitive(
+                attributes=attributes, indices=buf.add(indices.reshape(-1), "SCALAR", _USHORT, _ELEMENTS)
+            )
+        ],
+    )
+    rest = forward_kinematics(np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), skeleton)[:, 0]
     ibm = np.tile(np.eye(4, dtype=np.float32), (n, 1, 1))
     ibm[:, 3, :3] = -rest  # column-major: the inverse bind is a translation to the joint
-    ibm_acc = add(ibm.reshape(n, 16), "MAT4", _FLOAT)
-    time_acc = add(t.astype(np.float32), "SCALAR", _FLOAT, bounds=True)
-    xyzw = local[..., [1, 2, 3, 0]].astype(np.float32)
-    rot_accs = [add(xyzw[:, b], "VEC4", _FLOAT) for b in range(n)]
-    root_acc = add(np.asarray(root, dtype=np.float32), "VEC3", _FLOAT)
+    skin = g.Skin(
+        name="mocapdb",
+        joints=list(range(n)),
+        skeleton=0,
+        inverseBindMatrices=buf.add(ibm.reshape(n, 16), "MAT4", _FLOAT),
+    )
+    return mesh, skin
 
+
+def glb_bytes(t: Array, rotations: Array, root: Array, skeleton: Skeleton) -> bytes:
+    """The ``.glb`` file of frames at times ``t`` (T,) s: global bone rotations (T, 14, 4)
+    (w, x, y, z; swim frame) and the root's position (T, 3) m."""
+    import pygltflib as g
+
+    n = len(BONES)
+    xyzw = _local_rotations(np.asarray(rotations, dtype=np.float64))[..., [1, 2, 3, 0]].astype(np.float32)
+    root = np.asarray(root, dtype=np.float64)
+    buf = _Buffer(g)
+    mesh, skin = _mesh(g, buf, skeleton)
+    time_acc = buf.add(np.asarray(t, dtype=np.float32), "SCALAR", _FLOAT, bounds=True)
+    outputs = [buf.add(xyzw[:, b], "VEC4", _FLOAT) for b in range(n)] + [
+        buf.add(root.astype(np.float32), "VEC3", _FLOAT)
+    ]
+    targets = [(b, "rotation") for b in range(n)] + [(0, "translation")]
     children = {b: [c for c in range(n) if PARENTS[c] == b] for b in range(n)}
     nodes = [
         g.Node(
@@ -125,30 +156,27 @@ def glb_bytes(t: Array, rotations: Array, root: Array, skeleton: Skeleton) -> by
         )
         for b, bone in enumerate(BONES)
     ]
-    nodes.append(g.Node(name="body", mesh=0, skin=0))
-    samplers = [g.AnimationSampler(input=time_acc, output=a, interpolation="LINEAR") for a in rot_accs]
-    samplers.append(g.AnimationSampler(input=time_acc, output=root_acc, interpolation="LINEAR"))
-    channels = [
-        g.AnimationChannel(sampler=b, target=g.AnimationChannelTarget(node=b, path="rotation"))
-        for b in range(n)
-    ]
-    channels.append(
-        g.AnimationChannel(sampler=n, target=g.AnimationChannelTarget(node=0, path="translation"))
+    animation = g.Animation(
+        name="swim",
+        samplers=[g.AnimationSampler(input=time_acc, output=o, interpolation="LINEAR") for o in outputs],
+        channels=[
+            g.AnimationChannel(sampler=i, target=g.AnimationChannelTarget(node=node, path=path))
+            for i, (node, path) in enumerate(targets)
+        ],
     )
-    attributes = g.Attributes(POSITION=pos_acc, JOINTS_0=joints_acc, WEIGHTS_0=weights_acc)
     doc = g.GLTF2(
         asset=g.Asset(generator="mocapdb", version="2.0"),
         scene=0,
         scenes=[g.Scene(nodes=[0, n])],
-        nodes=nodes,
-        meshes=[g.Mesh(name="body", primitives=[g.Primitive(attributes=attributes, indices=index_acc)])],
-        skins=[g.Skin(name="mocapdb", joints=list(range(n)), skeleton=0, inverseBindMatrices=ibm_acc)],
-        animations=[g.Animation(name="swim", samplers=samplers, channels=channels)],
-        accessors=accessors,
-        bufferViews=views,
-        buffers=[g.Buffer(byteLength=len(blob))],
+        nodes=[*nodes, g.Node(name="body", mesh=0, skin=0)],
+        meshes=[mesh],
+        skins=[skin],
+        animations=[animation],
+        accessors=buf.accessors,
+        bufferViews=buf.views,
+        buffers=[g.Buffer(byteLength=len(buf.blob))],
     )
-    doc.set_binary_blob(bytes(blob))
+    doc.set_binary_blob(bytes(buf.blob))
     return b"".join(doc.save_to_bytes())
 
 
