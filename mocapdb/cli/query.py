@@ -83,8 +83,9 @@ def _reconstruct(args: argparse.Namespace) -> Result:
     many = len(args.recording) > 1 or args.out_dir is not None
     outputs = _planned_outputs(args, many)
     rig = bvh_rig(args.rig)  # refused before the work
-    if rig is not None and any(Path(o["bvh"]).suffix.lower() == ".glb" for o in outputs):
-        raise InputError("a .glb file is written on the canonical skeleton: leave out --rig", args.out)
+    kind = Path(outputs[0]["bvh"]).suffix.lower()
+    if rig is not None and kind in (".glb", ".trc"):
+        raise InputError(f"a {kind} file is written on the canonical skeleton: leave out --rig", args.out)
     DISTANCE_PER_STROKE.check(args.distance_per_stroke)
     _library(args)  # a library that cannot be opened is refused before the work
     options = {f.name: getattr(opts, f.name) for f in fields(opts)}
@@ -217,9 +218,11 @@ def _planned_outputs(args: argparse.Namespace, many: bool) -> list[dict]:
             raise InputError("give the page's file: --html FILE.html")
         outputs = [{"bvh": args.out, "parquet": args.parquet, "report": args.report, "html": args.html}]
         check_outputs([*outputs[0].values(), args.csv], args.recording)
-        if Path(args.out).suffix.lower() not in (".bvh", ".glb"):  # the format follows the name
+        if Path(args.out).suffix.lower() not in (".bvh", ".glb", ".trc"):  # the format follows the name
             raise InputError(
-                "--out writes BVH (FILE.bvh) or glTF binary (FILE.glb): no other format", args.out
+                "--out writes BVH (FILE.bvh), glTF binary (FILE.glb) or OpenSim markers (FILE.trc): "
+                "no other format",
+                args.out,
             )
         check_page_name(args.html)
     if args.csv and Path(args.csv).suffix.lower() != ".csv":
@@ -301,8 +304,9 @@ def _reconstruct_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--out",
         default=None,
-        help="output motion (one recording): FILE.bvh, or FILE.glb (glTF 2.0 binary: a skinned body, "
-        "metres, +Y up; opens in Blender and three.js)",
+        help="output motion (one recording): FILE.bvh, FILE.glb (glTF 2.0 binary: a skinned body, "
+        "metres, +Y up; opens in Blender and three.js) or FILE.trc (OpenSim markers at the joints, "
+        "for OpenSim's inverse kinematics)",
     )
     p.add_argument(
         "--out-dir",

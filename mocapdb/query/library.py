@@ -26,6 +26,7 @@ from ..io.gltf import GlbStream
 from ..io.recording import Recording
 from ..io.recording_files import read_dataframe, read_recording
 from ..io.retarget import rig_bvh_layout
+from ..io.trc import TrcStream
 from ..signals.parts import PartSegments, segment_part, segment_parts
 from .ground import GroundData
 from .limbs import reads_ground_gyro
@@ -108,8 +109,8 @@ class Library(GroundData):
         window: float = WINDOW,
         **kwargs,
     ) -> tuple[dict, int]:
-        """:meth:`reconstruct`, written to ``bvh`` (a ``.bvh`` on ``rig``, or a glTF binary
-        ``.glb`` on the canonical skeleton; the root travelling at
+        """:meth:`reconstruct`, written to ``bvh`` (a ``.bvh`` on ``rig``; a glTF binary
+        ``.glb`` or OpenSim markers ``.trc`` on the canonical skeleton; the root travelling at
         ``distance_per_stroke`` m a stroke; as :meth:`Reconstruction.to_bvh`) and
         ``parquet`` (:meth:`Reconstruction.to_parquet`) window by window as it is done
         (:func:`~.pipeline.reconstruct_stream`), so memory follows a window, not the
@@ -117,9 +118,9 @@ class Library(GroundData):
         give. Returns the report and the number of frames written."""
         opts = replace(options, **kwargs) if options else ReconstructOptions(**kwargs)
         profile, window = bvh_rig(rig), check_window(window)
-        glb = Path(bvh).suffix.lower() == ".glb"
-        if glb and profile is not None:
-            raise InputError("a .glb file is written on the canonical skeleton: leave out --rig", bvh)
+        kind = Path(bvh).suffix.lower()
+        if kind in (".glb", ".trc") and profile is not None:
+            raise InputError(f"a {kind} file is written on the canonical skeleton: leave out --rig", bvh)
         rec = as_recording(rec, format=format, wrist=wrist, mounting=mounting)
         cuts, matches, ground, timings = self._prepared(rec, opts, window)
         speed = 0.0
@@ -136,8 +137,10 @@ class Library(GroundData):
             canonical_layout(skeleton) if profile is None else rig_bvh_layout(profile, skeleton, speed, t0)
         )
         fixed = profile is not None or not speed  # a rig's layout moves its root itself
-        if glb:
+        if kind == ".glb":
             sinks: list = [GlbStream(bvh, skeleton)]
+        elif kind == ".trc":
+            sinks = [TrcStream(bvh, skeleton, times.size, frame_rate(times))]
         else:
             sinks = [BvhStream(bvh, layout, times.size, frame_rate(times))]
         del times

@@ -21,6 +21,7 @@ from ..io.bvh_writer import write_bvh
 from ..io.gltf import write_glb
 from ..io.motion import named_profile
 from ..io.retarget import rig_layout, write_rig_bvh
+from ..io.trc import write_trc
 from .pipeline import Estimate, Piece, join_pieces
 
 __all__ = ["DISTANCE_PER_STROKE", "Reconstruction", "bvh_rig", "read_confidence"]
@@ -79,6 +80,11 @@ class Reconstruction(Estimate):
         """Write glTF 2.0 binary (:mod:`mocapdb.io.gltf`): a skinned body on the canonical
         skeleton with the animation, metres, +Y up; it opens in Blender and three.js."""
         return write_glb(self._motion(), path)
+
+    def to_trc(self, path: str | Path) -> Path:
+        """Write OpenSim markers (:mod:`mocapdb.io.trc`): a virtual marker at each joint, m,
+        the swim frame (OpenSim's ground frame: +Y up), for OpenSim's inverse kinematics."""
+        return write_trc(self._motion(), path)
 
     def __repr__(self) -> str:
         r = self.report
