@@ -353,3 +353,19 @@ def test_reconstruct_csv_has_a_row_per_segment_with_its_evidence(library, swim_f
         "reconstruct", library, swim_files["rec"], "--out", tmp_path / "u.bvh", "--csv", tmp_path / "u.bvh"
     )
     assert same.returncode == 2 and "named twice" in same.stderr
+
+
+def test_eval_html_overlays_every_method_on_the_truth(library, swim_files, tmp_path):  # noqa: F811
+    from mocapdb.io.bvh_writer import write_bvh
+
+    truth = write_bvh(swim_files["motion"], tmp_path / "truth.bvh")
+    proc = run_cli("eval", library, truth, "--html", tmp_path / "e.html", "--json")
+    assert proc.returncode == 0, proc.stderr
+    scores = json.loads(proc.stdout)["truths"][str(truth)]
+    data = page_data((tmp_path / "e.html").read_text())
+    assert [b["name"] for b in data["bodies"]] == ["truth", *scores]
+    assert [e["name"] for e in data["errors"]] == list(scores)
+    for e in data["errors"]:  # the page's mean is the eval's own bone-direction error
+        assert abs(e["mean_deg"] - scores[e["name"]]["direction_deg"]) < 0.5, e["name"]
+    two = run_cli("eval", library, truth, truth, "--html", tmp_path / "f.html")
+    assert two.returncode == 2 and "one truth" in two.stderr and not (tmp_path / "f.html").exists()

@@ -21,7 +21,7 @@ baseline; other bones keep their initial pose relative to their parent), ``mean-
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -63,6 +63,8 @@ class Metrics:
     jitter: float
     discontinuity: float
     angle_sd_deg: Array | None = None  #: per-bone spread of the angle error over frames (sd)
+    #: the estimate scored: global rotations (T, 14, 4) at the truth's frames (not in JSON)
+    estimate: Array | None = field(default=None, repr=False, compare=False)
 
     def to_json(self) -> dict:
         """A JSON-serialisable dict with per-bone values and overall means."""
@@ -135,7 +137,9 @@ def metrics(est: Array, truth: Motion, owners: dict[str, Array] | None = None) -
     dt = 1.0 / truth.fps
     jerk = np.diff(p_est, n=3, axis=0) / dt**3 if truth.n_frames > 3 else np.zeros((1, 14, 3))
     jitter = float(np.linalg.norm(jerk, axis=-1).mean())
-    return Metrics(angle, direction, position, jitter, discontinuity(est, owners), angle_frames.std(axis=0))
+    return Metrics(
+        angle, direction, position, jitter, discontinuity(est, owners), angle_frames.std(axis=0), estimate=est
+    )
 
 
 # ------------------------------------------------------------------------ baselines

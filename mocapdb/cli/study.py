@@ -4,11 +4,12 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from ..core.body import PARTS
 from ..core.errors import InputError
 from . import common
-from .common import Command, Result, policy, progress, version_arg
+from .common import Command, Result, check_outputs, check_page_name, policy, progress, version_arg
 
 __all__ = ["COMMANDS"]
 
@@ -16,6 +17,14 @@ __all__ = ["COMMANDS"]
 def _eval(args: argparse.Namespace) -> Result:
     from ..analysis.evaluate import table
     from ..analysis.studies import evaluate_takes
+
+    if args.html:
+        check_page_name(args.html)
+        check_outputs([args.html], args.truth)
+        if len(args.truth) != 1 or args.leave_cycle_out:
+            raise InputError(
+                "--html writes the page of one truth scored as a whole: give one truth, no --leave-cycle-out"
+            )
 
     runs = evaluate_takes(
         args.library,
@@ -40,12 +49,33 @@ def _eval(args: argparse.Namespace) -> Result:
             table(res),
             "",
         ]
+    if args.html:
+        lines.append(f"wrote {_eval_page(args.html, *runs[0])}")
     methods = list(runs[0][2])
     summary = {m: round(sum(float(r[m].angle_deg.mean()) for *_, r in runs) / len(runs), 3) for m in methods}
     data["mean_angle_deg"] = summary
     if len(runs) > 1:
         lines.append("mean over sequences: " + ", ".join(f"{m} {v:.2f}°" for m, v in summary.items()))
     return Result(data, lines)
+
+
+def _eval_page(html: str, path: str, truth, results: dict) -> Path:
+    """The session page of every method's estimate of one truth, overlaid on it, each
+    with its per-bone error over time."""
+    import numpy as np
+
+    from ..core.skeleton import Motion
+    from ..viz.page import body_from_motion, page_html, write_page
+
+    bodies = [body_from_motion(truth, "truth")]
+    for method, r in results.items():
+        if r.estimate is not None:
+            est = Motion(
+                truth.t, r.estimate, truth.skeleton, np.zeros((truth.n_frames, 3)), truth.fps, method
+            )
+            bodies.append(body_from_motion(est, method))
+    title = f"mocapdb eval · {Path(path).name}: every method against the truth"
+    return write_page(html, page_html(bodies, None, title, truth=0))
 
 
 def _eval_args(p: argparse.ArgumentParser) -> None:
@@ -69,6 +99,13 @@ def _eval_args(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="F",
         help="build LIB from the first F (0.1–0.9) of the take and score the rest",
+    )
+    p.add_argument(
+        "--html",
+        default=None,
+        metavar="FILE",
+        help="also write the session page of one truth: every method overlaid on it, each with its "
+        "per-bone error over time",
     )
     p.add_argument(
         "--leave-cycle-out",

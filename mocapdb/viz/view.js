@@ -481,6 +481,7 @@
   if (!count) $("allSegments").style.display = "none";
 
   if (!Object.keys(matches).length) $("now").closest("section").style.display = "none";
+  if (!Object.keys(R).length) $("laps").closest("section").style.display = "none"; // no report: no laps to say
   window.addEventListener("resize", resize);
   resize();
   setFrame(0);
