@@ -7,8 +7,8 @@ reconstruction vs recording length (``reconstruct``) — each in its own
 process, printing its tables and writing ``benchmarks/results/<name>.json``; then prints a
 summary and writes it to ``benchmarks/results/summary.md``. ``--all`` adds the BVH reader,
 command start-up, rotation kernel, segmentation and style benchmarks; ``--quick`` stops at
-10⁵ segments and 3 min of recording; ``--readme`` puts the summary into README.md between
-its benchmark markers.
+10⁵ segments and 3 min of recording; ``--readme`` puts the summary into benchmarks/README.md
+between its markers.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
-README = HERE.parent / "README.md"
+README = HERE / "README.md"
 START, END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
 SCALE = ("index_scale", "index_scale_random", "ingest", "reconstruct")
 #: Accuracy on real motion (skips itself without ../shared/data).
