@@ -96,6 +96,10 @@ def run_demo(out: Path, seed: int = 0, log: Callable[[str], None] | None = print
         "seconds": round(time.perf_counter() - start, 2),
     }
     say(f"  done in {summary['seconds']} s")
+    say(
+        "  next: open the page in a browser; the README's SQL example needs pip install -e '.[sql]', "
+        "the notebooks pip install -e '.[notebooks]'"
+    )
     return summary
 
 
