@@ -226,3 +226,34 @@ def test_a_distance_per_stroke_the_laps_contradict_is_said(crawls, tmp_path: Pat
     assert far.returncode == 0
     said = [line for line in far.stderr.splitlines() if "one of the two is wrong" in line]
     assert len(said) == 1 and "m a stroke" in said[0], far.stderr
+
+
+def test_mixamo_is_written_with_its_whole_chain_and_the_roll_spread_up_the_spine(tmp_path: Path):
+    """A Mixamo character's spine, shoulders and toes move: the file has Mixamo's whole
+    chain; the chest (Spine2) carries the trunk's rotation, the hips half its roll about
+    its long axis and each spine joint a further sixth; shoulders move with the chest."""
+    from mocapdb.core.rotations import matrix_to_quat, quat_angle, quat_mul, quat_twist_angle
+    from mocapdb.io.bvh import read_bvh
+    from mocapdb.io.motion import rig_forward_kinematics
+
+    m = random_motion(n_frames=30, seed=11)
+    profile = builtin_profiles()["mixamo"]
+    bvh = read_bvh(write_rig_bvh(m, tmp_path / "m.bvh", profile))
+    chain = ["Hips", "Spine", "Spine1", "Spine2", "Neck", "Head", "LeftShoulder", "LeftArm", "LeftToeBase"]
+    assert all(f"mixamorig:{j}" in bvh.names for j in chain)
+    rot, _, _ = rig_forward_kinematics(bvh)
+    at = {n: rot[:, i] for i, n in enumerate(bvh.names)}
+    w, t = matrix_to_quat(world_from_swim(profile)), matrix_to_quat(profile.to_swim)
+    trunk = quat_mul(quat_mul(w, m.bone("trunk")), t)  # the trunk's rotation in the file's world
+    assert quat_angle(at["mixamorig:Spine2"], trunk).max() < 1e-6
+    assert quat_angle(at["mixamorig:LeftShoulder"], trunk).max() < 1e-6
+    roll = np.abs(quat_twist_angle(m.bone("trunk"), [1.0, 0.0, 0.0]))
+    for joint, left in (("Hips", 0.5), ("Spine", 1 / 3), ("Spine1", 1 / 6)):
+        np.testing.assert_allclose(quat_angle(at[f"mixamorig:{joint}"], trunk), left * roll, atol=1e-6)
+    # read back, the trunk is the chest's: the same motion
+    back = read_motion(tmp_path / "m.bvh", rig="mixamo", scale=1.0)
+    assert not back.unmapped
+    turn = profile.to_swim @ world_from_swim(profile)
+    assert quat_angle(back.bone("trunk"), quat_mul(matrix_to_quat(turn), m.bone("trunk"))).max() < 1e-5
+    d = lambda mo: mo.positions[..., 1, :] - mo.positions[..., 0, :]  # noqa: E731
+    assert _angle_deg(d(m) @ turn.T, d(back)).max() < 1e-3

@@ -422,6 +422,11 @@ class RigProfile:
     forward: tuple[float, float, float] = (0.0, 0.0, 1.0)
     description: str = ""
     world_up: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    #: joints written along a bone between its own (a rig's finer chain: Mixamo's Spine,
+    #: Spine1, Spine2 along the trunk, its toe base along the foot), proximal to distal
+    chains: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    #: a joint written before a bone, between it and its parent (a rig's shoulder)
+    before: tuple[tuple[str, str], ...] = ()
 
     def __post_init__(self) -> None:
         names = [m.bone for m in self.bones]
@@ -434,7 +439,13 @@ class RigProfile:
             if extra:
                 msg.append(f"unknown bones: {', '.join(extra)}")
             raise RigError(f"rig profile {self.name!r}: {'; '.join(msg) or 'duplicate bones'}")
-        for j in dict.fromkeys(j for m in self.bones for j in m.joints()):
+        extra = [j for _, js in self.chains for j in js] + [j for _, j in self.before]
+        for bone in [b for b, _ in self.chains] + [b for b, _ in self.before]:
+            if bone not in BONE_INDEX:
+                raise RigError(
+                    f"rig profile {self.name!r}: unknown bone {bone!r} (bones are {', '.join(BONES)})"
+                )
+        for j in dict.fromkeys([*(j for m in self.bones for j in m.joints()), *extra]):
             if not _JOINT_NAME.fullmatch(j):  # a space or a newline would break the BVH it writes
                 raise RigError(
                     f"rig profile {self.name!r}: joint name {j!r} is not a name (letters, digits, "
@@ -459,8 +470,10 @@ class RigProfile:
         return out
 
     def used_joints(self) -> set[str]:
-        """Every joint name (end sites stripped to their joint) the profile refers to."""
-        return {j.removesuffix(".end") for m in self.bones for j in m.joints()}
+        """Every joint name (end sites stripped to their joint) the profile refers to: its
+        bones', and the chain and shoulder joints it writes, whose motion the bones carry."""
+        extra = {j for _, js in self.chains for j in js} | {j for _, j in self.before}
+        return {j.removesuffix(".end") for m in self.bones for j in m.joints()} | extra
 
     @classmethod
     def from_dict(cls, data: dict, where: str = "") -> RigProfile:
@@ -485,6 +498,14 @@ class RigProfile:
         if abs(float(np.dot(up, forward))) > 0.5:
             raise RigError("up and forward must be different axes", where)
         world_up = _parse_axis(data.get("world_up", "+Y"), "world_up", where)
+        chains = data.get("chains", {})
+        before = data.get("before", {})
+        if not isinstance(chains, dict) or not all(
+            isinstance(v, list) and all(isinstance(j, str) for j in v) for v in chains.values()
+        ):
+            raise RigError("[chains] maps a bone to a list of joint names", where)
+        if not isinstance(before, dict) or not all(isinstance(v, str) for v in before.values()):
+            raise RigError("[before] maps a bone to a joint name", where)
         try:
             return cls(
                 name,
@@ -493,6 +514,8 @@ class RigProfile:
                 tuple(forward),
                 str(data.get("description", "")),
                 tuple(world_up),
+                tuple((b, tuple(v)) for b, v in chains.items()),
+                tuple(before.items()),
             )
         except RigError as exc:
             raise RigError(exc.problem, where) from None

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from ..core.body import PARTS, part_of_bone
 from ..core.errors import RigError
-from ..core.rotations import matrix_to_quat, quat_conj, quat_mul, quat_to_euler
+from ..core.rotations import matrix_to_quat, quat_conj, quat_exp, quat_mul, quat_to_euler, quat_twist_angle
 from ..core.skeleton import ATTACHED, BONES, PARENTS, REST_DIRECTIONS, Motion, RigProfile, Skeleton
 from .bvh_writer import BvhLayout, write_layout
 
@@ -56,15 +56,29 @@ ROOT_ORDER = "ZYX"
 
 @dataclass(frozen=True)
 class RigJoint:
-    """One joint of a written rig: its name, parent (index, −1 for the root), the bone
-    whose rotation it carries, and where it sits on that bone (fraction of its length from
-    the proximal joint); ``end`` is the fraction of its End Site (``None``: no end site)."""
+    """One joint of a written rig: its name, parent (index, −1 for the root), the bone it
+    sits on and where (fraction of its length from the proximal joint); ``end`` is the
+    fraction of its End Site (``None``: no end site). It carries the rotation of bone
+    ``carries`` (−1: its own) with ``share`` of that bone's twist about its own axis (the
+    rest of the twist comes from the joints below it in a chain)."""
 
     name: str
     parent: int
     bone: int
     at: float
     end: float | None = None
+    carries: int = -1
+    share: float = 1.0
+
+
+#: The share of the trunk's twist about its long axis (body roll) the root joint carries
+#: when the rig has a spine chain: the pelvis rolls less than the chest; the chain's joints
+#: add the rest in equal steps, its last carrying the trunk's whole rotation.
+ROOT_TWIST_SHARE = 0.5
+
+#: Where a joint written before a bone sits (a shoulder): this fraction of that bone's
+#: length before its proximal joint, towards the body's middle.
+BEFORE_AT = -0.4
 
 
 def world_from_swim(profile: RigProfile) -> Array:
@@ -85,12 +99,23 @@ def rig_layout(profile: RigProfile) -> list[RigJoint]:
     index: dict[str, int] = {}
     chain: dict[int, list[int]] = {}  # bone → indices of its joints, proximal first
 
-    def add(name: str, parent: int, bone: int, at: float, end: float | None = None) -> int:
+    chains, before = dict(profile.chains), dict(profile.before)
+
+    def add(
+        name: str,
+        parent: int,
+        bone: int,
+        at: float,
+        end: float | None = None,
+        carries: int = -1,
+        share: float = 1.0,
+    ) -> int:
         if name in index:
             raise RigError(f"rig profile {profile.name!r}: joint {name!r} would be written twice")
         index[name] = len(joints)
-        joints.append(RigJoint(name, parent, bone, at, end))
-        chain.setdefault(bone, []).append(index[name])
+        joints.append(RigJoint(name, parent, bone, at, end, carries, share))
+        if carries < 0:
+            chain.setdefault(bone, []).append(index[name])
         return index[name]
 
     for b, bone in enumerate(BONES):
@@ -108,8 +133,20 @@ def rig_layout(profile: RigProfile) -> list[RigJoint]:
                     f"{bone} starts at {m.proximal!r}; cannot write a chain"
                 )
             parent = chain[p][-1]
-        last = add(m.proximal, parent, b, 0.0)
-        if m.frame != m.proximal:
+        if bone in before:  # a shoulder: rigid with the parent bone, towards the body's middle
+            parent = add(before[bone], parent, b, BEFORE_AT, carries=p)
+        along = chains.get(bone, ())
+        spread = p < 0 and bool(along)  # the root's twist spread along the spine
+        last = add(m.proximal, parent, b, 0.0, share=ROOT_TWIST_SHARE if spread else 1.0)
+        for k, name in enumerate(along, 1):
+            share = ROOT_TWIST_SHARE + (1 - ROOT_TWIST_SHARE) * k / len(along) if spread else 1.0
+            last = add(name, last, b, k / (len(along) + 1), share=share)
+        if along and m.frame not in (m.proximal, along[-1]):
+            raise RigError(
+                f"rig profile {profile.name!r}: {bone}'s frame joint must be the last of its chain "
+                f"({along[-1]!r}), which carries the bone's whole rotation"
+            )
+        if m.frame != m.proximal and m.frame not in along:
             last = add(m.frame, last, b, 0.5)
         distal = m.distal
         if distal.endswith(".end"):
@@ -124,7 +161,7 @@ def rig_layout(profile: RigProfile) -> list[RigJoint]:
 
 
 def _with_end(j: RigJoint, end: float) -> RigJoint:
-    return RigJoint(j.name, j.parent, j.bone, j.at, end)
+    return RigJoint(j.name, j.parent, j.bone, j.at, end, j.carries, j.share)
 
 
 def _rest_points(joints: list[RigJoint], skeleton: Skeleton) -> tuple[Array, Array]:
@@ -191,17 +228,23 @@ def rig_bvh_layout(
 
     out.write("HIERARCHY\n")
     write(0, 0)
-    bone = np.array([j.bone for j in joints])
-    parent_bone = np.array([joints[j.parent].bone if j.parent >= 0 else -1 for j in joints])
+    carries = np.array([j.bone if j.carries < 0 else j.carries for j in joints])
+    parent = np.array([j.parent for j in joints])
+    roots = parent < 0
+    untwist = np.array([1.0 - j.share for j in joints])
+    axes = REST_DIRECTIONS[carries]
     w_q, t_q = matrix_to_quat(w), matrix_to_quat(t_rest)
 
     def channels(t: np.ndarray, q: np.ndarray, root: np.ndarray) -> np.ndarray:
-        # G = W · Q · T per bone (module doc), then each joint's rotation relative to its parent's
-        g = quat_mul(quat_mul(w_q, q), t_q)  # (frames, 14, 4)
-        local = quat_mul(quat_conj(g[:, np.maximum(parent_bone, 0)]), g[:, bone])
-        local[:, parent_bone < 0] = g[:, bone[parent_bone < 0]]
+        # per joint the rotation it carries, less its unshared twist; G = W · Q · T (module
+        # doc), then each joint's rotation relative to its parent joint's
+        qj = q[:, carries]
+        if untwist.any():
+            qj = quat_mul(qj, quat_exp(-(untwist * quat_twist_angle(qj, axes))[..., None] * axes))
+        g = quat_mul(quat_mul(w_q, qj), t_q)  # (frames, joints, 4)
+        local = quat_mul(quat_conj(g[:, np.maximum(parent, 0)]), g)
+        local[:, roots] = g[:, roots]
         euler = quat_to_euler(local, ROTATION_ORDER, degrees=True)
-        roots = parent_bone < 0
         euler[:, roots] = quat_to_euler(local[:, roots], ROOT_ORDER, degrees=True)
         root = root + np.outer(t - t0, [speed, 0.0, 0.0])
         return np.concatenate([root @ w.T, euler.reshape(len(t), -1)], axis=1)
