@@ -671,3 +671,23 @@ def test_the_reported_style_is_the_majority_and_a_tie_goes_to_the_nearer_matches
         assert _style({"l_arm": order}) == "butterfly"
     assert _style({"l_arm": [*rows, m("crawl", 9.0)]}) == "crawl"  # the majority first
     assert _style({"l_arm": []}) is None
+
+
+def test_query_gives_a_table_of_its_matches(library: Path, swim):
+    """``Library.query`` is still a dict of matches per part; ``to_pandas`` is one row per
+    match with the recording segment it answers and the library segment it is."""
+    from mocapdb.query.match import MATCH_COLUMNS
+
+    q = Library(library).query(simulate(swim.motion, seed=1), k=3)
+    assert isinstance(q, dict) and set(q) == {"l_arm", "r_arm", "l_leg", "r_leg"}
+    df = q.to_pandas()
+    assert list(df.columns) == list(MATCH_COLUMNS)
+    assert len(df) == sum(len(row) for rows in q.values() for row in rows)
+    first = q["l_arm"][0][0]
+    row = df[(df.part == "l_arm") & (df.segment == 1) & (df["rank"] == 0)].iloc[0]
+    assert (row.segment_id, row.subject, row.start_frame) == (
+        first.segment_id,
+        first.subject,
+        first.start_frame,
+    )
+    assert (df.groupby(["part", "segment"])["distance"].apply(lambda d: d.is_monotonic_increasing)).all()

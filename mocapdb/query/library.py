@@ -30,7 +30,7 @@ from ..io.trc import TrcStream
 from ..signals.parts import PartSegments, segment_part, segment_parts
 from .ground import GroundData
 from .limbs import reads_ground_gyro
-from .match import GroundArrays, Match
+from .match import GroundArrays, Match, Matches
 from .options import RECONSTRUCT_PARAMS, ReconstructOptions
 from .pipeline import output_times, reconstruct, reconstruct_stream, segment_ids
 from .report import stroke_rate, travel_warning
@@ -58,9 +58,10 @@ class Library(GroundData):
 
     def query(
         self, rec: Recording | str | Path, part: str | None = None, k: int = 5, policy: dict | None = None
-    ) -> dict[str, list[list[Match]]]:
+    ) -> Matches:
         """Segment ``rec`` and return the top-``k`` matches per segment for ``part`` (or
-        every part that has a sensor)."""
+        every part that has a sensor): part → per segment its matches, best first
+        (:class:`~.match.Matches`, a dict; ``.to_pandas()`` gives one row per match)."""
         rec = as_recording(rec)
         if part is not None and part not in PARTS:
             raise InputError(f"unknown part {part!r}; parts are {', '.join(PARTS)}")
@@ -68,7 +69,7 @@ class Library(GroundData):
             raise InputError(f"the recording has no {PARTS[part].sensor} sensor for {part}")
         if not 1 <= k <= 100:
             raise InputError(f"k must be 1–100, got {k}")
-        return self.match(segment_parts(rec, None if part is None else (part,)), k, policy)
+        return Matches(self.match(segment_parts(rec, None if part is None else (part,)), k, policy))
 
     def reconstruct(
         self,

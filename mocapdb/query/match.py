@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..signals.segment import Segment
 
-__all__ = ["GroundArrays", "Match", "match_weights"]
+__all__ = ["MATCH_COLUMNS", "GroundArrays", "Match", "Matches", "match_weights"]
 
 
 @dataclass(frozen=True)
@@ -70,6 +70,45 @@ class Match:
             "duration": round(self.duration, 4),
             "confidence": None if np.isnan(self.confidence) else round(self.confidence, 4),
         }
+
+
+#: The columns of :meth:`Matches.to_pandas`.
+MATCH_COLUMNS = (
+    "part",
+    "segment",
+    "rank",
+    "query_t0",
+    "query_t1",
+    "distance",
+    "confidence",
+    "segment_id",
+    "clip_id",
+    "subject",
+    "condition",
+    "stroke",
+    "start_frame",
+    "stop_frame",
+    "duration",
+)
+
+
+class Matches(dict):
+    """Library matches per part: part → one list per recording segment (in time order) of
+    its top-k :class:`Match` (best first); a dict, with :meth:`to_pandas` for a table."""
+
+    def to_pandas(self):
+        """One row per match: the part, the recording segment's number (from 1) and span (s),
+        the match's rank (0 best), distance, confidence and the library segment it is."""
+        import pandas as pd
+
+        rows = []
+        for per_segment in self.values():
+            for i, row in enumerate(per_segment, 1):
+                for m in row:
+                    js = m.to_json()
+                    start, stop = js.pop("frames")
+                    rows.append({**js, "segment": i, "start_frame": start, "stop_frame": stop})
+        return pd.DataFrame(rows, columns=list(MATCH_COLUMNS))
 
 
 @dataclass(frozen=True, eq=False)
