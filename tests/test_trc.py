@@ -62,3 +62,49 @@ def test_a_trc_on_a_rig_is_refused(crawls, tmp_path: Path):  # noqa: F811
         "reconstruct", crawls["lib"], crawls["synthetic"], "--out", tmp_path / "s.trc", "--rig", "mixamo"
     )
     assert proc.returncode == 2 and "leave out --rig" in proc.stderr and list(tmp_path.iterdir()) == []
+
+
+def test_joint_angles_of_known_poses():
+    """The rest pose (prone T-pose): shoulders 90, elbows, hips, knees, wrists and neck 0,
+    ankles 90, no roll or pitch; then a 90° elbow bend, a 30° roll and a 10° pitch."""
+    from mocapdb.core.rotations import quat_about_axis, quat_mul
+    from mocapdb.io.mot import joint_angles
+
+    rest = np.tile([1.0, 0.0, 0.0, 0.0], (4, 14, 1))
+    rest[1, BONE_INDEX["l_forearm"]] = quat_about_axis("X", np.pi / 2)  # forearm from −Z to +Y
+    rest[1, BONE_INDEX["l_hand"]] = rest[1, BONE_INDEX["l_forearm"]]
+    rest[2, :] = quat_about_axis("X", np.radians(30))  # the whole body rolled about its long axis
+    rest[3, :] = quat_about_axis("Z", np.radians(10))  # pitched head up
+    a = joint_angles(rest)
+    for name, value in {
+        "shoulder_l": 90,
+        "elbow_l": 0,
+        "wrist_l": 0,
+        "hip_r": 0,
+        "knee_r": 0,
+        "ankle_l": 90,
+        "neck": 0,
+    }.items():
+        assert abs(a[name][0] - value) < 1e-9, name
+    assert abs(a["elbow_l"][1] - 90) < 1e-9 and abs(a["wrist_l"][1]) < 1e-9 and abs(a["elbow_r"][1]) < 1e-9
+    assert abs(a["body_roll"][2] - 30) < 1e-9 and abs(a["elbow_l"][2]) < 1e-9
+    assert abs(a["trunk_pitch"][3] - 10) < 1e-9 and abs(a["body_roll"][3]) < 1e-9
+
+
+def test_reconstruct_writes_joint_angles(crawls, tmp_path: Path):  # noqa: F811
+    from mocapdb.io.mot import ANGLES, BODY_ANGLES, joint_angles
+
+    for name in ("s.mot", "s.bvh"):
+        proc = run_cli("reconstruct", crawls["lib"], crawls["synthetic"], "--out", tmp_path / name)
+        assert proc.returncode == 0, proc.stderr
+    lines = (tmp_path / "s.mot").read_text().split("\n")
+    end = lines.index("endheader")
+    header = dict(line.split("=") for line in lines[1:end] if "=" in line)
+    columns = lines[end + 1].split("\t")
+    assert columns == ["time", *ANGLES, *BODY_ANGLES] and header["inDegrees"] == "yes"
+    data = np.loadtxt(tmp_path / "s.mot", skiprows=end + 2, delimiter="\t", ndmin=2)
+    bvh = read_motion(tmp_path / "s.bvh")
+    assert int(header["nRows"]) == data.shape[0] == bvh.n_frames and int(header["nColumns"]) == len(columns)
+    expect = joint_angles(bvh.rotations)
+    for i, name in enumerate(columns[1:], 1):
+        np.testing.assert_allclose(data[:, i], expect[name], atol=2e-3, err_msg=name)

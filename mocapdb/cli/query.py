@@ -84,7 +84,7 @@ def _reconstruct(args: argparse.Namespace) -> Result:
     outputs = _planned_outputs(args, many)
     rig = bvh_rig(args.rig)  # refused before the work
     kind = Path(outputs[0]["bvh"]).suffix.lower()
-    if rig is not None and kind in (".glb", ".trc"):
+    if rig is not None and kind in (".glb", ".trc", ".mot"):
         raise InputError(f"a {kind} file is written on the canonical skeleton: leave out --rig", args.out)
     DISTANCE_PER_STROKE.check(args.distance_per_stroke)
     _library(args)  # a library that cannot be opened is refused before the work
@@ -218,10 +218,15 @@ def _planned_outputs(args: argparse.Namespace, many: bool) -> list[dict]:
             raise InputError("give the page's file: --html FILE.html")
         outputs = [{"bvh": args.out, "parquet": args.parquet, "report": args.report, "html": args.html}]
         check_outputs([*outputs[0].values(), args.csv], args.recording)
-        if Path(args.out).suffix.lower() not in (".bvh", ".glb", ".trc"):  # the format follows the name
+        if Path(args.out).suffix.lower() not in (
+            ".bvh",
+            ".glb",
+            ".trc",
+            ".mot",
+        ):  # the format follows the name
             raise InputError(
-                "--out writes BVH (FILE.bvh), glTF binary (FILE.glb) or OpenSim markers (FILE.trc): "
-                "no other format",
+                "--out writes BVH (FILE.bvh), glTF binary (FILE.glb), OpenSim markers (FILE.trc) or "
+                "joint angles (FILE.mot): no other format",
                 args.out,
             )
         check_page_name(args.html)
@@ -305,8 +310,8 @@ def _reconstruct_args(p: argparse.ArgumentParser) -> None:
         "--out",
         default=None,
         help="output motion (one recording): FILE.bvh, FILE.glb (glTF 2.0 binary: a skinned body, "
-        "metres, +Y up; opens in Blender and three.js) or FILE.trc (OpenSim markers at the joints, "
-        "for OpenSim's inverse kinematics)",
+        "metres, +Y up; opens in Blender and three.js), FILE.trc (OpenSim markers at the joints, "
+        "for OpenSim's inverse kinematics) or FILE.mot (joint angles, degrees, OpenSim's storage format)",
     )
     p.add_argument(
         "--out-dir",

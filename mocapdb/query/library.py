@@ -23,6 +23,7 @@ from ..core.rotations import quat_normalize
 from ..core.skeleton import RigProfile, Skeleton
 from ..io.bvh_writer import BvhStream, canonical_layout
 from ..io.gltf import GlbStream
+from ..io.mot import MotStream
 from ..io.recording import Recording
 from ..io.recording_files import read_dataframe, read_recording
 from ..io.retarget import rig_bvh_layout
@@ -111,8 +112,9 @@ class Library(GroundData):
         **kwargs,
     ) -> tuple[dict, int]:
         """:meth:`reconstruct`, written to ``bvh`` (a ``.bvh`` on ``rig``; a glTF binary
-        ``.glb`` or OpenSim markers ``.trc`` on the canonical skeleton; the root travelling at
-        ``distance_per_stroke`` m a stroke; as :meth:`Reconstruction.to_bvh`) and
+        ``.glb``, OpenSim markers ``.trc`` or joint angles ``.mot`` on the canonical
+        skeleton; the root travelling at ``distance_per_stroke`` m a stroke; as
+        :meth:`Reconstruction.to_bvh`) and
         ``parquet`` (:meth:`Reconstruction.to_parquet`) window by window as it is done
         (:func:`~.pipeline.reconstruct_stream`), so memory follows a window, not the
         recording; the same files as :meth:`reconstruct` then ``to_bvh``/``to_parquet``
@@ -120,7 +122,7 @@ class Library(GroundData):
         opts = replace(options, **kwargs) if options else ReconstructOptions(**kwargs)
         profile, window = bvh_rig(rig), check_window(window)
         kind = Path(bvh).suffix.lower()
-        if kind in (".glb", ".trc") and profile is not None:
+        if kind in (".glb", ".trc", ".mot") and profile is not None:
             raise InputError(f"a {kind} file is written on the canonical skeleton: leave out --rig", bvh)
         rec = as_recording(rec, format=format, wrist=wrist, mounting=mounting)
         cuts, matches, ground, timings = self._prepared(rec, opts, window)
@@ -142,6 +144,8 @@ class Library(GroundData):
             sinks: list = [GlbStream(bvh, skeleton)]
         elif kind == ".trc":
             sinks = [TrcStream(bvh, skeleton, times.size, frame_rate(times))]
+        elif kind == ".mot":
+            sinks = [MotStream(bvh, times.size)]
         else:
             sinks = [BvhStream(bvh, layout, times.size, frame_rate(times))]
         del times

@@ -19,6 +19,7 @@ from ..core.rotations import quat_normalize
 from ..core.skeleton import BONES, Motion, RigProfile, Skeleton, forward_kinematics
 from ..io.bvh_writer import write_bvh
 from ..io.gltf import write_glb
+from ..io.mot import write_mot
 from ..io.motion import named_profile
 from ..io.retarget import rig_layout, write_rig_bvh
 from ..io.trc import write_trc
@@ -85,6 +86,11 @@ class Reconstruction(Estimate):
         """Write OpenSim markers (:mod:`mocapdb.io.trc`): a virtual marker at each joint, m,
         the swim frame (OpenSim's ground frame: +Y up), for OpenSim's inverse kinematics."""
         return write_trc(self._motion(), path)
+
+    def to_mot(self, path: str | Path) -> Path:
+        """Write joint angles (:mod:`mocapdb.io.mot`: elbows, knees, shoulders, hips, wrists,
+        ankles, neck, body roll, trunk pitch; degrees) as an OpenSim ``.mot`` file."""
+        return write_mot(self._motion(), path)
 
     def __repr__(self) -> str:
         r = self.report
