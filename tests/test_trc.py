@@ -67,7 +67,7 @@ def test_a_trc_on_a_rig_is_refused(crawls, tmp_path: Path):  # noqa: F811
 def test_joint_angles_of_known_poses():
     """The rest pose (prone T-pose): shoulders 90, elbows, hips, knees, wrists and neck 0,
     ankles 90, no roll or pitch; then a 90° elbow bend, a 30° roll and a 10° pitch."""
-    from mocapdb.core.rotations import quat_about_axis, quat_mul
+    from mocapdb.core.rotations import quat_about_axis
     from mocapdb.io.mot import joint_angles
 
     rest = np.tile([1.0, 0.0, 0.0, 0.0], (4, 14, 1))
