@@ -241,6 +241,7 @@ def test_the_page_plays_seeks_and_draws_in_a_real_browser(browser, swim_files, t
     assert page.locator(".strip[id^=strip-error-]").count() == 2
     assert page.locator("#laps tbody tr").count() == len(swim_files["report"]["laps"])
     assert page.locator("#legend div").count() == 3
+    assert page.locator("#boneErrors tbody tr").count() == 15  # 14 bones and all of them
     # the canvas shows something (a body over the lane grid), not a blank
     assert canvas_variance(page, "#view") > 20
     # play: the frame advances; pause: it stays
@@ -367,5 +368,8 @@ def test_eval_html_overlays_every_method_on_the_truth(library, swim_files, tmp_p
     assert [e["name"] for e in data["errors"]] == list(scores)
     for e in data["errors"]:  # the page's mean is the eval's own bone-direction error
         assert abs(e["mean_deg"] - scores[e["name"]]["direction_deg"]) < 0.5, e["name"]
+        per_bone = scores[e["name"]]["per_bone"]
+        for bone, deg in zip(BONES, e["per_bone_deg"], strict=True):
+            assert abs(deg - per_bone[bone]["direction_deg"]) < 1.0, (e["name"], bone)
     two = run_cli("eval", library, truth, truth, "--html", tmp_path / "f.html")
     assert two.returncode == 2 and "one truth" in two.stderr and not (tmp_path / "f.html").exists()

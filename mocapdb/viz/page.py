@@ -357,6 +357,9 @@ def _errors(bodies: list[Body], on: list, truth: int) -> list[dict]:
                 "name": b.name,
                 "colour": COLOURS[i % len(COLOURS)],
                 "mean_deg": round(float(np.nanmean(err)), 2) if np.isfinite(err).any() else None,
+                "per_bone_deg": [
+                    round(float(np.nanmean(e)), 2) if np.isfinite(e).any() else None for e in err.T
+                ],
                 "series": {g: _bytes_of(np.nanmean(err[:, k], axis=1), 1.0, 180) for g, k in groups.items()},
             }
         )

@@ -482,6 +482,22 @@
 
   if (!Object.keys(matches).length) $("now").closest("section").style.display = "none";
   if (!Object.keys(R).length) $("laps").closest("section").style.display = "none"; // no report: no laps to say
+  // the mean error per bone of each body scored against the truth
+  if (D.errors.length) {
+    const box = $("boneErrors"), head = box.querySelector("thead"), body = box.querySelector("tbody");
+    const hr = el("tr"); hr.append(el("th", { class: "l" }, "bone"));
+    for (const e of D.errors) hr.append(el("th", {}, e.name));
+    head.append(hr);
+    D.bones.forEach(([bone], k) => {
+      const tr = el("tr"); tr.append(el("td", { class: "l" }, bone.replaceAll("_", " ")));
+      for (const e of D.errors) tr.append(el("td", {}, fmt(e.per_bone_deg[k], 1)));
+      body.append(tr);
+    });
+    const all = el("tr"); all.append(el("td", { class: "l" }, "all bones"));
+    for (const e of D.errors) all.append(el("td", {}, fmt(e.mean_deg, 1)));
+    body.append(all);
+    box.hidden = false;
+  }
   window.addEventListener("resize", resize);
   resize();
   setFrame(0);
