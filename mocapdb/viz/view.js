@@ -334,7 +334,8 @@
       laps.forEach((l, i) => {
         const x0 = xOf(l.t0, w, range), x1 = xOf(l.t1, w, range);
         g.fillStyle = i % 2 ? "#aecbfa" : "#d2e3fc"; g.fillRect(x0, 6, Math.max(1, x1 - x0), h - 12);
-        if (x1 - x0 > 40) { g.fillStyle = "#174ea6"; g.font = "11px system-ui"; g.fillText(`lap ${i + 1}${l.style ? " " + l.style : ""}`, x0 + 4, h / 2 + 4); }
+        const left = Math.max(x0, 0); // a lap begun before the strips' span is named at their left edge
+        if (Math.min(x1, w) - left > 40) { g.fillStyle = "#174ea6"; g.font = "11px system-ui"; g.fillText(`lap ${i + 1}${l.style ? " " + l.style : ""}`, left + 4, h / 2 + 4); }
       });
       for (const t of turns) {
         const at = t.t !== undefined ? t.t : (t.t0 + t.t1) / 2, x = xOf(at, w, range);
