@@ -193,8 +193,8 @@ def test_outputs_never_overwrite_inputs(lib: Path, clips, tmp_path: Path, capsys
     )
     assert rec.read_bytes() == before and not (tmp_path / "o.bvh").exists()
     refused(capsys, "reconstruct", lib, rec, "--out", tmp_path, says="is a directory")
-    refused(capsys, "reconstruct", lib, rec, "--out", tmp_path / "swim.glb", says="name it FILE.bvh")
-    assert not (tmp_path / "swim.glb").exists()
+    refused(capsys, "reconstruct", lib, rec, "--out", tmp_path / "swim.fbx", says="no other format")
+    assert not (tmp_path / "swim.fbx").exists()
     bvh = tmp_path / "m.bvh"
     shutil.copy(clips["S1_lying"], bvh)
     refused(capsys, "render", bvh, "--png", bvh, says="overwrite an input")
