@@ -108,3 +108,19 @@ def test_reconstruct_writes_joint_angles(crawls, tmp_path: Path):  # noqa: F811
     expect = joint_angles(bvh.rotations)
     for i, name in enumerate(columns[1:], 1):
         np.testing.assert_allclose(data[:, i], expect[name], atol=2e-3, err_msg=name)
+
+
+def test_a_frame_file_short_of_its_frames_leaves_nothing(tmp_path: Path):
+    import pytest
+
+    from mocapdb.io.mot import MotStream
+
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (3, 14, 1))
+    out = MotStream(tmp_path / "a.mot", n_frames=5)
+    out.write(np.arange(3) / 100, q)
+    with pytest.raises(RuntimeError, match="got 3 frames, announced 5"):
+        out.close()
+    out = MotStream(tmp_path / "b.mot", n_frames=3)
+    out.write(np.arange(3) / 100, q)
+    out.abort()
+    assert list(tmp_path.iterdir()) == []

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.atomic import AtomicFile
 from ..core.rotations import quat_apply, quat_normalize, quat_twist_angle
 from ..core.skeleton import BONE_INDEX, REST_DIRECTIONS, Motion
+from .frame_files import FrameFile, write_motion
 
 __all__ = ["ANGLES", "MotStream", "joint_angles", "write_mot"]
 
@@ -71,61 +71,27 @@ def joint_angles(rotations: Array) -> dict[str, Array]:
     return out
 
 
-class MotStream:
+class MotStream(FrameFile):
     """A ``.mot`` file of ``n_frames`` frames written as they come (:meth:`write`) and put
     in place by :meth:`close` (never half a file)."""
 
     def __init__(self, path: str | Path, n_frames: int, precision: int = 4) -> None:
-        self.n_frames, self.fmt = n_frames, f"%.{precision}f"
-        self.out = AtomicFile(path)
-        self.written = 0
+        self.fmt = f"%.{precision}f"
         columns = ["time", *ANGLES, *BODY_ANGLES]
-        header = (
+        super().__init__(
+            path,
+            n_frames,
             f"{Path(path).stem}\nversion=1\nnRows={n_frames}\nnColumns={len(columns)}\ninDegrees=yes\n\n"
             "Angles between segment directions of the canonical skeleton, degrees (see mocapdb.io.mot).\n"
-            "endheader\n" + "\t".join(columns) + "\n"
+            "endheader\n" + "\t".join(columns) + "\n",
         )
-        try:
-            self.f = open(self.out.tmp, "w", encoding="utf-8", newline="\n")
-            self.f.write(header)
-        except BaseException as exc:
-            raise self.out.failed(exc) from None
 
     def write(self, t: Array, rotations: Array, root: Array | None = None) -> None:
         """Append frames: times (F,) s and global rotations (F, 14, 4) (``root`` unused)."""
         angles = joint_angles(rotations)
-        try:
-            np.savetxt(
-                self.f,
-                np.column_stack([t, *angles.values()]),
-                fmt=["%.6f", *[self.fmt] * len(angles)],
-                delimiter="\t",
-            )
-        except BaseException as exc:
-            self.f.close()
-            raise self.out.failed(exc) from None
-        self.written += len(t)
-
-    def close(self) -> Path:
-        """Finish the file and put it in place."""
-        self.f.close()
-        if self.written != self.n_frames:
-            self.out.abort()
-            raise RuntimeError(f"MOT stream got {self.written} frames, announced {self.n_frames}")
-        return self.out.commit()
-
-    def abort(self) -> None:
-        """Drop the file."""
-        self.f.close()
-        self.out.abort()
+        self.rows(np.column_stack([t, *angles.values()]), ["%.6f", *[self.fmt] * len(angles)])
 
 
 def write_mot(motion: Motion, path: str | Path) -> Path:
     """Write ``motion``'s joint angles as an OpenSim ``.mot`` file, atomically."""
-    out = MotStream(path, motion.n_frames)
-    try:
-        out.write(motion.t, motion.rotations)
-    except BaseException:
-        out.abort()
-        raise
-    return out.close()
+    return write_motion(MotStream(path, motion.n_frames), motion)

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.atomic import AtomicFile
 from ..core.rotations import quat_normalize
 from ..core.skeleton import BONE_INDEX, Motion, Skeleton, forward_kinematics
+from .frame_files import FrameFile, write_motion
 
 __all__ = ["MARKERS", "TrcStream", "write_trc"]
 
@@ -55,67 +55,33 @@ def marker_positions(rotations: Array, skeleton: Skeleton, root: Array) -> Array
     return joints[:, _BONE, _END]
 
 
-class TrcStream:
+class TrcStream(FrameFile):
     """A ``.trc`` file of ``n_frames`` frames at ``fps`` written as they come
     (:meth:`write`, in order) and put in place by :meth:`close` (never half a file)."""
 
     def __init__(self, path: str | Path, skeleton: Skeleton, n_frames: int, fps: float, precision: int = 5):
-        self.skeleton, self.n_frames, self.fmt = skeleton, n_frames, f"%.{precision}f"
-        self.out = AtomicFile(path)
-        self.written = 0
+        self.skeleton, self.fmt = skeleton, f"%.{precision}f"
         names = "\t\t\t".join(MARKERS)
         axes = "\t".join(f"X{i}\tY{i}\tZ{i}" for i in range(1, len(MARKERS) + 1))
         rate = f"{fps:.6g}"
-        header = (
+        super().__init__(
+            path,
+            n_frames,
             f"PathFileType\t4\t(X/Y/Z)\t{Path(path).name}\n"
             "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n"
             f"{rate}\t{rate}\t{n_frames}\t{len(MARKERS)}\tm\t{rate}\t1\t{n_frames}\n"
             f"Frame#\tTime\t{names}\t\t\n"
             f"\t\t{axes}\n"
-            "\n"
+            "\n",
         )
-        try:
-            self.f = open(self.out.tmp, "w", encoding="utf-8", newline="\n")
-            self.f.write(header)
-        except BaseException as exc:
-            raise self.out.failed(exc) from None
 
     def write(self, t: Array, rotations: Array, root: Array) -> None:
         """Append frames: times (F,) s, global rotations (F, 14, 4), root positions (F, 3) m."""
         pos = marker_positions(np.asarray(rotations), self.skeleton, np.asarray(root)).reshape(len(t), -1)
         frame = np.arange(self.written + 1, self.written + len(t) + 1, dtype=np.float64)
-        try:
-            np.savetxt(
-                self.f,
-                np.column_stack([frame, t, pos]),
-                fmt=["%d", "%.6f", *[self.fmt] * pos.shape[1]],
-                delimiter="\t",
-            )
-        except BaseException as exc:
-            self.f.close()
-            raise self.out.failed(exc) from None
-        self.written += len(t)
-
-    def close(self) -> Path:
-        """Finish the file and put it in place."""
-        self.f.close()
-        if self.written != self.n_frames:
-            self.out.abort()
-            raise RuntimeError(f"TRC stream got {self.written} frames, announced {self.n_frames}")
-        return self.out.commit()
-
-    def abort(self) -> None:
-        """Drop the file."""
-        self.f.close()
-        self.out.abort()
+        self.rows(np.column_stack([frame, t, pos]), ["%d", "%.6f", *[self.fmt] * pos.shape[1]])
 
 
 def write_trc(motion: Motion, path: str | Path) -> Path:
     """Write ``motion``'s joints as OpenSim markers (``.trc``), atomically."""
-    out = TrcStream(path, motion.skeleton, motion.n_frames, motion.fps)
-    try:
-        out.write(motion.t, motion.rotations, motion.root)
-    except BaseException:
-        out.abort()
-        raise
-    return out.close()
+    return write_motion(TrcStream(path, motion.skeleton, motion.n_frames, motion.fps), motion)
