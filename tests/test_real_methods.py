@@ -319,3 +319,35 @@ def test_augment_library_records_provenance_and_can_be_left_out(tmp_path: Path):
     assert augment_library(tmp_path / "lib", copies=1, clips=[source])  # real clips only are augmented
     with pytest.raises(Exception, match="no real clip"):
         augment_library(tmp_path / "lib", copies=1, clips=[made[0]])
+
+
+def test_augment_is_one_version_and_a_killed_runs_scratch_is_swept(tmp_path: Path, monkeypatch):
+    """Every copy of every clip lands in one version (a kill half way adds nothing); the
+    scratch folder a killed run left (its process gone) is removed by the next run, a live
+    one's is not."""
+    import os
+    import subprocess
+    import tempfile
+
+    from mocapdb.analysis import augment as A
+    from mocapdb.library.store import Store
+
+    monkeypatch.setenv("TMPDIR", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", None)  # TMPDIR read again
+    for i, subject in enumerate(("S1", "S2")):
+        take = synthesize(random_subject("crawl", seed=20 + i), "lying", seconds=8, fps=60, seed=i).motion
+        ingest(tmp_path / "lib", [write_bvh(take, tmp_path / f"{subject}.bvh")], "lying", subject)
+    before = Store.open(tmp_path / "lib").latest().version
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    stale = tmp_path / "tmp" / f"{A.SCRATCH_PREFIX}{dead.pid}-x"
+    live = tmp_path / "tmp" / f"{A.SCRATCH_PREFIX}{os.getppid()}-y"
+    stale.mkdir()
+    live.mkdir()
+    records = A.augment_library(tmp_path / "lib", copies=2, seed=1)
+    store = Store.open(tmp_path / "lib")
+    assert len(records) == 1 and store.latest().version == before + 1
+    assert len(A.augmented_clips(store)) == 2 * 2
+    assert not stale.exists() and live.exists()
+    assert not [p for p in (tmp_path / "tmp").iterdir() if p != live]  # its own scratch is gone too

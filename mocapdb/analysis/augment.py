@@ -21,6 +21,8 @@ out (:func:`augmented_clips`, ``Library(path, exclude=...)``).
 from __future__ import annotations
 
 import json
+import os
+import shutil
 import tempfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -178,10 +180,10 @@ def augment_library(
     progress: Callable[[int, int, str], None] | None = None,
 ) -> list[VersionRecord]:
     """Add ``copies`` augmented copies of each real clip of the latest version (or of
-    ``clips``) to ``library``: one version per source clip, each copy a clip of subject
-    ``<subject>-aug`` in the source's condition and stroke, with its provenance in its
-    ``params``. Sensor-only clips (condition recorded) are left alone. Returns the version
-    records."""
+    ``clips``) to ``library`` as **one** version (a run killed half way adds nothing), each
+    copy a clip of subject ``<subject>-aug`` in the source's condition and stroke, with its
+    provenance in its ``params``. Sensor-only clips (condition recorded) are left alone.
+    Returns the version record (in a list, as it was when each clip made its own)."""
     store = Store.open(library)
     if copies < 1 or copies > 100:
         raise InputError(f"copies must be 1–100, got {copies}", store.path)
@@ -198,33 +200,53 @@ def augment_library(
     if not rows:
         raise InputError("the library has no real clips to augment", store.path)
     rng = np.random.default_rng(seed)
-    records = []
-    with tempfile.TemporaryDirectory(prefix="mocapdb-augment-") as tmp:
+    _sweep_leftovers()
+    with tempfile.TemporaryDirectory(prefix=f"{SCRATCH_PREFIX}{os.getpid()}-") as tmp:
+        paths, provenance, labels = [], {}, {}
         for i, clip in enumerate(rows):
             motion, period = _clip_motion(store, clip), _period(store, clip["clip_id"])
-            paths, provenance = [], {}
             for k in range(copies):
                 aug = Augmentation.draw(rng, ranges)
                 new = augment_motion(motion, aug, period)
                 new = new.rotated(quat_between(new.up, UP))  # a BVH's world is Y-up: ingest aligns it again
-                path = write_bvh(new, Path(tmp) / f"{clip['clip_id']}_aug{k}.bvh")
+                path = str(write_bvh(new, Path(tmp) / f"{clip['clip_id']}_aug{k}.bvh"))
                 paths.append(path)
-                provenance[str(path)] = {
-                    "augmented_from": clip["clip_id"],
-                    "augment": asdict(aug),
-                    "seed": seed,
+                provenance[path] = {"augmented_from": clip["clip_id"], "augment": asdict(aug), "seed": seed}
+                labels[path] = {
+                    "subject": f"{clip['subject']}-aug"[:64],
+                    "condition": clip["condition"],
+                    "stroke": clip["stroke"],
                 }
-            report = ingest(
-                library,
-                paths,
-                clip["condition"],
-                f"{clip['subject']}-aug"[:64],
-                stroke=clip["stroke"],
-                provenance=provenance,
-            )
-            if report.rejected:
-                raise InputError(f"an augmented copy was rejected: {report.rejected[0][1]}", store.path)
-            records.append(Store.open(library).latest())
             if progress:
                 progress(i + 1, len(rows), clip["clip_id"])
-    return records
+        try:  # strict: one copy refused is nothing committed
+            ingest(library, paths, provenance=provenance, labels=labels, strict=True)
+        except InputError as exc:
+            raise InputError(
+                f"an augmented copy was rejected ({exc.problem}); nothing added", store.path
+            ) from None
+    return [Store.open(library).latest()]
+
+
+#: The temporary folders of a run: ``<tmp>/mocapdb-augment-<pid>-…`` (the pid tells a
+#: killed run's from a running one's).
+SCRATCH_PREFIX = "mocapdb-augment-"
+
+
+def _sweep_leftovers() -> None:
+    """Remove the temporary folders of augment runs that were killed (their process is
+    gone): a kill skips the clean-up a normal exit does."""
+    for d in Path(tempfile.gettempdir()).glob(f"{SCRATCH_PREFIX}*"):
+        pid = d.name.removeprefix(SCRATCH_PREFIX).split("-", 1)[0]
+        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+            shutil.rmtree(d, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's
+        return True
+    return True

@@ -81,8 +81,8 @@ def _augment(args: argparse.Namespace) -> Result:
     records = augment_library(args.library, copies=args.copies, seed=args.seed, clips=clips)
     made = augmented_clips(Store.open(args.library))
     line = (
-        f"{args.library}: {len(records)} version(s) up to v{records[-1].version}; "
-        f"{len(made)} augmented clip(s) in all (leave them out with Library(path, exclude=...))"
+        f"{args.library}: version {records[-1].version} adds the copies; {len(made)} augmented clip(s) "
+        "in all (leave them out with Library(path, exclude=...))"
     )
     return Result({"versions": [r.to_json() for r in records], "augmented_clips": made}, [line])
 
