@@ -14,6 +14,8 @@ from mocapdb.signals.simulate import simulate
 from mocapdb.synth.library import random_subject
 from mocapdb.synth.swimmer import synthesize
 
+from .conftest import run_cli
+
 
 def refused(capsys, *argv, says: str = "") -> str:
     """Run the command; it must exit 2 with one line on stderr (containing ``says``)."""
@@ -276,3 +278,22 @@ def test_an_input_nested_thousands_deep_is_one_line(library, tmp_path: Path, cap
     lib, rec = library[0], library[1]
     refused(capsys, "reconstruct", lib, rec, "--mounting", deep, "--out", out, says="nested too deeply")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("edit", [{"gyro_weight": 1e308}, {"version": 99}, {"duration_weight": 0.0}])
+def test_an_edited_feature_spec_is_refused_not_used(library, tmp_path: Path, edit: dict):
+    """The indexes were built from the library's features; a library.json whose
+    feature_spec was edited afterwards (still a valid spec) would match recordings by other
+    features than theirs: reconstruct refuses it in one line and verify names it."""
+    import json
+
+    copy = _copy(library, tmp_path)
+    meta = copy / "_mocapdb" / "library.json"
+    info = json.loads(meta.read_text())
+    info["feature_spec"] = {**info["feature_spec"], **edit}
+    meta.write_text(json.dumps(info))
+    proc = run_cli("reconstruct", copy, library[1], "--out", tmp_path / "o.bvh")
+    assert proc.returncode == 2 and "feature_spec was edited" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "o.bvh").exists()
+    proc = run_cli("verify", copy)
+    assert proc.returncode == 2 and "feature_spec was edited" in proc.stderr

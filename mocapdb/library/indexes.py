@@ -159,6 +159,12 @@ def load_index(
             store.path,
         )
     rebuild = f"rebuild it with `mocapdb index {store.path} --version {rec.version} --kind {e['kind']}`"
+    if e["spec_hash"] != store.spec.hash:  # features the index was not built from: wrong answers
+        raise LibraryError(
+            f"index {e['name']} was built for feature spec {e['spec_hash']}, but library.json states "
+            f"{store.spec.hash}: its feature_spec was edited; restore it",
+            store.path,
+        )
     try:
         scaler, rows, index = _open(store, e, mmap)
     except (OSError, RuntimeError, ValueError, KeyError, TypeError, pa.ArrowException) as exc:

@@ -175,6 +175,11 @@ def verify_indexes(store: Store) -> list[str]:
             if n not in names:
                 problems.append(f"version {v} lists index {n}, which the manifest does not hold")
     for e in manifest["entries"]:
+        if e.get("spec_hash") != store.spec.hash:
+            problems.append(
+                f"index {e['name']}: built for feature spec {e.get('spec_hash')}, library.json states "
+                f"{store.spec.hash} (its feature_spec was edited)"
+            )
         if not all(member(folder, e[f]).is_file() for f in FILES):
             problems.append(f"index {e['name']}: file missing")
             continue
