@@ -297,3 +297,28 @@ def test_an_edited_feature_spec_is_refused_not_used(library, tmp_path: Path, edi
     assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "o.bvh").exists()
     proc = run_cli("verify", copy)
     assert proc.returncode == 2 and "feature_spec was edited" in proc.stderr
+
+
+def test_a_dangling_symlink_library_is_one_line(tmp_path: Path):
+    from mocapdb.io.bvh_writer import write_bvh
+
+    from .conftest import random_motion
+
+    (tmp_path / "lib").symlink_to(tmp_path / "nowhere")
+    bvh = write_bvh(random_motion(20, fps=50.0), tmp_path / "m.bvh")
+    proc = run_cli("ingest", tmp_path / "lib", bvh, "--condition", "lying", "--subject", "S1")
+    assert proc.returncode == 2 and "symbolic link" in proc.stderr and len(proc.stderr.splitlines()) == 1
+    assert not (tmp_path / "nowhere").exists()
+
+
+@pytest.mark.parametrize("address", ["notaurl::::", "tcp://10.0.0.1:99999", "tcp://host"])
+def test_a_malformed_scheduler_address_is_refused_at_once(address: str):
+    """Not a Dask address: one line, before any client is made (a half-made client's
+    clean-up at exit waited 20 s and printed a traceback)."""
+    pytest.importorskip("distributed")
+    from mocapdb.core.errors import InputError
+    from mocapdb.ingestion.dask import scheduler_address
+
+    with pytest.raises(InputError, match="is not a Dask scheduler address"):
+        scheduler_address(address)
+    assert scheduler_address("tcp://127.0.0.1:8786") == "tcp://127.0.0.1:8786"

@@ -77,7 +77,7 @@ def run_dask(
         cluster = local_cluster(workers)
         address = cluster.scheduler_address
     else:
-        address = scheduler
+        address = scheduler_address(scheduler)
     try:
         try:
             client = distributed.Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
@@ -92,6 +92,23 @@ def run_dask(
     finally:
         if cluster is not None:
             cluster.close()
+
+
+def scheduler_address(text: str) -> str:
+    """``text`` checked as a Dask scheduler address (``[tcp://]host:port``) before any
+    connection is tried: a client made of a malformed one fails, and its clean-up at exit
+    waits 20 s and prints a traceback."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        scheme, location = parse_address(text)
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            _, port = parse_host_port(location)
+            if port is None or not 0 < int(port) < 65536:
+                raise ValueError(f"port must be 1–65535, got {port}")
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"--scheduler {text!r} is not a Dask scheduler address ({exc})") from None
+    return text
 
 
 def _worker_version() -> str:

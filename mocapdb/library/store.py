@@ -74,10 +74,19 @@ class Store:
         store = cls(path)
         if (store.meta_dir / "library.json").is_file():
             return cls.open(path)
+        if store.path.is_symlink() and not store.path.exists():
+            raise LibraryError(
+                f"is a symbolic link to {os.readlink(store.path)}, which does not exist", store.path
+            )
+        if store.path.exists() and not store.path.is_dir():
+            raise LibraryError("is a file, not a library folder", store.path)
         if store.path.exists() and any(store.path.iterdir()):
             raise LibraryError("directory exists and is not a mocapdb library", store.path)
         spec = spec or FeatureSpec()
-        (store.meta_dir / "versions").mkdir(parents=True, exist_ok=True)
+        try:
+            (store.meta_dir / "versions").mkdir(parents=True, exist_ok=True)
+        except OSError as exc:  # read-only, no room, a parent that is a file
+            raise LibraryError(f"cannot make the library here ({exc.strerror or exc})", store.path) from None
         with store.lock():
             if (store.meta_dir / "library.json").is_file():  # created meanwhile
                 return cls.open(path)
