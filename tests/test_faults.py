@@ -609,6 +609,29 @@ def test_a_read_only_or_full_disk_library_is_one_line(lib: Path, capsys, monkeyp
     same_content(before, lib)
 
 
+def test_a_full_disk_after_the_commit_says_the_version_is_in_and_how_to_finish(
+    lib: Path, clips, capsys, monkeypatch
+):
+    """The version is committed before its indexes are written: a full disk then is one
+    line saying so and naming `mocapdb index` (it was an internal error, exit 1)."""
+    import errno
+
+    from mocapdb.ingestion import run
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    before = Store.open(lib).latest().version
+    monkeypatch.setattr(run, "build_indexes", full)
+    err = refused(
+        capsys, "ingest", lib, clips["S2_lying"], "--condition", "lying", "--subject", "S2", says="No space"
+    )
+    assert f"version {before + 1} is committed" in err and "mocapdb index" in err
+    monkeypatch.undo()
+    assert Store.open(lib).latest().version == before + 1
+    assert cli(capsys, "index", lib, "--version", str(before + 1))[0] == 0
+
+
 # ------------------------------------------------- column maps, mountings, manifests, rigs
 
 

@@ -178,14 +178,23 @@ def ingest(
 
 
 def _index(store: Store, version: int, recordings: bool, timings: dict[str, float]) -> None:
-    """The new version's indexes and, for labelled ``recordings``, its style model."""
-    t = time.perf_counter()
-    build_indexes(store, version)
-    timings["index"] = time.perf_counter() - t
-    if recordings:
+    """The new version's indexes and, for labelled ``recordings``, its style model; when
+    writing them fails (a full disk), the error says the version is committed and how to
+    finish it."""
+    try:
         t = time.perf_counter()
-        store_style_model(store, version)
-        timings["style_model"] = time.perf_counter() - t
+        build_indexes(store, version)
+        timings["index"] = time.perf_counter() - t
+        if recordings:
+            t = time.perf_counter()
+            store_style_model(store, version)
+            timings["style_model"] = time.perf_counter() - t
+    except OSError as exc:
+        raise InputError(
+            f"version {version} is committed, but writing its indexes failed ({exc.strerror or exc}); "
+            f"make room and run `mocapdb index {store.path} --version {version}`",
+            store.path,
+        ) from None
 
 
 def _commit_accepted(
