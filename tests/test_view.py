@@ -373,3 +373,15 @@ def test_eval_html_overlays_every_method_on_the_truth(library, swim_files, tmp_p
             assert abs(deg - per_bone[bone]["direction_deg"]) < 1.0, (e["name"], bone)
     two = run_cli("eval", library, truth, truth, "--html", tmp_path / "f.html")
     assert two.returncode == 2 and "one truth" in two.stderr and not (tmp_path / "f.html").exists()
+
+
+def test_bodies_have_distinct_colours_and_only_a_truth_is_grey(swim_files):
+    from mocapdb.viz.page import COLOURS
+
+    recon, ac = body_from_parquet(swim_files["recon"]), body_from_parquet(swim_files["ac"])
+    truth = body_from_motion(swim_files["motion"], "truth")
+    with_truth = page_data(page_html([truth, recon, ac], None, "t", 10, truth=0))
+    alone = page_data(page_html([recon, ac], None, "t", 10))
+    assert [b["colour"] for b in with_truth["bodies"]] == [COLOURS[0], COLOURS[1], COLOURS[2]]
+    assert [e["colour"] for e in with_truth["errors"]] == [COLOURS[1], COLOURS[2]]
+    assert [b["colour"] for b in alone["bodies"]] == [COLOURS[1], COLOURS[2]]

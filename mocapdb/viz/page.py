@@ -58,8 +58,13 @@ PAGE_FPS = Param("fps", 30.0, "frames a second of the page's animation", low=1, 
 #: At most this many animation frames in one page (~90 MB of page at 60 min × 100 fps).
 MAX_PAGE_FRAMES = 400_000
 
-#: Body colours in the order bodies are given; a truth is drawn in the first.
+#: Body colours: a truth's first (grey), then the others' in the order they are given.
 COLOURS = ("#3c4043", "#e8710a", "#1a73e8", "#188038", "#9334e6", "#d01884")
+
+
+def colour(k: int, truth: bool) -> str:
+    """A body's colour: grey for a truth, else the ``k``-th of the others' (orange first)."""
+    return COLOURS[0] if truth else COLOURS[1 + k % (len(COLOURS) - 1)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -304,7 +309,10 @@ def page_html(
         "fps": fps,
         "frames": int(grid.size),
         "bones": [[bone, part_of_bone(bone) or ""] for bone in BONES],
-        "bodies": [_drawn(b, on[i][0], on[i][1], on[i][3], i, i == truth) for i, b in enumerate(bodies)],
+        "bodies": [
+            _drawn(b, on[i][0], on[i][1], on[i][3], i - (truth is not None), i == truth)
+            for i, b in enumerate(bodies)
+        ],
         "travels": bool(bodies) and all(b.travels for b in bodies),
         "confidence": {p: _bytes_of(c, 100.0, 100) for p, c in on[main][2].items()}
         if main is not None
@@ -324,13 +332,13 @@ def page_html(
     return page.replace("/*MOCAPDB_DATA*/", text)
 
 
-def _drawn(b: Body, points: Array, root: Array, inside: Array, i: int, truth: bool) -> dict:
+def _drawn(b: Body, points: Array, root: Array, inside: Array, k: int, truth: bool) -> dict:
     """A body as the page draws it: joints in whole millimetres from the root (int16),
     the root's track (float32, when it travels), which frames it covers."""
     mm = np.rint(np.clip(points, -32.0, 32.0) * 1000).astype("<i2")
     return {
         "name": b.name,
-        "colour": COLOURS[i % len(COLOURS)],
+        "colour": colour(k, truth),
         "truth": truth,
         "points": _b64(mm),
         "root": _b64(root.astype("<f4")) if b.travels else None,
@@ -355,7 +363,7 @@ def _errors(bodies: list[Body], on: list, truth: int) -> list[dict]:
         out.append(
             {
                 "name": b.name,
-                "colour": COLOURS[i % len(COLOURS)],
+                "colour": colour(i - (i > truth), False),
                 "mean_deg": round(float(np.nanmean(err)), 2) if np.isfinite(err).any() else None,
                 "per_bone_deg": [
                     round(float(np.nanmean(e)), 2) if np.isfinite(e).any() else None for e in err.T
