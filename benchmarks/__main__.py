@@ -41,7 +41,7 @@ VARIANTS = {
         ],
     )
 }
-OTHERS = ("bvh_read", "bvh_info", "cli_startup", "rotations", "analyse", "segmentation", "style")
+OTHERS = ("bvh_read", "bvh_info", "cli_startup", "rotations", "analyse", "segmentation", "style", "view")
 
 
 def _load(name: str) -> dict | None:
@@ -288,6 +288,24 @@ def _cli_startup_summary(data: dict) -> list[str]:
     return out
 
 
+def _view_summary(data: dict) -> list[str]:
+    out = [
+        "The session page against recording length (built from the reconstruction's Parquet; "
+        "loaded from disk in headless Chromium; `benchmarks/view.py`):",
+        "",
+        "| recording s | build s | page MB | browser load s | draws/s playing | seek ms |",
+        "|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in data["rows"]:
+        browser = (
+            f"{r['load_s']:.2f} | {r['draws_per_s']:.0f} | {r['seek_ms']:.1f}"
+            if "load_s" in r
+            else "– | – | –"
+        )
+        out.append(f"| {r['seconds']:.0f} | {r['build_s']:.2f} | {r['mb']:.1f} | {browser} |")
+    return out
+
+
 def _rotations_summary(data: dict) -> list[str]:
     out = [
         f"Rotation kernels on stacks of n rotations (median ms, one thread; mocapdb in blocks of "
@@ -343,6 +361,7 @@ def summary() -> str:
         ("cli_startup", _cli_startup_summary),
         ("rotations", _rotations_summary),
         ("analyse", _analyse_summary),
+        ("view", _view_summary),
     ):
         data = _load(name)
         if data is not None:
