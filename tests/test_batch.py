@@ -102,7 +102,7 @@ def test_an_out_dir_that_is_a_file_a_library_or_cannot_be_made_is_refused(librar
         assert proc.returncode == 2 and says in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
     assert not list(Path(library).glob("*.bvh"))
     proc = run_cli("analyse", library, *swims, "--executor", "dask", "--scheduler", "garbage")
-    assert proc.returncode == 2 and "cannot reach the Dask scheduler" in proc.stderr
+    assert proc.returncode == 2 and "is not a Dask scheduler address" in proc.stderr
 
 
 def test_analyse_csv_has_a_row_per_lap_as_the_json_says(labelled, tmp_path: Path):  # noqa: F811

@@ -288,7 +288,7 @@ def test_an_analysis_page_has_laps_and_signals_but_no_body(browser, tmp_path):
     r = read_recording(rec, format=tmp_path / "m.toml")
     report = {
         "laps": [{"t0": 5.0, "t1": 20.0, "style": "crawl", "style_probability": 0.9, "strokes": 12}],
-        "turns": [{"t": 21.0}],
+        "turns": [{"t0": 20.5, "t1": 21.5}],
         "bouts": [{"t0": 4.0, "t1": 40.0}],
     }
     path = tmp_path / "a.html"
@@ -385,3 +385,126 @@ def test_bodies_have_distinct_colours_and_only_a_truth_is_grey(swim_files):
     assert [b["colour"] for b in with_truth["bodies"]] == [COLOURS[0], COLOURS[1], COLOURS[2]]
     assert [e["colour"] for e in with_truth["errors"]] == [COLOURS[1], COLOURS[2]]
     assert [b["colour"] for b in alone["bodies"]] == [COLOURS[1], COLOURS[2]]
+
+
+def _bad_parquet(src: Path, out: Path, change) -> Path:
+    table = pq.read_table(src)
+    pq.write_table(change(table), out)
+    return out
+
+
+def test_hostile_inputs_to_view_are_one_line(swim_files, tmp_path):
+    """What an attack on the page's command found: a FIFO named .bvh waited for ever, a
+    column of strings or a repeated one and a report of the wrong shape were internal
+    errors, and a report whose laps were not a list gave a page that failed to load."""
+    import os
+    import subprocess
+    import sys
+
+    import pyarrow as pa
+
+    d = tmp_path
+    fifo = d / "f.bvh"
+    os.mkfifo(fifo)
+    proc = subprocess.run(
+        [sys.executable, "-m", "mocapdb", "view", str(fifo), "--out", str(d / "a.html")],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert proc.returncode == 2 and "not a regular file" in proc.stderr
+
+    def as_strings(t):
+        return t.set_column(t.schema.get_field_index("l_hand.p1x"), "l_hand.p1x", pa.array(["x"] * len(t)))
+
+    strings = _bad_parquet(swim_files["recon"], d / "s.parquet", as_strings)
+    twice = _bad_parquet(swim_files["recon"], d / "t.parquet", lambda t: t.append_column("t", t.column("t")))
+    cases = [
+        ([strings], "is string, not a number"),
+        ([twice], "its column t is there twice"),
+    ]
+    reports = {
+        "parts": ('{"parts": [1, 2]}', "parts is not an object"),
+        "laps": ('{"laps": "abc"}', "laps is not a list"),
+    }
+    for name, (body, says) in reports.items():
+        (d / f"{name}.json").write_text(body)
+        cases.append(([swim_files["recon"], "--report", d / f"{name}.json"], says))
+    for args, says in cases:
+        proc = run_cli("view", *args, "--out", d / "o.html")
+        assert proc.returncode == 2 and says in proc.stderr, proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1 and not (d / "o.html").exists()
+    # numbers that are not finite are null in the page, not a failure
+    (d / "r.json").write_text(
+        '{"laps": [{"t0": 0, "t1": 5, "stroke_rate_spm": NaN}], "cycle_rate_cpm": Infinity}'
+    )
+    proc = run_cli("view", swim_files["recon"], "--report", d / "r.json", "--out", d / "o.html")
+    assert proc.returncode == 0, proc.stderr
+    data = page_data((d / "o.html").read_text())
+    assert data["report"]["laps"][0]["stroke_rate_spm"] is None and data["report"]["cycle_rate_cpm"] is None
+
+
+def test_a_short_truth_does_not_cut_the_reconstruction(swim_files, tmp_path):
+    from mocapdb.io.bvh_writer import write_bvh
+
+    short = write_bvh(swim_files["motion"].slice(0, 100), tmp_path / "short.bvh")
+    proc = run_cli("view", swim_files["recon"], "--truth", short, "--out", tmp_path / "p.html")
+    assert proc.returncode == 0 and "Warning" not in proc.stderr, proc.stderr
+    data = page_data((tmp_path / "p.html").read_text())
+    t = pq.read_table(swim_files["recon"], columns=["t"]).column("t").to_numpy()
+    assert data["t1"] >= t[-1] - 1 / 30 and data["frames"] >= int((t[-1] - t[0]) * 30)  # the whole of it
+    far = body_from_motion(swim_files["motion"], "truth")
+    far = type(far)(far.name, far.t + 1000.0, far.points, far.root)  # never overlaps: nothing scored
+    with warnings_as_errors():
+        data = page_data(page_html([far, body_from_parquet(swim_files["recon"])], None, "t", 1, truth=0))
+    assert data["errors"] == []
+
+
+def warnings_as_errors():
+    import warnings
+
+    ctx = warnings.catch_warnings()
+    ctx.__enter__()
+    warnings.simplefilter("error")
+
+    class _Ctx:
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            ctx.__exit__(*exc)
+            return False
+
+    return _Ctx()
+
+
+def test_eval_refuses_a_bad_seconds_or_a_truth_too_short(library, swim_files, tmp_path):  # noqa: F811
+    from mocapdb.io.bvh_writer import write_bvh
+
+    truth = write_bvh(swim_files["motion"], tmp_path / "truth.bvh")
+    one = write_bvh(swim_files["motion"].slice(0, 1), tmp_path / "one.bvh")
+    for args, says in [
+        ([truth, "--seconds", "-1"], "--seconds must be"),
+        ([truth, "--seconds", "nan"], "--seconds must be"),
+        ([truth, "--seconds", "0.001"], "a truth needs at least 4"),
+        ([one], "a truth needs at least 4"),
+    ]:
+        proc = run_cli("eval", library, *args)
+        assert proc.returncode == 2 and says in proc.stderr and len(proc.stderr.splitlines()) == 1, (
+            proc.stderr
+        )
+
+
+def test_a_full_disk_while_writing_markers_is_one_error(monkeypatch, tmp_path):
+    import errno
+
+    from mocapdb.core.errors import InputError
+    from mocapdb.io import frame_files
+    from mocapdb.io.mot import MotStream
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    out = MotStream(tmp_path / "a.mot", n_frames=3)
+    monkeypatch.setattr(frame_files.np, "savetxt", full)
+    with pytest.raises(InputError, match="No space left"):
+        out.write(np.arange(3) / 100, np.tile([1.0, 0.0, 0.0, 0.0], (3, 14, 1)))
+    assert list(tmp_path.iterdir()) == []

@@ -9,6 +9,7 @@ subject, swimmer or cycle scores it.
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import tempfile
 from collections.abc import Sequence
@@ -163,6 +164,10 @@ def leave_cycle_out(
     return rows
 
 
+#: The fewest frames a truth may have (its sensors are simulated by a spline through them).
+MIN_TRUTH_FRAMES = 4
+
+
 def evaluate_takes(
     library: str | Path,
     truths: list[str | Path],
@@ -183,6 +188,8 @@ def evaluate_takes(
     ``library``; with ``split`` (one take), against a library made at ``library`` from its
     first ``split`` of it; with ``by_cycle`` (one take), each cycle against a
     library of its other cycles (``library`` unused)."""
+    if not (math.isfinite(seconds) and seconds >= 0):
+        raise InputError(f"--seconds must be 0 (the whole take) or more, got {seconds}")
     methods = tuple(methods)
     bad = [m for m in methods if m not in METHODS]
     if bad or not methods:
@@ -197,9 +204,17 @@ def evaluate_takes(
     for i, path in enumerate(truths):
         if progress:
             progress(i, len(truths), Path(path).name)
+        if not Path(path).is_file():  # a FIFO with no writer would be waited on for ever
+            raise InputError("no such file" if not Path(path).exists() else "not a regular file", path)
         take = read_motion(path)
         if seconds:
-            take = take.slice(0, min(take.n_frames, int(seconds * take.fps)))
+            take = take.slice(0, min(take.n_frames, max(1, int(seconds * take.fps))))
+        if take.n_frames < MIN_TRUTH_FRAMES:
+            raise InputError(
+                f"{take.n_frames} frames{' in its first --seconds' if seconds else ''}: a truth needs "
+                f"at least {MIN_TRUTH_FRAMES} to simulate its sensors from",
+                path,
+            )
         if by_cycle:  # the methods that match (the baselines need no library)
             matched = tuple(m for m in methods if m in ("hybrid", "action-capture"))
             if not matched:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 
 from ..core.body import PARTS
@@ -107,6 +107,8 @@ def _reconstruct(args: argparse.Namespace) -> Result:
         outputs[0]["parquet"] = scratch
     try:
         done = _run(reconstruct_file, work, args, "reconstruct")
+        if scratch is not None and done[0].error and scratch in done[0].error:  # name what the user named
+            done[0] = replace(done[0], error=done[0].error.replace(scratch, f"{args.html} (its data)"))
         for d, o in zip(done, outputs, strict=True):
             if d.error is None and o.get("html"):
                 _page(d, o, scratch)

@@ -31,13 +31,16 @@ class FrameFile:
         try:
             np.savetxt(self.f, values, fmt=fmt, delimiter="\t")
         except BaseException as exc:
-            self.f.close()
+            self._close_quietly()
             raise self.out.failed(exc) from None
         self.written += len(values)
 
     def close(self) -> Path:
         """Finish the file and put it in place."""
-        self.f.close()
+        try:
+            self.f.close()
+        except BaseException as exc:
+            raise self.out.failed(exc) from None
         if self.written != self.n_frames:
             self.out.abort()
             raise RuntimeError(f"{self.out.path.name}: got {self.written} frames, announced {self.n_frames}")
@@ -45,8 +48,16 @@ class FrameFile:
 
     def abort(self) -> None:
         """Drop the file."""
-        self.f.close()
+        self._close_quietly()
         self.out.abort()
+
+    def _close_quietly(self) -> None:
+        """Close the file that is being dropped: what is left in its buffer cannot be
+        written either (a full disk), and the error that stopped it is the one to say."""
+        try:
+            self.f.close()
+        except OSError:
+            pass
 
 
 def write_motion(stream, motion) -> Path:

@@ -74,19 +74,8 @@ class Store:
         store = cls(path)
         if (store.meta_dir / "library.json").is_file():
             return cls.open(path)
-        if store.path.is_symlink() and not store.path.exists():
-            raise LibraryError(
-                f"is a symbolic link to {os.readlink(store.path)}, which does not exist", store.path
-            )
-        if store.path.exists() and not store.path.is_dir():
-            raise LibraryError("is a file, not a library folder", store.path)
-        if store.path.exists() and any(store.path.iterdir()):
-            raise LibraryError("directory exists and is not a mocapdb library", store.path)
+        _make_folder(store)
         spec = spec or FeatureSpec()
-        try:
-            (store.meta_dir / "versions").mkdir(parents=True, exist_ok=True)
-        except OSError as exc:  # read-only, no room, a parent that is a file
-            raise LibraryError(f"cannot make the library here ({exc.strerror or exc})", store.path) from None
         with store.lock():
             if (store.meta_dir / "library.json").is_file():  # created meanwhile
                 return cls.open(path)
@@ -400,6 +389,22 @@ def added_files(store: Store, name: str, before: int, after: int) -> dict[str, l
         for f in store._delta(name, after).file_uris()
         if f not in old
     }
+
+
+def _make_folder(store: Store) -> None:
+    """The new library's folders, or one line on why they cannot be made here: a dangling
+    symbolic link, a file, a folder holding something else, no room or no permission."""
+    path = store.path
+    if path.is_symlink() and not path.exists():
+        raise LibraryError(f"is a symbolic link to {os.readlink(path)}, which does not exist", path)
+    if path.exists() and not path.is_dir():
+        raise LibraryError("is a file, not a library folder", path)
+    if path.exists() and any(path.iterdir()):
+        raise LibraryError("directory exists and is not a mocapdb library", path)
+    try:
+        (store.meta_dir / "versions").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # read-only, no room, a parent that is a file
+        raise LibraryError(f"cannot make the library here ({exc.strerror or exc})", path) from None
 
 
 def read_spec(store: Store) -> FeatureSpec:

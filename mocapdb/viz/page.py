@@ -110,6 +110,15 @@ def body_from_parquet(path: str | Path, name: str | None = None, fps: float | No
                 path,
             )
         parts = [p for p in PARTS if f"{p}.confidence" in names]
+        numbers = need + [f"{p}.confidence" for p in parts]
+        twice = sorted({c for c in numbers if names.count(c) > 1})
+        if twice:
+            raise InputError(f"its column {twice[0]} is there twice", path)
+        wrong = [c for c in numbers if not pa.types.is_floating(f.schema_arrow.field(c).type)]
+        if wrong:
+            raise InputError(
+                f"its column {wrong[0]} is {f.schema_arrow.field(wrong[0]).type}, not a number", path
+            )
         t = f.read(columns=["t"]).column("t").to_numpy().astype(np.float64)
         if t.size == 0 or not np.isfinite(t).all() or (np.diff(t) <= 0).any():
             raise InputError("its t column is not increasing finite seconds", path)
@@ -166,7 +175,8 @@ def _nearest_rows(t: Array, fps: float) -> NDArray[np.int64]:
 
 
 def _grid(t0: float, t1: float, fps: float) -> Array:
-    n = int(math.floor((t1 - t0) * fps + 1e-9)) + 1
+    span = (t1 - t0) * fps
+    n = int(math.floor(span + 1e-9)) + 1 if math.isfinite(span) else MAX_PAGE_FRAMES + 1
     if n > MAX_PAGE_FRAMES:
         raise InputError(
             f"{n} animation frames at {fps:g} fps is more than a page holds ({MAX_PAGE_FRAMES}): "
@@ -220,10 +230,48 @@ def _bytes_of(values: Array, scale: float, top: int = 254) -> str:
     return _b64(out)
 
 
+#: The report's fields that hold lists of spans (each an object with numbers t0, t1).
+_SPANS = ("laps", "turns", "bouts")
+#: Its fields the page reads as objects.
+_OBJECTS = ("recording", "methods", "body_roll_deg", "wrists", "counts")
+
+
+def check_report(report: dict, where: str | Path = "report") -> dict:
+    """``report`` as the page reads it, or one line on the first field of the wrong shape
+    (a list that is not one, a span without numbers); numbers that are not finite become
+    null (JSON has no NaN)."""
+    clean = json.loads(json.dumps(report, default=str), parse_constant=lambda _: None)
+
+    def wrong(what: str) -> InputError:
+        return InputError(f"its report's {what}: not a mocapdb report", where)
+
+    for key in (*_SPANS, "warnings", "low_confidence"):
+        if key in clean and not isinstance(clean[key], list):
+            raise wrong(f"{key} is not a list")
+    spans = [(k, x) for k in _SPANS for x in clean.get(k, [])]
+    parts = clean.get("parts", {})
+    if not isinstance(parts, dict) or not all(isinstance(v, dict) for v in parts.values()):
+        raise wrong("parts is not an object of parts")
+    for p, info in parts.items():
+        if not isinstance(info.get("matches", []), list):
+            raise wrong(f"{p} matches is not a list")
+        spans += [(f"{p} matches", m) for m in info.get("matches", [])]
+    for key, x in spans:
+        if not isinstance(x, dict) or not all(isinstance(x.get(t), int | float) for t in ("t0", "t1")):
+            raise wrong(f"{key} holds an entry without t0 and t1 seconds")
+    for key in _OBJECTS:
+        if key in clean and not isinstance(clean[key], dict | None):
+            raise wrong(f"{key} is not an object")
+    if "library" in clean and not isinstance(clean["library"], str | dict | None):
+        raise wrong("library is neither a path nor an object")
+    return clean
+
+
 def _summary(report: dict | None) -> dict:
     """The report's fields the page shows (JSON-safe, small)."""
     if not report:
         return {}
+    report = check_report(report)
     keep = (
         "library",
         "library_version",
@@ -291,8 +339,8 @@ def page_html(
     the body the others are scored against (per-bone direction error over time);
     ``signals`` drawn as strips too. With no body (``analyse --html``), ``duration``
     (s, s) spans the strips."""
-    if bodies:
-        t0, t1 = float(bodies[0].t[0]), float(bodies[0].t[-1])
+    if bodies:  # every body's span: a short truth does not cut the reconstruction
+        t0, t1 = min(float(b.t[0]) for b in bodies), max(float(b.t[-1]) for b in bodies)
     elif duration is not None:
         t0, t1 = duration
     else:
@@ -360,18 +408,27 @@ def _errors(bodies: list[Body], on: list, truth: int) -> list[dict]:
             continue
         err = direction_error_deg(points, tp)
         err[~(inside & tin)] = np.nan
+        if not np.isfinite(err).any():  # the two never overlap in time: nothing to score
+            continue
         out.append(
             {
                 "name": b.name,
                 "colour": colour(i - (i > truth), False),
                 "mean_deg": round(float(np.nanmean(err)), 2) if np.isfinite(err).any() else None,
                 "per_bone_deg": [
-                    round(float(np.nanmean(e)), 2) if np.isfinite(e).any() else None for e in err.T
+                    round(float(e[np.isfinite(e)].mean()), 2) if np.isfinite(e).any() else None for e in err.T
                 ],
-                "series": {g: _bytes_of(np.nanmean(err[:, k], axis=1), 1.0, 180) for g, k in groups.items()},
+                "series": {g: _bytes_of(_frame_means(err[:, k]), 1.0, 180) for g, k in groups.items()},
             }
         )
     return out
+
+
+def _frame_means(err: Array) -> Array:
+    """The mean of each frame's bones (NaN where none is scored), without numpy's warning
+    for the empty ones."""
+    n = np.isfinite(err).sum(axis=1)
+    return np.where(n > 0, np.nansum(err, axis=1) / np.maximum(n, 1), np.nan)
 
 
 def _signal_strip(sig: Signal, grid: Array) -> dict:
@@ -409,6 +466,8 @@ def read_body(
         return body_from_parquet(path, name, fps)
     if path.suffix.lower() != ".bvh":
         raise InputError("the page shows a reconstruction (.parquet) or a motion (.bvh)", path)
+    if not path.is_file():  # a FIFO with no writer would be waited on for ever
+        raise InputError("no such file" if not path.exists() else "not a regular file", path)
     motion = read_motion(path, rig=rig, scale=scale)
     if condition is not None:
         motion = truth_in_swim_frame(motion, condition)
@@ -444,6 +503,9 @@ def build_page(
         rep = read_report(report)
     else:
         rep = next((b.report for b in bodies if b.report), None)
+    if rep is not None:  # a report of the wrong shape is one line, not a page that fails to load
+        where = report if isinstance(report, str | Path) else next((b.source for b in bodies if b.report), "")
+        check_report(rep, where or "report")
     seen: dict[str, int] = {}
     for i, b in enumerate(bodies):  # two inputs of one method: tell them apart
         if b.name in seen:
