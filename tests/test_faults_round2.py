@@ -276,8 +276,17 @@ def test_an_input_nested_thousands_deep_is_one_line(library, tmp_path: Path, cap
     deep.write_text("[" * 100_000)
     out = tmp_path / "o.bvh"
     lib, rec = library[0], library[1]
-    refused(capsys, "reconstruct", lib, rec, "--mounting", deep, "--out", out, says="nested too deeply")
-    assert not out.exists()
+    err = refused(capsys, "reconstruct", lib, rec, "--mounting", deep, "--out", out, says="nested too deeply")
+    assert str(deep) in err and not out.exists()  # the file is named
+    nested = "{" + '"a": {' * 100_000 + "}" * 100_001
+    deep.write_text(nested)
+    for args in (["view", library[0].parent / "ok.bvh", "--report", deep, "--out", tmp_path / "p.html"],):
+        assert str(deep) in refused(capsys, *args, says="nested too deeply")
+    toml = tmp_path / "deep.toml"
+    toml.write_text("a = " + "[" * 100_000 + "]" * 100_000)
+    assert str(toml) in refused(
+        capsys, "info", library[0].parent / "ok.bvh", "--rig", toml, says="nested too deeply"
+    )
 
 
 @pytest.mark.parametrize("edit", [{"gyro_weight": 1e308}, {"version": 99}, {"duration_weight": 0.0}])

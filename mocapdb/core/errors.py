@@ -98,3 +98,5 @@ def read_toml(path: str | Path, what: str, error: type[InputError] = InputError)
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise error(f"not a valid TOML {what} ({exc})", path) from None
+    except RecursionError:
+        raise error(f"not a TOML {what} this reader takes (nested too deeply)", path) from None

@@ -39,7 +39,7 @@ def read_manifest(path: str | Path) -> tuple[dict[str, dict[str, str]], list[str
                 (c["bvh"], c["subject"], c["condition"], c.get("style", c.get("stroke", "crawl")))
                 for c in clips
             ]
-        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        except (json.JSONDecodeError, KeyError, TypeError, RecursionError) as exc:
             raise InputError(
                 f"not a manifest: JSON {{'clips': [{{'bvh', 'subject', 'condition', 'style'}}]}} ({exc!r})",
                 path,

@@ -115,6 +115,8 @@ def _read_table(path: Path):
             sidecar = path.with_name(path.name + ".json")
             if sidecar.is_file():
                 meta = json.loads(sidecar.read_text())
+    except RecursionError:
+        raise InputError("cannot read recording (its metadata is nested too deeply)", path) from None
     except (pa.ArrowInvalid, OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
         # the parser quotes the bytes it choked on: binary read as CSV would fill the line
         text = "".join(c if c.isprintable() else "?" for c in str(exc).splitlines()[0])
@@ -410,6 +412,10 @@ def read_mounting(source: str | Path | dict, where: str | Path = "") -> dict[str
             source = json.loads(read_text(where, "mounting file"))
         except json.JSONDecodeError as exc:
             raise InputError(f"not a JSON mounting file ({exc})", where) from None
+        except RecursionError:
+            raise InputError(
+                "not a JSON mounting file this reader takes (nested too deeply)", where
+            ) from None
     if isinstance(source, dict) and isinstance(source.get("mounting"), dict):
         source = source["mounting"]  # a calibration written by `mocapdb calibrate`
     if not isinstance(source, dict):

@@ -163,6 +163,8 @@ def read_report(path: str | Path) -> dict:
         report = json.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, ValueError):
         raise InputError("is not a JSON report", path) from None
+    except RecursionError:
+        raise InputError("is not a JSON report this reader takes (nested too deeply)", path) from None
     if not isinstance(report, dict):
         raise InputError("is not a JSON report (not an object)", path)
     return report
