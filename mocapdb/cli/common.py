@@ -241,6 +241,12 @@ def check_outputs(outputs: Sequence[str | Path | None], inputs: Sequence[str | P
     return out
 
 
+def check_csv_name(path: str | Path | None) -> None:
+    """Refuse a table (``--csv``) not named ``.csv``: the format follows the name."""
+    if path and Path(path).suffix.lower() != ".csv":
+        raise InputError("--csv writes CSV: name it FILE.csv", path)
+
+
 def check_page_name(path: str | Path | None) -> None:
     """Refuse a session page (``--html``, ``view --out``) not named ``.html``: the format
     follows the name."""

@@ -15,6 +15,7 @@ from ..core.params import add_arguments, from_namespace
 from .common import (
     Command,
     Result,
+    check_csv_name,
     check_outputs,
     check_page_name,
     format_options,
@@ -73,6 +74,7 @@ def _query_args(p: argparse.ArgumentParser) -> None:
 def _reconstruct(args: argparse.Namespace) -> Result:
     from ..query import RECONSTRUCT_PARAMS, ReconstructOptions
     from ..query.batch import reconstruct_file
+    from ..query.library import check_rig_for
     from ..query.result import DISTANCE_PER_STROKE, bvh_rig
 
     values = from_namespace(RECONSTRUCT_PARAMS, args)
@@ -83,9 +85,7 @@ def _reconstruct(args: argparse.Namespace) -> Result:
     many = len(args.recording) > 1 or args.out_dir is not None
     outputs = _planned_outputs(args, many)
     rig = bvh_rig(args.rig)  # refused before the work
-    kind = Path(outputs[0]["bvh"]).suffix.lower()
-    if rig is not None and kind in (".glb", ".trc", ".mot"):
-        raise InputError(f"a {kind} file is written on the canonical skeleton: leave out --rig", args.out)
+    check_rig_for(outputs[0]["bvh"], rig)
     DISTANCE_PER_STROKE.check(args.distance_per_stroke)
     _library(args)  # a library that cannot be opened is refused before the work
     options = {f.name: getattr(opts, f.name) for f in fields(opts)}
@@ -199,6 +199,7 @@ def _planned_outputs(args: argparse.Namespace, many: bool) -> list[dict]:
     ``html``), each refused before any work when it cannot be written (see
     :func:`~.common.check_outputs`); ``--csv`` too."""
     from ..query.batch import output_names
+    from ..query.library import MOTION_FORMATS
 
     if many:
         if args.out_dir is None:
@@ -220,20 +221,10 @@ def _planned_outputs(args: argparse.Namespace, many: bool) -> list[dict]:
             raise InputError("give the page's file: --html FILE.html")
         outputs = [{"bvh": args.out, "parquet": args.parquet, "report": args.report, "html": args.html}]
         check_outputs([*outputs[0].values(), args.csv], args.recording)
-        if Path(args.out).suffix.lower() not in (
-            ".bvh",
-            ".glb",
-            ".trc",
-            ".mot",
-        ):  # the format follows the name
-            raise InputError(
-                "--out writes BVH (FILE.bvh), glTF binary (FILE.glb), OpenSim markers (FILE.trc) or "
-                "joint angles (FILE.mot): no other format",
-                args.out,
-            )
+        if Path(args.out).suffix.lower() not in MOTION_FORMATS:  # the format follows the name
+            raise InputError(f"--out writes {', '.join(MOTION_FORMATS.values())}: no other format", args.out)
         check_page_name(args.html)
-    if args.csv and Path(args.csv).suffix.lower() != ".csv":
-        raise InputError("--csv writes CSV: name it FILE.csv", args.csv)
+    check_csv_name(args.csv)
     return outputs
 
 
@@ -364,8 +355,7 @@ def _analyse(args: argparse.Namespace) -> Result:
     options = check(ANALYSE_PARAMS, **from_namespace(ANALYSE_PARAMS, args))  # before any work
     _check_executor(args)
     check_outputs([args.csv, args.html], args.recording)
-    if args.csv and Path(args.csv).suffix.lower() != ".csv":
-        raise InputError("--csv writes CSV: name it FILE.csv", args.csv)
+    check_csv_name(args.csv)
     check_page_name(args.html)
     if args.html and len(args.recording) > 1:
         raise InputError("--html writes the page of one recording: give one recording (or run once per file)")

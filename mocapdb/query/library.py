@@ -121,9 +121,7 @@ class Library(GroundData):
         give. Returns the report and the number of frames written."""
         opts = replace(options, **kwargs) if options else ReconstructOptions(**kwargs)
         profile, window = bvh_rig(rig), check_window(window)
-        kind = Path(bvh).suffix.lower()
-        if kind in (".glb", ".trc", ".mot") and profile is not None:
-            raise InputError(f"a {kind} file is written on the canonical skeleton: leave out --rig", bvh)
+        kind = check_rig_for(bvh, profile)
         rec = as_recording(rec, format=format, wrist=wrist, mounting=mounting)
         cuts, matches, ground, timings = self._prepared(rec, opts, window)
         speed = 0.0
@@ -240,6 +238,25 @@ def as_recording(
     if hasattr(rec, "columns") and hasattr(rec, "attrs"):  # a pandas DataFrame
         return read_dataframe(rec, mounting=mounting)
     raise InputError(f"a recording is a Recording, a path or a pandas DataFrame, not {type(rec).__name__}")
+
+
+#: The motion files :meth:`Library.reconstruct_to` writes, by ending; those after BVH are
+#: on the canonical skeleton only.
+MOTION_FORMATS = {
+    ".bvh": "BVH (FILE.bvh)",
+    ".glb": "glTF binary (FILE.glb)",
+    ".trc": "OpenSim markers (FILE.trc)",
+    ".mot": "joint angles (FILE.mot)",
+}
+
+
+def check_rig_for(path: str | Path, profile: RigProfile | None) -> str:
+    """The ending of motion file ``path``, refused with a rig ``profile`` when its format is
+    written on the canonical skeleton only."""
+    kind = Path(path).suffix.lower()
+    if kind in MOTION_FORMATS and kind != ".bvh" and profile is not None:
+        raise InputError(f"a {kind} file is written on the canonical skeleton: leave out --rig", path)
+    return kind
 
 
 #: ``help(Library.reconstruct)`` and ``help(Library.reconstruct_to)`` list every option.
