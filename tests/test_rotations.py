@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import Rotation  # at import: a first example would pay for it (deadline)
@@ -419,13 +419,22 @@ def smooth_walks(draw, n: int = 60):
     return R.quat_mul(start, R.quat_cumprod(R.quat_exp(steps)))
 
 
+#: a walk that starts exactly at gimbal lock of XYZ (Y = 90°) and creeps away from it
+_CREEP = np.tile([-2.6e-9, 1e-9, 0.0], (60, 1))
+_AT_LOCK = R.quat_mul([0.5, 0.5, 0.5, 0.5], R.quat_cumprod(R.quat_exp(_CREEP)))
+
+
 @given(smooth_walks(), st.sampled_from(TAIT_BRYAN), st.integers(1, 59))
+@example(_AT_LOCK, "XYZ", 1)
 @settings(deadline=None, max_examples=60)
 def test_unwrapped_angles_are_the_same_rotations_and_do_not_jump(q, order, cut):
     e = R.quat_to_euler(q, order, degrees=True)
     u = R.unwrap_euler(e, degrees=True)
-    # the same rotations
-    assert np.all(R.quat_angle(R.quat_from_euler(u, order, degrees=True), q) < 1e-9)
+    # the same rotations as the raw angles (which are q within the decomposition's own
+    # accuracy, ~1e-7 rad next to gimbal lock: test_euler_round_trip_any_order)
+    raw_q = R.quat_from_euler(e, order, degrees=True)
+    assert np.all(R.quat_angle(R.quat_from_euler(u, order, degrees=True), raw_q) < 1e-9)
+    assert np.all(R.quat_angle(raw_q, q) < 1e-6)
     # never a larger step between frames than the raw angles' (taken modulo whole turns)
     raw = np.abs((np.diff(e, axis=0) + 180) % 360 - 180).sum(axis=-1)
     assert np.all(np.abs(np.diff(u, axis=0)).sum(axis=-1) <= raw + 1e-6)
