@@ -224,6 +224,11 @@ def test_leave_one_swimmer_out_on_the_real_watch_data():
     assert res["lap_count_within_one"] >= 0.95
     sizes = res["library_size_accuracy"]
     assert sizes["4"] >= sizes["1"]  # more swimmers in the library: no worse
+    # each fold's model calibrated on its own training swimmers: every lap has a probability
+    assert sum(b["laps"] for b in res["reliability"]) == res["laps"]
+    u = res["unsure"]
+    assert u["threshold"] == "each fold's own" and 0 <= u["fold_thresholds"][0] <= u["fold_thresholds"][1] < 1
+    assert u["answered_share"] >= 0.9 and u["answered_accuracy"] >= res["per_lap_accuracy"]
 
 
 def test_the_skeleton_mirror_relates_the_two_wrists_of_a_symmetric_crawl():

@@ -255,3 +255,104 @@ def test_a_damaged_style_listing_is_refused_not_taken_as_none(labelled, tmp_path
         assert proc.returncode == 2 and "style.json" in proc.stderr and proc.stderr.count("\n") == 1, case
         assert run_cli("index", lib).returncode == 0
         assert run_cli("analyse", lib, labelled["test"], "--format", labelled["map"]).returncode == 0
+
+
+# ------------------------------------------------------------- calibrated lap probabilities
+
+
+@settings(max_examples=20, deadline=None)
+@given(a=st.floats(-2, 2), b=st.floats(0.3, 3), seed=st.integers(0, 1000))
+def test_platt_calibration_recovers_a_known_logistic_relation(a: float, b: float, seed: int):
+    """Laps right with probability σ(a + b·logit(raw)): the fit finds a and b, and its
+    calibrated probabilities match the share right per band."""
+    from mocapdb.library.style import LapCalibration
+
+    rng = np.random.default_rng(seed)
+    raw = rng.uniform(0.3, 0.999, 20_000)
+    z = np.log(raw / (1 - raw))
+    right = rng.random(raw.size) < 1 / (1 + np.exp(-(a + b * z)))
+    cal = LapCalibration.fit(raw, right)
+    assert cal.laps == raw.size and cal.wrong == int((~right).sum())
+    assert abs(cal.a - a) < 0.25 and abs(cal.b - b) < 0.25
+    q = cal(raw)
+    for lo in (0.3, 0.6, 0.9):
+        band = (raw >= lo) & (raw < lo + 0.05)
+        assert abs(q[band].mean() - right[band].mean()) < 0.05
+
+
+def test_a_calibration_of_all_right_laps_stays_finite_and_below_one():
+    from mocapdb.library.style import LapCalibration
+
+    few = LapCalibration.fit(np.array([0.9, 0.95, 0.99]), np.ones(3, dtype=bool))
+    assert np.isfinite([few.a, few.b]).all() and few.wrong == 0
+    q = few(np.array([0.5, 0.9, 0.99]))
+    assert np.all(np.diff(q) > 0) and q.max() < 0.95  # three laps cannot make it certain
+    many = LapCalibration.fit(np.linspace(0.6, 0.99, 500), np.ones(500, dtype=bool))
+    assert many(0.9) > few(0.9)  # more evidence, surer
+    identity = LapCalibration()
+    np.testing.assert_allclose(identity(np.array([0.2, 0.7, 0.99])), [0.2, 0.7, 0.99], atol=1e-9)
+    assert LapCalibration.fit(np.empty(0), np.empty(0, dtype=bool)) == identity
+    with pytest.raises(ValueError, match="lap calibration"):
+        LapCalibration.from_array(np.array([0.0, np.nan, 1.0, 0.0]))
+
+
+def test_strokes_make_laps_by_clip_arm_style_and_gap():
+    """Consecutive strokes of one clip, arm and label are one lap; a gap over LAP_GAP_S, a
+    change of label, arm or clip starts another, whatever order the strokes come in."""
+    from mocapdb.library.style import LAP_GAP_S, lap_ids
+
+    t0 = np.array([0.0, 1.0, 2.0, 3.0 + LAP_GAP_S + 0.1, 5.0 + LAP_GAP_S, 0.0, 1.0, 0.0])
+    dur = np.full(t0.size, 0.9)
+    clips = np.array(["a"] * 7 + ["b"])
+    parts = np.array(["l_arm"] * 5 + ["r_arm"] * 2 + ["l_arm"])
+    styles = np.array(["crawl"] * 4 + ["backstroke"] + ["crawl"] * 3)
+    laps = lap_ids(clips, parts, styles, t0, dur)
+    # strokes 0-2 one lap; 3 after the gap; 4 another style; 5-6 the other arm; 7 another clip
+    groups = [0, 0, 0, 1, 2, 3, 3, 4]
+    assert len(set(laps)) == 5
+    assert all((laps[i] == laps[j]) == (groups[i] == groups[j]) for i in range(8) for j in range(8))
+    order = np.random.default_rng(0).permutation(8)
+    again = lap_ids(clips[order], parts[order], styles[order], t0[order], dur[order])
+    assert all(
+        (again[i] == again[j]) == (laps[order[i]] == laps[order[j]]) for i in range(8) for j in range(8)
+    )
+
+
+def test_a_lap_votes_by_its_strokes_and_takes_their_mean_probability():
+    from mocapdb.library.style import vote_laps
+
+    p = np.array([[0.8, 0.2], [0.6, 0.4], [0.3, 0.7], [0.1, 0.9]])
+    ids, voted, raw = vote_laps(p, np.array(["crawl", "fly"]), np.array([5, 5, 5, 9]))
+    assert ids.tolist() == [5, 9] and voted.tolist() == ["crawl", "fly"]
+    np.testing.assert_allclose(raw, [(0.8 + 0.6 + 0.3) / 3, 0.9])
+
+
+def test_the_stored_model_keeps_its_calibration_and_analyse_reports_calibrated_laps(labelled):  # noqa: F811
+    lib = Library(labelled["lib"])
+    stored = style_model(lib)[0]
+    fresh = StyleModel.fit(lib)
+    assert stored.source == "stored" and stored.calibration == fresh.calibration
+    # two swimmers: the calibration learnt from laps of each, voted by trees of the other
+    assert stored.calibration.laps >= 4
+    assert style_entry(lib.store, lib.version)["calibration"]["laps"] == stored.calibration.laps
+    rec = read_recording(labelled["test"], format=labelled["map"])
+    out = analyse(lib, rec, model=stored)
+    for lap in out["laps"]:
+        raw = lap["raw_probability"]  # rounded to 3 digits: the calibration of the interval
+        lo, hi = stored.calibration(np.array([raw - 5e-4, min(raw + 5e-4, 1.0)]))
+        assert lo - 1e-3 <= lap["style_probability"] <= hi + 1e-3
+        assert sum(c["probability"] for c in lap["candidates"]) <= 1.0 + 1e-3
+    assert out["library"]["lap_calibration"]["laps"] == stored.calibration.laps
+
+
+def test_the_unsure_threshold_is_the_lowest_that_keeps_answered_laps_right():
+    from mocapdb.library.style import unsure_threshold
+
+    p = np.array([0.99, 0.97, 0.95, 0.9, 0.8, 0.7, 0.6, 0.55])
+    right = np.array([True, True, True, True, False, True, False, False])
+    # the four likeliest are all right, the fifth is wrong: 4/5 = 0.8 < 0.98
+    assert unsure_threshold(p, right, 0.98) == 0.9
+    assert unsure_threshold(p, right, 0.8) == 0.7  # 5 right of the 6 likeliest: 0.83
+    assert unsure_threshold(p, np.ones(8, dtype=bool), 0.98) == 0.0  # all right: answer all
+    assert unsure_threshold(p, ~right, 0.98) == 1.0  # none passes: answer none
+    assert unsure_threshold(np.empty(0), np.empty(0, dtype=bool)) == 0.0

@@ -26,6 +26,7 @@ from ..core.params import Param, check, table
 from ..core.rotations import quat_to_matrix
 from ..ingestion.recorded import sample_strokes
 from ..io.recording import Recording
+from ..library.style import LapCalibration
 from ..query import Library
 from ..query.report import span_rates
 from ..signals.laps import ACTIVE_RAD_S, MIN_LAP_S, MIN_TURN_S, REST_S, TURN_SHARE, WINDOW_S, detect_laps
@@ -39,6 +40,7 @@ __all__ = [
     "SIDES",
     "analyse",
     "arm_styles",
+    "covering_lap",
     "label_laps",
     "score_laps",
 ]
@@ -66,8 +68,8 @@ ANALYSE_PARAMS: dict[str, Param] = table(
     Param(
         "unsure",
         0.0,
-        "a lap whose style probability is below this gets style null and its two candidates "
-        "(0: every lap answered)",
+        "a lap whose calibrated style probability is below this gets style null and its two "
+        "candidates (0: every lap answered; the model's own threshold: library.lap_calibration.unsure)",
         low=0,
         high=1,
         type=float,
@@ -87,12 +89,16 @@ def _lap_entry(
     strokes: list[tuple[str, float, float, str, dict]],
     pool_length: float | None,
     unsure: float = 0.0,
+    calibration: LapCalibration | None = None,
 ) -> dict:
-    """One lap's style vote (and its probability: the mean over its strokes of the
-    classifier's probability of that style; below ``unsure`` the style is None and the two
-    likeliest are ``candidates``), then its cycles, strokes and rates as a report's bouts
-    count them (:func:`~mocapdb.query.report.span_rates`), from its arm strokes (part, t0,
-    duration, style, probability per style)."""
+    """One lap's style vote and its probability of being right (``calibration`` of the
+    mean over its strokes of the classifier's probability of that style; the raw mean is
+    ``raw_probability``); below ``unsure`` the style is None. ``candidates`` are the two
+    likeliest styles, the second sharing what the first leaves in proportion to the raw
+    means. Then its cycles, strokes and rates as a report's bouts count them
+    (:func:`~mocapdb.query.report.span_rates`), from its arm strokes (part, t0, duration,
+    style, probability per style)."""
+    calibration = calibration or LapCalibration()
     inside = [(p, d, s, q) for p, start, d, s, q in strokes if start >= t0 and start + d <= t1 + 1e-9]
     entry: dict = {
         "t0": round(t0, 2),
@@ -100,6 +106,7 @@ def _lap_entry(
         "style": None,
         "vote_share": None,
         "style_probability": None,
+        "raw_probability": None,
         "candidates": [],
         "evidence": {},
     }
@@ -107,10 +114,17 @@ def _lap_entry(
         styles, votes = np.unique([s for _, _, s, _ in inside], return_counts=True)
         style = str(styles[int(np.argmax(votes))])
         mean = {k: float(np.mean([q[k] for *_, q in inside])) for k in inside[0][3]}
-        ranked = sorted(mean, key=lambda k: -mean[k])
-        entry["candidates"] = [{"style": k, "probability": round(mean[k], 3)} for k in ranked[:2]]
-        entry["style_probability"] = round(mean[style], 3)
-        entry["style"] = style if mean[style] >= unsure else None
+        right = float(calibration(mean[style]))
+        rest = sum(v for k, v in mean.items() if k != style)
+        others = sorted((k for k in mean if k != style), key=lambda k: -mean[k])
+        candidates = [{"style": style, "probability": round(right, 3)}] + [
+            {"style": k, "probability": round((1 - right) * mean[k] / rest, 3) if rest > 0 else 0.0}
+            for k in others[:1]
+        ]
+        entry["candidates"] = sorted(candidates, key=lambda c: -c["probability"])
+        entry["style_probability"] = round(right, 3)
+        entry["raw_probability"] = round(mean[style], 3)
+        entry["style"] = style if right >= unsure else None
         entry["vote_share"] = round(float(votes.max() / votes.sum()), 3)
         entry["evidence"] = {str(s): int(v) for s, v in zip(styles, votes, strict=True)}
     durations = {
@@ -194,7 +208,7 @@ def analyse(
         if cut.segments:
             sides[name], found = arm_styles(model, rec, name, cut, side)
             strokes += found
-    lap_rows = [_lap_entry(a, b, strokes, pool_length, unsure) for a, b in laps]
+    lap_rows = [_lap_entry(a, b, strokes, pool_length, unsure, model.calibration) for a, b in laps]
     return {
         "laps": lap_rows,
         "wrists": sides,
@@ -210,6 +224,13 @@ def analyse(
             "subjects": list(model.subjects),
             "style_features": {**STYLE_FEATURES, "hash": spec_hash(), "uses_acc": model.uses_acc},
             "style_model": model.source,
+            "lap_calibration": {
+                "a": round(model.calibration.a, 4),
+                "b": round(model.calibration.b, 4),
+                "laps": model.calibration.laps,
+                "wrong": model.calibration.wrong,
+                "unsure": round(model.calibration.unsure, 4),
+            },
         },
         "warnings": [note] if note else [],
         "method": {
@@ -242,13 +263,20 @@ def label_laps(rec: Recording) -> list[tuple[float, float, str]]:
     ]
 
 
+def covering_lap(found: list[dict], t0: float, t1: float) -> int | None:
+    """The index of the found lap that covers most of the span ``t0``–``t1`` (s), None
+    when none covers half of it."""
+    overlap = [max(0.0, min(t1, lap["t1"]) - max(t0, lap["t0"])) for lap in found]
+    best = int(np.argmax(overlap)) if overlap else -1
+    return best if best >= 0 and overlap[best] >= 0.5 * (t1 - t0) else None
+
+
 def score_laps(found: list[dict], truth: list[tuple[float, float, str]]) -> list[tuple[str, str | None]]:
     """(true style, found style) per labelled lap: the style of the found lap that covers
-    most of it, None when no found lap covers half of it (merged laps share a style)."""
+    most of it (:func:`covering_lap`), None when none covers half of it (merged laps share
+    a style)."""
     out = []
     for a, b, style in truth:
-        overlap = [max(0.0, min(b, lap["t1"]) - max(a, lap["t0"])) for lap in found]
-        best = int(np.argmax(overlap)) if overlap else -1
-        hit = best >= 0 and overlap[best] >= 0.5 * (b - a)
-        out.append((style, found[best]["style"] if hit else None))
+        k = covering_lap(found, a, b)
+        out.append((style, None if k is None else found[k]["style"]))
     return out

@@ -13,6 +13,7 @@ import math
 import shutil
 import tempfile
 from collections.abc import Sequence
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +28,7 @@ from ..io.recording_files import RECORDING_SUFFIXES, read_recording
 from ..library.store import Store
 from ..query import Library
 from ..signals.simulate import simulate
-from .analyse import analyse, label_laps, score_laps
+from .analyse import analyse, covering_lap, label_laps
 from .evaluate import METHODS, Metrics, evaluate_methods, frame_errors, resample_to, truth_in_swim_frame
 from .style import StyleModel
 
@@ -383,13 +384,23 @@ def recorded_study(
     wrist: str = "left",
     progress=None,
     side: str = "auto",
+    unsure: float | None = None,
 ) -> dict:
     """Leave one swimmer out over folders of labelled recordings (one folder per swimmer,
     :func:`swimmer_folders`): per-lap style accuracy, per-style recall and confusion, lap-count error per
     recording, and the effect of library size (:func:`library_sizes` of the N−1 other
     swimmers, the first k in name order).
     ``side`` is :func:`analyse`'s; ``read_as_other_wrist`` counts, per library size, the
-    recordings its wrist check read as the other wrist's."""
+    recordings its wrist check read as the other wrist's.
+
+    Nested: each fold's model, and its lap calibration (out-of-fold laps of the fold's own
+    training swimmers, :class:`~mocapdb.library.style.LapCalibration`), learn from the
+    training swimmers alone; the held swimmer is scored only. Every lap is answered for
+    ``per_lap_accuracy``; ``unsure`` gives the share of laps whose calibrated probability
+    reaches a threshold, and the accuracy on those: ``unsure`` if given, else each fold
+    model's own (:attr:`~mocapdb.library.style.LapCalibration.unsure`, chosen on its
+    training swimmers' out-of-fold laps); ``reliability`` the share right per band of
+    probability."""
     swimmers = swimmer_folders(directory)
     tmp = Path(tempfile.mkdtemp(prefix="mocapdb-rstudy-"))
     try:
@@ -408,17 +419,17 @@ def recorded_study(
             right = total_laps = 0
             for held in names:
                 pairs, counts = folds.run(held, [s for s in names if s != held][:k])
-                right += sum(t == f for t, f in pairs)
+                right += sum(t == f for t, f, *_ in pairs)
                 total_laps += len(pairs)
                 flipped[str(k)] = flipped.get(str(k), 0) + sum(c["read_as_other_wrist"] for c in counts)
             sizes[str(k)] = round(right / total_laps, 4) if total_laps else None
         sizes[str(len(names) - 1)] = (
-            round(float(np.mean([t == f for _, t, f in loo_pairs])), 4) if loo_pairs else None
+            round(float(np.mean([t == f for _, t, f, *_ in loo_pairs])), 4) if loo_pairs else None
         )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     flipped[str(len(names) - 1)] = sum(c["read_as_other_wrist"] for c in loo_counts)
-    return _recorded_summary(names, loo_pairs, loo_counts, sizes, flipped)
+    return _recorded_summary(names, loo_pairs, loo_counts, sizes, flipped, unsure)
 
 
 class _SwimmerFolds:
@@ -452,7 +463,12 @@ class _SwimmerFolds:
         for rec in self.recs[held]:
             out = analyse(sub, rec, model=model, side=self.side)
             found, truth = out["laps"], label_laps(rec)
-            pairs += score_laps(found, truth)
+            for a, b, style in truth:
+                k = covering_lap(found, a, b)
+                lap = {"style": None, "candidates": []} if k is None else found[k]
+                # the style as answered with every lap answered (the top candidate), and its probability
+                top = lap["candidates"][0] if lap["candidates"] else {"style": None, "probability": 0.0}
+                pairs.append((style, top["style"], float(top["probability"]), model.calibration.unsure))
             counts.append(
                 {
                     "recording": Path(str(rec.meta.get("source"))).name,
@@ -469,29 +485,72 @@ class _SwimmerFolds:
         return pairs, counts
 
 
+#: The calibrated lap probabilities a study's reliability table groups laps by.
+RELIABILITY_BANDS = (0.0, 0.5, 0.7, 0.8, 0.9, 0.95, 1.0)
+
+
+def reliability(probability: np.ndarray, right: np.ndarray) -> list[dict]:
+    """Per band of :data:`RELIABILITY_BANDS`: its laps, the share right and their mean
+    probability (calibrated probabilities match the share right)."""
+    out = []
+    for lo, hi in pairwise(RELIABILITY_BANDS):
+        m = (probability >= lo) & ((probability < hi) if hi < 1.0 else (probability <= hi))
+        if m.any():
+            out.append(
+                {
+                    "band": [lo, hi],
+                    "laps": int(m.sum()),
+                    "right": round(float(right[m].mean()), 4),
+                    "mean_probability": round(float(probability[m].mean()), 4),
+                }
+            )
+    return out
+
+
 def _recorded_summary(
-    names: list[str], loo_pairs: list, loo_counts: list, sizes: dict, flipped: dict
+    names: list[str], loo_pairs: list, loo_counts: list, sizes: dict, flipped: dict, unsure: float | None
 ) -> dict:
-    """The study's figures from the leave-one-out pairs (swimmer, true, found) and counts."""
-    styles = sorted({t for _, t, _ in loo_pairs})
+    """The study's figures from the leave-one-out laps (swimmer, true, found, calibrated
+    probability, the fold model's unsure threshold) and counts."""
+    styles = sorted({t for _, t, *_ in loo_pairs})
     cols = [*styles, "missed"]
     matrix = [
-        [sum(1 for _, t, f in loo_pairs if t == s and (f or "missed") == c) for c in cols] for s in styles
+        [sum(1 for _, t, f, *_ in loo_pairs if t == s and (f or "missed") == c) for c in cols] for s in styles
     ]
     errors = [c["found"] - c["laps"] for c in loo_counts]
+    right = np.array([t == f for _, t, f, *_ in loo_pairs], dtype=bool)
+    prob = np.array([p for *_, p, _ in loo_pairs], dtype=np.float64)
+    chosen = np.array([u for *_, u in loo_pairs], dtype=np.float64)
+    answered = prob >= (chosen if unsure is None else unsure)
+    truth = np.array([t for _, t, *_ in loo_pairs], dtype=object)
     return {
         "swimmers": names,
         "laps": len(loo_pairs),
-        "per_lap_accuracy": round(float(np.mean([t == f for _, t, f in loo_pairs])), 4)
-        if loo_pairs
-        else None,
-        "recall": {s: round(float(np.mean([f == s for _, t, f in loo_pairs if t == s])), 4) for s in styles},
+        "per_lap_accuracy": round(float(right.mean()), 4) if loo_pairs else None,
+        "recall": {
+            s: round(float(np.mean([f == s for _, t, f, *_ in loo_pairs if t == s])), 4) for s in styles
+        },
         "confusion": {"rows_truth": styles, "columns_found": cols, "matrix": matrix},
         "per_swimmer_accuracy": {
-            h: round(float(np.mean([t == f for s, t, f in loo_pairs if s == h])), 4)
+            h: round(float(np.mean([t == f for s, t, f, *_ in loo_pairs if s == h])), 4)
             for h in names
-            if any(s == h for s, _, _ in loo_pairs)
+            if any(s == h for s, *_ in loo_pairs)
         },
+        # laps whose calibrated probability is below `unsure` are left unanswered
+        "unsure": {
+            "threshold": unsure if unsure is not None else "each fold's own",
+            "fold_thresholds": [round(float(chosen.min()), 3), round(float(chosen.max()), 3)]
+            if unsure is None and loo_pairs
+            else None,
+            "answered_share": round(float(answered.mean()), 4) if loo_pairs else None,
+            "answered_accuracy": round(float(right[answered].mean()), 4) if answered.any() else None,
+            "recall_answered": {
+                st: round(float(right[answered & (truth == st)].mean()), 4)
+                for st in styles
+                if (answered & (truth == st)).any()
+            },
+        },
+        "reliability": reliability(prob, right),
         "lap_count": loo_counts,
         "lap_count_within_one": round(float(np.mean(np.abs(errors) <= 1)), 4) if errors else None,
         "lap_count_exact": round(float(np.mean(np.asarray(errors) == 0)), 4) if errors else None,

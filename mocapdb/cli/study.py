@@ -155,6 +155,13 @@ def _synthetic_study(args: argparse.Namespace) -> Result:
     return Result(res, lines)
 
 
+def _threshold(u: dict) -> str:
+    if u["fold_thresholds"] is None:
+        return f"probability {u['threshold']:.2f}"
+    lo, hi = u["fold_thresholds"]
+    return f"each fold model's own threshold ({lo:.2f}–{hi:.2f}, chosen on its training swimmers)"
+
+
 def _recorded_study(args: argparse.Namespace) -> Result:
     from ..analysis.studies import recorded_study
 
@@ -170,6 +177,14 @@ def _recorded_study(args: argparse.Namespace) -> Result:
         *(
             f"    {s:<12}" + " ".join(f"{x:>12}" for x in row)
             for s, row in zip(c["rows_truth"], c["matrix"], strict=True)
+        ),
+        f"  with laps below {_threshold(res['unsure'])} unanswered: "
+        f"{100 * res['unsure']['answered_share']:.1f}% answered, "
+        f"{100 * (res['unsure']['answered_accuracy'] or 0):.1f}% of them right",
+        "  reliability (calibrated probability: laps, right): "
+        + ", ".join(
+            f"{b['band'][0]:.2f}–{b['band'][1]:.2f}: {b['laps']}, {100 * b['right']:.0f}%"
+            for b in res["reliability"]
         ),
         f"  lap count: exact in {100 * res['lap_count_exact']:.0f}% of recordings, within ±1 in "
         f"{100 * res['lap_count_within_one']:.0f}%",

@@ -28,10 +28,13 @@ Array = NDArray[np.float64]
 
 
 #: What :func:`stroke_features` computes and how strokes are classified; its hash goes
-#: into every analysis. Chosen by leave-one-swimmer-out on the real watch data
-#: (``python scripts/style_features.py``): 100 % of the 83 labelled laps right (94.7 % of
-#: strokes), against 80.7 % for the k-nearest vote on resampled gyro and accelerometer
-#: profiles it replaced, and 78.3 % without the accelerometer.
+#: into every analysis. Chosen by leave-one-swimmer-out on the first five shared swimmers
+#: (100 % of their 83 labelled laps, against 80.7 % for the k-nearest vote on resampled
+#: profiles it replaced); then kept against the variants of ``python scripts/style_study.py``
+#: (turning each stroke about the forearm to its mean gravity, per recording or per
+#: sample, training on strokes turned ±25°, tempo-normalised durations, stronger
+#: regularisation, logistic regression, both averaged), none of which did better on the
+#: swimmers it was chosen on. Leave one swimmer out over all 18: README.
 STYLE_FEATURES = {
     "rate_hz": 30.0,
     "signals": ["w x,y,z", "|w|", "a x,y,z", "|a|"],
@@ -41,6 +44,8 @@ STYLE_FEATURES = {
     "duration": True,
     "classifier": "HistGradientBoostingClassifier(min_samples_leaf=clip(n // 10, 1, 20), random_state=0)",
     "side": "the other wrist reads (x, -y, -z); told apart by a second classifier",
+    "lap_probability": "the vote's mean stroke probability, Platt-calibrated on out-of-fold laps "
+    "(swimmers in 4 groups)",
 }
 
 
