@@ -407,7 +407,7 @@ if __name__ == "__main__":
             inner = loso(
                 d, x0[:, keep], FITS[args.fit], list(CHOOSE), lambda h: [f for f in CHOOSE if f != h]
             )
-            five = loso(d, x0[:, keep], FITS[args.fit], others, lambda h: list(CHOOSE))
+            five = loso(d, x0[:, keep], FITS[args.fit], others, lambda h: list(CHOOSE), one_model=True)
             print(f"without {g:<14} ({time.perf_counter() - t:4.0f} s)", flush=True)
             print(f"   LOSO within the 9 (choose on): {summary(inner)}")
             print(f"   library of the 9, the other 9: {summary(five)}")
@@ -426,7 +426,7 @@ if __name__ == "__main__":
             if args.full:
                 pairs = loso(d, x, FITS[kname], names)
             inner = loso(d, x, FITS[kname], list(CHOOSE), lambda h: [f for f in CHOOSE if f != h])
-            five = loso(d, x, FITS[kname], others, lambda h: list(CHOOSE))
+            five = loso(d, x, FITS[kname], others, lambda h: list(CHOOSE), one_model=True)
             print(f"{fname:>12} {kname:>6} ({time.perf_counter() - t:4.0f} s)", flush=True)
             print(f"   LOSO within the 9 (choose on): {summary(inner)}")
             print(f"   library of the 9, the other 9: {summary(five)}")

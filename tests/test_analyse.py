@@ -214,6 +214,7 @@ def test_a_library_without_labelled_recordings_cannot_tell_styles(tmp_path: Path
         analyse(Library(tmp_path / "lib"), rec)
 
 
+@pytest.mark.timeout(900)  # five folds of trees, each calibrated on four swimmers
 def test_leave_one_swimmer_out_on_the_real_watch_data():
     res = recorded_study(need_data(BRUNNER))
     assert res["swimmers"] == ["swimmer11", "swimmer2", "swimmer4", "swimmer6", "swimmer7"]
@@ -278,6 +279,7 @@ def test_a_watch_on_the_other_wrist_is_told_and_read_so(labelled, tmp_path: Path
         analyse(Library(labelled["lib"]), rec, side="left")
 
 
+@pytest.mark.timeout(900)  # three labelled ingests, each fitting and calibrating the model
 def test_a_real_watch_read_as_the_other_wrist_is_told_and_keeps_its_styles(tmp_path: Path):
     """Real strokes of a held-out swimmer as a watch on the other wrist would read them
     through the same map (the mirror image, then the map's other side): each recording is

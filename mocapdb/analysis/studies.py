@@ -418,7 +418,8 @@ def recorded_study(
         for k in library_sizes(len(names) - 1)[:-1]:  # the last is the leave-one-out above
             right = total_laps = 0
             for held in names:
-                pairs, counts = folds.run(held, [s for s in names if s != held][:k])
+                # every lap answered: no calibration needed
+                pairs, counts = folds.run(held, [s for s in names if s != held][:k], calibrate=False)
                 right += sum(t == f for t, f, *_ in pairs)
                 total_laps += len(pairs)
                 flipped[str(k)] = flipped.get(str(k), 0) + sum(c["read_as_other_wrist"] for c in counts)
@@ -452,13 +453,14 @@ class _SwimmerFolds:
         self.total = len(self.names) ** 2
         self.done = 0
 
-    def run(self, held: str, library_of: list[str]) -> tuple[list, list]:
-        """(true style, found style) per labelled lap of swimmer ``held`` against a library
-        of the swimmers ``library_of``, and per recording its lap counts."""
+    def run(self, held: str, library_of: list[str], calibrate: bool = True) -> tuple[list, list]:
+        """(true style, found style, calibrated probability, the model's unsure threshold)
+        per labelled lap of swimmer ``held`` against a library of the swimmers
+        ``library_of``, and per recording its lap counts."""
         keep = set(library_of)
         excluded = set().union(*(self.by_subject[s] for s in self.names if s not in keep))
         sub = Library(self.lib, exclude=excluded)
-        model = StyleModel.fit(sub)
+        model = StyleModel.fit(sub, calibrate=calibrate)
         pairs, counts = [], []
         for rec in self.recs[held]:
             out = analyse(sub, rec, model=model, side=self.side)

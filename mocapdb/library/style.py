@@ -259,16 +259,18 @@ class StyleModel:
     calibration: LapCalibration = field(default_factory=LapCalibration)
 
     @classmethod
-    def fit(cls, lib: LibraryView, condition: str = RECORDED) -> StyleModel:
+    def fit(cls, lib: LibraryView, condition: str = RECORDED, calibrate: bool = True) -> StyleModel:
         """From every arm segment of ``lib``'s clips of ``condition`` (default its
         sensor-only clips; less ``lib.exclude``). Clips of motion capture hold their
-        simulated gyro and no accelerometer: the model then reads the gyro alone."""
+        simulated gyro and no accelerometer: the model then reads the gyro alone. Without
+        ``calibrate`` the lap probabilities stay raw (a study that answers every lap skips
+        the calibration's :data:`CALIBRATION_GROUPS` extra fits)."""
         data = _read_training(lib.store, lib.version, condition, frozenset(lib.exclude))
         with capped_threads():
             classifier = TreeEnsemble.from_sklearn(
                 _classifier(len(data.features)).fit(data.features, data.styles)
             )
-            calibration = _calibrate(data)
+            calibration = _calibrate(data) if calibrate else LapCalibration()
         uses_acc = bool(data.acc) and data.acc[0] is not None
         return cls(
             classifier, len(data.styles), data.subjects, uses_acc, {}, lambda: data, calibration=calibration
