@@ -356,3 +356,25 @@ def test_the_unsure_threshold_is_the_lowest_that_keeps_answered_laps_right():
     assert unsure_threshold(p, np.ones(8, dtype=bool), 0.98) == 0.0  # all right: answer all
     assert unsure_threshold(p, ~right, 0.98) == 1.0  # none passes: answer none
     assert unsure_threshold(np.empty(0), np.empty(0, dtype=bool)) == 0.0
+
+
+def test_a_model_stored_before_lap_calibration_is_whole_and_reads_raw(labelled, tmp_path):  # noqa: F811
+    """A model file without the calibration array (written before there was one) is not
+    damage: verify passes it and it reads with raw probabilities."""
+    import io
+    import shutil
+
+    from mocapdb.library.style import LapCalibration
+
+    lib = tmp_path / "old"
+    shutil.copytree(labelled["lib"], lib)
+    store = Store.open(lib)
+    path = lib / "indexes" / style_entry(store, store.latest().version)["file"]
+    with np.load(path) as a:
+        arrays = {k: a[k] for k in a.files if k != "calibration"}
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    _restamped(lib, buf.getvalue())
+    assert verify_library(Store.open(lib)) == []
+    model = load_style_model(Store.open(lib), store.latest().version)
+    assert model is not None and model.calibration == LapCalibration()

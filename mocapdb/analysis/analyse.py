@@ -93,9 +93,9 @@ def _lap_entry(
 ) -> dict:
     """One lap's style vote and its probability of being right (``calibration`` of the
     mean over its strokes of the classifier's probability of that style; the raw mean is
-    ``raw_probability``); below ``unsure`` the style is None. ``candidates`` are the two
-    likeliest styles, the second sharing what the first leaves in proportion to the raw
-    means. Then its cycles, strokes and rates as a report's bouts count them
+    ``raw_probability``); below ``unsure`` the style is None. ``candidates`` are the voted
+    style and the runner-up by raw mean, which shares what the first leaves in proportion
+    to the raw means (at most the first's). Then its cycles, strokes and rates as a report's bouts count them
     (:func:`~mocapdb.query.report.span_rates`), from its arm strokes (part, t0, duration,
     style, probability per style)."""
     calibration = calibration or LapCalibration()
@@ -117,11 +117,14 @@ def _lap_entry(
         right = float(calibration(mean[style]))
         rest = sum(v for k, v in mean.items() if k != style)
         others = sorted((k for k in mean if k != style), key=lambda k: -mean[k])
-        candidates = [{"style": style, "probability": round(right, 3)}] + [
-            {"style": k, "probability": round((1 - right) * mean[k] / rest, 3) if rest > 0 else 0.0}
+        # the voted style first; the runner-up shares what it leaves, never above it
+        entry["candidates"] = [{"style": style, "probability": round(right, 3)}] + [
+            {
+                "style": k,
+                "probability": round(min(right, (1 - right) * mean[k] / rest), 3) if rest > 0 else 0.0,
+            }
             for k in others[:1]
         ]
-        entry["candidates"] = sorted(candidates, key=lambda c: -c["probability"])
         entry["style_probability"] = round(right, 3)
         entry["raw_probability"] = round(mean[style], 3)
         entry["style"] = style if right >= unsure else None

@@ -467,10 +467,10 @@ class _SwimmerFolds:
             found, truth = out["laps"], label_laps(rec)
             for a, b, style in truth:
                 k = covering_lap(found, a, b)
-                lap = {"style": None, "candidates": []} if k is None else found[k]
-                # the style as answered with every lap answered (the top candidate), and its probability
-                top = lap["candidates"][0] if lap["candidates"] else {"style": None, "probability": 0.0}
-                pairs.append((style, top["style"], float(top["probability"]), model.calibration.unsure))
+                # analysed with every lap answered: the voted style and its calibrated probability
+                lap = {"style": None, "style_probability": None} if k is None else found[k]
+                p = lap["style_probability"] or 0.0
+                pairs.append((style, lap["style"], float(p), model.calibration.unsure))
             counts.append(
                 {
                     "recording": Path(str(rec.meta.get("source"))).name,

@@ -550,7 +550,12 @@ def _read_trees(data: bytes) -> tuple[TreeEnsemble, dict[str, TreeEnsemble], Lap
         classifier = TreeEnsemble.from_arrays(arrays, "style/")
         keys = {k.split("/")[1] for k in arrays.files if k.startswith("side/")}
         sides = {k: TreeEnsemble.from_arrays(arrays, f"side/{k}/") for k in keys}
-        return classifier, sides, LapCalibration.from_array(arrays["calibration"])
+        # a model stored before lap calibration has none: raw probabilities (its spec hash
+        # differs, so analyses refit; verify must still find the file whole)
+        calibration = (
+            LapCalibration.from_array(arrays["calibration"]) if "calibration" in arrays.files else None
+        )
+        return classifier, sides, calibration or LapCalibration()
 
 
 #: What reading a damaged stored model raises.
