@@ -320,6 +320,50 @@ def test_a_dangling_symlink_library_is_one_line(tmp_path: Path):
     assert not (tmp_path / "nowhere").exists()
 
 
+def _tree(lib: Path) -> dict[str, bytes]:
+    return {str(f.relative_to(lib)): f.read_bytes() for f in sorted(lib.rglob("*")) if f.is_file()}
+
+
+@pytest.mark.parametrize(
+    ("says", "argv"),
+    [
+        ("is the library", ("synth", "--out", "{lib}", "--subjects", "1", "--seconds", "2")),
+        ("inside the library", ("synth", "--out", "{lib}/clips", "--subjects", "1", "--seconds", "2")),
+        ("inside the library", ("synth", "--out", "{lib}/_mocapdb/new", "--subjects", "1")),
+        ("is the library", ("demo", "--out", "{lib}")),
+        ("inside the library", ("demo", "--out", "{lib}/frames")),
+        (
+            "cannot hold another",
+            ("ingest", "{lib}/frames/new", "{bvh}", "--condition", "lying", "--subject", "S9"),
+        ),
+        (
+            "cannot hold another",
+            ("ingest", "{lib}/clips/a/b", "{bvh}", "--condition", "lying", "--subject", "S9"),
+        ),
+    ],
+)
+def test_no_command_writes_a_folder_inside_a_library(library, tmp_path: Path, capsys, says, argv):
+    """An output folder (``synth``, ``demo``) or a new library given inside an existing
+    library wrote there with exit 0 (the re-audit of item 3); now one line, nothing written."""
+    from mocapdb.io.bvh_writer import write_bvh
+
+    from .conftest import random_motion
+
+    lib = _copy(library, tmp_path)
+    bvh = write_bvh(random_motion(20, fps=50.0), tmp_path / "m.bvh")
+    before = _tree(lib)
+    refused(capsys, *(a.format(lib=lib, bvh=bvh) for a in argv), says=says)
+    assert _tree(lib) == before
+
+
+def test_an_output_folder_that_is_a_file_is_one_line(tmp_path: Path, capsys):
+    (tmp_path / "f").write_text("x")
+    refused(
+        capsys, "synth", "--out", tmp_path / "f", "--subjects", "1", says="is a file, not an output folder"
+    )
+    assert (tmp_path / "f").read_text() == "x"
+
+
 @pytest.mark.parametrize("address", ["notaurl::::", "tcp://10.0.0.1:99999", "tcp://host"])
 def test_a_malformed_scheduler_address_is_refused_at_once(address: str):
     """Not a Dask address: one line, before any client is made (a half-made client's

@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..core.atomic import library_holding
 from ..core.body import PARTS
 from ..core.errors import InputError
 from ..core.processes import EXECUTORS
@@ -24,6 +25,7 @@ __all__ = [
     "Command",
     "Options",
     "Result",
+    "check_output_dir",
     "check_outputs",
     "device_option",
     "format_options",
@@ -228,7 +230,7 @@ def check_outputs(outputs: Sequence[str | Path | None], inputs: Sequence[str | P
         real = path.resolve()
         if path.is_dir():
             raise InputError("is a directory, not an output file", path)
-        inside = next((d for d in real.parents if (d / "_mocapdb").is_dir()), None)
+        inside = library_holding(real, itself=False)
         if inside is not None:
             raise InputError(
                 f"is inside the library {inside}: a command writes there only what it owns", path
@@ -239,6 +241,19 @@ def check_outputs(outputs: Sequence[str | Path | None], inputs: Sequence[str | P
             raise InputError("named twice as an output", path)
         seen.add(real)
     return out
+
+
+def check_output_dir(path: str | Path) -> Path:
+    """An output folder (``synth --out``, ``demo --out``), refused before anything is
+    written when it is a file, a library or inside one."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError("is a file, not an output folder", path)
+    inside = library_holding(path)
+    if inside is not None:
+        where = "is the library" if inside == path.resolve() else "is inside the library"
+        raise InputError(f"{where} {inside}: a command writes there only what it owns", path)
+    return path
 
 
 def check_csv_name(path: str | Path | None) -> None:

@@ -10,6 +10,7 @@ from ..core.params import add_arguments, from_namespace
 from .common import (
     Command,
     Result,
+    check_output_dir,
     check_outputs,
     check_page_name,
     json_option,
@@ -93,6 +94,7 @@ def _synth(args: argparse.Namespace) -> Result:
     from ..synth.library import SYNTH_PARAMS, SynthOptions, write_library
 
     opts = SynthOptions(**from_namespace(SYNTH_PARAMS, args))
+    check_output_dir(args.out)
     n = opts.subjects * len(opts.styles) * len(opts.conditions)
     entries = write_library(args.out, opts, progress=progress(n, "synth"))
     lines = [
@@ -264,7 +266,7 @@ def _demo(args: argparse.Namespace) -> Result:
     from ..analysis.demo import run_demo
 
     log = None if args.json else print  # the demo tells its steps as it goes
-    return Result(run_demo(Path(args.out), seed=args.seed, log=log))
+    return Result(run_demo(check_output_dir(args.out), seed=args.seed, log=log))
 
 
 def _demo_args(p: argparse.ArgumentParser) -> None:

@@ -9,7 +9,15 @@ from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["AtomicFile", "atomic_write", "atomic_write_text", "file_mode"]
+__all__ = ["AtomicFile", "atomic_write", "atomic_write_text", "file_mode", "library_holding"]
+
+
+def library_holding(path: str | Path, itself: bool = True) -> Path | None:
+    """The mocapdb library (a folder with ``_mocapdb/``) that ``path`` lies inside, or is
+    when ``itself``; None if there is none. Only a library's own commands write there."""
+    real = Path(path).resolve()
+    folders = (real, *real.parents) if itself else real.parents
+    return next((d for d in folders if (d / "_mocapdb").is_dir()), None)
 
 
 def file_mode() -> int:

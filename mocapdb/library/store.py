@@ -36,6 +36,7 @@ import pyarrow as pa
 from deltalake import DeltaTable, write_deltalake
 from filelock import FileLock, Timeout
 
+from ..core.atomic import library_holding
 from ..core.errors import LibraryError
 from ..signals.features import FeatureSpec
 from .schema import (
@@ -401,6 +402,9 @@ def _make_folder(store: Store) -> None:
         raise LibraryError("is a file, not a library folder", path)
     if path.exists() and any(path.iterdir()):
         raise LibraryError("directory exists and is not a mocapdb library", path)
+    holder = library_holding(path, itself=False)
+    if holder is not None:
+        raise LibraryError(f"is inside the library {holder}: a library cannot hold another", path)
     try:
         (store.meta_dir / "versions").mkdir(parents=True, exist_ok=True)
     except OSError as exc:  # read-only, no room, a parent that is a file
