@@ -364,6 +364,61 @@ def test_an_output_folder_that_is_a_file_is_one_line(tmp_path: Path, capsys):
     assert (tmp_path / "f").read_text() == "x"
 
 
+def _limited(size: int):
+    """For a child process: files may not grow past ``size`` bytes (as a full disk, the
+    write fails; without root, where no small disk can be mounted)."""
+    import resource
+    import signal
+
+    def limit() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
+
+    return limit
+
+
+def test_a_write_that_fails_in_deltalakes_threads_is_one_line(tmp_path: Path):
+    """A Delta write failing for want of room made a Rust worker thread print a panic
+    and a backtrace on stderr beside the error (item 7); now only the one line, and the
+    library stays as it was."""
+    import subprocess
+    import sys
+
+    from mocapdb.synth.library import write_library
+
+    entries = write_library(tmp_path / "g", subjects=1, conditions=("lying",), seconds=20, seed=3)
+    argv = ["ingest", str(tmp_path / "lib"), str(tmp_path / "g" / entries[0]["bvh"]), "--condition", "lying"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "mocapdb", *argv, "--subject", "S1"],
+        preexec_fn=_limited(60_000),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1 and "panicked" not in proc.stderr, proc.stderr
+    assert "file size limit" in proc.stderr and "stays at version 0" in proc.stderr
+    assert run_cli("verify", tmp_path / "lib").returncode == 0
+
+
+def test_what_deltalakes_threads_print_is_passed_on_when_the_write_succeeds(capfd):
+    """Held back only while the write runs: text printed on fd 2 by a write that succeeds
+    still reaches stderr; a write that fails keeps only its one-line error."""
+    import os
+
+    from mocapdb.core.errors import LibraryError
+    from mocapdb.library.store import native_errors
+
+    with native_errors("table frames: cannot write", Path("lib"), writing=True):
+        os.write(2, b"a native warning\n")
+    assert capfd.readouterr().err == "a native warning\n"
+    with pytest.raises(LibraryError, match=r"cannot write \(the disk is full\)"):
+        with native_errors("table frames: cannot write", Path("lib"), writing=True):
+            os.write(2, b"thread panicked\n")
+            raise OSError("Unable to copy data to file: No space left on device (os error 28)")
+    assert "panicked" not in capfd.readouterr().err
+
+
 @pytest.mark.parametrize("address", ["notaurl::::", "tcp://10.0.0.1:99999", "tcp://host"])
 def test_a_malformed_scheduler_address_is_refused_at_once(address: str):
     """Not a Dask address: one line, before any client is made (a half-made client's

@@ -43,7 +43,7 @@ def commit(
         if replace_clips:
             ids = ", ".join("'" + c.replace("'", "''") + "'" for c in replace_clips)
             for name in TABLES:
-                with native_errors(f"table {name}: {failed}", store.path):
+                with native_errors(f"table {name}: {failed}", store.path, writing=True):
                     store._delta(name).delete(
                         f"clip_id IN ({ids})",
                         writer_properties=writer_properties(SCHEMAS_BY_FORMAT[store.format][name]),
@@ -56,7 +56,10 @@ def commit(
             rows = data.get(name)
             if rows is not None and len(rows):
                 rows = conform(rows, name, store.format)
-                with warnings.catch_warnings(), native_errors(f"table {name}: {failed}", store.path):
+                with (
+                    warnings.catch_warnings(),
+                    native_errors(f"table {name}: {failed}", store.path, writing=True),
+                ):
                     warnings.simplefilter("ignore", DeprecationWarning)
                     write_deltalake(
                         store.path / name,
@@ -93,7 +96,9 @@ def recover(store: Store, last: VersionRecord) -> dict[str, int]:
     for name in TABLES:
         dt = store._delta(name)
         if dt.version() > last.tables[name]:
-            with native_errors(f"table {name}: cannot restore it to v{last.tables[name]}", store.path):
+            with native_errors(
+                f"table {name}: cannot restore it to v{last.tables[name]}", store.path, writing=True
+            ):
                 dt.restore(last.tables[name])
             dt = store._delta(name)
         current[name] = dt.version()

@@ -27,8 +27,10 @@ from __future__ import annotations
 
 import json
 import os
+import sys
+import tempfile
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from urllib.parse import unquote
 
@@ -81,13 +83,14 @@ class Store:
             if (store.meta_dir / "library.json").is_file():  # created meanwhile
                 return cls.open(path)
             for name in TABLES:
-                write_deltalake(
-                    store.path / name,
-                    SCHEMAS_BY_FORMAT[format][name].empty_table(),
-                    mode="error",
-                    partition_by=PARTITIONS[name],
-                    commit_properties=commit_metadata(0, "created", {}),
-                )
+                with native_errors(f"table {name} cannot be created", store.path, writing=True):
+                    write_deltalake(
+                        store.path / name,
+                        SCHEMAS_BY_FORMAT[format][name].empty_table(),
+                        mode="error",
+                        partition_by=PARTITIONS[name],
+                        commit_properties=commit_metadata(0, "created", {}),
+                    )
             write_json_atomic(store.meta_dir / "tags.json", {})
             record = VersionRecord(
                 0, dict.fromkeys(TABLES, 0), now(), {}, "created", dict.fromkeys(TABLES, 0)
@@ -357,17 +360,55 @@ class Store:
 
 
 @contextmanager
-def native_errors(what: str, where: Path) -> Iterator[None]:
+def native_errors(what: str, where: Path, writing: bool = False) -> Iterator[None]:
     """Turn what deltalake raises — its own error types and Rust panics (a
-    ``BaseException``) — into one :class:`LibraryError` line."""
+    ``BaseException``) — into one :class:`LibraryError` line. ``writing``: also hold back
+    what its Rust threads print on the process's stderr meanwhile (a full disk makes a
+    worker panic "Already shut down" with a backtrace beside the error), and pass it on
+    only if the write succeeds."""
     try:
-        yield
+        with _native_stderr_held() if writing else nullcontext():
+            yield
     except (KeyboardInterrupt, SystemExit, GeneratorExit, LibraryError):
         raise
     except BaseException as exc:
         text = str(exc).strip()
         first = text.splitlines()[0] if text else type(exc).__name__
+        if "No space left on device" in text:
+            first = "the disk is full"
+        elif "File too large" in text:
+            first = "a file would pass the process's file size limit"
         raise LibraryError(f"{what} ({first[:200]})", where) from None
+
+
+@contextmanager
+def _native_stderr_held() -> Iterator[None]:
+    """File descriptor 2 pointed at an unnamed temporary file while the block runs (Rust
+    writes there, not through ``sys.stderr``); its text is written to the real stderr
+    when the block succeeds and dropped when it raises (the error says it in one line).
+    A temporary file, not a pipe: a pipe's buffer could fill and stall the writer."""
+    sys.stderr.flush()
+    try:
+        held = tempfile.TemporaryFile()
+    except OSError:  # no room for it either: let the block print as it would
+        yield
+        return
+    saved = os.dup(2)
+    os.dup2(held.fileno(), 2)
+    ok = False
+    try:
+        yield
+        ok = True
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
+        if ok:
+            held.seek(0)
+            text = held.read()
+            if text:
+                os.write(2, text)
+        held.close()
 
 
 def file_sums(store: Store, name: str) -> dict[str, tuple[int, str]]:
