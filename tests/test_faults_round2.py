@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -377,28 +379,77 @@ def _limited(size: int):
     return limit
 
 
-def test_a_write_that_fails_in_deltalakes_threads_is_one_line(tmp_path: Path):
-    """A Delta write failing for want of room made a Rust worker thread print a panic
-    and a backtrace on stderr beside the error (item 7); now only the one line, and the
-    library stays as it was."""
-    import subprocess
-    import sys
-
-    from mocapdb.synth.library import write_library
-
-    entries = write_library(tmp_path / "g", subjects=1, conditions=("lying",), seconds=20, seed=3)
-    argv = ["ingest", str(tmp_path / "lib"), str(tmp_path / "g" / entries[0]["bvh"]), "--condition", "lying"]
-    proc = subprocess.run(
-        [sys.executable, "-m", "mocapdb", *argv, "--subject", "S1"],
-        preexec_fn=_limited(60_000),
+def _run_limited(size: int, *argv) -> subprocess.CompletedProcess:
+    """``mocapdb ARGV`` in a child whose files may not grow past ``size`` bytes."""
+    return subprocess.run(
+        [sys.executable, "-m", "mocapdb", *map(str, argv)],
+        preexec_fn=_limited(size),
         capture_output=True,
         text=True,
         timeout=300,
     )
+
+
+def _one_line(proc: subprocess.CompletedProcess, says: str) -> None:
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1 and "panicked" not in proc.stderr, proc.stderr
-    assert "file size limit" in proc.stderr and "stays at version 0" in proc.stderr
-    assert run_cli("verify", tmp_path / "lib").returncode == 0
+    assert says in proc.stderr, proc.stderr
+
+
+@pytest.fixture(scope="module")
+def ground_bvh(tmp_path_factory) -> Path:
+    from mocapdb.synth.library import write_library
+
+    d = tmp_path_factory.mktemp("g")
+    return d / write_library(d, subjects=1, conditions=("lying",), seconds=20, seed=3)[0]["bvh"]
+
+
+def test_a_write_that_fails_in_deltalakes_threads_is_one_line(ground_bvh, tmp_path: Path):
+    """A Delta write failing for want of room made a Rust worker thread print a panic
+    and a backtrace on stderr beside the error (item 7); now only the one line, and the
+    library stays as it was."""
+    lib = tmp_path / "lib"
+    proc = _run_limited(60_000, "ingest", lib, ground_bvh, "--condition", "lying", "--subject", "S1")
+    _one_line(proc, "file size limit")
+    assert "stays at version 0" in proc.stderr
+    assert run_cli("verify", lib).returncode == 0
+
+
+def test_a_library_whose_creation_failed_can_be_made_again(ground_bvh, tmp_path: Path):
+    """No room for the new library's empty tables: one line, and what was made is taken
+    away, so the next ingest makes the library (it said "directory exists and is not a
+    mocapdb library")."""
+    lib = tmp_path / "lib"
+    _one_line(
+        _run_limited(4_000, "ingest", lib, ground_bvh, "--condition", "lying", "--subject", "S1"),
+        "cannot be created",
+    )
+    assert sorted(p.name for p in lib.rglob("*")) == ["_mocapdb", "lock", "versions"]
+    assert run_cli("ingest", lib, ground_bvh, "--condition", "lying", "--subject", "S1").returncode == 0
+    assert run_cli("verify", lib).returncode == 0
+
+
+def test_no_room_for_a_bvh_headers_scratch_copy_is_one_line(ground_bvh, tmp_path: Path):
+    proc = _run_limited(1_500, "info", ground_bvh)
+    _one_line(proc, f"{ground_bvh}: cannot be read: no room for a scratch copy")
+
+
+@pytest.mark.parametrize(
+    ("name", "extra"),
+    [("o.bvh", ()), ("o.trc", ()), ("strip.png", ("--png",)), ("anim.gif", ("--gif",))],
+)
+def test_an_output_that_finds_no_room_is_one_line_and_leaves_nothing(library, tmp_path: Path, name, extra):
+    """A full disk while a BVH or a picture was written: exit 1 "internal error" (the BVH
+    writer's close flushed again inside its error path; the pictures were not written
+    through a temporary file) and half a GIF left; now one line and no file."""
+    out = tmp_path / "out"
+    out.mkdir()
+    if extra:
+        argv = ["render", library[0].parent / "ok.bvh", *extra, out / name]
+    else:
+        argv = ["reconstruct", library[0], library[1], "--out", out / name]
+    _one_line(_run_limited(20_000, *argv), f"{out / name}: cannot write")
+    assert list(out.iterdir()) == []
 
 
 def test_what_deltalakes_threads_print_is_passed_on_when_the_write_succeeds(capfd):

@@ -31,15 +31,16 @@ class AtomicFile:
     """A file written under a temporary name beside ``path`` (``tmp``) and renamed onto
     ``path`` by :meth:`commit` (atomic on POSIX), or removed by :meth:`abort`: a reader
     never sees half of it, however long it takes to write. The file gets the mode the
-    umask gives a new file (not mkstemp's 0600)."""
+    umask gives a new file (not mkstemp's 0600). ``suffix`` ends the temporary name (for
+    writers that take the format from it)."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, suffix: str = ".tmp") -> None:
         self.path = Path(path)
         if self.path.is_dir():
             raise InputError("is a directory, not an output file", self.path)
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            fd, self.tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
+            fd, self.tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=suffix, dir=self.path.parent)
         except OSError as exc:
             raise InputError(f"cannot write here ({exc.strerror or exc})", self.path) from None
         os.close(fd)
@@ -68,10 +69,11 @@ class AtomicFile:
         return exc
 
 
-def atomic_write(path: str | Path, write: Callable[[str], object]) -> Path:
-    """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it onto
-    ``path`` (:class:`AtomicFile`); the temporary file is removed if writing fails."""
-    out = AtomicFile(path)
+def atomic_write(path: str | Path, write: Callable[[str], object], suffix: str = ".tmp") -> Path:
+    """Call ``write(tmp_path)`` on a temporary file beside ``path`` (its name ending in
+    ``suffix``), then rename it onto ``path`` (:class:`AtomicFile`); the temporary file is
+    removed if writing fails."""
+    out = AtomicFile(path, suffix)
     try:
         write(out.tmp)
     except BaseException as exc:

@@ -25,13 +25,13 @@ from pathlib import Path
 import pyarrow as pa
 
 from ..core.body import RECORDED
-from ..core.errors import InputError, LibraryError
+from ..core.errors import InputError
 from ..core.params import check
 from ..io.columns import ColumnMap, column_map
 from ..io.recording_files import RECORDING_SUFFIXES
 from ..library.build import build_indexes
 from ..library.commit import commit
-from ..library.store import Store
+from ..library.store import Store, check_new_library
 from ..library.style import store_style_model
 from ..library.versions import VersionRecord
 from ..signals.features import FeatureSpec
@@ -338,8 +338,7 @@ def _existing(library: str | Path) -> Store | None:
     path = Path(library)
     if (path / "_mocapdb" / "library.json").is_file():
         return Store.open(library)
-    if path.exists() and (not path.is_dir() or any(path.iterdir())):
-        raise LibraryError("exists and is not a mocapdb library", path)
+    check_new_library(path)
     return None
 
 

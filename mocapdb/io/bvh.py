@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core import errors
-from ..core.errors import BVHError
+from ..core.errors import BVHError, InputError
 
 __all__ = ["BVH", "read_bvh", "read_limited"]
 
@@ -151,9 +151,20 @@ def _parse_hierarchy(header: str, path: str) -> tuple[list, list[int]]:
 
     # bvhio opens a path itself: hand it the header we already read, so a pipe or a FIFO
     # is read once and a file cannot change between the two reads
-    with tempfile.TemporaryDirectory(prefix="mocapdb-bvh-") as tmp:
-        copy = Path(tmp) / "header.bvh"
+    scratch = None
+    try:
+        scratch = tempfile.TemporaryDirectory(prefix="mocapdb-bvh-")
+        copy = Path(scratch.name) / "header.bvh"
         copy.write_text(header, encoding="utf-8")
+    except OSError as exc:  # a full or read-only scratch folder: not the file's fault
+        if scratch is not None:
+            scratch.cleanup()
+        raise InputError(
+            f"cannot be read: no room for a scratch copy of its header in {tempfile.gettempdir()} "
+            f"({exc.strerror or exc}; TMPDIR names another folder)",
+            path,
+        ) from None
+    with scratch:
         try:
             container = bvhio.readAsBvh(str(copy), loadKeyFrames=False)
         except SyntaxError as exc:

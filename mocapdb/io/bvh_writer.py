@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.atomic import AtomicFile, atomic_write
+from ..core.atomic import atomic_write
 from ..core.rotations import (
     quat_conj,
     quat_mul,
@@ -26,6 +26,7 @@ from ..core.skeleton import (
     Motion,
     Skeleton,
 )
+from .frame_files import FrameFile
 
 __all__ = [
     "BvhLayout",
@@ -152,15 +153,10 @@ class BvhStream:
     def __init__(self, path: str | Path, layout: BvhLayout, n_frames: int, fps: float, precision: int = 6):
         self.layout, self.n_frames, self.fmt = layout, n_frames, f"%.{precision}f"
         self.channels = Continuous(layout.channels)
-        self.out = AtomicFile(path)
+        header = f"{layout.hierarchy}MOTION\nFrames: {n_frames}\nFrame Time: {1.0 / fps:.9g}\n"
+        self.file = FrameFile(path, n_frames, header)
         self.written = self._done = 0  # frames given, frames formatted
         self._pending: list[tuple[Array, Array, Array]] = []
-        try:
-            self.f = open(self.out.tmp, "w", encoding="utf-8")
-            self.f.write(layout.hierarchy)
-            self.f.write(f"MOTION\nFrames: {n_frames}\nFrame Time: {1.0 / fps:.9g}\n")
-        except BaseException as exc:
-            raise self.out.failed(exc) from None
 
     def write(self, t: Array, rotations: Array, root: Array) -> None:
         """Append frames: times (F,) s, global rotations (F, 14, 4), root positions (F, 3)
@@ -174,13 +170,13 @@ class BvhStream:
     def _flush(self, final: bool) -> None:
         try:
             t, q, root = (np.concatenate(x) for x in zip(*self._pending, strict=True))
-            cut = len(t) if final else len(t) // WRITE_BLOCK * WRITE_BLOCK
-            for a in range(0, cut, WRITE_BLOCK):
-                f = slice(a, min(a + WRITE_BLOCK, cut))
-                np.savetxt(self.f, self.channels(t[f], q[f], root[f]), fmt=self.fmt, delimiter=" ")
-        except BaseException as exc:
-            self.f.close()
-            raise self.out.failed(exc) from None
+        except BaseException:
+            self.file.abort()
+            raise
+        cut = len(t) if final else len(t) // WRITE_BLOCK * WRITE_BLOCK
+        for a in range(0, cut, WRITE_BLOCK):
+            f = slice(a, min(a + WRITE_BLOCK, cut))
+            self.file.rows(self.channels(t[f], q[f], root[f]), fmt=self.fmt, delimiter=" ")
         self._pending = [(t[cut:], q[cut:], root[cut:])] if cut < len(t) else []
         self._done += cut
 
@@ -188,16 +184,11 @@ class BvhStream:
         """Finish the file and put it in place."""
         if self._pending:
             self._flush(final=True)
-        self.f.close()
-        if self.written != self.n_frames:
-            self.out.abort()
-            raise RuntimeError(f"BVH stream got {self.written} frames, announced {self.n_frames}")
-        return self.out.commit()
+        return self.file.close()
 
     def abort(self) -> None:
         """Drop the file."""
-        self.f.close()
-        self.out.abort()
+        self.file.abort()
 
 
 def write_motion_text(

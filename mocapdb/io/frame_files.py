@@ -26,10 +26,11 @@ class FrameFile:
         except BaseException as exc:
             raise self.out.failed(exc) from None
 
-    def rows(self, values: np.ndarray, fmt: list[str]) -> None:
-        """Append rows (F, columns) formatted by ``fmt``, one format per column."""
+    def rows(self, values: np.ndarray, fmt: str | list[str], delimiter: str = "\t") -> None:
+        """Append rows (F, columns) formatted by ``fmt`` (one for all columns, or one per
+        column), separated by ``delimiter``."""
         try:
-            np.savetxt(self.f, values, fmt=fmt, delimiter="\t")
+            np.savetxt(self.f, values, fmt=fmt, delimiter=delimiter)
         except BaseException as exc:
             self._close_quietly()
             raise self.out.failed(exc) from None

@@ -82,24 +82,11 @@ class Store:
         with store.lock():
             if (store.meta_dir / "library.json").is_file():  # created meanwhile
                 return cls.open(path)
-            for name in TABLES:
-                with native_errors(f"table {name} cannot be created", store.path, writing=True):
-                    write_deltalake(
-                        store.path / name,
-                        SCHEMAS_BY_FORMAT[format][name].empty_table(),
-                        mode="error",
-                        partition_by=PARTITIONS[name],
-                        commit_properties=commit_metadata(0, "created", {}),
-                    )
-            write_json_atomic(store.meta_dir / "tags.json", {})
-            record = VersionRecord(
-                0, dict.fromkeys(TABLES, 0), now(), {}, "created", dict.fromkeys(TABLES, 0)
-            )
-            write_json_atomic(store.meta_dir / "versions" / "000000.json", record.to_json(), exclusive=True)
-            write_json_atomic(
-                store.meta_dir / "library.json",
-                {"format": format, "created": record.time, "feature_spec": spec.to_json()},
-            )
+            try:
+                _create_tables(store, spec, format)
+            except BaseException:
+                _unmake(store)  # a disk that filled, a kill: the next create starts clean
+                raise
         return store
 
     @classmethod
@@ -433,23 +420,71 @@ def added_files(store: Store, name: str, before: int, after: int) -> dict[str, l
     }
 
 
-def _make_folder(store: Store) -> None:
-    """The new library's folders, or one line on why they cannot be made here: a dangling
-    symbolic link, a file, a folder holding something else, no room or no permission."""
-    path = store.path
+def _create_tables(store: Store, spec: FeatureSpec, format: int) -> None:
+    """Version 0 of a new library: its empty tables, tags, record and ``library.json``
+    (written last: a library is there once it is)."""
+    for name in TABLES:
+        with native_errors(f"table {name} cannot be created", store.path, writing=True):
+            write_deltalake(
+                store.path / name,
+                SCHEMAS_BY_FORMAT[format][name].empty_table(),
+                mode="error",
+                partition_by=PARTITIONS[name],
+                commit_properties=commit_metadata(0, "created", {}),
+            )
+    write_json_atomic(store.meta_dir / "tags.json", {})
+    record = VersionRecord(0, dict.fromkeys(TABLES, 0), now(), {}, "created", dict.fromkeys(TABLES, 0))
+    write_json_atomic(store.meta_dir / "versions" / "000000.json", record.to_json(), exclusive=True)
+    write_json_atomic(
+        store.meta_dir / "library.json",
+        {"format": format, "created": record.time, "feature_spec": spec.to_json()},
+    )
+
+
+def _unmake(store: Store) -> None:
+    """Remove what a failed :meth:`Store.create` made (its folder was empty or absent),
+    keeping only ``_mocapdb/`` and its lock, which :func:`_make_folder` accepts again."""
+    import shutil
+
+    for name in TABLES:
+        shutil.rmtree(store.path / name, ignore_errors=True)
+    for name in ("library.json", "tags.json", "versions/000000.json"):
+        (store.meta_dir / name).unlink(missing_ok=True)
+
+
+def check_new_library(path: str | Path) -> None:
+    """Refuse, in one line, a place a new library cannot be made: a dangling symbolic
+    link, a file, a folder holding something else (not what a failed create leaves), or
+    a folder inside another library."""
+    path = Path(path)
     if path.is_symlink() and not path.exists():
         raise LibraryError(f"is a symbolic link to {os.readlink(path)}, which does not exist", path)
     if path.exists() and not path.is_dir():
         raise LibraryError("is a file, not a library folder", path)
-    if path.exists() and any(path.iterdir()):
+    if path.exists() and any(path.iterdir()) and not _unmade(Store(path)):
         raise LibraryError("directory exists and is not a mocapdb library", path)
     holder = library_holding(path, itself=False)
     if holder is not None:
         raise LibraryError(f"is inside the library {holder}: a library cannot hold another", path)
+
+
+def _make_folder(store: Store) -> None:
+    """The new library's folders (:func:`check_new_library`), or one line on why they
+    cannot be made here: no room or no permission."""
+    check_new_library(store.path)
     try:
         (store.meta_dir / "versions").mkdir(parents=True, exist_ok=True)
     except OSError as exc:  # read-only, no room, a parent that is a file
-        raise LibraryError(f"cannot make the library here ({exc.strerror or exc})", path) from None
+        raise LibraryError(f"cannot make the library here ({exc.strerror or exc})", store.path) from None
+
+
+def _unmade(store: Store) -> bool:
+    """Whether ``store``'s folder holds only what a failed create leaves (``_mocapdb/``
+    with its lock and no version record)."""
+    if [p.name for p in store.path.iterdir()] != ["_mocapdb"]:
+        return False
+    left = {p.relative_to(store.meta_dir).as_posix() for p in store.meta_dir.rglob("*")}
+    return left <= {"lock", "versions"}
 
 
 def read_spec(store: Store) -> FeatureSpec:

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from ..core.atomic import atomic_write
 from ..core.body import PART_KINDS, PARTS, STROKES, part_of_bone, parts_of_kind
 from ..core.params import Param, options_class, table
 from ..core.rotations import quat_apply
@@ -44,15 +45,17 @@ def _colour(bone: str) -> str:
     }[(PARTS[part].side, PARTS[part].kind)]
 
 
-def _save(fig, path: Path) -> Path:
-    """Lay out, write a PNG at 90 dpi and close ``fig``."""
+def _save(fig, path: Path, layout: bool = True) -> Path:
+    """Lay out (unless laid out already), write a PNG at 90 dpi (atomically: never half
+    a picture) and close ``fig``."""
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    if layout:
+        fig.tight_layout()
+    try:
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=90, format="png"))
+    finally:
+        plt.close(fig)
 
 
 def view_axes(motion: Motion) -> tuple[Array, Array, Array]:
@@ -206,10 +209,7 @@ def overlay_strip(
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(fig, path, layout=False)
 
 
 def bouts_figure(rec, report: dict, path: str | Path, title: str = "") -> Path:
@@ -325,11 +325,13 @@ def render_gif(
         return []
 
     anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
-    path.parent.mkdir(parents=True, exist_ok=True)
     done = (lambda i, n: progress(i + 1, n, "frame")) if progress else None
-    anim.save(path, writer=PillowWriter(fps=fps), progress_callback=done)
-    plt.close(fig)
-    return path
+    try:  # the temporary name ends in .gif: Pillow takes the format from it
+        return atomic_write(
+            path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps), progress_callback=done), ".tmp.gif"
+        )
+    finally:
+        plt.close(fig)
 
 
 #: The options of ``mocapdb render``: every size bounded, so no picture asks for more
