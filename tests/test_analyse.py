@@ -371,7 +371,7 @@ def test_a_lap_seen_by_both_wrists_counts_each_cycle_once():
     from mocapdb.analysis.analyse import _lap_entry
 
     both = [
-        (p, 2.0 * k + (0.5 if p == "r_arm" else 0.0), 2.0, "crawl", {"crawl": 0.9, "butterfly": 0.1})
+        (p, 2.0 * k + (0.5 if p == "r_arm" else 0.0), 2.0, "crawl", {"crawl": 0.9, "butterfly": 0.1}, 0.0)
         for p in ("l_arm", "r_arm")
         for k in range(10)
     ]

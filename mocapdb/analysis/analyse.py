@@ -21,11 +21,12 @@ from itertools import pairwise
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.body import PARTS, opposite, parts_of_kind, strokes_per_cycle
+from ..core.body import PARTS, STROKES, opposite, parts_of_kind, strokes_per_cycle
 from ..core.params import Param, check, table
 from ..core.rotations import quat_to_matrix
 from ..ingestion.recorded import sample_strokes
 from ..io.recording import Recording
+from ..library.novelty import MIN_REFERENCE_LAPS, UNLIKE_TYPICALITY, Novelty
 from ..library.style import LapCalibration
 from ..query import Library
 from ..query.report import span_rates
@@ -35,13 +36,16 @@ from ..signals.style import STYLE_FEATURES, canonical_frame, other_wrist_turn, s
 from .style import StyleModel, style_model
 
 __all__ = [
+    "ALTERNATE_PHASE",
     "ANALYSE_PARAMS",
     "OTHER_WRIST_SHARE",
     "SIDES",
     "analyse",
+    "arm_phase",
     "arm_styles",
     "covering_lap",
     "label_laps",
+    "lap_arm_phases",
     "score_laps",
 ]
 
@@ -81,25 +85,43 @@ ANALYSE_PARAMS: dict[str, Param] = table(
 #: swimmers in the library; with one to three the two overlap (README), so a share between
 #: 0.5 and this is reported, not acted on.
 OTHER_WRIST_SHARE = 0.65
+#: A lap's arms alternate when their strokes start more than this many cycles apart (see
+#: :func:`arm_phase`; together is 0, alternating 0.5): halfway, not fitted.
+ALTERNATE_PHASE = 0.25
+
+
+#: One classified arm stroke: (part, t0 s from the recording's start, duration s, style,
+#: probability per style, distance to the library's strokes (:class:`~mocapdb.library.novelty.Novelty`;
+#: nan when the model has none)).
+Stroke = tuple[str, float, float, str, dict, float]
 
 
 def _lap_entry(
     t0: float,
     t1: float,
-    strokes: list[tuple[str, float, float, str, dict]],
+    strokes: list[Stroke],
     pool_length: float | None,
     unsure: float = 0.0,
     calibration: LapCalibration | None = None,
+    novelty: Novelty | None = None,
+    phase: float | None = None,
 ) -> dict:
     """One lap's style vote and its probability of being right (``calibration`` of the
     mean over its strokes of the classifier's probability of that style; the raw mean is
     ``raw_probability``); below ``unsure`` the style is None. ``candidates`` are the voted
     style and the runner-up by raw mean, which shares what the first leaves in proportion
-    to the raw means (at most the first's). Then its cycles, strokes and rates as a report's bouts count them
-    (:func:`~mocapdb.query.report.span_rates`), from its arm strokes (part, t0, duration,
-    style, probability per style)."""
+    to the raw means (at most the first's). ``typicality`` (with ``novelty``) is the share
+    of laps of swimmers new to the library that lay at least as far from its strokes; a
+    lap below :data:`~mocapdb.library.novelty.UNLIKE_TYPICALITY` is ``unlike`` and its
+    style None whatever its probability (``unlike`` None: not judged, too few reference
+    laps or no novelty model). With both arms seen, ``arm_phase`` (:func:`arm_phase`)
+    tells alternating arms from arms that pull together: a vote it contradicts
+    (``arms_disagree``) gives no style either, and the strokes are counted as the arms
+    move. Then its cycles, strokes and rates as a report's
+    bouts count them (:func:`~mocapdb.query.report.span_rates`), from its arm strokes
+    (:data:`Stroke`)."""
     calibration = calibration or LapCalibration()
-    inside = [(p, d, s, q) for p, start, d, s, q in strokes if start >= t0 and start + d <= t1 + 1e-9]
+    inside = [x for x in strokes if x[1] >= t0 and x[1] + x[2] <= t1 + 1e-9]
     entry: dict = {
         "t0": round(t0, 2),
         "t1": round(t1, 2),
@@ -107,13 +129,21 @@ def _lap_entry(
         "vote_share": None,
         "style_probability": None,
         "raw_probability": None,
+        "typicality": None,
+        "unlike": None,
+        "arm_phase": phase,
+        "arms_disagree": False,
         "candidates": [],
         "evidence": {},
     }
+    if inside and novelty is not None:
+        typical = novelty.typicality(float(np.median([k for *_, k in inside])))
+        entry["typicality"] = round(typical, 3)
+        entry["unlike"] = novelty.unlike(typical)
     if inside:
-        styles, votes = np.unique([s for _, _, s, _ in inside], return_counts=True)
+        styles, votes = np.unique([s for *_, s, _, _ in inside], return_counts=True)
         style = str(styles[int(np.argmax(votes))])
-        mean = {k: float(np.mean([q[k] for *_, q in inside])) for k in inside[0][3]}
+        mean = {k: float(np.mean([q[k] for *_, q, _ in inside])) for k in inside[0][4]}
         right = float(calibration(mean[style]))
         rest = sum(v for k, v in mean.items() if k != style)
         others = sorted((k for k in mean if k != style), key=lambda k: -mean[k])
@@ -127,15 +157,70 @@ def _lap_entry(
         ]
         entry["style_probability"] = round(right, 3)
         entry["raw_probability"] = round(mean[style], 3)
-        entry["style"] = style if right >= unsure else None
+        entry["arms_disagree"] = _arms_disagree(style, entry["arm_phase"])
+        given = right >= unsure and not entry["unlike"] and not entry["arms_disagree"]
+        entry["style"] = style if given else None
         entry["vote_share"] = round(float(votes.max() / votes.sum()), 3)
         entry["evidence"] = {str(s): int(v) for s, v in zip(styles, votes, strict=True)}
     durations = {
-        p: np.array([d for q, d, *_ in inside if q == p]) for p in dict.fromkeys(q for q, *_ in inside)
+        p: np.array([d for q, _, d, *_ in inside if q == p]) for p in dict.fromkeys(q for q, *_ in inside)
     }
-    # strokes are counted by the voted style, answered or not
+    # strokes are counted as the arms move when both are seen, else by the voted style
     voted = max(entry["evidence"], key=entry["evidence"].get) if entry["evidence"] else None
-    return {**entry, **span_rates(durations, strokes_per_cycle(voted), pool_length)}
+    per_cycle = strokes_per_cycle(voted) if phase is None else 2 if phase > ALTERNATE_PHASE else 1
+    return {**entry, **span_rates(durations, per_cycle, pool_length)}
+
+
+def arm_phase(left: Array, right: Array, rate: float, period: float) -> float:
+    """How far apart two arms move, in cycles folded to 0–0.5 (0: they pull together, 0.5:
+    half a cycle apart): the lag, within half a ``period`` (s) either way, at which the
+    left wrist's gyro (n, 3) best matches the right's (n, 3, both read as a left arm reads
+    them: a mirror-image stroke matches at no lag), sampled at ``rate`` Hz."""
+    a, b = left - left.mean(0), right - right.mean(0)
+    n = len(a)
+    fa, fb = np.fft.rfft(a, 2 * n, axis=0), np.fft.rfft(b, 2 * n, axis=0)
+    cc = np.fft.irfft((fa * np.conj(fb)).sum(axis=1), 2 * n)  # cc[k]: a shifted by k against b
+    reach = max(1, min(n - 1, int(round(0.5 * period * rate))))
+    lags = np.arange(-reach, reach + 1)
+    overlap = n - np.abs(lags)  # correlate per sample overlapped, not per sum
+    best = lags[int(np.argmax(cc[lags % (2 * n)] / overlap))]
+    frac = np.mod(best / rate / period, 1.0)
+    return round(float(min(frac, 1.0 - frac)), 3)
+
+
+def lap_arm_phases(
+    rec: Recording, laps: list[tuple[float, float]], strokes: list[Stroke]
+) -> list[float | None]:
+    """:func:`arm_phase` of each lap (s from the recording's start) whose strokes include
+    both arms', None for the others (one wrist worn, or one arm's strokes only)."""
+    arms = [p for p in parts_of_kind("arm") if PARTS[p].sensor in rec.sensors]
+    if len(arms) < 2:
+        return [None] * len(laps)
+    (left,) = [p for p in arms if PARTS[p].side == "left"]
+    (right,) = [p for p in arms if PARTS[p].side == "right"]
+    signals = {}
+    for part in (left, right):
+        cg, _ = canonical_frame(part)
+        signals[part] = rec.bone_gyro(PARTS[part].sensor) @ cg.T
+    t = rec.t - rec.t[0]
+    out: list[float | None] = []
+    for t0, t1 in laps:
+        inside = [x for x in strokes if x[1] >= t0 and x[1] + x[2] <= t1 + 1e-9]
+        periods = [d for p, _, d, *_ in inside if p == left]
+        if not periods or not any(p == right for p, *_ in inside):
+            out.append(None)
+            continue
+        m = (t >= t0) & (t <= t1)
+        out.append(arm_phase(signals[left][m], signals[right][m], rec.rate, float(np.median(periods))))
+    return out
+
+
+def _arms_disagree(style: str, phase: float | None) -> bool:
+    """Whether the arms' phase contradicts ``style`` (alternating arms for a stroke that
+    pulls both together, or the other way round); False when the phase is not known."""
+    if phase is None or style not in STROKES:
+        return False
+    return STROKES[style].alternating != (phase > ALTERNATE_PHASE)
 
 
 def arm_styles(
@@ -174,9 +259,10 @@ def arm_styles(
         wrist["styles_from"] = PARTS[other if flip else name].side
     t_start = float(rec.t[0])
     styles, p = model.probabilities(x)
+    far = model.novelty.distances(x) if model.novelty is not None else np.full(len(x), np.nan)
     return wrist, [
-        (name, s.t0 - t_start, s.duration, style, dict(zip(styles, row.tolist(), strict=True)))
-        for s, style, row in zip(cut.segments, model.predict(x), p, strict=True)
+        (name, s.t0 - t_start, s.duration, style, dict(zip(styles, row.tolist(), strict=True)), float(k))
+        for s, style, row, k in zip(cut.segments, model.predict(x), p, far, strict=True)
     ]
 
 
@@ -205,13 +291,17 @@ def analyse(
     if model is None:
         model, note = style_model(lib)
     laps, turns, bouts = detect_laps(rec)
-    strokes: list[tuple[str, float, float, str, dict]] = []
+    strokes: list[Stroke] = []
     sides: dict[str, dict] = {}
     for name, cut in segment_parts(rec, parts_of_kind("arm")).items():
         if cut.segments:
             sides[name], found = arm_styles(model, rec, name, cut, side)
             strokes += found
-    lap_rows = [_lap_entry(a, b, strokes, pool_length, unsure, model.calibration) for a, b in laps]
+    phases = lap_arm_phases(rec, laps, strokes)
+    lap_rows = [
+        _lap_entry(a, b, strokes, pool_length, unsure, model.calibration, model.novelty, phase)
+        for (a, b), phase in zip(laps, phases, strict=True)
+    ]
     return {
         "laps": lap_rows,
         "wrists": sides,
@@ -234,8 +324,15 @@ def analyse(
                 "wrong": model.calibration.wrong,
                 "unsure": round(model.calibration.unsure, 4),
             },
+            "novelty": None
+            if model.novelty is None
+            else {
+                "reference_laps": int(model.novelty.reference.size),
+                "unlike_below": UNLIKE_TYPICALITY,
+                "judged": model.novelty.reference.size >= MIN_REFERENCE_LAPS,
+            },
         },
-        "warnings": [note] if note else [],
+        "warnings": _lap_warnings(lap_rows, note),
         "method": {
             "side": side,
             "unsure": unsure,
@@ -247,6 +344,26 @@ def analyse(
             "rest_s": REST_S,
         },
     }
+
+
+def _lap_warnings(lap_rows: list[dict], note: str | None) -> list[str]:
+    """The analysis's warnings: ``note`` (a model fitted now), and the laps given no style
+    for being unlike the library or for arms that contradict their vote."""
+    unlike = sum(bool(lap["unlike"]) for lap in lap_rows)
+    disagree = sum(lap["arms_disagree"] for lap in lap_rows)
+    warnings = [note] if note else []
+    if disagree:
+        warnings.append(
+            f"{disagree} of {len(lap_rows)} laps: the strokes read as a style whose arms move otherwise "
+            "than these arms do (alternating or together): no style is given for them, strokes counted "
+            "as the arms move"
+        )
+    if unlike:
+        warnings.append(
+            f"{unlike} of {len(lap_rows)} laps are unlike the library's strokes (further from them than "
+            f"{100 * (1 - UNLIKE_TYPICALITY):.0f}% of laps of swimmers new to it): no style is given for them"
+        )
+    return warnings
 
 
 # ------------------------------------------------------------ inter-person, real swimmers

@@ -454,9 +454,9 @@ class _SwimmerFolds:
         self.done = 0
 
     def run(self, held: str, library_of: list[str], calibrate: bool = True) -> tuple[list, list]:
-        """(true style, found style, calibrated probability, the model's unsure threshold)
-        per labelled lap of swimmer ``held`` against a library of the swimmers
-        ``library_of``, and per recording its lap counts."""
+        """(true style, found style, whether the lap was unlike the library, calibrated
+        probability, the model's unsure threshold) per labelled lap of swimmer ``held``
+        against a library of the swimmers ``library_of``, and per recording its lap counts."""
         keep = set(library_of)
         excluded = set().union(*(self.by_subject[s] for s in self.names if s not in keep))
         sub = Library(self.lib, exclude=excluded)
@@ -467,10 +467,12 @@ class _SwimmerFolds:
             found, truth = out["laps"], label_laps(rec)
             for a, b, style in truth:
                 k = covering_lap(found, a, b)
-                # analysed with every lap answered: the voted style and its calibrated probability
-                lap = {"style": None, "style_probability": None} if k is None else found[k]
+                # analysed with every lap answered: the voted style (given or not, as an
+                # unlike lap's is not), whether it was unlike, its calibrated probability
+                lap = found[k] if k is not None else {"candidates": [], "style_probability": None}
+                voted = lap["candidates"][0]["style"] if lap["candidates"] else None
                 p = lap["style_probability"] or 0.0
-                pairs.append((style, lap["style"], float(p), model.calibration.unsure))
+                pairs.append((style, voted, bool(lap.get("unlike")), float(p), model.calibration.unsure))
             counts.append(
                 {
                     "recording": Path(str(rec.meta.get("source"))).name,
@@ -512,8 +514,8 @@ def reliability(probability: np.ndarray, right: np.ndarray) -> list[dict]:
 def _recorded_summary(
     names: list[str], loo_pairs: list, loo_counts: list, sizes: dict, flipped: dict, unsure: float | None
 ) -> dict:
-    """The study's figures from the leave-one-out laps (swimmer, true, found, calibrated
-    probability, the fold model's unsure threshold) and counts."""
+    """The study's figures from the leave-one-out laps (swimmer, true, found, unlike,
+    calibrated probability, the fold model's unsure threshold) and counts."""
     styles = sorted({t for _, t, *_ in loo_pairs})
     cols = [*styles, "missed"]
     matrix = [
@@ -523,7 +525,8 @@ def _recorded_summary(
     right = np.array([t == f for _, t, f, *_ in loo_pairs], dtype=bool)
     prob = np.array([p for *_, p, _ in loo_pairs], dtype=np.float64)
     chosen = np.array([u for *_, u in loo_pairs], dtype=np.float64)
-    answered = prob >= (chosen if unsure is None else unsure)
+    unlike = np.array([x[3] for x in loo_pairs], dtype=bool)
+    answered = (prob >= (chosen if unsure is None else unsure)) & ~unlike
     truth = np.array([t for _, t, *_ in loo_pairs], dtype=object)
     return {
         "swimmers": names,
@@ -551,6 +554,12 @@ def _recorded_summary(
                 for st in styles
                 if (answered & (truth == st)).any()
             },
+        },
+        # laps of the held-out swimmer called unlike the library (style not given)
+        "unlike": {
+            "laps": int(unlike.sum()),
+            "share": round(float(unlike.mean()), 4) if loo_pairs else None,
+            "right_if_answered": round(float(right[unlike].mean()), 4) if unlike.any() else None,
         },
         "reliability": reliability(prob, right),
         "lap_count": loo_counts,

@@ -396,6 +396,8 @@ LAP_COLUMNS = (
     "t1",
     "style",
     "style_probability",
+    "typicality",
+    "arm_phase",
     "vote_share",
     "cycles",
     "strokes",
@@ -426,13 +428,18 @@ def _analysis_lines(path: str, out: dict) -> list[str]:
         dps = f", {lap['distance_per_stroke_m']} m a stroke" if lap.get("distance_per_stroke_m") else ""
         share = f" ({100 * lap['vote_share']:.0f}% of its strokes)" if lap["vote_share"] else ""
         if lap["style"] is None and lap.get("candidates"):
+            why = f"unlike the library, typicality {lap['typicality']:.3f}; " if lap.get("unlike") else ""
+            if lap.get("arms_disagree"):
+                arms = "alternate" if lap["arm_phase"] > 0.25 else "pull together"
+                why += f"the arms {arms}, {lap['candidates'][0]['style']}'s do not; "
             share = (
-                " (unsure: "
+                f" ({why or 'unsure: '}"
                 + " or ".join(f"{c['style']} {c['probability']:.2f}" for c in lap["candidates"])
                 + ")"
             )
         span = f"{lap['t0']:.1f}–{lap['t1']:.1f} s"
-        style = lap["style"] or "style unsure"
+        given = lap.get("unlike") or lap.get("arms_disagree")
+        style = lap["style"] or ("style not given" if given else "style unsure")
         lines.append(f"  lap {i}: {span} {style}{share}: {lap['strokes']} strokes, {rate}{dps}")
     for arm, w in out["wrists"].items():
         if w["looks_like"] not in (None, w["read_as"]):

@@ -181,6 +181,7 @@ def _recorded_study(args: argparse.Namespace) -> Result:
         f"  with laps below {_threshold(res['unsure'])} unanswered: "
         f"{100 * res['unsure']['answered_share']:.1f}% answered, "
         f"{100 * (res['unsure']['answered_accuracy'] or 0):.1f}% of them right",
+        f"  unlike the library (style not given): {res['unlike']['laps']} laps",
         "  reliability (calibrated probability: laps, right): "
         + ", ".join(
             f"{b['band'][0]:.2f}–{b['band'][1]:.2f}: {b['laps']}, {100 * b['right']:.0f}%"

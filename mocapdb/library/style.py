@@ -51,6 +51,7 @@ from .lap_calibration import (
     vote_laps,
 )
 from .manifest import member
+from .novelty import Novelty
 from .store import Store
 from .trees import TreeEnsemble
 
@@ -135,6 +136,8 @@ class StyleModel:
     source: str = "fitted"  #: "fitted" now, or "stored" (read from the library)
     #: P(a lap's voted style is right) from its raw probability
     calibration: LapCalibration = field(default_factory=LapCalibration)
+    #: how unlike the training strokes a lap is (None: too few swimmers to measure)
+    novelty: Novelty | None = field(default=None, repr=False)
 
     @classmethod
     def fit(cls, lib: LibraryView, condition: str = RECORDED, calibrate: bool = True) -> StyleModel:
@@ -149,9 +152,17 @@ class StyleModel:
                 _classifier(len(data.features)).fit(data.features, data.styles)
             )
             calibration = _calibrate(data) if calibrate else LapCalibration()
+        novelty = Novelty.fit(data.features, _groups(data), data.laps) if calibrate else None
         uses_acc = bool(data.acc) and data.acc[0] is not None
         return cls(
-            classifier, len(data.styles), data.subjects, uses_acc, {}, lambda: data, calibration=calibration
+            classifier,
+            len(data.styles),
+            data.subjects,
+            uses_acc,
+            {},
+            lambda: data,
+            calibration=calibration,
+            novelty=novelty,
         )
 
     def predict(self, x: Array) -> list[str]:
@@ -190,8 +201,7 @@ def _calibrate(data: _Training) -> LapCalibration:
     fitted on the other groups' strokes. Fewer than two swimmers: none (raw = calibrated)."""
     if len(data.subjects) < 2 or data.laps.size != len(data.styles):
         return LapCalibration()
-    groups = {s: i % CALIBRATION_GROUPS for i, s in enumerate(data.subjects)}
-    group = np.array([groups[s] for s in data.stroke_subjects])
+    group = _groups(data)
     raw, right = [], []
     for g in np.unique(group):
         train, test = group != g, group == g
@@ -207,6 +217,15 @@ def _calibrate(data: _Training) -> LapCalibration:
     if not raw:
         return LapCalibration()
     return LapCalibration.fit(np.concatenate(raw), np.concatenate(right))
+
+
+def _groups(data: _Training) -> np.ndarray:
+    """Each training stroke's group: its swimmer's, the swimmers dealt in turn (by name)
+    into :data:`CALIBRATION_GROUPS` groups (-1 for all when the laps are not known)."""
+    if data.laps.size != len(data.styles):
+        return np.full(len(data.styles), -1)
+    groups = {s: i % CALIBRATION_GROUPS for i, s in enumerate(data.subjects)}
+    return np.array([groups[s] for s in data.stroke_subjects], dtype=np.int64)
 
 
 def _arm_segments(
@@ -391,6 +410,7 @@ def store_style_model(
                 "wrong": model.calibration.wrong,
                 "unsure": model.calibration.unsure,
             },
+            "novelty_reference_laps": 0 if model.novelty is None else int(model.novelty.reference.size),
             "turns": wanted,
             "fit_s": round(time.perf_counter() - t, 3),
         }
@@ -414,6 +434,8 @@ def _dumps(model: StyleModel) -> bytes:
     wrist check's ``side/<turn key>/...``)."""
     arrays = model.classifier.to_arrays("style/")
     arrays["calibration"] = model.calibration.to_array()
+    if model.novelty is not None:
+        arrays.update(model.novelty.to_arrays("novelty/"))
     for key, side in model.sides.items():
         arrays.update(side.to_arrays(f"side/{key}/"))
     buf = io.BytesIO()
@@ -421,9 +443,12 @@ def _dumps(model: StyleModel) -> bytes:
     return buf.getvalue()
 
 
-def _read_trees(data: bytes) -> tuple[TreeEnsemble, dict[str, TreeEnsemble], LapCalibration]:
-    """The style classifier, the wrist checks and the lap calibration of a stored model's
-    bytes; a :class:`ValueError` (or what ``np.load`` raises) when they do not make them."""
+def _read_trees(
+    data: bytes,
+) -> tuple[TreeEnsemble, dict[str, TreeEnsemble], LapCalibration, Novelty | None]:
+    """The style classifier, the wrist checks, the lap calibration and the novelty model
+    of a stored model's bytes; a :class:`ValueError` (or what ``np.load`` raises) when they
+    do not make them."""
     with np.load(io.BytesIO(data), allow_pickle=False) as arrays:
         classifier = TreeEnsemble.from_arrays(arrays, "style/")
         keys = {k.split("/")[1] for k in arrays.files if k.startswith("side/")}
@@ -433,7 +458,8 @@ def _read_trees(data: bytes) -> tuple[TreeEnsemble, dict[str, TreeEnsemble], Lap
         calibration = (
             LapCalibration.from_array(arrays["calibration"]) if "calibration" in arrays.files else None
         )
-        return classifier, sides, calibration or LapCalibration()
+        novelty = Novelty.from_arrays(arrays, "novelty/") if "novelty/center" in arrays.files else None
+        return classifier, sides, calibration or LapCalibration(), novelty
 
 
 #: What reading a damaged stored model raises.
@@ -486,7 +512,7 @@ def load_style_model(store: Store, version: int) -> StyleModel | None:
             store.path,
         )
     try:
-        classifier, sides, calibration = _read_trees(data)
+        classifier, sides, calibration, novelty = _read_trees(data)
     except _DAMAGE as exc:
         raise LibraryError(f"the style model of version {version} is unreadable ({exc}): {fix}") from None
 
@@ -502,6 +528,7 @@ def load_style_model(store: Store, version: int) -> StyleModel | None:
         training,
         "stored",
         calibration,
+        novelty,
     )
 
 

@@ -433,7 +433,8 @@
   laps.forEach((l, i) => {
     const tr = el("tr");
     const sure = l.style && l.style_probability !== undefined && l.style_probability !== null ? ` (${fmt(l.style_probability, 2)})` : "";
-    const style = (l.style && l.style + sure) || (l.candidates && l.candidates.length ? "unsure: " + l.candidates.map((c) => `${c.style} ${fmt(c.probability, 2)}`).join(" or ") : R.style || "–");
+    const why = l.unlike ? "unlike the library" : l.arms_disagree ? "the arms disagree" : "unsure";
+    const style = (l.style && l.style + sure) || (l.candidates && l.candidates.length ? why + ": " + l.candidates.map((c) => `${c.style} ${fmt(c.probability, 2)}`).join(" or ") : R.style || "–");
     tr.append(el("td", {}, String(i + 1)), el("td", {}, `${fmt(l.t0, 1)}–${fmt(l.t1, 1)}`), el("td", { class: "l" }, style),
       el("td", {}, l.strokes === undefined ? "–" : String(l.strokes)), el("td", {}, fmt(l.cycle_rate_cpm, 1)),
       el("td", {}, fmt(l.stroke_rate_spm, 1)), el("td", {}, fmt(l.distance_per_stroke_m, 2)));
