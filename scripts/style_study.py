@@ -375,6 +375,29 @@ def reliability(rows: list[tuple]) -> str:
     return "\n".join(lines)
 
 
+def unlike_held_out(d: dict, x: np.ndarray, names: list[str]) -> str:
+    """Leave each swimmer out: the novelty model of the others (their swimmers in the
+    style model's groups), and how many of the held-out swimmer's laps it calls unlike."""
+    from mocapdb.library.lap_calibration import lap_ids
+    from mocapdb.library.novelty import Novelty, lap_medians
+    from mocapdb.library.style import CALIBRATION_GROUPS
+
+    sw = d["swimmer"]
+    laps = lap_ids(d["rec"].astype(str), np.zeros(len(sw), dtype=str), d["style"], d["t0"], d["duration"])
+    lines, flagged, total = [], 0, 0
+    for held in names:
+        train = sw != held
+        group = {s: i % CALIBRATION_GROUPS for i, s in enumerate(sorted(set(sw[train])))}
+        model = Novelty.fit(x[train], np.array([group[s] for s in sw[train]]), laps[train])
+        held_laps = laps[~train]
+        sizes = np.unique(held_laps, return_counts=True)[1]
+        medians = lap_medians(model.distances(x[~train]), held_laps)
+        n = sum(bool(model.unlike(model.typicality(m, k), k)) for m, k in zip(medians, sizes, strict=True))
+        lines.append(f"   {held}: {n} of {len(sizes)} laps unlike")
+        flagged, total = flagged + n, total + len(sizes)
+    return "\n".join([*lines, f"   all: {flagged} of {total} held-out laps unlike ({flagged / total:.1%})"])
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--cache", default="/tmp/style-cache.npz")
@@ -388,6 +411,9 @@ if __name__ == "__main__":
     ap.add_argument(
         "--calibrate", action="store_true", help="leave each of the 18 out, calibrated in the fold"
     )
+    ap.add_argument(
+        "--novelty", action="store_true", help="leave each of the 18 out: held-out laps called unlike"
+    )
     args = ap.parse_args()
     t = time.perf_counter()
     d = cut_all(Path(args.cache))
@@ -397,6 +423,9 @@ if __name__ == "__main__":
     others = [n for n in names if n not in CHOOSE]
     labelled = int((d["style"] != "").sum())
     print(f"{len(d['duration'])} strokes, {labelled} labelled, in {time.perf_counter() - t:.1f} s")
+    if args.novelty:
+        print(unlike_held_out(d, features_base(d), names))
+        raise SystemExit(0)
     if args.ablate:
         x0 = features_base(d)
         groups = feature_groups()

@@ -322,8 +322,9 @@ def test_a_dangling_symlink_library_is_one_line(tmp_path: Path):
     assert not (tmp_path / "nowhere").exists()
 
 
-def _tree(lib: Path) -> dict[str, bytes]:
-    return {str(f.relative_to(lib)): f.read_bytes() for f in sorted(lib.rglob("*")) if f.is_file()}
+def _tree(lib: Path) -> dict[str, bytes | None]:
+    """Every file (its bytes) and folder (None) under ``lib``."""
+    return {str(f.relative_to(lib)): f.read_bytes() if f.is_file() else None for f in sorted(lib.rglob("*"))}
 
 
 @pytest.mark.parametrize(
@@ -467,7 +468,8 @@ def test_what_deltalakes_threads_print_is_passed_on_when_the_write_succeeds(capf
         with native_errors("table frames: cannot write", Path("lib"), writing=True):
             os.write(2, b"thread panicked\n")
             raise OSError("Unable to copy data to file: No space left on device (os error 28)")
-    assert "panicked" not in capfd.readouterr().err
+    os.write(2, b"after\n")  # fd 2 is the real stderr again
+    assert capfd.readouterr().err == "after\n"
 
 
 @pytest.mark.parametrize("address", ["notaurl::::", "tcp://10.0.0.1:99999", "tcp://host"])

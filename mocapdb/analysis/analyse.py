@@ -38,6 +38,7 @@ from .style import StyleModel, style_model
 __all__ = [
     "ALTERNATE_PHASE",
     "ANALYSE_PARAMS",
+    "MIN_ARM_CORRELATION",
     "OTHER_WRIST_SHARE",
     "SIDES",
     "analyse",
@@ -88,6 +89,9 @@ OTHER_WRIST_SHARE = 0.65
 #: A lap's arms alternate when their strokes start more than this many cycles apart (see
 #: :func:`arm_phase`; together is 0, alternating 0.5): halfway, not fitted.
 ALTERNATE_PHASE = 0.25
+#: The least correlation (normalised, at the best lag) of the two wrists' gyros for a
+#: phase to be told (a wrist held still, or arms doing unrelated things, give none).
+MIN_ARM_CORRELATION = 0.3
 
 
 #: One classified arm stroke: (part, t0 s from the recording's start, duration s, style,
@@ -137,9 +141,9 @@ def _lap_entry(
         "evidence": {},
     }
     if inside and novelty is not None:
-        typical = novelty.typicality(float(np.median([k for *_, k in inside])))
-        entry["typicality"] = round(typical, 3)
-        entry["unlike"] = novelty.unlike(typical)
+        typical = novelty.typicality(float(np.median([k for *_, k in inside])), len(inside))
+        entry["typicality"] = round(typical, 4)
+        entry["unlike"] = novelty.unlike(typical, len(inside))
     if inside:
         styles, votes = np.unique([s for *_, s, _, _ in inside], return_counts=True)
         style = str(styles[int(np.argmax(votes))])
@@ -171,11 +175,12 @@ def _lap_entry(
     return {**entry, **span_rates(durations, per_cycle, pool_length)}
 
 
-def arm_phase(left: Array, right: Array, rate: float, period: float) -> float:
+def arm_phase(left: Array, right: Array, rate: float, period: float) -> float | None:
     """How far apart two arms move, in cycles folded to 0–0.5 (0: they pull together, 0.5:
     half a cycle apart): the lag, within half a ``period`` (s) either way, at which the
     left wrist's gyro (n, 3) best matches the right's (n, 3, both read as a left arm reads
-    them: a mirror-image stroke matches at no lag), sampled at ``rate`` Hz."""
+    them: a mirror-image stroke matches at no lag), sampled at ``rate`` Hz; None when no
+    lag correlates them by :data:`MIN_ARM_CORRELATION`."""
     a, b = left - left.mean(0), right - right.mean(0)
     n = len(a)
     fa, fb = np.fft.rfft(a, 2 * n, axis=0), np.fft.rfft(b, 2 * n, axis=0)
@@ -183,8 +188,11 @@ def arm_phase(left: Array, right: Array, rate: float, period: float) -> float:
     reach = max(1, min(n - 1, int(round(0.5 * period * rate))))
     lags = np.arange(-reach, reach + 1)
     overlap = n - np.abs(lags)  # correlate per sample overlapped, not per sum
-    best = lags[int(np.argmax(cc[lags % (2 * n)] / overlap))]
-    frac = np.mod(best / rate / period, 1.0)
+    r = cc[lags % (2 * n)] / overlap / max(np.sqrt((a**2).sum(1).mean() * (b**2).sum(1).mean()), 1e-12)
+    k = int(np.argmax(r))
+    if r[k] < MIN_ARM_CORRELATION:  # a still or unrelated wrist: no phase to tell
+        return None
+    frac = np.mod(lags[k] / rate / period, 1.0)
     return round(float(min(frac, 1.0 - frac)), 3)
 
 

@@ -467,12 +467,14 @@ class _SwimmerFolds:
             found, truth = out["laps"], label_laps(rec)
             for a, b, style in truth:
                 k = covering_lap(found, a, b)
-                # analysed with every lap answered: the voted style (given or not, as an
-                # unlike lap's is not), whether it was unlike, its calibrated probability
+                # analysed with every lap answered: the voted style (given or not: an unlike
+                # lap's, or one whose arms disagree, is not), whether it was withheld so,
+                # its calibrated probability
                 lap = found[k] if k is not None else {"candidates": [], "style_probability": None}
                 voted = lap["candidates"][0]["style"] if lap["candidates"] else None
                 p = lap["style_probability"] or 0.0
-                pairs.append((style, voted, bool(lap.get("unlike")), float(p), model.calibration.unsure))
+                withheld = bool(lap.get("unlike")) or bool(lap.get("arms_disagree"))
+                pairs.append((style, voted, withheld, float(p), model.calibration.unsure))
             counts.append(
                 {
                     "recording": Path(str(rec.meta.get("source"))).name,

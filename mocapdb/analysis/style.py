@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from ..library.style import StyleModel, load_style_model
+from ..library.style import StyleModel, load_style_model, style_entry
 from ..query import Library
 from ..signals.style import STYLE_FEATURES, canonical_frame, spec_hash, stroke_features, strokes_features
 
@@ -42,8 +42,14 @@ def style_model(lib: Library) -> tuple[StyleModel, str | None]:
     model = StyleModel.fit(lib)
     if lib.exclude:
         return model, None
+    old = style_entry(lib.store, lib.version)
+    what = (
+        "has no stored style model"
+        if old is None
+        else "has a style model stored for an older feature spec (this mocapdb's: see style_features)"
+    )
     return model, (
-        f"the library's version {lib.version} has no stored style model: fitted now in "
+        f"the library's version {lib.version} {what}: fitted now in "
         f"{time.perf_counter() - t:.1f} s (`mocapdb index {lib.store.path}` stores it)"
     )
 

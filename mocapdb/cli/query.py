@@ -397,7 +397,9 @@ LAP_COLUMNS = (
     "style",
     "style_probability",
     "typicality",
+    "unlike",
     "arm_phase",
+    "arms_disagree",
     "vote_share",
     "cycles",
     "strokes",
@@ -420,6 +422,7 @@ def _laps_csv(path: str, done: list) -> None:
 
 def _analysis_lines(path: str, out: dict) -> list[str]:
     """What ``analyse`` prints of one recording's analysis."""
+    from ..analysis.analyse import ALTERNATE_PHASE
     from ..query.report import counts_text
 
     lines = [f"{path}: {counts_text(out)}"]
@@ -428,9 +431,9 @@ def _analysis_lines(path: str, out: dict) -> list[str]:
         dps = f", {lap['distance_per_stroke_m']} m a stroke" if lap.get("distance_per_stroke_m") else ""
         share = f" ({100 * lap['vote_share']:.0f}% of its strokes)" if lap["vote_share"] else ""
         if lap["style"] is None and lap.get("candidates"):
-            why = f"unlike the library, typicality {lap['typicality']:.3f}; " if lap.get("unlike") else ""
+            why = f"unlike the library, typicality {lap['typicality']:.4f}; " if lap.get("unlike") else ""
             if lap.get("arms_disagree"):
-                arms = "alternate" if lap["arm_phase"] > 0.25 else "pull together"
+                arms = "alternate" if lap["arm_phase"] > ALTERNATE_PHASE else "pull together"
                 why += f"the arms {arms}, {lap['candidates'][0]['style']}'s do not; "
             share = (
                 f" ({why or 'unsure: '}"

@@ -1,6 +1,7 @@
 """How unlike a library's strokes a lap is: the distance of each stroke to its
 :data:`NEIGHBOURS`-th nearest training stroke, and a lap's *typicality*, the share of
-laps of swimmers the model had not learnt from whose strokes lay at least as far.
+laps of as many strokes, of swimmers the model had not learnt from, whose strokes lay at
+least as far (by the median).
 
 A style and a rate should not be given with confidence for a recording unlike anything
 in the library (another device, another sport, a synthetic swimmer, a watch worn upside
@@ -9,11 +10,14 @@ styles compare, not whether the strokes resemble any of them. So each stroke's f
 (:func:`~mocapdb.signals.style.strokes_features`) are robustly standardised (median,
 scaled median absolute deviation, clipped at ±:data:`CLIP`), projected on the training
 strokes' first :data:`AXES` principal axes, whitened, and measured against the training
-strokes there. The reference laps come out of fold, as the lap calibration's do
-(:mod:`.lap_calibration`): the swimmers in groups, each group's laps measured against a
-model of the others, so the typicality says how a lap compares with laps of swimmers
-*new to the library*. Below :data:`UNLIKE_TYPICALITY` a lap is called unlike (given
-:data:`MIN_REFERENCE_LAPS` reference laps to tell a 1 % tail by).
+strokes there. The reference strokes come out of fold, as the lap calibration's laps do
+(:mod:`.lap_calibration`): the swimmers in groups, each group's strokes measured against
+a model of the others, so the typicality says how a lap compares with laps of swimmers
+*new to the library*. A median over few strokes spreads wider than one over many, so a
+lap of n strokes is compared with the reference laps cut in pieces of n strokes (n at
+most :data:`MAX_PIECE`: a longer lap is compared with pieces of that many, which only
+makes it look more typical). Below :data:`UNLIKE_TYPICALITY` a lap is called unlike
+(given :data:`MIN_REFERENCE_LAPS` pieces to tell a 1 % tail by).
 
 Written with numpy, not scikit-learn's ``NearestNeighbors``: the stored model must load
 and answer without scikit-learn (its import costs ~0.9 s), and a brute-force search of a
@@ -27,7 +31,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["AXES", "CLIP", "MIN_REFERENCE_LAPS", "NEIGHBOURS", "UNLIKE_TYPICALITY", "Novelty", "lap_medians"]
+__all__ = [
+    "AXES",
+    "CLIP",
+    "MAX_PIECE",
+    "MIN_REFERENCE_LAPS",
+    "NEIGHBOURS",
+    "UNLIKE_TYPICALITY",
+    "Novelty",
+    "lap_medians",
+]
 
 Array = NDArray[np.float64]
 
@@ -41,16 +54,19 @@ CLIP = 20.0
 #: A lap less typical than this (a share of out-of-fold laps at least as far) is unlike
 #: the library.
 UNLIKE_TYPICALITY = 0.01
-#: Reference laps needed to call a lap unlike: a 1 % tail is not known from fewer than
-#: 100 laps, so a smaller library gives each lap's typicality and judges none.
+#: Reference pieces needed to call a lap unlike: a 1 % tail is not known from fewer than
+#: 100, so a smaller library gives each lap's typicality and judges none.
 MIN_REFERENCE_LAPS = 100
+#: The most strokes a lap is compared by (see the module doc).
+MAX_PIECE = 8
 
 
 @dataclass(frozen=True, eq=False)
 class Novelty:
     """The training strokes in a whitened principal space (``points``, strokes × axes), the
     map into it (``center``, ``scale`` and ``mean`` per feature, ``axes`` features ×
-    axes), and ``reference``: the out-of-fold laps' median stroke distances, sorted."""
+    axes), and ``reference``: each training stroke's out-of-fold distance, grouped by lap
+    (``reference_laps``, non-decreasing)."""
 
     center: Array
     scale: Array
@@ -58,6 +74,7 @@ class Novelty:
     axes: Array
     points: Array
     reference: Array
+    reference_laps: Array
 
     @classmethod
     def map_of(cls, x: Array) -> tuple[Array, Array, Array, Array]:
@@ -78,29 +95,39 @@ class Novelty:
         return (np.clip((np.atleast_2d(x) - center) / scale, -CLIP, CLIP) - mean) @ axes
 
     @staticmethod
-    def _kth(points: Array, y: Array) -> Array:
-        """The distance of each row of ``y`` to its k-th nearest row of ``points``."""
-        d2 = (y**2).sum(1)[:, None] - 2.0 * y @ points.T + (points**2).sum(1)[None, :]
+    def _kth(points: Array, y: Array, block: int = 1024) -> Array:
+        """The distance of each row of ``y`` to its k-th nearest row of ``points`` (``block``
+        rows of ``y`` at a time: the distance matrix stays block × points)."""
         k = min(NEIGHBOURS, len(points)) - 1
-        return np.sqrt(np.maximum(np.partition(d2, k, axis=1)[:, k], 0.0))
+        p2 = (points**2).sum(1)[None, :]
+        out = np.empty(len(y))
+        for a in range(0, len(y), block):
+            q = y[a : a + block]
+            d2 = (q**2).sum(1)[:, None] - 2.0 * q @ points.T + p2
+            out[a : a + block] = np.sqrt(np.maximum(np.partition(d2, k, axis=1)[:, k], 0.0))
+        return out
 
     @classmethod
     def fit(cls, x: Array, groups: np.ndarray, laps: np.ndarray) -> Novelty | None:
-        """From training features ``x``, each stroke's swimmer group and lap; None with
-        fewer than two groups (no lap can be measured out of fold)."""
+        """From training features ``x``, each stroke's swimmer group and lap; None when no
+        stroke can be measured out of fold (fewer than two groups, or too few strokes)."""
         x = np.asarray(x, dtype=np.float64)
         if len(np.unique(groups)) < 2 or len(x) <= NEIGHBOURS:
             return None
-        reference = []
+        reference = np.full(len(x), np.nan)
         for g in np.unique(groups):
             train, test = groups != g, groups == g
             if train.sum() <= NEIGHBOURS:
                 continue
             m = cls.map_of(x[train])
-            d = cls._kth(cls._project(m, x[train]), cls._project(m, x[test]))
-            reference.append(lap_medians(d, laps[test]))
+            reference[test] = cls._kth(cls._project(m, x[train]), cls._project(m, x[test]))
+        known = np.isfinite(reference)
+        if not known.any():
+            return None
+        order = np.argsort(laps[known], kind="stable")
         m = cls.map_of(x)
-        return cls(*m, cls._project(m, x), np.sort(np.concatenate(reference)))
+        lap_of = np.asarray(laps[known][order], dtype=np.float64)
+        return cls(*m, cls._project(m, x), reference[known][order], lap_of)
 
     def distances(self, x: Array) -> Array:
         """Each stroke's (row of features) distance to its k-th nearest training stroke,
@@ -108,38 +135,54 @@ class Novelty:
         m = (self.center, self.scale, self.mean, self.axes)
         return self._kth(self.points, self._project(m, x))
 
-    def typicality(self, lap_distance: float) -> float:
-        """The share of reference laps whose median distance was at least ``lap_distance``."""
-        n = self.reference.size
-        return float((n - np.searchsorted(self.reference, lap_distance, side="left")) / n)
+    def pieces(self, strokes: int) -> Array:
+        """The median distance of each piece of ``strokes`` consecutive strokes (at most
+        :data:`MAX_PIECE`) of the reference laps, sorted."""
+        n = int(np.clip(strokes, 1, MAX_PIECE))
+        laps = self.reference_laps
+        first = np.flatnonzero(np.r_[True, laps[1:] != laps[:-1]])
+        size = np.diff(np.r_[first, laps.size])
+        pos = np.arange(laps.size) - np.repeat(first, size)  # place of each stroke in its lap
+        whole = pos < np.repeat(size // n * n, size)  # strokes of whole pieces only
+        return np.sort(np.median(self.reference[whole].reshape(-1, n), axis=1))
 
-    def unlike(self, typicality: float) -> bool | None:
-        """Whether a lap of this ``typicality`` is unlike the library (None: too few
-        reference laps to tell, :data:`MIN_REFERENCE_LAPS`)."""
-        if self.reference.size < MIN_REFERENCE_LAPS:
+    def typicality(self, lap_distance: float, strokes: int) -> float:
+        """The share of reference pieces of ``strokes`` strokes whose median distance was at
+        least ``lap_distance`` (a lap's median; 1.0 when there is no piece)."""
+        ref = self.pieces(strokes)
+        if not ref.size:
+            return 1.0
+        return float((ref.size - np.searchsorted(ref, lap_distance, side="left")) / ref.size)
+
+    def unlike(self, typicality: float, strokes: int) -> bool | None:
+        """Whether a lap of ``strokes`` strokes and this ``typicality`` is unlike the
+        library (None: fewer than :data:`MIN_REFERENCE_LAPS` reference pieces to tell by)."""
+        if self.pieces(strokes).size < MIN_REFERENCE_LAPS:
             return None
         return typicality < UNLIKE_TYPICALITY
 
     def to_arrays(self, prefix: str) -> dict[str, Array]:
-        return {
-            f"{prefix}{k}": getattr(self, k)
-            for k in ("center", "scale", "mean", "axes", "points", "reference")
-        }
+        return {f"{prefix}{k}": getattr(self, k) for k in self.__dataclass_fields__}
 
     @classmethod
     def from_arrays(cls, arrays, prefix: str) -> Novelty:
         """From :meth:`to_arrays`' arrays; a :class:`ValueError` when they do not fit."""
         a = {k: np.asarray(arrays[f"{prefix}{k}"], dtype=np.float64) for k in cls.__dataclass_fields__}
-        f, n = a["center"].shape[0] if a["center"].ndim == 1 else -1, a["axes"].shape[-1]
-        shapes_ok = (
-            a["scale"].shape == a["mean"].shape == (f,)
-            and a["axes"].shape == (f, n)
-            and a["points"].ndim == 2
-            and a["points"].shape[1] == n
-            and a["reference"].ndim == 1
-            and a["reference"].size > 0
-        )
-        if not shapes_ok or not all(np.all(np.isfinite(v)) for v in a.values()) or np.any(a["scale"] <= 0):
+        ok = a["center"].ndim == 1 and a["axes"].ndim == 2 and a["points"].ndim == 2
+        if ok:
+            f, n = a["center"].size, a["axes"].shape[1]
+            ok = (
+                a["scale"].shape == a["mean"].shape == (f,)
+                and a["axes"].shape[0] == f
+                and a["points"].shape[1] == n
+                and len(a["points"]) > 0
+                and a["reference"].ndim == a["reference_laps"].ndim == 1
+                and a["reference"].size == a["reference_laps"].size > 0
+                and all(bool(np.all(np.isfinite(v))) for v in a.values())
+                and bool(np.all(a["scale"] > 0))
+                and bool(np.all(np.diff(a["reference_laps"]) >= 0))
+            )
+        if not ok:
             raise ValueError("not a novelty model")
         return cls(**a)
 

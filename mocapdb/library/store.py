@@ -29,6 +29,7 @@ import json
 import os
 import sys
 import tempfile
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
@@ -368,34 +369,57 @@ def native_errors(what: str, where: Path, writing: bool = False) -> Iterator[Non
         raise LibraryError(f"{what} ({first[:200]})", where) from None
 
 
+#: One hold of fd 2 at a time for the whole process (threads of one process share it):
+#: the outermost :func:`_native_stderr_held` swaps it, the ones inside it share its hold.
+_HOLD = threading.RLock()
+_held_depth = 0
+
+
 @contextmanager
 def _native_stderr_held() -> Iterator[None]:
     """File descriptor 2 pointed at an unnamed temporary file while the block runs (Rust
     writes there, not through ``sys.stderr``); its text is written to the real stderr
     when the block succeeds and dropped when it raises (the error says it in one line).
-    A temporary file, not a pipe: a pipe's buffer could fill and stall the writer."""
-    sys.stderr.flush()
-    try:
-        held = tempfile.TemporaryFile()
-    except OSError:  # no room for it either: let the block print as it would
-        yield
-        return
-    saved = os.dup(2)
-    os.dup2(held.fileno(), 2)
-    ok = False
-    try:
-        yield
-        ok = True
-    finally:
+    A temporary file, not a pipe: a pipe's buffer could fill and stall the writer. Other
+    threads' stderr meanwhile goes the same way."""
+    global _held_depth
+    with _HOLD:
+        if _held_depth:  # held already by an outer block
+            _held_depth += 1
+            try:
+                yield
+            finally:
+                _held_depth -= 1
+            return
         sys.stderr.flush()
-        os.dup2(saved, 2)
-        os.close(saved)
-        if ok:
-            held.seek(0)
-            text = held.read()
-            if text:
-                os.write(2, text)
-        held.close()
+        try:
+            held = tempfile.TemporaryFile()
+        except OSError:  # no room for it either: let the block print as it would
+            yield
+            return
+        try:
+            saved = os.dup(2)
+        except OSError:
+            held.close()
+            yield
+            return
+        os.dup2(held.fileno(), 2)
+        _held_depth = 1
+        ok = False
+        try:
+            yield
+            ok = True
+        finally:
+            _held_depth = 0
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            if ok:
+                held.seek(0)
+                text = memoryview(held.read())
+                while text:
+                    text = text[os.write(2, text) :]
+            held.close()
 
 
 def file_sums(store: Store, name: str) -> dict[str, tuple[int, str]]:

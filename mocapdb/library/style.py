@@ -463,7 +463,7 @@ def _read_trees(
 
 
 #: What reading a damaged stored model raises.
-_DAMAGE = (ValueError, KeyError, OSError, EOFError, zipfile.BadZipFile)
+_DAMAGE = (ValueError, KeyError, IndexError, OSError, EOFError, zipfile.BadZipFile)
 
 
 def _loadable(folder: Path, entry: dict) -> bool:

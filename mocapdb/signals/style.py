@@ -47,7 +47,8 @@ STYLE_FEATURES = {
     "lap_probability": "the vote's mean stroke probability, Platt-calibrated on out-of-fold laps "
     "(swimmers in 4 groups)",
     "novelty": "median over a lap's strokes of the 5th-nearest training stroke's distance (robust z, "
-    "clipped at 20, 20 whitened principal axes), against the same groups' out-of-fold laps",
+    "clipped at 20, 20 whitened principal axes), against pieces of as many strokes (at most 8) of the "
+    "same groups' out-of-fold laps",
 }
 
 

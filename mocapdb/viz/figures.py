@@ -53,7 +53,8 @@ def _save(fig, path: Path, layout: bool = True) -> Path:
     if layout:
         fig.tight_layout()
     try:
-        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=90, format="png"))
+        kind = Path(path).suffix.lstrip(".").lower() or "png"  # the temporary name has no suffix
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=90, format=kind))
     finally:
         plt.close(fig)
 
