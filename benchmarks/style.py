@@ -39,7 +39,8 @@ def show(name: str, c: dict) -> None:
 
 
 def strokes(model: StyleModel, rec) -> list[tuple]:
-    """(part, t0, duration, style) of every arm stroke of ``rec``, as read."""
+    """(part, t0, duration, style, probabilities, distance, segment) of every arm stroke of
+    ``rec``, as read."""
     out = []
     for name, cut in segment_parts(rec, parts_of_kind("arm")).items():
         if cut.segments:
@@ -77,7 +78,7 @@ def main() -> None:
         for f in sorted(BRUNNER.glob("*/*.csv")):
             rec = read_recording(f, format="brunner2019")
             labelled = sample_strokes(rec, f)
-            for *_, style, _, seg in strokes(model, rec):
+            for _, _, _, style, *_, seg in strokes(model, rec):
                 label = labelled[(seg.start + seg.stop) // 2]
                 if label:
                     truth.append(label)

@@ -176,7 +176,7 @@ def test_style_recognition_on_held_out_synthetic_swimmers(tmp_path: Path):
         for name, cut in segment_parts(rec, ("l_arm", "r_arm")).items():
             found = arm_styles(model, rec, name, cut, "as-read")[1]
             truth += [style] * len(found)
-            pred += [s for *_, s, _ in found]
+            pred += [s for _, _, _, s, *_ in found]
     c = confusion(truth, pred, tuple(STYLES))
     assert c["accuracy"] > 0.75 and c["segments"] > 20
 
