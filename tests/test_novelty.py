@@ -146,7 +146,9 @@ def test_the_stored_model_keeps_its_novelty_and_every_lap_gets_a_typicality(labe
     out = analyse(lib, rec, model=stored)
     # two swimmers' laps are too few to judge: a typicality each, no lap called unlike
     assert all(0.0 <= lap["typicality"] <= 1.0 and lap["unlike"] is None for lap in out["laps"])
-    assert out["library"]["novelty"]["judged"] is False
+    info = out["library"]["novelty"]
+    assert info["reference_strokes"] == stored.novelty.reference.size == stored.segments
+    assert info["reference_laps"] == np.unique(stored.novelty.reference_laps).size < MIN_REFERENCE_LAPS
     assert [lap["style"] for lap in out["laps"]] == ["crawl", "crawl", "breaststroke"]
 
 

@@ -26,7 +26,7 @@ from ..core.params import Param, check, table
 from ..core.rotations import quat_to_matrix
 from ..ingestion.recorded import sample_strokes
 from ..io.recording import Recording
-from ..library.novelty import MIN_REFERENCE_LAPS, UNLIKE_TYPICALITY, Novelty
+from ..library.novelty import UNLIKE_TYPICALITY, Novelty
 from ..library.style import LapCalibration
 from ..query import Library
 from ..query.report import span_rates
@@ -125,7 +125,7 @@ def _lap_entry(
     bouts count them (:func:`~mocapdb.query.report.span_rates`), from its arm strokes
     (:data:`Stroke`)."""
     calibration = calibration or LapCalibration()
-    inside = [x for x in strokes if x[1] >= t0 and x[1] + x[2] <= t1 + 1e-9]
+    inside = _inside(strokes, t0, t1)
     entry: dict = {
         "t0": round(t0, 2),
         "t1": round(t1, 2),
@@ -213,7 +213,7 @@ def lap_arm_phases(
     t = rec.t - rec.t[0]
     out: list[float | None] = []
     for t0, t1 in laps:
-        inside = [x for x in strokes if x[1] >= t0 and x[1] + x[2] <= t1 + 1e-9]
+        inside = _inside(strokes, t0, t1)
         periods = [d for p, _, d, *_ in inside if p == left]
         if not periods or not any(p == right for p, *_ in inside):
             out.append(None)
@@ -221,6 +221,11 @@ def lap_arm_phases(
         m = (t >= t0) & (t <= t1)
         out.append(arm_phase(signals[left][m], signals[right][m], rec.rate, float(np.median(periods))))
     return out
+
+
+def _inside(strokes: list[Stroke], t0: float, t1: float) -> list[Stroke]:
+    """The strokes that start and end within the lap ``t0``–``t1`` (s)."""
+    return [x for x in strokes if x[1] >= t0 and x[1] + x[2] <= t1 + 1e-9]
 
 
 def _arms_disagree(style: str, phase: float | None) -> bool:
@@ -335,9 +340,9 @@ def analyse(
             "novelty": None
             if model.novelty is None
             else {
-                "reference_laps": int(model.novelty.reference.size),
+                "reference_strokes": int(model.novelty.reference.size),
+                "reference_laps": int(np.unique(model.novelty.reference_laps).size),
                 "unlike_below": UNLIKE_TYPICALITY,
-                "judged": model.novelty.reference.size >= MIN_REFERENCE_LAPS,
             },
         },
         "warnings": _lap_warnings(lap_rows, note),

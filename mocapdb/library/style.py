@@ -410,7 +410,7 @@ def store_style_model(
                 "wrong": model.calibration.wrong,
                 "unsure": model.calibration.unsure,
             },
-            "novelty_reference_laps": 0 if model.novelty is None else int(model.novelty.reference.size),
+            "novelty_reference_strokes": 0 if model.novelty is None else int(model.novelty.reference.size),
             "turns": wanted,
             "fit_s": round(time.perf_counter() - t, 3),
         }
