@@ -81,6 +81,32 @@ def test_confidence_is_a_probability_that_never_rises_with_distance(pairs):
     assert len(curve["distance"]) <= C.KNOTS
 
 
+@given(
+    st.lists(
+        st.tuples(st.integers(-500, 500).map(lambda i: i / 100), st.booleans()),
+        min_size=1,
+        max_size=120,
+    )
+)
+@settings(max_examples=80, deadline=None)
+def test_isotonic_knots_are_scikit_learns(pairs):
+    """The knots equal scikit-learn's ``IsotonicRegression(increasing=False)``'s thresholds
+    (tied distances among them), and each knot counts the samples of its block. Distances
+    lie on a grid: scikit-learn also merges ones within 1e-15 of each other, which log
+    distances of float32 faiss distances never are (they differ by at least 6e-8)."""
+    from sklearn.isotonic import IsotonicRegression
+
+    x = np.array([p[0] for p in pairs])
+    y = np.array([p[1] for p in pairs], dtype=float)
+    kx, ky, n = C._isotonic_knots(x, y)
+    fit = IsotonicRegression(increasing=False, y_min=0.0, y_max=1.0, out_of_bounds="clip").fit(x, y)
+    np.testing.assert_array_equal(kx, fit.X_thresholds_)
+    np.testing.assert_allclose(ky, fit.y_thresholds_, atol=1e-12)
+    share, members = np.unique(fit.predict(x), return_counts=True)
+    near = np.abs(share[None, :] - ky[:, None]).argmin(axis=1)
+    np.testing.assert_array_equal(n, members[near])
+
+
 def test_no_curve_means_unknown_not_low():
     assert np.isnan(C.confidence_at(None, np.array([0.1, 10.0]))).all()
 
@@ -137,3 +163,38 @@ def test_an_index_built_before_calibration_is_recalibrated_and_meanwhile_said_un
     assert all(e["confidence"] is not None for e in _entries(tmp_path / "lib").values())
     res = Library(tmp_path / "lib").reconstruct(simulate(take, "ideal"), policy=policy)
     assert res.report["parts"]["l_arm"]["confidence_median"] is not None
+
+
+def test_one_build_reads_each_clip_once_and_a_full_reader_reads_again_the_same(tmp_path: Path, monkeypatch):
+    from mocapdb.library.build import build_indexes
+
+    paths = []
+    for k, seed in enumerate((3, 4)):
+        take = synthesize(random_subject("crawl", seed=seed), "lying", seconds=8, fps=100, seed=seed).motion
+        paths.append(write_bvh(take, tmp_path / f"t{k}.bvh"))
+    ingest(tmp_path / "lib", paths, "lying", "S1")
+    store = Store.open(tmp_path / "lib")
+    before = _entries(tmp_path / "lib")
+    reads: list[list[str]] = []
+    table = Store.table
+
+    def counted(self, name, *args, **kwargs):
+        if name == "frames":
+            reads.append(sorted(kwargs["where"]["clip_id"]))
+        return table(self, name, *args, **kwargs)
+
+    monkeypatch.setattr(Store, "table", counted)
+    (store.path / "indexes" / "manifest.json").unlink()  # every index of the version rebuilt
+    build_indexes(store)
+    assert len(reads) == 1 and len(reads[0]) == 2  # four parts, one read of both clips
+    clips = sorted(store.table("clips", columns=["clip_id"]).column("clip_id").to_pylist())
+    frames = C.ClipFrames(store, store.resolve(None).version)
+    monkeypatch.setattr(C, "KEEP_BYTES", 0)  # keeps only the clips last asked for
+    reads.clear()
+    one = frames(clips[:1])
+    assert frames(clips[:1])[clips[0]] is one[clips[0]] and len(reads) == 1  # kept
+    other = frames(clips[1:])
+    np.testing.assert_array_equal(frames(clips[:1])[clips[0]], one[clips[0]])
+    assert len(reads) == 3  # dropped for the other clip, read again: the same rotations
+    assert other[clips[1]].shape[1:] == (len(BONES), 4)
+    assert _entries(tmp_path / "lib") == before  # the same curves as the ingest's own build

@@ -28,7 +28,7 @@ import pyarrow as pa
 from ..core.atomic import atomic_write, atomic_write_text
 from ..core.body import PARTS
 from ..signals.features import FeatureScaler, FeatureSpec
-from .calibration import confidence_curve
+from .calibration import ClipFrames, confidence_curve
 from .indexes import ROW_COLUMNS
 from .kinds import INDEX_KINDS, KINDS, build_index, load_faiss
 from .manifest import FILES, checksums, intact, member, read_manifest, update_manifest
@@ -91,6 +91,7 @@ def build_indexes(
     if known and all(_usable(e, folder, kind, params) for e in known):
         return known  # type: ignore[return-value]
     todo = _Segments(store, rec.version)
+    frames = ClipFrames(store, rec.version)  # the clips' rotations, read once for every part
     wanted, built = [], []
     for done, (part, cond) in enumerate(todo.pairs, 1):
         if progress:
@@ -106,7 +107,7 @@ def build_indexes(
         if same:
             wanted.append(same[0])
             continue
-        entry = _build_one(store, todo, part, cond, where, digest, kind, params)
+        entry = _build_one(store, todo, part, cond, where, digest, kind, params, frames)
         entries[entry["name"]] = entry
         built.append(entry)
         wanted.append(entry)
@@ -156,9 +157,10 @@ def _build_one(
     digest: str,
     kind: str,
     params: dict | None,
+    frames: ClipFrames,
 ) -> dict:
     """Build, tune and write the index of ``part`` from ``cond`` over rows ``where``; its
-    manifest entry."""
+    manifest entry (its confidence calibrated on clip rotations read by ``frames``)."""
     spec, folder = store.spec, store.path / "indexes"
     folder.mkdir(parents=True, exist_ok=True)
     x = segs.features[where]
@@ -193,7 +195,15 @@ def _build_one(
     }
     mine = np.flatnonzero(segs.parts == part)  # calibration queries: the part's segments of every condition
     entry["confidence"] = confidence_curve(
-        store, segs.version, index, scaler, rows, segs.rows.take(pa.array(mine)), segs.features[mine], part
+        store,
+        segs.version,
+        index,
+        scaler,
+        rows,
+        segs.rows.take(pa.array(mine)),
+        segs.features[mine],
+        part,
+        frames=frames,
     )
     entry["sha256"] = checksums(folder, entry)
     entry["bytes"] = {f: member(folder, entry[f]).stat().st_size for f in FILES}

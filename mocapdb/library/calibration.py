@@ -37,7 +37,7 @@ from itertools import pairwise
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.arrow import from_numpy, to_numpy
+from ..core.arrow import to_numpy
 from ..core.body import PARTS, RECORDED
 from ..core.rotations import quat_apply, quat_conj, quat_mul, vec_dot
 from ..core.skeleton import BONE_INDEX, BONES, REST_DIRECTIONS
@@ -53,6 +53,7 @@ __all__ = [
     "RANKS",
     "SHIFTS",
     "WITHIN_DEG",
+    "ClipFrames",
     "confidence_at",
     "confidence_curve",
     "match_error",
@@ -83,12 +84,23 @@ def match_error(truth: Array, match: Array, part: str) -> Array:
     supplies (:func:`matched_bones`), each relative to its own trunk: ``truth`` and
     ``match`` are global rotations (..., phases, 14, 4) at the same phases of their
     cycles; one angle per leading index."""
-    trunk = BONE_INDEX["trunk"]
-    bones = matched_bones(part)
-    rest = REST_DIRECTIONS[bones]
+    scored = _scored_bones(part)
+    return _bone_error(truth[..., scored, :], match[..., scored, :], part)
+
+
+def _scored_bones(part: str) -> list[int]:
+    """The trunk, then the bones of ``part`` a match supplies: what :func:`match_error`
+    reads of a pose."""
+    return [BONE_INDEX["trunk"], *matched_bones(part)]
+
+
+def _bone_error(truth: Array, match: Array, part: str) -> Array:
+    """:func:`match_error` of poses that hold only the :func:`_scored_bones` of ``part``
+    (..., phases, 1 + bones, 4)."""
+    rest = REST_DIRECTIONS[matched_bones(part)]
 
     def directions(q: Array) -> Array:
-        rel = quat_mul(quat_conj(q[..., trunk : trunk + 1, :]), q[..., bones, :])
+        rel = quat_mul(quat_conj(q[..., :1, :]), q[..., 1:, :])
         return quat_apply(rel, np.broadcast_to(rest, (*rel.shape[:-1], 3)))
 
     cos = np.clip(vec_dot(directions(truth), directions(match)), -1.0, 1.0)
@@ -141,20 +153,22 @@ def _queries(
     by_stop = {(c, int(b)): i for i, (c, b) in enumerate(zip(clip, f1, strict=True))}
     nxt = np.array([by_start.get((clip[i], int(f1[i])), -1) for i in pick], dtype=np.int64)
     prv = np.array([by_stop.get((clip[i], int(f0[i])), -1) for i in pick], dtype=np.int64)
-    gyro = _read_gyro(store, version, sid[np.concatenate([pick, nxt[nxt >= 0], prv[prv >= 0]])])
+    ids = sid[np.concatenate([pick, nxt[nxt >= 0], prv[prv >= 0]])]
+    gyro = _read_gyro(store, version, ids, PARTS[part].sensor)
     for s in SHIFTS:
         for shift, other in ((s, nxt), (-s, prv)):
             has = other >= 0
             if has.any():
-                parts.append(_shifted(gyro, rows, pick[has], other[has], shift, PARTS[part].sensor, spec))
+                parts.append(_shifted(gyro, rows, pick[has], other[has], shift, spec))
     feats, own, start, stop = (np.concatenate(x) for x in zip(*parts, strict=True))
     return _Queries(feats, clip[own], start, stop, subject[own], sid[own])
 
 
-def _shifted(gyro, rows, seg, other, shift: float, sensor: str, spec: FeatureSpec):
+def _shifted(gyro, rows, seg, other, shift: float, spec: FeatureSpec):
     """Windows of segments ``seg`` moved ``shift`` of a cycle into ``other`` (the next
-    segment of the clip for a positive shift, the previous for a negative): their raw
-    features, own segments, and fractional start and stop frames."""
+    segment of the clip for a positive shift, the previous for a negative), their ``gyro``
+    as features see it: their raw features, own segments, and fractional start and stop
+    frames."""
     sid = _column(rows, "segment_id")
     f0, f1 = (rows.column(c).to_numpy().astype(np.float64) for c in ("start_frame", "stop_frame"))
     rate = rows.column("gyro_rate").to_numpy()[seg]
@@ -168,7 +182,7 @@ def _shifted(gyro, rows, seg, other, shift: float, sensor: str, spec: FeatureSpe
     else:  # from `-shift` before this cycle's start to `-shift` before its stop
         lo, hi = m0 - np.round(move * m0), m0 + m1 - np.round(move * m1)
     offset = np.concatenate([[0], np.cumsum([len(g) for g in pairs])[:-1]])
-    g = reference_clip(np.concatenate(pairs), sensor)
+    g = np.concatenate(pairs)
     a, b = (offset + lo).astype(np.int64), (offset + hi).astype(np.int64)
     feats = segments_features(g, a, b, (b - a) / rate, spec)
     span = f1[other] - f0[other] if shift > 0 else f1[seg] - f0[seg]
@@ -176,11 +190,14 @@ def _shifted(gyro, rows, seg, other, shift: float, sensor: str, spec: FeatureSpe
     return feats, seg, start, f1[seg] + shift * span
 
 
-def _read_gyro(store: Store, version: int, ids: np.ndarray) -> dict[str, Array]:
-    """The stored gyro (m, 3) of segments ``ids``, rad/s in the bone frame."""
+def _read_gyro(store: Store, version: int, ids: np.ndarray, sensor: str) -> dict[str, Array]:
+    """The stored gyro (m, 3) of segments ``ids`` of ``sensor``, rad/s in the bone frame,
+    as features see it (:func:`~mocapdb.signals.parts.reference_clip`, which is per
+    sample: clipped once here, not in each window that reuses a segment)."""
     t = store.table("segments", version, ["segment_id", "gyro"], where={"segment_id": sorted(set(ids))})
     col = t.column("gyro").combine_chunks()
-    offsets, flat = to_numpy(col.offsets), flat_values(col).astype(np.float64)
+    offsets = to_numpy(col.offsets)
+    flat = reference_clip(flat_values(col).astype(np.float64).reshape(-1, 3), sensor).reshape(-1)
     return {
         s: flat[offsets[i] : offsets[i + 1]].reshape(-1, 3)
         for i, s in enumerate(t.column("segment_id").to_pylist())
@@ -189,37 +206,56 @@ def _read_gyro(store: Store, version: int, ids: np.ndarray) -> dict[str, Array]:
 
 #: Clips whose frames one read fetches.
 READ_CLIPS = 16
+#: Bytes of clip rotations a :class:`ClipFrames` keeps between reads (64 MiB: some 40
+#: minutes of motion at 120 fps in 14 bones), so the parts of one build read each clip once.
+KEEP_BYTES = 64 << 20
+
+
+class ClipFrames:
+    """The global rotations (frames, 14, 4) of a library version's clips, read
+    :data:`READ_CLIPS` clips at a time and kept (the most recently used, up to
+    :data:`KEEP_BYTES`) for the next part's calibration."""
+
+    def __init__(self, store: Store, version: int) -> None:
+        self.store, self.version = store, version
+        self._kept: dict[str, Array] = {}
+
+    def __call__(self, names: list[str]) -> dict[str, Array]:
+        """The rotations of clips ``names`` (frame ``f`` at row ``f``), by clip."""
+        missing = [c for c in names if c not in self._kept]
+        for k in range(0, len(missing), READ_CLIPS):
+            batch = missing[k : k + READ_CLIPS]
+            columns = ["clip_id", "frame", "rotations"]
+            t = self.store.table("frames", self.version, columns, where={"clip_id": batch})
+            ids, frame = _column(t, "clip_id"), to_numpy(t.column("frame"))
+            q = list_column(t, "rotations", FRAME_WIDTH).reshape(-1, len(BONES), 4)
+            for c in batch:
+                mine = np.flatnonzero(ids == c)
+                self._kept[c] = q[mine[np.argsort(frame[mine], kind="stable")]]
+        got = {c: self._kept.pop(c) for c in names}
+        self._kept.update(got)  # the most recent last
+        while len(self._kept) > len(names) and sum(v.nbytes for v in self._kept.values()) > KEEP_BYTES:
+            self._kept.pop(next(iter(self._kept)))
+        return got
 
 
 def _phase_rotations(
-    store: Store, version: int, spans: list[tuple[np.ndarray, Array, Array]]
+    frames: ClipFrames, spans: list[tuple[np.ndarray, Array, Array]], bones: list[int]
 ) -> list[tuple[Array, NDArray[np.bool_]]]:
     """Per set of spans ``(clips, start, stop)`` (fractional frames), the rotations (n,
-    PHASES, 14, 4) of each span's clip at :data:`PHASES` phases, and which spans lie within
-    their clip; only those frames are kept of the clips read, :data:`READ_CLIPS` at a time."""
+    PHASES, len(bones), 4) of ``bones`` of each span's clip at :data:`PHASES` phases, and
+    which spans lie within their clip (the rotations of the others are undefined)."""
     clips = np.concatenate([c for c, _, _ in spans])
     start = np.concatenate([a for _, a, _ in spans])
     stop = np.concatenate([b for _, _, b in spans])
     at = np.round(start[:, None] + (stop - start)[:, None] * np.arange(PHASES) / PHASES).astype(np.int64)
-    out = np.zeros((clips.size, PHASES, len(BONES), 4))
-    out[..., 0] = 1.0
+    out = np.empty((clips.size, PHASES, len(bones), 4))
     ok = np.zeros(clips.size, dtype=bool)
     names = sorted(set(clips.tolist()))
     for k in range(0, len(names), READ_CLIPS):
-        batch = names[k : k + READ_CLIPS]
-        t = store.table("frames", version, ["clip_id", "frame", "rotations"], where={"clip_id": batch})
-        ids = _column(t, "clip_id")
-        frame = to_numpy(t.column("frame"))
-        for c in batch:
-            mine = np.flatnonzero(ids == c)
-            mine = mine[np.argsort(frame[mine], kind="stable")]  # row of frame f: mine[f]
-            rows = np.flatnonzero((clips == c) & (stop > start) & (stop <= mine.size + 0.5))
-            if rows.size == 0:
-                continue
-            want = np.clip(at[rows], 0, mine.size - 1)
-            need = np.unique(want)
-            q = list_column(t.take(from_numpy(mine[need])), "rotations", FRAME_WIDTH)
-            out[rows] = q.reshape(-1, len(BONES), 4)[np.searchsorted(need, want)]
+        for c, q in frames(names[k : k + READ_CLIPS]).items():
+            rows = np.flatnonzero((clips == c) & (stop > start) & (stop <= len(q) + 0.5))
+            out[rows] = q[np.clip(at[rows], 0, len(q) - 1)[..., None], bones]
             ok[rows] = True
     edges = np.cumsum([0, *(len(c) for c, _, _ in spans)])
     return [(out[a:b], ok[a:b]) for a, b in pairwise(edges)]
@@ -235,12 +271,14 @@ def confidence_curve(
     query_features: np.ndarray,
     part: str,
     seed: int = 0,
+    frames: ClipFrames | None = None,
 ) -> dict | None:
     """The confidence curve of ``index`` (faiss, over ``index_rows``' segments, features
     standardised by ``scaler``), calibrated on the library's segments of ``part`` in
     ``query_rows`` (any condition; their raw ``query_features``): ``{"within_deg",
     "distance", "confidence", "pairs", "max_distance"}`` with the curve's knots, or None
-    when fewer than :data:`MIN_PAIRS` pairs could be scored."""
+    when fewer than :data:`MIN_PAIRS` pairs could be scored. ``frames`` reads the clips'
+    rotations (one reader may serve every part of a build)."""
     q = _queries(store, version, query_rows, query_features, part, store.spec, seed)
     if q is None or len(index_rows) < 2:
         return None
@@ -251,17 +289,17 @@ def confidence_curve(
     js, rs = np.nonzero(chosen)
     b = p[js, rs]
     (truth, ok_t), (match, ok_m) = _phase_rotations(
-        store,
-        version,
+        frames or ClipFrames(store, version),
         [
             (q.clip[js], q.start[js], q.stop[js]),
             (clip_i[b], f0_i[b].astype(np.float64), f1_i[b].astype(np.float64)),
         ],
+        _scored_bones(part),
     )
     keep = ok_t & ok_m
     if keep.sum() < MIN_PAIRS:
         return None
-    right = match_error(truth[keep], match[keep], part) <= WITHIN_DEG
+    right = _bone_error(truth[keep], match[keep], part) <= WITHIN_DEG
     return _curve(d[js, rs][keep].astype(np.float64), right.astype(np.float64))
 
 
@@ -284,18 +322,31 @@ def _eligible(p: np.ndarray, q: _Queries, subj_i, clip_i, index_rows) -> NDArray
     return chosen
 
 
+def _isotonic_knots(x: Array, y: Array) -> tuple[Array, Array, NDArray[np.int64]]:
+    """The non-increasing least-squares fit of ``y`` on ``x`` (samples at one ``x``
+    averaged first): knots ``(kx, ky)`` between which the fit is linear (each constant
+    block's first and last point) and the samples each knot's value stands for. scipy's
+    pool-adjacent-violators does the fit; the knots are those of scikit-learn's
+    ``IsotonicRegression`` (tested equal), whose import alone costs an ingest 0.8 s."""
+    from scipy.optimize import isotonic_regression  # loaded with scipy.interpolate at ingest
+
+    ux, inverse, counts = np.unique(x, return_inverse=True, return_counts=True)
+    mean = np.bincount(inverse, weights=y) / counts
+    fit = np.clip(isotonic_regression(mean, weights=counts, increasing=False).x, 0.0, 1.0)
+    keep = np.ones(ux.size, dtype=bool)
+    keep[1:-1] = (fit[1:-1] != fit[:-2]) | (fit[1:-1] != fit[2:])
+    share, block = np.unique(fit, return_inverse=True)
+    members = np.bincount(block, weights=counts).astype(np.int64)
+    n = members[np.searchsorted(share, fit[keep])]
+    return ux[keep], fit[keep], n
+
+
 def _curve(dist: np.ndarray, ok: np.ndarray) -> dict:
     """The non-increasing share of right matches against log distance (isotonic
     regression), each block's share pulled toward ½ by half a pair each way (k + ½)/(n + 1)
     so that a few pairs cannot say 0 or 1 (and held at or below the nearer blocks'),
     thinned to at most :data:`KNOTS` knots."""
-    from sklearn.isotonic import IsotonicRegression  # here: it loads scipy, which queries never need
-
-    x = np.log(np.maximum(dist, 1e-12))
-    fit = IsotonicRegression(increasing=False, y_min=0.0, y_max=1.0, out_of_bounds="clip").fit(x, ok)
-    share, members = np.unique(fit.predict(x), return_counts=True)
-    kx, ky = fit.X_thresholds_, fit.y_thresholds_
-    n = members[np.clip(np.searchsorted(share, ky), 0, share.size - 1)]
+    kx, ky, n = _isotonic_knots(np.log(np.maximum(dist, 1e-12)), ok.astype(np.float64))
     ky = np.minimum.accumulate((ky * n + 0.5) / (n + 1.0))  # a short far stretch pulled up stays below
     if kx.size > KNOTS:
         keep = np.unique(np.round(np.linspace(0, kx.size - 1, KNOTS)).astype(int))
