@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mocapdb.analysis.analyse import analyse, label_laps, score_laps
 from mocapdb.analysis.studies import recorded_study
@@ -449,6 +451,45 @@ def test_turns_that_keep_moving_still_end_laps():
     laps, turns, bouts = detect_laps(Recording(t, ("l_wrist",), acc, gyro, rate))
     assert len(laps) == 3 and len(turns) == 2 and bouts == [[0, 1, 2]]
     np.testing.assert_allclose([a for a, _ in laps], [0.0, 24.0, 48.0], atol=1.0)
+
+
+@pytest.mark.parametrize("n", [7, 150, 2_000])
+def test_activity_a_block_at_a_time_is_the_whole_recordings_moving_average(n: int, monkeypatch):
+    """The activity worked out in blocks of 64 samples (windows of 45) equals the larger
+    wrist norm's moving average over the whole recording (``np.convolve``, zeros beyond
+    its ends: ``"same"`` mode when the recording is longer than a window)."""
+    from mocapdb.io.recording import Recording
+    from mocapdb.signals import laps as L
+
+    rate = 30.0
+    rng = np.random.default_rng(n)
+    gyro = rng.normal(scale=3.0, size=(n, 2, 3))
+    acc = np.tile([0.0, GRAVITY, 0.0], (n, 2, 1))
+    rec = Recording(np.arange(n) / rate, ("l_wrist", "r_wrist"), acc, gyro, rate)
+    act = np.linalg.norm(gyro, axis=-1).max(axis=1)
+    win = int(L.WINDOW_S * rate)
+    want = np.convolve(act, np.ones(win) / win, mode="full")[(win - 1) // 2 :][:n]
+    monkeypatch.setattr(L, "BLOCK", 64)
+    got = L.activity(rec, ["l_wrist", "r_wrist"])
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    if n > win:
+        np.testing.assert_allclose(got, np.convolve(act, np.ones(win) / win, mode="same"), rtol=1e-12)
+
+
+@given(st.lists(st.booleans(), max_size=200))
+@settings(max_examples=100, deadline=None)
+def test_spans_are_the_runs_of_true(mask: list[bool]):
+    from itertools import groupby
+
+    from mocapdb.signals.laps import spans
+
+    want, at = [], 0
+    for value, run in groupby(mask):
+        k = len(list(run))
+        if value:
+            want.append((at, at + k))
+        at += k
+    assert spans(np.array(mask, dtype=bool)) == want
 
 
 def test_library_sizes_double_up_to_all_the_others():

@@ -8,8 +8,9 @@ from numpy.typing import NDArray
 
 from ..core.body import PARTS, parts_of_kind
 from ..core.errors import InputError
+from ..core.rotations import vec_norm
 from ..io.recording import Recording
-from ..io.spill import norms
+from ..io.spill import release
 
 __all__ = [
     "ACTIVE_RAD_S",
@@ -18,6 +19,7 @@ __all__ = [
     "REST_S",
     "TURN_SHARE",
     "WINDOW_S",
+    "activity",
     "detect_laps",
     "spans",
 ]
@@ -46,8 +48,36 @@ REST_S = 10.0  #: a pause between laps at least this long is a rest, shorter a t
 
 def spans(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
     """(start, stop) sample indices of each run of True in ``mask``."""
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    padded = np.zeros(mask.size + 2, dtype=np.int8)  # a byte a sample, an hour at 333 Hz 1.2 MB
+    padded[1:-1] = mask
+    edges = np.diff(padded)
     return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist(), strict=True))
+
+
+#: Samples of activity worked out at a time (a block's wrist norms, then its level).
+BLOCK = 1 << 18
+
+
+def activity(rec: Recording, wrists: list[str]) -> NDArray[np.float64]:
+    """The activity (N,) of ``rec``: the larger of the ``wrists``' gyro norms (rad/s),
+    averaged over :data:`WINDOW_S` centred on each sample (``np.convolve`` in ``"same"``
+    mode: the mean over the part of the window inside the recording, zeros beyond it),
+    worked out a block of :data:`BLOCK` samples and its window's margins at a time, the
+    spilled gyro's pages released after each: an hour holds one array of N, not five."""
+    n = rec.n_samples
+    win = max(int(WINDOW_S * rec.rate), 1)
+    kernel, half = np.ones(win) / win, (win - 1) // 2
+    level = np.empty(n)
+    for s in range(0, n, BLOCK):
+        e = min(s + BLOCK, n)
+        a0, a1 = max(0, s + half - win + 1), min(n, e + half)  # the samples outputs s..e read
+        act = np.zeros(a1 - a0)
+        for w in wrists:
+            gyro = rec.sensor(w)[1]
+            np.maximum(act, vec_norm(gyro[a0:a1]), out=act)
+            release(gyro)
+        level[s:e] = np.convolve(act, kernel, mode="full")[s + half - a0 : e + half - a0]
+    return level
 
 
 Laps = list[tuple[float, float]]
@@ -66,19 +96,23 @@ def detect_laps(rec: Recording) -> tuple[Laps, Laps, list[list[int]]]:
     wrists = [PARTS[p].sensor for p in parts_of_kind("arm") if PARTS[p].sensor in rec.sensors]
     if not wrists:
         raise InputError("the recording has no wrist sensor: no laps to find")
-    act = norms(rec.sensor(wrists[0])[1])
-    for s in wrists[1:]:  # the larger of the wrists', a wrist at a time
-        np.maximum(act, norms(rec.sensor(s)[1]), out=act)
-    win = max(int(WINDOW_S * rec.rate), 1)
-    level = np.convolve(act, np.ones(win) / win, mode="same")
+    level = activity(rec, wrists)
     moving = level[level > ACTIVE_RAD_S]
-    floor = max(ACTIVE_RAD_S, TURN_SHARE * float(np.median(moving))) if moving.size else ACTIVE_RAD_S
+    floor = ACTIVE_RAD_S
+    if moving.size:
+        floor = max(ACTIVE_RAD_S, TURN_SHARE * float(np.median(moving, overwrite_input=True)))
+    del moving
     active = level > floor
+    del level
     for a, b in spans(~active):  # a dip within a stroke (a glide) is not a turn
         if 0 < a and b < active.size and (b - a) / rec.rate < MIN_TURN_S:
             active[a:b] = True
-    t = rec.t - rec.t[0]
-    laps = [(float(t[a]), float(t[b - 1])) for a, b in spans(active) if (b - a) / rec.rate >= MIN_LAP_S]
+    t0 = rec.t[0]
+    laps = [
+        (float(rec.t[a] - t0), float(rec.t[b - 1] - t0))
+        for a, b in spans(active)
+        if (b - a) / rec.rate >= MIN_LAP_S
+    ]
     turns, bouts = [], []
     for i, lap in enumerate(laps):
         if i and lap[0] - laps[i - 1][1] < REST_S:
