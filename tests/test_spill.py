@@ -85,3 +85,19 @@ def test_a_spill_folder_without_room_is_one_line(damaged: Path, tmp_path: Path, 
     code = main(["calibrate", str(damaged), "--out", str(tmp_path / "m.json")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "MOCAPDB_SPILL_DIR" in err[0] and str(damaged) in err[0]
+
+
+@given(st.integers(0, 400), st.integers(0, 400))
+@settings(max_examples=30, deadline=None)
+def test_rows_of_are_the_rows_a_view_or_of_a_spill_a_copy(a: int, b: int):
+    a, b = min(a, b), max(a, b)
+    for spilled in (False, True):
+        with pytest.MonkeyPatch.context() as m:
+            m.setattr(spill, "SPILL_BYTES", 0 if spilled else spill.SPILL_BYTES)
+            x = spill.channels(400, 2)
+        x[:] = np.arange(x.size, dtype=np.float64).reshape(x.shape)
+        view = x.transpose(2, 0, 1)  # (N, sensors, 6), as a recording's samples lie
+        got = spill.rows_of(view, slice(a, b))
+        assert spill.is_spilled(x) == spilled and not spill.is_spilled(got)
+        assert got.shape == (b - a, 2, 6) and (got.base is not None) == (not spilled)  # a view in memory
+        np.testing.assert_array_equal(got, view[a:b])

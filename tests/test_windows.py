@@ -211,3 +211,17 @@ def test_a_failed_stream_leaves_no_file(library: Path, rec, tmp_path: Path, monk
     with pytest.raises(InputError, match="boom"):
         Library(library).reconstruct_to(rec, tmp_path / "x.bvh", tmp_path / "x.parquet", window=20)
     assert list(tmp_path.iterdir()) == []
+
+
+@given(st.lists(st.booleans(), min_size=1, max_size=60), st.data())
+@settings(max_examples=80, deadline=None)
+def test_saturation_packed_a_bit_a_sample_unpacks_to_any_window(flags: list[bool], data):
+    from mocapdb.query.pipeline import _unpacked
+
+    pinned = np.array(flags, dtype=bool).reshape(-1, 1) & np.array([[True, False, True]])
+    pinned[:, 1] = np.array(flags[::-1], dtype=bool)
+    a = data.draw(st.integers(0, len(flags) - 1))
+    b = data.draw(st.integers(a, len(flags)))
+    got = _unpacked(np.packbits(pinned, axis=0), a, b)
+    assert got.dtype == bool
+    np.testing.assert_array_equal(got, pinned[a:b])

@@ -26,7 +26,7 @@ import numpy as np
 from ..core.errors import InputError
 from ..core.rotations import vec_norm
 
-__all__ = ["SPILL_BYTES", "channels", "is_spilled", "norms", "release", "spill_dir"]
+__all__ = ["SPILL_BYTES", "channels", "is_spilled", "norms", "release", "rows_of", "spill_dir"]
 
 #: Recordings whose samples take more bytes than this are spilled to disk (16 MiB: about
 #: three minutes of six sensors at 333 Hz).
@@ -79,7 +79,25 @@ def norms(x: np.ndarray, block: int = 1 << 16) -> np.ndarray:
     out = np.empty(x.shape[0])
     for a in range(0, x.shape[0], block):
         out[a : a + block] = vec_norm(x[a : a + block])
-    release(x)
+        release(x)  # each block's: the kernel maps a spill file's pages in large folios
+    return out
+
+
+def rows_of(x: np.ndarray, rows: slice) -> np.ndarray:
+    """``x[rows]``: a view of an array in memory; of a spilled one, a copy made a channel
+    (a column of its trailing axes) at a time, the pages released after each.
+
+    A view would do for the values, but reading a few hundred kB of a spilled channel maps
+    several MB of its file (the kernel's page cache keeps a spill file in large folios and
+    maps a touched folio whole: a minute of six sensors at 333 Hz, 5 MB of samples, mapped
+    60 MB), and those stay in the process until released. Copied a channel at a time, a
+    window of the recording costs its own bytes and one channel's folios."""
+    if not is_spilled(x):
+        return x[rows]
+    out = np.empty((len(range(*rows.indices(x.shape[0]))), *x.shape[1:]))
+    for idx in np.ndindex(*x.shape[1:]):
+        out[(slice(None), *idx)] = x[(rows, *idx)]
+        release(x)
     return out
 
 

@@ -20,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..core.body import PARTS, TILT_SENSORS
 from ..core.rotations import quat_apply, quat_conj, quat_exp, quat_mul, quat_slerp
@@ -206,10 +207,12 @@ def reconstruct_stream(
     warnings += [n for n in cal.notes if n.startswith("no still")]
     grid = _output_grid(rec, opts.fps)
     # a saturated gyro is found on the whole recording (its range is its largest reading)
-    sat = {}
+    sat: dict[str, tuple[NDArray[np.uint8], str | None]] = {}  # packed a bit a sample, and its note
     for name, part in PARTS.items():
         if name in cuts and cuts[name].segments and (part.kind == "arm" or opts.legs == "free"):
-            sat[name] = R.saturated(rec.sensor(part.sensor)[1])
+            pinned = R.saturated(rec.sensor(part.sensor)[1])
+            note = saturation_note(part.sensor, pinned, opts) if pinned.any() else None
+            sat[name] = (np.packbits(pinned, axis=0), note)
             rec.release()
     rec.release()
     sources: dict[str, str] = {}
@@ -238,7 +241,7 @@ def _window(
     matches: dict[str, list[list[Match]]],
     ground: GroundArrays,
     grid: OutputGrid | None,
-    sat: dict[str, Array],
+    sat: dict[str, tuple[NDArray[np.uint8], str | None]],
     sources: dict[str, str],
     warnings: list[str],
     timings: dict[str, float],
@@ -285,10 +288,11 @@ def _window(
             first = 0
         else:
             wcut, wmatches, first = (cut, matches[name], 0) if whole else window_cut(cut, matches[name], w)
-            s = sat.get(name)
-            if s is not None and s.any():
-                warnings.append(saturation_note(part.sensor, s, opts))
-            s = None if s is None else s[w.a : w.b]
+            s = None
+            if name in sat:
+                bits, note = sat[name]
+                warnings += [note] if note else []
+                s = _unpacked(bits, w.a, w.b)
             inp = PartInput(ground, rw, gyro, trunk, opts, part, wcut, wmatches, at, saturation=s)
             res = RECONSTRUCTORS[part.kind](inp)
         sources[name] = res.source
@@ -307,6 +311,11 @@ def _window(
     confidence = {p: _per_sample_confidence(o, matches.get(p, [])) for p, o in owner.items()}
     timings["resample"] += time.perf_counter() - t
     return Piece(out_t, q, owner, dist, confidence), roll[own]
+
+
+def _unpacked(bits: NDArray[np.uint8], a: int, b: int) -> NDArray[np.bool_]:
+    """Rows ``[a, b)`` of a boolean array packed along its first axis (``np.packbits``)."""
+    return np.unpackbits(bits[a // 8 : (b + 7) // 8], axis=0)[a % 8 : a % 8 + b - a].astype(bool)
 
 
 def _per_sample_confidence(owner: Array, matches: list[list[Match]]) -> Array:

@@ -48,6 +48,7 @@ from ..core.rotations import (
     vec_norm,
 )
 from ..core.skeleton import BONES, HINGE_AXIS, UP
+from ..io.spill import release
 
 __all__ = [
     "PartResult",
@@ -424,15 +425,24 @@ def weighted_ground(tracks_per_match: list[Array], weights: Array) -> Array:
     return quat_mean(np.stack(tracks_per_match), weights, axis=0)
 
 
+def _abs_max(g: Array, rows: slice) -> Array:
+    """Per axis, the largest magnitude of ``g[rows]``, its pages released after if spilled."""
+    top = np.abs(g[rows]).max(axis=0)
+    release(g)
+    return top
+
+
 def saturated(gyro: Array) -> NDArray[np.bool_]:
     """Per axis (N, 3): samples of a sensor-frame gyro (N, 3) pinned at that axis's
     largest magnitude (its range limit), on axes pinned at least three times."""
     g = np.asarray(gyro, dtype=np.float64)
     blocks = [slice(a, a + CHUNK) for a in range(0, g.shape[0], CHUNK)]  # no (N, 3) temporaries
-    top = np.max([np.abs(g[b]).max(axis=0) for b in blocks], axis=0) if blocks else np.zeros(3)
+    top = np.max([_abs_max(g, b) for b in blocks], axis=0) if blocks else np.zeros(3)
+    release(g)
     pinned = np.empty(g.shape, dtype=bool)
     for b in blocks:
         pinned[b] = (np.abs(g[b]) >= 0.995 * top) & (top > 0)
+        release(g)  # a spilled gyro's pages a block at a time (:func:`~mocapdb.io.spill.rows_of`)
     pinned[:, pinned.sum(axis=0) < 3] = False
     return pinned
 

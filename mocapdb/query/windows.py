@@ -26,6 +26,7 @@ import numpy as np
 from ..core.body import PARTS
 from ..core.errors import InputError
 from ..io.recording import Recording
+from ..io.spill import rows_of
 from ..signals.parts import PartSegments, Rhythm
 from ..signals.segment import Segment
 from . import tilt as T
@@ -236,8 +237,11 @@ def window_cut(
 
 
 def window_recording(rec: Recording, w: Window) -> Recording:
-    """Samples ``[w.a, w.b)`` of ``rec`` (views, not copies)."""
+    """Samples ``[w.a, w.b)`` of ``rec``: views, or of a spilled recording copies made a
+    channel at a time (:func:`~mocapdb.io.spill.rows_of`)."""
     if (w.a, w.b) == (0, rec.n_samples):
         return rec
     rows = slice(w.a, w.b)
-    return Recording(rec.t[rows], rec.sensors, rec.acc[rows], rec.gyro[rows], rec.rate, rec.meta)
+    return Recording(
+        rec.t[rows], rec.sensors, rows_of(rec.acc, rows), rows_of(rec.gyro, rows), rec.rate, rec.meta
+    )
