@@ -10,8 +10,11 @@ scipy.interpolate, pyarrow's pandas) is imported before the clock too, and repor
 start-up: the target is per process with start-up excluded. The pool of two processes
 starts its workers itself, so they import inside the clock.
 
-Run: ``python benchmarks/ingest.py [--clips N] [--seconds S]``. Prints a table, writes
-``benchmarks/results/ingest.json``.
+With ``--before REV`` the one-process case runs on the code of git revision REV too (its
+tree exported beside), in the same run, for a ratio on one machine at one time.
+
+Run: ``python benchmarks/ingest.py [--clips N] [--seconds S] [--before REV]``. Prints a
+table, writes ``benchmarks/results/ingest.json``.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks._common import in_fresh_process, record, table
+from benchmarks._common import export_tree, in_fresh_process, record, table
 
 STAGES = ("parse", "align", "simulate", "segment", "features", "tables", "write", "index")
 MODES = ("1 process", "2 processes", "dask 2 workers")
@@ -65,12 +68,15 @@ def _worker_reset() -> None:
     reset_peak()
 
 
-def case(work: str, mode: str) -> dict:
-    """Ingest the clips of ``work/ground`` into ``work/<mode>`` with one executor."""
+def case(work: str, mode: str, tree: str = "") -> dict:
+    """Ingest the clips of ``work/ground`` into ``work/<mode>`` with one executor (with the
+    mocapdb of source ``tree``, default this one)."""
+    if tree:
+        sys.path.insert(0, tree)
     from mocapdb.ingestion import ingest
 
     files = sorted(str(p) for p in (Path(work) / "ground").glob("*.bvh"))
-    lib = Path(work) / mode.replace(" ", "_")
+    lib = Path(work) / (mode.replace(" ", "_") + ("_before" if tree else ""))
     out: dict = {"mode": mode, "library": str(lib)}
     if mode.startswith("dask"):
         from distributed import Client
@@ -107,6 +113,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--clips", type=int, default=8, help="clips per run (default 8)")
     ap.add_argument("--seconds", type=float, default=30.0, help="seconds per clip (default 30)")
+    ap.add_argument("--before", default=None, help="also run one process on this git revision's code")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp())
@@ -114,9 +121,14 @@ def main() -> None:
         work / "ground", subjects=args.clips, conditions=("lying",), seconds=args.seconds, fps=120
     )
     frames = sum(e["frames"] for e in entries)
+    runs = [(mode, "") for mode in MODES]
+    if args.before:
+        runs.append(("1 process", export_tree(args.before, work / "before")))
     rows = []
-    for mode in MODES:
-        r = in_fresh_process(case, str(work), mode)
+    for mode, tree in runs:
+        r = in_fresh_process(case, str(work), mode, tree)
+        if tree:
+            r["mode"] = f"1 process, {args.before}"
         r.update(
             clips=len(entries), frames_per_s=frames / r["wall_s"], clips_per_s=len(entries) / r["wall_s"]
         )
@@ -150,7 +162,13 @@ def main() -> None:
     )
     record(
         "ingest",
-        {"clips": len(entries), "seconds_per_clip": args.seconds, "frames": frames, "rows": rows},
+        {
+            "clips": len(entries),
+            "seconds_per_clip": args.seconds,
+            "frames": frames,
+            "rows": rows,
+            "before_rev": args.before,
+        },
         args.out,
     )
 
