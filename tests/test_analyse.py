@@ -440,17 +440,49 @@ def test_turns_that_keep_moving_still_end_laps():
     an absolute stillness: three 20-s laps joined by 4-s turns in which the wrist still
     turns at 1.6 rad/s (above the 1 rad/s floor, well under 60 % of the swimming's ~4 rad/s)
     are three laps and two turns (a floor taken as the smaller of the two would merge them)."""
+    laps, turns, bouts = detect_laps(_three_laps_turning_at(1.6))
+    assert len(laps) == 3 and len(turns) == 2 and bouts == [[0, 1, 2]]
+    np.testing.assert_allclose([a for a, _ in laps], [0.0, 24.0, 48.0], atol=1.0)
+
+
+def _three_laps_turning_at(turn_speed: float):
+    """Three 20-s laps of a wrist at 4 ± 3 rad/s joined by 4-s turns at ``turn_speed``."""
     from mocapdb.io.recording import Recording
 
     rate = 30.0
     t = np.arange(int(68 * rate)) / rate
     turning = ((t >= 20) & (t < 24)) | ((t >= 44) & (t < 48))
-    speed = np.where(turning, 1.6, 4.0 + 3.0 * np.sin(2 * np.pi * t / 1.5))
+    speed = np.where(turning, turn_speed, 4.0 + 3.0 * np.sin(2 * np.pi * t / 1.5))
     gyro = np.stack([speed, np.zeros_like(t), np.zeros_like(t)], axis=1)[:, None, :]
     acc = np.tile([0.0, GRAVITY, 0.0], (t.size, 1))[:, None, :]
-    laps, turns, bouts = detect_laps(Recording(t, ("l_wrist",), acc, gyro, rate))
-    assert len(laps) == 3 and len(turns) == 2 and bouts == [[0, 1, 2]]
-    np.testing.assert_allclose([a for a, _ in laps], [0.0, 24.0, 48.0], atol=1.0)
+    return Recording(t, ("l_wrist",), acc, gyro, rate)
+
+
+def test_lap_thresholds_are_the_detectors_and_its_grid_counts_them():
+    from mocapdb.signals import laps as L
+
+    rec = _three_laps_turning_at(1.6)
+    assert len(L.detect_laps(rec)[0]) == 3  # turns below 60 % of the ~4 rad/s swimming
+    # a pause share of 0.3 (1.2 rad/s) takes the turns at 1.6 rad/s for swimming: one lap
+    assert len(L.detect_laps(rec, L.LapThresholds(turn_share=0.3))[0]) == 1
+    errors = L.lap_count_errors([rec], [3])
+    for j, th in enumerate(L.THRESHOLD_GRID):
+        assert errors[0, j] == len(L.detect_laps(rec, th)[0]) - 3
+    assert {0, -2} <= set(errors[0].tolist())  # the grid holds both readings of the turns
+
+
+def test_lap_thresholds_are_chosen_within_one_then_exact_then_the_defaults():
+    from mocapdb.signals import laps as L
+
+    grid = (L.LapThresholds(1.0, 0.3, 0.3), L.DEFAULT_THRESHOLDS, L.LapThresholds(0.5, 0.4, 0.6))
+    # the first: all within one, none exact; the others: two within one, both exact
+    errors = np.array([[1, 0, 0], [1, 0, 0], [-1, 3, 3]])
+    assert L.choose_thresholds(errors, grid) == grid[0]
+    errors[2] = [-1, 1, 1]  # now all within one for all three: the exact ones win, the default first
+    assert L.choose_thresholds(errors, grid) == L.DEFAULT_THRESHOLDS
+    errors[:, 1] = [2, 2, 2]
+    assert L.choose_thresholds(errors, grid) == grid[2]
+    assert L.choose_thresholds(np.zeros((0, 3), dtype=np.int64), grid) == L.DEFAULT_THRESHOLDS
 
 
 @pytest.mark.parametrize("n", [7, 150, 2_000])

@@ -30,7 +30,7 @@ from ..library.novelty import UNLIKE_TYPICALITY, Novelty
 from ..library.style import LapCalibration
 from ..query import Library
 from ..query.report import span_rates
-from ..signals.laps import ACTIVE_RAD_S, MIN_LAP_S, MIN_TURN_S, REST_S, TURN_SHARE, WINDOW_S, detect_laps
+from ..signals.laps import ACTIVE_RAD_S, DEFAULT_THRESHOLDS, MIN_LAP_S, REST_S, LapThresholds, detect_laps
 from ..signals.parts import PartSegments, segment_parts
 from ..signals.style import STYLE_FEATURES, canonical_frame, other_wrist_turn, spec_hash, strokes_features
 from .style import StyleModel, style_model
@@ -286,10 +286,12 @@ def analyse(
     model: StyleModel | None = None,
     side: str = "auto",
     unsure: float = 0.0,
+    lap_thresholds: LapThresholds = DEFAULT_THRESHOLDS,
 ) -> dict:
-    """Bouts, turns and laps of ``rec`` and, per lap, its style (the vote of its arm
-    strokes against ``lib``'s sensor-only clips), cycles, strokes, rates (and with
-    ``pool_length``, m, the distance per stroke): JSON-ready (see the module doc).
+    """Bouts, turns and laps of ``rec`` (found with ``lap_thresholds``) and, per lap, its
+    style (the vote of its arm strokes against ``lib``'s sensor-only clips), cycles,
+    strokes, rates (and with ``pool_length``, m, the distance per stroke): JSON-ready (see
+    the module doc).
 
     ``side``: ``"auto"`` reads each wrist's strokes as from the other wrist when more than
     :data:`OTHER_WRIST_SHARE` of them look so (a watch worn on the other wrist than
@@ -303,7 +305,7 @@ def analyse(
     note = None
     if model is None:
         model, note = style_model(lib)
-    laps, turns, bouts = detect_laps(rec)
+    laps, turns, bouts = detect_laps(rec, lap_thresholds)
     strokes: list[Stroke] = []
     sides: dict[str, dict] = {}
     for name, cut in segment_parts(rec, parts_of_kind("arm")).items():
@@ -346,16 +348,19 @@ def analyse(
             },
         },
         "warnings": _lap_warnings(lap_rows, note),
-        "method": {
-            "side": side,
-            "unsure": unsure,
-            "window_s": WINDOW_S,
-            "active_rad_s": ACTIVE_RAD_S,
-            "turn_share": TURN_SHARE,
-            "min_turn_s": MIN_TURN_S,
-            "min_lap_s": MIN_LAP_S,
-            "rest_s": REST_S,
-        },
+        "method": {"side": side, "unsure": unsure, **_lap_method(lap_thresholds)},
+    }
+
+
+def _lap_method(th: LapThresholds) -> dict:
+    """The lap detector's settings, as the analysis reports them."""
+    return {
+        "window_s": th.window_s,
+        "active_rad_s": ACTIVE_RAD_S,
+        "turn_share": th.turn_share,
+        "min_turn_s": th.min_turn_s,
+        "min_lap_s": MIN_LAP_S,
+        "rest_s": REST_S,
     }
 
 

@@ -13,6 +13,7 @@ import math
 import shutil
 import tempfile
 from collections.abc import Sequence
+from dataclasses import asdict
 from itertools import pairwise
 from pathlib import Path
 
@@ -27,6 +28,7 @@ from ..io.motion import read_motion
 from ..io.recording_files import RECORDING_SUFFIXES, read_recording
 from ..library.store import Store
 from ..query import Library
+from ..signals.laps import choose_thresholds, lap_count_errors
 from ..signals.simulate import simulate
 from .analyse import analyse, covering_lap, label_laps
 from .evaluate import METHODS, Metrics, evaluate_methods, frame_errors, resample_to, truth_in_swim_frame
@@ -449,6 +451,11 @@ class _SwimmerFolds:
         self.recs = {
             n: [read_recording(f, format=format, wrist=wrist) for f in fs] for n, fs in swimmers.items()
         }
+        # each recording's lap count against its labels under every threshold of the grid:
+        # a fold chooses the lap thresholds on its library's swimmers' rows
+        self.lap_errors = {
+            n: lap_count_errors(rs, [len(label_laps(r)) for r in rs]) for n, rs in self.recs.items()
+        }
         self.names = list(swimmers)
         self.total = len(self.names) ** 2
         self.done = 0
@@ -461,9 +468,10 @@ class _SwimmerFolds:
         excluded = set().union(*(self.by_subject[s] for s in self.names if s not in keep))
         sub = Library(self.lib, exclude=excluded)
         model = StyleModel.fit(sub, calibrate=calibrate)
+        chosen = choose_thresholds(np.concatenate([self.lap_errors[s] for s in library_of]))
         pairs, counts = [], []
         for rec in self.recs[held]:
-            out = analyse(sub, rec, model=model, side=self.side)
+            out = analyse(sub, rec, model=model, side=self.side, lap_thresholds=chosen)
             found, truth = out["laps"], label_laps(rec)
             for a, b, style in truth:
                 k = covering_lap(found, a, b)
@@ -483,6 +491,7 @@ class _SwimmerFolds:
                     "read_as_other_wrist": any(
                         w["styles_from"] != w["read_as"] for w in out["wrists"].values()
                     ),
+                    "lap_thresholds": asdict(chosen),
                 }
             )
         self.done += 1
@@ -511,6 +520,15 @@ def reliability(probability: np.ndarray, right: np.ndarray) -> list[dict]:
                 }
             )
     return out
+
+
+def _chosen_thresholds(counts: list[dict]) -> list[dict]:
+    """Each distinct choice of lap thresholds among the folds, with its held-out swimmers."""
+    held: dict[tuple, set[str]] = {}
+    for c in counts:
+        if "lap_thresholds" in c:
+            held.setdefault(tuple(sorted(c["lap_thresholds"].items())), set()).add(c["swimmer"])
+    return [{**dict(k), "swimmers": len(v)} for k, v in sorted(held.items(), key=lambda kv: -len(kv[1]))]
 
 
 def _recorded_summary(
@@ -567,6 +585,8 @@ def _recorded_summary(
         "lap_count": loo_counts,
         "lap_count_within_one": round(float(np.mean(np.abs(errors) <= 1)), 4) if errors else None,
         "lap_count_exact": round(float(np.mean(np.asarray(errors) == 0)), 4) if errors else None,
+        # the lap thresholds each fold chose on its library's swimmers (held swimmers per choice)
+        "lap_thresholds": _chosen_thresholds(loo_counts),
         "library_size_accuracy": sizes,
         # recordings the wrist check read as from the other wrist (all were worn as read)
         "read_as_other_wrist": flipped,

@@ -188,7 +188,13 @@ def _recorded_study(args: argparse.Namespace) -> Result:
             for b in res["reliability"]
         ),
         f"  lap count: exact in {100 * res['lap_count_exact']:.0f}% of recordings, within ±1 in "
-        f"{100 * res['lap_count_within_one']:.0f}%",
+        f"{100 * res['lap_count_within_one']:.0f}% (thresholds chosen in each fold: "
+        + "; ".join(
+            f"window {c['window_s']:g} s, pause below {c['turn_share']:g}, turns ≥ {c['min_turn_s']:g} s "
+            f"for {c['swimmers']}"
+            for c in res.get("lap_thresholds", [])
+        )
+        + ")",
         "  library size → accuracy: "
         + ", ".join(f"{k} swimmer(s) {100 * v:.1f}%" for k, v in res["library_size_accuracy"].items()),
         f"  recordings read as the other wrist (--side {args.side}): "

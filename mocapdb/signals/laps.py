@@ -3,6 +3,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -14,13 +17,18 @@ from ..io.spill import release
 
 __all__ = [
     "ACTIVE_RAD_S",
+    "DEFAULT_THRESHOLDS",
     "MIN_LAP_S",
     "MIN_TURN_S",
     "REST_S",
+    "THRESHOLD_GRID",
     "TURN_SHARE",
     "WINDOW_S",
+    "LapThresholds",
     "activity",
+    "choose_thresholds",
     "detect_laps",
+    "lap_count_errors",
     "spans",
 ]
 
@@ -58,14 +66,34 @@ def spans(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
 BLOCK = 1 << 18
 
 
-def activity(rec: Recording, wrists: list[str]) -> NDArray[np.float64]:
+@dataclass(frozen=True)
+class LapThresholds:
+    """The lap detector's thresholds that are chosen from data (:func:`choose_thresholds`;
+    the defaults are :data:`WINDOW_S`, :data:`TURN_SHARE` and :data:`MIN_TURN_S`)."""
+
+    window_s: float = WINDOW_S  #: activity's averaging window, s
+    turn_share: float = TURN_SHARE  #: a pause is below this share of the median swimming activity
+    min_turn_s: float = MIN_TURN_S  #: a shorter pause is a glide, s
+
+
+#: The thresholds a lap detection uses unless given others.
+DEFAULT_THRESHOLDS = LapThresholds()
+
+#: The thresholds :func:`choose_thresholds` chooses among (the grid the defaults came from,
+#: less the accelerometer weight they set to 0): 3 windows × 4 shares × 3 shortest turns.
+THRESHOLD_GRID = tuple(
+    LapThresholds(w, s, m) for w in (0.5, 1.0, 1.5) for s in (0.3, 0.4, 0.5, 0.6) for m in (0.3, 0.6, 1.0)
+)
+
+
+def activity(rec: Recording, wrists: list[str], window_s: float = WINDOW_S) -> NDArray[np.float64]:
     """The activity (N,) of ``rec``: the larger of the ``wrists``' gyro norms (rad/s),
-    averaged over :data:`WINDOW_S` centred on each sample (``np.convolve`` in ``"same"``
+    averaged over ``window_s`` centred on each sample (``np.convolve`` in ``"same"``
     mode: the mean over the part of the window inside the recording, zeros beyond it),
     worked out a block of :data:`BLOCK` samples and its window's margins at a time, the
     spilled gyro's pages released after each: an hour holds one array of N, not five."""
     n = rec.n_samples
-    win = max(int(WINDOW_S * rec.rate), 1)
+    win = max(int(window_s * rec.rate), 1)
     kernel, half = np.ones(win) / win, (win - 1) // 2
     level = np.empty(n)
     for s in range(0, n, BLOCK):
@@ -83,29 +111,40 @@ def activity(rec: Recording, wrists: list[str]) -> NDArray[np.float64]:
 Laps = list[tuple[float, float]]
 
 
-def detect_laps(rec: Recording) -> tuple[Laps, Laps, list[list[int]]]:
+def detect_laps(
+    rec: Recording, thresholds: LapThresholds = DEFAULT_THRESHOLDS
+) -> tuple[Laps, Laps, list[list[int]]]:
     """(laps, turns, bouts) of a swim from its arm sensors' activity, never from labels:
     laps and turns as (t0, t1) s from the recording's start, bouts as lists of lap indices.
 
-    Activity is the arm gyro norm (rad/s) averaged over :data:`WINDOW_S`; it is active
-    above :data:`ACTIVE_RAD_S` and above :data:`TURN_SHARE` of its median while active; a
-    pause shorter than :data:`MIN_TURN_S` belongs to the stroke around it (a glide); an
-    active span of at least :data:`MIN_LAP_S` is a lap; a pause between two laps shorter
-    than :data:`REST_S` is a turn, a longer one a rest; a bout is a run of laps joined by
-    turns. A rest is not a lap and a turn is not a stroke."""
+    Activity is the arm gyro norm (rad/s) averaged over ``thresholds.window_s``; it is
+    active above :data:`ACTIVE_RAD_S` and above ``thresholds.turn_share`` of its median
+    while active; a pause shorter than ``thresholds.min_turn_s`` belongs to the stroke
+    around it (a glide); an active span of at least :data:`MIN_LAP_S` is a lap; a pause
+    between two laps shorter than :data:`REST_S` is a turn, a longer one a rest; a bout is
+    a run of laps joined by turns. A rest is not a lap and a turn is not a stroke."""
+    return _laps_of(activity(rec, _wrists(rec), thresholds.window_s), rec, thresholds)
+
+
+def _wrists(rec: Recording) -> list[str]:
     wrists = [PARTS[p].sensor for p in parts_of_kind("arm") if PARTS[p].sensor in rec.sensors]
     if not wrists:
         raise InputError("the recording has no wrist sensor: no laps to find")
-    level = activity(rec, wrists)
+    return wrists
+
+
+def _laps_of(
+    level: NDArray[np.float64], rec: Recording, th: LapThresholds
+) -> tuple[Laps, Laps, list[list[int]]]:
+    """:func:`detect_laps` from the recording's activity ``level`` (left as it is)."""
     moving = level[level > ACTIVE_RAD_S]
     floor = ACTIVE_RAD_S
     if moving.size:
-        floor = max(ACTIVE_RAD_S, TURN_SHARE * float(np.median(moving, overwrite_input=True)))
+        floor = max(ACTIVE_RAD_S, th.turn_share * float(np.median(moving, overwrite_input=True)))
     del moving
     active = level > floor
-    del level
     for a, b in spans(~active):  # a dip within a stroke (a glide) is not a turn
-        if 0 < a and b < active.size and (b - a) / rec.rate < MIN_TURN_S:
+        if 0 < a and b < active.size and (b - a) / rec.rate < th.min_turn_s:
             active[a:b] = True
     t0 = rec.t[0]
     laps = [
@@ -121,3 +160,28 @@ def detect_laps(rec: Recording) -> tuple[Laps, Laps, list[list[int]]]:
         else:
             bouts.append([i])
     return laps, turns, bouts
+
+
+def lap_count_errors(
+    recs: Sequence[Recording], truth: Sequence[int], grid: Sequence[LapThresholds] = THRESHOLD_GRID
+) -> NDArray[np.int64]:
+    """(recordings, grid) laps found by :func:`detect_laps` with each of ``grid``'s
+    thresholds less the ``truth`` (laps labelled) of each recording."""
+    out = np.zeros((len(recs), len(grid)), dtype=np.int64)
+    for i, rec in enumerate(recs):
+        levels = {w: activity(rec, _wrists(rec), w) for w in sorted({g.window_s for g in grid})}
+        out[i] = [len(_laps_of(levels[g.window_s], rec, g)[0]) - truth[i] for g in grid]
+    return out
+
+
+def choose_thresholds(
+    errors: NDArray[np.int64], grid: Sequence[LapThresholds] = THRESHOLD_GRID
+) -> LapThresholds:
+    """The thresholds of ``grid`` whose lap counts (``errors``: :func:`lap_count_errors` of
+    some recordings) are within one lap of the labels on the most recordings, then exact on
+    the most; ties go to the defaults, then to the later in ``grid``."""
+    if errors.shape[0] == 0:
+        return DEFAULT_THRESHOLDS
+    near, exact = (np.abs(errors) <= 1).mean(axis=0), (errors == 0).mean(axis=0)
+    default = np.array([g == DEFAULT_THRESHOLDS for g in grid])
+    return grid[int(np.lexsort((default, exact, near))[-1])]
