@@ -483,6 +483,8 @@ def test_lap_thresholds_are_chosen_within_one_then_exact_then_the_defaults():
     errors[:, 1] = [2, 2, 2]
     assert L.choose_thresholds(errors, grid) == grid[2]
     assert L.choose_thresholds(np.zeros((0, 3), dtype=np.int64), grid) == L.DEFAULT_THRESHOLDS
+    others = (grid[0], grid[2])  # a full tie without the defaults: the later
+    assert L.choose_thresholds(np.zeros((3, 2), dtype=np.int64), others) == grid[2]
 
 
 @pytest.mark.parametrize("n", [7, 150, 2_000])

@@ -196,5 +196,6 @@ def test_one_build_reads_each_clip_once_and_a_full_reader_reads_again_the_same(t
     other = frames(clips[1:])
     np.testing.assert_array_equal(frames(clips[:1])[clips[0]], one[clips[0]])
     assert len(reads) == 3  # dropped for the other clip, read again: the same rotations
-    assert other[clips[1]].shape[1:] == (len(BONES), 4)
+    assert other[clips[1]].shape[1:] == (len(BONES), 4) and not other[clips[1]].flags.writeable
+    assert list(frames([clips[0], clips[0]])) == [clips[0]]  # a clip asked for twice is one
     assert _entries(tmp_path / "lib") == before  # the same curves as the ingest's own build

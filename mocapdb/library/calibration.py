@@ -221,7 +221,9 @@ class ClipFrames:
         self._kept: dict[str, Array] = {}
 
     def __call__(self, names: list[str]) -> dict[str, Array]:
-        """The rotations of clips ``names`` (frame ``f`` at row ``f``), by clip."""
+        """The rotations of clips ``names`` (frame ``f`` at row ``f``), by clip; read-only
+        arrays, shared with the reader's later calls."""
+        names = list(dict.fromkeys(names))
         missing = [c for c in names if c not in self._kept]
         for k in range(0, len(missing), READ_CLIPS):
             batch = missing[k : k + READ_CLIPS]
@@ -232,6 +234,7 @@ class ClipFrames:
             for c in batch:
                 mine = np.flatnonzero(ids == c)
                 self._kept[c] = q[mine[np.argsort(frame[mine], kind="stable")]]
+                self._kept[c].setflags(write=False)
         got = {c: self._kept.pop(c) for c in names}
         self._kept.update(got)  # the most recent last
         while len(self._kept) > len(names) and sum(v.nbytes for v in self._kept.values()) > KEEP_BYTES:

@@ -88,8 +88,9 @@ THRESHOLD_GRID = tuple(
 
 def activity(rec: Recording, wrists: list[str], window_s: float = WINDOW_S) -> NDArray[np.float64]:
     """The activity (N,) of ``rec``: the larger of the ``wrists``' gyro norms (rad/s),
-    averaged over ``window_s`` centred on each sample (``np.convolve`` in ``"same"``
-    mode: the mean over the part of the window inside the recording, zeros beyond it),
+    averaged over ``window_s`` centred on each sample: the window's sum over its whole
+    length, samples beyond the recording's ends counting as zeros (``np.convolve`` in
+    ``"same"`` mode; N values also when the recording is shorter than the window),
     worked out a block of :data:`BLOCK` samples and its window's margins at a time, the
     spilled gyro's pages released after each: an hour holds one array of N, not five."""
     n = rec.n_samples
