@@ -438,7 +438,6 @@ def saturated(gyro: Array) -> NDArray[np.bool_]:
     g = np.asarray(gyro, dtype=np.float64)
     blocks = [slice(a, a + CHUNK) for a in range(0, g.shape[0], CHUNK)]  # no (N, 3) temporaries
     top = np.max([_abs_max(g, b) for b in blocks], axis=0) if blocks else np.zeros(3)
-    release(g)
     pinned = np.empty(g.shape, dtype=bool)
     for b in blocks:
         pinned[b] = (np.abs(g[b]) >= 0.995 * top) & (top > 0)

@@ -11,9 +11,8 @@ from numpy.typing import NDArray
 
 from ..core.body import PARTS, parts_of_kind
 from ..core.errors import InputError
-from ..core.rotations import vec_norm
 from ..io.recording import Recording
-from ..io.spill import release
+from ..io.spill import norms
 
 __all__ = [
     "ACTIVE_RAD_S",
@@ -101,10 +100,8 @@ def activity(rec: Recording, wrists: list[str], window_s: float = WINDOW_S) -> N
         e = min(s + BLOCK, n)
         a0, a1 = max(0, s + half - win + 1), min(n, e + half)  # the samples outputs s..e read
         act = np.zeros(a1 - a0)
-        for w in wrists:
-            gyro = rec.sensor(w)[1]
-            np.maximum(act, vec_norm(gyro[a0:a1]), out=act)
-            release(gyro)
+        for w in wrists:  # norms releases a spilled gyro's pages after
+            np.maximum(act, norms(rec.sensor(w)[1][a0:a1]), out=act)
         level[s:e] = np.convolve(act, kernel, mode="full")[s + half - a0 : e + half - a0]
     return level
 
