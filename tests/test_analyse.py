@@ -225,6 +225,11 @@ def test_leave_one_swimmer_out_on_the_real_watch_data():
     assert res["per_lap_accuracy"] >= 0.95
     assert min(res["recall"].values()) >= 0.9
     assert res["lap_count_within_one"] >= 0.95
+    # the wrist check's threshold chosen in each fold on its library's swimmers
+    assert res["wrist_thresholds"] and all(0.5 <= t <= 0.95 for t in res["wrist_thresholds"])
+    # one watch: one wrist checked (none in a recording without strokes: swimmer7 has one)
+    checked = [len(c["wrist_check"]) for c in res["lap_count"]]
+    assert max(checked) == 1 and sum(checked) >= len(checked) - 1
     sizes = res["library_size_accuracy"]
     assert sizes["4"] >= sizes["1"]  # more swimmers in the library: no worse
     # each fold's model calibrated on its own training swimmers: every lap has a probability
@@ -270,8 +275,15 @@ def test_a_watch_on_the_other_wrist_is_told_and_read_so(labelled, tmp_path: Path
     out = analyse(Library(labelled["lib"]), rec)
     w = out["wrists"]["l_arm"]
     assert w["read_as"] == "left" and w["looks_like"] == "right" and w["styles_from"] == "right"
+    assert w["other_wrist_share"] > w["other_wrist_threshold"] >= 0.5  # chosen on the two swimmers
     assert w["other_wrist_share"] > 0.8
     assert [lap["style"] for lap in out["laps"]] == truth
+    proc = run_cli("analyse", labelled["lib"], f, "--format", sided, "--wrist", "left")
+    assert proc.returncode == 0, proc.stderr
+    above = (
+        f"look like the right wrist's (read so above {100 * w['other_wrist_threshold']:.0f}%): styles read so"
+    )
+    assert above in proc.stdout
     as_read = analyse(Library(labelled["lib"]), rec, side="as-read")
     assert as_read["wrists"]["l_arm"]["styles_from"] == "left"
     # told correctly, it needs no turning

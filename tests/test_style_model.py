@@ -378,3 +378,35 @@ def test_a_model_stored_before_lap_calibration_is_whole_and_reads_raw(labelled, 
     assert verify_library(Store.open(lib)) == []
     model = load_style_model(Store.open(lib), store.latest().version)
     assert model is not None and model.calibration == LapCalibration()
+
+
+def test_the_wrist_checks_threshold_is_stored_with_its_trees_and_a_bad_one_refused(labelled, tmp_path):  # noqa: F811
+    import io
+    import shutil
+
+    from mocapdb.library.style import store_style_model
+    from mocapdb.library.wrist_check import THRESHOLD_GRID
+
+    lib = tmp_path / "turned"
+    shutil.copytree(labelled["lib"], lib)
+    store = Store.open(lib)
+    version = store.latest().version
+    turn = (np.diag([1.0, -1.0, -1.0]), np.diag([1.0, -1.0, -1.0]))
+    entry = store_style_model(store, version, [turn])
+    key = turn_key(*turn)
+    # two swimmers: two groups, each read by a check learnt on the other
+    assert entry["wrist_thresholds"][key] in THRESHOLD_GRID
+    stored = load_style_model(store, version)
+    assert stored.wrist_thresholds == entry["wrist_thresholds"]
+    fresh = StyleModel.fit(Library(lib))
+    x = fresh.training().features[:20]
+    assert stored.wrist_check(x, *turn) == fresh.wrist_check(x, *turn)  # the same learnt now
+    path = lib / "indexes" / entry["file"]
+    with np.load(path) as a:
+        arrays = {k: (np.array(2.0) if k.startswith("wrist_threshold/") else a[k]) for k in a.files}
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    _restamped(lib, buf.getvalue())
+    with pytest.raises(LibraryError, match=r"unreadable.*wrist_threshold"):
+        load_style_model(Store.open(lib), version)
+    assert any("does not make a model" in p for p in verify_library(Store.open(lib)))

@@ -28,6 +28,7 @@ from ..ingestion.recorded import sample_strokes
 from ..io.recording import Recording
 from ..library.novelty import UNLIKE_TYPICALITY, Novelty
 from ..library.style import LapCalibration
+from ..library.wrist_check import OTHER_WRIST_SHARE
 from ..query import Library
 from ..query.report import span_rates
 from ..signals.laps import ACTIVE_RAD_S, DEFAULT_THRESHOLDS, MIN_LAP_S, REST_S, LapThresholds, detect_laps
@@ -80,12 +81,6 @@ ANALYSE_PARAMS: dict[str, Param] = table(
         type=float,
     ),
 )
-#: ``side="auto"`` reads a wrist's strokes as the other wrist's when more than this share
-#: of them look so. On the real watch data, leave one swimmer out, the watches as worn gave
-#: at most 0.31 and the same strokes as the other wrist reads them at least 0.69 with four
-#: swimmers in the library; with one to three the two overlap (README), so a share between
-#: 0.5 and this is reported, not acted on.
-OTHER_WRIST_SHARE = 0.65
 #: A lap's arms alternate when their strokes start more than this many cycles apart (see
 #: :func:`arm_phase`; together is 0, alternating 0.5): halfway, not fitted.
 ALTERNATE_PHASE = 0.25
@@ -243,7 +238,8 @@ def arm_styles(
     recording's start, duration s, style, probability per style) per stroke). With a
     one-watch map that has axes
     per side, the strokes are also read as the other wrist would read them, and read so
-    when more than :data:`OTHER_WRIST_SHARE` look like it (``side="auto"``)."""
+    when more than the model's threshold look like it (``side="auto"``; chosen on the
+    library's swimmers, :mod:`~mocapdb.library.wrist_check`)."""
     sensor = PARTS[name].sensor
     gyro, acc = rec.bone_gyro(sensor), rec.bone_acc(sensor) if model.uses_acc else None
     cuts = [slice(s.start, s.stop) for s in cut.segments]
@@ -257,18 +253,25 @@ def arm_styles(
 
     x = features(name, np.eye(3))
     here = PARTS[name].side
-    wrist: dict = {"read_as": here, "looks_like": None, "other_wrist_share": None, "styles_from": here}
+    wrist: dict = {
+        "read_as": here,
+        "looks_like": None,
+        "other_wrist_share": None,
+        "other_wrist_threshold": None,
+        "styles_from": here,
+    }
     other_axes = rec.meta.get("other_wrist_axes")
     if other_axes is not None and sum(p.sensor in rec.sensors for p in PARTS.values()) == 1:
         other = opposite(name)
-        share = model.other_wrist_share(x, *other_wrist_turn(rec.mount(sensor), other_axes, name))
-        flip = side == "auto" and share > OTHER_WRIST_SHARE
+        share, threshold = model.wrist_check(x, *other_wrist_turn(rec.mount(sensor), other_axes, name))
+        flip = side == "auto" and share > threshold
         if flip:
             # the other wrist's map, in the bone frame
             m = quat_to_matrix(rec.mount(sensor))
             x = features(other, m.T @ np.asarray(other_axes) @ m)
         wrist["looks_like"] = PARTS[other if share > 0.5 else name].side
         wrist["other_wrist_share"] = round(share, 3)
+        wrist["other_wrist_threshold"] = threshold
         wrist["styles_from"] = PARTS[other if flip else name].side
     t_start = float(rec.t[0])
     styles, p = model.probabilities(x)
@@ -294,10 +297,12 @@ def analyse(
     the module doc).
 
     ``side``: ``"auto"`` reads each wrist's strokes as from the other wrist when more than
-    :data:`OTHER_WRIST_SHARE` of them look so (a watch worn on the other wrist than
-    ``--wrist`` said); ``"as-read"`` trusts the column map's side. ``wrists`` says, per
-    arm, the side read, the side its strokes look like and the share that look like the
-    other (one-watch formats whose map has axes per side), and the side whose reading
+    the style model's threshold of them look so (a watch worn on the other wrist than
+    ``--wrist`` said; the threshold chosen on the library's swimmers,
+    :func:`~mocapdb.library.wrist_check.choose_wrist_threshold`); ``"as-read"`` trusts the
+    column map's side. ``wrists`` says, per arm, the side read, the side its strokes look
+    like, the share that look like the other and the threshold (one-watch formats whose map
+    has axes per side), and the side whose reading
     gave the styles. The style model is the library version's stored one
     (:func:`~mocapdb.analysis.style.style_model`; one fitted now, with a warning, where
     none is stored) unless ``model`` is given."""

@@ -492,6 +492,10 @@ class _SwimmerFolds:
                         w["styles_from"] != w["read_as"] for w in out["wrists"].values()
                     ),
                     "lap_thresholds": asdict(chosen),
+                    # per wrist checked: (share of strokes like the other wrist's, the fold's threshold)
+                    "wrist_check": [
+                        (w["other_wrist_share"], w["other_wrist_threshold"]) for w in out["wrists"].values()
+                    ],
                 }
             )
         self.done += 1
@@ -587,6 +591,9 @@ def _recorded_summary(
         "lap_count_exact": round(float(np.mean(np.asarray(errors) == 0)), 4) if errors else None,
         # the lap thresholds each fold chose on its library's swimmers (held swimmers per choice)
         "lap_thresholds": _chosen_thresholds(loo_counts),
+        "wrist_thresholds": sorted(
+            {t for c in loo_counts for _, t in c.get("wrist_check", []) if t is not None}
+        ),
         "library_size_accuracy": sizes,
         # recordings the wrist check read as from the other wrist (all were worn as read)
         "read_as_other_wrist": flipped,

@@ -447,8 +447,12 @@ def _analysis_lines(path: str, out: dict) -> list[str]:
     for arm, w in out["wrists"].items():
         if w["looks_like"] not in (None, w["read_as"]):
             share = f"{100 * w['other_wrist_share']:.0f}%"
+            t = w.get("other_wrist_threshold")
+            above = "" if t is None else f" (read so above {100 * t:.0f}%)"
             said = "styles read so" if w["styles_from"] != w["read_as"] else "styles read as --wrist said"
-            lines.append(f"  {arm}: {share} of its strokes look like the {w['looks_like']} wrist's: {said}")
+            lines.append(
+                f"  {arm}: {share} of its strokes look like the {w['looks_like']} wrist's{above}: {said}"
+            )
     info = out["library"]
     lines.append(
         f"  styles from {info['recorded_segments']} labelled strokes of {', '.join(info['subjects'])}"

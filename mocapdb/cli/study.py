@@ -198,7 +198,12 @@ def _recorded_study(args: argparse.Namespace) -> Result:
         "  library size → accuracy: "
         + ", ".join(f"{k} swimmer(s) {100 * v:.1f}%" for k, v in res["library_size_accuracy"].items()),
         f"  recordings read as the other wrist (--side {args.side}): "
-        + ", ".join(f"{k} swimmer(s) {v}" for k, v in res["read_as_other_wrist"].items()),
+        + ", ".join(f"{k} swimmer(s) {v}" for k, v in res["read_as_other_wrist"].items())
+        + (
+            f" (above a share chosen in each fold: {', '.join(f'{t:g}' for t in res['wrist_thresholds'])})"
+            if res.get("wrist_thresholds")
+            else ""
+        ),
     ]
     return Result(res, lines)
 

@@ -54,6 +54,7 @@ from .manifest import member
 from .novelty import Novelty
 from .store import Store
 from .trees import TreeEnsemble
+from .wrist_check import OTHER_WRIST_SHARE, fit_wrist_check, stored_threshold
 
 if TYPE_CHECKING:
     from sklearn.ensemble import HistGradientBoostingClassifier
@@ -138,6 +139,9 @@ class StyleModel:
     calibration: LapCalibration = field(default_factory=LapCalibration)
     #: how unlike the training strokes a lap is (None: too few swimmers to measure)
     novelty: Novelty | None = field(default=None, repr=False)
+    #: per turn of :attr:`sides`, the share of strokes above which a recording is read as
+    #: the other wrist's (:func:`~.wrist_check.choose_wrist_threshold`)
+    wrist_thresholds: dict[str, float] = field(default_factory=dict)
 
     @classmethod
     def fit(cls, lib: LibraryView, condition: str = RECORDED, calibrate: bool = True) -> StyleModel:
@@ -174,25 +178,25 @@ class StyleModel:
         not calibrated against outcomes."""
         return [str(c) for c in self.classifier.classes], self.classifier.probabilities(np.atleast_2d(x))
 
-    def other_wrist_share(self, x: Array, gyro_turn: Array, acc_turn: Array) -> float:
-        """The share of strokes (rows of :func:`~mocapdb.signals.style.strokes_features`,
-        as a left wrist reads them) that look like the library's strokes with their gyro and
+    def wrist_check(self, x: Array, gyro_turn: Array, acc_turn: Array) -> tuple[float, float]:
+        """(the share of strokes, rows of :func:`~mocapdb.signals.style.strokes_features` as
+        a left wrist reads them, that look like the library's strokes with their gyro and
         accelerometer vectors times ``gyro_turn`` and ``acc_turn`` (3×3): what a watch on
-        the other wrist gives. The classifier that tells the two apart is learnt once per
-        turn (stored with the model for the turns of the formats ingested)."""
+        the other wrist gives; the share above which they are read so, chosen on the
+        library's swimmers). The check is learnt once per turn (stored with the model for
+        the turns of the formats ingested)."""
         key = turn_key(gyro_turn, acc_turn)
         if key not in self.sides:
-            self.sides[key] = self._fit_side(gyro_turn, acc_turn)
-        return float(np.mean(self.sides[key].predict(np.atleast_2d(x))))
+            self.sides[key], self.wrist_thresholds[key] = self._fit_side(gyro_turn, acc_turn)
+        share = float(np.mean(self.sides[key].predict(np.atleast_2d(x))))
+        return share, self.wrist_thresholds.get(key, OTHER_WRIST_SHARE)
 
-    def _fit_side(self, gyro_turn: Array, acc_turn: Array) -> TreeEnsemble:
+    def _fit_side(self, gyro_turn: Array, acc_turn: Array) -> tuple[TreeEnsemble, float]:
         if self.training is None:
             raise LibraryError("the style model holds no training strokes to learn a wrist check from")
         d = self.training()
         turned = strokes_features(turn_signals(d.gyro, gyro_turn), turn_signals(d.acc, acc_turn), d.durations)
-        both = np.vstack([d.features, turned])
-        with capped_threads():
-            return TreeEnsemble.from_sklearn(_classifier(len(both)).fit(both, np.repeat([0, 1], len(turned))))
+        return fit_wrist_check(d.features, turned, _groups(d), d.laps, _classifier)
 
 
 def _calibrate(data: _Training) -> LapCalibration:
@@ -389,7 +393,7 @@ def store_style_model(
         t = time.perf_counter()
         model = StyleModel.fit(_View(store, version), condition)
         for key, (g, a) in wanted.items():
-            model.sides[key] = model._fit_side(np.array(g), np.array(a))
+            model.sides[key], model.wrist_thresholds[key] = model._fit_side(np.array(g), np.array(a))
         data = _dumps(model)
         folder.mkdir(parents=True, exist_ok=True)
         atomic_write(folder / f"{name}.npz", lambda tmp: Path(tmp).write_bytes(data))
@@ -412,6 +416,7 @@ def store_style_model(
             },
             "novelty_reference_strokes": 0 if model.novelty is None else int(model.novelty.reference.size),
             "turns": wanted,
+            "wrist_thresholds": dict(sorted(model.wrist_thresholds.items())),
             "fit_s": round(time.perf_counter() - t, 3),
         }
     with store.lock():
@@ -438,6 +443,7 @@ def _dumps(model: StyleModel) -> bytes:
         arrays.update(model.novelty.to_arrays("novelty/"))
     for key, side in model.sides.items():
         arrays.update(side.to_arrays(f"side/{key}/"))
+        arrays[f"wrist_threshold/{key}"] = np.array(model.wrist_thresholds.get(key, OTHER_WRIST_SHARE))
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     return buf.getvalue()
@@ -445,21 +451,22 @@ def _dumps(model: StyleModel) -> bytes:
 
 def _read_trees(
     data: bytes,
-) -> tuple[TreeEnsemble, dict[str, TreeEnsemble], LapCalibration, Novelty | None]:
-    """The style classifier, the wrist checks, the lap calibration and the novelty model
-    of a stored model's bytes; a :class:`ValueError` (or what ``np.load`` raises) when they
-    do not make them."""
+) -> tuple[TreeEnsemble, tuple[dict[str, TreeEnsemble], dict[str, float]], LapCalibration, Novelty | None]:
+    """The style classifier, the wrist checks (trees and thresholds by turn), the lap
+    calibration and the novelty model of a stored model's bytes; a :class:`ValueError` (or
+    what ``np.load`` raises) when they do not make them."""
     with np.load(io.BytesIO(data), allow_pickle=False) as arrays:
         classifier = TreeEnsemble.from_arrays(arrays, "style/")
         keys = {k.split("/")[1] for k in arrays.files if k.startswith("side/")}
         sides = {k: TreeEnsemble.from_arrays(arrays, f"side/{k}/") for k in keys}
+        thresholds = {k: stored_threshold(arrays, k) for k in keys}
         # a model stored before lap calibration has none: raw probabilities (its spec hash
         # differs, so analyses refit; verify must still find the file whole)
         calibration = (
             LapCalibration.from_array(arrays["calibration"]) if "calibration" in arrays.files else None
         )
         novelty = Novelty.from_arrays(arrays, "novelty/") if "novelty/center" in arrays.files else None
-        return classifier, sides, calibration or LapCalibration(), novelty
+        return classifier, (sides, thresholds), calibration or LapCalibration(), novelty
 
 
 #: What reading a damaged stored model raises.
@@ -512,7 +519,7 @@ def load_style_model(store: Store, version: int) -> StyleModel | None:
             store.path,
         )
     try:
-        classifier, sides, calibration, novelty = _read_trees(data)
+        classifier, (sides, thresholds), calibration, novelty = _read_trees(data)
     except _DAMAGE as exc:
         raise LibraryError(f"the style model of version {version} is unreadable ({exc}): {fix}") from None
 
@@ -529,6 +536,7 @@ def load_style_model(store: Store, version: int) -> StyleModel | None:
         "stored",
         calibration,
         novelty,
+        thresholds,
     )
 
 

@@ -43,7 +43,8 @@ STYLE_FEATURES = {
     "correlations": "w and a components, pairwise",
     "duration": True,
     "classifier": "HistGradientBoostingClassifier(min_samples_leaf=clip(n // 10, 1, 20), random_state=0)",
-    "side": "the other wrist reads (x, -y, -z); told apart by a second classifier",
+    "side": "the other wrist reads (x, -y, -z); told apart by a second classifier, read so above a share "
+    "chosen on out-of-fold laps (swimmers in 4 groups): the fewest misread, the widest margin",
     "lap_probability": "the vote's mean stroke probability, Platt-calibrated on out-of-fold laps "
     "(swimmers in 4 groups)",
     "novelty": "median over a lap's strokes of the 5th-nearest training stroke's distance (robust z, "
