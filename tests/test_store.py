@@ -421,3 +421,21 @@ def test_new_libraries_name_their_columns_and_old_ones_still_work(tmp_path: Path
     history = list(DeltaTable(tmp_path / "new" / "frames").history())
     assert {h.get("mocapdb.library_version") for h in history} >= {"0", "1"}
     assert verify_tables(new) == [] and verify_tables(old) == []
+
+
+def test_a_store_lists_each_table_versions_files_once_and_verify_sees_the_disk(library: Path, monkeypatch):
+    store = Store.open(library)
+    opened = []
+    delta = store._delta
+    monkeypatch.setattr(store, "_delta", lambda name, v=None: opened.append((name, v)) or delta(name, v))
+    first = store.table("clips")
+    for clip in first.column("clip_id").to_pylist():  # as a reconstruction reads: a clip at a time
+        store.table("frames", columns=["frame"], where={"clip_id": clip})
+    store.table("clips")
+    assert [name for name, _ in opened] == ["clips", "frames"]  # each table's log opened once
+    # a data file gone after it was listed: verify, with the same store, reads the disk again
+    gone = Path(store.files("frames").files[0][0])
+    gone.unlink()
+    assert any("frames" in p and "gone" in p for p in verify_tables(store)), verify_tables(store)
+    with pytest.raises(LibraryError, match="frames"):
+        store.table("frames")

@@ -131,4 +131,4 @@ def test_the_files_of_a_library_version_and_one_listed_outside_its_table(tmp_pat
     delta = type(store._delta("frames"))
     monkeypatch.setattr(delta, "file_uris", lambda self: [str(outside)])
     with pytest.raises(LibraryError, match="lists a data file outside the table"):
-        store.files("frames")
+        Store(tmp_path / "lib").files("frames")  # a new store: the first one listed them already

@@ -67,6 +67,9 @@ class Store:
         self.meta_dir = self.path / "_mocapdb"
         self._held = 0  # depth of this store's writer lock
         self._format: int | None = None
+        # (table, its version) → its data files: a recorded version never changes, and
+        # opening its Delta log costs ~3 ms, once per clip a reconstruction reads
+        self._listed: dict[tuple[str, int], TableFiles] = {}
 
     # ------------------------------------------------------------------ open / create
     @classmethod
@@ -225,6 +228,12 @@ class Store:
         return self._files(name, rec.tables[name])
 
     def _files(self, name: str, table_version: int) -> TableFiles:
+        key = (name, table_version)
+        if key not in self._listed:
+            self._listed[key] = self._list_files(name, table_version)
+        return self._listed[key]
+
+    def _list_files(self, name: str, table_version: int) -> TableFiles:
         base = (self.path / name).resolve()
         files = self._delta(name, table_version).file_uris()
         missing = [f for f in files if not os.path.isfile(f)]

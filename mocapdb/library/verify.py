@@ -113,7 +113,7 @@ def _file_problems(store: Store, records: list[VersionRecord]) -> list[str]:
         base = (store.path / name).resolve()
         for r in records:
             try:
-                files = store._files(name, r.tables[name]).files
+                files = store._list_files(name, r.tables[name]).files  # the disk as it is now
             except LibraryError as exc:
                 problems.append(exc.problem)
                 continue
