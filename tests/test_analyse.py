@@ -228,8 +228,9 @@ def test_leave_one_swimmer_out_on_the_real_watch_data():
     # the wrist check's threshold chosen in each fold on its library's swimmers
     assert res["wrist_thresholds"] and all(0.5 <= t <= 0.95 for t in res["wrist_thresholds"])
     # one watch: one wrist checked (none in a recording without strokes: swimmer7 has one)
-    checked = [len(c["wrist_check"]) for c in res["lap_count"]]
-    assert max(checked) == 1 and sum(checked) >= len(checked) - 1
+    checked = [[w for w in c["wrist_check"] if w[0] is not None] for c in res["lap_count"]]
+    assert max(map(len, checked)) == 1 and sum(map(len, checked)) >= len(checked) - 1
+    assert all(0 <= share <= 1 and 0.5 <= t <= 0.95 for c in checked for share, t in c)
     sizes = res["library_size_accuracy"]
     assert sizes["4"] >= sizes["1"]  # more swimmers in the library: no worse
     # each fold's model calibrated on its own training swimmers: every lap has a probability

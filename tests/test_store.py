@@ -439,3 +439,54 @@ def test_a_store_lists_each_table_versions_files_once_and_verify_sees_the_disk(l
     assert any("frames" in p and "gone" in p for p in verify_tables(store)), verify_tables(store)
     with pytest.raises(LibraryError, match="frames"):
         store.table("frames")
+
+
+def test_verify_with_a_store_that_has_read_sees_a_history_rewritten_under_it(library: Path):
+    store = Store.open(library)
+    for name in ("clips", "frames", "segments"):
+        store.table(name)
+    assert verify_tables(store) == []
+    # the frames log's last commit loses its files, its inode and mtime kept (in place)
+    log = sorted((library / "frames" / "_delta_log").glob("*.json"))[-1]
+    st = log.stat()
+    log.write_text("".join(x for x in log.read_text().splitlines(keepends=True) if '"add"' not in x))
+    os.utime(log, ns=(st.st_atime_ns, st.st_mtime_ns))
+    problems = verify_tables(store)
+    assert any("table frames holds" in p and "its record counted" in p for p in problems), problems
+
+
+def test_the_store_that_commits_a_version_reads_its_new_files_checksummed(
+    tmp_path: Path, ground: Path, monkeypatch
+):
+    """An ingest builds the new version's indexes with the store that committed it: the
+    files it reads are listed with the checksums the new record keeps (not as the commit
+    counted them, before there was a record)."""
+    import mocapdb.ingestion.run as run
+
+    seen = {}
+    index = run._index
+
+    def spy(store, version, recordings, timings):
+        rec = store.resolve(version)
+        for name in ("frames", "segments"):
+            listed = store._files(name, rec.tables[name])
+            seen[name] = (len(listed.files), len(listed.sums))
+        return index(store, version, recordings, timings)
+
+    lib = tmp_path / "lib"
+    ingest(lib, files(ground, 1, "lying"), "lying", "S01")
+    monkeypatch.setattr(run, "_index", spy)
+    ingest(lib, files(ground, 2, "lying"), "lying", "S02")
+    assert seen == {"frames": (2, 2), "segments": (2, 2)}, seen
+
+
+def test_a_store_open_across_a_rebuild_of_its_library_reads_the_new_one(tmp_path: Path, ground: Path):
+    lib = tmp_path / "lib"
+    ingest(lib, files(ground, 1, "lying"), "lying", "S01", index=False)
+    store = Store.open(lib)
+    before = store.table("frames", columns=["clip_id"])
+    shutil.rmtree(lib)  # as `mocapdb demo` rebuilds its library: the same table versions again
+    ingest(lib, files(ground, 2, "lying"), "lying", "S02", index=False)
+    after = store.table("frames", columns=["clip_id"])
+    assert after.equals(Store.open(lib).table("frames", columns=["clip_id"]))
+    assert set(after.column("clip_id").to_pylist()).isdisjoint(before.column("clip_id").to_pylist())

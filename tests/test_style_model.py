@@ -403,10 +403,18 @@ def test_the_wrist_checks_threshold_is_stored_with_its_trees_and_a_bad_one_refus
     assert stored.wrist_check(x, *turn) == fresh.wrist_check(x, *turn)  # the same learnt now
     path = lib / "indexes" / entry["file"]
     with np.load(path) as a:
-        arrays = {k: (np.array(2.0) if k.startswith("wrist_threshold/") else a[k]) for k in a.files}
+        arrays = {k: a[k] for k in a.files}
+    name = f"wrist_threshold/{key}"
+    for bad in (np.array(2.0), np.array(np.nan), np.array([0.7]), np.array("0.7"), np.array(1)):
+        buf = io.BytesIO()
+        np.savez(buf, **{**arrays, name: bad})
+        _restamped(lib, buf.getvalue())
+        with pytest.raises(LibraryError, match=r"unreadable.*wrist_threshold"):
+            load_style_model(Store.open(lib), version)
+        assert any("does not make a model" in p for p in verify_library(Store.open(lib))), bad
+    # a model stored before thresholds were chosen (none stored): whole, at the old 0.65
     buf = io.BytesIO()
-    np.savez(buf, **arrays)
+    np.savez(buf, **{k: v for k, v in arrays.items() if k != name})
     _restamped(lib, buf.getvalue())
-    with pytest.raises(LibraryError, match=r"unreadable.*wrist_threshold"):
-        load_style_model(Store.open(lib), version)
-    assert any("does not make a model" in p for p in verify_library(Store.open(lib)))
+    assert load_style_model(Store.open(lib), version).wrist_thresholds == {key: 0.65}
+    assert verify_library(Store.open(lib)) == []

@@ -4,6 +4,7 @@ the fewest laps with the widest margin (:mod:`mocapdb.library.wrist_check`)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -28,6 +29,9 @@ def test_separated_laps_give_the_middle_of_the_gap_and_overlapping_ones_the_wide
     # is misread (the best); the wider run (0.70 … 0.89) wins, its middle
     assert choose_wrist_threshold(np.array([0.2, 0.7]), np.array([0.9, 0.6])) == 0.79
     assert choose_wrist_threshold(np.empty(0), np.empty(0)) == OTHER_WRIST_SHARE
+    for bad in ([np.nan], [1.5], [-0.1]):  # no share: refused, not counted as right
+        with pytest.raises(ValueError, match="finite shares"):
+            choose_wrist_threshold(np.array(bad), np.array([0.9]))
 
 
 @settings(max_examples=60, deadline=None)

@@ -200,7 +200,8 @@ def _recorded_study(args: argparse.Namespace) -> Result:
         f"  recordings read as the other wrist (--side {args.side}): "
         + ", ".join(f"{k} swimmer(s) {v}" for k, v in res["read_as_other_wrist"].items())
         + (
-            f" (above a share chosen in each fold: {', '.join(f'{t:g}' for t in res['wrist_thresholds'])})"
+            f" (leaving one swimmer out, above a share chosen in each fold: "
+            f"{', '.join(f'{t:g}' for t in res['wrist_thresholds'])})"
             if res.get("wrist_thresholds")
             else ""
         ),

@@ -67,9 +67,11 @@ class Store:
         self.meta_dir = self.path / "_mocapdb"
         self._held = 0  # depth of this store's writer lock
         self._format: int | None = None
-        # (table, its version) → its data files: a recorded version never changes, and
-        # opening its Delta log costs ~3 ms, once per clip a reconstruction reads
-        self._listed: dict[tuple[str, int], TableFiles] = {}
+        # (table, its version, its log commit's inode and mtime) → its data files, for the
+        # versions a record names (a recorded version never changes; the stamp tells a
+        # library rebuilt at the same path): opening a Delta log costs ~3 ms, and a
+        # reconstruction reads the frames table once per matched clip
+        self._listed: dict[tuple, TableFiles] = {}
 
     # ------------------------------------------------------------------ open / create
     @classmethod
@@ -228,10 +230,20 @@ class Store:
         return self._files(name, rec.tables[name])
 
     def _files(self, name: str, table_version: int) -> TableFiles:
-        key = (name, table_version)
+        """:meth:`_list_files`, listed once per store (see ``_listed``)."""
+        try:
+            st = os.stat(self.path / name / "_delta_log" / f"{table_version:020d}.json")
+        except OSError:  # a log cleaned up to a checkpoint: listed every time
+            return self._list_files(name, table_version)
+        key = (name, table_version, st.st_ino, st.st_mtime_ns)
         if key not in self._listed:
             self._listed[key] = self._list_files(name, table_version)
         return self._listed[key]
+
+    def forget_listings(self) -> None:
+        """Drop the data-file listings this store keeps, so that reads list the disk again
+        (``verify`` does, to see a history rewritten under an open store)."""
+        self._listed.clear()
 
     def _list_files(self, name: str, table_version: int) -> TableFiles:
         base = (self.path / name).resolve()
@@ -308,7 +320,8 @@ class Store:
         out = {}
         for n, v in versions.items():
             try:
-                out[n] = self._files(n, v).count_rows()
+                # not kept: a commit counts its table versions before its record names them
+                out[n] = self._list_files(n, v).count_rows()
             except (OSError, pa.ArrowException) as exc:
                 raise LibraryError(f"table {n} v{v} cannot be read ({exc})", self.path) from None
         return out

@@ -31,6 +31,7 @@ def verify_tables(store: Store, quick: bool = False) -> list[str]:
     keeps (not with ``quick``), and referential integrity of the latest version. (The
     indexes are checked by :func:`mocapdb.library.verify.verify_library`.)"""
     problems: list[str] = []
+    store.forget_listings()  # the disk as it is now, not as this store listed it before
     try:
         records = store.versions()
     except LibraryError as exc:
@@ -113,7 +114,7 @@ def _file_problems(store: Store, records: list[VersionRecord]) -> list[str]:
         base = (store.path / name).resolve()
         for r in records:
             try:
-                files = store._list_files(name, r.tables[name]).files  # the disk as it is now
+                files = store._files(name, r.tables[name]).files
             except LibraryError as exc:
                 problems.append(exc.problem)
                 continue

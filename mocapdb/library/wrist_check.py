@@ -45,10 +45,13 @@ def choose_wrist_threshold(as_worn: Array, turned: Array) -> float:
     out-of-fold shares of laps as worn (``as_worn``: read as the other wrist's when above)
     and of the same laps turned to the other wrist (``turned``: misread when not above):
     the point of :data:`THRESHOLD_GRID` with the fewest misread laps, the middle of the
-    widest run of such points (ties: the lower). No laps: :data:`OTHER_WRIST_SHARE`."""
+    widest run of such points (ties: the lower). No laps: :data:`OTHER_WRIST_SHARE`; a
+    share that is not a finite number in [0, 1]: :class:`ValueError`."""
     a, b = np.asarray(as_worn, dtype=np.float64), np.asarray(turned, dtype=np.float64)
     if a.size == 0 and b.size == 0:
         return OTHER_WRIST_SHARE
+    if not all(np.isfinite(x).all() and ((x >= 0) & (x <= 1)).all() for x in (a, b)):
+        raise ValueError("lap shares must be finite shares in [0, 1]")
     grid = THRESHOLD_GRID
     errors = (a[None, :] > grid[:, None]).sum(1) + (b[None, :] <= grid[:, None]).sum(1)
     best = errors == errors.min()
@@ -93,12 +96,13 @@ def fit_wrist_check(
 
 def stored_threshold(arrays, key: str) -> float:
     """The threshold of turn ``key`` a stored model's arrays (an ``np.load`` of it) hold
-    (:data:`OTHER_WRIST_SHARE` when none is stored); a :class:`ValueError` when it is not
-    a share in [0.5, 1]."""
+    (:data:`OTHER_WRIST_SHARE` when none is stored: a model stored before thresholds were
+    chosen, whose other spec hash makes analyses refit it); a :class:`ValueError` when it
+    is not one float share in [0.5, 1]."""
     name = f"wrist_threshold/{key}"
     if name not in arrays.files:
         return OTHER_WRIST_SHARE
-    v = np.asarray(arrays[name], dtype=np.float64)
-    if v.shape != () or not 0.5 <= float(v) <= 1.0:
+    v = np.asarray(arrays[name])
+    if v.dtype.kind != "f" or v.shape != () or not 0.5 <= float(v) <= 1.0:  # NaN fails too
         raise ValueError(f"{name} is not a share in [0.5, 1]")
     return float(v)
