@@ -230,43 +230,20 @@ class Store:
         return self._files(name, rec.tables[name])
 
     def _files(self, name: str, table_version: int) -> TableFiles:
-        """:meth:`_list_files`, listed once per store (see ``_listed``)."""
+        """:func:`list_files`, listed once per store (see ``_listed``)."""
         try:
             st = os.stat(self.path / name / "_delta_log" / f"{table_version:020d}.json")
         except OSError:  # a log cleaned up to a checkpoint: listed every time
-            return self._list_files(name, table_version)
+            return list_files(self, name, table_version)
         key = (name, table_version, st.st_ino, st.st_mtime_ns)
         if key not in self._listed:
-            self._listed[key] = self._list_files(name, table_version)
+            self._listed[key] = list_files(self, name, table_version)
         return self._listed[key]
 
     def forget_listings(self) -> None:
         """Drop the data-file listings this store keeps, so that reads list the disk again
         (``verify`` does, to see a history rewritten under an open store)."""
         self._listed.clear()
-
-    def _list_files(self, name: str, table_version: int) -> TableFiles:
-        base = (self.path / name).resolve()
-        files = self._delta(name, table_version).file_uris()
-        missing = [f for f in files if not os.path.isfile(f)]
-        if missing:
-            raise LibraryError(
-                f"table {name} v{table_version} lists {len(missing)} data file(s) that are gone, "
-                f"e.g. {Path(missing[0]).name}",
-                self.path,
-            )
-        listed = []
-        for f in files:  # partition values from the hive-style directories (key=value)
-            path = Path(f).resolve()
-            if not path.is_relative_to(base):
-                raise LibraryError(
-                    f"table {name} v{table_version} lists a data file outside the table: {f}", self.path
-                )
-            rel = path.relative_to(base).parts[:-1]
-            listed.append((f, dict(unquote(p).split("=", 1) for p in rel if "=" in p)))
-        sums = file_sums(self, name)
-        known = {f: sums[_rel(f, base)] for f, _ in listed if _rel(f, base) in sums}
-        return TableFiles(name, tuple(listed), SCHEMAS_BY_FORMAT[self.format][name], self.path, known)
 
     def table(
         self,
@@ -321,7 +298,7 @@ class Store:
         for n, v in versions.items():
             try:
                 # not kept: a commit counts its table versions before its record names them
-                out[n] = self._list_files(n, v).count_rows()
+                out[n] = list_files(self, n, v).count_rows()
             except (OSError, pa.ArrowException) as exc:
                 raise LibraryError(f"table {n} v{v} cannot be read ({exc})", self.path) from None
         return out
@@ -367,6 +344,32 @@ class Store:
         """The commit numbers whose JSON the table's Delta log holds, sorted."""
         log = self.path / name / "_delta_log"
         return sorted(int(p.stem) for p in log.glob("*.json") if p.stem.isdigit())
+
+
+def list_files(store: Store, name: str, table_version: int) -> TableFiles:
+    """Table ``name`` at its own ``table_version``: the data files its Delta log lists, read
+    from the disk now (:meth:`Store.files` keeps them), or a clear :class:`LibraryError`."""
+    base = (store.path / name).resolve()
+    files = store._delta(name, table_version).file_uris()
+    missing = [f for f in files if not os.path.isfile(f)]
+    if missing:
+        raise LibraryError(
+            f"table {name} v{table_version} lists {len(missing)} data file(s) that are gone, "
+            f"e.g. {Path(missing[0]).name}",
+            store.path,
+        )
+    listed = []
+    for f in files:  # partition values from the hive-style directories (key=value)
+        path = Path(f).resolve()
+        if not path.is_relative_to(base):
+            raise LibraryError(
+                f"table {name} v{table_version} lists a data file outside the table: {f}", store.path
+            )
+        rel = path.relative_to(base).parts[:-1]
+        listed.append((f, dict(unquote(p).split("=", 1) for p in rel if "=" in p)))
+    sums = file_sums(store, name)
+    known = {f: sums[_rel(f, base)] for f, _ in listed if _rel(f, base) in sums}
+    return TableFiles(name, tuple(listed), SCHEMAS_BY_FORMAT[store.format][name], store.path, known)
 
 
 @contextmanager
