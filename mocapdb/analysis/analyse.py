@@ -28,7 +28,6 @@ from ..ingestion.recorded import sample_strokes
 from ..io.recording import Recording
 from ..library.novelty import UNLIKE_TYPICALITY, Novelty
 from ..library.style import LapCalibration
-from ..library.wrist_check import OTHER_WRIST_SHARE
 from ..query import Library
 from ..query.report import span_rates
 from ..signals.laps import ACTIVE_RAD_S, DEFAULT_THRESHOLDS, MIN_LAP_S, REST_S, LapThresholds, detect_laps
@@ -40,7 +39,6 @@ __all__ = [
     "ALTERNATE_PHASE",
     "ANALYSE_PARAMS",
     "MIN_ARM_CORRELATION",
-    "OTHER_WRIST_SHARE",
     "SIDES",
     "analyse",
     "arm_phase",

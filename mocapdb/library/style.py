@@ -54,7 +54,7 @@ from .manifest import member
 from .novelty import Novelty
 from .store import Store
 from .trees import TreeEnsemble
-from .wrist_check import OTHER_WRIST_SHARE, fit_wrist_check, stored_threshold
+from .wrist_check import fit_wrist_check, stored_threshold
 
 if TYPE_CHECKING:
     from sklearn.ensemble import HistGradientBoostingClassifier
@@ -139,8 +139,8 @@ class StyleModel:
     calibration: LapCalibration = field(default_factory=LapCalibration)
     #: how unlike the training strokes a lap is (None: too few swimmers to measure)
     novelty: Novelty | None = field(default=None, repr=False)
-    #: per turn of :attr:`sides`, the share of strokes above which a recording is read as
-    #: the other wrist's (:func:`~.wrist_check.choose_wrist_threshold`)
+    #: per turn of :attr:`sides` (every one has its threshold), the share of strokes above
+    #: which a recording is read as the other wrist's (:func:`~.wrist_check.choose_wrist_threshold`)
     wrist_thresholds: dict[str, float] = field(default_factory=dict)
 
     @classmethod
@@ -189,7 +189,7 @@ class StyleModel:
         if key not in self.sides:
             self.sides[key], self.wrist_thresholds[key] = self._fit_side(gyro_turn, acc_turn)
         share = float(np.mean(self.sides[key].predict(np.atleast_2d(x))))
-        return share, self.wrist_thresholds.get(key, OTHER_WRIST_SHARE)
+        return share, self.wrist_thresholds[key]
 
     def _fit_side(self, gyro_turn: Array, acc_turn: Array) -> tuple[TreeEnsemble, float]:
         if self.training is None:
@@ -443,7 +443,7 @@ def _dumps(model: StyleModel) -> bytes:
         arrays.update(model.novelty.to_arrays("novelty/"))
     for key, side in model.sides.items():
         arrays.update(side.to_arrays(f"side/{key}/"))
-        arrays[f"wrist_threshold/{key}"] = np.array(model.wrist_thresholds.get(key, OTHER_WRIST_SHARE))
+        arrays[f"wrist_threshold/{key}"] = np.array(model.wrist_thresholds[key])
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     return buf.getvalue()
