@@ -8,7 +8,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.distance import cdist
 
@@ -190,6 +190,7 @@ def test_analyse_prints_and_tables_the_typicality(labelled, tmp_path):  # noqa: 
 
 @settings(max_examples=50, deadline=None)
 @given(offset=st.floats(0.0, 0.999), period=st.floats(0.8, 3.0), seconds=st.floats(10.0, 40.0))
+@example(offset=0.4765625, period=2.0, seconds=10.0)  # normalised by the whole recording: 0.5
 def test_the_arm_phase_of_two_wrists_a_known_fraction_of_a_cycle_apart(
     offset: float, period: float, seconds: float
 ):

@@ -180,8 +180,13 @@ def arm_phase(left: Array, right: Array, rate: float, period: float) -> float | 
     cc = np.fft.irfft((fa * np.conj(fb)).sum(axis=1), 2 * n)  # cc[k]: a shifted by k against b
     reach = max(1, min(n - 1, int(round(0.5 * period * rate))))
     lags = np.arange(-reach, reach + 1)
-    overlap = n - np.abs(lags)  # correlate per sample overlapped, not per sum
-    r = cc[lags % (2 * n)] / overlap / max(np.sqrt((a**2).sum(1).mean() * (b**2).sum(1).mean()), 1e-12)
+    # each lag's correlation over the samples it overlaps, normalised by their own energy
+    # (not the whole recording's): an overlap ending part-way through a cycle holds more
+    # or less than its share of it, enough to move the peak by a few samples
+    ea, eb = (np.concatenate([[0.0], np.cumsum((x**2).sum(1))]) for x in (a, b))
+    ahead, behind = np.maximum(lags, 0), np.maximum(-lags, 0)
+    energy = (ea[n - behind] - ea[ahead]) * (eb[n - ahead] - eb[behind])
+    r = cc[lags % (2 * n)] / np.sqrt(np.maximum(energy, 1e-24))
     k = int(np.argmax(r))
     if r[k] < MIN_ARM_CORRELATION:  # a still or unrelated wrist: no phase to tell
         return None
