@@ -199,3 +199,22 @@ def test_one_build_reads_each_clip_once_and_a_full_reader_reads_again_the_same(t
     assert other[clips[1]].shape[1:] == (len(BONES), 4) and not other[clips[1]].flags.writeable
     assert list(frames([clips[0], clips[0]])) == [clips[0]]  # a clip asked for twice is one
     assert _entries(tmp_path / "lib") == before  # the same curves as the ingest's own build
+
+
+def test_a_library_calibrates_the_same_whatever_order_its_files_were_ingested_in(tmp_path: Path, monkeypatch):
+    paths = []
+    for k, seed in enumerate((3, 4, 6)):
+        take = synthesize(random_subject("crawl", seed=seed), "lying", seconds=8, fps=100, seed=seed).motion
+        paths.append(write_bvh(take, tmp_path / f"t{k}.bvh"))
+    monkeypatch.setattr(C, "QUERIES", 4)  # fewer queries than segments: the draw picks some
+    ingest(tmp_path / "fwd", paths, "lying", "S1")
+    ingest(tmp_path / "rev", paths[::-1], "lying", "S1")
+    fwd, rev = (
+        Store.open(tmp_path / lib).table("segments", columns=["segment_id"]).column("segment_id").to_pylist()
+        for lib in ("fwd", "rev")
+    )
+    assert sorted(fwd) == sorted(rev) and fwd != rev  # the same segments, read in another order
+    fwd, rev = _entries(tmp_path / "fwd"), _entries(tmp_path / "rev")
+    assert fwd.keys() == rev.keys()
+    for key, e in fwd.items():
+        assert e["confidence"] is not None and e["confidence"] == rev[key]["confidence"], key

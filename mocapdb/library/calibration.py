@@ -145,7 +145,11 @@ def _queries(
     )
     if real.size == 0:
         return None
-    pick = np.sort(np.random.default_rng(seed).choice(real, min(QUERIES, real.size), replace=False))
+    # drawn from the segments in id order, not as read: a multi-file ingest's row order is
+    # not fixed, and the same library must calibrate the same
+    real = real[np.argsort(sid[real], kind="stable")]
+    drawn = np.random.default_rng(seed).choice(real.size, min(QUERIES, real.size), replace=False)
+    pick = real[np.sort(drawn)]
     clip, subject = _column(rows, "clip_id"), _column(rows, "subject")
     f0, f1 = (rows.column(c).to_numpy().astype(np.float64) for c in ("start_frame", "stop_frame"))
     parts = [(features[pick], pick, f0[pick], f1[pick])]
