@@ -127,10 +127,18 @@ def test_a_lost_log_commit_stops_writes_and_verify_names_it(lib: Path, clips, ca
 
 
 def test_a_log_commit_lost_in_the_middle_is_named(lib: Path, clips, tmp_path: Path, capsys):
+    assert cli(capsys, "reconstruct", lib, clips["rec"], "--out", tmp_path / "before.bvh")[0] == 0
     logs = sorted((lib / "frames" / "_delta_log").glob("*.json"))
     logs[1].unlink()
     refused(capsys, "verify", lib, says="lacks commit")
-    refused(capsys, "reconstruct", lib, clips["rec"], "--out", tmp_path / "o.bvh", says="cannot be read")
+    refused(
+        capsys, "ingest", lib, clips["S2_standing"], "--condition", "standing", "--subject", "S2",
+        says="lacks commit",
+    )  # fmt: skip
+    # reads follow the version records, whose files are all there and checksummed: the
+    # same swim as before (the log is other tools' way in, and verify names its damage)
+    assert cli(capsys, "reconstruct", lib, clips["rec"], "--out", tmp_path / "after.bvh")[0] == 0
+    assert (tmp_path / "after.bvh").read_bytes() == (tmp_path / "before.bvh").read_bytes()
 
 
 def test_prune_never_deletes_outside_the_library(lib: Path, tmp_path: Path, capsys):

@@ -424,15 +424,21 @@ def test_new_libraries_name_their_columns_and_old_ones_still_work(tmp_path: Path
 
 
 def test_a_store_lists_each_table_versions_files_once_and_verify_sees_the_disk(library: Path, monkeypatch):
+    import mocapdb.library.store as store_module
+
     store = Store.open(library)
-    opened = []
-    delta = store._delta
+    opened, listed = [], []
+    delta, table_files = store._delta, store_module.table_files
     monkeypatch.setattr(store, "_delta", lambda name, v=None: opened.append((name, v)) or delta(name, v))
+    monkeypatch.setattr(
+        store_module, "table_files", lambda s, n, *a: listed.append(n) or table_files(s, n, *a)
+    )
     first = store.table("clips")
     for clip in first.column("clip_id").to_pylist():  # as a reconstruction reads: a clip at a time
         store.table("frames", columns=["frame"], where={"clip_id": clip})
     store.table("clips")
-    assert [name for name, _ in opened] == ["clips", "frames"]  # each table's log opened once
+    assert opened == []  # reads follow the version records: no Delta log opened
+    assert listed == ["clips", "frames"]  # each table version's files listed once
     # a data file gone after it was listed: verify, with the same store, reads the disk again
     gone = Path(store.files("frames").files[0][0])
     gone.unlink()
@@ -490,3 +496,42 @@ def test_a_store_open_across_a_rebuild_of_its_library_reads_the_new_one(tmp_path
     after = store.table("frames", columns=["clip_id"])
     assert after.equals(Store.open(lib).table("frames", columns=["clip_id"]))
     assert set(after.column("clip_id").to_pylist()).isdisjoint(before.column("clip_id").to_pylist())
+
+
+def test_reads_follow_the_version_records_through_a_forced_reingest_and_verify_checks_them(
+    tmp_path: Path, ground: Path, monkeypatch
+):
+    from mocapdb.library.listing import list_files
+
+    lib = tmp_path / "lib"
+    ingest(lib, files(ground, 1, "lying"), "lying", "S01", index=False)
+    ingest(lib, files(ground, 2, "standing"), "standing", "S02", index=False)
+    ingest(lib, files(ground, 1, "lying"), "lying", "S01", index=False, force=True)  # rewrites files
+    ingest(lib, files(ground, 3, "lying"), "lying", "S03", index=False)
+    records = Store.open(lib).versions()
+    assert any(r.removed and any(r.removed.values()) for r in records)  # the forced one removed some
+    store = Store.open(lib)
+    opened = []
+    delta = store._delta
+    monkeypatch.setattr(store, "_delta", lambda name, v=None: opened.append(name) or delta(name, v))
+    for r in records:
+        for name in ("clips", "frames", "segments"):
+            mine = {f for f, _ in store._files(name, r.tables[name]).files}
+            assert mine == {f for f, _ in list_files(Store.open(lib), name, r.tables[name]).files}, (r, name)
+    content = {n: t.sort_by("clip_id") for n, t in store.content().items() if "clip_id" in t.column_names}
+    assert opened == []  # every version read without a Delta log
+    assert verify_tables(Store.open(lib)) == []
+    # records written before they named what they removed: read from the log, the same
+    path = lib / "_mocapdb" / "versions" / "000003.json"
+    forced = json.loads(path.read_text())
+    gone = {n: fs for n, fs in forced.pop("removed").items() if fs}
+    path.write_text(json.dumps(forced))
+    old = Store.open(lib)
+    assert {n: t.sort_by("clip_id") for n, t in old.content().items() if n in content} == content
+    assert verify_tables(old) == []
+    # a record that does not name a file the commit removed: verify names the difference
+    forced["removed"] = {n: [] for n in ("clips", "frames", "segments")}
+    path.write_text(json.dumps(forced))
+    problems = verify_tables(Store.open(lib))
+    name = next(iter(gone))
+    assert any(f"table {name}" in p and "lacks 1 they name" in p for p in problems), (gone, problems)

@@ -3,6 +3,7 @@ the directories, rows chosen by ``where``, row groups skipped by their statistic
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mocapdb.core.errors import LibraryError
+from mocapdb.library.listing import list_files
 from mocapdb.library.tables import TableFiles, _row_groups_holding
 
 SCHEMA = pa.schema(
@@ -128,7 +130,15 @@ def test_the_files_of_a_library_version_and_one_listed_outside_its_table(tmp_pat
     assert frames.count_rows() == clip.motion.n_frames == frames.read(["frame"]).num_rows
     outside = tmp_path / "elsewhere.parquet"
     outside.write_bytes(Path(frames.files[0][0]).read_bytes())
+    # a version record naming a file outside the table (reads follow the records)
+    path = tmp_path / "lib" / "_mocapdb" / "versions" / "000001.json"
+    record = json.loads(path.read_text())
+    record["files"]["frames"] = {"../../elsewhere.parquet": next(iter(record["files"]["frames"].values()))}
+    path.write_text(json.dumps(record))
+    with pytest.raises(LibraryError, match="lists a data file outside the table"):
+        Store(tmp_path / "lib").files("frames")  # a new store: the first one listed them already
+    # and a Delta log doing so (read where records do not name what they removed)
     delta = type(store._delta("frames"))
     monkeypatch.setattr(delta, "file_uris", lambda self: [str(outside)])
     with pytest.raises(LibraryError, match="lists a data file outside the table"):
-        Store(tmp_path / "lib").files("frames")  # a new store: the first one listed them already
+        list_files(Store(tmp_path / "lib"), "frames", 1)

@@ -15,8 +15,9 @@ import pyarrow as pa
 from deltalake import write_deltalake
 
 from ..core.errors import LibraryError
+from .listing import changed_files
 from .schema import PARTITIONS, SCHEMAS_BY_FORMAT, TABLES, conform, writer_properties
-from .store import Store, added_files, native_errors
+from .store import Store, native_errors
 from .versions import VersionRecord, commit_metadata, now, write_json_atomic
 
 __all__ = ["commit", "recover"]
@@ -72,9 +73,10 @@ def commit(
             versions[name] = store._delta(name).version()
             if fault == name:
                 os.kill(os.getpid(), 9)
-        files = {name: added_files(store, name, last.tables[name], versions[name]) for name in TABLES}
+        changed = {name: changed_files(store, name, last.tables[name], versions[name]) for name in TABLES}
+        files, removed = ({n: c[i] for n, c in changed.items()} for i in (0, 1))
         rows = store.row_counts(versions)
-        record = VersionRecord(last.version + 1, versions, now(), added, note, rows, files)
+        record = VersionRecord(last.version + 1, versions, now(), added, note, rows, files, removed)
         path = store.meta_dir / "versions" / f"{record.version:06d}.json"
         try:
             write_json_atomic(path, record.to_json(), exclusive=True)

@@ -16,7 +16,8 @@ Tables are plain Delta Lake on Parquet, readable by DuckDB, Polars or Spark; ``f
 **library version** is a record naming the version of each table: an ingest appends to
 the tables and then writes the next record with an exclusive create — that write is the
 commit point. Readers resolve a library version (latest by default, or pinned by number
-or tag) to table versions, so they never see segments without their frames. An ingest
+or tag) to table versions, so they never see segments without their frames, and list its
+data files from the records (:mod:`~.listing`). An ingest
 killed before its record leaves the tables ahead of the last record; the next writer
 restores them to it before writing. Writers hold an exclusive lock for the whole commit,
 so two ingests at once land one after the other (or the second fails cleanly on the
@@ -33,7 +34,6 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
-from urllib.parse import unquote
 
 import pyarrow as pa
 from deltalake import DeltaTable, write_deltalake
@@ -42,6 +42,7 @@ from filelock import FileLock, Timeout
 from ..core.atomic import library_holding
 from ..core.errors import LibraryError
 from ..signals.features import FeatureSpec
+from .listing import list_files, recorded_files, table_files
 from .schema import (
     CONTENT_KEYS,
     FORMAT,
@@ -50,13 +51,8 @@ from .schema import (
     SCHEMAS_BY_FORMAT,
     TABLES,
 )
-from .tables import TableFiles, sha256_of
+from .tables import TableFiles
 from .versions import VersionRecord, check_name, commit_metadata, now, write_json_atomic
-
-
-def _rel(path: str, base: Path) -> str:
-    """A data file's path in its table's folder (POSIX), as version records name it."""
-    return Path(path).resolve().relative_to(base).as_posix()
 
 
 class Store:
@@ -67,10 +63,10 @@ class Store:
         self.meta_dir = self.path / "_mocapdb"
         self._held = 0  # depth of this store's writer lock
         self._format: int | None = None
-        # (table, its version, its log commit's inode and mtime) → its data files, for the
-        # versions a record names (a recorded version never changes; the stamp tells a
-        # library rebuilt at the same path): opening a Delta log costs ~3 ms, and a
-        # reconstruction reads the frames table once per matched clip
+        # (table, its version, where it was listed from and that file's inode and mtime) →
+        # its data files (a recorded version never changes; the stamp tells a library
+        # rebuilt at the same path): a reconstruction reads the frames table once per
+        # matched clip
         self._listed: dict[tuple, TableFiles] = {}
 
     # ------------------------------------------------------------------ open / create
@@ -218,8 +214,9 @@ class Store:
 
     # ------------------------------------------------------------------------- reads
     def files(self, name: str, version: int | str | None = None) -> TableFiles:
-        """Table ``name`` as of library ``version``: the data files its Delta log lists for
-        that version, each with its partition values, to read from.
+        """Table ``name`` as of library ``version``: its data files (by the version records,
+        or the Delta log of a library whose records do not name what they removed), each
+        with its partition values, to read from.
 
         Read by pyarrow's Parquet reader file by file, not through pyarrow's datasets
         (importing them loads pandas: 0.2 s of every command that reads a table) nor
@@ -230,15 +227,25 @@ class Store:
         return self._files(name, rec.tables[name])
 
     def _files(self, name: str, table_version: int) -> TableFiles:
-        """:func:`list_files`, listed once per store (see ``_listed``)."""
-        try:
-            st = os.stat(self.path / name / "_delta_log" / f"{table_version:020d}.json")
-        except OSError:  # a log cleaned up to a checkpoint: listed every time
-            return list_files(self, name, table_version)
-        key = (name, table_version, st.st_ino, st.st_mtime_ns)
-        if key not in self._listed:
-            self._listed[key] = list_files(self, name, table_version)
-        return self._listed[key]
+        """The data files of table ``name`` at its ``table_version``: by the version records
+        when one names that version and every record up to it names what it removed
+        (:func:`~.listing.recorded_files`: no Delta log opened), else by its Delta log
+        (:func:`~.listing.list_files`); listed once per store (see ``_listed``)."""
+        records = self.versions()
+        naming = next((r for r in records if r.tables[name] == table_version), None)
+        upto = [r for r in records if naming is not None and r.version <= naming.version]
+        held = recorded_files(upto, name) if upto else None
+        if held is not None:
+            stamp = _stamp(self.meta_dir / "versions" / f"{naming.version:06d}.json")
+            key = (name, table_version, "records", stamp)
+            listed = self._listed.get(key) or table_files(self, name, table_version, held)
+        else:
+            stamp = _stamp(self.path / name / "_delta_log" / f"{table_version:020d}.json")
+            key = (name, table_version, "log", stamp)
+            listed = self._listed.get(key) or list_files(self, name, table_version)
+        if stamp is not None:  # a log cleaned up to a checkpoint: listed every time
+            self._listed[key] = listed
+        return listed
 
     def forget_listings(self) -> None:
         """Drop the data-file listings this store keeps, so that reads list the disk again
@@ -346,30 +353,13 @@ class Store:
         return sorted(int(p.stem) for p in log.glob("*.json") if p.stem.isdigit())
 
 
-def list_files(store: Store, name: str, table_version: int) -> TableFiles:
-    """Table ``name`` at its own ``table_version``: the data files its Delta log lists, read
-    from the disk now (:meth:`Store.files` keeps them), or a clear :class:`LibraryError`."""
-    base = (store.path / name).resolve()
-    files = store._delta(name, table_version).file_uris()
-    missing = [f for f in files if not os.path.isfile(f)]
-    if missing:
-        raise LibraryError(
-            f"table {name} v{table_version} lists {len(missing)} data file(s) that are gone, "
-            f"e.g. {Path(missing[0]).name}",
-            store.path,
-        )
-    listed = []
-    for f in files:  # partition values from the hive-style directories (key=value)
-        path = Path(f).resolve()
-        if not path.is_relative_to(base):
-            raise LibraryError(
-                f"table {name} v{table_version} lists a data file outside the table: {f}", store.path
-            )
-        rel = path.relative_to(base).parts[:-1]
-        listed.append((f, dict(unquote(p).split("=", 1) for p in rel if "=" in p)))
-    sums = file_sums(store, name)
-    known = {f: sums[_rel(f, base)] for f, _ in listed if _rel(f, base) in sums}
-    return TableFiles(name, tuple(listed), SCHEMAS_BY_FORMAT[store.format][name], store.path, known)
+def _stamp(path: Path) -> tuple[int, int] | None:
+    """A file's inode and modification time (ns), None if it is not there."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_ino, st.st_mtime_ns
 
 
 @contextmanager
@@ -447,28 +437,6 @@ def _native_stderr_held() -> Iterator[None]:
             held.close()
 
 
-def file_sums(store: Store, name: str) -> dict[str, tuple[int, str]]:
-    """Each data file of table ``name`` that a version record checksummed (its path in
-    the table's folder) → (bytes, sha256): every version's files as written."""
-    out: dict[str, tuple[int, str]] = {}
-    for r in store.versions():
-        for f, (size, sha) in ((r.files or {}).get(name) or {}).items():
-            out[f] = (size, sha)
-    return out
-
-
-def added_files(store: Store, name: str, before: int, after: int) -> dict[str, list]:
-    """The data files table ``name`` holds at Delta version ``after`` and did not at
-    ``before`` (a version record's share), each → [bytes, sha256]."""
-    base = (store.path / name).resolve()
-    old = set(store._delta(name, before).file_uris()) if before >= 0 else set()
-    return {
-        _rel(f, base): [os.path.getsize(f), sha256_of(f)]
-        for f in store._delta(name, after).file_uris()
-        if f not in old
-    }
-
-
 def _create_tables(store: Store, spec: FeatureSpec, format: int) -> None:
     """Version 0 of a new library: its empty tables, tags, record and ``library.json``
     (written last: a library is there once it is)."""
@@ -482,7 +450,10 @@ def _create_tables(store: Store, spec: FeatureSpec, format: int) -> None:
                 commit_properties=commit_metadata(0, "created", {}),
             )
     write_json_atomic(store.meta_dir / "tags.json", {})
-    record = VersionRecord(0, dict.fromkeys(TABLES, 0), now(), {}, "created", dict.fromkeys(TABLES, 0))
+    empty = dict.fromkeys(TABLES, 0)
+    record = VersionRecord(
+        0, empty, now(), {}, "created", empty, {n: {} for n in TABLES}, {n: [] for n in TABLES}
+    )
     write_json_atomic(store.meta_dir / "versions" / "000000.json", record.to_json(), exclusive=True)
     write_json_atomic(
         store.meta_dir / "library.json",

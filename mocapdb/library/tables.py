@@ -39,7 +39,7 @@ _VERIFIED: set[tuple[str, int, int]] = set()
 
 @dataclass(frozen=True, eq=False)
 class TableFiles:
-    """The data files of one version of a table, as its Delta log lists them, each with
+    """The data files of one version of a table (:mod:`~.listing`), each with
     its partition values (column → text, from its hive-style directories), and the
     table's schema, of the library at ``library``."""
 

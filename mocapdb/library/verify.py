@@ -15,9 +15,10 @@ from ..core.errors import LibraryError
 from ..signals.features import FeatureScaler
 from .indexes import read_rows
 from .kinds import read_index
+from .listing import file_sums, rel_path
 from .manifest import FILES, intact, member, read_manifest
 from .schema import TABLES
-from .store import Store, file_sums
+from .store import Store
 from .style import verify_style
 from .tables import sha256_of
 from .versions import VersionRecord
@@ -69,6 +70,7 @@ def verify_tables(store: Store, quick: bool = False) -> list[str]:
     problems += _content_problems(store, records)
     if not quick:
         problems += _file_problems(store, records)
+    problems += _listing_problems(store, records)
     try:
         # the tables as the last record pins them (a commit meanwhile is not half seen)
         clips = store.table("clips", last.version, columns=["clip_id", "frames"])
@@ -110,7 +112,6 @@ def _file_problems(store: Store, records: list[VersionRecord]) -> list[str]:
     problems, seen = [], set()
     for name in TABLES:
         sums = file_sums(store, name)
-        added_by = {f: r.version for r in reversed(records) for f in ((r.files or {}).get(name) or {})}
         base = (store.path / name).resolve()
         for r in records:
             try:
@@ -118,13 +119,6 @@ def _file_problems(store: Store, records: list[VersionRecord]) -> list[str]:
             except LibraryError as exc:
                 problems.append(exc.problem)
                 continue
-            later = [Path(f).resolve().relative_to(base).as_posix() for f, _ in files]
-            later = [f for f in later if added_by.get(f, -1) > r.version]
-            if later:  # its pointer was moved onto a later version's table
-                problems.append(
-                    f"version {r.version}: table {name} v{r.tables[name]} holds {later[0]}, which "
-                    f"version {added_by[later[0]]} added: its record does not name its own table"
-                )
             for f, _ in files:
                 rel = Path(f).resolve().relative_to(base).as_posix()
                 if rel in seen or rel not in sums:
@@ -154,6 +148,46 @@ def _content_problems(store: Store, records: list[VersionRecord]) -> list[str]:
             if n != r.rows.get(name, n):
                 problems.append(
                     f"version {r.version}: table {name} holds {n} rows, its record counted {r.rows[name]}"
+                )
+    return problems
+
+
+def _listing_problems(store: Store, records: list[VersionRecord]) -> list[str]:
+    """Versions whose table's Delta log holds a file a later version added (its record
+    moved onto a later table), or lists other data files than their records (which reads
+    follow, :mod:`~.listing`; versions whose records do not name what they removed are
+    read from the log)."""
+    problems = []
+    for name in TABLES:
+        base = (store.path / name).resolve()
+        added_by = {f: r.version for r in reversed(records) for f in ((r.files or {}).get(name) or {})}
+        held: set[str] | None = set()  # by the records so far (as recorded_files)
+        for r in records:
+            if held is not None and r.files is not None and r.removed is not None:
+                held = (held - set(r.removed.get(name, ()))) | set(r.files.get(name) or {})
+            else:
+                held = None
+            try:
+                uris = store._delta(name, r.tables[name]).file_uris()
+                logged = {rel_path(f, base) for f in uris}
+            except LibraryError as exc:
+                problems.append(f"version {r.version}: {exc.problem}")
+                continue
+            except ValueError:  # a path outside the table
+                problems.append(f"version {r.version}: table {name} lists a data file outside the table")
+                continue
+            later = [f for f in sorted(logged) if added_by.get(f, -1) > r.version]
+            if later:  # its pointer was moved onto a later version's table
+                problems.append(
+                    f"version {r.version}: table {name} v{r.tables[name]} holds {later[0]}, which "
+                    f"version {added_by[later[0]]} added: its record does not name its own table"
+                )
+            elif held is not None and held != logged:
+                only_log, only_records = sorted(logged - held), sorted(held - logged)
+                problems.append(
+                    f"version {r.version}: table {name} v{r.tables[name]}: its Delta log lists "
+                    f"{len(only_log)} data file(s) its version records do not and lacks "
+                    f"{len(only_records)} they name (e.g. {(only_log or only_records)[0]})"
                 )
     return problems
 

@@ -30,6 +30,10 @@ class VersionRecord:
     #: per table, each data file this version added (path in the table's folder) → its
     #: [bytes, sha256] (None: written before files were checksummed)
     files: dict[str, dict[str, list]] | None = None
+    #: per table, the data files this version removed (a forced re-ingest's rewrite; paths
+    #: in the table's folder); None: written before records named them, so the files of
+    #: this version and later ones are read from the Delta log
+    removed: dict[str, list[str]] | None = None
 
     def to_json(self) -> dict:
         """A JSON-serialisable dict."""
@@ -44,6 +48,8 @@ class VersionRecord:
             out["rows"] = self.rows
         if self.files is not None:
             out["files"] = self.files
+        if self.removed is not None:
+            out["removed"] = self.removed
         return out
 
     @classmethod
@@ -53,7 +59,7 @@ class VersionRecord:
         tables = {str(k): int(v) for k, v in d["tables"].items()}
         if set(tables) != set(TABLES):
             raise ValueError("tables")
-        rows, files = d.get("rows"), d.get("files")
+        rows, files, removed = d.get("rows"), d.get("files"), d.get("removed")
         return cls(
             int(d["version"]),
             tables,
@@ -64,6 +70,7 @@ class VersionRecord:
             None
             if files is None
             else {str(t): {str(f): [int(v[0]), str(v[1])] for f, v in fs.items()} for t, fs in files.items()},
+            None if removed is None else {str(t): [str(f) for f in fs] for t, fs in removed.items()},
         )
 
 
