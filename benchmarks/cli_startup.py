@@ -7,9 +7,9 @@ The commands: the listing (``--help``) and ``--version``, which do nothing; ``in
 10-s synthetic clip; ``versions`` and ``verify`` of a small library; ``reconstruct`` of a
 60-s six-sensor recording against it. Floors beside them: the bare interpreter, and
 importing the third-party libraries that ``reconstruct`` needs (numpy, pyarrow's Parquet
-reader and compute functions, Delta Lake, faiss, filelock) and nothing of ours; and those
-it needed until c7e0abd (scipy's linear algebra and ndimage, pyarrow's datasets, which load
-pandas, besides).
+reader and compute functions, faiss, filelock) and nothing of ours; those with Delta Lake,
+which it imported until cf1c34d; and those it needed until c7e0abd (scipy's linear algebra
+and ndimage, pyarrow's datasets, which load pandas, besides).
 
 Run: ``python -m benchmarks.cli_startup [--before REV] [--repeat 5]``. Prints a table,
 writes ``benchmarks/results/cli_startup.json``.
@@ -31,7 +31,10 @@ from benchmarks._common import command_env, export_tree, one_thread, record, tab
 one_thread()
 
 #: What ``reconstruct`` imports from other projects: the floor under its start-up.
-THIRD_PARTY = "import numpy, pyarrow.parquet, pyarrow.compute, deltalake, faiss, filelock"
+THIRD_PARTY = "import numpy, pyarrow.parquet, pyarrow.compute, faiss, filelock"
+#: The same with Delta Lake, which every command imported until cf1c34d (reads now list a
+#: version's files from its records; only writes and ``verify`` open a Delta log).
+THIRD_PARTY_DELTA = THIRD_PARTY + ", deltalake"
 #: What a reconstruction imported until c7e0abd: scipy's linear algebra and ndimage, and
 #: pyarrow's datasets, which load pandas.
 THIRD_PARTY_BEFORE = (
@@ -45,6 +48,7 @@ def commands(work: Path) -> dict[str, list[str]]:
     return {
         "python -c pass": ["-c", "pass"],
         "third-party imports of reconstruct": ["-c", THIRD_PARTY],
+        "the same with deltalake (until cf1c34d)": ["-c", THIRD_PARTY_DELTA],
         "the same until c7e0abd (scipy, pandas)": ["-c", THIRD_PARTY_BEFORE],
         "mocapdb --help": [*cli, "--help"],
         "mocapdb --version": [*cli, "--version"],

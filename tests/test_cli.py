@@ -149,14 +149,15 @@ _IMPORTED = (
     [
         (["--help"], set()),
         (["info", "{bvh}"], set()),
-        (["versions", "{missing}"], {"mocapdb.library.store", "deltalake"}),
-        (["reconstruct", "--help"], {"mocapdb.query", "mocapdb.library.store", "deltalake"}),
+        (["versions", "{missing}"], {"mocapdb.library.store"}),
+        (["reconstruct", "--help"], {"mocapdb.query", "mocapdb.library.store"}),
     ],
 )
 def test_a_command_imports_only_what_it_runs(tmp_path: Path, argv: list[str], needs: set[str]):
     """Each command loads its own layer on first use: the listing and ``info`` load no
-    library or query code; ``versions`` the store but not the query layer, nor pandas
-    (which pyarrow's conversions and datasets load, 0.2 s); nothing loads scipy (0.15–0.5 s
+    library or query code; ``versions`` the store but not the query layer, nor deltalake
+    (only a write or ``verify`` opens a Delta log), nor pandas (which pyarrow's
+    conversions and datasets load, 0.2 s); nothing loads scipy (0.15–0.5 s
     of start-up, by the modules: segmentation's filters and moving average, and the rotation
     conversions, are our own; only ingest's spline fit and the synthetic swimmer use it)."""
     bvh = write_bvh(random_motion(10, fps=50.0), tmp_path / "m.bvh")
@@ -170,7 +171,9 @@ def test_a_command_imports_only_what_it_runs(tmp_path: Path, argv: list[str], ne
 
 def test_a_reconstruction_loads_neither_pandas_nor_scipy(tmp_path: Path):
     """Reading the recording and the library's tables goes around pyarrow's conversions
-    and datasets, which import pandas (0.2 s of start-up; mocapdb.core.arrow); segmentation's
+    and datasets, which import pandas (0.2 s of start-up; mocapdb.core.arrow), and lists
+    the tables' files from the version records, so no deltalake (27 MB and 0.04 s to
+    import; 30 MB more of its code paged in when it opens a log); segmentation's
     filters are numpy's FFT and the spline fit's LAPACK is ingest's alone, so no scipy
     (0.15–0.2 s for scipy.linalg alone)."""
     from mocapdb.ingestion import ingest
@@ -191,7 +194,7 @@ def test_a_reconstruction_loads_neither_pandas_nor_scipy(tmp_path: Path):
     assert (tmp_path / "out.bvh").stat().st_size > 1000
     last = out.stderr.strip().splitlines()[-1].split()
     assert last[0] == "imported:"
-    assert set(last[1:]) == {"mocapdb.query", "mocapdb.library.store", "deltalake", "faiss"}
+    assert set(last[1:]) == {"mocapdb.query", "mocapdb.library.store", "faiss"}
 
 
 def test_help_names_the_paper_not_the_seed(capsys):

@@ -550,7 +550,7 @@ def test_one_unreadable_file_does_not_stop_a_multi_file_ingest(lib: Path, clips,
 
 
 def test_a_native_panic_becomes_one_line(lib: Path, capsys, monkeypatch):
-    import mocapdb.library.store as store_module
+    import deltalake
 
     class PanicException(BaseException):  # what pyo3 raises for a Rust panic
         pass
@@ -558,7 +558,7 @@ def test_a_native_panic_becomes_one_line(lib: Path, capsys, monkeypatch):
     def panic(*a, **k):
         raise PanicException("called `Result::unwrap()` on an `Err` value: disk full\nbacktrace...")
 
-    monkeypatch.setattr(store_module, "DeltaTable", panic)
+    monkeypatch.setattr(deltalake, "DeltaTable", panic)  # imported where a log is opened
     refused(capsys, "verify", lib, says="disk full")
 
 

@@ -12,7 +12,6 @@ import os
 import warnings
 
 import pyarrow as pa
-from deltalake import write_deltalake
 
 from ..core.errors import LibraryError
 from .listing import changed_files
@@ -37,6 +36,8 @@ def commit(
     re-ingest). ``fault`` is a test hook: the process kills itself after writing that
     table, before the version record.
     """
+    from deltalake import write_deltalake
+
     with store.lock():
         last = store.latest()
         recover(store, last)

@@ -4,10 +4,10 @@ conversions between the flat rows ingest builds and the stored layout."""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow as pa
-from deltalake import ColumnProperties, WriterProperties
 
 from ..core.arrow import to_numpy
 from ..core.errors import LibraryError
@@ -95,10 +95,16 @@ SCHEMAS_V1: dict[str, pa.Schema] = {
 }
 
 
+if TYPE_CHECKING:  # imported where a table is written: reads need no deltalake
+    from deltalake import WriterProperties
+
+
 def writer_properties(schema: pa.Schema) -> WriterProperties:
     """Parquet settings of a table's data files: dictionary encoding for its text columns
     only. (On by default, it made the frames table's quaternions 30 % larger and their
     writing 2.4 times slower: no two floats repeat.)"""
+    from deltalake import ColumnProperties, WriterProperties
+
     text = [f.name for f in schema if pa.types.is_string(f.type)]
     return WriterProperties(
         default_column_properties=ColumnProperties(dictionary_enabled=False),

@@ -34,9 +34,9 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pyarrow as pa
-from deltalake import DeltaTable, write_deltalake
 from filelock import FileLock, Timeout
 
 from ..core.atomic import library_holding
@@ -53,6 +53,9 @@ from .schema import (
 )
 from .tables import TableFiles
 from .versions import VersionRecord, check_name, commit_metadata, now, write_json_atomic
+
+if TYPE_CHECKING:  # deltalake is imported where a Delta log is opened: reads need none
+    from deltalake import DeltaTable
 
 
 class Store:
@@ -345,6 +348,8 @@ class Store:
         with native_errors(
             f"table {name}{'' if version is None else f' at v{version}'} cannot be read", self.path
         ):
+            from deltalake import DeltaTable
+
             return DeltaTable(self.path / name, version=version)
 
     def _log_versions(self, name: str) -> list[int]:
@@ -440,6 +445,8 @@ def _native_stderr_held() -> Iterator[None]:
 def _create_tables(store: Store, spec: FeatureSpec, format: int) -> None:
     """Version 0 of a new library: its empty tables, tags, record and ``library.json``
     (written last: a library is there once it is)."""
+    from deltalake import write_deltalake
+
     for name in TABLES:
         with native_errors(f"table {name} cannot be created", store.path, writing=True):
             write_deltalake(

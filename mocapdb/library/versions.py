@@ -9,12 +9,14 @@ import re
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-
-from deltalake import CommitProperties
+from typing import TYPE_CHECKING
 
 from ..core.atomic import atomic_write_text
 from ..core.errors import LibraryError
 from .schema import TABLES
+
+if TYPE_CHECKING:
+    from deltalake import CommitProperties
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,8 @@ def check_name(what: str, name: object, where: str | Path | None = None) -> str:
 def commit_metadata(version: int, note: str, added: dict) -> CommitProperties:
     """What a Delta commit of library version ``version`` says of itself (``DeltaTable.history()``)."""
     what = {k: added[k] for k in ("subject", "condition", "stroke", "clips") if k in added}
+    from deltalake import CommitProperties
+
     return CommitProperties(
         custom_metadata={
             "mocapdb.library_version": str(version),
