@@ -516,8 +516,9 @@ def test_reads_follow_the_version_records_through_a_forced_reingest_and_verify_c
     monkeypatch.setattr(store, "_delta", lambda name, v=None: opened.append(name) or delta(name, v))
     for r in records:
         for name in ("clips", "frames", "segments"):
-            mine = {f for f, _ in store._files(name, r.tables[name]).files}
-            assert mine == {f for f, _ in list_files(Store.open(lib), name, r.tables[name]).files}, (r, name)
+            mine = [f for f, _ in store._files(name, r.tables[name]).files]
+            # the same files in the same order (so rows are read in the same order) as the log's
+            assert mine == [f for f, _ in list_files(Store.open(lib), name, r.tables[name]).files], (r, name)
     content = {n: t.sort_by("clip_id") for n, t in store.content().items() if "clip_id" in t.column_names}
     assert opened == []  # every version read without a Delta log
     assert verify_tables(Store.open(lib)) == []
@@ -535,3 +536,34 @@ def test_reads_follow_the_version_records_through_a_forced_reingest_and_verify_c
     problems = verify_tables(Store.open(lib))
     name = next(iter(gone))
     assert any(f"table {name}" in p and "lacks 1 they name" in p for p in problems), (gone, problems)
+
+
+def test_reads_go_to_the_delta_log_when_the_records_are_not_whole(tmp_path: Path, ground: Path):
+    """A record lost, or one naming a later table version than the next (edited): the
+    records cannot say which files a version holds, so reads list the Delta log (and
+    verify names the damage); a record whose ``removed`` is no list, or that names a
+    file by another spelling of its path, is refused."""
+    lib = tmp_path / "lib"
+    for s in (1, 2, 3):
+        ingest(lib, files(ground, s, "lying"), "lying", f"S{s:02d}", index=False)
+    want = Store.open(lib).table("clips", columns=["clip_id"]).column("clip_id").to_pylist()
+    path = lib / "_mocapdb" / "versions"
+    (path / "000002.json").rename(tmp_path / "2.json")
+    store = Store.open(lib)
+    assert store.table("clips", columns=["clip_id"]).column("clip_id").to_pylist() == want
+    assert any("not numbered" in p for p in verify_tables(store))
+    (tmp_path / "2.json").rename(path / "000002.json")
+    saved = (path / "000001.json").read_text()
+    one = json.loads(saved)
+    one["tables"]["clips"] = json.loads((path / "000003.json").read_text())["tables"]["clips"]
+    (path / "000001.json").write_text(json.dumps(one))  # the latest version's files as they are
+    assert Store.open(lib).table("clips", columns=["clip_id"]).column("clip_id").to_pylist() == want
+    (path / "000001.json").write_text(saved)
+    three = json.loads((path / "000003.json").read_text())
+    (path / "000003.json").write_text(json.dumps(dict(three, removed={"clips": "x.parquet"})))
+    with pytest.raises(LibraryError, match=r"version record 000003\.json is corrupt"):
+        Store.open(lib).table("clips")
+    odd = {n: {f.replace("/", "/./", 1): v for f, v in fs.items()} for n, fs in three["files"].items()}
+    (path / "000003.json").write_text(json.dumps(dict(three, files=odd)))
+    with pytest.raises(LibraryError, match=r"a version record names 'condition=lying/\./"):
+        Store.open(lib).table("frames")

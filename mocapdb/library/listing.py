@@ -9,7 +9,9 @@ version's records and its Delta log list the same files.
 
 from __future__ import annotations
 
+import itertools
 import os
+import posixpath
 from pathlib import Path
 from typing import Protocol
 from urllib.parse import unquote
@@ -47,18 +49,26 @@ def list_files(store: Store, name: str, table_version: int) -> TableFiles:
     return table_files(store, name, table_version, store._delta(name, table_version).file_uris())
 
 
-def recorded_files(records: list[VersionRecord], name: str) -> list[str] | None:
-    """The data files (paths in the table's folder) of table ``name`` at the last of
-    ``records`` (every version up to it, oldest first): what they added less what they
-    removed; None when one of them was written before records named what was removed."""
-    held: dict[str, None] = {}
+def recorded_files(records: list[VersionRecord], name: str, version: int) -> list[str] | None:
+    """The data files (paths in the table's folder) of table ``name`` at library ``version``
+    by the version ``records`` (all of them, oldest first): what the records up to it
+    added less what they removed, newest version's first (as the Delta log lists them, so
+    reads see the rows in the same order either way); None, to be listed from the log,
+    when one of them was written before records named what was removed, or the records
+    are not every version from 0 with the table's version never going back (a lost or
+    edited record: ``verify`` names it)."""
+    if [r.version for r in records] != list(range(len(records))) or version >= len(records):
+        return None
+    table = [r.tables[name] for r in records]
+    if any(b < a for a, b in itertools.pairwise(table)):
+        return None
+    records = records[: version + 1]
+    held: set[str] = set()
     for r in records:
         if r.files is None or r.removed is None:
             return None
-        for f in r.removed.get(name, ()):
-            held.pop(f, None)
-        held.update(dict.fromkeys(r.files.get(name) or {}))
-    return list(held)
+        held = (held - set(r.removed.get(name, ()))) | set(r.files.get(name) or {})
+    return [f for r in reversed(records) for f in (r.files or {}).get(name) or {} if f in held]
 
 
 def table_files(store: Store, name: str, table_version: int, files: list[str]) -> TableFiles:
@@ -66,6 +76,9 @@ def table_files(store: Store, name: str, table_version: int, files: list[str]) -
     (absolute paths, or paths in the table's folder), each checked to be there and inside
     the table, with its partition values and its record's checksum."""
     base = (store.path / name).resolve()
+    odd = [f for f in files if not os.path.isabs(f) and posixpath.normpath(f) != f]
+    if odd:  # a record names its files as rel_path writes them: one spelling, one checksum
+        raise LibraryError(f"table {name} v{table_version}: a version record names {odd[0]!r}", store.path)
     paths = [str(base / f) if not os.path.isabs(f) else f for f in files]
     missing = [f for f in paths if not os.path.isfile(f)]
     if missing:

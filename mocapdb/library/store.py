@@ -58,6 +58,10 @@ if TYPE_CHECKING:  # deltalake is imported where a Delta log is opened: reads ne
     from deltalake import DeltaTable
 
 
+#: What reading a damaged version record raises.
+_CORRUPT = (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError, AttributeError)
+
+
 class Store:
     """A library directory (see the module doc). Use :meth:`create` or :meth:`open`."""
 
@@ -66,11 +70,13 @@ class Store:
         self.meta_dir = self.path / "_mocapdb"
         self._held = 0  # depth of this store's writer lock
         self._format: int | None = None
-        # (table, its version, where it was listed from and that file's inode and mtime) →
-        # its data files (a recorded version never changes; the stamp tells a library
-        # rebuilt at the same path): a reconstruction reads the frames table once per
-        # matched clip
-        self._listed: dict[tuple, TableFiles] = {}
+        # (table, its version, the stamps of the records it was listed by, or "log" and its
+        # Delta log commit's) → its data files (None: the records cannot say). A recorded
+        # version never changes; the stamps tell a library rebuilt at the same path. A
+        # reconstruction reads the frames table once per matched clip
+        self._listed: dict[tuple, TableFiles | None] = {}
+        # version record file → (its inode, mtime and size, the record): read once
+        self._records: dict[str, tuple[tuple[int, int, int], VersionRecord]] = {}
 
     # ------------------------------------------------------------------ open / create
     @classmethod
@@ -133,15 +139,12 @@ class Store:
         out = []
         for f in sorted((self.meta_dir / "versions").glob("[0-9]*.json")):
             try:
-                out.append(VersionRecord.from_json(json.loads(f.read_text())))
-            except (
-                json.JSONDecodeError,
-                UnicodeDecodeError,
-                KeyError,
-                TypeError,
-                ValueError,
-                AttributeError,
-            ):
+                st = f.stat()
+                stamp = (st.st_ino, st.st_mtime_ns, st.st_size)
+                if self._records.get(f.name, (None,))[0] != stamp:
+                    self._records[f.name] = (stamp, VersionRecord.from_json(json.loads(f.read_text())))
+                out.append(self._records[f.name][1])
+            except _CORRUPT:
                 raise LibraryError(f"version record {f.name} is corrupt", self.path) from None
         if not out:
             raise LibraryError("library has no version records", self.path)
@@ -236,16 +239,16 @@ class Store:
         (:func:`~.listing.list_files`); listed once per store (see ``_listed``)."""
         records = self.versions()
         naming = next((r for r in records if r.tables[name] == table_version), None)
-        upto = [r for r in records if naming is not None and r.version <= naming.version]
-        held = recorded_files(upto, name) if upto else None
-        if held is not None:
-            stamp = _stamp(self.meta_dir / "versions" / f"{naming.version:06d}.json")
-            key = (name, table_version, "records", stamp)
-            listed = self._listed.get(key) or table_files(self, name, table_version, held)
-        else:
-            stamp = _stamp(self.path / name / "_delta_log" / f"{table_version:020d}.json")
-            key = (name, table_version, "log", stamp)
-            listed = self._listed.get(key) or list_files(self, name, table_version)
+        if naming is not None:  # keyed by every record it follows (as read: inode, mtime, size)
+            key = (name, table_version, tuple(self._records[f"{r.version:06d}.json"][0] for r in records))
+            if key not in self._listed:
+                held = recorded_files(records, name, naming.version)  # None: kept, to go to the log
+                self._listed[key] = None if held is None else table_files(self, name, table_version, held)
+            if self._listed[key] is not None:
+                return self._listed[key]
+        stamp = _stamp(self.path / name / "_delta_log" / f"{table_version:020d}.json")
+        key = (name, table_version, "log", stamp)
+        listed = self._listed.get(key) or list_files(self, name, table_version)
         if stamp is not None:  # a log cleaned up to a checkpoint: listed every time
             self._listed[key] = listed
         return listed

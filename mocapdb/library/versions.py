@@ -72,8 +72,22 @@ class VersionRecord:
             None
             if files is None
             else {str(t): {str(f): [int(v[0]), str(v[1])] for f, v in fs.items()} for t, fs in files.items()},
-            None if removed is None else {str(t): [str(f) for f in fs] for t, fs in removed.items()},
+            None if removed is None else {str(t): [_path(f) for f in _list(fs)] for t, fs in removed.items()},
         )
+
+
+def _list(x: object) -> list:
+    """``x`` if it is a JSON list (a record's ``removed`` of a table), else ValueError."""
+    if not isinstance(x, list):
+        raise ValueError("not a list")
+    return x
+
+
+def _path(x: object) -> str:
+    """``x`` if it is a text (a data file's path in a record), else ValueError."""
+    if not isinstance(x, str):
+        raise ValueError("not a path")
+    return x
 
 
 #: What a subject id or a tag may be: 1–64 letters, digits, '.', '_' or '-', not starting
