@@ -12,6 +12,7 @@ from __future__ import annotations
 import itertools
 import os
 import posixpath
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Protocol
 from urllib.parse import unquote
@@ -35,7 +36,14 @@ class Store(Protocol):
     def _delta(self, name: str, version: int | None = None): ...
 
 
-__all__ = ["changed_files", "file_sums", "list_files", "recorded_files", "table_files"]
+__all__ = [
+    "changed_files",
+    "file_sums",
+    "held_by_version",
+    "list_files",
+    "recorded_files",
+    "table_files",
+]
 
 
 def rel_path(path: str, base: Path) -> str:
@@ -62,13 +70,23 @@ def recorded_files(records: list[VersionRecord], name: str, version: int) -> lis
     table = [r.tables[name] for r in records]
     if any(b < a for a, b in itertools.pairwise(table)):
         return None
-    records = records[: version + 1]
-    held: set[str] = set()
+    held = next(itertools.islice(held_by_version(records, name), version, None))
+    if held is None:
+        return None
+    return [f for r in reversed(records[: version + 1]) for f in (r.files or {}).get(name) or {} if f in held]
+
+
+def held_by_version(records: list[VersionRecord], name: str) -> Iterator[set[str] | None]:
+    """The data files of table ``name`` by the version ``records`` (oldest first), version
+    after version: what they added less what they removed (None from the first record
+    written before records named what was removed)."""
+    held: set[str] | None = set()
     for r in records:
-        if r.files is None or r.removed is None:
-            return None
-        held = (held - set(r.removed.get(name, ()))) | set(r.files.get(name) or {})
-    return [f for r in reversed(records) for f in (r.files or {}).get(name) or {} if f in held]
+        if held is None or r.files is None or r.removed is None:
+            held = None
+        else:
+            held = (held - set(r.removed.get(name, ()))) | set(r.files.get(name) or {})
+        yield held
 
 
 def table_files(store: Store, name: str, table_version: int, files: list[str]) -> TableFiles:

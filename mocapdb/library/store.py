@@ -76,7 +76,7 @@ class Store:
         # reconstruction reads the frames table once per matched clip
         self._listed: dict[tuple, TableFiles | None] = {}
         # version record file → (its inode, mtime and size, the record): read once
-        self._records: dict[str, tuple[tuple[int, int, int], VersionRecord]] = {}
+        self._records: dict[str, tuple[tuple[int, int, int] | None, VersionRecord]] = {}
 
     # ------------------------------------------------------------------ open / create
     @classmethod
@@ -139,9 +139,8 @@ class Store:
         out = []
         for f in sorted((self.meta_dir / "versions").glob("[0-9]*.json")):
             try:
-                st = f.stat()
-                stamp = (st.st_ino, st.st_mtime_ns, st.st_size)
-                if self._records.get(f.name, (None,))[0] != stamp:
+                stamp = _stamp(f)
+                if stamp is None or self._records.get(f.name, (None,))[0] != stamp:
                     self._records[f.name] = (stamp, VersionRecord.from_json(json.loads(f.read_text())))
                 out.append(self._records[f.name][1])
             except _CORRUPT:
@@ -361,13 +360,13 @@ class Store:
         return sorted(int(p.stem) for p in log.glob("*.json") if p.stem.isdigit())
 
 
-def _stamp(path: Path) -> tuple[int, int] | None:
-    """A file's inode and modification time (ns), None if it is not there."""
+def _stamp(path: Path) -> tuple[int, int, int] | None:
+    """A file's inode, modification time (ns) and size, None if it is not there."""
     try:
         st = os.stat(path)
     except OSError:
         return None
-    return st.st_ino, st.st_mtime_ns
+    return st.st_ino, st.st_mtime_ns, st.st_size
 
 
 @contextmanager

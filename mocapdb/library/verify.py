@@ -15,7 +15,7 @@ from ..core.errors import LibraryError
 from ..signals.features import FeatureScaler
 from .indexes import read_rows
 from .kinds import read_index
-from .listing import file_sums, rel_path
+from .listing import file_sums, held_by_version, rel_path
 from .manifest import FILES, intact, member, read_manifest
 from .schema import TABLES
 from .store import Store
@@ -161,12 +161,7 @@ def _listing_problems(store: Store, records: list[VersionRecord]) -> list[str]:
     for name in TABLES:
         base = (store.path / name).resolve()
         added_by = {f: r.version for r in reversed(records) for f in ((r.files or {}).get(name) or {})}
-        held: set[str] | None = set()  # by the records so far (as recorded_files)
-        for r in records:
-            if held is not None and r.files is not None and r.removed is not None:
-                held = (held - set(r.removed.get(name, ()))) | set(r.files.get(name) or {})
-            else:
-                held = None
+        for r, held in zip(records, held_by_version(records, name), strict=True):
             try:
                 uris = store._delta(name, r.tables[name]).file_uris()
                 logged = {rel_path(f, base) for f in uris}
