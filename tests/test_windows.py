@@ -225,3 +225,57 @@ def test_saturation_packed_a_bit_a_sample_unpacks_to_any_window(flags: list[bool
     got = _unpacked(np.packbits(pinned, axis=0), a, b)
     assert got.dtype == bool
     np.testing.assert_array_equal(got, pinned[a:b])
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    t0=st.floats(-1e3, 1e5, allow_nan=False),
+    rate=st.sampled_from([50.0, 100.0, 333.0, 1000.0 / 3]),
+    fps=st.sampled_from([24.0, 25.0, 29.97, 60.0, 100.0, 120.0]),
+    n=st.integers(2, 5000),
+    cut=st.tuples(st.floats(0, 1), st.floats(0, 1)),
+)
+def test_output_grid_gives_a_windows_frames_as_the_whole_recordings(t0, rate, fps, n, cut):
+    """A window's output frames (times, samples either side, fraction) are those the
+    whole recording's frame grid gives for the samples it owns, bit for bit (the grid is
+    computed a window at a time, never for the whole)."""
+
+    class Rec:
+        t = t0 + np.arange(n) / rate
+        n_samples = n
+
+    Rec.rate = rate
+    grid = P._output_grid(Rec, fps)
+    if fps == rate:  # the recording's own samples: no grid
+        assert grid is None
+        return
+    # the whole recording's grid, as it was computed before it came a window at a time
+    out_t = np.arange(Rec.t[0], Rec.t[-1] + 1e-9, 1.0 / fps)
+    pos = (out_t - Rec.t[0]) * rate
+    lo = np.clip(np.floor(pos).astype(np.int64), 0, n - 1)
+    whole = (out_t, lo, np.minimum(lo + 1, n - 1), pos - lo)
+    assert grid.frames == out_t.size
+    a, b = sorted(int(c * n) for c in cut)
+    frames = slice(*np.searchsorted(lo, [a, b]))
+    for mine, theirs in zip(grid.at(a, b), whole, strict=True):
+        np.testing.assert_array_equal(mine, theirs[frames])
+    np.testing.assert_array_equal(P.output_times(Rec, fps), out_t)
+
+
+def test_a_sessions_matches_share_each_library_segments_facts(library: Path, rec):
+    """Found in windows, every match of one library segment holds the same strings and
+    initial poses (objects read once, not once a match), and each match's query is its
+    row's segment of the cut, not a copy: an hour's session holds tens of thousands. (A
+    partial cycle's match takes its poses where its cycle ends: its own.)"""
+    cuts, matches = _cuts(library, rec, 20.0)
+    for part, rows in matches.items():
+        first: dict[str, object] = {}
+        for seg, row in zip(cuts[part].segments, rows, strict=True):
+            for m in row:
+                assert m.query is seg
+                if seg.partial:
+                    continue
+                f = first.setdefault(m.segment_id, m)
+                assert m.segment_id is f.segment_id and m.clip_id is f.clip_id
+                assert m.init_rotation is f.init_rotation and m.init_trunk is f.init_trunk
+        assert len(first) < sum(len(r) for r in rows)  # the same library segments again

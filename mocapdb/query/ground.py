@@ -166,6 +166,7 @@ class GroundData:
         self._gyro: dict[str, np.ndarray] = {}
         self._indexes: dict[tuple[str, str], PartIndex] = {}
         self._excluded: dict[tuple[str, str], np.ndarray] = {}
+        self._facts: dict[tuple[str, str], dict[int, Facts]] = {}  # :func:`as_matches`'
 
     @property
     def version(self) -> int:
@@ -197,7 +198,8 @@ class GroundData:
                 continue
             index = self.index(part, policy[part])
             d, p = self._search(index, part_features(ps, self.spec), k)
-            out[part] = as_matches(part, ps.segments, d, p, index)
+            facts = self._facts.setdefault((part, policy[part]), {})
+            out[part] = as_matches(part, ps.segments, d, p, index, facts)
         return out
 
     def with_head(
@@ -354,44 +356,52 @@ class GroundData:
         return d[:, :k], p[:, :k]
 
 
+#: A library segment's facts as a :class:`Match` holds them, in its fields' order from
+#: ``segment_id`` to ``duration``, then ``init_rotation`` and ``init_trunk``.
+Facts = tuple
+
+
 def as_matches(
     part: str,
     segments: tuple[Segment, ...] | list[Segment],
     distances: np.ndarray,
     positions: np.ndarray,
     index: PartIndex,
+    facts: dict[int, Facts] | None = None,
 ) -> list[list[Match]]:
     """Matches per query segment from faiss results (distances and index positions, (n,
-    k)), each library segment's facts read from the index's row file."""
+    k)), each library segment's facts read from the index's row file once: ``facts``
+    (index position → :data:`Facts`) keeps them between calls, so every match of one
+    library segment shares its strings and poses (an hour's session matches a few hundred
+    library segments tens of thousands of times)."""
+    facts = {} if facts is None else facts
     confidence = index.confidence(distances)
     found = np.unique(positions[positions >= 0])
-    rows = SegmentRow.from_arrow(index.rows.take(from_numpy(found.astype(np.int64))))
-    by_position = dict(zip(found.tolist(), rows, strict=True))
+    new = found[[int(p) not in facts for p in found.tolist()]] if found.size else found
+    if new.size:
+        rows = SegmentRow.from_arrow(index.rows.take(from_numpy(new.astype(np.int64))))
+        for p, info in zip(new.tolist(), rows, strict=True):
+            facts[p] = (
+                info.segment_id,
+                info.clip_id,
+                info.subject,
+                info.condition,
+                info.stroke,
+                int(info.start_frame),
+                int(info.stop_frame),
+                float(info.duration),
+                tuple(float(x) for x in info.init_rotation),
+                tuple(float(x) for x in info.init_trunk),
+            )
     out = []
-    for q, d_row, p_row, c_row in zip(segments, distances, positions, confidence, strict=True):
+    for q, d_row, p_row, c_row in zip(
+        segments, distances.tolist(), positions.tolist(), confidence.tolist(), strict=True
+    ):
         row = []
         for rank, (d, p, c) in enumerate(zip(d_row, p_row, c_row, strict=True)):
             if p < 0:
                 continue
-            info = by_position[int(p)]
-            row.append(
-                Match(
-                    part,
-                    q,
-                    rank,
-                    float(d),
-                    info.segment_id,
-                    info.clip_id,
-                    info.subject,
-                    info.condition,
-                    info.stroke,
-                    int(info.start_frame),
-                    int(info.stop_frame),
-                    float(info.duration),
-                    float(c),
-                    tuple(float(x) for x in info.init_rotation),
-                    tuple(float(x) for x in info.init_trunk),
-                )
-            )
+            f = facts[p]
+            row.append(Match(part, q, rank, float(d), *f[:8], float(c), *f[8:]))
         out.append(row)
     return out

@@ -15,6 +15,8 @@ Everything here takes arrays: the library's side comes in as
 
 from __future__ import annotations
 
+import bisect
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -216,11 +218,14 @@ def reconstruct_stream(
             rec.release()
     rec.release()
     sources: dict[str, str] = {}
+    confidence = {p: _segment_confidence(matches.get(p, [])) for p in PARTS}
     roll_sum, roll_max, roll_n = 0.0, 0.0, 0
     for i, w in enumerate(plan_windows(rec, cuts, window)):
         said = warnings if i == 0 else []  # every window finds the same: the first says it
         piece, roll = _window(rec, w, opts, cal, cuts, matches, ground, grid, sat, sources, said, timings)
         rec.release()
+        for p, o in piece.owner.items():
+            piece.confidence[p] = _per_sample_confidence(o, confidence[p])
         write(piece)
         roll_deg = np.abs(np.degrees(roll))
         roll_sum += float(np.sum(roll_deg))
@@ -260,8 +265,8 @@ def _window(
     if grid is None:
         rows = None if whole else np.arange(own.start, own.stop)
     else:
-        f = slice(*np.searchsorted(grid[1], [w.core_a, w.core_b]))
-        wgrid = (grid[0][f], grid[1][f] - w.a, grid[2][f] - w.a, grid[3][f])
+        t_out, lo, hi, frac = grid.at(w.core_a, w.core_b)
+        wgrid = (t_out, lo - w.a, hi - w.a, frac)
     n_out = rw.n_samples if whole and grid is None else (rows.size if grid is None else wgrid[0].size)
     q = np.empty((n_out, len(BONES), 4))
     _resample_into(q[:, BONE_INDEX["head"]], head if rows is None else head[rows], wgrid)
@@ -308,9 +313,8 @@ def _window(
     t = time.perf_counter()
     _resample_into(q[:, BONE_INDEX["trunk"]], trunk if rows is None else trunk[rows], wgrid)
     out_t = (rw.t if rows is None else rw.t[rows]) if wgrid is None else wgrid[0]
-    confidence = {p: _per_sample_confidence(o, matches.get(p, [])) for p, o in owner.items()}
     timings["resample"] += time.perf_counter() - t
-    return Piece(out_t, q, owner, dist, confidence), roll[own]
+    return Piece(out_t, q, owner, dist, {}), roll[own]
 
 
 def _unpacked(bits: NDArray[np.uint8], a: int, b: int) -> NDArray[np.bool_]:
@@ -318,36 +322,68 @@ def _unpacked(bits: NDArray[np.uint8], a: int, b: int) -> NDArray[np.bool_]:
     return np.unpackbits(bits[a // 8 : (b + 7) // 8], axis=0)[a % 8 : a % 8 + b - a].astype(bool)
 
 
-def _per_sample_confidence(owner: Array, matches: list[list[Match]]) -> Array:
+def _segment_confidence(matches: list[list[Match]]) -> Array:
+    """Per recording segment, the confidence of its best match (NaN without one), and a
+    last NaN: :func:`_per_sample_confidence`'s table."""
+    return np.array([row[0].confidence if row else np.nan for row in matches] + [np.nan])
+
+
+def _per_sample_confidence(owner: Array, per_segment: Array) -> Array:
     """Per sample, the confidence of the best match of the segment that drove it (NaN where
-    none did)."""
-    per_segment = np.array([row[0].confidence if row else np.nan for row in matches] + [np.nan])
+    none did), from :func:`_segment_confidence`."""
     return per_segment[np.where(owner >= 0, owner, len(per_segment) - 1)]
 
 
-#: Where output frames fall among the recording's samples: (times, lower sample, upper
-#: sample, fraction between them); None when the output is at the recording's rate.
-OutputGrid = tuple[Array, np.ndarray, np.ndarray, Array]
+@dataclass(frozen=True)
+class OutputGrid:
+    """Where the output frames at ``fps`` fall among a recording's samples: frame ``f`` at
+    time ``t0 + f Δ`` s (``np.arange``'s times, computed for a window's frames only),
+    between its lower sample ``⌊(t − t0) rate⌋`` and the next (both within the
+    recording's ``samples``)."""
+
+    t0: float
+    delta: float  #: s between frames, as ``np.arange(t0, …, 1 / fps)`` steps
+    frames: int
+    rate: float
+    samples: int
+
+    def _lower(self, f: int) -> int:
+        """Frame ``f``'s lower sample (Python floats: the same arithmetic as :meth:`at`)."""
+        pos = (self.t0 + f * self.delta - self.t0) * self.rate
+        return min(max(math.floor(pos), 0), self.samples - 1)
+
+    def at(self, a: int, b: int) -> tuple[Array, NDArray[np.int64], NDArray[np.int64], Array]:
+        """The frames whose lower sample is in ``[a, b)``: their times (s), lower and upper
+        samples, and the fraction of the way from one to the other."""
+        f0, f1 = (bisect.bisect_left(range(self.frames), s, key=self._lower) for s in (a, b))
+        t = self.t0 + np.arange(f0, f1) * self.delta
+        pos = (t - self.t0) * self.rate
+        lo = np.clip(np.floor(pos).astype(np.int64), 0, self.samples - 1)
+        return t, lo, np.minimum(lo + 1, self.samples - 1), pos - lo
 
 
 def output_times(rec: Recording, fps: float | None) -> Array:
     """The output frames' times (s): at ``fps``, or the recording's own samples."""
     grid = _output_grid(rec, fps)
-    return rec.t if grid is None else grid[0]
+    return rec.t if grid is None else grid.at(0, rec.n_samples)[0]
 
 
 def _output_grid(rec: Recording, fps: float | None) -> OutputGrid | None:
-    """The output frames at ``fps`` (None, or the recording's rate: its own samples)."""
+    """The output frames at ``fps`` (None, or the recording's rate: its own samples), from
+    the recording's first sample to its last."""
     if fps is None or abs(fps - rec.rate) <= 1e-6:
         return None
-    out_t = np.arange(rec.t[0], rec.t[-1] + 1e-9, 1.0 / fps)
-    pos = (out_t - rec.t[0]) * rec.rate
-    lo = np.clip(np.floor(pos).astype(np.int64), 0, rec.n_samples - 1)
-    hi = np.minimum(lo + 1, rec.n_samples - 1)
-    return out_t, lo, hi, pos - lo
+    t0, step = float(rec.t[0]), 1.0 / fps
+    frames = max(math.ceil((float(rec.t[-1]) + 1e-9 - t0) / step), 0)  # as np.arange counts
+    return OutputGrid(t0, (t0 + step) - t0, frames, rec.rate, rec.n_samples)
 
 
-def _resample_into(out: Array, rotations: Array, grid: OutputGrid | None) -> None:
+#: A window's output frames among its samples (:meth:`OutputGrid.at`): times, lower and
+#: upper samples, fractions; None when the output is at the recording's rate.
+FrameGrid = tuple[Array, NDArray[np.int64], NDArray[np.int64], Array]
+
+
+def _resample_into(out: Array, rotations: Array, grid: FrameGrid | None) -> None:
     """Rotations (N, ..., 4) at the recording's samples slerped onto ``grid``'s frames,
     written into ``out`` (frames, ..., 4) a block of frames at a time (no output-long
     temporaries)."""

@@ -134,11 +134,11 @@ def laps(
         return {"laps": [], "turns": [], "bouts": []}
     found, turns, bouts = detect_laps(rec)
     names = {int(k): v for k, v in rec.meta.get("label_names", {}).items()}  # the format's [labels]
-    t = rec.t - rec.t[0]
+    t = None if rec.labels is None else rec.t - rec.t[0]  # an hour at 333 Hz: 9.6 MB
     rows = []
     for t0, t1 in found:
         entry: dict = {"t0": round(t0, 2), "t1": round(t1, 2)}
-        if rec.labels is not None:
+        if t is not None:
             inside = rec.labels[(t >= t0) & (t <= t1)]
             common = int(np.bincount(inside[inside >= 0]).argmax()) if (inside >= 0).any() else -1
             entry["label"] = names.get(common, str(common))

@@ -127,7 +127,9 @@ def shifted_cut(
     if by == 0:
         return cut, rows
     segs = tuple(_shift(s, by) for s in cut.segments)
-    moved = [[replace(m, query=_shift(m.query, by)) for m in row] for row in rows]
+    # a match's query is its row's segment: the shifted one is shared, not copied
+    same = {id(s): t for s, t in zip(cut.segments, segs, strict=True)}
+    moved = [[replace(m, query=same.get(id(m.query)) or _shift(m.query, by)) for m in row] for row in rows]
     return replace(cut, segments=segs, boundaries=cut.boundaries + by), moved
 
 
@@ -184,8 +186,7 @@ def _owner_of(starts: Array, sample: int) -> int:
 def _window_segments(cut: PartSegments, w: Window) -> tuple[int, int]:
     """The segments ``[lo, hi)`` of ``cut`` a window must rebuild for its own samples: their
     owners, and the one before the first (whose track fades into it)."""
-    starts = np.array([s.start for s in cut.segments], dtype=np.int64)
-    return max(_owner_of(starts, w.core_a) - 1, 0), _owner_of(starts, w.core_b - 1) + 1
+    return max(_owner_of(cut.starts, w.core_a) - 1, 0), _owner_of(cut.starts, w.core_b - 1) + 1
 
 
 def plan_windows(rec: Recording, cuts: dict[str, PartSegments], window: float = WINDOW) -> list[Window]:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -102,6 +103,11 @@ class PartSegments:
     boundaries: NDArray[np.int64]
     gyro: Array
     rhythm: Rhythm | None = None
+
+    @cached_property
+    def starts(self) -> NDArray[np.int64]:
+        """Its cycles' first samples (increasing), an array."""
+        return np.array([s.start for s in self.segments], dtype=np.int64)
 
 
 def reference_clip(gyro: Array, sensor: str) -> Array:
