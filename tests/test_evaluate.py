@@ -218,3 +218,47 @@ def test_a_still_estimate_has_no_discontinuity_and_a_jump_is_counted():
     moving = np.repeat(quat_exp(angles[:, None] * np.array([0.0, 0.0, 1.0]))[:, None], 14, axis=1)
     owner = np.where(np.arange(200) < 100, 0, 1)
     assert discontinuity(moving, {"l_arm": owner}) == pytest.approx(30.0, rel=1e-6)
+
+
+def test_the_mean_pose_is_the_same_whatever_order_the_frames_are_read_in():
+    """The mean-pose baseline over a library's frames (arms sweeping whole circles) does
+    not move with the order its rows come in (a multi-file ingest's is not fixed)."""
+    import pyarrow as pa
+
+    from mocapdb.analysis.evaluate import mean_pose
+    from mocapdb.core.skeleton import BONES
+    from mocapdb.library.schema import FRAME_WIDTH
+
+    rng = np.random.default_rng(3)
+    n = 400
+    angles = rng.uniform(-np.pi, np.pi, (n, len(BONES), 1))  # every bone turning all the way round
+    axes = rng.normal(size=(n, len(BONES), 3)) * [0.3, 1.0, 0.3]
+    axes /= np.linalg.norm(axes, axis=-1, keepdims=True)
+    rot = quat_exp(0.5 * angles * axes).reshape(n, FRAME_WIDTH)
+    conds = rng.choice(["lying", "standing"], n).tolist()
+
+    class Lib:
+        version = 0
+
+        def __init__(self, rows):
+            self.rows = rows
+
+        @property
+        def store(self):
+            rows = self.rows
+
+            class Store:
+                def table(self, name, version, columns):
+                    return pa.table(
+                        {
+                            "condition": [conds[i] for i in rows],
+                            "rotations": pa.array(list(rot[rows]), pa.list_(pa.float32())),
+                        }
+                    )
+
+            return Store()
+
+    order = np.arange(n)
+    a, b = mean_pose(Lib(order), 1)[0], mean_pose(Lib(order[::-1]), 1)[0]
+    dots = np.abs(np.sum(a * b, axis=-1))
+    assert np.all(dots > 1 - 1e-6), np.degrees(2 * np.arccos(np.minimum(dots, 1)))

@@ -443,3 +443,29 @@ def test_unwrapped_angles_are_the_same_rotations_and_do_not_jump(q, order, cut):
     np.testing.assert_allclose(
         np.concatenate([first, R.unwrap_euler(e[cut:], first[-1], degrees=True)]), u, atol=1e-9
     )
+
+
+@settings(max_examples=60, deadline=None)
+@given(unit_quats(n=9), st.randoms(use_true_random=False))
+def test_mean_of_spread_rotations_is_the_same_in_any_order_and_sign(q, rnd):
+    """Rotations spread over any range: their mean is the same rotation whatever order
+    they come in and whichever of each one's two quaternions is given."""
+    order = list(range(len(q)))
+    rnd.shuffle(order)
+    signs = np.array([rnd.choice([-1.0, 1.0]) for _ in order])[:, None]
+    a, b = R.quat_mean_spread(q), R.quat_mean_spread(q[order] * signs)
+    # a tie of the two largest eigenvalues has no one mean: skip those draws
+    ev = np.linalg.eigvalsh(q.T @ q)
+    if ev[-1] - ev[-2] > 1e-6:
+        assert abs(float(np.dot(a, b))) > 1 - 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(unit_quats(n=1), arrays(np.float64, (4, 3), elements=st.floats(-0.9, 0.9)))
+def test_mean_of_rotations_about_a_centre_in_pairs_is_the_centre(centre, v):
+    """Rotations turned from c by ±v_i (up to 89° each way; beyond 90° the centre is no
+    longer the nearest to them all), given with mixed signs, average to c."""
+    c = centre[0]
+    turns = np.concatenate([R.quat_exp(v / 2), R.quat_exp(-v / 2)])
+    m = R.quat_mean_spread(R.quat_mul(c, turns) * np.array([[1], [-1]] * 4))
+    assert abs(float(np.dot(m, c))) > 1 - 1e-9

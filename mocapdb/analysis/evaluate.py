@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     pass
 
 from ..core.body import PARTS, SENSORS, check_policy, part_of_bone
-from ..core.rotations import quat_angle, quat_apply, quat_conj, quat_mean, quat_mul, quat_slerp
+from ..core.rotations import quat_angle, quat_apply, quat_conj, quat_mean_spread, quat_mul, quat_slerp
 from ..core.skeleton import BONE_INDEX, BONES, PARENTS, REST_DIRECTIONS, Motion, forward_kinematics
 from ..ingestion.align import align
 from ..io.recording import Recording
@@ -169,8 +169,10 @@ def gyro_only(rec: Recording, truth: Motion) -> Array:
 
 
 def mean_pose(lib, n: int, policy: dict | None = None) -> Array:
-    """Every bone at the library's mean global rotation (swim frame) over the frames of
-    its part's policy condition; trunk and head over all frames. (n, 14, 4)."""
+    """Every bone at the library's mean global rotation (swim frame; the eigenvector mean,
+    :func:`~mocapdb.core.rotations.quat_mean_spread`, whatever order the frames are read
+    in) over the frames of its part's policy condition; trunk and head over all frames.
+    (n, 14, 4)."""
     policy = check_policy(policy)
     frames = lib.store.table("frames", lib.version, columns=["condition", "rotations"])
     conds = np.asarray(frames.column("condition").to_pylist(), dtype=object)
@@ -184,7 +186,7 @@ def mean_pose(lib, n: int, policy: dict | None = None) -> Array:
             rows = conds == policy[part]
         if not rows.any():
             rows = np.ones(len(conds), dtype=bool)
-        pose[b] = quat_mean(rot[rows, b][::10])
+        pose[b] = quat_mean_spread(rot[rows, b])  # every frame: the order they are read in is no matter
     return np.repeat(pose[None], n, axis=0)
 
 

@@ -47,6 +47,7 @@ __all__ = [
     "quat_inv",
     "quat_log",
     "quat_mean",
+    "quat_mean_spread",
     "quat_mul",
     "quat_normalize",
     "quat_slerp",
@@ -525,6 +526,17 @@ def quat_mean(q: ArrayLike, weights: ArrayLike | None = None, axis: int = 0) -> 
     w = w.reshape(w.shape + (1,) * (q.ndim - w.ndim))
     sign = np.where(vec_dot(q, q[:1], keepdims=True) < 0, -1.0, 1.0)
     return quat_normalize(np.sum(w * sign * q, axis=0))
+
+
+def quat_mean_spread(q: ArrayLike) -> Array:
+    """Mean rotation (4,) of rotations (k, 4) spread over any range: the unit quaternion m
+    maximising Σ (q_i · m)², the leading eigenvector of Σ q_i q_iᵀ (Markley et al. 2007,
+    "Averaging quaternions"); the same whatever the order or signs of the q_i, where
+    :func:`quat_mean` (signs aligned to the first) holds only for rotations a few tens of
+    degrees apart. Its sign is chosen with w ≥ 0."""
+    q = _as_quat(q).reshape(-1, 4)
+    m = np.linalg.eigh(q.T @ q)[1][:, -1]
+    return m if m[0] >= 0 else -m
 
 
 def quat_twist_angle(q: ArrayLike, axis: ArrayLike) -> Array:
