@@ -36,10 +36,13 @@ def main() -> None:
     batch.read_recording = noted
     outputs = ["--out", bvh, *(["--parquet", *parquet] if parquet else [])]
     sys.argv = ["mocapdb", "reconstruct", lib, rec, *outputs]
+    code: int | str | None = 0
     try:
         runpy.run_module("mocapdb", run_name="__main__")
-    except SystemExit:
-        pass
+    except SystemExit as stop:
+        code = stop.code
+    if code:  # the run failed: its figures say nothing
+        sys.exit(code)
     peak = rss_mb("VmHWM")
     start = at.get("reading", float("nan"))
     print(f"rss at reading {start:.0f} MB, peak {peak:.0f} MB, above {peak - start:.0f}", file=sys.stderr)

@@ -469,3 +469,11 @@ def test_mean_of_rotations_about_a_centre_in_pairs_is_the_centre(centre, v):
     turns = np.concatenate([R.quat_exp(v / 2), R.quat_exp(-v / 2)])
     m = R.quat_mean_spread(R.quat_mul(c, turns) * np.array([[1], [-1]] * 4))
     assert abs(float(np.dot(m, c))) > 1 - 1e-9
+
+
+@pytest.mark.parametrize("q", [np.zeros((0, 4)), np.array([[1.0, 0, 0, 0], [np.nan, 0, 0, 1]])])
+def test_no_mean_of_no_rotations_or_of_garbage(q):
+    """An empty set has no mean, nor has a set with a non-finite quaternion: refused, not
+    a made-up rotation."""
+    with pytest.raises(ValueError, match="no "):
+        R.quat_mean_spread(q)

@@ -535,6 +535,10 @@ def quat_mean_spread(q: ArrayLike) -> Array:
     :func:`quat_mean` (signs aligned to the first) holds only for rotations a few tens of
     degrees apart. Its sign is chosen with w ≥ 0."""
     q = _as_quat(q).reshape(-1, 4)
+    if not q.shape[0] or not np.all(np.isfinite(q)):
+        raise ValueError(
+            f"no mean of {q.shape[0]} rotations, some not finite" if q.size else "no rotations to average"
+        )
     m = np.linalg.eigh(q.T @ q)[1][:, -1]
     return m if m[0] >= 0 else -m
 

@@ -166,7 +166,8 @@ class GroundData:
         self._gyro: dict[str, np.ndarray] = {}
         self._indexes: dict[tuple[str, str], PartIndex] = {}
         self._excluded: dict[tuple[str, str], np.ndarray] = {}
-        self._facts: dict[tuple[str, str], dict[int, Facts]] = {}  # :func:`as_matches`'
+        # per index, the library segments' facts matches share (:func:`as_matches`)
+        self._facts: dict[tuple[str, str], dict[int, Facts]] = {}
 
     @property
     def version(self) -> int:

@@ -341,11 +341,11 @@ class OutputGrid:
     between its lower sample ``⌊(t − t0) rate⌋`` and the next (both within the
     recording's ``samples``)."""
 
-    t0: float
+    t0: float  #: s, the recording's first sample and the first frame
     delta: float  #: s between frames, as ``np.arange(t0, …, 1 / fps)`` steps
-    frames: int
-    rate: float
-    samples: int
+    frames: int  #: output frames in all
+    rate: float  #: Hz, the recording's
+    samples: int  #: the recording's samples
 
     def _lower(self, f: int) -> int:
         """Frame ``f``'s lower sample (Python floats: the same arithmetic as :meth:`at`)."""
