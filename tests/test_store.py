@@ -567,3 +567,29 @@ def test_reads_go_to_the_delta_log_when_the_records_are_not_whole(tmp_path: Path
     (path / "000003.json").write_text(json.dumps(dict(three, files=odd)))
     with pytest.raises(LibraryError, match=r"a version record names 'condition=lying/\./"):
         Store.open(lib).table("frames")
+
+
+def test_a_selective_read_runs_on_the_calling_thread(tmp_path: Path, ground: Path, monkeypatch):
+    """Reading a few clips' rows (what a reconstruction reads) decodes them on the calling
+    thread: Arrow's reader threads allocate from heaps of their own that stay resident
+    while the threads idle. A whole table may use the threads. The rows are the same."""
+    import pyarrow.parquet as pq
+
+    lib = tmp_path / "lib"
+    ingest(lib, files(ground, 1, "lying"), "lying", "S01")
+    store = Store.open(lib)
+    seen: list[bool] = []
+    read = pq.ParquetFile.read_row_groups
+
+    def noted(self, *args, **kwargs):
+        seen.append(kwargs.get("use_threads", True))
+        return read(self, *args, **kwargs)
+
+    monkeypatch.setattr(pq.ParquetFile, "read_row_groups", noted)
+    whole = store.table("frames", 1, columns=["clip_id", "frame"])
+    assert seen and all(seen)
+    seen.clear()
+    clip = whole.column("clip_id")[0].as_py()
+    some = store.table("frames", 1, columns=["clip_id", "frame"], where={"clip_id": [clip]})
+    assert seen and not any(seen)
+    assert some.num_rows == whole.num_rows  # one clip: all its rows

@@ -121,7 +121,10 @@ class TableFiles:
             return None
         names = set(pf.schema_arrow.names)
         read = [c for c in dict.fromkeys([*want.names, *stored]) if c in names]
-        t = pf.read_row_groups(groups, columns=read)
+        # a selective read (a reconstruction's few clips) on this thread: Arrow's reader
+        # threads allocate from heaps of their own that the pool cannot hand back while they
+        # idle (an hour's session held 26 MB more resident for its reads on them)
+        t = pf.read_row_groups(groups, columns=read, use_threads=not keys)
         if stored:
             keep = [
                 pc.is_in(t.column(c), value_set=array_of(vs, t.schema.field(c).type))
