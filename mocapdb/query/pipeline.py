@@ -19,7 +19,7 @@ import bisect
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -224,8 +224,9 @@ def reconstruct_stream(
         said = warnings if i == 0 else []  # every window finds the same: the first says it
         piece, roll = _window(rec, w, opts, cal, cuts, matches, ground, grid, sat, sources, said, timings)
         rec.release()
-        for p, o in piece.owner.items():
-            piece.confidence[p] = _per_sample_confidence(o, confidence[p])
+        piece = replace(
+            piece, confidence={p: _per_sample_confidence(o, confidence[p]) for p, o in piece.owner.items()}
+        )
         write(piece)
         roll_deg = np.abs(np.degrees(roll))
         roll_sum += float(np.sum(roll_deg))
@@ -314,7 +315,7 @@ def _window(
     _resample_into(q[:, BONE_INDEX["trunk"]], trunk if rows is None else trunk[rows], wgrid)
     out_t = (rw.t if rows is None else rw.t[rows]) if wgrid is None else wgrid[0]
     timings["resample"] += time.perf_counter() - t
-    return Piece(out_t, q, owner, dist, {}), roll[own]
+    return Piece(out_t, q, owner, dist, {}), roll[own]  # confidence: the caller's, per segment
 
 
 def _unpacked(bits: NDArray[np.uint8], a: int, b: int) -> NDArray[np.bool_]:
